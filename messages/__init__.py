@@ -1,0 +1,23 @@
+"""What flows: typed message definitions, the msgpack codec and the type registry.
+
+Importing this package registers every message type (`liquidlab msg list`).
+"""
+
+from . import colour, input, liquid, render, scene, std  # noqa: F401  (registers the types)
+from .base import REGISTRY, DecodeError, Header, Message, Struct, lookup
+from .codec import Envelope, decode, encode, parse_envelope
+from .colour import ColourSummary, ContainerColour, SideColour, SurfaceColour
+from .input import Pose, TrackerSample
+from .liquid import ContainerState, ContainerStates, HeightField, Inflow, InflowEvent, Ledger, Particles
+from .render import Pointer, RenderStats, View
+from .scene import Scene
+from .std import Clock, Command
+from .topics import Topic
+
+__all__ = [
+    "REGISTRY", "Clock", "ColourSummary", "Command", "ContainerColour", "ContainerState",
+    "ContainerStates", "DecodeError", "Envelope", "Header", "HeightField", "Inflow", "InflowEvent",
+    "Ledger", "Message", "Particles", "Pointer", "Pose", "RenderStats", "Scene", "SideColour",
+    "Struct", "SurfaceColour", "Topic", "TrackerSample", "View", "decode", "encode", "lookup",
+    "parse_envelope",
+]

@@ -1,0 +1,114 @@
+"""The wire codec: a message to ZeroMQ frames and back. The only module that imports msgpack.
+
+Frames of one message (messages/README.md has the full description):
+
+0. topic, UTF-8, followed by one NUL byte (so SUB prefix filtering can match a whole name);
+1. envelope: msgpack array ``[type, version, publisher, seq, t_pub_ns, flags]``;
+2. payload: msgpack map of the message's fields (the header included);
+3. and on: one raw C-ordered buffer per array field, referenced from the payload.
+
+Tools that only count or time messages (`topic hz`, `topic bw`, the recorder) read frames 0-1
+and never decode the payload.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import msgpack
+
+from .base import Message, lookup
+from .fields import DecodeError
+
+TOPIC_END = b"\x00"
+FLAG_LATCHED = 1
+MAX_TOPIC = 256
+# What msgpack raises on bytes that are not msgpack (or not of the allowed kinds).
+_MALFORMED = (ValueError, TypeError, msgpack.ExtraData, msgpack.FormatError, msgpack.StackError)
+
+
+class Envelope(NamedTuple):
+    """What every message carries besides its fields."""
+
+    topic: str
+    type: str
+    version: int
+    publisher: str
+    seq: int
+    t_pub: int
+    flags: int
+
+    @property
+    def latched(self) -> bool:
+        return bool(self.flags & FLAG_LATCHED)
+
+
+def topic_frame(topic: str) -> bytes:
+    """Frame 0 for a topic: the exact-match subscription prefix."""
+    return topic.encode() + TOPIC_END
+
+
+def encode(topic: str, msg: Message, publisher: str, seq: int, t_pub: int, flags: int = 0) -> list:
+    """Frames for one message. Array fields go out as their own buffers (not copied here)."""
+    buffers: list = []
+    payload = msgpack.packb(msg.to_wire(buffers), use_bin_type=True)
+    envelope = msgpack.packb([msg.TYPE, msg.VERSION, publisher, seq, t_pub, flags])
+    return [topic_frame(topic), envelope, payload, *buffers]
+
+
+def parse_envelope(frames: Sequence) -> Envelope:
+    """Frames 0-1 of a message, checked; raises DecodeError on anything malformed."""
+    if len(frames) < 3:
+        raise DecodeError("", f"{len(frames)} frames, a message has at least 3")
+    head = bytes(frames[0])
+    if not head.endswith(TOPIC_END) or len(head) > MAX_TOPIC:
+        raise DecodeError("topic", "frame 0 is not a NUL-terminated topic name")
+    try:
+        topic = head[:-1].decode()
+        fields = msgpack.unpackb(bytes(frames[1]), raw=False)
+    except _MALFORMED as exc:
+        raise DecodeError("envelope", f"not a msgpack envelope ({exc.__class__.__name__})") from None
+    if (not isinstance(fields, list) or len(fields) != 6
+            or not all(isinstance(f, t) for f, t in zip(fields, (str, int, str, int, int, int)))):
+        raise DecodeError("envelope", "expected [type, version, publisher, seq, t_pub, flags]")
+    return Envelope(topic, *fields)
+
+
+def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message] | None = None) -> Message:
+    """The message in frames 2.., validated against its type (or `expected`, which must match)."""
+    cls = expected or _lookup(envelope.type)
+    if envelope.type != cls.TYPE:
+        raise DecodeError("type", f"{envelope.type} on a {cls.TYPE} subscription")
+    if envelope.version > cls.VERSION:
+        raise DecodeError("version", f"{cls.TYPE} v{envelope.version} is newer than this reader's v{cls.VERSION}")
+    try:
+        value = msgpack.unpackb(bytes(frames[2]), raw=False)
+    except _MALFORMED as exc:
+        raise DecodeError("payload", f"not msgpack ({exc.__class__.__name__})") from None
+    return cls.from_wire(value, list(frames[3:]))
+
+
+def decode(frames: Sequence, expected: type[Message] | None = None) -> tuple[Envelope, Message]:
+    """Envelope and message from frames; raises DecodeError with the field and the reason."""
+    envelope = parse_envelope(frames)
+    return envelope, decode_payload(envelope, frames, expected)
+
+
+def _lookup(type_name: str) -> type[Message]:
+    try:
+        return lookup(type_name)
+    except KeyError as exc:
+        raise DecodeError("type", str(exc.args[0])) from None
+
+
+def pack(value) -> bytes:
+    """msgpack for control traffic (registry, heartbeats): plain values only."""
+    return msgpack.packb(value, use_bin_type=True)
+
+
+def unpack(data: bytes):
+    """Inverse of :func:`pack`; raises DecodeError on malformed input."""
+    try:
+        return msgpack.unpackb(data, raw=False)
+    except _MALFORMED as exc:
+        raise DecodeError("", f"not msgpack ({exc.__class__.__name__})") from None

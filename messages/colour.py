@@ -1,0 +1,63 @@
+"""What the colour node publishes (DESIGN.md 2.3 and 4)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated
+
+import numpy as np
+
+from .base import Array, DecodeError, Float, Message, NonNegative, Rgba, Struct, Vec3, Vec4, register
+from .liquid import _grid_check
+
+
+@register
+@dataclass(kw_only=True)
+class SurfaceColour(Message):
+    """A container's surface colour grid: rgba (ny, nx, 4) float32 in [0, 1], active mask (ny, nx)."""
+
+    TYPE = "SurfaceColour"
+    origin: Vec3
+    spacing: Annotated[float, Float(lo=1e-6)]
+    rgba: Annotated[np.ndarray, Array((None, None, 4), "float32", lo=0.0, hi=1.0)]
+    mask: Annotated[np.ndarray, Array((None, None), "bool")]
+
+    def check(self):
+        _grid_check(self, "rgba")
+
+
+@register
+@dataclass(kw_only=True)
+class SideColour(Message):
+    """The DCS side buffer: rgba (n, n, 4) float32; u along the WS axis from `origin`, v down from `top_y`."""
+
+    TYPE = "SideColour"
+    axis: Vec3
+    origin: float
+    width: Annotated[float, Float(lo=0.0)]
+    top_y: float
+    spacing: Annotated[float, Float(lo=1e-6)]
+    rgba: Annotated[np.ndarray, Array((None, None, 4), "float32", lo=0.0, hi=1.0)]
+
+    def check(self):
+        if abs(float(np.linalg.norm(self.axis)) - 1.0) > 1e-3:
+            raise DecodeError("axis", "WS axis must be a unit vector")
+
+
+@dataclass(kw_only=True)
+class ContainerColour(Struct):
+    """A container's average colour, total weight P and pigment Q (particle units)."""
+
+    name: str
+    average: Rgba
+    weight: NonNegative
+    pigment: Vec4
+
+
+@register
+@dataclass(kw_only=True)
+class ColourSummary(Message):
+    """Average colour per container (the liquid node colours poured particles with it)."""
+
+    TYPE = "ColourSummary"
+    containers: list[ContainerColour]

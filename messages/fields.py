@@ -1,0 +1,343 @@
+"""Field specifications: how each message field is checked, encoded and described.
+
+A spec turns a Python value into a msgpack-ready value on encode (arrays become a reference to an
+out-of-band frame), checks and normalises a wire value on decode, and describes itself as JSON
+Schema. Decoding never trusts the wire: every failure raises :class:`DecodeError` naming the
+field path and the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: Key that marks an array stored in an out-of-band frame (see messages/README.md).
+ND_KEY = "__nd__"
+
+
+class DecodeError(ValueError):
+    """A message from the wire that cannot be accepted, with the field path and the reason."""
+
+    def __init__(self, path: str, reason: str):
+        super().__init__(f"{path}: {reason}" if path else reason)
+        self.path = path
+        self.reason = reason
+
+
+class Spec:
+    """Base of all field specs."""
+
+    def encode(self, value: Any, frames: list) -> Any:
+        return value
+
+    def decode(self, value: Any, frames: list, path: str) -> Any:
+        raise NotImplementedError
+
+    def schema(self) -> dict:
+        raise NotImplementedError
+
+    def example(self) -> Any:
+        """A valid value, for `msg show` templates and tests."""
+        raise NotImplementedError
+
+
+def _fail(path: str, reason: str):
+    raise DecodeError(path, reason)
+
+
+@dataclass(frozen=True)
+class Float(Spec):
+    """A float; finite unless ``finite=False``; optional bounds (inclusive)."""
+
+    finite: bool = True
+    lo: float | None = None
+    hi: float | None = None
+
+    def encode(self, value, frames):
+        return float(value)
+
+    def decode(self, value, frames, path):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            _fail(path, f"expected a number, got {type(value).__name__}")
+        value = float(value)
+        if self.finite and not math.isfinite(value):
+            _fail(path, f"not finite ({value})")
+        if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
+            _fail(path, f"{value} outside [{self.lo}, {self.hi}]")
+        return value
+
+    def schema(self):
+        s: dict = {"type": "number"}
+        if self.lo is not None:
+            s["minimum"] = self.lo
+        if self.hi is not None:
+            s["maximum"] = self.hi
+        return s
+
+    def example(self):
+        return 0.0 if self.lo is None else float(self.lo)
+
+
+@dataclass(frozen=True)
+class Int(Spec):
+    """An integer (msgpack int; bools are refused)."""
+
+    lo: int | None = None
+
+    def encode(self, value, frames):
+        return int(value)
+
+    def decode(self, value, frames, path):
+        if isinstance(value, bool) or not isinstance(value, int):
+            _fail(path, f"expected an integer, got {type(value).__name__}")
+        if self.lo is not None and value < self.lo:
+            _fail(path, f"{value} below {self.lo}")
+        return value
+
+    def schema(self):
+        return {"type": "integer"} | ({"minimum": self.lo} if self.lo is not None else {})
+
+    def example(self):
+        return 0 if self.lo is None else self.lo
+
+
+@dataclass(frozen=True)
+class Bool(Spec):
+    def decode(self, value, frames, path):
+        if not isinstance(value, bool):
+            _fail(path, f"expected a boolean, got {type(value).__name__}")
+        return value
+
+    def encode(self, value, frames):
+        return bool(value)
+
+    def schema(self):
+        return {"type": "boolean"}
+
+    def example(self):
+        return False
+
+
+@dataclass(frozen=True)
+class Str(Spec):
+    choices: tuple[str, ...] | None = None
+
+    def decode(self, value, frames, path):
+        if not isinstance(value, str):
+            _fail(path, f"expected a string, got {type(value).__name__}")
+        if self.choices is not None and value not in self.choices:
+            _fail(path, f"{value!r} is not one of {', '.join(self.choices)}")
+        return value
+
+    def encode(self, value, frames):
+        return str(value)
+
+    def schema(self):
+        return {"type": "string"} | ({"enum": list(self.choices)} if self.choices else {})
+
+    def example(self):
+        return self.choices[0] if self.choices else ""
+
+
+@dataclass(frozen=True)
+class Vec(Spec):
+    """A short fixed-length float vector, sent inline as a msgpack array.
+
+    Decodes to a float64 ndarray of shape (n,). ``unit=True`` makes it a quaternion-like unit
+    vector: the norm must be within ``unit_tol`` of 1 and the value is normalised.
+    ``lo``/``hi`` bound every component (colours in [0, 1]).
+    """
+
+    n: int
+    unit: bool = False
+    unit_tol: float = 1e-3
+    lo: float | None = None
+    hi: float | None = None
+
+    def encode(self, value, frames):
+        return [float(x) for x in np.asarray(value, dtype=np.float64).reshape(-1)]
+
+    def decode(self, value, frames, path):
+        if not isinstance(value, (list, tuple)) or len(value) != self.n:
+            _fail(path, f"expected a list of {self.n} numbers")
+        if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in value):
+            _fail(path, f"expected a list of {self.n} numbers")
+        arr = np.array(value, dtype=np.float64)
+        if not np.all(np.isfinite(arr)):
+            _fail(path, "not finite")
+        if (self.lo is not None and arr.min() < self.lo) or (self.hi is not None and arr.max() > self.hi):
+            _fail(path, f"component outside [{self.lo}, {self.hi}]")
+        if self.unit:
+            norm = float(np.linalg.norm(arr))
+            if abs(norm - 1.0) > self.unit_tol:
+                _fail(path, f"not a unit quaternion (norm {norm:.6g})")
+            arr /= norm
+        return arr
+
+    def schema(self):
+        item: dict = {"type": "number"}
+        if self.lo is not None:
+            item["minimum"] = self.lo
+        if self.hi is not None:
+            item["maximum"] = self.hi
+        return {"type": "array", "items": item, "minItems": self.n, "maxItems": self.n}
+
+    def example(self):
+        if self.unit:
+            return [1.0] + [0.0] * (self.n - 1)
+        return [0.0 if self.lo is None else float(self.lo)] * self.n
+
+
+@dataclass(frozen=True)
+class Array(Spec):
+    """A numpy array sent as its own zero-copy ZeroMQ frame.
+
+    ``shape`` has one entry per axis: an int fixes the axis length, None lets it vary;
+    ``same_as`` names axes that must equal another array field's (checked by the message).
+    The payload holds ``{"__nd__": frame_index, "dtype": str, "shape": [...]}``; the bytes are
+    C-ordered in frame ``3 + frame_index`` of the multipart message.
+    """
+
+    shape: tuple[int | None, ...]
+    dtype: str
+    finite: bool = True
+    lo: float | None = None
+    hi: float | None = None
+
+    def encode(self, value, frames):
+        arr = np.ascontiguousarray(value, dtype=self.dtype)
+        frames.append(arr)
+        return {ND_KEY: len(frames) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape)}
+
+    def decode(self, value, frames, path):
+        if not isinstance(value, dict) or ND_KEY not in value:
+            _fail(path, "expected an array reference")
+        index, dtype, shape = value.get(ND_KEY), value.get("dtype"), value.get("shape")
+        if not isinstance(index, int) or not 0 <= index < len(frames):
+            _fail(path, "array frame missing")
+        if not isinstance(shape, list) or not all(isinstance(n, int) and n >= 0 for n in shape):
+            _fail(path, "bad array shape")
+        try:
+            wire_dtype = np.dtype(dtype)
+        except TypeError:
+            _fail(path, f"bad dtype {dtype!r}")
+        if wire_dtype != np.dtype(self.dtype):
+            _fail(path, f"dtype {wire_dtype} where {np.dtype(self.dtype)} is required")
+        if len(shape) != len(self.shape) or any(
+            want is not None and got != want for want, got in zip(self.shape, shape)
+        ):
+            _fail(path, f"shape {tuple(shape)} where {self._shape_text()} is required")
+        buf = memoryview(frames[index])
+        if buf.nbytes != wire_dtype.itemsize * math.prod(shape):
+            _fail(path, f"frame holds {buf.nbytes} bytes, shape {tuple(shape)} needs "
+                        f"{wire_dtype.itemsize * math.prod(shape)}")
+        arr = np.frombuffer(buf, dtype=wire_dtype).reshape(shape)
+        if self.finite and arr.dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
+            _fail(path, "not finite")
+        if arr.size and ((self.lo is not None and arr.min() < self.lo)
+                         or (self.hi is not None and arr.max() > self.hi)):
+            _fail(path, f"values outside [{self.lo}, {self.hi}]")
+        return arr
+
+    def _shape_text(self):
+        return "(" + ", ".join("N" if n is None else str(n) for n in self.shape) + ")"
+
+    def schema(self):
+        return {
+            "type": "object",
+            "description": f"numpy array {self._shape_text()} {np.dtype(self.dtype).str}, bytes in "
+                           "frame 3 + __nd__ (messages/README.md)",
+            "properties": {
+                ND_KEY: {"type": "integer", "minimum": 0},
+                "dtype": {"const": np.dtype(self.dtype).str},
+                "shape": {"type": "array", "items": {"type": "integer"},
+                          "minItems": len(self.shape), "maxItems": len(self.shape)},
+            },
+            "required": [ND_KEY, "dtype", "shape"],
+        }
+
+    def example(self):
+        return np.zeros([1 if n is None else n for n in self.shape], dtype=self.dtype)
+
+
+@dataclass(frozen=True)
+class Optional(Spec):
+    """None or a value of ``inner``."""
+
+    inner: Spec
+
+    def encode(self, value, frames):
+        return None if value is None else self.inner.encode(value, frames)
+
+    def decode(self, value, frames, path):
+        return None if value is None else self.inner.decode(value, frames, path)
+
+    def schema(self):
+        return {"anyOf": [{"type": "null"}, self.inner.schema()]}
+
+    def example(self):
+        return None
+
+
+@dataclass(frozen=True)
+class ListOf(Spec):
+    inner: Spec
+    max_items: int = 1_000_000
+
+    def encode(self, value, frames):
+        return [self.inner.encode(v, frames) for v in value]
+
+    def decode(self, value, frames, path):
+        if not isinstance(value, (list, tuple)):
+            _fail(path, f"expected a list, got {type(value).__name__}")
+        if len(value) > self.max_items:
+            _fail(path, f"{len(value)} items, at most {self.max_items}")
+        return [self.inner.decode(v, frames, f"{path}[{i}]") for i, v in enumerate(value)]
+
+    def schema(self):
+        return {"type": "array", "items": self.inner.schema()}
+
+    def example(self):
+        return [self.inner.example()]
+
+
+@dataclass(frozen=True)
+class Plain(Spec):
+    """A free-form tree of plain values (maps with string keys, lists, numbers, strings, bools).
+
+    Used where another module owns the validation (the scene, checked by launch.scene).
+    """
+
+    kind: type = dict
+
+    def decode(self, value, frames, path):
+        if not isinstance(value, self.kind):
+            _fail(path, f"expected a {self.kind.__name__}, got {type(value).__name__}")
+        _check_plain(value, path)
+        return value
+
+    def schema(self):
+        return {"type": "object" if self.kind is dict else "array"}
+
+    def example(self):
+        return self.kind()
+
+
+def _check_plain(value, path, depth=0):
+    if depth > 32:
+        _fail(path, "nested too deep")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                _fail(path, "map keys must be strings")
+            _check_plain(v, f"{path}.{k}", depth + 1)
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_plain(v, f"{path}[{i}]", depth + 1)
+    elif isinstance(value, float) and not math.isfinite(value):
+        _fail(path, "not finite")
+    elif value is not None and not isinstance(value, (str, int, float, bool)):
+        _fail(path, f"unsupported value of type {type(value).__name__}")

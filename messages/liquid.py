@@ -1,0 +1,115 @@
+"""What the liquid node publishes (DESIGN.md 2.3 and 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated
+
+import numpy as np
+
+from .base import (
+    Array, DecodeError, Float, Int, Message, NonNegative, Quat, Struct, Vec3, Vec4, register,
+)
+
+
+@dataclass(kw_only=True)
+class ContainerState(Struct):
+    """One container: pose, level and what it holds (volumes in m^3, positions in m)."""
+
+    name: str
+    base: Vec3
+    centre: Vec3
+    orientation: Quat
+    tilt: Vec3
+    volume: NonNegative
+    level: float
+    level_y: float
+    max_volume: NonNegative
+    outflow_point: Vec3
+    displaced_volume: NonNegative = 0.0
+    dipped_in: str | None = None
+
+
+@register
+@dataclass(kw_only=True)
+class ContainerStates(Message):
+    """Every container's state after a simulation tick."""
+
+    TYPE = "ContainerStates"
+    containers: list[ContainerState]
+    tick: Annotated[int, Int(lo=0)] = 0
+
+
+@register
+@dataclass(kw_only=True)
+class Ledger(Message):
+    """The volume ledger (m^3): imbalance = initial + poured - in_containers - in_flight - removed."""
+
+    TYPE = "Ledger"
+    initial: float
+    poured: float
+    in_containers: float
+    in_flight: float
+    removed: float
+    imbalance: Annotated[float, Float()]
+    tick: Annotated[int, Int(lo=0)] = 0
+
+
+@register
+@dataclass(kw_only=True)
+class Particles(Message):
+    """Free-falling particles: positions (N, 3) float32 m and linear RGBA colours (N, 4) float32."""
+
+    TYPE = "Particles"
+    positions: Annotated[np.ndarray, Array((None, 3), "float32")]
+    colours: Annotated[np.ndarray, Array((None, 4), "float32")]
+
+    def check(self):
+        if len(self.positions) != len(self.colours):
+            raise DecodeError("colours", f"{len(self.colours)} colours for {len(self.positions)} positions")
+
+
+@dataclass(kw_only=True)
+class InflowEvent(Struct):
+    """Liquid arriving in a container. Colour and volume are checked by the colour model per event."""
+
+    container: str
+    position: Vec3
+    volume: float
+    colour: Vec4
+    source: str = "faucet"
+
+
+@register
+@dataclass(kw_only=True)
+class Inflow(Message):
+    """Inflow events of one tick (never dropped silently: subscribe with policy `all`)."""
+
+    TYPE = "Inflow"
+    events: list[InflowEvent]
+    tick: Annotated[int, Int(lo=0)] = 0
+
+
+def _grid_check(msg, value_field: str):
+    grid, mask = getattr(msg, value_field), msg.mask
+    if grid.shape[:2] != mask.shape:
+        raise DecodeError("mask", f"shape {mask.shape} does not match {value_field} {grid.shape[:2]}")
+
+
+@register
+@dataclass(kw_only=True)
+class HeightField(Message):
+    """Zero-mean ripple heights (ny, nx) float32 m over the level; grid origin (cell 0,0) and spacing."""
+
+    TYPE = "HeightField"
+    origin: Vec3
+    spacing: Annotated[float, Float(lo=1e-6)]
+    heights: Annotated[np.ndarray, Array((None, None), "float32")]
+    mask: Annotated[np.ndarray, Array((None, None), "bool")]
+
+    def check(self):
+        _grid_check(self, "heights")
+
+
+__all__ = ["ContainerState", "ContainerStates", "HeightField", "Inflow", "InflowEvent", "Ledger",
+           "Particles"]

@@ -1,0 +1,70 @@
+"""The topics of DESIGN.md 2.3: name, message type, whether latched, and the default delivery."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+from .base import Message
+from .colour import ColourSummary, SideColour, SurfaceColour
+from .input import Pose, TrackerSample
+from .liquid import ContainerStates, HeightField, Inflow, Ledger, Particles
+from .render import Pointer, RenderStats, View
+from .scene import Scene
+from .std import Clock, Command
+
+M = TypeVar("M", bound=Message)
+
+
+@dataclass(frozen=True)
+class Topic(Generic[M]):
+    """A topic name bound to its message type.
+
+    ``policy`` is the default delivery for subscribers (`latest`, `all`, or `queue N`);
+    ``latched`` topics are kept by the hub and handed to late subscribers; ``heavy`` topics are
+    only published while someone subscribes.
+    """
+
+    name: str
+    type: type[M]
+    latched: bool = False
+    policy: str = "latest"
+    heavy: bool = False
+
+    def of(self, suffix: str) -> "Topic[M]":
+        """A member of a topic family: ``RIPPLES.of("tank")`` is `/liquid/ripples/tank`."""
+        if not self.name.endswith("/"):
+            raise ValueError(f"{self.name} is not a topic family")
+        return Topic(self.name + suffix, self.type, self.latched, self.policy, self.heavy)
+
+
+SCENE = Topic("/scene", Scene, latched=True, policy="all")
+POSE = Topic("/input/pose", Pose)
+TRACKER_SAMPLES = Topic("/tracker/samples", TrackerSample, policy="queue 64")
+TRACKER_ZERO = Topic("/tracker/zero", Command, policy="all")
+CONTAINERS = Topic("/liquid/containers", ContainerStates, policy="all")
+LEDGER = Topic("/liquid/ledger", Ledger)
+PARTICLES = Topic("/liquid/particles", Particles, heavy=True)
+INFLOW = Topic("/liquid/inflow", Inflow, policy="all")
+RIPPLES = Topic("/liquid/ripples/", HeightField, heavy=True)
+SURFACE = Topic("/colour/surface/", SurfaceColour, heavy=True)
+SIDE = Topic("/colour/side/", SideColour, heavy=True)
+SUMMARY = Topic("/colour/summary", ColourSummary)
+VIEW = Topic("/render/view", View, latched=True)
+POINTER = Topic("/render/pointer", Pointer)
+STATS = Topic("/render/stats", RenderStats)
+CLOCK = Topic("/clock", Clock, policy="all")
+PLAY_CONTROL = Topic("/play/control", Command, policy="all")
+
+ALL: tuple[Topic, ...] = (SCENE, POSE, TRACKER_SAMPLES, TRACKER_ZERO, CONTAINERS, LEDGER, PARTICLES,
+                          INFLOW, RIPPLES, SURFACE, SIDE, SUMMARY, VIEW, POINTER, STATS, CLOCK,
+                          PLAY_CONTROL)
+
+
+def known(name: str) -> Topic | None:
+    """The declared topic (or family member) of that name, if any."""
+    for topic in ALL:
+        if name == topic.name or (topic.name.endswith("/") and name.startswith(topic.name)
+                                  and len(name) > len(topic.name)):
+            return topic if name == topic.name else topic.of(name[len(topic.name):])
+    return None

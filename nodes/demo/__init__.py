@@ -1,0 +1,1 @@
+"""Demo nodes: a talker and a listener, the smallest graph (and test fixtures for the runtime)."""

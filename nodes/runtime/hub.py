@@ -1,0 +1,203 @@
+"""The hub: the graph's one XSUB/XPUB forwarder, registry and last-value cache.
+
+Two threads:
+
+- the proxy thread runs `zmq.proxy_steerable` (in C): publishers' messages from the XSUB go to
+  subscribers on the XPUB, and a copy of everything to the capture PUB, which the recorder reads.
+  The XSUB subscribes to everything itself, so every message reaches the capture even when no
+  node subscribes to it (what lets `record` start from the hub's first message);
+- the service thread (this one) answers the ROUTER control socket: node heartbeats (the
+  registry, expired after HUB_EXPIRY_S without a beat, so `node list` is never stale), latched
+  values sent by their publishers, snapshots of those values for new subscribers (dedup by
+  sequence number happens in the subscriber), and queries from the CLI tools.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import threading
+import time
+import uuid
+
+import zmq
+
+from liquidlab.messages import codec
+from liquidlab.messages.fields import DecodeError
+
+from . import graph
+from .transport import socket_options
+
+HUB_EXPIRY_S = 2.0
+CAPTURE_HWM = 100_000
+
+log = logging.getLogger("hub")
+
+
+class Hub:
+    """One graph's hub. `run()` blocks until `stop()` or a signal; returns an exit status."""
+
+    def __init__(self, graph_name: str | None = None, idle_exit_s: float = 0.0):
+        self.graph = graph.graph_name(graph_name)
+        self.endpoints = graph.endpoints(self.graph)
+        self.idle_exit_s = idle_exit_s
+        self.hub_id = uuid.uuid4().hex
+        self.started = time.time()
+        self.nodes: dict[str, dict] = {}
+        self.latched: dict[str, list[bytes]] = {}
+        self._ctx = zmq.Context()
+        self._running = False
+        self._bound = threading.Event()
+        self._proxy_error: BaseException | None = None
+
+    def run(self) -> int:
+        lock_fd = graph.take_hub_lock(self.endpoints)
+        if lock_fd is None:
+            log.info("a hub already runs in graph %r", self.graph)
+            return 0
+        try:
+            for path in self.endpoints.socket_files():
+                path.unlink(missing_ok=True)  # stale files of a dead hub: the lock proves it is gone
+            proxy = threading.Thread(target=self._proxy, name="proxy", daemon=True)
+            proxy.start()
+            if not self._bound.wait(5.0) or self._proxy_error:
+                raise graph.GraphError(f"hub could not bind: {self._proxy_error}")
+            log.info("hub %s serving graph %r in %s", self.hub_id[:8], self.graph, self.endpoints.directory)
+            self._serve()
+            return 0
+        finally:
+            self._stop_proxy()
+            for path in self.endpoints.socket_files():
+                path.unlink(missing_ok=True)
+            os.close(lock_fd)
+            self._ctx.term()
+
+    def stop(self, *_):
+        self._running = False
+
+    # -- proxy thread ------------------------------------------------------------------------
+
+    def _proxy(self) -> None:
+        try:
+            xsub, xpub = self._ctx.socket(zmq.XSUB), self._ctx.socket(zmq.XPUB)
+            capture, control = self._ctx.socket(zmq.PUB), self._ctx.socket(zmq.PAIR)
+            for sock in (xsub, xpub, capture):
+                socket_options(sock)
+            capture.setsockopt(zmq.SNDHWM, CAPTURE_HWM)
+            xpub.setsockopt(zmq.XPUB_VERBOSE, 1)
+            xsub.bind(self.endpoints.publish)
+            xpub.bind(self.endpoints.subscribe)
+            capture.bind(self.endpoints.capture)
+            control.bind(f"inproc://hub-control-{self.hub_id}")
+            xsub.send(b"\x01")  # subscribe to everything: every message reaches the capture
+        except zmq.ZMQError as exc:
+            self._proxy_error = exc
+            self._bound.set()
+            return
+        self._bound.set()
+        try:
+            zmq.proxy_steerable(xsub, xpub, capture, control)
+        except zmq.ContextTerminated:
+            pass
+        finally:
+            for sock in (xsub, xpub, capture, control):
+                sock.close(linger=0)
+
+    def _stop_proxy(self) -> None:
+        ctl = self._ctx.socket(zmq.PAIR)
+        try:
+            ctl.connect(f"inproc://hub-control-{self.hub_id}")
+            ctl.send(b"TERMINATE")
+            time.sleep(0.05)
+        finally:
+            ctl.close(linger=0)
+
+    # -- service thread ----------------------------------------------------------------------
+
+    def _serve(self) -> None:
+        router = self._ctx.socket(zmq.ROUTER)
+        socket_options(router)
+        router.setsockopt(zmq.ROUTER_MANDATORY, 0)
+        router.bind(self.endpoints.control)
+        poller = zmq.Poller()
+        poller.register(router, zmq.POLLIN)
+        self._running = True
+        idle_since = time.monotonic()
+        try:
+            while self._running:
+                if poller.poll(200):
+                    self._drain(router)
+                self._expire()
+                if self.nodes:
+                    idle_since = time.monotonic()
+                elif self.idle_exit_s and time.monotonic() - idle_since > self.idle_exit_s:
+                    log.info("no node for %.0f s: exiting", self.idle_exit_s)
+                    return
+        finally:
+            router.close(linger=0)
+
+    def _drain(self, router: zmq.Socket) -> None:
+        while True:
+            try:
+                frames = router.recv_multipart(zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            if len(frames) < 2:
+                continue
+            identity, kind, body = frames[0], frames[1], frames[2:]
+            try:
+                reply = self._handle(kind, body)
+            except (DecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
+                log.warning("ignored a bad control message %r: %s", kind[:20], exc)
+                continue
+            for message in reply:
+                router.send_multipart([identity, *message])
+
+    def _handle(self, kind: bytes, body: list[bytes]) -> list[list[bytes]]:
+        if kind == b"beat":
+            info = codec.unpack(body[0])
+            self.nodes[str(info["id"])] = info | {"last_seen": time.monotonic()}
+            return [[b"beat-ok", codec.pack({"hub": self.hub_id, "subscribed": self.subscribed()})]]
+        if kind == b"latch":
+            envelope = codec.parse_envelope(body)
+            self.latched[envelope.topic] = body
+            return []
+        if kind == b"snapshot":
+            prefix = codec.unpack(body[0]).encode()
+            return [[b"cached", *frames] for topic, frames in sorted(self.latched.items())
+                    if codec.topic_frame(topic).startswith(prefix)]
+        if kind == b"bye":
+            self.nodes.pop(str(codec.unpack(body[0])), None)
+            return []
+        if kind == b"query":
+            return [[b"answer", codec.pack(self.answer(codec.unpack(body[0])))]]
+        raise ValueError("unknown request")
+
+    def _expire(self) -> None:
+        now = time.monotonic()
+        for node_id in [k for k, v in self.nodes.items() if now - v["last_seen"] > HUB_EXPIRY_S]:
+            log.info("node %s expired (no heartbeat for %.1f s)", node_id, HUB_EXPIRY_S)
+            del self.nodes[node_id]
+
+    def subscribed(self) -> list[str]:
+        """Every topic or pattern some live node subscribes to."""
+        return sorted({s["topic"] for n in self.nodes.values() for s in n.get("subscribes", [])})
+
+    def answer(self, query: dict) -> object:
+        what = query.get("what")
+        now = time.monotonic()
+        if what == "nodes":
+            return [n | {"age": now - n["last_seen"]} for n in self.nodes.values()]
+        if what == "hub":
+            return {"id": self.hub_id, "pid": os.getpid(), "graph": self.graph, "started": self.started,
+                    "latched": sorted(self.latched), "directory": str(self.endpoints.directory)}
+        raise ValueError(f"unknown query {what!r}")
+
+
+def main(idle_exit_s: float = 0.0, graph_name: str | None = None) -> int:
+    """Run a hub in this process until SIGINT or SIGTERM."""
+    hub = Hub(graph_name, idle_exit_s)
+    signal.signal(signal.SIGTERM, hub.stop)
+    signal.signal(signal.SIGINT, hub.stop)
+    return hub.run()

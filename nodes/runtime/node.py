@@ -1,0 +1,271 @@
+"""The node API: a small class that declares publishers, subscriptions and timers.
+
+    class Talker(Node):
+        kind = "talker"
+        parameters = (Param("rate", float, 10.0, "messages per second"),)
+
+        def __init__(self, **kw):
+            super().__init__(**kw)
+            self.pub = self.publisher(topics.POSE)
+            self.timer(1 / self.params.rate, self.tick)
+
+`run(Talker)` (nodes/runtime/run.py) is a node's whole ``__main__``. One thread owns all sockets:
+`spin()` polls, drains the SUB socket, applies delivery policies, calls callbacks and timers,
+and heartbeats to the hub, which keeps the registry (`node list`), latched values and the
+subscription table that tells publishers of heavy topics whether anyone listens.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import os
+import socket
+import time
+import uuid
+from typing import Any, Callable, ClassVar
+
+import zmq
+
+from liquidlab.messages import codec, topics
+from liquidlab.messages.base import Message
+from liquidlab.messages.fields import DecodeError
+
+from . import clock, graph, hubspawn
+from .params import Param, resolve
+from .transport import Publisher, Subscription, Timer, socket_options
+
+HEARTBEAT_S = 0.5
+HUB_TIMEOUT_S = 2.0
+DRAIN_LIMIT = 2000  # messages per poll round, so timers still run under a flood
+
+
+class Node:
+    """Base class of every node; see the module docstring."""
+
+    kind: ClassVar[str] = ""
+    parameters: ClassVar[tuple[Param, ...]] = ()
+    hidden: ClassVar[bool] = False
+
+    def __init__(self, *, name: str | None = None, params: dict[str, Any] | None = None,
+                 remap: dict[str, str] | None = None, graph_name: str | None = None,
+                 auto_hub: bool | None = None):
+        self.name = name or self.kind
+        self.params = resolve(self.name, self.parameters, params or {})
+        self.log = logging.getLogger(self.name)
+        self.graph = graph.graph_name(graph_name)
+        self.endpoints = graph.endpoints(self.graph)
+        self.remap = dict(remap or {})
+        self.publisher_id = f"{self.name}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+        self.auto_hub = (os.environ.get("LIQUIDLAB_LAUNCHED") != "1") if auto_hub is None else auto_hub
+        self.started = time.time()
+        self.clock = clock.GraphClock(sim=self.params.use_sim_time)
+        self._ctx = zmq.Context.instance()
+        self._pub = self._socket(zmq.PUB, self.endpoints.publish)
+        self._sub = self._socket(zmq.SUB, self.endpoints.subscribe)
+        self._ctl = self._socket(zmq.DEALER, self.endpoints.control)
+        self._poller = zmq.Poller()
+        self._poller.register(self._sub, zmq.POLLIN)
+        self._poller.register(self._ctl, zmq.POLLIN)
+        self._publishers: list[Publisher] = []
+        self._subscriptions: list[Subscription] = []
+        self._timers: list[Timer] = []
+        self._subscribed: tuple[list[str], set[str]] = ([], set())
+        self._hub_id: str | None = None
+        self._last_hub_reply = time.monotonic()
+        self._last_hub_spawn = 0.0
+        self._next_beat = 0.0
+        self._running = False
+        self.garbage = 0
+        if self.params.use_sim_time:
+            self.subscribe(topics.CLOCK, lambda msg: self.clock.set(msg.stamp))
+
+    # -- declaring ---------------------------------------------------------------------------
+
+    def publisher(self, topic: topics.Topic | str, msg_type: type[Message] | None = None,
+                  latched: bool | None = None, heavy: bool | None = None) -> Publisher:
+        """A publisher for a declared Topic (or a name plus a message type)."""
+        name, msg_type, spec = self._topic(topic, msg_type)
+        pub = Publisher(self, name, msg_type, spec.latched if latched is None and spec else bool(latched),
+                        spec.heavy if heavy is None and spec else bool(heavy))
+        self._publishers.append(pub)
+        self._next_beat = 0.0  # register at once
+        return pub
+
+    def subscribe(self, topic: topics.Topic | str, callback: Callable, policy: str | None = None,
+                  msg_type: type[Message] | None = None, raw: bool = False) -> Subscription:
+        """Call `callback(msg)` for messages on `topic` (a name ending in '*' matches a prefix).
+
+        ``raw=True`` delivers ``(envelope, frames)`` undecoded (tools that count or record).
+        """
+        name, msg_type, spec = self._topic(topic, msg_type)
+        sub = Subscription(self, name, msg_type, callback,
+                           policy or (spec.policy if spec else "latest"), raw=raw)
+        self._sub.setsockopt(zmq.SUBSCRIBE, sub.prefix)
+        self._subscriptions.append(sub)
+        self._ctl.send_multipart([b"snapshot", codec.pack(sub.prefix.decode())])
+        self._next_beat = 0.0
+        return sub
+
+    def timer(self, period_s: float, callback: Callable[[], None]) -> Timer:
+        """Call `callback()` every `period_s` seconds of wall time."""
+        if not period_s > 0:
+            raise ValueError(f"timer period must be > 0, got {period_s}")
+        t = Timer(time.monotonic() + period_s, period_s, callback)
+        heapq.heappush(self._timers, t)
+        return t
+
+    def now(self) -> int:
+        """The graph clock in ns: wall time, or the last /clock stamp with use_sim_time."""
+        return self.clock.now()
+
+    def on_shutdown(self) -> None:
+        """Called once when the node stops. Override to release resources."""
+
+    # -- running -----------------------------------------------------------------------------
+
+    def spin(self, duration_s: float | None = None) -> None:
+        """Run until `stop()` (or for `duration_s`)."""
+        self._running = True
+        end = None if duration_s is None else time.monotonic() + duration_s
+        while self._running and (end is None or time.monotonic() < end):
+            self.spin_once(0.1 if end is None else max(0.0, min(0.1, end - time.monotonic())))
+
+    def spin_once(self, timeout_s: float = 0.0) -> None:
+        """One round: wait up to `timeout_s` (less if a timer is due), then handle everything ready."""
+        now = time.monotonic()
+        if now >= self._next_beat:
+            self._heartbeat(now)
+        wait = min(timeout_s, self._next_beat - now)
+        if self._timers:
+            wait = min(wait, self._timers[0].due - now)
+        events = dict(self._poller.poll(max(0, int(wait * 1000))))
+        if self._sub in events:
+            self._drain_sub()
+        if self._ctl in events:
+            self._drain_ctl()
+        for sub in self._subscriptions:
+            if sub.pending:
+                sub.deliver()
+        self._run_timers()
+
+    def stop(self) -> None:
+        self._running = False
+
+    def close(self) -> None:
+        """Say goodbye to the hub and close the sockets."""
+        try:
+            self.on_shutdown()
+        finally:
+            try:
+                self._ctl.send_multipart([b"bye", codec.pack(self.publisher_id)], zmq.NOBLOCK)
+            except zmq.ZMQError:
+                pass
+            for sock in (self._pub, self._sub, self._ctl):
+                sock.close(linger=100 if sock is self._ctl else 0)
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _socket(self, kind: int, endpoint: str) -> zmq.Socket:
+        sock = self._ctx.socket(kind)
+        socket_options(sock)
+        sock.connect(endpoint)
+        return sock
+
+    def _topic(self, topic, msg_type):
+        spec = topic if isinstance(topic, topics.Topic) else None
+        name = spec.name if spec else topic
+        name = self.remap.get(name, name)
+        if spec is None:
+            spec = topics.known(name)
+        msg_type = msg_type or (spec.type if spec else None)
+        return name, msg_type, spec
+
+    def _send(self, frames: list) -> None:
+        self._pub.send_multipart(frames)
+
+    def _latch(self, frames: list) -> None:
+        self._ctl.send_multipart([b"latch", *frames])
+
+    def _drain_sub(self) -> None:
+        for _ in range(DRAIN_LIMIT):
+            try:
+                frames = self._sub.recv_multipart(zmq.NOBLOCK, copy=False)
+            except zmq.Again:
+                return
+            self._route(frames)
+
+    def _route(self, frames: list) -> None:
+        head = frames[0].bytes
+        targets = [s for s in self._subscriptions if s.matches(head)]
+        try:
+            envelope = codec.parse_envelope(frames)
+        except DecodeError as exc:
+            self.garbage += 1
+            for sub in targets:
+                sub.reject(str(exc))
+            return
+        for sub in targets:
+            sub.offer(envelope, frames)
+
+    def _drain_ctl(self) -> None:
+        while True:
+            try:
+                frames = self._ctl.recv_multipart(zmq.NOBLOCK, copy=False)
+            except zmq.Again:
+                return
+            kind = frames[0].bytes
+            if kind == b"beat-ok":
+                self._on_beat_reply(codec.unpack(frames[1].bytes))
+            elif kind == b"cached":
+                self._route(frames[1:])
+
+    def _on_beat_reply(self, reply: dict) -> None:
+        self._last_hub_reply = time.monotonic()
+        patterns = reply.get("subscribed", [])
+        self._subscribed = ([p[:-1] for p in patterns if p.endswith("*")],
+                            {p for p in patterns if not p.endswith("*")})
+        if reply.get("hub") != self._hub_id:
+            restarted = self._hub_id is not None
+            self._hub_id = reply.get("hub")
+            if restarted:
+                self.log.info("hub restarted: re-sending latched values and asking for snapshots")
+                for pub in self._publishers:
+                    if pub.last_frames is not None:
+                        self._latch(pub.last_frames)
+                for sub in self._subscriptions:
+                    self._ctl.send_multipart([b"snapshot", codec.pack(sub.prefix.decode())])
+
+    def _has_subscribers(self, topic: str) -> bool:
+        prefixes, exact = self._subscribed
+        return topic in exact or any(topic.startswith(p) for p in prefixes)
+
+    def _heartbeat(self, now: float) -> None:
+        self._next_beat = now + HEARTBEAT_S
+        self._ctl.send_multipart([b"beat", codec.pack(self.info())])
+        if now - self._last_hub_reply > HUB_TIMEOUT_S and self.auto_hub and now - self._last_hub_spawn > HUB_TIMEOUT_S:
+            self._last_hub_spawn = now
+            if not graph.hub_running(self.graph):
+                self.log.warning("no hub in graph %r: starting one", self.graph)
+                hubspawn.spawn_hub(self.graph)
+
+    def _run_timers(self) -> None:
+        now = time.monotonic()
+        while self._timers and self._timers[0].due <= now:
+            t = heapq.heappop(self._timers)
+            if t.cancelled:
+                continue
+            t.due = max(t.due + t.period, now)  # a late tick is not repeated
+            heapq.heappush(self._timers, t)
+            t.callback()
+
+    def info(self) -> dict:
+        """What the registry shows for this node (`node info`)."""
+        return {
+            "id": self.publisher_id, "name": self.name, "kind": self.kind, "hidden": self.hidden,
+            "pid": os.getpid(), "host": socket.gethostname(), "started": self.started,
+            "graph": self.graph, "garbage": self.garbage,
+            "params": {k: v for k, v in vars(self.params).items()},
+            "publishes": [p.info() for p in self._publishers],
+            "subscribes": [s.info() for s in self._subscriptions],
+        }

@@ -1,0 +1,205 @@
+"""Publishers and subscriptions: sequence numbers, gap counting, delivery policies.
+
+Every node has one PUB socket connected to the hub's XSUB and one SUB socket connected to its
+XPUB; these classes keep the per-topic bookkeeping. Delivery policies are applied in the node's
+loop after draining the socket (ZMQ_CONFLATE would break multipart messages):
+
+- ``latest``: only the newest message is delivered; older ones still queued are dropped
+  (counted, and never decoded);
+- ``queue N``: up to N are kept, the oldest dropped (counted);
+- ``all``: every message is delivered.
+
+Gaps in a publisher's sequence numbers are counted per subscription before any policy drop, so
+they measure loss on the wire, not the policy.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import re
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Generic, TypeVar
+
+import zmq
+
+from liquidlab.messages import codec
+from liquidlab.messages.base import Message
+from liquidlab.messages.fields import DecodeError
+
+from .errors import TopicNameError
+
+M = TypeVar("M", bound=Message)
+_TOPIC = re.compile(r"/[A-Za-z0-9_/]*")
+_POLICY = re.compile(r"latest|all|queue (\d+)")
+
+
+def check_topic(name: str, pattern: bool = False) -> str:
+    """A topic name starts with '/', has letters, digits, '_' and '/' (and a final '*' if a pattern)."""
+    body = name[:-1] if pattern and name.endswith("*") else name
+    if not body.startswith("/"):
+        raise TopicNameError(name, 0, "(must start with '/')")
+    match = _TOPIC.match(body)
+    end = match.end() if match else 0
+    if end != len(body):
+        raise TopicNameError(name, end, "(only letters, digits, '_' and '/')")
+    if "//" in body:
+        raise TopicNameError(name, body.index("//") + 1, "(empty level)")
+    return name
+
+
+def check_policy(policy: str) -> str:
+    if not _POLICY.fullmatch(policy) or policy == "queue 0":
+        raise ValueError(f"bad delivery policy {policy!r}: use latest, all or 'queue N' (N >= 1)")
+    return policy
+
+
+class Publisher(Generic[M]):
+    """Publishes one topic: stamps the header, numbers messages, encodes, sends.
+
+    Arrays in a published message are sent without copying: do not modify them afterwards.
+    """
+
+    def __init__(self, node, topic: str, msg_type: type[M], latched: bool, heavy: bool):
+        self.node, self.topic, self.type = node, check_topic(topic), msg_type
+        self.latched, self.heavy = latched, heavy
+        self.publisher_id = node.publisher_id
+        self.seq = 0
+        self.count = 0
+        self.bytes = 0
+        self.last_frames: list | None = None
+
+    def publish(self, msg: M) -> None:
+        if not isinstance(msg, self.type):
+            raise TypeError(f"{self.topic} carries {self.type.TYPE}, not {type(msg).__name__}")
+        self.seq += 1
+        msg.header.seq = self.seq
+        if not msg.header.stamp:
+            msg.header.stamp = self.node.now()
+        frames = codec.encode(self.topic, msg, self.publisher_id, self.seq, time.time_ns(),
+                              codec.FLAG_LATCHED if self.latched else 0)
+        self.node._send(frames)
+        self.count += 1
+        self.bytes += sum(memoryview(f).nbytes for f in frames)
+        if self.latched:
+            self.last_frames = frames
+            self.node._latch(frames)
+
+    def has_subscribers(self) -> bool:
+        """Whether anyone in the graph subscribes to this topic (from the hub's registry)."""
+        return self.node._has_subscribers(self.topic)
+
+    def wants(self) -> bool:
+        """Whether publishing is worth its cost now: always for light topics, heavy only when subscribed."""
+        return not self.heavy or self.has_subscribers()
+
+    def info(self) -> dict:
+        return {"topic": self.topic, "type": self.type.TYPE, "latched": self.latched,
+                "count": self.count, "bytes": self.bytes, "seq": self.seq}
+
+
+@dataclass
+class Counters:
+    """What a subscription saw: delivered, lost on the wire (gaps), rejected, dropped by policy."""
+
+    received: int = 0
+    delivered: int = 0
+    gaps: int = 0
+    duplicates: int = 0
+    rejected: int = 0
+    dropped: int = 0
+    callback_errors: int = 0
+    last_reason: str = ""
+
+
+class Subscription(Generic[M]):
+    """A topic (or a prefix pattern ending in '*') with a callback and a delivery policy."""
+
+    def __init__(self, node, topic: str, msg_type: type[M] | None, callback: Callable[[M], None],
+                 policy: str, raw: bool = False):
+        self.node, self.topic, self.type = node, check_topic(topic, pattern=True), msg_type
+        self.callback, self.policy, self.raw = callback, check_policy(policy), raw
+        self.pattern = topic.endswith("*")
+        self.prefix = (topic[:-1] if self.pattern else topic).encode() + (b"" if self.pattern else codec.TOPIC_END)
+        maxlen = 1 if policy == "latest" else (int(policy.split()[1]) if policy.startswith("queue") else None)
+        self.pending: collections.deque = collections.deque(maxlen=maxlen)
+        self.last_seq: dict[str, int] = {}
+        self.counters = Counters()
+        self._log = logging.getLogger(node.name)
+        self._last_warning = 0.0
+
+    def matches(self, topic_frame: bytes) -> bool:
+        return topic_frame.startswith(self.prefix)
+
+    def offer(self, envelope: codec.Envelope, frames: list) -> None:
+        """A message arrived: count gaps and duplicates, then queue it under the policy."""
+        c = self.counters
+        last = self.last_seq.get(envelope.publisher)
+        if last is not None and envelope.seq <= last:
+            c.duplicates += 1  # a latched value we already had, re-sent by the hub
+            return
+        if last is not None and envelope.seq > last + 1:
+            c.gaps += envelope.seq - last - 1
+        self.last_seq[envelope.publisher] = envelope.seq
+        c.received += 1
+        if self.pending.maxlen is not None and len(self.pending) == self.pending.maxlen:
+            c.dropped += 1
+        self.pending.append((envelope, frames))
+
+    def reject(self, reason: str) -> None:
+        self.counters.rejected += 1
+        self.counters.last_reason = reason
+        now = time.monotonic()
+        if now - self._last_warning > 1.0:  # rate-limited: garbage must not flood the log
+            self._last_warning = now
+            self._log.warning("rejected a message on %s: %s (%d rejected so far)",
+                              self.topic, reason, self.counters.rejected)
+
+    def deliver(self) -> int:
+        """Decode and hand pending messages to the callback; returns how many were delivered."""
+        done = 0
+        while self.pending:
+            envelope, frames = self.pending.popleft()
+            if self.raw:
+                item = (envelope, frames)
+            else:
+                try:
+                    item = codec.decode_payload(envelope, frames, self.type)
+                except DecodeError as exc:
+                    self.reject(f"{envelope.topic}: {exc}")
+                    continue
+            self.counters.delivered += 1
+            done += 1
+            try:
+                self.callback(item)
+            except Exception:  # a bug in one callback must not kill the node; it is counted and logged
+                self.counters.callback_errors += 1
+                self._log.exception("callback for %s failed", self.topic)
+        return done
+
+    def info(self) -> dict:
+        return {"topic": self.topic, "type": self.type.TYPE if self.type else "*", "policy": self.policy,
+                "publishers": len(self.last_seq), **self.counters.__dict__}
+
+
+@dataclass(order=True)
+class Timer:
+    """Calls `callback()` every `period` seconds (monotonic); a late tick is not repeated."""
+
+    due: float
+    period: float = field(compare=False)
+    callback: Callable[[], None] = field(compare=False)
+    cancelled: bool = field(default=False, compare=False)
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+
+def socket_options(sock: zmq.Socket) -> None:
+    """Options every graph socket gets: no linger on close, generous queues, fast reconnect."""
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.setsockopt(zmq.SNDHWM, 10000)
+    sock.setsockopt(zmq.RCVHWM, 10000)
+    sock.setsockopt(zmq.RECONNECT_IVL, 50)
+    sock.setsockopt(zmq.RECONNECT_IVL_MAX, 500)

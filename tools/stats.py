@@ -1,0 +1,83 @@
+"""Windowed rate and bandwidth of a topic as its publishers saw them (pure; no sockets).
+
+The estimate uses each message's envelope: the publisher's sequence number and its publish time
+(t_pub, ns). Rate = (messages the publisher sent in the window) / (publisher time the window
+spans), so it describes the publisher, not this tool: a message this tool lost still counts as
+sent (its sequence number is skipped) and shows up as a gap.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class _Sample:
+    seq: int
+    t_pub: int
+    nbytes: int
+
+
+class TopicStats:
+    """Per-publisher samples over a sliding window of publisher time."""
+
+    def __init__(self, window_s: float = 10.0):
+        self.window_ns = int(window_s * 1e9)
+        self.samples: dict[str, collections.deque[_Sample]] = {}
+        self.gaps = 0
+        self.received = 0
+        self._last_seq: dict[str, int] = {}
+
+    def add(self, publisher: str, seq: int, t_pub: int, nbytes: int) -> None:
+        last = self._last_seq.get(publisher)
+        if last is not None and seq <= last:
+            return  # duplicate (a latched re-send)
+        if last is not None and seq > last + 1:
+            self.gaps += seq - last - 1
+        self._last_seq[publisher] = seq
+        self.received += 1
+        window = self.samples.setdefault(publisher, collections.deque())
+        window.append(_Sample(seq, t_pub, nbytes))
+        while window and t_pub - window[0].t_pub > self.window_ns:
+            window.popleft()
+
+    def rate(self) -> float:
+        """Messages per second summed over publishers (0 until two samples)."""
+        total = 0.0
+        for window in self.samples.values():
+            if len(window) >= 2 and window[-1].t_pub > window[0].t_pub:
+                total += (window[-1].seq - window[0].seq) * 1e9 / (window[-1].t_pub - window[0].t_pub)
+        return total
+
+    def intervals_ms(self) -> np.ndarray:
+        """Publish intervals between consecutive received messages of one publisher (ms)."""
+        parts = []
+        for window in self.samples.values():
+            t = np.array([s.t_pub for s in window], dtype=np.float64)
+            seq = np.array([s.seq for s in window])
+            if len(t) >= 2:
+                parts.append(np.diff(t)[np.diff(seq) == 1] / 1e6)
+        return np.concatenate(parts) if parts else np.empty(0)
+
+    def bandwidth(self) -> float:
+        """Bytes per second: the mean message size times the publisher rate."""
+        sizes = [s.nbytes for w in self.samples.values() for s in w]
+        return float(np.mean(sizes)) * self.rate() if sizes else 0.0
+
+    def sizes(self) -> np.ndarray:
+        return np.array([s.nbytes for w in self.samples.values() for s in w], dtype=np.float64)
+
+    def summary(self) -> dict:
+        iv = self.intervals_ms()
+        sizes = self.sizes()
+        return {
+            "rate_hz": self.rate(), "bandwidth_Bps": self.bandwidth(), "received": self.received,
+            "gaps": self.gaps, "publishers": len(self.samples),
+            "interval_ms": {k: float(f(iv)) if len(iv) else None
+                            for k, f in (("min", np.min), ("max", np.max), ("mean", np.mean), ("std", np.std))},
+            "size_B": {k: float(f(sizes)) if len(sizes) else None
+                       for k, f in (("min", np.min), ("max", np.max), ("mean", np.mean))},
+        }

@@ -1,0 +1,41 @@
+"""The loop `topic hz` and `topic bw` share: subscribe raw, count envelopes, report each second."""
+
+from __future__ import annotations
+
+import time
+
+from ..common import cli_node, out, to_json, wait_for_hub
+from ..stats import TopicStats
+
+
+def _report(args, stats: TopicStats, line) -> None:
+    if stats.received:
+        out(to_json({"topic": args.topic, **stats.summary()}) if args.json else line(stats.summary()))
+
+
+def watch(verb: str, args, line) -> int:
+    """Subscribe to args.topic without decoding; print a report every second until the duration."""
+    node = cli_node(verb)
+    stats = TopicStats(args.window)
+
+    def seen(item):
+        envelope, frames = item
+        stats.add(envelope.publisher, envelope.seq, envelope.t_pub, sum(len(f) for f in frames))
+
+    node.subscribe(args.topic, seen, policy="all", raw=True)
+    try:
+        wait_for_hub(node)
+        end = None if args.duration is None else time.monotonic() + args.duration
+        next_report = time.monotonic() + 1.0
+        while end is None or time.monotonic() < end:
+            node.spin_once(min(0.1, max(0.0, next_report - time.monotonic())))
+            if time.monotonic() >= next_report and (end is None or end - time.monotonic() > 0.5):
+                next_report += 1.0
+                _report(args, stats, line)
+        if not stats.received:
+            out(f"no message on {args.topic}")
+            return 1
+        _report(args, stats, line)  # the final figure, over the whole window
+        return 0
+    finally:
+        node.close()

@@ -1,0 +1,39 @@
+"""`liquidlab node info NAME`: a node's pid, uptime, parameters, publications and subscriptions."""
+
+import time
+
+from liquidlab.nodes.runtime import client
+
+from ..common import err, out, to_json
+
+NAME = "node info"
+HELP = "show a node's parameters, publishers and subscriptions with their counters"
+
+
+def add_arguments(parser):
+    parser.add_argument("name", help="node name (see `node list`)")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+
+
+def main(args) -> int:
+    matches = [n for n in client.query("nodes") if n["name"] == args.name]
+    if not matches:
+        err(f"node info: no node named {args.name!r} in the graph")
+        return 2
+    for n in matches:
+        n = {k: v for k, v in n.items() if k != "last_seen"}
+        if args.json:
+            out(to_json(n))
+            continue
+        out(f"{n['name']} ({n['kind']}) pid {n['pid']} on {n['host']}, up {time.time() - n['started']:.1f} s, "
+            f"last heartbeat {n['age']:.2f} s ago")
+        out("  parameters: " + ", ".join(f"{k}={v}" for k, v in sorted(n["params"].items())))
+        out("  publishes:")
+        for p in n["publishes"]:
+            out(f"    {p['topic']} [{p['type']}] {p['count']} messages, {p['bytes']} B"
+                + (" (latched)" if p["latched"] else ""))
+        out("  subscribes:")
+        for s in n["subscribes"]:
+            out(f"    {s['topic']} [{s['type']}] policy {s['policy']}: {s['delivered']} delivered, "
+                f"{s['gaps']} lost, {s['rejected']} rejected, {s['dropped']} dropped by policy")
+    return 0

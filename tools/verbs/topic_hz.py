@@ -1,0 +1,24 @@
+"""`liquidlab topic hz TOPIC`: the publisher's rate, from sequence numbers and publish times."""
+
+from ._watch import watch
+
+NAME = "topic hz"
+HELP = "publish rate of a topic (from the publisher's sequence numbers and stamps; shows gaps)"
+
+
+def add_arguments(parser):
+    parser.add_argument("topic", help="topic name (a trailing '*' matches a prefix)")
+    parser.add_argument("--window", type=float, default=10.0, help="window in seconds of publisher time")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
+    parser.add_argument("--json", action="store_true", help="print one JSON summary per report")
+
+
+def _line(s: dict) -> str:
+    iv = s["interval_ms"]
+    detail = (f" min {iv['min']:.3f} ms max {iv['max']:.3f} ms std {iv['std']:.3f} ms" if iv["min"] is not None else "")
+    return (f"average rate: {s['rate_hz']:.3f} Hz ({s['publishers']} publisher(s), {s['received']} received, "
+            f"{s['gaps']} lost){detail}")
+
+
+def main(args) -> int:
+    return watch("hz", args, _line)
