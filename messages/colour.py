@@ -7,7 +7,7 @@ from typing import Annotated
 
 import numpy as np
 
-from .base import Array, DecodeError, Float, Message, NonNegative, Rgba, Struct, Vec3, Vec4, register
+from .base import Array, Float, Message, NonNegative, Rgba, Struct, Vec, Vec3, Vec4, register
 from .liquid import _grid_check
 
 
@@ -32,16 +32,12 @@ class SideColour(Message):
     """The DCS side buffer: rgba (n, n, 4) float32; u along the WS axis from `origin`, v down from `top_y`."""
 
     TYPE = "SideColour"
-    axis: Vec3
+    axis: Annotated[np.ndarray, Vec(3, unit=True)]
     origin: float
     width: Annotated[float, Float(lo=0.0)]
     top_y: float
     spacing: Annotated[float, Float(lo=1e-6)]
     rgba: Annotated[np.ndarray, Array((None, None, 4), "float32", lo=0.0, hi=1.0)]
-
-    def check(self):
-        if abs(float(np.linalg.norm(self.axis)) - 1.0) > 1e-3:
-            raise DecodeError("axis", "WS axis must be a unit vector")
 
 
 @dataclass(kw_only=True)

@@ -171,7 +171,8 @@ class Vec(Spec):
         if (self.lo is not None and arr.min() < self.lo) or (self.hi is not None and arr.max() > self.hi):
             _fail(path, f"component outside [{self.lo}, {self.hi}]")
         if self.unit:
-            norm = float(np.linalg.norm(arr))
+            with np.errstate(over="ignore"):
+                norm = float(np.linalg.norm(arr))
             if abs(norm - 1.0) > self.unit_tol:
                 _fail(path, f"not a unit quaternion (norm {norm:.6g})")
             arr /= norm

@@ -1,0 +1,100 @@
+"""Shared fixtures: a private graph per test, node processes that are always cleaned up."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import pytest
+
+
+def pytest_addoption(parser):
+    parser.addoption("--slow", action="store_true", help="also run tests marked slow (stress, long runs)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--slow"):
+        return
+    skip = pytest.mark.skip(reason="slow: run with --slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+@pytest.fixture
+def graph(monkeypatch):
+    """A graph name of this test's own (LIQUIDLAB_GRAPH is set for the test and its children)."""
+    name = f"t{uuid.uuid4().hex[:10]}"
+    monkeypatch.setenv("LIQUIDLAB_GRAPH", name)
+    yield name
+
+
+class Processes:
+    """Starts `liquidlab` subprocesses in the test's graph and kills them all at teardown."""
+
+    def __init__(self, graph_name: str):
+        self.graph = graph_name
+        self.procs: list[subprocess.Popen] = []
+        self.extra_graphs: list[str] = []  # other graphs whose auto-started hubs must die too
+
+    def start(self, *args: str, env: dict | None = None, **kw) -> subprocess.Popen:
+        environment = {**os.environ, "LIQUIDLAB_GRAPH": self.graph, "PYTHONUNBUFFERED": "1", **(env or {})}
+        proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", *args], env=environment,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True, **kw)
+        self.procs.append(proc)
+        return proc
+
+    def cli(self, *args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
+        environment = dict(os.environ, LIQUIDLAB_GRAPH=self.graph, PYTHONUNBUFFERED="1")
+        return subprocess.run([sys.executable, "-m", "liquidlab.tools.cli", *args], env=environment,
+                              capture_output=True, text=True, timeout=timeout)
+
+    def kill_all(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+        for proc in self.procs:
+            proc.wait(5)
+        for name in (self.graph, *self.extra_graphs):
+            _kill_graph_hub(name)
+
+
+def _kill_graph_hub(graph_name: str) -> None:
+    """An auto-started hub is detached from the test: stop it through its lock file's pid."""
+    from liquidlab.nodes.runtime import graph as g
+
+    lock = g.endpoints(graph_name).lock
+    if g.hub_running(graph_name) and lock.exists():
+        try:
+            os.kill(int(lock.read_text().split()[0]), signal.SIGKILL)
+        except (ValueError, ProcessLookupError, IndexError):
+            pass
+
+
+@pytest.fixture
+def procs(graph):
+    p = Processes(graph)
+    yield p
+    p.kill_all()
+
+
+@pytest.fixture
+def wait():
+    """`wait(predicate, timeout)`: poll until truthy (returns the value) or fail the test."""
+    return wait_until
+
+
+def wait_until(predicate, timeout: float = 10.0, interval: float = 0.05):
+    """Poll `predicate()` until it is truthy; return its value, or fail the test on timeout."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    pytest.fail(f"condition not met within {timeout} s: {getattr(predicate, '__name__', predicate)}")

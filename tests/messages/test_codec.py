@@ -1,0 +1,144 @@
+"""The wire codec: every type round-trips, bad input is rejected with a reason, garbage never crashes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from liquidlab.messages import REGISTRY, codec, lookup, topics
+from liquidlab.messages.base import Message
+from liquidlab.messages.fields import DecodeError
+from liquidlab.messages.input import Pose
+from liquidlab.messages.liquid import Particles
+
+
+def frames_of(msg: Message, topic: str = "/t") -> list[bytes]:
+    """What a subscriber receives: every frame as bytes (as recv_multipart gives them)."""
+    return [bytes(memoryview(f)) for f in codec.encode(topic, msg, "pub:1:x", 7, 123)]
+
+
+def pose(**over):
+    fields = dict(target="cup", position=np.array([0.1, 0.2, 0.3]), orientation=np.array([1.0, 0, 0, 0]))
+    return Pose(**(fields | over))
+
+
+@pytest.mark.parametrize("type_name", sorted(REGISTRY))
+def test_every_type_round_trips_its_example(type_name):
+    cls = lookup(type_name)
+    msg = cls.from_plain(cls.example())
+    envelope, back = codec.decode(frames_of(msg))
+    assert envelope.type == type_name and envelope.seq == 7 and envelope.t_pub == 123
+    assert back.to_plain() == msg.to_plain()
+
+
+def test_arrays_keep_dtype_and_shape_and_travel_as_frames():
+    positions = np.arange(30, dtype=np.float32).reshape(10, 3)
+    colours = np.linspace(0, 1, 40, dtype=np.float32).reshape(10, 4)
+    frames = frames_of(Particles(positions=positions, colours=colours))
+    assert len(frames) == 5  # topic, envelope, payload, one frame per array
+    assert frames[3] == positions.tobytes()
+    _, back = codec.decode(frames)
+    assert back.positions.dtype == np.float32 and back.positions.shape == (10, 3)
+    np.testing.assert_array_equal(back.colours, colours)
+
+
+def test_a_plain_msgpack_reader_gets_the_message_back():
+    """messages/README.md: any program with msgpack and numpy can decode a message."""
+    import msgpack
+
+    frames = frames_of(pose())
+    assert frames[0] == b"/t\x00"
+    assert msgpack.unpackb(frames[1]) == ["Pose", 1, "pub:1:x", 7, 123, 0]
+    payload = msgpack.unpackb(frames[2])
+    assert payload["target"] == "cup" and payload["position"] == [0.1, 0.2, 0.3]
+
+
+@pytest.mark.parametrize("mutate, field, reason", [
+    (lambda p: p.pop("target"), "target", "missing field"),
+    (lambda p: p.update(target=3), "target", "expected a string"),
+    (lambda p: p.update(position=[1.0, 2.0]), "position", "list of 3"),
+    (lambda p: p.update(position=[1.0, float("nan"), 2.0]), "position", "not finite"),
+    (lambda p: p.update(orientation=[1.0, 1.0, 0.0, 0.0]), "orientation", "not a unit quaternion"),
+    (lambda p: p.update(position=[1.0, True, 2.0]), "position", "list of 3"),
+])
+def test_bad_fields_are_rejected_with_the_field_and_reason(mutate, field, reason):
+    import msgpack
+
+    frames = frames_of(pose())
+    payload = msgpack.unpackb(frames[2])
+    mutate(payload)
+    frames[2] = msgpack.packb(payload)
+    with pytest.raises(DecodeError) as info:
+        codec.decode(frames)
+    assert info.value.path == field and reason in info.value.reason
+
+
+def test_wrong_type_on_a_subscription_is_rejected():
+    with pytest.raises(DecodeError, match="Pose on a Particles subscription"):
+        codec.decode(frames_of(pose()), Particles)
+
+
+@pytest.mark.parametrize("dtype, shape, reason", [
+    ("<f8", [10, 3], "dtype float64 where float32"),
+    ("<f4", [10, 2], "shape (10, 2) where (N, 3)"),
+    ("<f4", [11, 3], "frame holds"),
+])
+def test_wrong_array_dtype_or_shape_is_rejected(dtype, shape, reason):
+    import msgpack
+
+    frames = frames_of(Particles(positions=np.zeros((10, 3), np.float32), colours=np.zeros((10, 4), np.float32)))
+    payload = msgpack.unpackb(frames[2])
+    payload["positions"].update(dtype=dtype, shape=shape)
+    frames[2] = msgpack.packb(payload)
+    with pytest.raises(DecodeError, match=reason.replace("(", r"\(").replace(")", r"\)")):
+        codec.decode(frames)
+
+
+def test_mismatched_particle_arrays_are_rejected():
+    msg = Particles(positions=np.zeros((3, 3), np.float32), colours=np.zeros((2, 4), np.float32))
+    with pytest.raises(DecodeError, match="2 colours for 3 positions"):
+        codec.decode(frames_of(msg))
+
+
+def test_non_finite_array_values_are_rejected():
+    positions = np.zeros((4, 3), np.float32)
+    positions[2, 1] = np.inf
+    with pytest.raises(DecodeError, match="positions: not finite"):
+        codec.decode(frames_of(Particles(positions=positions, colours=np.zeros((4, 4), np.float32))))
+
+
+def test_random_bytes_only_ever_raise_decode_error():
+    rng = np.random.default_rng(1)
+    good = frames_of(pose())
+    for i in range(3000):
+        frames = [bytes(f) for f in good]
+        k = int(rng.integers(0, 3))
+        if i % 3 == 0:
+            frames[k] = rng.bytes(int(rng.integers(0, 40)))
+        elif i % 3 == 1:  # truncate a frame
+            frames[k] = frames[k][: int(rng.integers(0, len(frames[k]) + 1))]
+        else:  # flip bytes
+            b = bytearray(frames[k])
+            for _ in range(3):
+                if b:
+                    b[int(rng.integers(0, len(b)))] = int(rng.integers(0, 256))
+            frames[k] = bytes(b)
+        try:
+            codec.decode(frames[: int(rng.integers(0, 4))] if i % 7 == 0 else frames)
+        except DecodeError:
+            pass
+
+
+def test_json_schema_describes_every_field():
+    for cls in REGISTRY.values():
+        schema = cls.json_schema()
+        assert schema["title"] == cls.TYPE
+        assert set(schema["properties"]) == set(cls.specs())
+        assert "header" in schema["properties"]
+
+
+def test_declared_topics_resolve_families():
+    assert topics.known("/liquid/ripples/tank").name == "/liquid/ripples/tank"
+    assert topics.known("/liquid/ripples/tank").type.TYPE == "HeightField"
+    assert topics.known("/colour/summary").type.TYPE == "ColourSummary"
+    assert topics.known("/nope") is None

@@ -1,0 +1,218 @@
+"""The graph with real processes and real ZeroMQ sockets: hub, heartbeats, latching, faults."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import msgpack
+import numpy as np
+import pytest
+import zmq
+
+from liquidlab.messages import Pose, Scene, codec, topics
+from liquidlab.nodes.runtime import graph as g
+from liquidlab.nodes.runtime.node import Node
+
+pytestmark = pytest.mark.timeout(60)
+
+
+class Probe(Node):
+    """An in-test node: records what it receives."""
+
+    kind = "probe"
+
+    def __init__(self, topic=topics.POSE, policy="all", **kw):
+        super().__init__(**kw)
+        self.got = []
+        self.sub = self.subscribe(topic, self.got.append, policy=policy)
+
+    def spin_until(self, predicate, timeout=10.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.spin_once(0.05)
+            if predicate():
+                return True
+        return False
+
+
+def pose(seq_hint=0.0):
+    return Pose(target="cup", position=np.array([seq_hint, 0.0, 0.0]), orientation=np.array([1.0, 0, 0, 0]))
+
+
+def hub_pid(graph_name):
+    return int(g.endpoints(graph_name).lock.read_text().split()[0])
+
+
+def test_a_node_process_starts_a_hub_and_its_messages_arrive(procs, graph, wait):
+    procs.start("run", "talker", "--param", "rate=50")
+    probe = Probe()
+    try:
+        assert probe.spin_until(lambda: len(probe.got) >= 5)
+        assert g.hub_running(graph)
+        assert all(m.target == "cup" for m in probe.got)
+        seqs = [m.header.seq for m in probe.got]
+        assert seqs == sorted(seqs) and probe.sub.counters.gaps == 0
+        listed = procs.cli("node", "list", "--json")
+        assert listed.returncode == 0
+        assert "talker" in [n["name"] for n in json.loads(listed.stdout)]
+    finally:
+        probe.close()
+
+
+def test_policies_latest_queue_and_all(procs, graph):
+    procs.start("run", "hub")
+    sender = Node(name="sender")
+    receivers = {p: Probe(policy=p, name=f"r{i}") for i, p in enumerate(("latest", "queue 5", "all"))}
+    try:
+        pub = sender.publisher(topics.POSE)
+        for r in receivers.values():
+            assert r.spin_until(lambda r=r: r._hub_id is not None)
+        sender.spin_once(0.3)
+        time.sleep(0.3)  # subscriptions reach the sender's PUB through the hub
+        for i in range(50):
+            pub.publish(pose(float(i)))
+        time.sleep(0.5)  # all 50 are queued in each receiver's socket before it looks
+        for r in receivers.values():
+            r.spin_once(0.5)
+            r.spin_once(0.05)
+        latest, queue, every = (receivers[p] for p in ("latest", "queue 5", "all"))
+        assert [m.header.seq for m in latest.got] == [50]
+        assert [m.header.seq for m in queue.got] == [46, 47, 48, 49, 50]
+        assert [m.header.seq for m in every.got] == list(range(1, 51))
+        assert latest.sub.counters.dropped == 49 and queue.sub.counters.dropped == 45
+        assert all(r.sub.counters.gaps == 0 for r in receivers.values())
+    finally:
+        sender.close()
+        for r in receivers.values():
+            r.close()
+
+
+def raw_publisher(graph_name):
+    sock = zmq.Context.instance().socket(zmq.PUB)
+    sock.connect(g.endpoints(graph_name).publish)
+    return sock
+
+
+def test_garbage_and_gaps_are_counted_and_reach_no_callback(procs, graph):
+    procs.start("run", "hub")
+    probe = Probe()
+    raw = raw_publisher(graph)
+    try:
+        assert probe.spin_until(lambda: probe._hub_id is not None)
+        time.sleep(0.3)
+        good = [codec.encode("/input/pose", pose(float(s)), "raw:1:x", s, time.time_ns()) for s in (1, 2, 5)]
+        rng = np.random.default_rng(0)
+        garbage = [
+            [b"/input/pose\x00", rng.bytes(30), rng.bytes(50)],                 # random bytes
+            [b"/input/pose\x00"],                                               # truncated
+            [b"/input/pose\x00", msgpack.packb(["Pose", 1, "raw:2:y", 1, 0, 0]), msgpack.packb({"target": 1})],
+            [b"/input/pose\x00", msgpack.packb(["Pose", 1, "raw:1:x", 3, 0, 0]),
+             msgpack.packb({"target": "cup", "position": [0, 0, float("nan")], "orientation": [1, 0, 0, 0]})],
+        ]
+        for frames in (good[0], *garbage[:3], good[1], garbage[3], good[2]):
+            raw.send_multipart([bytes(memoryview(f)) for f in frames])
+        probe.spin_until(lambda: len(probe.got) == 3)
+        probe.spin_once(0.3)
+        c = probe.sub.counters
+        assert [m.position[0] for m in probe.got] == [1, 2, 5], c
+        assert c.rejected == 4 and c.gaps == 1  # seq 3 came (rejected: NaN), seq 4 never did
+        probe.spin(0.7)  # one heartbeat carries the counters to the registry
+        info = procs.cli("topic", "info", "/input/pose", "-v")
+    finally:
+        raw.close(0)
+    # the node keeps running and `topic info -v` shows the counters
+    assert "rejected 4" in info.stdout, info.stdout + info.stderr
+    probe.close()
+
+
+def test_latched_value_reaches_late_subscribers_and_survives_a_hub_restart(procs, graph, wait):
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    publisher = Node(name="scene_pub")
+    try:
+        pub = publisher.publisher(topics.SCENE)
+        pub.publish(Scene(world={"rate_hz": 120.0}, colour={}, containers=[]))
+
+        def echo_scene():
+            proc = procs.start("topic", "echo", "/scene", "--once", "--json", "--field", "world")
+            while proc.poll() is None:
+                publisher.spin_once(0.05)
+            return proc.stdout.read()
+
+        assert json.loads(echo_scene().splitlines()[0]) == {"rate_hz": 120.0}
+        old = hub_pid(graph)
+        os.kill(old, signal.SIGKILL)
+        # the publishing node notices the hub is gone, starts a new one and re-sends its latched value
+        end = time.monotonic() + 15
+        while time.monotonic() < end and not (g.hub_running(graph) and hub_pid(graph) != old):
+            publisher.spin_once(0.05)
+        assert g.hub_running(graph) and hub_pid(graph) != old
+        end = time.monotonic() + 3
+        while time.monotonic() < end:
+            publisher.spin_once(0.05)
+        assert json.loads(echo_scene().splitlines()[0]) == {"rate_hz": 120.0}
+    finally:
+        publisher.close()
+
+
+def test_nodes_reconnect_after_the_hub_is_killed(procs, graph):
+    procs.start("run", "talker", "--param", "rate=50")
+    probe = Probe()
+    try:
+        assert probe.spin_until(lambda: len(probe.got) >= 3)
+        old = hub_pid(graph)
+        os.kill(old, signal.SIGKILL)
+        before = len(probe.got)
+        assert probe.spin_until(lambda: g.hub_running(graph) and hub_pid(graph) != old, timeout=15)
+        assert probe.spin_until(lambda: len(probe.got) >= before + 5, timeout=10)
+        assert procs.procs[0].poll() is None  # the talker never stopped
+    finally:
+        probe.close()
+
+
+def test_two_graphs_side_by_side_do_not_see_each_other(procs, graph, monkeypatch):
+    other = f"{graph}b"
+    procs.extra_graphs.append(other)
+    procs.start("run", "talker", "--param", "target=mine")
+    procs.start("run", "talker", "--param", "target=theirs", env={"LIQUIDLAB_GRAPH": other})
+    probe = Probe()
+    try:
+        assert probe.spin_until(lambda: len(probe.got) >= 10)
+        assert {m.target for m in probe.got} == {"mine"}
+    finally:
+        probe.close()
+
+
+def _listening_inet_sockets(pids):
+    inodes = {}
+    for pid in pids:
+        for fd in os.listdir(f"/proc/{pid}/fd"):
+            try:
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if target.startswith("socket:["):
+                inodes[target[8:-1]] = pid
+    found = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as f:
+            for line in f.readlines()[1:]:
+                parts = line.split()
+                local, state, inode = parts[1], parts[3], parts[9]
+                if state == "0A" and inode in inodes:
+                    found.append(local)
+    return found
+
+
+def test_nothing_listens_on_the_network(procs, graph, wait):
+    procs.start("run", "talker")
+    procs.start("run", "listener")
+    wait(lambda: g.hub_running(graph))
+    time.sleep(1.0)
+    pids = [p.pid for p in procs.procs] + [hub_pid(graph)]
+    assert _listening_inet_sockets(pids) == []
+    mode = os.stat(g.endpoints(graph).directory.parent).st_mode & 0o777
+    assert mode == 0o700

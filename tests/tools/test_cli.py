@@ -1,0 +1,120 @@
+"""The `liquidlab` verbs against a running graph (real processes), and their exit statuses."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import msgpack
+import pytest
+import zmq
+
+from liquidlab.messages import REGISTRY
+from liquidlab.nodes.runtime import graph as g
+
+pytestmark = pytest.mark.timeout(90)
+
+
+def test_every_verb_has_help(procs):
+    from liquidlab.tools.cli import VERBS, _available
+
+    assert set(_available()) <= set(VERBS)
+    for verb in _available():
+        result = procs.cli(*verb.split(), "--help")
+        assert result.returncode == 0 and "usage:" in result.stdout, verb
+
+
+def test_msg_list_and_show(procs):
+    listed = procs.cli("msg", "list", "--json")
+    assert {m["type"] for m in json.loads(listed.stdout)} == set(REGISTRY)
+    schema = json.loads(procs.cli("msg", "show", "Pose", "--json").stdout)
+    assert schema["title"] == "Pose" and set(schema["required"]) == {"target", "position", "orientation"}
+    assert procs.cli("msg", "show", "Nope").returncode == 2
+
+
+def test_pub_then_echo_round_trip_with_json_and_field(procs, graph, wait):
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    echo = procs.start("topic", "echo", "/input/pose", "-n", "2", "--json")
+    time.sleep(1.0)
+    pub = procs.cli("topic", "pub", "/input/pose", "Pose",
+                    '{"target": "cup", "position": [1, 2, 3], "orientation": [1, 0, 0, 0]}', "--times", "2", "--rate", "20")
+    assert pub.returncode == 0, pub.stderr
+    out, _ = echo.communicate(timeout=10)
+    lines = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    assert len(lines) == 2 and lines[0]["position"] == [1.0, 2.0, 3.0] and lines[1]["header"]["seq"] == 2
+
+
+@pytest.mark.parametrize("args, text", [
+    (("topic", "pub", "/input/pose", "Pose", '{"target": "cup", "position": [1, 2], "orientation": [1, 0, 0, 0]}'),
+     "position: expected a list of 3 numbers"),
+    (("topic", "pub", "/input/pose", "Nope", "{}"), "unknown message type 'Nope'"),
+    (("topic", "pub", "/input/pose", "Pose", "{not json"), "Expecting property name"),
+    (("run", "talker", "--param", "rate=fast"), "parameter 'rate': 'fast' is not a float"),
+    (("run", "talker", "--param", "speed=1"), "parameter 'speed': unknown parameter"),
+    (("run", "nosuchnode"), "unknown node 'nosuchnode'"),
+    (("run", "talker", "--remap", "nocolon"), "expected FROM:=TO"),
+])
+def test_bad_input_exits_2_naming_the_problem_and_starts_nothing(procs, graph, args, text):
+    result = procs.cli(*args)
+    assert result.returncode == 2, result
+    assert text in result.stderr
+    assert not g.hub_running(graph)
+
+
+def test_topic_hz_matches_the_rate_seen_by_a_subscriber(procs, graph, wait):
+    procs.start("run", "talker", "--param", "rate=200")
+    wait(lambda: g.hub_running(graph))
+    listener = procs.start("topic", "echo", "/input/pose", "--json", "--field", "header.stamp")
+    hz = procs.cli("topic", "hz", "/input/pose", "--duration", "4", "--window", "3", "--json")
+    listener.kill()
+    stamps = [int(s) for s in listener.stdout.read().split() if s.isdigit()]
+    summary = json.loads(hz.stdout.splitlines()[-1])
+    # independent figure: message count over the span of header stamps seen by another subscriber
+    stamps = [s for s in stamps if s >= stamps[-1] - 3e9]
+    reference = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1e9)
+    assert summary["gaps"] == 0
+    assert abs(summary["rate_hz"] - reference) / reference < 0.02, (summary["rate_hz"], reference)
+
+
+def test_topic_hz_and_bw_count_without_decoding_payloads(procs, graph, wait):
+    """Valid envelopes with undecodable payloads still count: the tools read frames 0-1 only."""
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    hz = procs.start("topic", "hz", "/x/raw", "--duration", "3", "--json")
+    bw = procs.start("topic", "bw", "/x/raw", "--duration", "3", "--json")
+    time.sleep(1.2)
+    sock = zmq.Context.instance().socket(zmq.PUB)
+    sock.connect(g.endpoints(graph).publish)
+    time.sleep(0.3)
+    t0 = time.time_ns()
+    for seq in range(1, 101):
+        if seq == 50:
+            continue  # one lost message: a gap
+        envelope = msgpack.packb(["Pose", 1, "raw:1:z", seq, t0 + seq * 10_000_000, 0])  # 100 Hz in publisher time
+        sock.send_multipart([b"/x/raw\x00", envelope, b"\xc1not msgpack", b"x" * 1000])
+        time.sleep(0.002)
+    sock.close(0)
+    hz_out, _ = hz.communicate(timeout=10)
+    bw_out, _ = bw.communicate(timeout=10)
+    hz_summary = json.loads(hz_out.splitlines()[-1])
+    bw_summary = json.loads(bw_out.splitlines()[-1])
+    assert hz_summary["received"] == 99 and hz_summary["gaps"] == 1
+    assert hz_summary["rate_hz"] == pytest.approx(100.0, rel=1e-6)
+    frame_bytes = 7 + len(msgpack.packb(["Pose", 1, "raw:1:z", 10, t0, 0])) + 12 + 1000
+    assert bw_summary["bandwidth_Bps"] == pytest.approx(100.0 * frame_bytes, rel=0.01)
+
+
+def test_node_info_and_topic_list(procs, graph, wait):
+    procs.start("run", "talker", "--param", "rate=20")
+    procs.start("run", "listener")
+    wait(lambda: g.hub_running(graph))
+    wait(lambda: "listener" in procs.cli("node", "list").stdout)
+    topics = json.loads(procs.cli("topic", "list", "--json").stdout)
+    pose = [t for t in topics if t["topic"] == "/input/pose"][0]
+    assert pose["type"] == "Pose" and pose["publishers"] == 1 and pose["subscribers"] == 1
+    info = json.loads(procs.cli("node", "info", "talker", "--json").stdout)
+    assert info["params"]["rate"] == 20.0 and info["publishes"][0]["topic"] == "/input/pose"
+    assert procs.cli("node", "info", "ghost").returncode == 2
+    typed = procs.cli("topic", "list", "-t").stdout
+    assert "/input/pose [Pose]" in typed

@@ -1,0 +1,176 @@
+"""Renderer frame rate for the lab scene in the seed's three configurations (table 4.1).
+
+Headless EGL at 640x480 and 1280x720. Every frame carries what a live frame carries: new
+particles (1500 in flight), new surface colours for the tank (80x80) and the cup (55x55), new
+DCS buffers (125x125 RGBA), then `render()` and `ctx.finish()`, so the time is the real cost.
+The configurations are interleaved within each run; ratios are against "wire" in the same run.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import platform
+import time
+
+import numpy as np
+
+from liquidlab import launch
+from liquidlab.launch.scene import load_scene
+from liquidlab.nodes.liquid import geometry
+from liquidlab.nodes.render import gl, mesh
+from liquidlab.nodes.render.camera import Camera
+from liquidlab.nodes.render.scene import CONFIGS, Scene
+from liquidlab.nodes.render.stats import FrameStats
+
+SCENE = pathlib.Path(launch.__file__).with_name("scenes") / "lab.toml"
+RESOLUTIONS = ((640, 480), (1280, 720))
+SEED_TABLE_4_1 = {"wire": 160, "glass": 135, "full": 65}  # fps with the mouse, seed 4.1
+PARTICLES = 1500
+GRID = {"tank": 80, "cup": 55}
+SIDE_N = 125
+
+
+def _level(cavity, volume: float) -> float:
+    """The world y at which `cavity` holds `volume` (bisection; the bench needs no speed)."""
+    lo, hi = cavity.vertices[:, 1].min(), cavity.vertices[:, 1].max()
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if geometry.volume_below(cavity, mid) < volume else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+class _Feed:
+    """Changing message data for every frame, prepared once so the bench times the renderer."""
+
+    def __init__(self, scene: Scene, spec, rng: np.random.Generator) -> None:
+        self.states, self.surfaces = [], {}
+        d = spec.colour.grid_spacing
+        for c, volume in zip(spec.containers, (5e-3, 3e-4)):
+            cavity = scene.containers[c.name].world()[0]
+            level = _level(cavity, volume)
+            self.states.append({"name": c.name, "base": list(c.base), "orientation": [1, 0, 0, 0],
+                                "volume": volume, "level_y": level})
+            n = GRID[c.name]
+            centre = cavity.vertices.mean(axis=0)
+            origin = np.array([centre[0] - (n - 1) * d / 2, level, centre[2] - (n - 1) * d / 2])
+            j, i = np.mgrid[0:n, 0:n]
+            xz = np.stack([origin[0] + i * d, origin[2] + j * d], -1)
+            mask = mesh.inside(mesh.half_planes(geometry.section(cavity, level)), xz)
+            frames = [np.clip(rng.random((n, n, 4), np.float32), 0, 1) for _ in range(4)]
+            sides = [rng.random((SIDE_N, SIDE_N, 4), np.float32) for _ in range(4)]
+            self.surfaces[c.name] = (origin, d, mask, frames, sides)
+        tap = np.array(spec.faucets[0].position)
+        self.drops = tap + rng.normal(0, 0.004, (PARTICLES, 3)) * [1, 0, 1]
+        self.speed = rng.uniform(0.0, 0.3, PARTICLES)
+        self.colours = np.tile(np.float32(spec.faucets[0].colour), (PARTICLES, 1))
+
+    def apply(self, scene: Scene, k: int) -> None:
+        scene.update_containers(self.states)
+        falling = self.drops.copy()
+        falling[:, 1] -= (self.speed + 0.01 * k) % 0.35  # a stream from the tap to the tank
+        scene.update_particles(falling.astype(np.float32), self.colours)
+        for name, (origin, d, mask, frames, sides) in self.surfaces.items():
+            scene.update_surface(name, frames[k % 4], mask, origin, d)
+            scene.update_side(name, mesh.ws_axis(scene.camera.eye, origin), 0.0, SIDE_N * d,
+                              origin[1], d, sides[k % 4])
+
+
+def _measure(scene: Scene, feed: _Feed, frames: int) -> dict:
+    stats = FrameStats(window=frames)
+    for k in range(frames):
+        start = time.perf_counter()
+        feed.apply(scene, k)
+        scene.render()
+        scene.ctx.finish()
+        stats.add(start, time.perf_counter())
+    return stats.summary() | {"frames": frames}
+
+
+def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
+    """Measure; write render.json and render.png into `out_dir`; return the results."""
+    runs, frames = (3, 40) if quick else (7, 150)
+    surface = gl.create("headless")
+    spec = load_scene(SCENE)
+    results = {"suite": "render", "quick": quick, "runs": runs, "frames_per_run": frames,
+               "renderer": surface.ctx.info["GL_RENDERER"], "machine": platform.processor() or platform.machine(),
+               "particles": PARTICLES, "grids": GRID, "side_buffer": SIDE_N, "seed_table_4_1_fps": SEED_TABLE_4_1,
+               "resolutions": {}}
+    camera = Camera(eye=(0.25, 0.42, 0.65), target=(0.03, 0.14, 0.0))
+    for width, height in RESOLUTIONS:
+        scenes = {name: Scene(surface.ctx, width, height, cfg, camera) for name, cfg in CONFIGS.items()}
+        feeds = {}
+        for name, scene in scenes.items():
+            scene.update_scene(spec)
+            feeds[name] = _Feed(scene, spec, np.random.default_rng(1))
+            _measure(scene, feeds[name], 5)  # warm-up: shader compile, first uploads
+        per_run = {name: [] for name in scenes}
+        for _ in range(runs):
+            for name, scene in scenes.items():
+                per_run[name].append(_measure(scene, feeds[name], frames))
+        results["resolutions"][f"{width}x{height}"] = _summarise(per_run)
+        for scene in scenes.values():
+            scene.release()
+    surface.close()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "render.json").write_text(json.dumps(results, indent=2))
+    _plot(results, out_dir / "render.png")
+    return results
+
+
+def _summarise(per_run: dict[str, list[dict]]) -> dict:
+    out = {}
+    for name, rows in per_run.items():
+        fps = np.array([r["fps"] for r in rows])
+        ratio = fps / np.array([r["fps"] for r in per_run["wire"]])
+        out[name] = {
+            "fps": float(np.median(fps)), "fps_min": float(fps.min()), "fps_max": float(fps.max()),
+            "frame_ms_p50": float(np.median([r["frame_ms_p50"] for r in rows])),
+            "frame_ms_p99": float(np.median([r["frame_ms_p99"] for r in rows])),
+            "frame_ms_p99_max": float(max(r["frame_ms_p99"] for r in rows)),
+            "ratio_vs_wire": float(np.median(ratio)),
+        }
+    return out
+
+
+def table(results: dict) -> str:
+    """The results as a Markdown table, one row per resolution and configuration."""
+    lines = ["| resolution | config | fps median (min–max) | ×wire (same run) | frame ms p50 | "
+             "frame ms p99 (worst run) | seed table 4.1 fps |", "|---|---|---|---|---|---|---|"]
+    for res, rows in results["resolutions"].items():
+        for name, r in rows.items():
+            lines.append(f"| {res} | {name} | {r['fps']:.0f} ({r['fps_min']:.0f}–{r['fps_max']:.0f}) | "
+                         f"×{r['ratio_vs_wire']:.2f} | {r['frame_ms_p50']:.2f} | {r['frame_ms_p99']:.2f} "
+                         f"({r['frame_ms_p99_max']:.2f}) | {results['seed_table_4_1_fps'][name]} |")
+    return "\n".join(lines)
+
+
+def _plot(results: dict, path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    names = list(SEED_TABLE_4_1)
+    width = 0.8 / (len(results["resolutions"]) + 1)
+    for k, (res, rows) in enumerate(results["resolutions"].items()):
+        fps = [rows[n]["fps"] for n in names]
+        err = [[rows[n]["fps"] - rows[n]["fps_min"] for n in names], [rows[n]["fps_max"] - rows[n]["fps"] for n in names]]
+        ax.bar(np.arange(3) + k * width, fps, width, yerr=err, capsize=3, label=f"llvmpipe {res}")
+    ax.bar(np.arange(3) + len(results["resolutions"]) * width, [SEED_TABLE_4_1[n] for n in names], width,
+           label="seed table 4.1 (2009)", color="0.6")
+    ax.axhline(60, color="k", lw=0.8, ls="--")
+    ax.set_xticks(np.arange(3) + width, names)
+    ax.set_ylabel("frames per second")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    import sys
+
+    quick = "--quick" in sys.argv
+    print(table(run(pathlib.Path("bench-out"), quick=quick)))
