@@ -236,11 +236,13 @@ class Array(Spec):
             _fail(path, f"frame holds {buf.nbytes} bytes, shape {tuple(shape)} needs "
                         f"{wire_dtype.itemsize * math.prod(shape)}")
         arr = np.frombuffer(buf, dtype=wire_dtype).reshape(shape)
-        if self.finite and arr.dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
-            _fail(path, "not finite")
-        if arr.size and ((self.lo is not None and arr.min() < self.lo)
-                         or (self.hi is not None and arr.max() > self.hi)):
-            _fail(path, f"values outside [{self.lo}, {self.hi}]")
+        if arr.size and arr.dtype.kind in "fiu" and (self.finite or self.lo is not None or self.hi is not None):
+            # min and max are NaN if any element is, and inf if any is: two passes, no temporaries
+            low, high = arr.min(), arr.max()
+            if self.finite and arr.dtype.kind == "f" and not (np.isfinite(low) and np.isfinite(high)):
+                _fail(path, "not finite")
+            if (self.lo is not None and not low >= self.lo) or (self.hi is not None and not high <= self.hi):
+                _fail(path, f"values outside [{self.lo}, {self.hi}]")
         return arr
 
     def _shape_text(self):

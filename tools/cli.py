@@ -26,6 +26,7 @@ VERBS: dict[str, str] = {
     "node info": "node_info",
     "msg list": "msg_list",
     "msg show": "msg_show",
+    "bench": "bench",
 }
 
 

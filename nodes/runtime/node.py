@@ -182,7 +182,9 @@ class Node:
         return name, msg_type, spec
 
     def _send(self, frames: list) -> None:
-        self._pub.send_multipart(frames)
+        # copy=False: large array frames go out without a copy (a fresh 400 KB buffer costs ~100
+        # page faults here); pyzmq still copies frames under its copy_threshold (64 KB).
+        self._pub.send_multipart(frames, copy=False)
 
     def _latch(self, frames: list) -> None:
         self._ctl.send_multipart([b"latch", *frames])

@@ -1,0 +1,287 @@
+"""`liquidlab bench graph`: the node API through the hub against raw pyzmq, in the same run.
+
+Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
+
+- latency of 1 KB messages, one every 2 ms: raw PUB->SUB direct, raw through a `zmq.proxy`
+  process, and the node API through the hub (encode, route, decode, validate, callback);
+- throughput of 400 KB arrays sent back to back: raw through a proxy against the node API;
+- `topic hz` (the real CLI process) against the publisher's own count, for 1 kHz small messages
+  and 120 Hz 400 KB messages.
+
+Latency is one-way, from CLOCK_MONOTONIC (shared by all processes on the host) carried in the
+message to its arrival in the receiver's callback.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+N_LATENCY = 400
+INTERVAL_S = 0.002
+N_THROUGHPUT = 400
+SMALL = 1024
+BIG_SHAPE = (160, 160, 4)  # 409,600 bytes of float32
+
+
+def _endpoints():
+    d = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
+    return d, f"ipc://{d}/a", f"ipc://{d}/b"
+
+
+# -- raw pyzmq ---------------------------------------------------------------------------------
+
+def _raw_proxy(front, back, ready):
+    import zmq
+    ctx = zmq.Context()
+    xsub, xpub = ctx.socket(zmq.XSUB), ctx.socket(zmq.XPUB)
+    xsub.bind(front)
+    xpub.bind(back)
+    ready.set()
+    try:
+        zmq.proxy(xsub, xpub)
+    except zmq.ContextTerminated:
+        pass
+
+
+def _raw_sender(endpoint, bind, n, interval, nbytes, go):
+    import zmq
+    sock = zmq.Context.instance().socket(zmq.PUB)
+    sock.setsockopt(zmq.SNDHWM, 100000)
+    (sock.bind if bind else sock.connect)(endpoint)
+    go.wait()
+    time.sleep(0.5)
+    payload = np.zeros(nbytes // 4, np.float32)
+    for _ in range(n):
+        sock.send_multipart([b"t", time.monotonic_ns().to_bytes(8, "little"), payload], copy=False)
+        if interval:
+            time.sleep(interval)
+    time.sleep(0.5)
+
+
+def _raw_receiver(endpoint, bind, n, out, go):
+    import zmq
+    sock = zmq.Context.instance().socket(zmq.SUB)
+    sock.setsockopt(zmq.RCVHWM, 100000)
+    sock.setsockopt(zmq.SUBSCRIBE, b"t")
+    (sock.bind if bind else sock.connect)(endpoint)
+    go.set()
+    lat, first = [], None
+    sock.RCVTIMEO = 5000
+    try:
+        for _ in range(n):
+            frames = sock.recv_multipart(copy=False)
+            now = time.monotonic_ns()
+            first = first or now
+            lat.append(now - int.from_bytes(frames[1].bytes, "little"))
+    except Exception:
+        pass
+    out.put({"lat_us": [x / 1e3 for x in lat], "count": len(lat),
+             "rate": (len(lat) - 1) / ((time.monotonic_ns() - first) / 1e9) if first and len(lat) > 1 else 0})
+
+
+# -- node API ----------------------------------------------------------------------------------
+
+def _hub(graph):
+    from liquidlab.nodes.runtime import hub
+    hub.main(graph_name=graph)
+
+
+def _node_sender(graph, n, interval, big, go):
+    from liquidlab.messages import Particles, SurfaceColour
+    from liquidlab.nodes.runtime.node import Node
+    node = Node(name="bench_tx", graph_name=graph, auto_hub=False)
+    pub = node.publisher("/bench/data", SurfaceColour if big else Particles)
+    go.wait()
+    node.spin(0.8)
+    rgba = np.zeros(BIG_SHAPE, np.float32)
+    mask = np.ones(BIG_SHAPE[:2], bool)
+    pos, col = np.zeros((37, 3), np.float32), np.zeros((37, 4), np.float32)  # 1,036 bytes of arrays
+    for _ in range(n):
+        msg = (SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask) if big
+               else Particles(positions=pos, colours=col))
+        msg.header.stamp = time.monotonic_ns()  # the bench's clock, for one-way latency
+        pub.publish(msg)
+        if interval:
+            node.spin_once(interval)
+    node.spin(0.5)
+    node.close()
+
+
+def _node_receiver(graph, n, out, go):
+    from liquidlab.nodes.runtime.node import Node
+    node = Node(name="bench_rx", graph_name=graph, auto_hub=False)
+    lat, first = [], []
+
+    def got(msg):
+        now = time.monotonic_ns()
+        if not first:
+            first.append(now)
+        lat.append(now - msg.header.stamp)
+
+    node.subscribe("/bench/data", got, policy="all")
+    end = time.monotonic() + 3
+    while node._hub_id is None and time.monotonic() < end:
+        node.spin_once(0.05)
+    go.set()
+    end = time.monotonic() + 30
+    while len(lat) < n and time.monotonic() < end:
+        node.spin_once(0.1)
+        if lat and time.monotonic_ns() - first[0] > 25e9:
+            break
+    out.put({"lat_us": [x / 1e3 for x in lat], "count": len(lat),
+             "rate": (len(lat) - 1) / ((time.monotonic_ns() - first[0]) / 1e9) if len(lat) > 1 else 0})
+    node.close()
+
+
+def _run_case(case: str, n: int, interval: float, nbytes: int) -> dict:
+    ctx = mp.get_context("spawn")
+    out, go, ready = ctx.Queue(), ctx.Event(), ctx.Event()
+    directory, a, b = _endpoints()
+    procs = []
+    graph = f"bench{uuid.uuid4().hex[:8]}"
+    if case == "direct":
+        procs += [ctx.Process(target=_raw_receiver, args=(a, True, n, out, go)),
+                  ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
+    elif case == "proxy":
+        procs.append(ctx.Process(target=_raw_proxy, args=(a, b, ready)))
+        procs[0].start()
+        ready.wait(5)
+        procs += [ctx.Process(target=_raw_receiver, args=(b, False, n, out, go)),
+                  ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
+    else:
+        procs.append(ctx.Process(target=_hub, args=(graph,)))
+        procs[0].start()
+        from liquidlab.nodes.runtime import graph as g
+        end = time.monotonic() + 5
+        while not g.hub_running(graph) and time.monotonic() < end:
+            time.sleep(0.02)
+        procs += [ctx.Process(target=_node_receiver, args=(graph, n, out, go)),
+                  ctx.Process(target=_node_sender, args=(graph, n, interval, nbytes > 10000, go))]
+    for p in procs:
+        if not p.is_alive() and p.exitcode is None:
+            p.start()
+    try:
+        result = out.get(timeout=60)
+    finally:
+        for p in procs:
+            p.terminate()
+            p.join(5)
+        for f in directory.iterdir():
+            f.unlink()
+        directory.rmdir()
+    return result
+
+
+def _hz_case(rate: float, big: bool, seconds: float) -> dict:
+    """`liquidlab topic hz` as a process against a publisher's own count of what it sent."""
+    ctx = mp.get_context("spawn")
+    graph = f"benchhz{uuid.uuid4().hex[:8]}"
+    hub = ctx.Process(target=_hub, args=(graph,))
+    hub.start()
+    out = ctx.Queue()
+    pub = ctx.Process(target=_paced_sender, args=(graph, rate, big, seconds + 3.0, out))
+    pub.start()
+    env = dict(os.environ, LIQUIDLAB_GRAPH=graph)
+    time.sleep(1.5)
+    hz = subprocess.run([sys.executable, "-m", "liquidlab.tools.cli", "topic", "hz", "/bench/paced",
+                         "--duration", str(seconds), "--window", str(seconds), "--json"],
+                        capture_output=True, text=True, env=env, timeout=seconds + 30)
+    truth = out.get(timeout=seconds + 30)
+    pub.join(5)
+    hub.terminate()
+    hub.join(5)
+    measured = json.loads(hz.stdout.splitlines()[-1])
+    return {"target_hz": rate, "publisher_hz": truth, "topic_hz": measured["rate_hz"],
+            "error": abs(measured["rate_hz"] - truth) / truth, "gaps": measured["gaps"]}
+
+
+def _paced_sender(graph, rate, big, seconds, out):
+    from liquidlab.messages import Particles, SurfaceColour
+    from liquidlab.nodes.runtime.node import Node
+    node = Node(name="bench_paced", graph_name=graph, auto_hub=False)
+    pub = node.publisher("/bench/paced", SurfaceColour if big else Particles)
+    node.spin(0.5)
+    rgba, mask = np.zeros(BIG_SHAPE, np.float32), np.ones(BIG_SHAPE[:2], bool)
+    pos, col = np.zeros((8, 3), np.float32), np.zeros((8, 4), np.float32)
+    start = time.monotonic()
+    sent, t_first, t_last = 0, None, None
+    while time.monotonic() - start < seconds:
+        due = start + sent / rate
+        while time.monotonic() < due:
+            node.spin_once(max(0.0, due - time.monotonic()) if due - time.monotonic() > 0.002 else 0)
+        pub.publish(SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask) if big
+                    else Particles(positions=pos, colours=col))
+        now = time.time_ns()
+        t_first = t_first or now
+        t_last = now
+        sent += 1
+    out.put((sent - 1) / ((t_last - t_first) / 1e9))
+    node.close()
+
+
+def _stats(values) -> dict:
+    a = np.asarray(values, dtype=float)
+    return {"median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
+
+
+def run(out_dir: Path, quick: bool = False) -> dict:
+    runs = 2 if quick else 5
+    n = 150 if quick else N_LATENCY
+    lat = {c: [] for c in ("direct", "proxy", "node")}
+    tput = {c: [] for c in ("proxy", "node")}
+    for _ in range(runs):
+        for case in lat:
+            r = _run_case(case, n, INTERVAL_S, SMALL)
+            a = np.array(r["lat_us"][10:])  # the first few include connection set-up
+            lat[case].append({"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "count": r["count"]})
+        for case in tput:
+            tput[case].append(_run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, 409_600)["rate"])
+    ratios = {
+        "node_p50_over_proxy_p50": _stats([lat["node"][i]["p50"] / lat["proxy"][i]["p50"] for i in range(runs)]),
+        "node_p50_over_direct_p50": _stats([lat["node"][i]["p50"] / lat["direct"][i]["p50"] for i in range(runs)]),
+        "node_tput_over_proxy_tput": _stats([tput["node"][i] / tput["proxy"][i] for i in range(runs)]),
+    }
+    hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
+    results = {
+        "suite": "graph", "runs": runs, "messages_per_run": n,
+        "latency_us": {c: {"p50": _stats([x["p50"] for x in v]), "p99": _stats([x["p99"] for x in v])}
+                       for c, v in lat.items()},
+        "throughput_msg_per_s_400KB": {c: _stats(v) for c, v in tput.items()},
+        "ratios": ratios, "topic_hz": hz,
+        "targets": {"node_p50_over_proxy_p50": 1.3, "node_p50_over_direct_p50": 2.0, "node_p99_us": 2000,
+                    "node_tput_over_proxy_tput": 0.7, "topic_hz_error": 0.01},
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "graph.json").write_text(json.dumps(results, indent=2))
+    return results
+
+
+def table(r: dict) -> str:
+    lat, tp, ra = r["latency_us"], r["throughput_msg_per_s_400KB"], r["ratios"]
+
+    def f(s, unit=""):
+        return f"{s['median']:.0f}{unit} ({s['min']:.0f}–{s['max']:.0f})"
+
+    rows = [
+        "| measure | raw direct | raw proxy | node API via hub | ratio (median, min–max) | target |",
+        "|---|---|---|---|---|---|",
+        f"| 1 KB latency p50 (µs) | {f(lat['direct']['p50'])} | {f(lat['proxy']['p50'])} | {f(lat['node']['p50'])} | "
+        f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, ×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
+        f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | {f(lat['node']['p99'])} | | ≤ 2000 µs |",
+        f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | ×{ra['node_tput_over_proxy_tput']['median']:.2f} "
+        f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.7 |",
+    ]
+    for h in r["topic_hz"]:
+        rows.append(f"| `topic hz` at {h['target_hz']:.0f} Hz | publisher {h['publisher_hz']:.2f} Hz | | "
+                    f"topic hz {h['topic_hz']:.2f} Hz | error {100 * h['error']:.3f} % | ≤ 1 % |")
+    return "\n".join(rows)

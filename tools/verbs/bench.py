@@ -1,0 +1,51 @@
+"""`liquidlab bench [SUITE ...] -o DIR`: benchmarks (not tests): tables, JSON and plots."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import platform
+from pathlib import Path
+
+from ..common import err, out
+
+NAME = "bench"
+HELP = "run benchmark suites (graph, liquid, colour, render, input, record, lab) and write JSON/plots"
+
+SUITES = ("graph", "liquid", "colour", "render", "input", "record", "lab")
+
+
+def add_arguments(parser):
+    parser.add_argument("suites", nargs="*", default=["all"], help=f"all, or any of: {', '.join(SUITES)}")
+    parser.add_argument("-o", "--out", type=Path, default=Path("bench-out"), help="output directory")
+    parser.add_argument("--quick", action="store_true", help="short runs (noisier)")
+
+
+def main(args) -> int:
+    chosen = list(SUITES) if "all" in args.suites else args.suites
+    unknown = [s for s in chosen if s not in SUITES]
+    if unknown:
+        err(f"bench: unknown suite {unknown[0]!r} (known: {', '.join(SUITES)})")
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    machine = {"machine": platform.machine(), "processor": platform.processor(), "python": platform.python_version(),
+               "cpus": __import__("os").cpu_count()}
+    summary = {"machine": machine}
+    status = 0
+    for suite in chosen:
+        try:
+            module = importlib.import_module(f"liquidlab.tools.bench.{suite}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"liquidlab.tools.bench.{suite}":
+                raise
+            err(f"bench: suite {suite!r} is not available yet")
+            status = 1
+            continue
+        out(f"## {suite}")
+        results = module.run(args.out, quick=args.quick)
+        summary[suite] = results
+        out(module.table(results))
+        out("")
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    out(f"results in {args.out}")
+    return status
