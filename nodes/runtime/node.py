@@ -77,6 +77,9 @@ class Node:
         self._next_beat = 0.0
         self._running = False
         self.garbage = 0
+        #: Node-specific counters shown by `node info` (e.g. rejected poses).
+        self.counters: dict[str, int] = {}
+        self._last_count_log: dict[str, float] = {}
         if self.params.use_sim_time:
             self.subscribe(topics.CLOCK, lambda msg: self.clock.set(msg.stamp))
 
@@ -118,6 +121,15 @@ class Node:
     def now(self) -> int:
         """The graph clock in ns: wall time, or the last /clock stamp with use_sim_time."""
         return self.clock.now()
+
+    def count(self, name: str, reason: str | None = None) -> None:
+        """Add one to a node counter; log the reason, at most once a second per counter."""
+        self.counters[name] = self.counters.get(name, 0) + 1
+        if reason is not None:
+            now = time.monotonic()
+            if now - self._last_count_log.get(name, 0.0) > 1.0:
+                self._last_count_log[name] = now
+                self.log.warning("%s: %s (%d so far)", name, reason, self.counters[name])
 
     def on_shutdown(self) -> None:
         """Called once when the node stops. Override to release resources."""
@@ -266,7 +278,7 @@ class Node:
         return {
             "id": self.publisher_id, "name": self.name, "kind": self.kind, "hidden": self.hidden,
             "pid": os.getpid(), "host": socket.gethostname(), "started": self.started,
-            "graph": self.graph, "garbage": self.garbage,
+            "graph": self.graph, "garbage": self.garbage, "counters": dict(self.counters),
             "params": {k: v for k, v in vars(self.params).items()},
             "publishes": [p.info() for p in self._publishers],
             "subscribes": [s.info() for s in self._subscriptions],

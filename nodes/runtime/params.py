@@ -62,13 +62,19 @@ COMMON = (
 
 
 def resolve(node: str, declared: Iterable[Param], given: dict[str, Any]) -> SimpleNamespace:
-    """Values of all declared parameters: defaults overridden by `given` (unknown keys are errors)."""
+    """Values of all declared parameters: defaults overridden by `given` (unknown keys are errors).
+
+    An empty string keeps the default, so a launch description can pass an argument the user
+    left empty straight through.
+    """
     by_name = {p.name: p for p in (*COMMON, *declared)}
     unknown = sorted(set(given) - set(by_name))
     if unknown:
         raise ParamError(node, unknown[0], f"unknown parameter (known: {', '.join(sorted(by_name))})")
     values = {name: p.default for name, p in by_name.items()}
     for key, value in given.items():
+        if value == "":
+            continue  # an empty value (a launch argument left empty) keeps the default
         values[key] = by_name[key].convert(node, value)
     return SimpleNamespace(**values)
 

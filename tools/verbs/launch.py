@@ -6,17 +6,24 @@ import argparse
 import json
 import shlex
 import sys
-from liquidlab.launch.description import Description, LaunchError, Plan, find, load
-from liquidlab.launch.description import parse_assignments, resolve
+
+from liquidlab.launch.description import (Description, LaunchError, Plan, find, load,
+                                          parse_assignments, resolve)
 from liquidlab.launch.runner import Runner, default_log_dir
+from liquidlab.launch.scene import SceneError, load_scene
 from liquidlab.nodes.runtime.graph import GraphError, graph_name, hub_running
 
 NAME = "launch"
 HELP = "run a launch description: start, supervise and stop a graph of nodes"
 
+# Files a node would read, checked before anything starts, so that a bad one stops the launch
+# with its path, field and reason (DESIGN.md 2.1): (kind, parameter) -> loader that raises.
+PREFLIGHT = {("liquid", "scene"): load_scene}
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the verb's arguments on ``parser``."""
+    parser.epilog = "Options go before NAME_OR_FILE or after the last ARG:=VALUE."
     parser.add_argument("target", metavar="NAME_OR_FILE",
                         help="a shipped description (such as lab or demo) or a .toml file")
     parser.add_argument("assignments", metavar="ARG:=VALUE", nargs="*",
@@ -43,20 +50,36 @@ def main(args: argparse.Namespace) -> int:
             return 0
         plan = resolve(desc, parse_assignments(args.assignments, path))
         graph = graph_name(args.graph)
-    except (LaunchError, GraphError) as exc:
+        _preflight(plan)
+    except (LaunchError, GraphError, SceneError) as exc:
         print(f"liquidlab launch: error: {exc}", file=sys.stderr)
         return 2
     if args.print_plan:
         print(_show_plan(plan, graph, args.json))
         return 0
     sys.stdout.flush()
-    runner = Runner(plan, graph, default_log_dir(), hub_running=hub_running,
+    try:
+        log_dir = default_log_dir()
+    except OSError as exc:
+        print(f"liquidlab launch: error: cannot make the log directory: {exc}", file=sys.stderr)
+        return 1
+    runner = Runner(plan, graph, log_dir, hub_running=hub_running,
                     sigterm_timeout=args.sigterm_timeout, sigkill_timeout=args.sigkill_timeout)
     return runner.run()
 
 
+def _preflight(plan: Plan) -> None:
+    for entry in plan.entries:
+        for (kind, key), check in PREFLIGHT.items():
+            if entry.kind == kind and key in entry.params:
+                check(entry.params[key])
+
+
 def _seconds(text: str) -> float:
-    value = float(text)
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
     if not value >= 0:
         raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text!r}")
     return value
@@ -78,9 +101,9 @@ def _show_args(desc: Description, as_json: bool) -> str:
 
 
 def _show_plan(plan: Plan, graph: str, as_json: bool) -> str:
-    rows = [{"name": e.name, "kind": e.kind, "cmd": list(e.cmd), "env": dict(e.env),
-             "required": e.supervision.required, "respawn": e.supervision.respawn}
-            for e in plan.entries]
+    rows = [{"name": e.name, "kind": e.kind, "params": dict(e.params), "cmd": list(e.cmd),
+             "env": dict(e.env), "required": e.supervision.required,
+             "respawn": e.supervision.respawn} for e in plan.entries]
     if as_json:
         return json.dumps({"file": str(plan.path), "graph": graph, "args": dict(plan.args),
                            "entries": rows})
