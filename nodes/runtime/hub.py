@@ -38,7 +38,8 @@ log = logging.getLogger("hub")
 class Hub:
     """One graph's hub. `run()` blocks until `stop()` or a signal; returns an exit status."""
 
-    def __init__(self, graph_name: str | None = None, idle_exit_s: float = 0.0):
+    def __init__(self, graph_name: str | None = None, idle_exit_s: float = 0.0,
+                 on_bound: list | None = None):
         self.graph = graph.graph_name(graph_name)
         self.endpoints = graph.endpoints(self.graph)
         self.idle_exit_s = idle_exit_s
@@ -50,6 +51,12 @@ class Hub:
         self._running = False
         self._bound = threading.Event()
         self._proxy_error: BaseException | None = None
+        #: The capture socket inside the hub process, for a recorder thread that must miss nothing.
+        self.capture_inproc = f"inproc://hub-capture-{self.hub_id}"
+        self.context = self._ctx
+        #: Called with the hub once its sockets are bound, before the service loop (an in-hub
+        #: recorder thread connects to `capture_inproc` here).
+        self.on_bound = list(on_bound or [])
 
     def run(self) -> int:
         lock_fd = graph.take_hub_lock(self.endpoints)
@@ -63,6 +70,8 @@ class Hub:
             proxy.start()
             if not self._bound.wait(5.0) or self._proxy_error:
                 raise graph.GraphError(f"hub could not bind: {self._proxy_error}")
+            for hook in self.on_bound:
+                hook(self)
             log.info("hub %s serving graph %r in %s", self.hub_id[:8], self.graph, self.endpoints.directory)
             self._serve()
             return 0
@@ -89,6 +98,7 @@ class Hub:
             xsub.bind(self.endpoints.publish)
             xpub.bind(self.endpoints.subscribe)
             capture.bind(self.endpoints.capture)
+            capture.bind(self.capture_inproc)  # an in-hub recorder connects here before any traffic
             control.bind(f"inproc://hub-control-{self.hub_id}")
             xsub.send(b"\x01")  # subscribe to everything: every message reaches the capture
         except zmq.ZMQError as exc:
