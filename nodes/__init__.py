@@ -5,6 +5,8 @@
 """
 
 NODES: dict[str, str] = {
+    "liquid": "liquidlab.nodes.liquid.node:LiquidNode",
+    "colour": "liquidlab.nodes.colour.node:ColourNode",
     "talker": "liquidlab.nodes.demo.node:Talker",
     "listener": "liquidlab.nodes.demo.node:Listener",
 }

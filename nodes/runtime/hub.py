@@ -47,6 +47,8 @@ class Hub:
         self.started = time.time()
         self.nodes: dict[str, dict] = {}
         self.latched: dict[str, list[bytes]] = {}
+        #: ROUTER identity -> topic prefixes it asked snapshots of (it gets new latched values too)
+        self.interest: dict[bytes, set[bytes]] = {}
         self._ctx = zmq.Context()
         self._running = False
         self._bound = threading.Event()
@@ -157,38 +159,46 @@ class Hub:
                 continue
             identity, kind, body = frames[0], frames[1], frames[2:]
             try:
-                reply = self._handle(kind, body)
+                replies = self._handle(identity, kind, body)
             except (DecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
                 log.warning("ignored a bad control message %r: %s", kind[:20], exc)
                 continue
-            for message in reply:
-                router.send_multipart([identity, *message])
+            for to, message in replies:
+                router.send_multipart([to, *message])
 
-    def _handle(self, kind: bytes, body: list[bytes]) -> list[list[bytes]]:
+    def _handle(self, identity: bytes, kind: bytes, body: list[bytes]) -> list[tuple[bytes, list[bytes]]]:
+        """Replies as (identity, frames) pairs."""
         if kind == b"beat":
             info = codec.unpack(body[0])
-            self.nodes[str(info["id"])] = info | {"last_seen": time.monotonic()}
-            return [[b"beat-ok", codec.pack({"hub": self.hub_id, "subscribed": self.subscribed()})]]
+            self.nodes[str(info["id"])] = info | {"last_seen": time.monotonic(), "identity": identity}
+            return [(identity, [b"beat-ok", codec.pack({"hub": self.hub_id, "subscribed": self.subscribed()})])]
         if kind == b"latch":
             envelope = codec.parse_envelope(body)
             self.latched[envelope.topic] = body
-            return []
+            # Everyone who asked for this topic gets the new value over the reliable control
+            # channel, even if their SUB socket was not yet connected when it was published.
+            head = codec.topic_frame(envelope.topic)
+            return [(who, [b"cached", *body]) for who, prefixes in self.interest.items()
+                    if any(head.startswith(p) for p in prefixes)]
         if kind == b"snapshot":
             prefix = codec.unpack(body[0]).encode()
-            return [[b"cached", *frames] for topic, frames in sorted(self.latched.items())
+            self.interest.setdefault(identity, set()).add(prefix)
+            return [(identity, [b"cached", *frames]) for topic, frames in sorted(self.latched.items())
                     if codec.topic_frame(topic).startswith(prefix)]
         if kind == b"bye":
-            self.nodes.pop(str(codec.unpack(body[0])), None)
+            node = self.nodes.pop(str(codec.unpack(body[0])), None)
+            if node is not None:
+                self.interest.pop(node["identity"], None)
             return []
         if kind == b"query":
-            return [[b"answer", codec.pack(self.answer(codec.unpack(body[0])))]]
+            return [(identity, [b"answer", codec.pack(self.answer(codec.unpack(body[0])))])]
         raise ValueError("unknown request")
 
     def _expire(self) -> None:
         now = time.monotonic()
         for node_id in [k for k, v in self.nodes.items() if now - v["last_seen"] > HUB_EXPIRY_S]:
             log.info("node %s expired (no heartbeat for %.1f s)", node_id, HUB_EXPIRY_S)
-            del self.nodes[node_id]
+            self.interest.pop(self.nodes.pop(node_id)["identity"], None)
 
     def subscribed(self) -> list[str]:
         """Every topic or pattern some live node subscribes to."""
@@ -198,7 +208,8 @@ class Hub:
         what = query.get("what")
         now = time.monotonic()
         if what == "nodes":
-            return [n | {"age": now - n["last_seen"]} for n in self.nodes.values()]
+            return [{k: v for k, v in n.items() if k != "identity"} | {"age": now - n["last_seen"]}
+                    for n in self.nodes.values()]
         if what == "hub":
             return {"id": self.hub_id, "pid": os.getpid(), "graph": self.graph, "started": self.started,
                     "latched": sorted(self.latched), "directory": str(self.endpoints.directory)}

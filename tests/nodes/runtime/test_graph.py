@@ -216,3 +216,22 @@ def test_nothing_listens_on_the_network(procs, graph, wait):
     assert _listening_inet_sockets(pids) == []
     mode = os.stat(g.endpoints(graph).directory.parent).st_mode & 0o777
     assert mode == 0o700
+
+
+def test_a_latched_value_published_before_the_subscriber_connects_still_arrives(procs, graph, wait):
+    """The slow-joiner race: subscriber first, publisher publishing at once on start."""
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    probe = Probe(topic=topics.SCENE)
+    try:
+        probe.spin_once(0.01)  # its snapshot request reaches the hub before there is anything
+        publisher = Node(name="fast_pub")
+        publisher.publisher(topics.SCENE).publish(Scene(world={"seed": 3}, colour={}, containers=[]))
+        end = time.monotonic() + 5
+        while time.monotonic() < end and not probe.got:
+            probe.spin_once(0.02)
+            publisher.spin_once(0.02)
+        assert [m.world for m in probe.got] == [{"seed": 3}]
+        publisher.close()
+    finally:
+        probe.close()

@@ -1,0 +1,123 @@
+"""The `colour` node: diffuses colour on the simulation's ticks and publishes it.
+
+It steps when a `/liquid/containers` message says the simulation advanced (by its `tick`), not
+on its own clock, so it stays in step with the liquid node live and in replays. Inflow events of
+a tick arrive before that tick's container states (the liquid node publishes them first) and
+are applied once the geometry of the tick is known.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from liquidlab.launch.scene import scene_from_dict
+from liquidlab.messages import ColourSummary, ContainerColour, SideColour, SurfaceColour, topics
+from liquidlab.nodes.colour.placement import ContainerGeometry
+from liquidlab.nodes.colour.model import ColourModel
+from liquidlab.nodes.runtime.node import Node
+from liquidlab.nodes.runtime.params import Param
+
+VOLUME_EPS = 1e-12  # m^3: volume changes below this are round-off, not outflow
+
+
+class ColourNode(Node):
+    kind = "colour"
+    parameters = (
+        Param("method", str, "auto", "surface diffusion method (auto, ftcs, lod, seed)"),
+        Param("side_method", str, "auto", "side buffer diffusion method (auto, dct, ftcs, seed_side)"),
+    )
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.model: ColourModel | None = None
+        self.geometry: ContainerGeometry | None = None
+        self.tick = None
+        self.volumes: dict[str, float] = {}
+        self.pending: list = []
+        self.summary_pub = self.publisher(topics.SUMMARY)
+        self.surface_pubs: dict = {}
+        self.side_pubs: dict = {}
+        self.subscribe(topics.SCENE, self.on_scene)
+        self.subscribe(topics.INFLOW, lambda msg: self.pending.extend(msg.events))
+        self.subscribe(topics.CONTAINERS, self.on_containers)
+        self.subscribe(topics.VIEW, self.on_view)
+
+    def on_scene(self, msg) -> None:
+        try:
+            spec = scene_from_dict({"world": msg.world, "colour": msg.colour, "containers": msg.containers,
+                                    "faucets": msg.faucets}, source="/scene")
+        except ValueError as exc:
+            self.count("rejected_scenes", str(exc))
+            return
+        self.model = ColourModel(spec, method=self.params.method, side_method=self.params.side_method)
+        self.geometry = ContainerGeometry(spec)
+        self.rate_hz = spec.world.rate_hz
+        self.tick, self.volumes, self.pending = None, {}, []
+        self.surface_pubs = {c.name: self.publisher(topics.SURFACE.of(c.name)) for c in spec.containers}
+        self.side_pubs = {c.name: self.publisher(topics.SIDE.of(c.name)) for c in spec.containers
+                          if c.transparent and spec.colour.sides}
+
+    def on_view(self, msg) -> None:
+        if self.model is not None:
+            self.model.set_view(msg.eye)
+
+    def on_containers(self, msg) -> None:
+        if self.model is None:
+            return
+        states = {c.name: c for c in msg.containers}
+        try:
+            self.geometry.update(self.model, states)
+        except ValueError as exc:
+            self.count("rejected_states", str(exc))
+            return
+        inflow = self.apply_inflow(states)
+        self.account_outflow(states, inflow)
+        ticks = 1 if self.tick is None else max(0, msg.tick - self.tick)
+        self.tick = msg.tick
+        if ticks:
+            self.model.step(ticks / self.rate_hz)
+        self.publish()
+
+    def apply_inflow(self, states) -> dict[str, float]:
+        """Deposit the pending events; the volume each container gained (or gave in transfers)."""
+        moved: dict[str, float] = {}
+        for event in self.pending:
+            plain = event.to_plain()
+            donor = self.geometry.donor(plain, states) if plain["source"] == "transfer" else None
+            if donor:
+                plain["from"] = donor
+            try:
+                self.model.inflow(plain)
+            except ValueError as exc:
+                self.count("rejected_inflow", str(exc))
+                continue
+            moved[plain["container"]] = moved.get(plain["container"], 0.0) + plain["volume"]
+            if donor:
+                moved[donor] = moved.get(donor, 0.0) - plain["volume"]
+        self.pending = []
+        return moved
+
+    def account_outflow(self, states, moved: dict[str, float]) -> None:
+        """Liquid that left a container without an event (pouring, spilling) leaves its colour too."""
+        for name, state in states.items():
+            before = self.volumes.get(name)
+            self.volumes[name] = state.volume
+            if before is None:
+                continue
+            lost = before + moved.get(name, 0.0) - state.volume
+            if lost > VOLUME_EPS:
+                self.model.outflow(name, lost, position=state.outflow_point)
+
+    def publish(self) -> None:
+        self.summary_pub.publish(ColourSummary(containers=[
+            ContainerColour(name=s["name"], average=np.asarray(s["average"]), weight=s["weight"],
+                            pigment=np.asarray(s["pigment"])) for s in self.model.summary()]))
+        for name, pub in self.surface_pubs.items():
+            if pub.wants() and (grid := self.model.surface(name)) is not None:
+                pub.publish(SurfaceColour(origin=grid["origin"], spacing=grid["spacing"],
+                                          rgba=np.clip(grid["rgba"], 0, 1), mask=grid["mask"]))
+        for name, pub in self.side_pubs.items():
+            if pub.wants() and (side := self.model.side(name)) is not None:
+                pub.publish(SideColour(axis=side["axis"], origin=side["origin"], width=side["width"],
+                                       top_y=side["top_y"], spacing=side["spacing"],
+                                       rgba=np.clip(side["rgba"], 0, 1)))

@@ -1,0 +1,97 @@
+"""The `liquid` node: steps the liquid model at the scene's rate and publishes its state."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from liquidlab.launch.description import package_path
+from liquidlab.launch.scene import load_scene, scene_to_dict
+from liquidlab.messages import (ContainerState, ContainerStates, Inflow, InflowEvent, Ledger,
+                                Particles, Scene, topics)
+from liquidlab.messages.liquid import HeightField
+from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
+from liquidlab.nodes.runtime.node import Node
+from liquidlab.nodes.runtime.params import Param
+
+
+class LiquidNode(Node):
+    """Fixed-step liquid: `rate_hz` ticks per second of wall time, or one per `/clock` in lockstep."""
+
+    kind = "liquid"
+    parameters = (
+        Param("scene", str, "launch/scenes/lab.toml", "scene file (TOML)"),
+        Param("lockstep", bool, False, "step once per /clock message instead of on the wall clock"),
+        Param("max_catch_up", int, 30, "most ticks run at once after a stall", minimum=1),
+    )
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.spec = load_scene(package_path(self.params.scene))
+        self.model = LiquidModel(self.spec)
+        self.stepper = FixedStepper(self.spec.world.rate_hz, self.params.max_catch_up)
+        self.scene_pub = self.publisher(topics.SCENE)
+        self.containers_pub = self.publisher(topics.CONTAINERS)
+        self.ledger_pub = self.publisher(topics.LEDGER)
+        self.inflow_pub = self.publisher(topics.INFLOW)
+        self.particles_pub = self.publisher(topics.PARTICLES)
+        self.ripple_pubs = {c.name: self.publisher(topics.RIPPLES.of(c.name)) for c in self.spec.containers}
+        self.subscribe(topics.POSE, self.on_pose, policy="all")
+        self.subscribe(topics.SUMMARY, self.on_summary)
+        self.scene_pub.publish(Scene(**scene_to_dict(self.spec)))
+        if self.params.lockstep:
+            self.subscribe(topics.CLOCK, lambda msg: self.advance(1))
+        else:
+            self.timer(1.0 / self.spec.world.rate_hz, lambda: self.advance(self.stepper.due(time.monotonic())))
+        self.tick_ms: list[float] = []
+
+    def on_pose(self, msg) -> None:
+        try:
+            self.model.set_pose(msg.target, msg.position, msg.orientation)
+        except ValueError as exc:
+            self.count("rejected_poses", str(exc))
+
+    def on_summary(self, msg) -> None:
+        for entry in msg.containers:
+            try:
+                self.model.set_colour(entry.name, entry.average)
+            except ValueError as exc:
+                self.count("rejected_colours", str(exc))
+
+    def advance(self, ticks: int) -> None:
+        """Run `ticks` fixed ticks; light topics every tick, heavy ones once, after the last."""
+        for _ in range(ticks):
+            start = time.perf_counter()
+            events = self.model.step()
+            self.tick_ms = (self.tick_ms + [1e3 * (time.perf_counter() - start)])[-1000:]
+            self.publish_tick(events)
+        if ticks:
+            self.publish_heavy()
+
+    def publish_tick(self, events: list[dict]) -> None:
+        tick = self.model.tick
+        if events:  # before the tick's states: the colour node applies them with that geometry
+            self.inflow_pub.publish(Inflow(events=[InflowEvent(**e) for e in events], tick=tick))
+        self.containers_pub.publish(ContainerStates(
+            containers=[ContainerState(**c) for c in self.model.containers()], tick=tick))
+        self.ledger_pub.publish(Ledger(**self.model.ledger(), tick=tick))
+
+    def publish_heavy(self) -> None:
+        if self.particles_pub.wants():
+            positions, colours = self.model.particles()
+            self.particles_pub.publish(Particles(positions=positions, colours=colours))
+        for name, pub in self.ripple_pubs.items():
+            if pub.wants():
+                field = self.model.ripples(name)
+                if field is not None:
+                    pub.publish(HeightField(origin=np.asarray(field["origin"]), spacing=field["spacing"],
+                                            heights=field["heights"], mask=field["mask"]))
+
+    def info(self) -> dict:
+        info = super().info()
+        if self.tick_ms:
+            ms = np.array(self.tick_ms)
+            info["tick_ms"] = {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "n": len(ms)}
+        info["tick"] = self.model.tick
+        return info
