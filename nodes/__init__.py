@@ -7,6 +7,7 @@
 NODES: dict[str, str] = {
     "liquid": "liquidlab.nodes.liquid.node:LiquidNode",
     "colour": "liquidlab.nodes.colour.node:ColourNode",
+    "render": "liquidlab.nodes.render.node:RenderNode",
     "talker": "liquidlab.nodes.demo.node:Talker",
     "listener": "liquidlab.nodes.demo.node:Listener",
 }

@@ -1,0 +1,142 @@
+"""The `render` node: draws the newest state of every topic at a capped frame rate.
+
+Only the latest message of each topic is kept (policy `latest`), so a slow frame skips states
+instead of queueing them. Window mode shows the frame and publishes `/render/pointer`; headless
+mode writes frames to a video or a PNG sequence. Both publish `/render/view` (latched: the
+colour node places its side buffers by it) and `/render/stats`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from liquidlab.launch.scene import scene_from_dict
+from liquidlab.messages import Pointer, RenderStats, View, topics
+from liquidlab.nodes.render import gl
+from liquidlab.nodes.render.camera import Camera
+from liquidlab.nodes.render.controls import Controls, attach
+from liquidlab.nodes.render.output import FrameLimit, open_sink
+from liquidlab.nodes.render.scene import Scene, config
+from liquidlab.nodes.render.stats import FrameStats
+from liquidlab.nodes.runtime.node import Node
+from liquidlab.nodes.runtime.params import Param
+
+
+def _vector(text: str, name: str) -> np.ndarray | None:
+    if not text:
+        return None
+    try:
+        value = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise ValueError(f"render: parameter {name!r}: {text!r} is not x,y,z") from None
+    if value.shape != (3,):
+        raise ValueError(f"render: parameter {name!r}: {text!r} is not x,y,z")
+    return value
+
+
+class RenderNode(Node):
+    kind = "render"
+    parameters = (
+        Param("mode", str, "auto", "window, headless, or auto (a window when there is a display)",
+              choices=("window", "headless", "auto")),
+        Param("width", int, 1280, "frame width (pixels)", minimum=16),
+        Param("height", int, 720, "frame height (pixels)", minimum=16),
+        Param("out", str, "", "headless output: a video (.mp4) or a PNG pattern (frame_%04d.png)"),
+        Param("frames", int, 0, "stop after this many frames (0: no limit)", minimum=0),
+        Param("seconds", float, 0.0, "stop after this many seconds (0: no limit)", minimum=0.0),
+        Param("fps", float, 60.0, "frame rate cap", minimum=1.0),
+        Param("config", str, "full", "wire | glass | full (the seed's table 4.1)", choices=("wire", "glass", "full")),
+        Param("eye", str, "", "camera eye x,y,z (m)"),
+        Param("target", str, "", "camera target x,y,z (m)"),
+        Param("fov_deg", float, 45.0, "vertical field of view"),
+    )
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        p = self.params
+        camera = Camera(**{k: v for k, v in (("eye", _vector(p.eye, "eye")), ("target", _vector(p.target, "target")))
+                           if v is not None}, fov_deg=p.fov_deg)
+        self.surface = gl.create(p.mode, p.width, p.height)
+        self.scene = Scene(self.surface.ctx, p.width, p.height, config(p.config), camera)
+        self.controls = Controls(camera)
+        if self.surface.window is not None:
+            attach(self.surface.window, self.controls)
+        self.sink = open_sink(p.out, p.fps) if p.out and self.surface.mode == "headless" else None
+        self.limit = FrameLimit(p.frames or None, p.seconds or None)
+        self.frame_stats = FrameStats()
+        self.view_pub = self.publisher(topics.VIEW)
+        self.stats_pub = self.publisher(topics.STATS)
+        self.pointer_pub = self.publisher(topics.POINTER)
+        self._named: set[str] = set()
+        self._last_view = None
+        self._last_pointer = None
+        self.subscribe(topics.SCENE, self.on_scene)
+        self.subscribe(topics.CONTAINERS, lambda m: self.scene.update_containers(m.containers), policy="latest")
+        self.subscribe(topics.PARTICLES, lambda m: self.scene.update_particles(m.positions, m.colours))
+        self.timer(1.0 / p.fps, self.frame)
+        self.timer(1.0, self.publish_stats)
+
+    def on_scene(self, msg) -> None:
+        spec = scene_from_dict({"world": msg.world, "colour": msg.colour, "containers": msg.containers,
+                                "faucets": msg.faucets}, source="/scene")
+        self.scene.update_scene(spec)
+        for c in spec.containers:  # one subscription per container: `latest` keeps each one's newest
+            if c.name in self._named:
+                continue
+            self._named.add(c.name)
+            name = c.name
+            self.subscribe(topics.SURFACE.of(name), lambda m, n=name: self.scene.update_surface(
+                n, m.rgba, m.mask, m.origin, m.spacing))
+            self.subscribe(topics.RIPPLES.of(name), lambda m, n=name: self.scene.update_ripples(
+                n, m.heights, m.origin, m.spacing))
+            if self.params.config == "full":
+                self.subscribe(topics.SIDE.of(name), lambda m, n=name: self.scene.update_side(
+                    n, m.axis, m.origin, m.width, m.top_y, m.spacing, m.rgba))
+
+    def frame(self) -> None:
+        if self.surface.should_close() or not self.limit.take():
+            self.stop()
+            return
+        start = time.perf_counter()
+        window = self.surface.window is not None
+        self.scene.render(self.surface.ctx.screen if window else None)
+        if window:
+            self.surface.swap()
+        else:
+            self.surface.ctx.finish()
+        if self.sink is not None:
+            self.sink.write(self.scene.read())
+        self.frame_stats.add(start, time.perf_counter())
+        self.publish_view()
+        if window:
+            self.publish_pointer()
+
+    def publish_view(self) -> None:
+        cam = self.scene.camera
+        w, h = (self.surface.ctx.screen.viewport[2:] if self.surface.window is not None
+                else (self.params.width, self.params.height))
+        key = (tuple(cam.eye), tuple(cam.target), tuple(cam.up), cam.fov_deg, w, h)
+        if key != self._last_view:
+            self._last_view = key
+            self.view_pub.publish(View(eye=cam.eye.copy(), target=cam.target.copy(), up=cam.up.copy(),
+                                       fov_deg=cam.fov_deg, width=int(w), height=int(h)))
+
+    def publish_pointer(self) -> None:
+        fields = self.controls.pointer.fields()
+        if fields != self._last_pointer:
+            self._last_pointer = fields
+            self.pointer_pub.publish(Pointer(**fields))
+            self.controls.pointer.take_wheel()
+
+    def publish_stats(self) -> None:
+        s = self.frame_stats.summary()
+        self.stats_pub.publish(RenderStats(fps=s["fps"], frame_ms_p50=s["frame_ms_p50"],
+                                           frame_ms_p99=s["frame_ms_p99"], frames=self.limit.count))
+
+    def on_shutdown(self) -> None:
+        if self.sink is not None:
+            self.sink.close()
+            self.log.info("wrote %d frames to %s", self.limit.count, self.params.out)
+        self.surface.close()
