@@ -264,7 +264,11 @@ def resolve(desc: Description, overrides: Mapping[str, str]) -> Plan:
         if "hub" in names:
             raise LaunchError(desc.path, f"{names['hub']}.name",
                               "'hub' is kept for the hub that the launch starts")
-        hub = _build(EntrySpec("hub", "hub", "hub", (), {}, {}, {}, Supervision(required=True),
+        # The hub is respawned at once if it dies (nodes reconnect by themselves); the launch
+        # stops only if it cannot be kept running.
+        hub = _build(EntrySpec("hub", "hub", "hub", (), {}, {}, {},
+                               Supervision(required=True, respawn=True, respawn_delay=0.1,
+                                           respawn_max_delay=2.0, respawn_max_retries=20),
                                None), args)
         entries.insert(0, hub)
     return Plan(desc.path, desc.description, args, tuple(entries))

@@ -142,7 +142,8 @@ class Runner:
         self.sigterm_timeout, self.sigkill_timeout = sigterm_timeout, sigkill_timeout
         self.hub_timeout, self.stable_s = hub_timeout, stable_s
         self.out = out if out is not None else sys.stdout.buffer
-        self.env = {**os.environ, "LIQUIDLAB_GRAPH": graph, "PYTHONUNBUFFERED": "1"}
+        # LIQUIDLAB_LAUNCHED: nodes leave restarting a dead hub to this launcher (it respawns it).
+        self.env = {**os.environ, "LIQUIDLAB_GRAPH": graph, "PYTHONUNBUFFERED": "1", "LIQUIDLAB_LAUNCHED": "1"}
         self.children: list[_Child] = []
         self.pending: list[Entry] = list(plan.entries)
         self.hub_wait: float | None = None    # deadline while waiting for a new hub
