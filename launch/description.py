@@ -8,6 +8,8 @@ The format (``launch/lab.toml`` is the full example)::
     default = "..."                  # optional (no default: it must be set); text
     choices = ["a", "b"]             # optional
     description = "..."              # optional
+    auto = { display = "a", headless = "b" }  # optional: what the value "auto" becomes
+                                     # when $DISPLAY is set, and when it is not
     [[node]]                         # run as `liquidlab run KIND --name NAME ...`
     kind = "liquid"                  # one of NODE_KINDS
     name = "liquid"                  # optional, defaults to kind
@@ -39,6 +41,7 @@ as written, and the child, which inherits the launcher's directory, resolves it.
 from __future__ import annotations
 
 import json
+import os
 import re
 import sys
 import tomllib
@@ -90,6 +93,8 @@ class Arg:
     default: str | None
     description: str
     choices: tuple[str, ...]
+    #: (value with a display, value without): what the value "auto" becomes ($DISPLAY set or not)
+    auto: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True)
@@ -364,8 +369,14 @@ def _read_args(path: Path, table: dict[str, Any]) -> dict[str, Arg]:
         if not all(_is(c, (str, float)) for c in raw_choices):
             raise LaunchError(path, f"{where}.choices", "expected an array of strings or numbers")
         choices = tuple(format_value(c) for c in raw_choices)
+        auto = fields.get("auto", (dict,), None)
+        if auto is not None:
+            if set(auto) != {"display", "headless"} or not all(isinstance(v, str) for v in auto.values()):
+                raise LaunchError(path, f"{where}.auto",
+                                  'expected { display = "VALUE", headless = "VALUE" }')
+            auto = (auto["display"], auto["headless"])
         arg = Arg(name, None if default is None else format_value(default),
-                  fields.get("description", (str,), ""), choices)
+                  fields.get("description", (str,), ""), choices, auto)
         fields.finish()
         if choices and arg.default is not None and arg.default not in choices:
             raise LaunchError(path, f"{where}.default",
@@ -526,6 +537,8 @@ def _arg_values(desc: Description, overrides: Mapping[str, str]) -> dict[str, st
         if arg.choices and value not in arg.choices:
             raise LaunchError(desc.path, f"arg.{name}",
                               f"{value!r} is not one of {', '.join(arg.choices)}")
+        if value == "auto" and arg.auto is not None:
+            value = arg.auto[0] if os.environ.get("DISPLAY") else arg.auto[1]
         values[name] = value
     return values
 

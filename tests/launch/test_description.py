@@ -308,3 +308,22 @@ def test_lab_declares_the_contract_arguments_and_render_params() -> None:
     render = next(e for e in resolve(desc, args).entries if e.name == "render")
     params = [render.cmd[i + 1] for i, w in enumerate(render.cmd) if w == "--param"]
     assert params == ["mode=headless", "width=64", "height=48", "out=o.mp4", "frames=5"]
+
+
+def test_auto_argument_follows_the_display(tmp_path: Path, monkeypatch) -> None:
+    path = tmp_path / "auto.toml"
+    path.write_text('[arg.input]\ndefault = "auto"\nchoices = ["auto", "mouse", "script"]\n'
+                    'auto = { display = "mouse", headless = "script" }\n'
+                    '[[process]]\nname = "p"\ncmd = ["$(arg input)"]\n')
+    monkeypatch.setenv("DISPLAY", ":9")
+    assert resolve(load(path), {}).args["input"] == "mouse"
+    monkeypatch.delenv("DISPLAY")
+    assert resolve(load(path), {}).args["input"] == "script"
+    assert resolve(load(path), {"input": "mouse"}).args["input"] == "mouse"
+
+
+def test_auto_table_must_name_both_cases(tmp_path: Path) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text('[arg.input]\ndefault = "auto"\nauto = { display = "mouse" }\n')
+    with pytest.raises(LaunchError, match=r"arg\.input\.auto"):
+        load(path)
