@@ -9,6 +9,7 @@ colour node places its side buffers by it) and `/render/stats`.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -51,6 +52,9 @@ class RenderNode(Node):
         Param("eye", str, "", "camera eye x,y,z (m)"),
         Param("target", str, "", "camera target x,y,z (m)"),
         Param("fov_deg", float, 45.0, "vertical field of view"),
+        Param("stills", str, "", "also save a still every `still_every` s to this PNG pattern (still_%02d.png)"),
+        Param("still_every", float, 5.0, "seconds between stills", minimum=0.1),
+        Param("progress", bool, False, "log simulated time, fps and volumes every second"),
     )
 
     def __init__(self, **kw):
@@ -63,6 +67,9 @@ class RenderNode(Node):
         self.controls = Controls(camera)
         if self.surface.window is not None:
             attach(self.surface.window, self.controls)
+        for pattern in (p.out, p.stills):
+            if pattern:
+                Path(pattern).parent.mkdir(parents=True, exist_ok=True)
         self.sink = open_sink(p.out, p.fps) if p.out and self.surface.mode == "headless" else None
         self.limit = FrameLimit(p.frames or None, p.seconds or None)
         self.frame_stats = FrameStats()
@@ -73,8 +80,12 @@ class RenderNode(Node):
         self._last_view = None
         self._last_pointer = None
         self.subscribe(topics.SCENE, self.on_scene)
-        self.subscribe(topics.CONTAINERS, lambda m: self.scene.update_containers(m.containers), policy="latest")
         self.subscribe(topics.PARTICLES, lambda m: self.scene.update_particles(m.positions, m.colours))
+        self.stills: list[str] = []
+        self._next_still = 0.0
+        self._containers = None
+        self._scene_rate = None
+        self.subscribe(topics.CONTAINERS, self._keep_containers, policy="latest")
         self.timer(1.0 / p.fps, self.frame)
         self.timer(1.0, self.publish_stats)
 
@@ -82,6 +93,7 @@ class RenderNode(Node):
         spec = scene_from_dict({"world": msg.world, "colour": msg.colour, "containers": msg.containers,
                                 "faucets": msg.faucets}, source="/scene")
         self.scene.update_scene(spec)
+        self._scene_rate = spec.world.rate_hz
         for c in spec.containers:  # one subscription per container: `latest` keeps each one's newest
             if c.name in self._named:
                 continue
@@ -106,12 +118,30 @@ class RenderNode(Node):
             self.surface.swap()
         else:
             self.surface.ctx.finish()
-        if self.sink is not None:
-            self.sink.write(self.scene.read())
+        if self.sink is not None or self.params.stills:
+            image = self.scene.read()
+            if self.sink is not None:
+                self.sink.write(image)
+            self._still(image)
         self.frame_stats.add(start, time.perf_counter())
         self.publish_view()
         if window:
             self.publish_pointer()
+
+    def _keep_containers(self, msg) -> None:
+        self._containers = msg
+        self.scene.update_containers(msg.containers)
+
+    def _still(self, image) -> None:
+        now = time.monotonic()
+        if not self.params.stills or now < self._next_still:
+            return
+        self._next_still = now + self.params.still_every
+        from PIL import Image  # only nodes asked for stills pay for the import
+
+        path = self.params.stills % len(self.stills)
+        Image.fromarray(image).save(path)
+        self.stills.append(path)
 
     def publish_view(self) -> None:
         cam = self.scene.camera
@@ -134,9 +164,16 @@ class RenderNode(Node):
         s = self.frame_stats.summary()
         self.stats_pub.publish(RenderStats(fps=s["fps"], frame_ms_p50=s["frame_ms_p50"],
                                            frame_ms_p99=s["frame_ms_p99"], frames=self.limit.count))
+        if self.params.progress and self._containers is not None:
+            rate = self._scene_rate or 1.0
+            volumes = ", ".join(f"{c.name} {c.volume * 1e6:.0f} mL" for c in self._containers.containers)
+            self.log.info("t = %.1f s simulated, %.0f fps (frame %.1f ms p50), %s",
+                          self._containers.tick / rate, s["fps"], s["frame_ms_p50"], volumes)
 
     def on_shutdown(self) -> None:
         if self.sink is not None:
             self.sink.close()
             self.log.info("wrote %d frames to %s", self.limit.count, self.params.out)
+        if self.stills:
+            self.log.info("stills: %s", ", ".join(self.stills))
         self.surface.close()
