@@ -68,11 +68,11 @@ def _kill_graph_hub(graph_name: str) -> None:
     """An auto-started hub is detached from the test: stop it through its lock file's pid."""
     from liquidlab.nodes.runtime import graph as g
 
-    lock = g.endpoints(graph_name).lock
-    if g.hub_running(graph_name) and lock.exists():
+    pid = g.hub_pid(graph_name)
+    if pid is not None:
         try:
-            os.kill(int(lock.read_text().split()[0]), signal.SIGKILL)
-        except (ValueError, ProcessLookupError, IndexError):
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
             pass
 
 

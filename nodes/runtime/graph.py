@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .errors import GraphError
 
-__all__ = ["Endpoints", "GraphError", "endpoints", "graph_name", "hub_running", "take_hub_lock"]
+__all__ = ["Endpoints", "GraphError", "endpoints", "graph_name", "hub_pid", "hub_running", "take_hub_lock"]
 
 GRAPH_ENV = "LIQUIDLAB_GRAPH"
 DEFAULT_GRAPH = "default"
@@ -109,6 +109,18 @@ def take_hub_lock(ep: Endpoints) -> int | None:
     except BlockingIOError:
         os.close(fd)
         return None
-    os.ftruncate(fd, 0)
-    os.write(fd, f"{os.getpid()}\n".encode())
+    # Write before truncating, so a reader never sees an empty file (only a pid, old or new).
+    text = f"{os.getpid()}\n".encode()
+    os.pwrite(fd, text, 0)
+    os.ftruncate(fd, len(text))
     return fd
+
+
+def hub_pid(name: str | None = None) -> int | None:
+    """The pid of the graph's running hub, or None."""
+    if not hub_running(name):
+        return None
+    try:
+        return int(endpoints(name).lock.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None

@@ -97,12 +97,13 @@ def test_a_killed_hub_is_respawned_and_nodes_reconnect(launched, graph):
     probe.subscribe(topics.POSE, got.append, policy="all")
     try:
         end = time.monotonic() + 10
-        while not g.hub_running(graph) and time.monotonic() < end:
-            probe.spin_once(0.1)
-        hub_pid = int(g.endpoints(graph).lock.read_text().split()[0])
+        while len(got) < 5 and time.monotonic() < end:
+            probe.spin_once(0.05)
+        hub_pid = g.hub_pid(graph)
         talker = pids_of("talker", graph)
+        assert hub_pid is not None and len(talker) == 1
         gap_after(lambda: os.kill(hub_pid, signal.SIGKILL), probe, got)
-        assert int(g.endpoints(graph).lock.read_text().split()[0]) != hub_pid
+        assert g.hub_pid(graph) not in (None, hub_pid)
         assert pids_of("talker", graph) == talker  # nodes reconnected, nobody restarted
         assert launched.poll() is None
     finally:

@@ -43,7 +43,7 @@ def pose(seq_hint=0.0):
 
 
 def hub_pid(graph_name):
-    return int(g.endpoints(graph_name).lock.read_text().split()[0])
+    return g.hub_pid(graph_name)
 
 
 def test_a_node_process_starts_a_hub_and_its_messages_arrive(procs, graph, wait):
@@ -147,9 +147,9 @@ def test_latched_value_reaches_late_subscribers_and_survives_a_hub_restart(procs
         os.kill(old, signal.SIGKILL)
         # the publishing node notices the hub is gone, starts a new one and re-sends its latched value
         end = time.monotonic() + 15
-        while time.monotonic() < end and not (g.hub_running(graph) and hub_pid(graph) != old):
+        while time.monotonic() < end and hub_pid(graph) in (None, old):
             publisher.spin_once(0.05)
-        assert g.hub_running(graph) and hub_pid(graph) != old
+        assert hub_pid(graph) not in (None, old)
         end = time.monotonic() + 3
         while time.monotonic() < end:
             publisher.spin_once(0.05)
@@ -166,7 +166,7 @@ def test_nodes_reconnect_after_the_hub_is_killed(procs, graph):
         old = hub_pid(graph)
         os.kill(old, signal.SIGKILL)
         before = len(probe.got)
-        assert probe.spin_until(lambda: g.hub_running(graph) and hub_pid(graph) != old, timeout=15)
+        assert probe.spin_until(lambda: hub_pid(graph) not in (None, old), timeout=15)
         assert probe.spin_until(lambda: len(probe.got) >= before + 5, timeout=10)
         assert procs.procs[0].poll() is None  # the talker never stopped
     finally:
