@@ -1,0 +1,7 @@
+"""liquidlab: nodes/colour.
+
+The colour model (pure numpy/scipy): ``model.py`` (ColourModel, what the node wraps),
+``surface.py`` (a container's surface grid), ``side.py`` (the DCS side buffer),
+``field.py`` (weight and pigment on one grid), ``diffusion.py`` (the steppers),
+``checks.py`` (input errors) and ``reference.py`` (exact references for tests and benches).
+"""

@@ -1,0 +1,317 @@
+"""Diffusion steppers for colour fields: the no-flux graph Laplacian on a masked, layered grid.
+
+A field ``u`` has shape (F, L, ny, nx): F stacked quantities (the weight P and the four
+pigment channels Q), L layers, ny rows and nx columns. Layers share one 2-D active mask
+(ny, nx); inactive cells hold zero and carry no flux. Every face between two active cells
+(neighbours along x, along y, or in adjacent layers) carries the flux u_j - u_i, so the
+operator L is symmetric with zero row sums: the total of each quantity is conserved, and
+because its off-diagonal entries are >= 0, exp(tL), (I - tL)^-1 and I + tL for
+t <= 1/6 are entrywise non-negative, which keeps every colour Q/P a convex mix of input
+colours (see ``reference/numerics.md`` section 1.1).
+
+One tick advances by D' = D dt / d^2 (dimensionless). Methods:
+
+``ftcs``
+    Explicit Euler in flux form, split into n = ceil(D' / (1/6)) substeps so that every
+    substep is positive. Cheapest per substep; cost grows with D'.
+``lod``
+    Locally one-dimensional implicit Euler: one tridiagonal solve along x, then y, then
+    the layers. Each line splits at mask edges because faces to inactive cells are zero.
+    Positive and conservative for every D'; cost independent of D'.
+``dct``
+    The exact step exp(D' L) through the DCT-II, which diagonalises the Neumann
+    Laplacian of a rectangle. Only for masks that fill their bounding box.
+``seed``
+    The seed's scheme: one explicit step per tick whatever D' (unstable above about 0.18,
+    negative colour above 1/6). For comparison only.
+``seed_side``
+    The seed's literal DCS stencil (eq. 3.4): five neighbours, none above, cells outside
+    the buffer read as zero, one step per tick. Not conservative. For comparison only.
+``auto``
+    The default, chosen per D' by :func:`choose_method`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.fft as sfft
+from scipy.linalg import lapack
+
+#: Largest FTCS substep that keeps the 7-point update entrywise non-negative (3-D).
+SUBSTEP_LIMIT = 1.0 / 6.0
+
+#: ``auto`` switches from FTCS to LOD (masked) above this many substeps (D' > 2). Measured
+#: by ``tools/bench/colour.py`` (5 fields x 3 layers, float32, 2 shared cores): one LOD step
+#: costs about 8 FTCS substeps on a 40-cell disk and about 12-25 on an 80-cell disk, and
+#: FTCS is the more accurate of the two at every D', so FTCS is kept up to 12 substeps.
+MAX_FTCS_SUBSTEPS_MASKED = 12
+
+#: ``auto`` switches from FTCS to the DCT on rectangles above this many substeps (D' > 1/3):
+#: one exact DCT step costs about 2 (40 cells) to 3 (80 cells) float32 FTCS substeps.
+MAX_FTCS_SUBSTEPS_RECT = 2
+
+METHODS = ("auto", "ftcs", "lod", "dct", "seed", "seed_side")
+
+
+def substeps_for(dprime: float) -> int:
+    """Number of FTCS substeps that keeps each one at D'/n <= 1/6 (0 for D' = 0)."""
+    return math.ceil(dprime / SUBSTEP_LIMIT - 1e-12) if dprime > 0 else 0
+
+
+def choose_method(dprime: float, rectangular: bool) -> str:
+    """The default method for one tick of D' on a domain.
+
+    The choice follows the Pareto front of (run time, error after 1 s) among the methods
+    that keep colours in gamut, measured by ``tools/bench/colour.py`` (Crank-Nicolson and
+    ADI are left out: they overshoot at D' >= 1, ``reference/numerics.md`` 1.3):
+
+    - masked grids (a surface): FTCS with substeps has the smaller error at every D'
+      (4.8e-4 at D' = 0.1 down to 6e-7 at D' = 10 on an 80-cell disk, against 1e-4 to
+      4.8e-4 for LOD), and is also the faster up to about 12 substeps (D' = 2); past that
+      LOD's constant cost wins (4 ms against 17 ms at D' = 10), and LOD's error stays far
+      under 1/255. So FTCS up to :data:`MAX_FTCS_SUBSTEPS_MASKED` substeps, then LOD.
+    - rectangles (a DCS buffer, an upright box's surface): the exact DCT step (error
+      1e-14 at any D') costs 2 to 3 FTCS substeps and nothing more as D' grows, so FTCS
+      only while it needs at most :data:`MAX_FTCS_SUBSTEPS_RECT` substeps (D' <= 1/3,
+      where it is the cheapest point and its error, 5e-4 at D' = 0.1, is invisible),
+      then the DCT.
+
+    The default scene has D' = 1e-4 * (1/120) / 0.003^2 = 0.093: one FTCS substep everywhere.
+
+    Parameters
+    ----------
+    dprime : float
+        D' = D dt / d^2 for the tick, >= 0.
+    rectangular : bool
+        Whether the active mask fills its bounding box (the DCT applies).
+
+    Returns
+    -------
+    str
+        ``"ftcs"``, ``"lod"`` or ``"dct"``.
+    """
+    n = substeps_for(dprime)
+    if rectangular:
+        return "ftcs" if n <= MAX_FTCS_SUBSTEPS_RECT else "dct"
+    return "ftcs" if n <= MAX_FTCS_SUBSTEPS_MASKED else "lod"
+
+
+def neumann_eigenvalues(n: int) -> np.ndarray:
+    """Eigenvalues of -L for n cells in a line with no-flux ends, shape (n,), DCT-II order."""
+    return 2.0 - 2.0 * np.cos(np.pi * np.arange(n) / n)
+
+
+class Diffuser:
+    """Diffusion of a (F, L, ny, nx) field on one active mask, with cached operators.
+
+    Parameters
+    ----------
+    mask : ndarray of bool, shape (ny, nx)
+        Active cells (shared by every layer).
+    fields, layers : int
+        F and L of the fields this diffuser steps.
+    dtype : numpy dtype
+        Dtype of the fields (float32 or float64).
+    """
+
+    def __init__(self, mask: np.ndarray, fields: int, layers: int, dtype=np.float32):
+        self.mask = np.asarray(mask, dtype=bool)
+        self.shape = (fields, layers) + self.mask.shape
+        self.dtype = np.dtype(dtype)
+        # FTCS and LOD work on the bounding box of the active cells only: outside it every
+        # cell is inactive (zero, no flux). The grid is 2r wide but a section is often less.
+        self.crop = _bounding_box(self.mask)
+        m = self.mask[self.crop]
+        self.face_x = (m[:, 1:] & m[:, :-1]).astype(self.dtype)   # (by, bx-1)
+        self.face_y = (m[1:, :] & m[:-1, :]).astype(self.dtype)   # (by-1, bx)
+        self.box = _filled_box(self.mask)
+        self._ftcs_r = None
+        self._lod_r = None
+        self._dct_r = None
+        self._scratch = None
+
+    @property
+    def rectangular(self) -> bool:
+        """Whether the mask fills its bounding box (so the DCT step is exact)."""
+        return self.box is not None
+
+    def step(self, u: np.ndarray, dprime: float, method: str = "auto") -> int:
+        """Advance ``u`` in place by one tick of D'; return the substeps done (work count).
+
+        Raises
+        ------
+        ValueError
+            For an unknown method, a negative D', or ``dct`` on a mask that is not a
+            rectangle.
+        """
+        if not (dprime >= 0 and math.isfinite(dprime)):
+            raise ValueError(f"diffusion: D' must be finite and >= 0, got {dprime!r}")
+        if method == "auto":
+            method = choose_method(dprime, self.rectangular)
+        if dprime == 0 or not self.mask.any():
+            return 0
+        block = u[(slice(None), slice(None)) + self.crop]
+        if method == "ftcs":
+            n = substeps_for(dprime)
+            self._ftcs(block, dprime / n, n)
+            return n
+        if method == "seed":
+            self._ftcs(block, dprime, 1)
+            return 1
+        if method == "lod":
+            block[...] = self._lod(block, dprime)
+            return 1
+        if method == "dct":
+            if self.box is None:
+                raise ValueError("diffusion: method 'dct' needs a rectangular active mask")
+            self._dct(u, dprime)
+            return 1
+        if method == "seed_side":
+            seed_side_step(u, dprime)
+            return 1
+        raise ValueError(f"diffusion: unknown method {method!r}; expected one of {METHODS}")
+
+    # -- FTCS ---------------------------------------------------------------------------
+    def _ftcs(self, u: np.ndarray, r: float, n: int) -> None:
+        if self._ftcs_r != r:
+            # Pre-scaling the face masks by r saves one pass over the field per axis.
+            self._fx, self._fy = self.face_x * r, self.face_y * r
+            self._rz = self.dtype.type(r)
+            self._ftcs_r = r
+        if self._scratch is None or self._scratch[0].shape != u[..., 1:].shape:
+            self._scratch = (np.empty(u[..., 1:].shape, self.dtype),
+                             np.empty(u[..., 1:, :].shape, self.dtype),
+                             np.empty(u[:, 1:].shape, self.dtype))
+        gx, gy, gz = self._scratch
+        for _ in range(n):
+            # All three fluxes from the old field first (Jacobi), then applied in pairs:
+            # what leaves one cell enters its neighbour, so the total is unchanged.
+            np.subtract(u[..., 1:], u[..., :-1], out=gx)
+            gx *= self._fx
+            np.subtract(u[..., 1:, :], u[..., :-1, :], out=gy)
+            gy *= self._fy
+            np.subtract(u[:, 1:], u[:, :-1], out=gz)   # inactive cells are 0 in all layers
+            gz *= self._rz
+            u[..., :-1] += gx
+            u[..., 1:] -= gx
+            u[..., :-1, :] += gy
+            u[..., 1:, :] -= gy
+            u[:, :-1] += gz
+            u[:, 1:] -= gz
+
+    # -- LOD implicit Euler --------------------------------------------------------------
+    def _lod(self, u: np.ndarray, r: float) -> np.ndarray:
+        if self._lod_r != r:
+            self._lod_systems = _lod_systems(self.mask[self.crop], self.shape[1], r)
+            self._lod_r = r
+        # Solved in float64: a float32 tridiagonal solve drifts the total by ~1e-7 a step.
+        v = u.astype(np.float64)
+        (ox, dx), (oy, dy), (oz, dz) = self._lod_systems
+        v = _solve_lines(v, ox, dx)                               # along x (last axis)
+        v = _solve_lines(v.swapaxes(2, 3), oy, dy).swapaxes(2, 3)  # along y
+        return _solve_lines(v.transpose(0, 2, 3, 1), oz, dz).transpose(0, 3, 1, 2)  # layers
+
+    # -- exact DCT step ------------------------------------------------------------------
+    def _dct(self, u: np.ndarray, r: float) -> None:
+        (y0, y1), (x0, x1) = self.box
+        block = u[..., y0:y1, x0:x1]
+        if self._dct_r != r:
+            self._dct_gain, self._dct_layers = _dct_operators(block.shape[1:], r, u.dtype)
+            self._dct_r = r
+        c = self._dct_layers
+        spec = sfft.dctn(block, type=2, norm="ortho", axes=(2, 3))
+        spec = np.einsum("kl,flyx->fkyx", c, spec)
+        spec *= self._dct_gain
+        spec = np.einsum("kl,fkyx->flyx", c, spec)
+        u[..., y0:y1, x0:x1] = sfft.idctn(spec, type=2, norm="ortho", axes=(2, 3))
+
+
+def seed_side_step(u: np.ndarray, dprime: float) -> None:
+    """The seed's literal DCS update (eq. 3.4), in place, for comparison only.
+
+    P += D' (P[x+1] + P[x-1] + P[above] + P[layer+1] + P[layer-1] - 5 P), cells outside
+    the buffer reading as zero. Row 0 is the top row; "above" is row - 1, so nothing is
+    taken from below and the stencil is not symmetric: it does not conserve the total.
+
+    Parameters
+    ----------
+    u : ndarray, shape (F, L, ny, nx)
+        Field, rows from the top.
+    dprime : float
+        D' for the step.
+    """
+    acc = -5.0 * u
+    acc[..., :-1] += u[..., 1:]
+    acc[..., 1:] += u[..., :-1]
+    acc[..., 1:, :] += u[..., :-1, :]
+    acc[:, :-1] += u[:, 1:]
+    acc[:, 1:] += u[:, :-1]
+    u += dprime * acc
+
+
+def _bounding_box(mask: np.ndarray) -> tuple[slice, slice]:
+    """Row and column slices of the active cells' bounding box (the whole grid if none)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return slice(None), slice(None)
+    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
+
+
+def _filled_box(mask: np.ndarray):
+    """((y0, y1), (x0, x1)) if the active cells fill their bounding box, else None."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return None
+    box = ((int(rows[0]), int(rows[-1]) + 1), (int(cols[0]), int(cols[-1]) + 1))
+    area = (box[0][1] - box[0][0]) * (box[1][1] - box[1][0])
+    return box if area == int(mask.sum()) else None
+
+
+def _dct_operators(shape, r: float, dtype):
+    """Spectral gain exp(-r (lam_l + lam_y + lam_x)), shape (L, ny, nx), and the (L, L)
+    orthonormal DCT-II matrix of the layer axis (a matrix product beats an FFT of 3)."""
+    layers, ny, nx = shape
+    lam = (neumann_eigenvalues(layers)[:, None, None] + neumann_eigenvalues(ny)[None, :, None]
+           + neumann_eigenvalues(nx)[None, None, :])
+    layer_dct = sfft.dct(np.eye(layers), type=2, norm="ortho", axis=0)
+    return np.exp(-r * lam).astype(dtype), layer_dct.astype(dtype)
+
+
+def _lod_systems(mask: np.ndarray, layers: int, r: float):
+    """Tridiagonal systems (off-diagonal, diagonal) of I - r L_axis for x, y and layers.
+
+    Each system covers all lines of one axis laid end to end in C order of the
+    (layers, ny, nx) grid with that axis last; links across line ends and to inactive
+    cells are zero, so lines split at mask edges.
+    """
+    m = mask.astype(np.float64)
+    link_x = np.broadcast_to(m[:, 1:] * m[:, :-1], (layers,) + (m.shape[0], m.shape[1] - 1))
+    link_y = np.broadcast_to((m[1:, :] * m[:-1, :]).T, (layers, m.shape[1], m.shape[0] - 1))
+    link_z = np.broadcast_to(m[:, :, None], m.shape + (layers - 1,))
+    return tuple(_tridiagonal(link, r) for link in (link_x, link_y, link_z))
+
+
+def _tridiagonal(link: np.ndarray, r: float):
+    """(off, diag) of I - r L for lines along the last axis; ``link`` (..., n-1) in {0, 1}."""
+    lines = link.shape[:-1]
+    n = link.shape[-1] + 1
+    off = np.zeros(lines + (n,))
+    off[..., :-1] = -r * link
+    deg = np.zeros(lines + (n,))
+    deg[..., 1:] += link
+    deg[..., :-1] += link
+    return off.ravel()[:-1].copy(), (1.0 + r * deg).ravel()
+
+
+def _solve_lines(v: np.ndarray, off: np.ndarray, diag: np.ndarray) -> np.ndarray:
+    """Solve the tridiagonal system along the last axis of (F, ...) for all F at once."""
+    f = v.shape[0]
+    rhs = np.ascontiguousarray(v).reshape(f, -1).T   # (N, F) in Fortran order: no copy
+    x, info = lapack.dgtsv(off, diag, off, rhs)[3:]
+    if info != 0:
+        raise FloatingPointError(f"diffusion: tridiagonal solve failed (info={info})")
+    return x.T.reshape(v.shape)

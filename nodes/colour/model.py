@@ -1,0 +1,369 @@
+"""The colour model of a scene: every container's surface grid and DCS buffer, for the node.
+
+Units: positions in metres (world frame), volumes in cubic metres, colours linear RGBA in
+[0, 1]. Weights are in particle units: a volume v weighs N * v, N = ``particles_per_ml``
+per millilitre, so a container's total weight is N times the liquid it holds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from liquidlab.nodes.colour.checks import (GeometryError, InflowError, Outline, number, points,
+                                           vector)
+from liquidlab.nodes.colour.side import SideBuffer
+from liquidlab.nodes.colour.surface import SurfaceGrid
+
+__all__ = ["ColourModel", "GeometryError", "InflowError"]
+
+ML_PER_M3 = 1e6
+
+
+@dataclass
+class _Container:
+    spec: object                       # a ContainerSpec
+    surface: SurfaceGrid | None = None
+    side: SideBuffer | None = None
+    side_ready: bool = False           # the side buffer's geometry is up to date
+    side_valid: bool = False           # some front face has a width
+    centre: np.ndarray | None = None
+    level_y: float = 0.0
+    section: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    outline: object = None             # an Outline of the section, for inflow checks
+    faces: list | None = None
+    faces_flat: np.ndarray | None = None   # faces and normals stacked, to spot a change
+    normals: np.ndarray | None = None
+    pending: list = field(default_factory=list)   # inflows that came before any geometry
+
+
+class ColourModel:
+    """Colour diffusion for every container of a scene.
+
+    Parameters
+    ----------
+    scene : SceneSpec
+        ``launch/scene.py``'s scene: ``world.particles_per_ml``, ``colour.grid_spacing``,
+        ``colour.layers``, ``colour.diffusion``, ``colour.sides`` and the containers'
+        ``name``, ``volume_ml``, ``colour``, ``transparent`` are used.
+    method, side_method : str, default: "auto"
+        Diffusion method of the surface grids and of the DCS buffers
+        (:data:`~liquidlab.nodes.colour.diffusion.METHODS`; ``"seed"`` and
+        ``"seed_side"`` only for comparison).
+    dtype : numpy dtype, default: float32
+        Storage dtype of the colour fields.
+    flat_tol : float, default: 1e-4
+        Colour tolerance of the rest (equilibrium) test.
+    """
+
+    def __init__(self, scene, method: str = "auto", side_method: str = "auto",
+                 dtype=np.float32, flat_tol: float = 1e-4):
+        self.scene = scene
+        self.per_m3 = float(scene.world.particles_per_ml) * ML_PER_M3
+        self.spacing = float(scene.colour.grid_spacing)
+        self.layers = int(scene.colour.layers)
+        self.diffusion = float(scene.colour.diffusion)
+        self.sides = bool(scene.colour.sides)
+        self._options = dict(dtype=dtype, method=method, flat_tol=flat_tol)
+        self._side_options = dict(dtype=dtype, method=side_method, flat_tol=flat_tol)
+        self._containers = {c.name: _Container(c) for c in scene.containers}
+        self.eye: np.ndarray | None = None
+
+    # -- inputs -------------------------------------------------------------------------
+    def update_container(self, name: str, section_polygon, level_y: float, centre, radius: float,
+                         holes=(), volume: float | None = None) -> None:
+        """Set a container's surface geometry for this tick (re-masks, conserving colour).
+
+        Parameters
+        ----------
+        name : str
+            The container.
+        section_polygon : array_like, shape (K, 3)
+            Its cavity's cross-section at the level (world, m); K = 0 when empty.
+        level_y : float
+            World height of the level (m).
+        centre : array_like, shape (3,)
+            C, the centre of the cavity's enclosing sphere (world, m).
+        radius : float
+            r, that sphere's radius (m); fixed for a container.
+        holes : sequence of array_like, shape (K_h, 3)
+            Outer cross-sections of other containers cutting this surface (DESIGN 3.6).
+        volume : float, optional
+            Liquid held (m^3), used only on the first call, to start with N * volume of
+            the container's colour instead of the scene's ``volume_ml`` (after a restart).
+
+        Raises
+        ------
+        GeometryError
+            Unknown container or a malformed, non-finite or changed value; nothing changes.
+        """
+        c = self._container(name, GeometryError)
+        where = f"container {name!r}"
+        section = points(section_polygon, f"{where}: section_polygon", GeometryError)
+        if holes is None:
+            holes = ()
+        if not isinstance(holes, (list, tuple)):
+            raise GeometryError(f"{where}: holes: expected a list of (K, 3) polygons")
+        holes = [points(h, f"{where}: holes[{k}]", GeometryError) for k, h in enumerate(holes)]
+        centre = vector(centre, 3, f"{where}: centre", GeometryError)
+        level_y = number(level_y, f"{where}: level_y", GeometryError)
+        radius = number(radius, f"{where}: radius", GeometryError)
+        if radius <= 0:
+            raise GeometryError(f"{where}: radius: must be > 0 (got {radius})")
+        if c.surface is not None and not math.isclose(radius, c.surface.radius, rel_tol=1e-9):
+            raise GeometryError(f"{where}: radius: changed from {c.surface.radius} to {radius}")
+        if volume is not None:
+            volume = number(volume, f"{where}: volume", GeometryError)
+        if c.centre is None or not np.array_equal(centre, c.centre):
+            c.side_ready = False          # the buffer's plane moved
+        if c.side is not None:
+            c.side.top_y = level_y
+        if not np.array_equal(section, c.section):
+            c.section, c.outline = section, Outline(section[:, [0, 2]])
+        c.centre, c.level_y = centre, level_y
+        if c.surface is None:
+            self._create_surface(c, radius, volume, holes)
+        c.surface.update(section, level_y, centre, holes)
+
+    def set_view(self, eye) -> None:
+        """Set the eye position (3,) (m), or None when there is no viewer (no side buffers)."""
+        self.eye = None if eye is None else vector(eye, 3, "view: eye", GeometryError)
+        for c in self._containers.values():
+            c.side_ready = False
+
+    def set_side_faces(self, name: str, faces, normals) -> None:
+        """Set the liquid body's side faces (every face but the surface, bottom included).
+
+        Parameters
+        ----------
+        faces : list of array_like, shape (k, 3), or None
+            World polygons (m), k >= 3 each; None removes them (and the side buffer).
+        normals : array_like, shape (F, 3)
+            Their outward normals (see :func:`~liquidlab.nodes.colour.side.face_normals`).
+        """
+        c = self._container(name, GeometryError)
+        where = f"container {name!r}: side faces"
+        if faces is None:                 # no liquid body: no side buffer
+            c.faces, c.normals, c.side_ready = None, None, False
+            return
+        if not isinstance(faces, (list, tuple)):
+            raise GeometryError(f"{where}: expected a list of (k, 3) polygons")
+        try:
+            faces = [np.asarray(f, dtype=np.float64) for f in faces]
+            normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+        except (TypeError, ValueError):
+            raise GeometryError(f"{where}: faces and normals must be arrays of numbers") from None
+        for k, f in enumerate(faces):
+            if f.ndim != 2 or f.shape[1] != 3 or len(f) < 3:
+                raise GeometryError(f"{where}[{k}]: expected shape (k >= 3, 3), got {f.shape}")
+        if normals.shape != (len(faces), 3):
+            raise GeometryError(f"{where}: normals: expected shape ({len(faces)}, 3), got {normals.shape}")
+        # One array for the finite check and for "same as last tick" (the node sends every tick).
+        flat = np.concatenate(faces + [normals]) if faces else normals
+        if not np.isfinite(flat).all():
+            raise GeometryError(f"{where}: faces and normals must be finite")
+        if c.faces is None or c.faces_flat.shape != flat.shape or not np.array_equal(c.faces_flat, flat):
+            c.faces, c.normals, c.faces_flat, c.side_ready = faces, normals, flat, False
+
+    def inflow(self, event: dict) -> None:
+        """Add one inflow event (a ``/liquid/inflow`` entry) to its container.
+
+        ``event`` has ``container``, ``position`` [3], ``volume`` (m^3), ``colour`` [4] and
+        ``source``. The weight N * volume is deposited at the active cell nearest to the
+        position (and in the DCS buffer's top row at its column). An optional ``from``
+        (a container name) makes it a transfer: the same volume is taken from that
+        container near the position, and the pigment taken is what arrives, so colour
+        moves between containers exactly (then ``colour`` is not used).
+
+        Raises
+        ------
+        InflowError
+            Unknown container, position outside it, negative or non-finite volume, colour
+            outside [0, 1], or a malformed field; nothing changes.
+        """
+        c, position, weight, colour, donor = self._checked_inflow(event)
+        if c.surface is None:
+            c.pending.append((position, weight, colour, donor))
+        else:
+            self._deposit(c, position, weight, colour, donor)
+
+    def outflow(self, name: str, volume: float, position=None) -> np.ndarray:
+        """Remove ``volume`` (m^3) from a container; return the colour (4,) that left.
+
+        With ``position`` (3,) the liquid leaves at the local colour there (the outflow
+        point F); without, at the average colour. Asking for more than it holds empties it.
+        """
+        c = self._container(name, InflowError)
+        volume = number(volume, f"outflow from {name!r}: volume", InflowError)
+        if volume < 0:
+            raise InflowError(f"outflow from {name!r}: volume: must be >= 0 (got {volume})")
+        if position is not None:
+            position = vector(position, 3, f"outflow from {name!r}: position", InflowError)
+        weight, pigment = self._take(c, volume * self.per_m3, position)
+        return pigment / weight if weight > 0 else np.zeros(4)
+
+    # -- tick ---------------------------------------------------------------------------
+    def dprime(self, dt: float) -> float:
+        """D' = D dt / d^2 for a tick of ``dt`` seconds."""
+        return self.diffusion * dt / self.spacing ** 2
+
+    def step(self, dt: float) -> int:
+        """Diffuse every surface grid and DCS buffer by one tick; return the substeps done
+        (0 when every field is at rest)."""
+        dt = number(dt, "step: dt", ValueError)
+        if dt < 0:
+            raise ValueError(f"step: dt: must be >= 0 (got {dt})")
+        dprime = self.dprime(dt)
+        work = 0
+        for c in self._containers.values():
+            if c.surface is None:
+                continue
+            work += c.surface.field.step(dprime)
+            side = self._side(c)
+            if side is not None:
+                work += side.field.step(dprime)
+        return work
+
+    # -- outputs ------------------------------------------------------------------------
+    def surface(self, name: str) -> dict | None:
+        """The top layer for ``/colour/surface/NAME``: origin (3,) (the grid's min-x, level,
+        min-z corner), spacing, rgba (ny, nx, 4) float32, mask (ny, nx) bool; None before the
+        container's first geometry."""
+        s = self._container(name, KeyError).surface
+        if s is None:
+            return None
+        return dict(origin=s.origin.copy(), spacing=s.spacing, rgba=s.field.rgba(0),
+                    mask=s.field.mask.copy())
+
+    def side(self, name: str) -> dict | None:
+        """The DCS buffer for ``/colour/side/NAME`` (see
+        :meth:`~liquidlab.nodes.colour.side.SideBuffer.state`), or None when none is
+        computed (no viewer, opaque container, ``sides = false``, no front face)."""
+        side = self._side(self._container(name, KeyError))
+        return None if side is None else side.state()
+
+    def summary(self) -> list[dict]:
+        """Per container: name, average [4], weight (particle units), pigment [4]."""
+        out = []
+        for name, c in self._containers.items():
+            if c.surface is None:
+                weight = float(c.spec.volume_ml) * self.per_m3 / ML_PER_M3
+                pigment = weight * np.asarray(c.spec.colour, dtype=np.float64)
+            else:
+                weight, pigment = c.surface.field.totals()
+            average = pigment / weight if weight > 0 else np.zeros(4)
+            out.append(dict(name=name, average=np.clip(average, 0, 1).tolist(), weight=weight,
+                            pigment=pigment.tolist()))
+        return out
+
+    def fields(self, name: str) -> dict:
+        """The colour fields of a container (for tests and benchmarks): ``surface`` and
+        ``side`` (:class:`~liquidlab.nodes.colour.field.ColourField` or None)."""
+        c = self._container(name, KeyError)
+        side = self._side(c)
+        return dict(surface=None if c.surface is None else c.surface.field,
+                    side=None if side is None else side.field)
+
+    # -- internals ----------------------------------------------------------------------
+    def _container(self, name, error) -> _Container:
+        if not isinstance(name, str) or name not in self._containers:
+            raise error(f"unknown container {name!r} (known: {', '.join(self._containers)})")
+        return self._containers[name]
+
+    def _create_surface(self, c: _Container, radius: float, volume, holes) -> None:
+        """First geometry: a uniform field of the initial liquid, then the queued inflows."""
+        c.surface = SurfaceGrid(radius, self.spacing, self.layers, **self._options)
+        c.surface.place(c.centre, c.level_y)
+        mask = c.surface.mask_for(c.section, holes)
+        if mask is None:   # nothing to show yet: hold the liquid in the cell under C
+            mask = np.zeros((c.surface.n,) * 2, dtype=bool)
+            mask[c.surface.cell_of(c.centre)] = True
+        if volume is None:
+            volume = float(c.spec.volume_ml) / ML_PER_M3
+        c.surface.field.fill(mask, max(volume, 0.0) * self.per_m3, c.spec.colour)
+        pending, c.pending = c.pending, []
+        for args in pending:
+            self._deposit(c, *args)
+
+    def _deposit(self, c: _Container, position, weight: float, colour, donor) -> None:
+        """Deposit a checked inflow in the surface and the DCS buffer; a transfer first takes
+        the same weight from the donor, near the position (at its average if ``c`` is empty)."""
+        if donor is not None and donor.surface is not None:
+            near = None if c.surface.field.totals()[0] <= 0 else position
+            weight, pigment = self._take(donor, weight, near)
+            if weight <= 0:
+                return
+            colour = pigment / weight
+        c.surface.field.deposit(c.surface.cell_of(position), weight, colour)
+        side = self._side(c)
+        if side is not None:
+            side.deposit(position, weight, colour)
+
+    def _take(self, c: _Container, weight: float, position) -> tuple[float, np.ndarray]:
+        """Remove ``weight`` from a container's surface (and DCS buffer); return it taken."""
+        if c.surface is None:
+            return 0.0, np.zeros(4)
+        near = None if position is None else c.surface.cell_of(position)
+        taken = c.surface.field.remove(weight, near)
+        side = self._side(c)
+        if side is not None:
+            side.remove(weight, position)
+        return taken
+
+    def _side(self, c: _Container) -> SideBuffer | None:
+        """The container's DCS buffer if one is wanted: created, filled and configured."""
+        wanted = (self.sides and bool(c.spec.transparent) and self.eye is not None
+                  and c.faces is not None and c.surface is not None)
+        if not wanted:
+            c.side = None
+            return None
+        if c.side is None:
+            c.side = SideBuffer(c.surface.radius, self.spacing, self.layers, **self._side_options)
+            weight, pigment = c.surface.field.totals()
+            c.side.fill(weight, pigment / weight if weight > 0 else np.zeros(4))
+            c.side_ready = False
+        if not c.side_ready:
+            c.side_valid = c.side.configure(c.centre, c.level_y, self.eye, c.faces, c.normals)
+            c.side_ready = True
+        return c.side if c.side_valid else None
+
+    def _checked_inflow(self, event):
+        """Validate an inflow event; return (container, position, weight, colour, donor)."""
+        if not isinstance(event, dict):
+            raise InflowError(f"inflow event: expected a dict, got {type(event).__name__}")
+        missing = [k for k in ("container", "position", "volume", "colour") if k not in event]
+        if missing:
+            raise InflowError(f"inflow event: missing field(s) {', '.join(missing)}")
+        c = self._container(event["container"], InflowError)
+        where = f"inflow into {event['container']!r}"
+        position = vector(event["position"], 3, f"{where}: position", InflowError)
+        volume = number(event["volume"], f"{where}: volume", InflowError)
+        if volume < 0:
+            raise InflowError(f"{where}: volume: must be >= 0 (got {volume})")
+        colour = vector(event["colour"], 4, f"{where}: colour", InflowError)
+        if colour.min() < 0 or colour.max() > 1:
+            raise InflowError(f"{where}: colour: components must lie in [0, 1] (got {colour.tolist()})")
+        donor = None
+        if event.get("from") is not None:
+            donor = self._container(event["from"], InflowError)
+            if donor is c:
+                raise InflowError(f"{where}: from: a container cannot transfer into itself")
+        if c.surface is not None:
+            self._check_inside(c, position, where)
+        return c, position, volume * self.per_m3, colour, donor
+
+    def _check_inside(self, c: _Container, p: np.ndarray, where: str) -> None:
+        """Reject a point outside the container's enclosing sphere or away from its section,
+        with a tolerance of two cells for landing points on the rim."""
+        slack = 2.0 * self.spacing
+        distance = float(np.linalg.norm(p - c.centre))
+        if distance > c.surface.radius + slack:
+            raise InflowError(f"{where}: position: {p.tolist()} is outside the container "
+                              f"({distance:.4g} m from its centre, radius {c.surface.radius:.4g} m)")
+        if c.outline is not None:
+            gap = c.outline.distance(p[0], p[2])
+            if gap > slack:
+                raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside "
+                                  "the liquid surface")

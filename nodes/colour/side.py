@@ -1,0 +1,189 @@
+"""The DCS side buffer of one container (seed 3.3, DESIGN 4.2).
+
+A vertical square buffer pi r x pi r of spacing d, ``layers`` deep (layer 0 faces the
+viewer), in the vertical plane through C perpendicular to the view. Row 0 is its top row,
+at the level; rows go down. Its horizontal coordinate u (m, 0 at the left edge) is tied to
+the WS axis: a horizontal unit vector perpendicular to s = C - eye (+X when s is along +Z).
+Each front-facing side face i of the liquid body covers [w0_i, w1_i] along WS (width
+W_i = w1_i - w0_i) and gets the fragment of length L_i = W_i / sum(W) * pi r (seed eq.
+3.7), fragments laid side by side in WS order.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from liquidlab.nodes.colour.field import ColourField
+
+
+def ws_axis(centre: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """The WS axis (3,): horizontal, perpendicular to s = C - eye, equal to +X for s along +Z.
+
+    It is y x s normalised, so looking straight down (s vertical) has no WS axis; +X is
+    used then.
+    """
+    s = np.asarray(centre, dtype=np.float64) - np.asarray(eye, dtype=np.float64)
+    axis = np.array([s[2], 0.0, -s[0]])
+    norm = np.linalg.norm(axis)
+    return axis / norm if norm > 1e-12 * max(np.linalg.norm(s), 1e-300) else np.array([1.0, 0, 0])
+
+
+def face_normals(faces) -> np.ndarray:
+    """Unit normals (F, 3) of planar polygons (k, 3) by Newell's method.
+
+    Vertices counter-clockwise seen from outside give outward normals.
+    """
+    normals = []
+    for face in faces:
+        v = np.asarray(face, dtype=np.float64)
+        w = np.roll(v, -1, axis=0)
+        n = np.array([np.sum((v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2])),
+                      np.sum((v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0])),
+                      np.sum((v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]))])
+        length = np.linalg.norm(n)
+        normals.append(n / length if length > 0 else n)
+    return np.array(normals).reshape(-1, 3)
+
+
+def front_facing(faces, normals: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """Indices of the faces seen from the front: normal . (centroid - eye) < 0."""
+    centroids = np.array([np.mean(np.asarray(f, dtype=np.float64), axis=0) for f in faces])
+    if centroids.size == 0:
+        return np.zeros(0, dtype=int)
+    facing = np.einsum("ij,ij->i", np.asarray(normals, dtype=np.float64), centroids - eye)
+    return np.flatnonzero(facing < 0)
+
+
+def fragments(faces, normals: np.ndarray, eye: np.ndarray, axis: np.ndarray, length: float):
+    """DCS buffer fragments of the front-facing faces (seed eq. 3.7).
+
+    Parameters
+    ----------
+    faces : sequence of ndarray, shape (k, 3)
+        The liquid body's side faces (every face but the surface), world coordinates (m).
+    normals : ndarray, shape (F, 3)
+        Their outward normals.
+    eye : ndarray, shape (3,)
+        The eye position (m).
+    axis : ndarray, shape (3,)
+        The WS axis (:func:`ws_axis`).
+    length : float
+        The buffer width pi r (m).
+
+    Returns
+    -------
+    origin : float
+        WS coordinate of the leftmost front-face vertex (m).
+    width : float
+        sum(W_i) over the front faces (m); 0 when no front face has a width.
+    table : ndarray, shape (m, 5)
+        One row per front face in WS order: face index, w0, w1 (its WS range, m), u0, u1
+        (its fragment in the buffer, m; u1 - u0 = L_i, the u1 of one row is the u0 of
+        the next, the last u1 is ``length``).
+    """
+    front = front_facing(faces, normals, eye)
+    rows = []
+    for i in front:
+        w = np.asarray(faces[i], dtype=np.float64) @ axis
+        rows.append((i, w.min(), w.max()))
+    table = np.array(sorted(rows, key=lambda r: (r[1], r[2])), dtype=np.float64).reshape(-1, 3)
+    widths = table[:, 2] - table[:, 1]
+    total = float(widths.sum())
+    if total <= 0:
+        return 0.0, 0.0, np.zeros((0, 5))
+    ends = np.cumsum(widths / total * length)
+    starts = np.concatenate([[0.0], ends[:-1]])
+    return float(table[:, 1].min()), total, np.column_stack([table, starts, ends])
+
+
+class SideBuffer:
+    """Colour state and geometry of one container's DCS buffer.
+
+    Parameters
+    ----------
+    radius : float
+        r, the radius of the cavity's enclosing sphere (m); the buffer is pi r x pi r.
+    spacing : float
+        d (m).
+    layers : int
+        Layers going away from the viewer (layer 0 is shown).
+    **field_options
+        Passed to :class:`~liquidlab.nodes.colour.field.ColourField`.
+    """
+
+    def __init__(self, radius: float, spacing: float, layers: int, **field_options):
+        self.length = math.pi * float(radius)
+        self.spacing = float(spacing)
+        self.n = max(1, math.ceil(self.length / self.spacing - 1e-9))
+        self.field = ColourField((self.n, self.n), layers, **field_options)
+        self.axis = np.array([1.0, 0.0, 0.0])
+        self.origin = 0.0
+        self.width = 0.0
+        self.top_y = 0.0
+        self.table = np.zeros((0, 5))
+        self._rows = []
+
+    def fill(self, weight: float, colour) -> None:
+        """Uniform state: the whole buffer active, P = weight / cells, Q = P * colour."""
+        self.field.fill(np.ones((self.n, self.n), dtype=bool), weight, colour)
+
+    def configure(self, centre, level_y: float, eye, faces, normals) -> bool:
+        """Recompute the WS axis and the fragments; return whether any front face has width."""
+        eye = np.asarray(eye, dtype=np.float64)
+        self.axis = ws_axis(centre, eye)
+        self.top_y = float(level_y)
+        self.origin, self.width, self.table = fragments(faces, normals, eye, self.axis,
+                                                        self.length)
+        self._rows = [tuple(r) for r in self.table.tolist()]
+        return self.width > 0
+
+    def column_of(self, point) -> int:
+        """Buffer column where ``point`` (3,) projects on the WS axis, through its fragment.
+
+        A point outside every front face's WS range goes to the nearest one.
+        """
+        if not len(self.table):
+            return 0
+        w = float(point[0] * self.axis[0] + point[2] * self.axis[2])   # the axis is horizontal
+        # The first fragment whose face contains w, else the nearest (a few rows: plain Python).
+        _, w0, w1, u0, u1 = min(self._rows, key=lambda r: max(r[1] - w, 0.0) + max(w - r[2], 0.0))
+        t = min(max((w - w0) / (w1 - w0), 0.0), 1.0) if w1 > w0 else 0.0
+        return min(max(int((u0 + t * (u1 - u0)) // self.spacing), 0), self.n - 1)
+
+    def deposit(self, point, weight: float, colour) -> None:
+        """Add an inflow that landed at surface point ``point`` (3,): top row, front layer."""
+        self.field.deposit((0, self.column_of(point)), weight, colour)
+
+    def remove(self, weight: float, point=None):
+        """Remove ``weight`` (at the average colour, or near the top of ``point``'s column)."""
+        near = None if point is None else (0, self.column_of(point))
+        return self.field.remove(weight, near)
+
+    def state(self) -> dict:
+        """The buffer for the ``/colour/side`` topic: axis, origin, width, top_y, spacing,
+        rgba (n, n, 4) float32 (row 0 at the level, column 0 at u = 0), fragments (m, 5)."""
+        return dict(axis=self.axis.copy(), origin=self.origin, width=self.width,
+                    top_y=self.top_y, spacing=self.spacing, rgba=self.field.rgba(0),
+                    fragments=self.table.copy())
+
+
+def liquid_side_faces(body) -> tuple[list, np.ndarray]:
+    """Side faces and outward normals of a liquid body for :meth:`ColourModel.set_side_faces`.
+
+    Parameters
+    ----------
+    body : Polyhedron
+        The liquid body in the world frame, as ``nodes/liquid/geometry.py``'s
+        ``clip_below(cavity, level_y)`` gives it: its ``cap`` (the surface) and ``mouth``
+        (if any) are left out; every other face, the bottom included, is a side face.
+
+    Returns
+    -------
+    faces : list of ndarray, shape (k, 3)
+    normals : ndarray, shape (F, 3)
+    """
+    skip = {body.cap, body.mouth}
+    faces = [body.vertices[f] for k, f in enumerate(body.faces) if k not in skip]
+    return faces, face_normals(faces)

@@ -1,0 +1,389 @@
+"""Benchmark of the colour model: tick cost, the flat tick, and run time against error.
+
+``run(out_dir, quick)`` writes ``colour.json`` and ``colour_pareto.png`` into ``out_dir`` and
+returns the results; ``table(results)`` renders them as Markdown. Run it with
+``liquidlab bench colour``.
+
+- tick: one colour tick of the default scene as the issue states it (surface grids 0.24 m
+  and 0.16 m across, d = 3 mm, 3 layers, both DCS buffers, the faucet's 10 particles per
+  tick landing in the larger one, the smaller one diffusing a drop), float32 and float64,
+  against the seed's one-step scheme in the same run;
+- lab: the shipped ``lab.toml`` through the liquid geometry: the tank at rest, the tap
+  filling the cup (its level rises, so it is re-masked every tick), both DCS buffers;
+- flat tick: the same scene at rest (no inflow, every field flat): no diffusion work;
+- Pareto: per method, D' and resolution, the median time of one tick (5 fields x 3 layers,
+  float32) against the max error after 1 s (120 ticks) of a sharp-edged field against the
+  exact solution (the DCT on a rectangle, ``expm_multiply`` on a disk); the Pareto front of
+  each D' and the default's place on it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from liquidlab.launch.scene import load_scene, scene_from_dict
+from liquidlab.nodes.colour.diffusion import Diffuser, choose_method
+from liquidlab.nodes.colour.model import ColourModel
+from liquidlab.nodes.colour.reference import exact
+from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
+
+SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
+
+TARGETS_MS = {"tick_p50": 2.0, "flat_tick_p50": 0.05}
+TICK = 1 / 120
+RADII = {"tank": 0.12, "cup": 0.08}
+CENTRES = {"tank": np.array([0.0, 0.1, 0.0]), "cup": np.array([0.3, 0.1, 0.0])}
+LEVEL_Y = 0.1
+
+
+def _timed(fn, n: int) -> np.ndarray:
+    """Wall times (ms) of n calls."""
+    out = np.empty(n)
+    for i in range(n):
+        t = time.perf_counter()
+        fn()
+        out[i] = (time.perf_counter() - t) * 1e3
+    return out
+
+
+def _stats(ms: np.ndarray) -> dict:
+    return {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
+            "iqr": float(np.subtract(*np.percentile(ms, [75, 25]))), "n": int(len(ms))}
+
+
+def _scene():
+    return scene_from_dict({
+        "colour": {"grid_spacing": 0.003, "layers": 3, "diffusion": 1.0e-4, "sides": True},
+        "containers": [
+            {"name": "tank", "shape": "prism", "sides": 8, "radius": 0.1, "height": 0.13,
+             "volume_ml": 2000.0},
+            {"name": "cup", "shape": "prism", "sides": 8, "radius": 0.066, "height": 0.09,
+             "volume_ml": 500.0},
+        ]})
+
+
+def _octagon(centre, radius, y):
+    a = 2 * np.pi * np.arange(8) / 8
+    return np.stack([centre[0] + radius * np.cos(a), np.full(8, y), centre[2] + radius * np.sin(a)], 1)
+
+
+def _body(section, bottom_y):
+    low = section * [1, 0, 1] + [0, bottom_y, 0]
+    k = len(section)
+    faces = [np.array([low[i], low[(i + 1) % k], section[(i + 1) % k], section[i]])[::-1]
+             for i in range(k)] + [low]
+    return faces, face_normals(faces)
+
+
+def default_scene(dtype=np.float32, method="auto", side_method="auto") -> ColourModel:
+    """The issue's default scene, placed, viewed, with a drop in the cup."""
+    model = ColourModel(_scene(), method=method, side_method=side_method, dtype=dtype)
+    model.set_view([0.15, 0.45, -0.9])
+    for name in RADII:
+        _place(model, name)
+    model.inflow(dict(container="cup", position=(CENTRES["cup"] + [0.02, 0, 0]).tolist(),
+                      volume=2e-5, colour=[0.1, 0.2, 0.9, 1.0], source="pour"))
+    return model
+
+
+_GEOMETRY = {name: (_octagon(CENTRES[name], 0.92 * r, LEVEL_Y),) for name, r in RADII.items()}
+_GEOMETRY = {name: (s, *_body(s, LEVEL_Y - 0.08)) for name, (s,) in _GEOMETRY.items()}
+
+
+def _place(model, name):
+    """What the node does each tick: the section, level, C, r and the liquid body's faces."""
+    section, faces, normals = _GEOMETRY[name]
+    model.update_container(name, section, LEVEL_Y, CENTRES[name], RADII[name])
+    model.set_side_faces(name, faces, normals)
+
+
+def _faucet_tick(model, rng):
+    for _ in range(10):
+        p = CENTRES["tank"] + [0.03 + 0.002 * rng.normal(), 0, 0.002 * rng.normal()]
+        model.inflow(dict(container="tank", position=p.tolist(), volume=1e-7,
+                          colour=[0.9, 0.1, 0.1, 1.0], source="faucet"))
+    for name in RADII:
+        _place(model, name)
+    return model.step(TICK)
+
+
+def bench_parts(quick: bool) -> dict:
+    """Where a float32 tick goes: the 10 inflows, the geometry updates, the diffusion."""
+    model = default_scene()
+    n = 100 if quick else 400
+    events = [dict(container="tank", position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
+                   volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet")] * 10
+    parts = {"10 inflows": lambda: [model.inflow(e) for e in events],
+             "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
+             "diffusion step": lambda: model.step(TICK)}
+    return {k: _stats(_timed(fn, n)) for k, fn in parts.items()}
+
+
+def bench_tick(quick: bool) -> dict:
+    """Ticks of the three variants interleaved (one of each in turn), so that the load of
+    a shared machine falls on all alike and the ratios to the seed's scheme hold."""
+    n = 150 if quick else 600
+    variants = {"float32": {}, "float64": {"dtype": np.float64},
+                "seed one-step (float32)": {"method": "seed", "side_method": "seed"}}
+    models = {k: default_scene(**kw) for k, kw in variants.items()}
+    rngs = {k: np.random.default_rng(1) for k in variants}
+    for k, model in models.items():
+        for _ in range(20):
+            _faucet_tick(model, rngs[k])
+    ms = {k: np.empty(n) for k in variants}
+    work = {k: [] for k in variants}
+    for i in range(n):
+        for k, model in models.items():
+            t = time.perf_counter()
+            work[k].append(_faucet_tick(model, rngs[k]))
+            ms[k][i] = (time.perf_counter() - t) * 1e3
+    out = {k: _stats(ms[k]) | {"substeps_per_tick": float(np.mean(work[k]))} for k in variants}
+    base = out["seed one-step (float32)"]["p50"]
+    for row in out.values():
+        row["ratio_to_seed"] = row["p50"] / base
+    return out
+
+
+def bench_parts(quick: bool) -> dict:
+    """Where a float32 tick goes: the 10 inflows, the geometry updates, the diffusion."""
+    model = default_scene()
+    n = 100 if quick else 400
+    events = [dict(container="tank", position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
+                   volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet")] * 10
+    parts = {"10 inflows": lambda: [model.inflow(e) for e in events],
+             "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
+             "diffusion step": lambda: model.step(TICK)}
+    return {k: _stats(_timed(fn, n)) for k, fn in parts.items()}
+
+
+def bench_tick(quick: bool) -> dict:
+    n = 150 if quick else 600
+    out = {}
+    for label, kwargs in [("float32", {}), ("float64", {"dtype": np.float64}),
+                          ("seed one-step (float32)", {"method": "seed", "side_method": "seed"})]:
+        model = default_scene(**kwargs)
+        rng = np.random.default_rng(1)
+        for _ in range(20):
+            _faucet_tick(model, rng)
+        work = []
+        ms = _timed(lambda: work.append(_faucet_tick(model, rng)), n)
+        out[label] = _stats(ms) | {"substeps_per_tick": float(np.mean(work))}
+    base = out["seed one-step (float32)"]["p50"]
+    for row in out.values():
+        row["ratio_to_seed"] = row["p50"] / base
+    return out
+
+
+def _lab_geometry(ticks: int):
+    """Per tick of the lab scene: (name, section, level, C, r, faces, normals) for the tank
+    at rest and the cup filling under the tap by 1 mL a tick (the liquid geometry's work,
+    done before timing: the timed part is the colour model's)."""
+    from liquidlab.nodes.liquid import geometry as g
+    from liquidlab.nodes.liquid.level import level_for_volume
+
+    scene = load_scene(SCENES / "lab.toml")
+    tap = np.array(scene.faucets[0].position)
+    bases = {"tank": np.array(scene.containers[0].base), "cup": tap * [1, 0, 1] + [0, 0.30, 0]}
+    volumes = {"tank": scene.containers[0].volume_ml * 1e-6, "cup": 50e-6}
+    frames = []
+    for t in range(ticks):
+        frame = []
+        for spec in scene.containers:
+            body = g.transformed(g.cavity(spec), np.eye(3), bases[spec.name])
+            centre, radius = g.enclosing_sphere(spec)
+            volume = volumes[spec.name] + (t * 1e-6 if spec.name == "cup" else 0.0)
+            level = level_for_volume(body, volume).y
+            faces, normals = liquid_side_faces(g.clip_below(body, level))
+            frame.append((spec.name, g.section(body, level), level, centre + bases[spec.name],
+                          radius, faces, normals))
+        frames.append(frame)
+    return scene, tap, frames
+
+
+def bench_lab(quick: bool) -> dict:
+    """The shipped lab scene: the tank at rest, the tap filling the cup (10 particles a tick)."""
+    n = 100 if quick else 400
+    scene, tap, frames = _lab_geometry(n + 20)
+    model = ColourModel(scene)
+    model.set_view([0.1, 0.5, -0.9])
+    work = []
+
+    def tick(frame):
+        for name, section, level, centre, radius, faces, normals in frame:
+            model.update_container(name, section, level, centre, radius)
+            model.set_side_faces(name, faces, normals)
+            if name == "cup":
+                for _ in range(10):
+                    model.inflow(dict(container="cup", position=[tap[0], level, tap[2]],
+                                      volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet"))
+        work.append(model.step(TICK))
+
+    for frame in frames[:20]:
+        tick(frame)
+    work.clear()
+    it = iter(frames[20:])
+    ms = _timed(lambda: tick(next(it)), n)
+    return _stats(ms) | {"substeps_per_tick": float(np.mean(work))}
+
+
+def bench_flat(quick: bool) -> dict:
+    model = ColourModel(_scene())
+    model.set_view([0.15, 0.45, -0.9])
+    for name in RADII:
+        _place(model, name)
+    work = []
+    n = 500 if quick else 3000
+    ms = _timed(lambda: work.append(model.step(TICK)), n)
+
+    def with_geometry():
+        for name in RADII:
+            _place(model, name)
+        work.append(model.step(TICK))
+
+    geometry = _stats(_timed(with_geometry, n))
+    return _stats(ms) | {"substeps": int(sum(work)), "with_geometry": geometry}
+
+
+def _sharp(mask, layers=3):
+    u = np.zeros((1, layers) + mask.shape)
+    n = mask.shape[0]
+    c = n // 2
+    u[:, 0, c - n // 8:c + n // 16, c - n // 5:c] = 1.0
+    u[:, 0, c + n // 8, c + n // 6] = 1.0
+    u[:, 1:, c - 1:c + 1, :] = 0.6
+    return u * mask
+
+
+def _domain(kind: str, n: int) -> np.ndarray:
+    if kind == "rect":
+        return np.ones((n, n), dtype=bool)
+    yy, xx = np.mgrid[0:n, 0:n]
+    return (xx - (n - 1) / 2) ** 2 + (yy - (n - 1) / 2) ** 2 <= (0.48 * n) ** 2
+
+
+def _pareto(points):
+    """Indices of the (time, error) points no other point beats in both."""
+    keep = []
+    for i, (t, e) in enumerate(points):
+        if not any((t2 <= t and e2 <= e) and (t2 < t or e2 < e) for t2, e2 in points):
+            keep.append(i)
+    return keep
+
+
+def bench_pareto(quick: bool) -> list:
+    dprimes = [0.1, 1.0, 10.0] if quick else [0.1, 0.5, 1.0, 2.0, 5.0, 10.0]
+    sizes = [32] if quick else [40, 80]
+    ticks = 120
+    rows = []
+    for n in sizes:
+        for kind in ("disk", "rect"):
+            mask = _domain(kind, n)
+            u0 = _sharp(mask)
+            methods = ["ftcs", "lod", "seed"] + (["dct"] if kind == "rect" else [])
+            for dprime in dprimes:
+                ref = exact(u0, mask, ticks * dprime)
+                group = []
+                for method in methods:
+                    d = Diffuser(mask, 1, 3, np.float64)
+                    u = u0.copy()
+                    with np.errstate(all="ignore"):
+                        for _ in range(ticks):
+                            d.step(u, dprime, method)
+                        error = float(np.nan_to_num(np.abs(u - ref).max(), nan=np.inf))
+                    fields = np.repeat(u0, 5, axis=0).astype(np.float32)
+                    d32 = Diffuser(mask, 5, 3, np.float32)
+                    with np.errstate(all="ignore"):
+                        ms = _timed(lambda: d32.step(fields, dprime, method), 5 if quick else 15)
+                    group.append(dict(n=n, domain=kind, dprime=dprime, method=method,
+                                      ms=float(np.median(ms)), error=error,
+                                      default=method == choose_method(dprime, kind == "rect")))
+                # The front among the gamut-safe methods: the seed's scheme is shown for
+                # comparison (it is FTCS when D' <= 1/6 and blows up past 0.18).
+                safe = [g for g in group if g["method"] != "seed"]
+                front = _pareto([(g["ms"], g["error"]) for g in safe])
+                for g in group:
+                    g["pareto"] = g in safe and safe.index(g) in front
+                rows += group
+    return rows
+
+
+def plot(rows: list, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = max(r["n"] for r in rows)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+    colours = {"ftcs": "tab:blue", "lod": "tab:green", "dct": "tab:purple", "seed": "tab:red"}
+    for ax, kind in zip(axes, ("disk", "rect")):
+        sel = [r for r in rows if r["n"] == n and r["domain"] == kind]
+        for dprime in sorted({r["dprime"] for r in sel}):
+            group = [r for r in sel if r["dprime"] == dprime]
+            front = sorted((r for r in group if r["pareto"]), key=lambda r: r["ms"])
+            ax.plot([r["ms"] for r in front], [max(r["error"], 1e-16) for r in front], "k-",
+                    lw=0.8, alpha=0.5)
+            for r in group:
+                e = min(max(r["error"], 1e-16), 1e3)
+                ax.scatter(r["ms"], e, c=colours[r["method"]], s=70 if r["default"] else 25,
+                           marker="*" if r["default"] else "o",
+                           edgecolors="k" if r["pareto"] else "none",
+                           zorder=3 if r["default"] else 2)
+                ax.annotate(f"{dprime:g}", (r["ms"], e), fontsize=7, xytext=(3, 2),
+                            textcoords="offset points")
+        ax.axhline(1 / 255, color="gray", ls="--", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"{kind} {n}x{n}x3 (labels: D'; star: default; ring: Pareto)")
+        ax.set_xlabel("ms per tick (5 fields, float32)")
+    axes[0].set_ylabel("max error after 1 s (1e3 = blown up)")
+    for m, c in colours.items():
+        axes[1].scatter([], [], c=c, label=m)
+    axes[1].legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(out_dir: Path, quick: bool = False) -> dict:
+    """Run every part; write colour.json and colour_pareto.png; return the results."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    res = {"targets_ms": TARGETS_MS, "tick": bench_tick(quick), "parts": bench_parts(quick),
+           "lab": bench_lab(quick),
+           "flat_tick": bench_flat(quick),
+           "pareto": bench_pareto(quick), "quick": quick}
+    (out_dir / "colour.json").write_text(json.dumps(res, indent=2))
+    plot(res["pareto"], out_dir / "colour_pareto.png")
+    return res
+
+
+def table(results: dict) -> str:
+    """The results as Markdown tables."""
+    lines = ["| colour tick (default scene) | p50 ms | p99 ms | IQR ms | substeps/tick | ÷ seed |",
+             "|---|---|---|---|---|---|"]
+    for label, r in results["tick"].items():
+        lines.append(f"| {label} | {r['p50']:.3f} | {r['p99']:.3f} | {r['iqr']:.3f} | "
+                     f"{r['substeps_per_tick']:.1f} | {r['ratio_to_seed']:.2f} |")
+    for label, r in results.get("parts", {}).items():
+        lines.append(f"| part: {label} | {r['p50']:.3f} | {r['p99']:.3f} | {r['iqr']:.3f} | | |")
+    r = results["lab"]
+    lines.append(f"| lab.toml: tap fills the cup, tank at rest | {r['p50']:.3f} | {r['p99']:.3f} | "
+                 f"{r['iqr']:.3f} | {r['substeps_per_tick']:.1f} | |")
+    f = results["flat_tick"]
+    lines.append(f"| flat scene (at rest): step | {f['p50']:.4f} | {f['p99']:.4f} | {f['iqr']:.4f} | "
+                 f"{f['substeps']} in {2 * f['n']} ticks | |")
+    g = f["with_geometry"]
+    lines.append(f"| flat scene: geometry updates + step | {g['p50']:.4f} | {g['p99']:.4f} | "
+                 f"{g['iqr']:.4f} | | |")
+    lines += ["", "| n | domain | D' | method | ms/tick | max error 1 s | Pareto | default |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in results["pareto"]:
+        error = "blown up" if not math.isfinite(r["error"]) or r["error"] > 1e3 else f"{r['error']:.2e}"
+        lines.append(f"| {r['n']} | {r['domain']} | {r['dprime']:g} | {r['method']} | {r['ms']:.3f} | "
+                     f"{error} | {'yes' if r['pareto'] else ''} | {'yes' if r['default'] else ''} |")
+    return "\n".join(lines)
