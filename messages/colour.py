@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 import numpy as np
 
-from .base import Array, Float, Message, NonNegative, Rgba, Struct, Vec, Vec3, Vec4, register
+from .base import Array, Float, Int, Message, NonNegative, Rgba, Struct, Vec, Vec3, Vec4, register
 from .liquid import _grid_check
 
 
@@ -38,6 +38,9 @@ class SideColour(Message):
     top_y: float
     spacing: Annotated[float, Float(lo=1e-6)]
     rgba: Annotated[np.ndarray, Array((None, None, 4), "float32", lo=0.0, hi=1.0)]
+    #: One row per front face: face index, its WS extent w0, w1 (m) and buffer columns u0, u1 (m).
+    fragments: Annotated[np.ndarray, Array((None, 5), "float64")] = field(
+        default_factory=lambda: np.zeros((0, 5)))
 
 
 @dataclass(kw_only=True)
@@ -57,3 +60,4 @@ class ColourSummary(Message):
 
     TYPE = "ColourSummary"
     containers: list[ContainerColour]
+    tick: Annotated[int, Int(lo=0)] = 0  # the liquid tick this reflects

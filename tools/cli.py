@@ -27,6 +27,7 @@ VERBS: dict[str, str] = {
     "msg list": "msg_list",
     "msg show": "msg_show",
     "bench": "bench",
+    "tracker emulate": "tracker_emulate",
 }
 
 

@@ -8,6 +8,8 @@ are applied once the geometry of the tick is known.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from liquidlab.launch.scene import scene_from_dict
@@ -25,6 +27,7 @@ class ColourNode(Node):
     parameters = (
         Param("method", str, "auto", "surface diffusion method (auto, ftcs, lod, seed)"),
         Param("side_method", str, "auto", "side buffer diffusion method (auto, dct, ftcs, seed_side)"),
+        Param("heavy_hz", float, 60.0, "most surface and side colour messages per second", minimum=0.1),
     )
 
     def __init__(self, **kw):
@@ -34,11 +37,12 @@ class ColourNode(Node):
         self.tick = None
         self.volumes: dict[str, float] = {}
         self.pending: list = []
+        self._next_heavy = 0.0
         self.summary_pub = self.publisher(topics.SUMMARY)
         self.surface_pubs: dict = {}
         self.side_pubs: dict = {}
         self.subscribe(topics.SCENE, self.on_scene)
-        self.subscribe(topics.INFLOW, lambda msg: self.pending.extend(msg.events))
+        self.subscribe(topics.INFLOW, lambda msg: self.pending.extend((msg.tick, e) for e in msg.events))
         self.subscribe(topics.CONTAINERS, self.on_containers)
         self.subscribe(topics.VIEW, self.on_view)
 
@@ -70,18 +74,28 @@ class ColourNode(Node):
         except ValueError as exc:
             self.count("rejected_states", str(exc))
             return
-        inflow = self.apply_inflow(states)
+        inflow = self.apply_inflow(states, msg.tick)
         self.account_outflow(states, inflow)
         ticks = 1 if self.tick is None else max(0, msg.tick - self.tick)
         self.tick = msg.tick
         if ticks:
             self.model.step(ticks / self.rate_hz)
-        self.publish()
+        self.publish_summary()
+        now = time.monotonic()
+        if now >= self._next_heavy:  # the renderer draws at most 60 fps: no need for every tick
+            self._next_heavy = now + 1.0 / self.params.heavy_hz
+            self.publish_heavy()
 
-    def apply_inflow(self, states) -> dict[str, float]:
-        """Deposit the pending events; the volume each container gained (or gave in transfers)."""
+    def apply_inflow(self, states, tick: int) -> dict[str, float]:
+        """Deposit the events of ticks up to `tick`; the volume each container gained (or gave).
+
+        Events of later ticks wait: a burst of catch-up ticks delivers several ticks' inflow
+        before their container states, and each must be matched with its own tick's volumes.
+        """
         moved: dict[str, float] = {}
-        for event in self.pending:
+        due = [e for t, e in self.pending if t <= tick]
+        self.pending = [(t, e) for t, e in self.pending if t > tick]
+        for event in due:
             plain = event.to_plain()
             donor = self.geometry.donor(plain, states) if plain["source"] == "transfer" else None
             if donor:
@@ -94,7 +108,6 @@ class ColourNode(Node):
             moved[plain["container"]] = moved.get(plain["container"], 0.0) + plain["volume"]
             if donor:
                 moved[donor] = moved.get(donor, 0.0) - plain["volume"]
-        self.pending = []
         return moved
 
     def account_outflow(self, states, moved: dict[str, float]) -> None:
@@ -108,10 +121,12 @@ class ColourNode(Node):
             if lost > VOLUME_EPS:
                 self.model.outflow(name, lost, position=state.outflow_point)
 
-    def publish(self) -> None:
+    def publish_summary(self) -> None:
         self.summary_pub.publish(ColourSummary(containers=[
             ContainerColour(name=s["name"], average=np.asarray(s["average"]), weight=s["weight"],
-                            pigment=np.asarray(s["pigment"])) for s in self.model.summary()]))
+                            pigment=np.asarray(s["pigment"])) for s in self.model.summary()], tick=self.tick))
+
+    def publish_heavy(self) -> None:
         for name, pub in self.surface_pubs.items():
             if pub.wants() and (grid := self.model.surface(name)) is not None:
                 pub.publish(SurfaceColour(origin=grid["origin"], spacing=grid["spacing"],
@@ -120,4 +135,4 @@ class ColourNode(Node):
             if pub.wants() and (side := self.model.side(name)) is not None:
                 pub.publish(SideColour(axis=side["axis"], origin=side["origin"], width=side["width"],
                                        top_y=side["top_y"], spacing=side["spacing"],
-                                       rgba=np.clip(side["rgba"], 0, 1)))
+                                       rgba=np.clip(side["rgba"], 0, 1), fragments=side["fragments"]))

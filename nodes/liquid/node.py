@@ -24,6 +24,7 @@ class LiquidNode(Node):
         Param("scene", str, "launch/scenes/lab.toml", "scene file (TOML)"),
         Param("lockstep", bool, False, "step once per /clock message instead of on the wall clock"),
         Param("max_catch_up", int, 30, "most ticks run at once after a stall", minimum=1),
+        Param("heavy_hz", float, 60.0, "most particle and ripple messages per second", minimum=0.1),
     )
 
     def __init__(self, **kw):
@@ -45,6 +46,7 @@ class LiquidNode(Node):
         else:
             self.timer(1.0 / self.spec.world.rate_hz, lambda: self.advance(self.stepper.due(time.monotonic())))
         self.tick_ms: list[float] = []
+        self._next_heavy = 0.0
 
     def on_pose(self, msg) -> None:
         try:
@@ -66,7 +68,9 @@ class LiquidNode(Node):
             events = self.model.step()
             self.tick_ms = (self.tick_ms + [1e3 * (time.perf_counter() - start)])[-1000:]
             self.publish_tick(events)
-        if ticks:
+        now = time.monotonic()
+        if ticks and now >= self._next_heavy:  # the renderer draws at most 60 fps
+            self._next_heavy = now + 1.0 / self.params.heavy_hz
             self.publish_heavy()
 
     def publish_tick(self, events: list[dict]) -> None:

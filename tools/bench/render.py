@@ -9,6 +9,7 @@ The configurations are interleaved within each run; ratios are against "wire" in
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import platform
 import time
@@ -17,6 +18,7 @@ import numpy as np
 
 from liquidlab import launch
 from liquidlab.launch.scene import load_scene
+from liquidlab.nodes.colour.side import ws_axis
 from liquidlab.nodes.liquid import geometry
 from liquidlab.nodes.render import gl, mesh
 from liquidlab.nodes.render.camera import Camera
@@ -28,7 +30,6 @@ RESOLUTIONS = ((640, 480), (1280, 720))
 SEED_TABLE_4_1 = {"wire": 160, "glass": 135, "full": 65}  # fps with the mouse, seed 4.1
 PARTICLES = 1500
 GRID = {"tank": 80, "cup": 55}
-SIDE_N = 125
 
 
 def _level(cavity, volume: float) -> float:
@@ -38,6 +39,14 @@ def _level(cavity, volume: float) -> float:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if geometry.volume_below(cavity, mid) < volume else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+def _blob(colour, n: int, width: float, top: bool = False) -> np.ndarray:
+    """A red dye spreading in the liquid's colour: (n, n, 4) float32, from the middle or the top."""
+    j, i = np.mgrid[0:n, 0:n]
+    r2 = (i - n / 2) ** 2 + (j - (0 if top else n / 2)) ** 2
+    w = np.exp(-r2 / (2 * width**2))[..., None]
+    return ((1 - w) * np.float32(colour) + w * np.float32([0.9, 0.1, 0.1, 1.0])).astype(np.float32)
 
 
 class _Feed:
@@ -57,9 +66,14 @@ class _Feed:
             j, i = np.mgrid[0:n, 0:n]
             xz = np.stack([origin[0] + i * d, origin[2] + j * d], -1)
             mask = mesh.inside(mesh.half_planes(geometry.section(cavity, level)), xz)
-            frames = [np.clip(rng.random((n, n, 4), np.float32), 0, 1) for _ in range(4)]
-            sides = [rng.random((SIDE_N, SIDE_N, 4), np.float32) for _ in range(4)]
+            frames = [_blob(c.colour, n, 6.0 + 2 * k) for k in range(4)]
+            n_side = int(np.ceil(np.pi * scene.containers[c.name].radius / d))  # pi r / d, as colour makes it
+            sides = [_blob(c.colour, n_side, 8.0 + 3 * k, top=True) for k in range(4)]
             self.surfaces[c.name] = (origin, d, mask, frames, sides)
+        # Particles land in the tank, so its surface ripples (the costly, displaced mesh).
+        n = GRID["tank"]
+        j, i = np.mgrid[0:n, 0:n]
+        self.ripples = [0.002 * np.sin(np.hypot(i - n / 2, j - n / 2) / 3.0 - k) for k in range(4)]
         tap = np.array(spec.faucets[0].position)
         self.drops = tap + rng.normal(0, 0.004, (PARTICLES, 3)) * [1, 0, 1]
         self.speed = rng.uniform(0.0, 0.3, PARTICLES)
@@ -72,8 +86,10 @@ class _Feed:
         scene.update_particles(falling.astype(np.float32), self.colours)
         for name, (origin, d, mask, frames, sides) in self.surfaces.items():
             scene.update_surface(name, frames[k % 4], mask, origin, d)
-            scene.update_side(name, mesh.ws_axis(scene.camera.eye, origin), 0.0, SIDE_N * d,
+            scene.update_side(name, ws_axis(origin, scene.camera.eye), 0.0, len(sides[0]) * d,
                               origin[1], d, sides[k % 4])
+        origin, d = self.surfaces["tank"][:2]
+        scene.update_ripples("tank", self.ripples[k % 4], origin, d)
 
 
 def _measure(scene: Scene, feed: _Feed, frames: int) -> dict:
@@ -93,8 +109,10 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
     surface = gl.create("headless")
     spec = load_scene(SCENE)
     results = {"suite": "render", "quick": quick, "runs": runs, "frames_per_run": frames,
-               "renderer": surface.ctx.info["GL_RENDERER"], "machine": platform.processor() or platform.machine(),
-               "particles": PARTICLES, "grids": GRID, "side_buffer": SIDE_N, "seed_table_4_1_fps": SEED_TABLE_4_1,
+               "renderer": surface.ctx.info["GL_RENDERER"],
+               "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+               "load_average": os.getloadavg(), "particles": PARTICLES, "grids": GRID,
+               "side_buffer": "pi r / d square (tank 164, cup 70)", "seed_table_4_1_fps": SEED_TABLE_4_1,
                "resolutions": {}}
     camera = Camera(eye=(0.25, 0.42, 0.65), target=(0.03, 0.14, 0.0))
     for width, height in RESOLUTIONS:
@@ -112,6 +130,7 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
         for scene in scenes.values():
             scene.release()
     surface.close()
+    results["load_average_end"] = os.getloadavg()  # the machine is shared: note how busy it was
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "render.json").write_text(json.dumps(results, indent=2))
     _plot(results, out_dir / "render.png")
@@ -156,7 +175,8 @@ def _plot(results: dict, path: pathlib.Path) -> None:
     width = 0.8 / (len(results["resolutions"]) + 1)
     for k, (res, rows) in enumerate(results["resolutions"].items()):
         fps = [rows[n]["fps"] for n in names]
-        err = [[rows[n]["fps"] - rows[n]["fps_min"] for n in names], [rows[n]["fps_max"] - rows[n]["fps"] for n in names]]
+        err = [[rows[n]["fps"] - rows[n]["fps_min"] for n in names],
+               [rows[n]["fps_max"] - rows[n]["fps"] for n in names]]
         ax.bar(np.arange(3) + k * width, fps, width, yerr=err, capsize=3, label=f"llvmpipe {res}")
     ax.bar(np.arange(3) + len(results["resolutions"]) * width, [SEED_TABLE_4_1[n] for n in names], width,
            label="seed table 4.1 (2009)", color="0.6")
