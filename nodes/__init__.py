@@ -8,6 +8,11 @@ NODES: dict[str, str] = {
     "liquid": "liquidlab.nodes.liquid.node:LiquidNode",
     "colour": "liquidlab.nodes.colour.node:ColourNode",
     "render": "liquidlab.nodes.render.node:RenderNode",
+    "tracker": "liquidlab.nodes.tracker.node:TrackerNode",
+    "mouse": "liquidlab.nodes.mouse.node:MouseNode",
+    "script": "liquidlab.nodes.script.node:ScriptNode",
+    "replay": "liquidlab.nodes.replay.node:ReplayNode",
+    "record": "liquidlab.nodes.record.node:RecordNode",
     "talker": "liquidlab.nodes.demo.node:Talker",
     "listener": "liquidlab.nodes.demo.node:Listener",
 }

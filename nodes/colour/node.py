@@ -43,7 +43,9 @@ class ColourNode(Node):
         self.side_pubs: dict = {}
         self.subscribe(topics.SCENE, self.on_scene)
         self.subscribe(topics.INFLOW, lambda msg: self.pending.extend((msg.tick, e) for e in msg.events))
-        self.subscribe(topics.CONTAINERS, self.on_containers)
+        # latest: if this node falls behind it steps once over the ticks it missed (stable for
+        # any D'), applying their inflow, instead of queueing states it cannot catch up with
+        self.subscribe(topics.CONTAINERS, self.on_containers, policy="latest")
         self.subscribe(topics.VIEW, self.on_view)
 
     def on_scene(self, msg) -> None:

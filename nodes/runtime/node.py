@@ -37,7 +37,8 @@ from .transport import Publisher, Subscription, Timer, socket_options
 
 HEARTBEAT_S = 0.5
 HUB_TIMEOUT_S = 2.0
-DRAIN_LIMIT = 2000  # messages per poll round, so timers still run under a flood
+DRAIN_LIMIT = 2000  # messages read per poll round, so timers still run under a flood
+DELIVER_LIMIT = 100  # callbacks per subscription per round, for the same reason
 
 
 class Node:
@@ -148,7 +149,7 @@ class Node:
         now = time.monotonic()
         if now >= self._next_beat:
             self._heartbeat(now)
-        wait = min(timeout_s, self._next_beat - now)
+        wait = 0.0 if any(s.pending for s in self._subscriptions) else min(timeout_s, self._next_beat - now)
         if self._timers:
             wait = min(wait, self._timers[0].due - now)
         events = dict(self._poller.poll(max(0, int(wait * 1000))))
@@ -158,7 +159,7 @@ class Node:
             self._drain_ctl()
         for sub in self._subscriptions:
             if sub.pending:
-                sub.deliver()
+                sub.deliver(DELIVER_LIMIT)  # the rest next round: heartbeats and timers keep running
         self._run_timers()
 
     def stop(self) -> None:

@@ -156,10 +156,10 @@ class Subscription(Generic[M]):
             self._log.warning("rejected a message on %s: %s (%d rejected so far)",
                               self.topic, reason, self.counters.rejected)
 
-    def deliver(self) -> int:
-        """Decode and hand pending messages to the callback; returns how many were delivered."""
+    def deliver(self, limit: int = 1_000_000) -> int:
+        """Decode and hand up to `limit` pending messages to the callback; returns how many."""
         done = 0
-        while self.pending:
+        while self.pending and done < limit:
             envelope, frames = self.pending.popleft()
             if self.raw:
                 item = (envelope, frames)
