@@ -55,18 +55,25 @@ class Struct:
         return {name: spec.encode(getattr(self, name), frames) for name, spec in self.specs().items()}
 
     @classmethod
+    def _decoders(cls) -> tuple[tuple[str, Spec, bool], ...]:
+        """(name, spec, required) per field, computed once: decoding is on the hot path."""
+        if "_decoder_table" not in cls.__dict__:
+            cls._decoder_table = tuple(
+                (f.name, cls.specs()[f.name],
+                 f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+                for f in dataclasses.fields(cls))
+        return cls._decoder_table
+
+    @classmethod
     def from_wire(cls, value: Any, frames: list, path: str = "") -> "Struct":
         if not isinstance(value, dict):
             raise DecodeError(path, f"expected a map, got {type(value).__name__}")
         kwargs = {}
-        defaults = {f.name for f in dataclasses.fields(cls)
-                    if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
-        for name, spec in cls.specs().items():
-            sub = f"{path}.{name}" if path else name
+        for name, spec, required in cls._decoders():
             if name in value:
-                kwargs[name] = spec.decode(value[name], frames, sub)
-            elif name not in defaults:
-                raise DecodeError(sub, "missing field")
+                kwargs[name] = spec.decode(value[name], frames, f"{path}.{name}" if path else name)
+            elif required:
+                raise DecodeError(f"{path}.{name}" if path else name, "missing field")
         obj = cls(**kwargs)
         obj.check()
         return obj
