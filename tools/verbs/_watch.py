@@ -8,6 +8,14 @@ from ..common import cli_node, out, to_json, wait_for_hub
 from ..stats import TopicStats
 
 
+def add_watch_arguments(parser) -> None:
+    """The options `topic hz` and `topic bw` share."""
+    parser.add_argument("topic", help="topic name (a trailing '*' matches a prefix)")
+    parser.add_argument("--window", type=float, default=10.0, help="window in seconds of publisher time")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
+    parser.add_argument("--json", action="store_true", help="print one JSON summary per report")
+
+
 def _report(args, stats: TopicStats, line) -> None:
     if stats.received:
         out(to_json({"topic": args.topic, **stats.summary()}) if args.json else line(stats.summary()))

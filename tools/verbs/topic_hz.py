@@ -1,16 +1,12 @@
 """`liquidlab topic hz TOPIC`: the publisher's rate, from sequence numbers and publish times."""
 
-from ._watch import watch
+from ._watch import add_watch_arguments, watch
 
 NAME = "topic hz"
 HELP = "publish rate of a topic (from the publisher's sequence numbers and stamps; shows gaps)"
 
 
-def add_arguments(parser):
-    parser.add_argument("topic", help="topic name (a trailing '*' matches a prefix)")
-    parser.add_argument("--window", type=float, default=10.0, help="window in seconds of publisher time")
-    parser.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
-    parser.add_argument("--json", action="store_true", help="print one JSON summary per report")
+add_arguments = add_watch_arguments
 
 
 def _line(s: dict) -> str:
