@@ -9,7 +9,7 @@ from .codec import Envelope, decode, encode, parse_envelope
 from .colour import ColourSummary, ContainerColour, SideColour, SurfaceColour
 from .input import Pose, TrackerSample
 from .liquid import ContainerState, ContainerStates, HeightField, Inflow, InflowEvent, Ledger, Particles
-from .render import Pointer, RenderStats, View
+from .render import Pointer, RenderFrame, RenderStats, View
 from .scene import Scene
 from .std import Clock, Command
 from .topics import Topic
@@ -17,7 +17,7 @@ from .topics import Topic
 __all__ = [
     "REGISTRY", "Clock", "ColourSummary", "Command", "ContainerColour", "ContainerState",
     "ContainerStates", "DecodeError", "Envelope", "Header", "HeightField", "Inflow", "InflowEvent",
-    "Ledger", "Message", "Particles", "Pointer", "Pose", "RenderStats", "Scene", "SideColour",
+    "Ledger", "Message", "Particles", "Pointer", "Pose", "RenderFrame", "RenderStats", "Scene", "SideColour",
     "Struct", "SurfaceColour", "Topic", "TrackerSample", "View", "decode", "encode", "lookup",
     "parse_envelope",
 ]

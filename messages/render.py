@@ -45,3 +45,13 @@ class RenderStats(Message):
     frame_ms_p50: NonNegative
     frame_ms_p99: NonNegative
     frames: Annotated[int, Int(lo=0)] = 0
+
+
+@register
+@dataclass(kw_only=True)
+class RenderFrame(Message):
+    """One finished frame (header stamp: when it finished) and the simulation tick it shows."""
+
+    TYPE = "RenderFrame"
+    frame: Annotated[int, Int(lo=0)]
+    containers_tick: Annotated[int, Int(lo=0)] = 0

@@ -9,7 +9,7 @@ from .base import Message
 from .colour import ColourSummary, SideColour, SurfaceColour
 from .input import Pose, TrackerSample
 from .liquid import ContainerStates, HeightField, Inflow, Ledger, Particles
-from .render import Pointer, RenderStats, View
+from .render import Pointer, RenderFrame, RenderStats, View
 from .scene import Scene
 from .std import Clock, Command
 
@@ -53,11 +53,12 @@ SUMMARY = Topic("/colour/summary", ColourSummary)
 VIEW = Topic("/render/view", View, latched=True)
 POINTER = Topic("/render/pointer", Pointer)
 STATS = Topic("/render/stats", RenderStats)
+FRAME = Topic("/render/frame", RenderFrame)
 CLOCK = Topic("/clock", Clock, policy="all")
 PLAY_CONTROL = Topic("/play/control", Command, policy="all")
 
 ALL: tuple[Topic, ...] = (SCENE, POSE, TRACKER_SAMPLES, TRACKER_ZERO, CONTAINERS, LEDGER, PARTICLES,
-                          INFLOW, RIPPLES, SURFACE, SIDE, SUMMARY, VIEW, POINTER, STATS, CLOCK,
+                          INFLOW, RIPPLES, SURFACE, SIDE, SUMMARY, VIEW, POINTER, STATS, FRAME, CLOCK,
                           PLAY_CONTROL)
 
 

@@ -38,6 +38,8 @@ class ColourNode(Node):
         self.volumes: dict[str, float] = {}
         self.pending: list = []
         self._next_heavy = 0.0
+        self.tick_ms: list[float] = []
+        self.substeps = 0
         self.summary_pub = self.publisher(topics.SUMMARY)
         self.surface_pubs: dict = {}
         self.side_pubs: dict = {}
@@ -70,6 +72,22 @@ class ColourNode(Node):
     def on_containers(self, msg) -> None:
         if self.model is None:
             return
+        start = time.perf_counter()
+        self._colour_tick(msg)
+        self.tick_ms = (self.tick_ms + [1e3 * (time.perf_counter() - start)])[-1000:]
+
+    def info(self) -> dict:
+        """`node info` adds the colour tick time and the work done (diffusion substeps, side buffers)."""
+        info = super().info()
+        if self.tick_ms:
+            ms = np.array(self.tick_ms)
+            info["tick_ms"] = {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "n": len(ms)}
+        sides = 0 if self.model is None else sum(
+            self.model.fields(c.name)["side"] is not None for c in self.model.scene.containers)
+        info["work"] = {"substeps": self.substeps, "side_buffers": sides}
+        return info
+
+    def _colour_tick(self, msg) -> None:
         states = {c.name: c for c in msg.containers}
         try:
             self.geometry.update(self.model, states)
@@ -81,7 +99,7 @@ class ColourNode(Node):
         ticks = 1 if self.tick is None else max(0, msg.tick - self.tick)
         self.tick = msg.tick
         if ticks:
-            self.model.step(ticks / self.rate_hz)
+            self.substeps += self.model.step(ticks / self.rate_hz)
         self.publish_summary()
         now = time.monotonic()
         if now >= self._next_heavy:  # the renderer draws at most 60 fps: no need for every tick

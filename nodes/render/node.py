@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from liquidlab.launch.scene import scene_from_dict
-from liquidlab.messages import Pointer, RenderStats, View, topics
+from liquidlab.messages import Pointer, RenderFrame, RenderStats, View, topics
 from liquidlab.nodes.render import gl
 from liquidlab.nodes.render.camera import Camera
 from liquidlab.nodes.render.controls import Controls, attach
@@ -76,6 +76,7 @@ class RenderNode(Node):
         self.view_pub = self.publisher(topics.VIEW)
         self.stats_pub = self.publisher(topics.STATS)
         self.pointer_pub = self.publisher(topics.POINTER)
+        self.frame_pub = self.publisher(topics.FRAME)
         self._named: set[str] = set()
         self._last_view = None
         self._last_pointer = None
@@ -124,6 +125,9 @@ class RenderNode(Node):
                 self.sink.write(image)
             self._still(image)
         self.frame_stats.add(start, time.perf_counter())
+        # which simulation tick this frame shows: what the lab benchmark's latency is measured by
+        self.frame_pub.publish(RenderFrame(frame=self.limit.count,
+                                           containers_tick=self._containers.tick if self._containers else 0))
         self.publish_view()
         if window:
             self.publish_pointer()
