@@ -25,6 +25,7 @@ class LiquidNode(Node):
         Param("lockstep", bool, False, "step once per /clock message instead of on the wall clock"),
         Param("max_catch_up", int, 30, "most ticks run at once after a stall", minimum=1),
         Param("heavy_hz", float, 60.0, "most particle and ripple messages per second", minimum=0.1),
+        Param("idle_hz", float, 10.0, "state messages per second while nothing changes", minimum=0.1),
     )
 
     def __init__(self, **kw):
@@ -47,10 +48,13 @@ class LiquidNode(Node):
             self.timer(1.0 / self.spec.world.rate_hz, lambda: self.advance(self.stepper.due(time.monotonic())))
         self.tick_ms: list[float] = []
         self._next_heavy = 0.0
+        self._next_idle_publish = 0.0
+        self._posed = False
 
     def on_pose(self, msg) -> None:
         try:
             self.model.set_pose(msg.target, msg.position, msg.orientation)
+            self._posed = True
         except ValueError as exc:
             self.count("rejected_poses", str(exc))
 
@@ -73,7 +77,17 @@ class LiquidNode(Node):
             self._next_heavy = now + 1.0 / self.params.heavy_hz
             self.publish_heavy()
 
+    def idle(self, events: list[dict]) -> bool:
+        """Nothing moved, flowed or rippled this tick (the state is the last one published)."""
+        st = self.model.stats
+        moved, self._posed = self._posed, False
+        return not (moved or events or st["level_solves"] or st["particles"] or st["ripple_substeps"])
+
     def publish_tick(self, events: list[dict]) -> None:
+        now = time.monotonic()
+        if self.idle(events) and now < self._next_idle_publish and not self.params.lockstep:
+            return  # a still scene: its state goes out at idle_hz; the tick count says how far it got
+        self._next_idle_publish = now + 1.0 / self.params.idle_hz
         tick = self.model.tick
         if events:  # before the tick's states: the colour node applies them with that geometry
             self.inflow_pub.publish(Inflow(events=[InflowEvent(**e) for e in events], tick=tick))

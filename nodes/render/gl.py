@@ -53,6 +53,13 @@ class Surface:
             if w > 0 and h > 0:  # 0 x 0 while minimised
                 self.ctx.screen.viewport = (0, 0, w, h)
 
+    def poll(self) -> None:
+        """Handle pending window events without drawing (a still scene)."""
+        if self.window is not None:
+            import glfw
+
+            glfw.poll_events()
+
     def close(self) -> None:
         """Release the context and destroy the window (glfw stays initialised for others)."""
         self.ctx.release()

@@ -81,32 +81,39 @@ class RenderNode(Node):
         self._last_view = None
         self._last_pointer = None
         self.subscribe(topics.SCENE, self.on_scene)
-        self.subscribe(topics.PARTICLES, lambda m: self.scene.update_particles(m.positions, m.colours))
+        self.subscribe(topics.PARTICLES, lambda m: self._update(self.scene.update_particles, m.positions, m.colours))
         self.stills: list[str] = []
         self._next_still = 0.0
         self._containers = None
         self._scene_rate = None
+        self._dirty = True
+        self._drawn_camera = None
+        self._image = None
         self.subscribe(topics.CONTAINERS, self._keep_containers, policy="latest")
         self.timer(1.0 / p.fps, self.frame)
         self.timer(1.0, self.publish_stats)
 
     def on_scene(self, msg) -> None:
-        spec = scene_from_dict({"world": msg.world, "colour": msg.colour, "containers": msg.containers,
-                                "faucets": msg.faucets}, source="/scene")
-        self.scene.update_scene(spec)
+        try:
+            spec = scene_from_dict({"world": msg.world, "colour": msg.colour, "containers": msg.containers,
+                                    "faucets": msg.faucets}, source="/scene")
+        except ValueError as exc:
+            self.count("rejected_scenes", str(exc))
+            return
+        self._update(self.scene.update_scene, spec)
         self._scene_rate = spec.world.rate_hz
         for c in spec.containers:  # one subscription per container: `latest` keeps each one's newest
             if c.name in self._named:
                 continue
             self._named.add(c.name)
             name = c.name
-            self.subscribe(topics.SURFACE.of(name), lambda m, n=name: self.scene.update_surface(
-                n, m.rgba, m.mask, m.origin, m.spacing))
-            self.subscribe(topics.RIPPLES.of(name), lambda m, n=name: self.scene.update_ripples(
-                n, m.heights, m.origin, m.spacing))
+            self.subscribe(topics.SURFACE.of(name), lambda m, n=name: self._update(
+                self.scene.update_surface, n, m.rgba, m.mask, m.origin, m.spacing))
+            self.subscribe(topics.RIPPLES.of(name), lambda m, n=name: self._update(
+                self.scene.update_ripples, n, m.heights, m.origin, m.spacing))
             if self.params.config == "full":
-                self.subscribe(topics.SIDE.of(name), lambda m, n=name: self.scene.update_side(
-                    n, m.axis, m.origin, m.width, m.top_y, m.spacing, m.rgba))
+                self.subscribe(topics.SIDE.of(name), lambda m, n=name: self._update(
+                    self.scene.update_side, n, m.axis, m.origin, m.width, m.top_y, m.spacing, m.rgba))
 
     def frame(self) -> None:
         if self.surface.should_close() or not self.limit.take():
@@ -114,16 +121,23 @@ class RenderNode(Node):
             return
         start = time.perf_counter()
         window = self.surface.window is not None
-        self.scene.render(self.surface.ctx.screen if window else None)
-        if window:
-            self.surface.swap()
-        else:
-            self.surface.ctx.finish()
+        camera = self._camera_key()
+        if self._dirty or camera != self._drawn_camera:  # a still scene is not drawn again
+            self._dirty, self._drawn_camera = False, camera
+            self.scene.render(self.surface.ctx.screen if window else None)
+            if window:
+                self.surface.swap()
+            else:
+                self.surface.ctx.finish()
+            self._image = None
+        elif window:
+            self.surface.poll()
         if self.sink is not None or self.params.stills:
-            image = self.scene.read()
+            if self._image is None:
+                self._image = self.scene.read()
             if self.sink is not None:
-                self.sink.write(image)
-            self._still(image)
+                self.sink.write(self._image)  # the video keeps its frame rate through still spells
+            self._still(self._image)
         self.frame_stats.add(start, time.perf_counter())
         # which simulation tick this frame shows: what the lab benchmark's latency is measured by
         self.frame_pub.publish(RenderFrame(frame=self.limit.count,
@@ -134,7 +148,7 @@ class RenderNode(Node):
 
     def _keep_containers(self, msg) -> None:
         self._containers = msg
-        self.scene.update_containers(msg.containers)
+        self._update(self.scene.update_containers, msg.containers)
 
     def _still(self, image) -> None:
         now = time.monotonic()
@@ -146,6 +160,19 @@ class RenderNode(Node):
         path = self.params.stills % len(self.stills)
         Image.fromarray(image).save(path)
         self.stills.append(path)
+
+    def _camera_key(self) -> tuple:
+        cam = self.scene.camera
+        return (tuple(cam.eye), tuple(cam.target), tuple(cam.up), cam.fov_deg)
+
+    def _update(self, method, *args) -> None:
+        """Hand a message's data to the scene; bad data is counted and the last good state kept."""
+        try:
+            method(*args)
+        except ValueError as exc:
+            self.count("rejected_updates", str(exc))
+            return
+        self._dirty = True
 
     def publish_view(self) -> None:
         cam = self.scene.camera
