@@ -62,9 +62,19 @@ class Hub:
 
     def run(self) -> int:
         lock_fd = graph.take_hub_lock(self.endpoints)
-        if lock_fd is None:
+        if lock_fd is None and self.idle_exit_s:
             log.info("a hub already runs in graph %r", self.graph)
             return 0
+        if lock_fd is None:
+            # A hub of someone else's serves the graph: stand by, and take over if it dies
+            # (a supervised hub must not exit and be respawned in a loop).
+            log.info("a hub already runs in graph %r: standing by", self.graph)
+            self._running = True
+            while lock_fd is None and self._running:
+                time.sleep(0.2)
+                lock_fd = graph.take_hub_lock(self.endpoints)
+            if lock_fd is None:
+                return 0
         try:
             for path in self.endpoints.socket_files():
                 path.unlink(missing_ok=True)  # stale files of a dead hub: the lock proves it is gone

@@ -1,0 +1,101 @@
+"""The script node as a process: the poses it publishes against hand-computed interpolation."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from liquidlab.messages import topics
+from liquidlab.nodes.runtime.node import Node
+
+pytestmark = pytest.mark.timeout(60)
+
+SCRIPT = """
+target = "beaker"
+interpolation = "linear"
+[[keyframe]]
+time = 0.0
+position = [0.0, 0.3, 0.0]
+[[keyframe]]
+time = 2.0
+position = [0.2, 0.3, -0.1]
+tilt_deg = [0.0, 90.0, 0.0]
+"""
+
+
+def start_script(procs, **params):
+    """The node in its own process, through run_node as `liquidlab run script` does."""
+    code = ("import sys; from liquidlab.nodes.runtime.run import run_node; "
+            "from liquidlab.nodes.script.node import ScriptNode; "
+            f"sys.exit(run_node(ScriptNode, params={params!r}))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    procs.procs.append(proc)
+    return proc
+
+
+def receive(n, timeout=20.0):
+    """The first `n` poses heard on /input/pose (policy all)."""
+    probe, got = Node(name="probe"), []
+    try:
+        probe.subscribe(topics.POSE, got.append, policy="all")
+        end = time.monotonic() + timeout
+        while len(got) < n and time.monotonic() < end:
+            probe.spin_once(0.05)
+    finally:
+        probe.close()
+    assert len(got) >= n, f"only {len(got)} poses in {timeout} s"
+    return got
+
+
+def test_published_poses_follow_the_keyframes(procs, tmp_path):
+    path = tmp_path / "path.toml"
+    path.write_text(SCRIPT)
+    start_script(procs, path=str(path), rate="50")
+    time.sleep(2.0)  # the script waits for a subscriber before its time starts
+    poses = receive(40)
+    assert poses[0].position[0] < 0.08
+    # Each pose is stamped with the graph time it was computed for: x = 0.1 m/s * t gives the
+    # script's start from any pose on the ramp; every other pose must then match exactly.
+    first = next(p for p in poses if 0.0 < p.position[0] < 0.2)
+    start_ns = first.header.stamp - first.position[0] / 0.1 * 1e9
+    for p in poses:
+        t = min(max((p.header.stamp - start_ns) * 1e-9, 0.0), 2.0)
+        assert p.target == "beaker"
+        np.testing.assert_allclose(p.position, [0.1 * t, 0.3, -0.05 * t], atol=1e-6)
+        half = math.radians(45.0 * t) / 2
+        np.testing.assert_allclose(p.orientation, [math.cos(half), 0, 0, math.sin(half)], atol=1e-5)
+    stamps = [p.header.stamp for p in poses]
+    assert stamps == sorted(stamps) and 0.01 < np.median(np.diff(stamps)) * 1e-9 < 0.04
+
+
+def test_loop_starts_again_and_target_param_overrides(procs, tmp_path):
+    path = tmp_path / "short.toml"
+    path.write_text(SCRIPT.replace("time = 2.0", "time = 0.4"))
+    start_script(procs, path=str(path), rate="50", loop="true", target="cup")
+    poses = receive(50)
+    xs = [p.position[0] for p in poses]
+    assert {p.target for p in poses} == {"cup"}
+    wraps = sum(1 for a, b in zip(xs, xs[1:]) if b < a - 0.05)  # each loop jumps back to x = 0
+    assert wraps >= 1 and max(xs) > 0.15
+
+
+def test_a_bad_script_stops_the_node_naming_the_file_and_field(procs, tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[[keyframe]]\ntime = 1.0\nposition = [0, 0, 0]\n[[keyframe]]\ntime = 0.5\nposition = [0, 0, 0]\n")
+    proc = start_script(procs, path=str(path))
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 2
+    assert f"{path}: keyframe[1].time: 0.5 s does not come after 1.0" in out
+
+
+def test_the_default_is_the_demo(procs):
+    start_script(procs)
+    poses = receive(3)
+    assert poses[0].target == "cup"
+    np.testing.assert_allclose(poses[0].position[1], 0.30, atol=1e-9)  # the scene's cup height
