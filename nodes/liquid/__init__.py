@@ -1,0 +1,1 @@
+"""liquidlab: nodes/liquid."""

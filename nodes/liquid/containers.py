@@ -1,0 +1,219 @@
+"""One container's state: pose, volume, level, capacity, outflow point and pouring (DESIGN 3.3, 3.5)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from liquidlab.launch.scene import ContainerSpec
+from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.liquid.level import LevelResult, level_for_volume, solve_level
+from liquidlab.nodes.liquid.collide import Body, BodyPose
+from liquidlab.nodes.liquid.particles import MAX_SPEED
+
+POUR_OUTWARD_SPEED = 0.05   # m/s: the small outward push of liquid leaving over the rim
+LIP_CLEARANCE = 1e-3        # m: pour particles start this far outside the outer wall
+
+
+class Container:
+    """A container's geometry (cached per shape) and state (pose, volume, level).
+
+    Volumes are m^3, lengths m, world frame unless a name says ``_b`` (body frame).
+    """
+
+    def __init__(self, spec: ContainerSpec, dt: float) -> None:
+        self.spec = spec
+        self.name = spec.name
+        self.held = spec.role == "held"
+        self.dt = dt
+        self.cavity_b = geo.cavity(spec)
+        self.outer_b = geo.outer(spec)
+        n, d = geo.planes(self.cavity_b)
+        mouth = self.cavity_b.mouth
+        self.centre_b, self.radius = geo.enclosing_sphere(spec)
+        self.body = Body(n, d, d + spec.thickness * (np.arange(len(d)) != mouth), mouth)
+        self.lips_b = self._lips()
+        # prisms and boxes: the bottom face's area, for the closed-form level
+        self.prism_base_area = (geo.area_at(self.cavity_b, 0.0) if spec.shape in ("prism", "box")
+                                else None)
+        self.R = geo.rotation_from_tilt(*np.radians(spec.tilt_deg))
+        self.t = np.asarray(spec.base, dtype=np.float64)
+        self.R_prev, self.t_prev = self.R.copy(), self.t.copy()
+        self.pending: tuple[np.ndarray, np.ndarray] | None = None
+        self.volume = spec.volume_ml * 1e-6
+        self.colour = np.asarray(spec.colour, dtype=np.float64)
+        self.dipped_in: str | None = None
+        self.displaced = 0.0
+        self.last_steps = 0
+        self.solves = 0
+        self.moved = False
+        self.pose_version = 0
+        self._cache: dict = {}
+        self._solved: tuple | None = None
+        self._last: LevelResult | None = None
+        self.level_y = 0.0
+        self.update_level()
+
+    # --- pose -----------------------------------------------------------------------------
+
+    def set_pose(self, position: np.ndarray, R: np.ndarray) -> None:
+        """Queue a validated pose; it takes effect at the next tick."""
+        self.pending = (np.array(position, dtype=np.float64), np.array(R, dtype=np.float64))
+
+    def begin_tick(self) -> None:
+        """Shift the pose history and apply a queued pose."""
+        self.R_prev, self.t_prev = self.R, self.t
+        self.moved = False
+        self.solves = 0
+        if self.pending is not None:
+            self.t, self.R = self.pending
+            self.pending = None
+            if not (np.array_equal(self.t, self.t_prev) and np.array_equal(self.R, self.R_prev)):
+                self.moved = True
+                self.pose_version += 1
+                self._cache.clear()
+
+    def point_velocity(self, p_b: np.ndarray) -> np.ndarray:
+        """World velocity (m/s) of a body-frame point from the last pose change, capped."""
+        v = ((self.R @ p_b + self.t) - (self.R_prev @ p_b + self.t_prev)) / self.dt
+        speed = np.linalg.norm(v)
+        return v * min(1.0, MAX_SPEED / speed) if speed > 0 else v
+
+    # --- world geometry (cached until the pose changes) ----------------------------------
+
+    def _cached(self, key: str, make):
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    def cavity(self) -> geo.Polyhedron:
+        return self._cached("cavity", lambda: geo.transformed(self.cavity_b, self.R, self.t))
+
+    def outer(self) -> geo.Polyhedron:
+        return self._cached("outer", lambda: geo.transformed(self.outer_b, self.R, self.t))
+
+    def centre(self) -> np.ndarray:
+        """C in the world frame."""
+        return self.R @ self.centre_b + self.t
+
+    def outflow_index(self) -> int:
+        """Index (into the cavity's vertices) of the outflow point F."""
+        def make():
+            m = self.cavity_b.faces[self.cavity_b.mouth]
+            return int(m[np.argmin(self.cavity().vertices[m, 1])])
+        return self._cached("outflow", make)
+
+    def outflow_point(self) -> np.ndarray:
+        return self.cavity().vertices[self.outflow_index()]
+
+    def capacity(self) -> float:
+        """V_m = v(F_y) at the current pose (m^3)."""
+        # max(0, .): at a plane through the lowest vertex round-off can give -1e-20
+        return self._cached("capacity", lambda: max(
+            0.0, geo.volume_below(self.cavity(), self.outflow_point()[1])))
+
+    def bounds_y(self) -> tuple[float, float]:
+        ys = self.cavity().vertices[:, 1]
+        return float(ys.min()), float(ys.max())
+
+    # --- level -----------------------------------------------------------------------------
+
+    def update_level(self) -> None:
+        """Solve v(level) = volume, warm-started; skipped when pose and volume are unchanged."""
+        key = (self.pose_version, self.volume)
+        if self._solved == key:
+            self.last_steps = 0
+            return
+        # After a pose change the last value and slope belong to another shape: warm-start
+        # from the height only.
+        warm = self._last if self._solved and self._solved[0] == self.pose_version else self.level_y
+        res = self._prism_level() or level_for_volume(self.cavity(), self.volume, warm)
+        self.set_level(res)
+        self._last = res
+        self._solved = key
+
+    def _prism_level(self) -> LevelResult | None:
+        """Closed form for prisms and boxes (numerics 2.2): while the surface cuts only the side
+        walls, v = A_base x (axial height where the plane crosses the axis), so the level is
+        exact without clipping. None when the surface would touch the bottom or the top."""
+        if self.prism_base_area is None or self.volume <= 0:
+            return None
+        axis = self.R[:, 1]
+        if axis[1] <= 1e-6:
+            return None
+        y = self.t[1] + axis[1] * self.volume / self.prism_base_area
+        ring = self.cavity().vertices[:, 1]
+        k = len(ring) // 2                           # bottom ring first, then the top ring
+        if not ring[:k].max() < y < ring[k:].min():
+            return None
+        return LevelResult(float(y), 0, 0.0, self.volume, self.prism_base_area / axis[1])
+
+    def set_level(self, res: LevelResult) -> None:
+        self.solves += 1
+        self.level_y = res.y
+        self.last_steps = res.steps
+        self._solved = None
+
+    def solve(self, fun, target: float, lo: float, hi: float) -> None:
+        """Set the level from a level function other than v (dipping, DESIGN 3.6)."""
+        if target <= fun(lo)[0]:
+            self.set_level(LevelResult(lo, 0, 0.0))
+        elif target >= fun(hi)[0]:
+            self.set_level(LevelResult(hi, 0, 0.0))
+        else:
+            self.set_level(solve_level(fun, target, lo, hi, self.level_y))
+
+    def receive(self, volume: float, colour: np.ndarray) -> None:
+        """Add liquid; the average colour mixes by volume until the colour node sets it."""
+        total = self.volume + volume
+        if total > 0 and volume > 0:
+            self.colour = (self.colour * self.volume + np.asarray(colour) * volume) / total
+        self.volume = total
+
+    # --- pouring ---------------------------------------------------------------------------
+
+    def _lips(self) -> np.ndarray:
+        """Body-frame start points (M, 3) of pour particles, one per mouth vertex.
+
+        Each lies on the rim plane, just outside the outer wall, straight out from the axis.
+        """
+        m = self.cavity_b.faces[self.cavity_b.mouth]
+        F = self.cavity_b.vertices[m]
+        w = F - self.centre_b
+        w[:, 1] = 0.0
+        w /= np.linalg.norm(w, axis=1, keepdims=True)
+        n, d = self.body.normals, self.body.d_outer
+        den = w @ n.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(den > 1e-12, (d - F @ n.T) / den, np.inf)
+        return F + (t.min(1) + LIP_CLEARANCE)[:, None] * w
+
+    def pour_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position and velocity for liquid leaving at F: rim velocity plus outward push."""
+        m = self.cavity_b.faces[self.cavity_b.mouth]
+        k = int(np.flatnonzero(m == self.outflow_index())[0])
+        lip_b = self.lips_b[k]
+        out_b = lip_b - self.cavity_b.vertices[m[k]]
+        out_w = self.R @ (out_b / np.linalg.norm(out_b))
+        return self.R @ lip_b + self.t, self.point_velocity(lip_b) + POUR_OUTWARD_SPEED * out_w
+
+    def pose(self) -> BodyPose:
+        """The pose as the particle collision test needs it."""
+        return BodyPose(self.R, self.t, self.R_prev, self.t_prev, self.level_y, self.centre())
+
+    def state(self) -> dict:
+        """The ``/liquid/containers`` entry (DESIGN 2.3): SI units, plain lists."""
+        C = self.centre()
+        return {
+            "name": self.name,
+            "base": self.t.tolist(),
+            "centre": C.tolist(),
+            "orientation": geo.matrix_to_quat(self.R).tolist(),
+            "tilt": geo.tilt_from_rotation(self.R).tolist(),
+            "volume": float(self.volume),
+            "level": float(self.level_y - C[1]),
+            "level_y": float(self.level_y),
+            "max_volume": float(self.capacity()),
+            "outflow_point": self.outflow_point().tolist(),
+            "displaced_volume": max(0.0, float(self.displaced)),
+            "dipped_in": self.dipped_in,
+        }

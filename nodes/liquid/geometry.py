@@ -1,0 +1,494 @@
+"""Container geometry: convex polyhedra, exact volume below a plane, sections and clipping.
+
+All lengths are metres, volumes cubic metres. A container's body frame has its origin at the
+cavity's bottom centre and +y along its axis (DESIGN 3.1). Functions here are pure numpy and
+shared by the liquid, colour and render nodes: do not copy them elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+from liquidlab.launch.scene import ContainerSpec
+
+# Relative tolerance (times the body's size) for "on the plane" and coplanar-face tests.
+_EPS = 1e-12
+
+
+class HullError(ValueError):
+    """A hull's vertices do not describe a convex cavity with a horizontal mouth."""
+
+
+@dataclass(frozen=True)
+class Polyhedron:
+    """A convex polyhedron.
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (V, 3), float64
+        Vertex positions, metres.
+    faces : tuple of ndarray of int
+        Vertex indices per face, counter-clockwise seen from outside.
+    mouth : int or None
+        Index of the open top face in ``faces`` (None for a closed solid).
+    cap : int or None
+        For a clipped solid, the index of the cap face (the cutting plane); None otherwise.
+    tris : ndarray, shape (T, 3), int
+        Fan triangulation of every face (derived; shared by transformed copies).
+    edges : ndarray, shape (E, 2), int
+        Unique edges (derived).
+    """
+
+    vertices: np.ndarray
+    faces: tuple
+    mouth: int | None = None
+    cap: int | None = None
+    tris: np.ndarray = field(default=None, repr=False, compare=False)
+    edges: np.ndarray = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "vertices", np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3))
+        object.__setattr__(self, "faces", tuple(np.asarray(f, dtype=np.intp) for f in self.faces))
+        if self.tris is None:
+            tris = [(f[0], f[i], f[i + 1]) for f in self.faces for i in range(1, len(f) - 1)]
+            object.__setattr__(self, "tris", np.array(tris, dtype=np.intp).reshape(-1, 3))
+        if self.edges is None:
+            e = np.concatenate([np.stack([f, np.roll(f, -1)], 1) for f in self.faces]) \
+                if self.faces else np.zeros((0, 2), np.intp)
+            object.__setattr__(self, "edges", np.unique(np.sort(e, axis=1), axis=0))
+
+
+# --- rotations -----------------------------------------------------------------------------
+
+def _rx(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def rotation_from_tilt(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Rotation matrix (3, 3) of the seed's tilt, radians: R = Rz(theta) @ Rx(phi) @ Ry(psi)."""
+    return _rz(theta) @ _rx(phi) @ _ry(psi)
+
+
+def tilt_from_rotation(R: np.ndarray) -> np.ndarray:
+    """(phi, theta, psi) in radians with R = Rz(theta) Rx(phi) Ry(psi); inverse of the above.
+
+    At the singular tilt phi = +-90 deg, psi is set to 0 and theta absorbs the turn.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    phi = np.arcsin(np.clip(R[2, 1], -1.0, 1.0))
+    if np.hypot(R[0, 1], R[1, 1]) < 1e-12:
+        return np.array([phi, np.arctan2(R[1, 0], R[0, 0]), 0.0])
+    return np.array([phi, np.arctan2(-R[0, 1], R[1, 1]), np.arctan2(-R[2, 0], R[2, 2])])
+
+
+def quat_to_matrix(q_wxyz: Sequence[float]) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion [w, x, y, z] (normalised here)."""
+    w, x, y, z = np.asarray(q_wxyz, dtype=np.float64) / np.linalg.norm(q_wxyz)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (4,) [w, x, y, z], w >= 0, of a rotation matrix (Shepperd's method)."""
+    R = np.asarray(R, dtype=np.float64)
+    tr = np.trace(R)
+    cands = np.array([tr, R[0, 0], R[1, 1], R[2, 2]])
+    k = int(np.argmax(cands))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif k == 1:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif k == 2:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+# --- building shapes -----------------------------------------------------------------------
+
+def _ring(spec: ContainerSpec, radius: float, y: float) -> np.ndarray:
+    """Polygon (sides, 3) at height y: angles 2 pi k / sides from body +X towards +Z."""
+    if spec.shape == "box":
+        w, d = spec.size[0] / 2, spec.size[1] / 2
+        return np.array([[w, y, d], [-w, y, d], [-w, y, -d], [w, y, -d]], dtype=np.float64)
+    a = 2 * np.pi * np.arange(spec.sides) / spec.sides
+    return np.stack([radius * np.cos(a), np.full_like(a, y), radius * np.sin(a)], 1)
+
+
+def _oriented(vertices: np.ndarray, faces: list) -> list:
+    """Faces reversed where needed so that each is counter-clockwise seen from outside."""
+    centre = vertices.mean(0)
+    out = []
+    for f in faces:
+        p = vertices[f]
+        n = _newell(p)
+        out.append(f if np.dot(n, p.mean(0) - centre) > 0 else f[::-1])
+    return out
+
+
+def _newell(p: np.ndarray) -> np.ndarray:
+    """Area vector of a planar polygon (k, 3): normal times area, from its winding."""
+    return 0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(0)
+
+
+def cavity(spec: ContainerSpec) -> Polyhedron:
+    """The cavity in the body frame; its mouth is the top face."""
+    if spec.shape == "hull":
+        verts, faces, mouth = hull_faces(spec.vertices)
+        return Polyhedron(verts, tuple(faces), mouth)
+    top_r = spec.top_radius if spec.shape == "frustum" else spec.radius
+    bottom = _ring(spec, spec.radius, 0.0)
+    top = _ring(spec, top_r, spec.height)
+    k = len(bottom)
+    verts = np.concatenate([bottom, top])
+    idx = np.arange(k)
+    sides = [np.array([i, (i + 1) % k, k + (i + 1) % k, k + i]) for i in idx]
+    faces = _oriented(verts, [idx, idx + k] + sides)
+    return Polyhedron(verts, tuple(faces), mouth=1)
+
+
+def outer(spec: ContainerSpec) -> Polyhedron:
+    """The outer solid: every cavity face but the mouth pushed out by ``spec.thickness``.
+
+    The rim plane (the mouth's plane) is its top; it is a closed solid (``mouth`` None).
+    """
+    cav = cavity(spec)
+    if spec.thickness == 0:
+        return Polyhedron(cav.vertices, cav.faces, None)
+    n, d = planes(cav)
+    d = d + spec.thickness * (np.arange(len(d)) != cav.mouth)
+    hs = HalfspaceIntersection(np.concatenate([n, -d[:, None]], 1), cav.vertices.mean(0))
+    verts, faces, _ = _faces_of_points(hs.intersections)
+    return Polyhedron(verts, tuple(faces), None)
+
+
+def planes(poly: Polyhedron) -> tuple[np.ndarray, np.ndarray]:
+    """Face planes: unit outward normals (F, 3) and offsets (F,), inside is n . x <= d."""
+    n = np.array([_newell(poly.vertices[f]) for f in poly.faces])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    d = np.array([np.dot(n[i], poly.vertices[f].mean(0)) for i, f in enumerate(poly.faces)])
+    return n, d
+
+
+def hull_faces(points: Sequence[Sequence[float]]) -> tuple[np.ndarray, list, int]:
+    """Polygon faces of a convex point set whose top (greatest y) vertices form the mouth.
+
+    Returns
+    -------
+    vertices : ndarray (V, 3)
+    faces : list of index arrays, counter-clockwise from outside
+    mouth : int, index of the horizontal top face
+
+    Raises
+    ------
+    HullError
+        Fewer than 4 points, a flat set, a point that is not a hull vertex (not convex), or
+        top vertices that do not make a horizontal face.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(pts) < 4:
+        raise HullError(f"needs at least 4 vertices, got {len(pts)}")
+    verts, faces, hull = _faces_of_points(pts, check=True)
+    scale = np.ptp(verts, axis=0).max()
+    top = np.flatnonzero(verts[:, 1] >= verts[:, 1].max() - 1e-9 * scale)
+    n, _ = planes(Polyhedron(verts, tuple(faces)))
+    mouth = [i for i, f in enumerate(faces) if n[i, 1] > 1 - 1e-9 and set(f) == set(top)]
+    if not mouth:
+        raise HullError(f"the {len(top)} vertices of greatest y do not form a horizontal top "
+                        "face (the mouth): need at least 3 at the same greatest y")
+    return verts, faces, mouth[0]
+
+
+def _faces_of_points(pts: np.ndarray, check: bool = False):
+    """Merge a convex hull's triangles into polygon faces; optionally check convex position."""
+    try:
+        hull = ConvexHull(pts)
+    except QhullError:
+        raise HullError("the vertices are flat or degenerate (no volume)") from None
+    scale = np.ptp(pts, axis=0).max()
+    if check:
+        inner = sorted(set(range(len(pts))) - set(hull.vertices))
+        if inner:
+            raise HullError(f"vertex {inner[0]} {pts[inner[0]].tolist()} is not on the convex "
+                            "hull: the cavity must be convex (no dents, no points inside)")
+    keep = np.asarray(hull.vertices)
+    remap = -np.ones(len(pts), dtype=np.intp)
+    remap[keep] = np.arange(len(keep))
+    verts = pts[keep]
+    groups: list[tuple[np.ndarray, float, set]] = []
+    for simplex, eq in zip(hull.simplices, hull.equations):
+        for nrm, off, members in groups:
+            if np.dot(nrm, eq[:3]) > 1 - 1e-9 and abs(off - eq[3]) < 1e-9 * scale:
+                members.update(simplex)
+                break
+        else:
+            groups.append((eq[:3], eq[3], set(simplex)))
+    faces = []
+    for nrm, _, members in groups:
+        idx = remap[sorted(members)]
+        idx = idx[idx >= 0]
+        faces.append(_sort_ccw(verts, idx, nrm))
+    return verts, faces, hull
+
+
+def _sort_ccw(verts: np.ndarray, idx: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Indices of a convex planar polygon sorted counter-clockwise seen from the normal's tip."""
+    p = verts[idx]
+    c = p.mean(0)
+    u = p[0] - c
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)
+    ang = np.arctan2((p - c) @ v, (p - c) @ u)
+    return idx[np.argsort(ang)]
+
+
+def enclosing_sphere(spec: ContainerSpec) -> tuple[np.ndarray, float]:
+    """C and r: the centre (3,) (body frame) and radius of the cavity's enclosing sphere.
+
+    For prisms, frustums and boxes this is the smallest sphere through the two rings, on the
+    axis; for a hull, the sphere about the centre of its bounding box.
+    """
+    verts = cavity(spec).vertices
+    if spec.shape == "hull":
+        c = 0.5 * (verts.min(0) + verts.max(0))
+    else:
+        rb = np.linalg.norm(verts[0, [0, 2]])
+        rt = np.linalg.norm(verts[-1, [0, 2]])
+        h = spec.height
+        c = np.array([0.0, float(np.clip((h * h + rt * rt - rb * rb) / (2 * h), 0, h)), 0.0])
+    return c, float(np.linalg.norm(verts - c, axis=1).max())
+
+
+def transformed(poly: Polyhedron, rotation: np.ndarray, translation: np.ndarray) -> Polyhedron:
+    """The polyhedron moved to the world frame: x_world = rotation @ x + translation."""
+    v = poly.vertices @ np.asarray(rotation, dtype=np.float64).T + np.asarray(translation, np.float64)
+    return Polyhedron(v, poly.faces, poly.mouth, poly.cap, poly.tris, poly.edges)
+
+
+# --- volume, area and sections below a horizontal plane -----------------------------------
+
+def volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
+    """Volume of poly ∩ {Y <= y} (m^3) and the cross-section area at Y = y (m^2), exactly.
+
+    Each triangle is clipped to Y <= y and the signed tetrahedra about a point r on the plane
+    are summed (divergence theorem); with r on the plane the cap adds no volume, so it is never
+    built. The cap's area is minus the y-part of the clipped triangles' area vectors, because
+    the area vectors of a closed surface sum to zero.
+    """
+    P = poly.vertices[poly.tris]                      # (T, 3, 3)
+    if len(P) == 0:
+        return 0.0, 0.0
+    # r must lie on the plane only when the plane cuts the solid (then the cap adds nothing);
+    # keeping it within the solid's height range avoids cancellation for far-away planes.
+    ys = poly.vertices[:, 1]
+    r = np.array([poly.vertices[:, 0].mean(), min(max(y, ys.min()), ys.max()),
+                  poly.vertices[:, 2].mean()])
+    below = P[:, :, 1] <= y
+    nb = below.sum(1)
+    pieces = [P[nb == 3]]
+    one, two = nb == 1, nb == 2
+    if one.any():
+        Q = _rolled(P[one], np.argmax(below[one], 1))          # a below; b, c above
+        a, b, c = Q[:, 0], Q[:, 1], Q[:, 2]
+        pieces.append(np.stack([a, _cut(a, b, y), _cut(a, c, y)], 1))
+    if two.any():
+        Q = _rolled(P[two], np.argmin(below[two], 1) + 1)      # a, b below; c above
+        a, b, c = Q[:, 0], Q[:, 1], Q[:, 2]
+        pbc, pca = _cut(b, c, y), _cut(a, c, y)
+        pieces.append(np.stack([a, b, pbc], 1))
+        pieces.append(np.stack([a, pbc, pca], 1))
+    T = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+    if len(T) == 0:
+        return 0.0, 0.0
+    T = T - r
+    a, b, c = T[:, 0], T[:, 1], T[:, 2]
+    # (b x c) written out: np.cross costs more than the rest of the clip at these sizes.
+    bxc_x = b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1]
+    bxc_y = b[:, 2] * c[:, 0] - b[:, 0] * c[:, 2]
+    bxc_z = b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]
+    vol = (a[:, 0] @ bxc_x + a[:, 1] @ bxc_y + a[:, 2] @ bxc_z) / 6.0
+    # y-part of (b - a) x (c - a) = bxc_y + (c x a)_y + (a x b)_y
+    cross_y = bxc_y + (c[:, 2] * a[:, 0] - c[:, 0] * a[:, 2]) + (a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2])
+    area = -0.5 * cross_y.sum()
+    return float(vol), float(area)
+
+
+def _rolled(P: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """Triangles (n, 3, 3) with their vertices cyclically rotated to start at index ``first``."""
+    idx = (first[:, None] + np.arange(3)) % 3
+    return np.take_along_axis(P, idx[:, :, None], axis=1)
+
+
+def _cut(p: np.ndarray, q: np.ndarray, y: float) -> np.ndarray:
+    """Points (n, 3) where segments p-q (p below, q above Y = y) cross the plane."""
+    t = (y - p[:, 1]) / (q[:, 1] - p[:, 1])
+    out = p + t[:, None] * (q - p)
+    out[:, 1] = y
+    return out
+
+
+def volume_below(poly: Polyhedron, y: float) -> float:
+    """Volume (m^3) of poly ∩ {Y <= y}, exact (clip + signed tetrahedra)."""
+    return volume_area_below(poly, y)[0]
+
+
+def area_at(poly: Polyhedron, y: float) -> float:
+    """Cross-section area (m^2) at the plane Y = y (the bottom face's area exactly at it)."""
+    return volume_area_below(poly, y)[1]
+
+
+def section(poly: Polyhedron, y: float) -> np.ndarray:
+    """Cross-section polygon (K, 3) at Y = y, counter-clockwise seen from above; (0, 3) if empty."""
+    return _cap_polygon(poly, np.array([0.0, 1.0, 0.0]), y)
+
+
+def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
+    """The polygon where the plane n . x = d cuts the convex solid, ccw about n; (0, 3) if none."""
+    V = poly.vertices
+    if len(V) == 0:
+        return np.zeros((0, 3))
+    s = V @ n - d
+    tol = _EPS * max(np.ptp(V, axis=0).max(), 1e-300)
+    on = V[np.abs(s) <= tol]
+    e = poly.edges
+    s0, s1 = s[e[:, 0]], s[e[:, 1]]
+    cross = ((s0 < -tol) & (s1 > tol)) | ((s0 > tol) & (s1 < -tol))
+    p, q = V[e[cross, 0]], V[e[cross, 1]]
+    t = (s0[cross] / (s0[cross] - s1[cross]))[:, None]
+    pts = np.concatenate([on, p + t * (q - p)])
+    if len(pts) < 3:
+        return np.zeros((0, 3))
+    if len(on):     # crossings of distinct edges are distinct; vertices on the plane may repeat
+        pts = _unique_rows(pts, tol)
+        if len(pts) < 3:
+            return np.zeros((0, 3))
+    c = pts.mean(0)
+    u = pts[np.argmax(np.linalg.norm(pts - c, axis=1))] - c
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    ang = np.arctan2((pts - c) @ v, (pts - c) @ u)
+    return pts[np.argsort(ang)]
+
+
+def _unique_rows(pts: np.ndarray, tol: float) -> np.ndarray:
+    """Points with near-duplicates (within about tol) removed."""
+    _, first = np.unique(np.round(pts / (16 * tol)), axis=0, return_index=True)
+    return pts[np.sort(first)]
+
+
+def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> Polyhedron:
+    """The closed solid poly ∩ {normal . x <= offset}; its last face is the cap when cut.
+
+    ``cap`` is set to the cap's index when the plane cuts the solid; the mouth index follows the
+    mouth face when it survives. An empty result has no vertices.
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    V = poly.vertices
+    s = V @ n - offset
+    tol = _EPS * max(np.ptp(V, axis=0).max() if len(V) else 0.0, 1e-300)
+    if (s <= tol).all():
+        return poly
+    if (s >= -tol).all():
+        return Polyhedron(np.zeros((0, 3)), (), None)
+    new_verts = [V[i] for i in range(len(V))]
+    cut_index: dict[tuple[int, int], int] = {}
+
+    def cut(i: int, j: int) -> int:
+        if abs(s[i]) <= tol:
+            return i
+        if abs(s[j]) <= tol:
+            return j
+        key = (min(i, j), max(i, j))
+        if key not in cut_index:
+            t = s[i] / (s[i] - s[j])
+            new_verts.append(V[i] + t * (V[j] - V[i]))
+            cut_index[key] = len(new_verts) - 1
+        return cut_index[key]
+
+    faces, mouth = [], None
+    for fi, f in enumerate(poly.faces):
+        out = []
+        for k in range(len(f)):
+            i, j = f[k], f[(k + 1) % len(f)]
+            if s[i] <= tol:
+                out.append(i)
+            if (s[i] < -tol and s[j] > tol) or (s[i] > tol and s[j] < -tol):
+                out.append(cut(i, j))
+        out = [v for k, v in enumerate(out) if v != out[k - 1]]
+        if len(set(out)) >= 3:
+            if fi == poly.mouth:
+                mouth = len(faces)
+            faces.append(np.array(out))
+    verts = np.array(new_verts)
+    on_plane = sorted({v for f in faces for v in f if abs(verts[v] @ n - offset) <= tol}
+                      | set(cut_index.values()))
+    used = sorted({v for f in faces for v in f} | set(on_plane))
+    remap = -np.ones(len(verts), dtype=np.intp)
+    remap[used] = np.arange(len(used))
+    faces = [remap[f] for f in faces]
+    verts = verts[used]
+    cap = None
+    if len(on_plane) >= 3:
+        faces.append(_sort_ccw(verts, remap[on_plane], n))
+        cap = len(faces) - 1
+    return Polyhedron(verts, tuple(faces), mouth, cap)
+
+
+def clip_below(poly: Polyhedron, y: float) -> Polyhedron:
+    """The closed solid poly ∩ {Y <= y}; its last face is the cap (the liquid surface)."""
+    return clip_halfspace(poly, (0.0, 1.0, 0.0), y)
+
+
+def intersect(a: Polyhedron, b: Polyhedron) -> Polyhedron:
+    """The convex solid a ∩ b (every face plane of b clips a)."""
+    n, d = planes(b)
+    out = a
+    for ni, di in zip(n, d):
+        out = clip_halfspace(out, ni, di)
+        if len(out.vertices) == 0:
+            break
+    return Polyhedron(out.vertices, out.faces, None)
+
+
+# --- outflow and capacity ------------------------------------------------------------------
+
+def outflow_point(poly: Polyhedron) -> np.ndarray:
+    """F (3,): the lowest vertex of the mouth polygon in world y (the first one on a tie)."""
+    m = poly.faces[poly.mouth]
+    return poly.vertices[m[np.argmin(poly.vertices[m, 1])]].copy()
+
+
+def capacity(poly: Polyhedron) -> float:
+    """V_m = v(F_y): the most the cavity holds at its current pose (m^3)."""
+    return volume_below(poly, outflow_point(poly)[1])
+
+
+def capacity_of(spec: ContainerSpec) -> float:
+    """Capacity (m^3) of a container at its initial tilt (scene validation)."""
+    R = rotation_from_tilt(*np.radians(spec.tilt_deg))
+    return capacity(transformed(cavity(spec), R, np.zeros(3)))

@@ -1,0 +1,262 @@
+"""The liquid model for the node: containers, faucets, particles, dipping, ripples, ledger.
+
+Pure numpy. One ``step()`` is one fixed tick of 1 / rate_hz; :class:`FixedStepper` says how
+many ticks a wall-clock frame owes, so the physics never depends on the frame rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from liquidlab.launch.scene import SceneSpec
+from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.liquid.collide import stack
+from liquidlab.nodes.liquid.containers import Container
+from liquidlab.nodes.liquid.dipping import dip
+from liquidlab.nodes.liquid.ledger import Ledger
+from liquidlab.nodes.liquid.particles import (SOURCE_POUR, SOURCES, Faucet, ParticleSet,
+                                              advance)
+from liquidlab.nodes.liquid.ripples import Ripples
+
+QUAT_TOLERANCE = 1e-3   # |q| may differ from 1 by this much (then it is normalised)
+POUR_SCATTER = 3e-4     # m: the spread of pour particles about the lip point
+
+
+class InputError(ValueError):
+    """A rejected input (a pose, a colour): names the topic field and the reason."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{field}: {reason}")
+
+
+class FixedStepper:
+    """A fixed-step accumulator: how many ticks of 1 / rate_hz are due at wall time ``now_s``.
+
+    A stall catches up with at most ``max_catch_up_ticks`` ticks (the rest of the lost time
+    is dropped), never with a bigger step. The first call starts the clock and returns 0.
+    """
+
+    def __init__(self, rate_hz: float, max_catch_up_ticks: int = 30) -> None:
+        if rate_hz <= 0 or max_catch_up_ticks < 1:
+            raise ValueError("FixedStepper: rate_hz must be > 0 and max_catch_up_ticks >= 1")
+        self.rate_hz = rate_hz
+        self.max_catch_up = max_catch_up_ticks
+        self._t0: float | None = None
+        self._done = 0
+
+    def due(self, now_s: float) -> int:
+        if self._t0 is None:
+            self._t0 = now_s
+            return 0
+        owed = math.floor((now_s - self._t0) * self.rate_hz + 1e-9) - self._done
+        if owed > self.max_catch_up:
+            self._t0 += (owed - self.max_catch_up) / self.rate_hz
+            owed = self.max_catch_up
+        owed = max(owed, 0)
+        self._done += owed
+        return owed
+
+
+class LiquidModel:
+    """The whole liquid simulation of one scene.
+
+    Parameters
+    ----------
+    scene : SceneSpec
+        The validated scene; ``world.seed`` seeds the particle jitter, so the same scene and
+        the same inputs give the same run.
+    """
+
+    def __init__(self, scene: SceneSpec) -> None:
+        w = scene.world
+        self.scene = scene
+        self.dt = 1.0 / w.rate_hz
+        self.gravity = w.gravity
+        self.floor_y = w.floor_y
+        self.particle_volume = 1e-6 / w.particles_per_ml
+        self.rng = np.random.default_rng(w.seed)
+        self.tick = 0
+        self._list = [Container(c, self.dt) for c in scene.containers]
+        self._by_name = {c.name: c for c in self._list}
+        self._faucets = [Faucet(f, w.particles_per_ml, self.dt) for f in scene.faucets]
+        self._particles = ParticleSet.empty()
+        self._planes = stack([c.body for c in self._list]) if self._list else None
+        self._ripples = {c.name: Ripples(scene.colour.grid_spacing, c.radius, self.dt)
+                         for c in self._list}
+        self._velocity = {c.name: np.zeros(3) for c in self._list}
+        self._dip_cache: dict = {}
+        total = sum(c.volume for c in self._list)
+        self._ledger = Ledger(initial=total, in_containers=total)
+        # Work done in the last tick (what was skipped shows as 0).
+        self.stats = {"level_solves": 0, "particles": 0, "ripple_substeps": 0}
+
+    # --- inputs --------------------------------------------------------------------------
+
+    def _container(self, name: str, field: str) -> Container:
+        if name not in self._by_name:
+            raise InputError(field, f"unknown container {name!r} (known: {', '.join(self._by_name)})")
+        return self._by_name[name]
+
+    def set_pose(self, name: str, position, orientation) -> None:
+        """Move a held container from the next tick on: frame origin (3,) m, quaternion wxyz.
+
+        Raises InputError (a ValueError) for an unknown or fixed target, non-finite values or a
+        quaternion whose norm is off 1 by more than 1e-3; the container keeps its last pose.
+        """
+        c = self._container(name, "/input/pose.target")
+        if not c.held:
+            raise InputError("/input/pose.target", f"container {name!r} is fixed, not held")
+        p = _finite_vector(position, 3, "/input/pose.position")
+        q = _finite_vector(orientation, 4, "/input/pose.orientation")
+        norm = float(np.linalg.norm(q))
+        if abs(norm - 1.0) > QUAT_TOLERANCE:
+            raise InputError("/input/pose.orientation", f"not a unit quaternion (|q| = {norm:.6g})")
+        c.set_pose(p, geo.quat_to_matrix(q / norm))
+
+    def set_colour(self, name: str, rgba) -> None:
+        """Set a container's average colour (from ``/colour/summary``); used for pouring."""
+        c = self._container(name, "/colour/summary.name")
+        v = _finite_vector(rgba, 4, "/colour/summary.average")
+        if (v < 0).any() or (v > 1).any():
+            raise InputError("/colour/summary.average", f"components must lie in [0, 1], got {v.tolist()}")
+        c.colour = v
+
+    def add_particles(self, positions, velocities, colour=(1.0, 1.0, 1.0, 1.0),
+                      volume: float | None = None) -> None:
+        """Throw in particles (tests, scripts): they count as poured into the scene."""
+        pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        vol = self.particle_volume if volume is None else float(volume)
+        self._particles.add(pos, velocities, colour, vol, 0, self.dt, self.gravity)
+        self._ledger.poured += vol * len(pos)
+
+    # --- the tick -------------------------------------------------------------------------
+
+    def step(self) -> list[dict]:
+        """Advance one fixed tick; returns this tick's inflow events."""
+        self.tick += 1
+        for c in self._list:
+            c.begin_tick()
+            c.dipped_in, c.displaced = None, 0.0
+        for f in self._faucets:
+            self._ledger.poured += f.emit(self._particles, self.rng, self.dt, self.gravity)
+        events = self._advance_particles()
+        capacities = self._dip(events)
+        for c in self._list:
+            if c.name in capacities:        # a host's level was solved with what it holds
+                self._pour(c, capacities[c.name])
+            else:
+                self._pour(c, c.capacity())
+                c.update_level()
+        self.stats = {"level_solves": sum(c.solves for c in self._list),
+                      "particles": len(self._particles),
+                      "ripple_substeps": self._step_ripples()}
+        self._ledger.in_containers = sum(c.volume for c in self._list)
+        self._ledger.in_flight = float(self._particles.volume.sum())
+        return events
+
+    def _advance_particles(self) -> list[dict]:
+        if len(self._particles) == 0:
+            return []
+        bodies = [c.body for c in self._list]
+        poses = [c.pose() for c in self._list]
+        captures, removed = advance(self._particles, bodies, poses, self.floor_y, self.dt,
+                                    self.gravity, self._planes)
+        self._ledger.removed += removed
+        events = []
+        for cap in captures:
+            c = self._list[cap.container]
+            total = float(cap.volume.sum())
+            c.receive(total, cap.volume @ cap.colour / total)
+            events += [{"container": c.name, "position": p, "volume": v, "colour": col,
+                        "source": SOURCES[s]}
+                       for p, v, col, s in zip(cap.positions.tolist(), cap.volume.tolist(),
+                                               cap.colour.tolist(), cap.source.tolist())]
+            self._place_ripples(c)         # at last tick's level: it is solved after pouring
+            self._ripples[c.name].excite_drops(cap.positions, cap.volume)
+        return events
+
+    def _dip(self, events: list) -> dict[str, float]:
+        """Held containers in other containers' liquid; returns the capacities of the hosts."""
+        capacities: dict[str, float] = {}
+        for a in self._list:
+            if not a.held:
+                continue
+            for b in self._list:
+                if b is a or b.name in capacities:
+                    continue
+                out = dip(a, b, self._dip_cache.setdefault((a.name, b.name), {}))
+                if out is not None:
+                    events.extend(out[0])
+                    capacities[b.name] = out[1]
+                    break
+        return capacities
+
+    def _pour(self, c: Container, capacity: float) -> None:
+        """Excess over capacity leaves at F as particles (DESIGN 3.5)."""
+        excess = c.volume - capacity
+        if excess <= 0:
+            return
+        k = max(1, math.ceil(excess / self.particle_volume - 1e-9))
+        pos, vel = c.pour_start()
+        # a little seeded scatter, so that a tick's pour is a stream, not one stacked point
+        pos = pos + self.rng.normal(0.0, POUR_SCATTER, (k, 3))
+        self._particles.add(pos, vel, c.colour, excess / k, SOURCE_POUR, self.dt, self.gravity)
+        c.volume = capacity
+
+    def _place_ripples(self, c: Container) -> None:
+        guests = [a for a in self._list if a.dipped_in == c.name]
+        key = (c.pose_version, *((a.name, a.pose_version) for a in guests))
+        self._ripples[c.name].set_surface(
+            c.centre(), c.level_y, key, lambda: geo.section(c.cavity(), c.level_y),
+            lambda: [geo.section(a.outer(), c.level_y) for a in guests])
+
+    def _step_ripples(self) -> int:
+        subs = 0
+        for c in self._list:
+            r = self._ripples[c.name]
+            v = (c.t - c.t_prev) / self.dt
+            accel = (v - self._velocity[c.name]) / self.dt
+            self._velocity[c.name] = v
+            shaken = bool(np.any(accel != 0))
+            if r.still and not shaken:
+                continue
+            self._place_ripples(c)
+            if shaken:
+                r.excite_acceleration(accel, self.gravity)
+            subs += r.step(c.level_y - c.bounds_y()[0], self.gravity)
+        return subs
+
+    # --- outputs --------------------------------------------------------------------------
+
+    def containers(self) -> list[dict]:
+        """The ``/liquid/containers`` list (DESIGN 2.3)."""
+        return [c.state() for c in self._list]
+
+    def ledger(self) -> dict:
+        """The ``/liquid/ledger`` fields (m^3)."""
+        return self._ledger.as_dict()
+
+    def particles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (N, 3) and colours (N, 4), float32."""
+        return (self._particles.pos.astype(np.float32), self._particles.colour.astype(np.float32))
+
+    def ripples(self, name: str) -> dict | None:
+        """``/liquid/ripples/NAME`` (origin, spacing, heights (ny, nx), mask), None when still."""
+        self._container(name, "ripples.name")
+        return self._ripples[name].field()
+
+
+def _finite_vector(value, n: int, field: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(field, f"expected {n} numbers, got {value!r}") from None
+    if v.shape != (n,):
+        raise InputError(field, f"expected {n} numbers, got shape {v.shape}")
+    if not np.isfinite(v).all():
+        raise InputError(field, f"must be finite, got {v.tolist()}")
+    return v

@@ -1,0 +1,187 @@
+"""Free-falling particles (DESIGN 3.4): emission, position Verlet, capture, walls, floor.
+
+Particles are held as arrays (structure of arrays). Each carries its own volume, so liquid
+poured out of a container (any amount) leaves as particles without rounding. The swept
+collision test against the containers is in ``collide.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from liquidlab.nodes.liquid.collide import CAPTURE, DEFLECT, Body, BodyPose, hits, stack
+
+__all__ = ["Body", "BodyPose", "ParticleSet", "Faucet", "Capture", "advance"]
+
+SOURCE_FAUCET, SOURCE_POUR = 0, 1
+SOURCES = ("faucet", "pour")
+
+RESTITUTION = 0.2      # normal speed kept after hitting a wall (glass sheds liquid)
+FRICTION = 0.3         # tangential speed lost at a hit
+SPILL_SPEED = 0.1      # m/s: push off a rim or lid top, outwards, so nothing rests on a wall
+MAX_SPEED = 10.0       # m/s: a teleporting container must not fling particles to infinity
+SKIN = 1e-4            # m: a deflected particle is put this far outside the wall
+
+
+@dataclass
+class ParticleSet:
+    """Particles in flight.
+
+    Attributes
+    ----------
+    pos, prev : ndarray (n, 3)
+        Position now and one tick ago (Verlet state), metres, world frame.
+    colour : ndarray (n, 4)
+        Linear RGBA.
+    volume : ndarray (n,)
+        m^3 per particle.
+    source : ndarray (n,) int8
+        SOURCE_FAUCET or SOURCE_POUR.
+    """
+
+    pos: np.ndarray
+    prev: np.ndarray
+    colour: np.ndarray
+    volume: np.ndarray
+    source: np.ndarray
+
+    @classmethod
+    def empty(cls) -> "ParticleSet":
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0),
+                   np.zeros(0, np.int8))
+
+    def __len__(self) -> int:
+        return len(self.volume)
+
+    def add(self, pos, vel, colour, volume, source: int, dt: float, gravity: float) -> None:
+        """Append particles at ``pos`` (k, 3) with velocity ``vel`` (k, 3) m/s.
+
+        The Verlet history is started consistently, P(t - dt) = P - v dt + g dt^2 / 2, so the
+        samples are exact for constant gravity (numerics 3.1).
+        """
+        pos = np.asarray(pos, dtype=np.float64).reshape(-1, 3)
+        k = len(pos)
+        if k == 0:
+            return
+        vel = np.broadcast_to(np.asarray(vel, dtype=np.float64), (k, 3))
+        g = np.array([0.0, -gravity, 0.0])
+        prev = pos - vel * dt + 0.5 * g * dt * dt
+        self.pos = np.concatenate([self.pos, pos])
+        self.prev = np.concatenate([self.prev, prev])
+        self.colour = np.concatenate([self.colour, np.broadcast_to(colour, (k, 4))])
+        self.volume = np.concatenate([self.volume, np.broadcast_to(volume, (k,))])
+        self.source = np.concatenate([self.source, np.full(k, source, np.int8)])
+
+    def keep(self, mask: np.ndarray) -> None:
+        """Drop every particle where ``mask`` is False."""
+        for name in ("pos", "prev", "colour", "volume", "source"):
+            setattr(self, name, getattr(self, name)[mask])
+
+
+class Faucet:
+    """Emits rate * dt * N particles per tick, keeping the fractional remainder."""
+
+    def __init__(self, spec, particles_per_ml: float, dt: float) -> None:
+        self.spec = spec
+        self.per_tick = spec.rate_ml_per_s * dt * particles_per_ml
+        self.particle_volume = 1e-6 / particles_per_ml
+        self.remainder = 0.0
+
+    def count(self) -> int:
+        """Particles to emit this tick (the remainder carries to the next)."""
+        total = self.per_tick + self.remainder
+        k = int(np.floor(total))
+        self.remainder = total - k
+        return k
+
+    def emit(self, particles: ParticleSet, rng: np.random.Generator, dt: float,
+             gravity: float) -> float:
+        """Add this tick's particles; returns the volume poured (m^3)."""
+        k = self.count()
+        if k == 0:
+            return 0.0
+        jitter = rng.normal(0.0, self.spec.spread, (k, 3)) if self.spec.spread > 0 else 0.0
+        pos = np.asarray(self.spec.position) + jitter
+        particles.add(pos, self.spec.velocity, self.spec.colour, self.particle_volume,
+                      SOURCE_FAUCET, dt, gravity)
+        return k * self.particle_volume
+
+
+@dataclass
+class Capture:
+    """Particles that became volume this tick in one container: world positions (k, 3),
+    volumes (k,) m^3, colours (k, 4) and sources (k,)."""
+
+    container: int
+    positions: np.ndarray
+    volume: np.ndarray
+    colour: np.ndarray
+    source: np.ndarray
+
+
+def _carried(p: np.ndarray, pose: BodyPose) -> np.ndarray:
+    """Points (k, 3) at the previous pose, carried along to the current pose."""
+    return (p - pose.t_prev) @ pose.R_prev @ pose.R.T + pose.t
+
+
+def _bounce(p0, p1, t, body: Body, face, pose: BodyPose, dt: float):
+    """Position and velocity (world) of particles deflected off a body's outer face."""
+    n_w = body.normals[face] @ pose.R.T
+    d_w = body.d_outer[face] + n_w @ pose.t
+    start = _carried(p0, pose)
+    hit = start + t[:, None] * (p1 - start)
+    s = np.einsum("ij,ij->i", hit, n_w) - d_w
+    pos = hit + (SKIN - s)[:, None] * n_w
+    rel = (p1 - start) / dt
+    vn = np.einsum("ij,ij->i", rel, n_w)[:, None]
+    vel = (1 - FRICTION) * (rel - vn * n_w) + (np.maximum(vn, 0) - RESTITUTION * np.minimum(vn, 0)) * n_w
+    vel += (pos - ((pos - pose.t) @ pose.R @ pose.R_prev.T + pose.t_prev)) / dt   # the wall's own
+    top = n_w[:, 1] > 0.7
+    if top.any():       # drops landing on a rim or a top face slide off, away from the axis
+        away = pos[top] - pose.axis_point
+        away[:, 1] = 0.0
+        norm = np.linalg.norm(away, axis=1, keepdims=True)
+        vel[top] += SPILL_SPEED * np.where(norm > 0, away / np.maximum(norm, 1e-300), [1.0, 0, 0])
+    speed = np.linalg.norm(vel, axis=1, keepdims=True)
+    vel *= np.minimum(1.0, MAX_SPEED / np.maximum(speed, 1e-300))
+    return pos, vel
+
+
+def advance(ps: ParticleSet, bodies: list[Body], poses: list[BodyPose], floor_y: float,
+            dt: float, gravity: float, planes: dict | None = None) -> tuple[list[Capture], float]:
+    """One Verlet tick with captures, bounces and floor removal.
+
+    ``planes`` is ``collide.stack(bodies)``, cached by the caller. Returns the captures (to
+    become volume; already dropped from ``ps``) and the volume removed below the floor (m^3).
+    """
+    if len(ps) == 0:
+        return [], 0.0
+    g = np.array([0.0, -gravity, 0.0])
+    p0 = ps.pos
+    p1 = 2.0 * p0 - ps.prev + g * dt * dt
+    new_prev = p0
+    alive = np.ones(len(ps), bool)
+    captures = []
+    if bodies:
+        h = hits(planes if planes is not None else stack(bodies), poses, p0, p1)
+        new_prev = p0.copy()
+        for k in np.unique(h.body[h.body >= 0]):
+            pose = poses[k]
+            cap = np.flatnonzero((h.body == k) & (h.kind == CAPTURE))
+            if len(cap):
+                start = _carried(p0[cap], pose)
+                pts = start + h.t[cap, None] * (p1[cap] - start)
+                captures.append(Capture(int(k), pts, ps.volume[cap], ps.colour[cap], ps.source[cap]))
+                alive[cap] = False
+            bnc = np.flatnonzero((h.body == k) & (h.kind == DEFLECT))
+            if len(bnc):
+                pos, vel = _bounce(p0[bnc], p1[bnc], h.t[bnc], bodies[k], h.face[bnc], pose, dt)
+                p1[bnc] = pos
+                new_prev[bnc] = pos - vel * dt + 0.5 * g * dt * dt
+    ps.pos, ps.prev = p1, new_prev
+    below = alive & (ps.pos[:, 1] < floor_y)
+    removed = float(ps.volume[below].sum())
+    ps.keep(alive & ~below)
+    return captures, removed

@@ -1,0 +1,169 @@
+"""Surface ripples (DESIGN 3.7): a zero-mean height field over the level of one container.
+
+The damped wave equation in the stable v-form (v += C^2 L u; v *= 1 - gamma; u += v), with
+the no-flux Laplacian L over the cells inside the liquid's cross-section and substeps keeping
+C = c dt / d <= 0.7 (the CFL limit is 1/sqrt(2)). The field is kept at zero mean, so waves
+never change the volume. A still surface is not stepped at all until something excites it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+COURANT = 0.7            # per substep, just below the v-form limit 1/sqrt(2) (numerics 4.1)
+# m/s: ripples are short waves, slowed by dispersion to about 0.25 m/s at a 1 cm wavelength
+# (numerics 4.3), far below the long-wave sqrt(g h); at 120 Hz and d = 3 mm: one substep.
+MAX_SPEED = 0.25
+DECAY_PER_TICK = 0.985   # amplitude kept per tick (e-folding about 0.55 s at 120 Hz)
+DROP_GAIN = 0.05         # impulse height per (drop volume / cell area)
+ACCEL_GAIN = 0.1         # fraction of the equilibrium tilt -a/g added per tick
+STILL_U, STILL_V = 1e-7, 1e-8   # m: below these everywhere the surface is still
+CHECK_EVERY = 8          # ticks between recentring / stillness checks
+
+
+class Ripples:
+    """Ripples on one container's surface grid.
+
+    The grid is ``n x n`` cells of spacing ``d`` (m) covering 2r x 2r, centred under C; cell
+    (j, i) has its centre at origin + ((i + 0.5) d, 0, (j + 0.5) d): rows run along world z,
+    columns along world x, ``origin`` is the grid's (min x, level, min z) corner.
+    """
+
+    def __init__(self, spacing: float, radius: float, dt: float) -> None:
+        self.d = spacing
+        self.n = max(2, math.ceil(2 * radius / spacing))
+        self.dt = dt
+        self.u = np.zeros((self.n, self.n))
+        self.v = np.zeros((self.n, self.n))
+        self.mask = np.zeros((self.n, self.n), bool)
+        self.origin = np.zeros(3)
+        self.still = True
+        self._poly_key: tuple | None = None
+        self._maskf = np.zeros((self.n, self.n))
+        self._lap = np.zeros((self.n, self.n))
+        self._ticks = 0
+        self._flux = (np.zeros((self.n, self.n - 1)), np.zeros((self.n - 1, self.n)))
+        self._faces = (np.zeros((self.n, self.n - 1), bool), np.zeros((self.n - 1, self.n), bool))
+
+    # --- the surface under the grid -------------------------------------------------------
+
+    def set_surface(self, centre: np.ndarray, level_y: float, pose_key, polygon_fn,
+                    holes_fn=None) -> None:
+        """Place the grid under C at the level; mask = cells inside the cross-section.
+
+        ``polygon_fn()`` gives the section (K, 3), ccw from above, and ``holes_fn()`` a list of
+        such polygons cut out of it (held containers standing in the liquid). They are called,
+        and the mask rebuilt, only when ``pose_key`` changes or the level moved by over d/8.
+        """
+        half = 0.5 * self.n * self.d
+        self.origin = np.array([centre[0] - half, level_y, centre[2] - half])
+        key = (pose_key, round(level_y / (self.d / 8)))
+        if key == self._poly_key:
+            return
+        self._poly_key = key
+        c = (np.arange(self.n) + 0.5) * self.d
+        x = self.origin[0] + c[None, :]
+        z = self.origin[2] + c[:, None]
+        inside = _inside(polygon_fn(), x, z)
+        for hole in holes_fn() if holes_fn else ():
+            inside &= ~_inside(hole, x, z)
+        self._set_mask(inside)
+
+    def _set_mask(self, mask: np.ndarray) -> None:
+        self.mask = mask
+        self._maskf = mask.astype(np.float64)
+        self._faces = (self._maskf[:, 1:] * self._maskf[:, :-1], self._maskf[1:, :] * self._maskf[:-1, :])
+        self.u *= self._maskf
+        self.v *= self._maskf
+        self._recentre()
+
+    def _recentre(self) -> None:
+        # u and v are kept at 0 outside the mask, so whole-array sums are sums over the liquid.
+        k = self._maskf.sum()
+        if k:
+            self.u -= (self.u.sum() / k) * self._maskf
+            self.v -= (self.v.sum() / k) * self._maskf
+
+    # --- excitation -------------------------------------------------------------------------
+
+    def excite_drops(self, points: np.ndarray, volumes: np.ndarray) -> None:
+        """Zero-mean dimples where drops (world points (k, 3), volumes (k,) m^3) land."""
+        if not self.mask.any() or len(points) == 0:
+            return
+        i = np.clip(((points[:, 0] - self.origin[0]) / self.d).astype(int), 0, self.n - 1)
+        j = np.clip(((points[:, 2] - self.origin[2]) / self.d).astype(int), 0, self.n - 1)
+        amp = DROP_GAIN * volumes / (self.d * self.d) * self._maskf[j, i]
+        # the dimples, and their volume given back evenly over the liquid: zero mean
+        self.v -= np.bincount(j * self.n + i, amp, self.n * self.n).reshape(self.n, self.n)
+        self.v += (amp.sum() / self._maskf.sum()) * self._maskf
+        self.still = False
+
+    def excite_acceleration(self, accel: np.ndarray, gravity: float) -> None:
+        """Tilt the surface towards the equilibrium slope -a_h / g of an accelerating container."""
+        a = np.asarray(accel, dtype=np.float64)[[0, 2]]
+        norm = np.hypot(*a)
+        if norm < 1e-3 or gravity <= 0 or not self.mask.any():
+            return
+        a = a * min(1.0, 2 * gravity / norm)          # a teleport must not launch a tsunami
+        c = (np.arange(self.n) - 0.5 * (self.n - 1)) * self.d
+        ramp = -(a[0] * c[None, :] + a[1] * c[:, None]) / gravity
+        self.v += ACCEL_GAIN * ramp * self._maskf
+        self._recentre()
+        self.still = False
+
+    # --- time stepping ------------------------------------------------------------------------
+
+    def step(self, depth: float, gravity: float) -> int:
+        """Advance one tick; returns the substeps taken (0 when still)."""
+        if self.still:
+            return 0
+        c = min(math.sqrt(max(gravity * depth, 0.0)), MAX_SPEED)
+        subs = max(1, math.ceil(c * self.dt / self.d / COURANT))
+        c2 = (c * self.dt / subs / self.d) ** 2
+        gamma = 1.0 - DECAY_PER_TICK ** (1.0 / subs)
+        fx, fz = self._faces
+        u, v, lap = self.u, self.v, self._lap
+        gx, gz = self._flux
+        for _ in range(subs):
+            # flux form of the no-flux Laplacian: faces at the liquid's edge carry nothing
+            np.subtract(u[:, 1:], u[:, :-1], out=gx)
+            gx *= fx
+            np.subtract(u[1:, :], u[:-1, :], out=gz)
+            gz *= fz
+            lap[:] = 0.0
+            lap[:, :-1] += gx
+            lap[:, 1:] -= gx
+            lap[:-1, :] += gz
+            lap[1:, :] -= gz
+            lap *= c2
+            v += lap
+            v *= 1.0 - gamma
+            u += v
+        # The flux form and the damping keep the mean exactly in exact arithmetic: recentring
+        # and the stillness test only every few ticks remove round-off and save the work.
+        self._ticks += 1
+        if self._ticks % CHECK_EVERY == 0:
+            self._recentre()
+            if np.abs(u).max() < STILL_U and np.abs(v).max() < STILL_V:
+                u[:] = 0.0
+                v[:] = 0.0
+                self.still = True
+        return subs
+
+    def field(self) -> dict | None:
+        """The ``/liquid/ripples/NAME`` payload, or None while the surface is still."""
+        if self.still:
+            return None
+        return {"origin": self.origin.tolist(), "spacing": self.d,
+                "heights": self.u.copy(), "mask": self.mask.copy()}
+
+
+def _inside(polygon: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Cells (broadcast of x (1, n) and z (n, 1)) inside a convex polygon ccw from above."""
+    inside = np.full(np.broadcast(x, z).shape, len(polygon) >= 3)
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
+        # ccw from above: inside is where cross_y(b - a, p - a) >= 0
+        inside &= (b[2] - a[2]) * (x - a[0]) - (b[0] - a[0]) * (z - a[2]) >= 0
+    return inside

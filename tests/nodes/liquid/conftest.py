@@ -1,0 +1,57 @@
+"""Shared fixtures for the liquid model tests: the shipped scenes and their container shapes."""
+
+from pathlib import Path
+
+import pytest
+
+from liquidlab.launch.scene import load_scene
+
+SCENES = Path(__file__).resolve().parents[3] / "launch" / "scenes"
+
+
+@pytest.fixture(scope="session")
+def scene_file():
+    """Function: the path of a shipped scene by stem (``lab``, ``prism``, ...)."""
+    return lambda name: SCENES / f"{name}.toml"
+
+
+@pytest.fixture(scope="session")
+def shape_specs():
+    """One ContainerSpec per shape: prism (the lab tank), frustum (the lab cup), box, hull."""
+    lab = load_scene(SCENES / "lab.toml")
+    return {
+        "prism": lab.containers[0],
+        "frustum": lab.containers[1],
+        "box": load_scene(SCENES / "box.toml").containers[0],
+        "hull": load_scene(SCENES / "hull.toml").containers[0],
+    }
+
+
+@pytest.fixture
+def lab_with(scene_file):
+    """Function: a LiquidModel of the lab scene without the tap, the cup holding ``cup_ml``."""
+    from dataclasses import replace
+
+    from liquidlab.nodes.liquid.model import LiquidModel
+
+    def make(cup_ml: float = 0.0) -> "LiquidModel":
+        lab = load_scene(scene_file("lab"))
+        tank, cup = lab.containers
+        return LiquidModel(replace(lab, faucets=(), containers=(tank, replace(cup, volume_ml=cup_ml))))
+    return make
+
+
+@pytest.fixture(scope="session")
+def quat():
+    """Function: the quaternion [w, x, y, z] of the seed's tilt (phi, theta, psi) in degrees."""
+    import numpy as np
+
+    from liquidlab.nodes.liquid import geometry as g
+    return lambda phi=0.0, theta=0.0, psi=0.0: g.matrix_to_quat(
+        g.rotation_from_tilt(*np.radians([phi, theta, psi])))
+
+
+@pytest.fixture(scope="session")
+def states():
+    """Function: the model's containers by name."""
+    return lambda model: {c["name"]: c for c in model.containers()}

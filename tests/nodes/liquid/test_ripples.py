@@ -1,0 +1,94 @@
+"""Ripples: zero mean, bounded, CFL-limited substeps, and no work while still."""
+
+import numpy as np
+import pytest
+
+from liquidlab.launch.scene import ContainerSpec
+from liquidlab.nodes.liquid import geometry as g
+from liquidlab.nodes.liquid import ripples as rp
+
+SPEC = ContainerSpec("tank", shape="prism", sides=8, radius=0.12, height=0.2)
+
+
+def tank_ripples():
+    c, r = g.enclosing_sphere(SPEC)
+    ripples = rp.Ripples(0.003, r, 1 / 120)
+    poly = g.cavity(SPEC)
+    ripples.set_surface(c, 0.1, 0, lambda: g.section(poly, 0.1))
+    return ripples
+
+
+def excite(ripples, rng, k=20):
+    pts = np.column_stack([rng.uniform(-0.08, 0.08, k), np.full(k, 0.1), rng.uniform(-0.08, 0.08, k)])
+    ripples.excite_drops(pts, np.full(k, 1e-7))
+
+
+def run(ripples, steps, rng, every=50):
+    worst_mean, peak = 0.0, 0.0
+    for n in range(steps):
+        if n % every == 0:
+            excite(ripples, rng)
+        ripples.step(depth=0.1, gravity=9.81)
+        u = ripples.u[ripples.mask]
+        assert np.isfinite(u).all()
+        worst_mean = max(worst_mean, abs(u.mean()))
+        peak = max(peak, np.abs(u).max())
+    return worst_mean, peak
+
+
+def test_the_mask_is_the_cross_section():
+    ripples = tank_ripples()
+    area = ripples.mask.sum() * 0.003 ** 2
+    assert area == pytest.approx(g.area_at(g.cavity(SPEC), 0.1), rel=0.03)
+    assert not ripples.mask[0, 0] and ripples.mask[ripples.n // 2, ripples.n // 2]
+
+
+def test_mean_stays_zero_and_the_field_stays_bounded():
+    rng = np.random.default_rng(2)
+    worst_mean, peak = run(tank_ripples(), 10_000, rng)
+    assert worst_mean <= 1e-12
+    assert peak < 0.01        # 10 mm: bounded far below the 0.1 m depth
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_mean_and_bounds_over_1e5_steps():
+    rng = np.random.default_rng(3)
+    worst_mean, peak = run(tank_ripples(), 100_000, rng)
+    assert worst_mean <= 1e-12 and peak < 0.01
+
+
+def test_substeps_keep_the_courant_number_below_the_v_form_limit():
+    ripples = tank_ripples()
+    excite(ripples, np.random.default_rng(1))
+    subs = ripples.step(depth=0.1, gravity=9.81)
+    c = min(np.sqrt(9.81 * 0.1), rp.MAX_SPEED)
+    assert c * (1 / 120) / subs / 0.003 <= rp.COURANT <= 1 / np.sqrt(2)
+    assert subs == int(np.ceil(c / 120 / 0.003 / rp.COURANT))
+
+
+def test_a_still_surface_costs_nothing_and_waves_die_out():
+    ripples = tank_ripples()
+    assert ripples.step(0.1, 9.81) == 0 and ripples.field() is None
+    excite(ripples, np.random.default_rng(4))
+    f = ripples.field()
+    assert f is not None and f["heights"].shape == f["mask"].shape == (ripples.n, ripples.n)
+    for _ in range(5000):
+        if ripples.step(0.1, 9.81) == 0:
+            break
+    assert ripples.still and ripples.field() is None
+
+
+def test_acceleration_tilts_the_surface_against_it_and_a_teleport_is_capped():
+    ripples = tank_ripples()
+    ripples.excite_acceleration(np.array([5.0, 0.0, 0.0]), 9.81)
+    ripples.step(0.1, 9.81)
+    u, m = ripples.u, ripples.mask
+    mid = ripples.n // 2
+    row = u[mid][m[mid]]
+    assert row[0] > 0 > row[-1]               # the liquid piles up at the back (-x side)
+    capped, at_limit = tank_ripples(), tank_ripples()
+    capped.excite_acceleration(np.array([1e6, 0.0, 0.0]), 9.81)
+    at_limit.excite_acceleration(np.array([2 * 9.81, 0.0, 0.0]), 9.81)
+    assert np.abs(capped.v).max() > 0
+    assert np.allclose(capped.v, at_limit.v, rtol=1e-12, atol=0)
