@@ -301,13 +301,15 @@ def test_lab_starts_only_the_chosen_nodes(args: dict, present: set, absent: set)
 
 def test_lab_declares_the_contract_arguments_and_render_params() -> None:
     desc = load(find("lab"))
-    assert desc.args["input"].choices == ("mouse", "tracker", "replay", "script", "none")
-    assert desc.args["render"].choices == ("window", "headless", "none")
+    assert desc.args["input"].choices == ("auto", "mouse", "tracker", "replay", "script", "none")
+    assert desc.args["render"].choices == ("auto", "window", "headless", "none")
     assert "scene" in desc.args
-    args = {"render": "headless", "width": "64", "height": "48", "out": "o.mp4", "frames": "5"}
+    args = {"render": "headless", "width": "64", "height": "48", "out": "o.mp4", "frames": "5",
+            "seconds": "0", "stills": ""}
     render = next(e for e in resolve(desc, args).entries if e.name == "render")
     params = [render.cmd[i + 1] for i, w in enumerate(render.cmd) if w == "--param"]
-    assert params == ["mode=headless", "width=64", "height=48", "out=o.mp4", "frames=5"]
+    assert params == ["mode=headless", "width=64", "height=48", "out=o.mp4", "frames=5", "seconds=0",
+                      "progress=true"]
 
 
 def test_auto_argument_follows_the_display(tmp_path: Path, monkeypatch) -> None:

@@ -31,12 +31,12 @@ def test_module_follows_the_verb_contract() -> None:
 def test_show_args_lists_defaults_and_choices(capsys: pytest.CaptureFixture[str]) -> None:
     assert run_verb("lab", "--show-args") == 0
     out = capsys.readouterr().out
-    assert "input" in out and "choices: mouse, tracker, replay, script, none" in out
+    assert "input" in out and "choices: auto, mouse, tracker, replay, script, none" in out
     assert "default: 'launch/scenes/lab.toml'" in out
     assert run_verb("--show-args", "--json", "lab") == 0
     rows = {row["name"]: row for row in json.loads(capsys.readouterr().out)}
-    assert rows["render"]["choices"] == ["window", "headless", "none"]
-    assert rows["input"]["default"] == "script"
+    assert rows["render"]["choices"] == ["auto", "window", "headless", "none"]
+    assert rows["input"]["default"] == "auto"
 
 
 def test_print_shows_the_resolved_plan_without_running(
@@ -59,7 +59,7 @@ def test_print_shows_the_resolved_plan_without_running(
 
 @pytest.mark.parametrize("argv, expected", [
     (["labb"], "labb.toml: file: no such launch description"),
-    (["lab", "input:=bogus"], "lab.toml: arg.input: 'bogus' is not one of mouse"),
+    (["lab", "input:=bogus"], "lab.toml: arg.input: 'bogus' is not one of auto, mouse"),
     (["lab", "colour:=red"], "lab.toml: arg.colour: set on the command line but not declared"),
     (["lab", "input=mouse"], "lab.toml: arguments: expected ARG:=VALUE, got 'input=mouse'"),
     (["--graph", "no good", "lab"], "bad graph name 'no good'"),
