@@ -134,6 +134,11 @@ def scene_from_dict(d: Any, source: str = "<message>") -> SceneSpec:
     return scene
 
 
+def scene_from_message(fields: dict) -> SceneSpec:
+    """The scene a ``/scene`` message carries, from its fields as plain values (header ignored)."""
+    return scene_from_dict({k: v for k, v in fields.items() if k != "header"}, source="/scene")
+
+
 def scene_to_dict(s: SceneSpec) -> dict:
     """The scene as plain lists, floats, ints, bools and strings (msgpack/JSON-able).
 

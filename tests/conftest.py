@@ -49,6 +49,10 @@ class Processes:
         self.procs.append(proc)
         return proc
 
+    def node(self, kind: str, **params) -> subprocess.Popen:
+        """`liquidlab run KIND --param KEY=VALUE ...` in the test's graph."""
+        return self.start("run", kind, *[a for k, v in params.items() for a in ("--param", f"{k}={v}")])
+
     def cli(self, *args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
         environment = dict(os.environ, LIQUIDLAB_GRAPH=self.graph, PYTHONUNBUFFERED="1")
         return subprocess.run([sys.executable, "-m", "liquidlab.tools.cli", *args], env=environment,

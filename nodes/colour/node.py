@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from liquidlab.launch.scene import scene_from_dict
+from liquidlab.launch.scene import scene_from_message
 from liquidlab.messages import ColourSummary, ContainerColour, SideColour, SurfaceColour, topics
 from liquidlab.nodes.colour.placement import ContainerGeometry
 from liquidlab.nodes.colour.model import ColourModel
@@ -52,8 +52,7 @@ class ColourNode(Node):
 
     def on_scene(self, msg) -> None:
         try:
-            spec = scene_from_dict({"world": msg.world, "colour": msg.colour, "containers": msg.containers,
-                                    "faucets": msg.faucets}, source="/scene")
+            spec = scene_from_message(msg.to_plain())
         except ValueError as exc:
             self.count("rejected_scenes", str(exc))
             return

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from liquidlab.launch.scene import scene_from_dict
+from liquidlab.launch.scene import scene_from_message
 from liquidlab.messages import Pointer, RenderFrame, RenderStats, View, topics
 from liquidlab.nodes.render import gl
 from liquidlab.nodes.render.camera import Camera
@@ -95,8 +95,7 @@ class RenderNode(Node):
 
     def on_scene(self, msg) -> None:
         try:
-            spec = scene_from_dict({"world": msg.world, "colour": msg.colour, "containers": msg.containers,
-                                    "faucets": msg.faucets}, source="/scene")
+            spec = scene_from_message(msg.to_plain())
         except ValueError as exc:
             self.count("rejected_scenes", str(exc))
             return

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -18,14 +16,8 @@ pytestmark = pytest.mark.timeout(60)
 
 
 def start_mouse(procs, **params):
-    """The node in its own process, through run_node as `liquidlab run mouse` does."""
-    code = ("import sys; from liquidlab.nodes.runtime.run import run_node; "
-            "from liquidlab.nodes.mouse.node import MouseNode; "
-            f"sys.exit(run_node(MouseNode, params={params!r}))")
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    procs.procs.append(proc)
-    return proc
+    """The node in its own process: `liquidlab run mouse --param ...`."""
+    return procs.node("mouse", **params)
 
 
 class Window(Node):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -43,14 +41,8 @@ def write_recording(path, offsets=OFFSETS_S):
 
 
 def start_replay(procs, **params):
-    """The node in its own process, through run_node as `liquidlab run replay` does."""
-    code = ("import sys; from liquidlab.nodes.runtime.run import run_node; "
-            "from liquidlab.nodes.replay.node import ReplayNode; "
-            f"sys.exit(run_node(ReplayNode, params={params!r}))")
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    procs.procs.append(proc)
-    return proc
+    """The node in its own process: `liquidlab run replay --param ...`."""
+    return procs.node("replay", **params)
 
 
 def heard(procs, seconds, until=lambda got: False, **params):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -29,14 +27,8 @@ tilt_deg = [0.0, 90.0, 0.0]
 
 
 def start_script(procs, **params):
-    """The node in its own process, through run_node as `liquidlab run script` does."""
-    code = ("import sys; from liquidlab.nodes.runtime.run import run_node; "
-            "from liquidlab.nodes.script.node import ScriptNode; "
-            f"sys.exit(run_node(ScriptNode, params={params!r}))")
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    procs.procs.append(proc)
-    return proc
+    """The node in its own process: `liquidlab run script --param ...`."""
+    return procs.node("script", **params)
 
 
 def receive(n, timeout=20.0):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -27,14 +25,8 @@ class Held:
 
 
 def start_tracker(procs, **params):
-    """The node in its own process, through run_node as `liquidlab run tracker` does."""
-    code = ("import sys; from liquidlab.nodes.runtime.run import run_node; "
-            "from liquidlab.nodes.tracker.node import TrackerNode; "
-            f"sys.exit(run_node(TrackerNode, params={params!r}))")
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    procs.procs.append(proc)
-    return proc
+    """The node in its own process: `liquidlab run tracker --param ...`."""
+    return procs.node("tracker", **params)
 
 
 class Probe(Node):
