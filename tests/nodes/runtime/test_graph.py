@@ -235,3 +235,41 @@ def test_a_latched_value_published_before_the_subscriber_connects_still_arrives(
         publisher.close()
     finally:
         probe.close()
+
+
+def test_start_order_does_not_matter(procs, graph):
+    """A subscriber first (it starts the hub), its publisher later: messages flow."""
+    procs.start("run", "listener")
+    probe = Probe()
+    try:
+        probe.spin(1.5)
+        assert not probe.got
+        procs.start("run", "talker", "--param", "rate=40")
+        assert probe.spin_until(lambda: len(probe.got) >= 5)
+    finally:
+        probe.close()
+
+
+def test_the_graph_clock_follows_clock_messages_with_use_sim_time(procs, graph, wait):
+    from liquidlab.messages import Clock
+
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    sim = Probe(name="sim", params={"use_sim_time": True})
+    clock = Node(name="clock")
+    try:
+        assert sim.now() == 0  # no /clock yet
+        pub = clock.publisher(topics.CLOCK)
+        end = time.monotonic() + 10
+        while sim.now() != 5_000_000_000 and time.monotonic() < end:
+            pub.publish(Clock(stamp=5_000_000_000))
+            clock.spin_once(0.05)
+            sim.spin_once(0.05)
+        assert sim.now() == 5_000_000_000
+        out = sim.publisher(topics.POSE)
+        msg = pose()
+        out.publish(msg)
+        assert msg.header.stamp == 5_000_000_000  # messages are stamped with the graph clock
+    finally:
+        clock.close()
+        sim.close()
