@@ -273,3 +273,16 @@ def test_the_graph_clock_follows_clock_messages_with_use_sim_time(procs, graph, 
     finally:
         clock.close()
         sim.close()
+
+
+def test_remap_renames_a_nodes_topic(procs, graph):
+    procs.start("run", "talker", "--param", "rate=40", "--remap", "/input/pose:=/other/pose")
+    probe = Probe(topic="/other/pose")
+    plain = Probe(name="plain")
+    try:
+        assert probe.spin_until(lambda: len(probe.got) >= 5)
+        plain.spin(0.5)
+        assert plain.got == [] and probe.got[0].target == "cup"
+    finally:
+        probe.close()
+        plain.close()
