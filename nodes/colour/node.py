@@ -20,6 +20,7 @@ from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 
 VOLUME_EPS = 1e-12  # m^3: volume changes below this are round-off, not outflow
+KEEPALIVE_S = 1.0   # an unchanged colour field is re-sent this often (late subscribers)
 
 
 class ColourNode(Node):
@@ -38,6 +39,8 @@ class ColourNode(Node):
         self.volumes: dict[str, float] = {}
         self.pending: list = []
         self._next_heavy = 0.0
+        self._next_keepalive = 0.0
+        self._changed = True
         self.tick_ms: list[float] = []
         self.substeps = 0
         self.summary_pub = self.publisher(topics.SUMMARY)
@@ -67,6 +70,7 @@ class ColourNode(Node):
     def on_view(self, msg) -> None:
         if self.model is not None:
             self.model.set_view(msg.eye)
+            self._changed = True
 
     def on_containers(self, msg) -> None:
         if self.model is None:
@@ -89,20 +93,26 @@ class ColourNode(Node):
     def _colour_tick(self, msg) -> None:
         states = {c.name: c for c in msg.containers}
         try:
-            self.geometry.update(self.model, states)
+            moved = self.geometry.update(self.model, states)
         except ValueError as exc:
             self.count("rejected_states", str(exc))
             return
         inflow = self.apply_inflow(states, msg.tick)
-        self.account_outflow(states, inflow)
+        poured = self.account_outflow(states, inflow)
         ticks = 1 if self.tick is None else max(0, msg.tick - self.tick)
         self.tick = msg.tick
-        if ticks:
-            self.substeps += self.model.step(ticks / self.rate_hz)
-        self.publish_summary()
+        substeps = self.model.step(ticks / self.rate_hz) if ticks else 0
+        self.substeps += substeps
+        self._changed |= bool(moved or inflow or poured or substeps)
         now = time.monotonic()
-        if now >= self._next_heavy:  # the renderer draws at most 60 fps: no need for every tick
+        # Nothing changed (a still field at rest): no new message, but a keep-alive every
+        # second for late subscribers. The renderer draws at most 60 fps: no need for every tick.
+        if self._changed or now >= self._next_keepalive:
+            self.publish_summary()
+        if (self._changed and now >= self._next_heavy) or now >= self._next_keepalive:
             self._next_heavy = now + 1.0 / self.params.heavy_hz
+            self._next_keepalive = now + KEEPALIVE_S
+            self._changed = False
             self.publish_heavy()
 
     def apply_inflow(self, states, tick: int) -> dict[str, float]:
@@ -129,8 +139,11 @@ class ColourNode(Node):
                 moved[donor] = moved.get(donor, 0.0) - plain["volume"]
         return moved
 
-    def account_outflow(self, states, moved: dict[str, float]) -> None:
-        """Liquid that left a container without an event (pouring, spilling) leaves its colour too."""
+    def account_outflow(self, states, moved: dict[str, float]) -> bool:
+        """Liquid that left a container without an event (pouring, spilling) leaves its colour too.
+
+        Returns whether any did."""
+        poured = False
         for name, state in states.items():
             before = self.volumes.get(name)
             self.volumes[name] = state.volume
@@ -139,6 +152,8 @@ class ColourNode(Node):
             lost = before + moved.get(name, 0.0) - state.volume
             if lost > VOLUME_EPS:
                 self.model.outflow(name, lost, position=state.outflow_point)
+                poured = True
+        return poured
 
     def publish_summary(self) -> None:
         self.summary_pub.publish(ColourSummary(containers=[

@@ -25,8 +25,12 @@ class ContainerGeometry:
         self.radius = {n: geo.enclosing_sphere(s)[1] for n, s in self.specs.items()}
         self._last: dict[str, tuple] = {}
 
-    def update(self, model: ColourModel, states: dict) -> None:
-        """Feed this tick's states (name -> ContainerState) to the model; ValueError if malformed."""
+    def update(self, model: ColourModel, states: dict) -> bool:
+        """Feed this tick's states (name -> ContainerState) to the model; ValueError if malformed.
+
+        Returns whether any container's geometry changed.
+        """
+        changed = False
         for name, state in states.items():
             if name not in self.specs:
                 raise ValueError(f"/liquid/containers: unknown container {name!r}")
@@ -36,6 +40,7 @@ class ContainerGeometry:
             if self._last.get(name) == key:
                 continue
             self._last[name] = key
+            changed = True
             world = geo.transformed(self.cavities[name], geo.quat_to_matrix(state.orientation), state.base)
             level = state.level_y if state.volume > 0 else float(world.vertices[:, 1].min())
             model.update_container(name, geo.section(world, level), level, state.centre, self.radius[name],
@@ -45,6 +50,7 @@ class ContainerGeometry:
                 model.set_side_faces(name, None, None)
             else:
                 model.set_side_faces(name, *liquid_side_faces(body))
+        return changed
 
     def _holes(self, name: str, state, states: dict) -> list[np.ndarray]:
         """Outer cross-sections, at this container's level, of containers dipped into it."""

@@ -45,8 +45,10 @@ class LiquidNode(Node):
         if self.params.lockstep:
             self.subscribe(topics.CLOCK, lambda msg: self.advance(1))
         else:
-            self.timer(1.0 / self.spec.world.rate_hz, lambda: self.advance(self.stepper.due(time.monotonic())))
+            self._timer = self.timer(1.0 / self.spec.world.rate_hz, self.on_timer)
         self.tick_ms: list[float] = []
+        self._idle_since: float | None = None
+        self._published_particles = 0
         self._next_heavy = 0.0
         self._next_idle_publish = 0.0
         self._posed = False
@@ -57,6 +59,24 @@ class LiquidNode(Node):
             self._posed = True
         except ValueError as exc:
             self.count("rejected_poses", str(exc))
+            return
+        self._pace(1.0 / self.spec.world.rate_hz)  # something moves: back to full rate at once
+
+    def on_timer(self) -> None:
+        now = time.monotonic()
+        if self.advance(self.stepper.due(now)):
+            self._idle_since = None
+            self._pace(1.0 / self.spec.world.rate_hz)
+        elif self._idle_since is None:
+            self._idle_since = now
+        elif now - self._idle_since > 1.0:
+            # Still for a second: wake at idle_hz and run the owed ticks in a batch (the same
+            # fixed steps, the same physics), instead of waking 120 times a second for nothing.
+            self._pace(1.0 / self.params.idle_hz)
+
+    def _pace(self, period: float) -> None:
+        if not self.params.lockstep:
+            self.retime(self._timer, period)
 
     def on_summary(self, msg) -> None:
         for entry in msg.containers:
@@ -65,17 +85,22 @@ class LiquidNode(Node):
             except ValueError as exc:
                 self.count("rejected_colours", str(exc))
 
-    def advance(self, ticks: int) -> None:
-        """Run `ticks` fixed ticks; light topics every tick, heavy ones once, after the last."""
+    def advance(self, ticks: int) -> bool:
+        """Run `ticks` fixed ticks; light topics every tick, heavy ones once, after the last.
+
+        Returns whether anything happened (False: every tick was idle).
+        """
+        active = False
         for _ in range(ticks):
             start = time.perf_counter()
             events = self.model.step()
             self.tick_ms = (self.tick_ms + [1e3 * (time.perf_counter() - start)])[-1000:]
-            self.publish_tick(events)
+            active = self.publish_tick(events) or active
         now = time.monotonic()
         if ticks and now >= self._next_heavy:  # the renderer draws at most 60 fps
             self._next_heavy = now + 1.0 / self.params.heavy_hz
             self.publish_heavy()
+        return active
 
     def idle(self, events: list[dict]) -> bool:
         """Nothing moved, flowed or rippled this tick (the state is the last one published)."""
@@ -83,10 +108,12 @@ class LiquidNode(Node):
         moved, self._posed = self._posed, False
         return not (moved or events or st["level_solves"] or st["particles"] or st["ripple_substeps"])
 
-    def publish_tick(self, events: list[dict]) -> None:
+    def publish_tick(self, events: list[dict]) -> bool:
+        """Publish the tick's inflow and state; returns whether the tick was not idle."""
         now = time.monotonic()
-        if self.idle(events) and now < self._next_idle_publish and not self.params.lockstep:
-            return  # a still scene: its state goes out at idle_hz; the tick count says how far it got
+        idle = self.idle(events)
+        if idle and now < self._next_idle_publish and not self.params.lockstep:
+            return False  # a still scene: its state goes out at idle_hz; the tick count says how far it got
         self._next_idle_publish = now + 1.0 / self.params.idle_hz
         tick = self.model.tick
         if events:  # before the tick's states: the colour node applies them with that geometry
@@ -94,11 +121,14 @@ class LiquidNode(Node):
         self.containers_pub.publish(ContainerStates(
             containers=[ContainerState(**c) for c in self.model.containers()], tick=tick))
         self.ledger_pub.publish(Ledger(**self.model.ledger(), tick=tick))
+        return not idle
 
     def publish_heavy(self) -> None:
         if self.particles_pub.wants():
             positions, colours = self.model.particles()
-            self.particles_pub.publish(Particles(positions=positions, colours=colours))
+            if len(positions) or self._published_particles:  # one empty message, then silence
+                self.particles_pub.publish(Particles(positions=positions, colours=colours))
+                self._published_particles = len(positions)
         for name, pub in self.ripple_pubs.items():
             if pub.wants():
                 field = self.model.ripples(name)

@@ -25,6 +25,9 @@ from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 
 
+IDLE_FPS = 10.0  # frames per second of a still scene (nothing to draw again)
+
+
 def _vector(text: str, name: str) -> np.ndarray | None:
     if not text:
         return None
@@ -87,10 +90,12 @@ class RenderNode(Node):
         self._containers = None
         self._scene_rate = None
         self._dirty = True
+        self._drawn_states = None
         self._drawn_camera = None
         self._image = None
         self.subscribe(topics.CONTAINERS, self._keep_containers, policy="latest")
-        self.timer(1.0 / p.fps, self.frame)
+        self._frame_timer = self.timer(1.0 / p.fps, self.frame)
+        self._still_since = time.monotonic()
         self.timer(1.0, self.publish_stats)
 
     def on_scene(self, msg) -> None:
@@ -121,7 +126,8 @@ class RenderNode(Node):
         start = time.perf_counter()
         window = self.surface.window is not None
         camera = self._camera_key()
-        if self._dirty or camera != self._drawn_camera:  # a still scene is not drawn again
+        redraw = self._dirty or camera != self._drawn_camera
+        if redraw:  # a still scene is not drawn again
             self._dirty, self._drawn_camera = False, camera
             self.scene.render(self.surface.ctx.screen if window else None)
             if window:
@@ -131,6 +137,7 @@ class RenderNode(Node):
             self._image = None
         elif window:
             self.surface.poll()
+        self._pace(redraw)
         if self.sink is not None or self.params.stills:
             if self._image is None:
                 self._image = self.scene.read()
@@ -138,16 +145,19 @@ class RenderNode(Node):
                 self.sink.write(self._image)  # the video keeps its frame rate through still spells
             self._still(self._image)
         self.frame_stats.add(start, time.perf_counter())
-        # which simulation tick this frame shows: what the lab benchmark's latency is measured by
-        self.frame_pub.publish(RenderFrame(frame=self.limit.count,
-                                           containers_tick=self._containers.tick if self._containers else 0))
+        if redraw:  # which simulation tick a new frame shows: what the lab benchmark's latency uses
+            self.frame_pub.publish(RenderFrame(frame=self.limit.count,
+                                               containers_tick=self._containers.tick if self._containers else 0))
         self.publish_view()
         if window:
             self.publish_pointer()
 
     def _keep_containers(self, msg) -> None:
         self._containers = msg
-        self._update(self.scene.update_containers, msg.containers)
+        key = [(c.name, tuple(c.base), tuple(c.orientation), c.level_y, c.volume) for c in msg.containers]
+        if key != self._drawn_states:  # the liquid's keep-alive of a still scene draws nothing new
+            self._drawn_states = key
+            self._update(self.scene.update_containers, msg.containers)
 
     def _still(self, image) -> None:
         now = time.monotonic()
@@ -159,6 +169,15 @@ class RenderNode(Node):
         path = self.params.stills % len(self.stills)
         Image.fromarray(image).save(path)
         self.stills.append(path)
+
+    def _pace(self, redraw: bool) -> None:
+        """Full frame rate while anything changes; after a still second, IDLE_FPS (a window
+        still answers its events) unless frames are being written (a video keeps its rate)."""
+        now = time.monotonic()
+        if redraw:
+            self._still_since = now
+        still = self.sink is None and now - self._still_since > 1.0
+        self.retime(self._frame_timer, 1.0 / (IDLE_FPS if still else self.params.fps))
 
     def _camera_key(self) -> tuple:
         cam = self.scene.camera
@@ -172,6 +191,7 @@ class RenderNode(Node):
             self.count("rejected_updates", str(exc))
             return
         self._dirty = True
+        self.retime(self._frame_timer, 1.0 / self.params.fps)
 
     def publish_view(self) -> None:
         cam = self.scene.camera

@@ -59,6 +59,11 @@ class Hub:
         #: Called with the hub once its sockets are bound, before the service loop (an in-hub
         #: recorder thread connects to `capture_inproc` here).
         self.on_bound = list(on_bound or [])
+        #: Called once the proxy has stopped, before the context is terminated (a recorder
+        #: thread joins here, after writing what the capture socket still holds).
+        self.on_stop: list = []
+        #: Set when the proxy has stopped forwarding: nothing more will reach the capture.
+        self.stopped = threading.Event()
 
     def run(self) -> int:
         lock_fd = graph.take_hub_lock(self.endpoints)
@@ -89,6 +94,9 @@ class Hub:
             return 0
         finally:
             self._stop_proxy()
+            self.stopped.set()
+            for hook in self.on_stop:
+                hook()
             for path in self.endpoints.socket_files():
                 path.unlink(missing_ok=True)
             os.close(lock_fd)

@@ -17,8 +17,10 @@ subscription table that tells publishers of heavy topics whether anyone listens.
 
 from __future__ import annotations
 
+import collections
 import heapq
 import logging
+import math
 import os
 import socket
 import time
@@ -39,6 +41,7 @@ HEARTBEAT_S = 0.5
 HUB_TIMEOUT_S = 2.0
 DRAIN_LIMIT = 2000  # messages read per poll round, so timers still run under a flood
 DELIVER_LIMIT = 100  # callbacks per subscription per round, for the same reason
+UNSENT_LIMIT = 1000  # messages kept while the hub is not (yet) connected
 
 
 class Node:
@@ -62,12 +65,17 @@ class Node:
         self.started = time.time()
         self.clock = clock.GraphClock(sim=self.params.use_sim_time)
         self._ctx = zmq.Context.instance()
-        self._pub = self._socket(zmq.PUB, self.endpoints.publish)
+        # XPUB rather than PUB: the hub's subscribe-all arriving tells us the path is up.
+        self._pub = self._socket(zmq.XPUB, self.endpoints.publish)
+        self._pub_ready = False
+        self._arrivals = 0
+        self._unsent: collections.deque = collections.deque(maxlen=UNSENT_LIMIT)
         self._sub = self._socket(zmq.SUB, self.endpoints.subscribe)
         self._ctl = self._socket(zmq.DEALER, self.endpoints.control)
         self._poller = zmq.Poller()
         self._poller.register(self._sub, zmq.POLLIN)
         self._poller.register(self._ctl, zmq.POLLIN)
+        self._poller.register(self._pub, zmq.POLLIN)
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
         self._timers: list[Timer] = []
@@ -119,6 +127,14 @@ class Node:
         heapq.heappush(self._timers, t)
         return t
 
+    def retime(self, timer: Timer, period_s: float) -> None:
+        """Change a timer's period; a shorter one takes effect at once (a node waking from idle)."""
+        if timer.period == period_s:
+            return
+        timer.period = period_s
+        timer.due = min(timer.due, time.monotonic() + period_s)
+        heapq.heapify(self._timers)
+
     def now(self) -> int:
         """The graph clock in ns: wall time, or the last /clock stamp with use_sim_time."""
         return self.clock.now()
@@ -152,14 +168,14 @@ class Node:
         wait = 0.0 if any(s.pending for s in self._subscriptions) else min(timeout_s, self._next_beat - now)
         if self._timers:
             wait = min(wait, self._timers[0].due - now)
-        events = dict(self._poller.poll(max(0, int(wait * 1000))))
+        events = dict(self._poller.poll(max(0, math.ceil(wait * 1000))))  # ceil: no busy loop under 1 ms
         if self._sub in events:
             self._drain_sub()
         if self._ctl in events:
             self._drain_ctl()
-        for sub in self._subscriptions:
-            if sub.pending:
-                sub.deliver(DELIVER_LIMIT)  # the rest next round: heartbeats and timers keep running
+        if self._pub in events:
+            self._drain_pub()
+        self._deliver()
         self._run_timers()
 
     def stop(self) -> None:
@@ -195,12 +211,42 @@ class Node:
         return name, msg_type, spec
 
     def _send(self, frames: list) -> None:
+        if not self._pub_ready:
+            # Not yet (or no longer) connected to the hub: keep the newest messages and send them
+            # when it subscribes, instead of letting the PUB drop them (the slow joiner).
+            if len(self._unsent) == self._unsent.maxlen:
+                self.counters["unsent_dropped"] = self.counters.get("unsent_dropped", 0) + 1
+            self._unsent.append(frames)
+            return
         # copy=False: large array frames go out without a copy (a fresh 400 KB buffer costs ~100
         # page faults here); pyzmq still copies frames under its copy_threshold (64 KB).
         self._pub.send_multipart(frames, copy=False)
 
     def _latch(self, frames: list) -> None:
         self._ctl.send_multipart([b"latch", *frames])
+
+    def _deliver(self) -> None:
+        """Callbacks in arrival order across subscriptions (a /clock tick before the pose that
+        followed it), at most DELIVER_LIMIT per subscription per round."""
+        for _ in range(DELIVER_LIMIT * len(self._subscriptions)):
+            sub = min(self._subscriptions, key=Subscription.next_order, default=None)
+            if sub is None or not sub.pending:
+                return
+            sub.deliver(1)
+
+    def _drain_pub(self) -> None:
+        """Subscription messages on the XPUB: the hub's subscribe-all says it is connected."""
+        while True:
+            try:
+                frame = self._pub.recv(zmq.NOBLOCK)
+            except zmq.Again:
+                break
+            if frame[:1] == b"\x01" and len(frame) == 1:
+                self._pub_ready = True
+            elif frame[:1] == b"\x00" and len(frame) == 1:
+                self._pub_ready = False
+        while self._pub_ready and self._unsent:
+            self._pub.send_multipart(self._unsent.popleft(), copy=False)
 
     def _drain_sub(self) -> None:
         for _ in range(DRAIN_LIMIT):
@@ -220,8 +266,9 @@ class Node:
             for sub in targets:
                 sub.reject(str(exc))
             return
+        self._arrivals += 1
         for sub in targets:
-            sub.offer(envelope, frames)
+            sub.offer(envelope, frames, self._arrivals)
 
     def _drain_ctl(self) -> None:
         while True:

@@ -129,11 +129,15 @@ class Subscription(Generic[M]):
         self._log = logging.getLogger(node.name)
         self._last_warning = 0.0
 
+    def next_order(self) -> float:
+        """Arrival order of the oldest pending message (inf when none)."""
+        return self.pending[0][0] if self.pending else float("inf")
+
     def matches(self, topic_frame: bytes) -> bool:
         return topic_frame.startswith(self.prefix)
 
-    def offer(self, envelope: codec.Envelope, frames: list) -> None:
-        """A message arrived: count gaps and duplicates, then queue it under the policy."""
+    def offer(self, envelope: codec.Envelope, frames: list, order: int = 0) -> None:
+        """A message arrived (the node's `order`-th): count gaps and duplicates, queue it."""
         c = self.counters
         last = self.last_seq.get(envelope.publisher)
         if last is not None and envelope.seq <= last:
@@ -145,7 +149,7 @@ class Subscription(Generic[M]):
         c.received += 1
         if self.pending.maxlen is not None and len(self.pending) == self.pending.maxlen:
             c.dropped += 1
-        self.pending.append((envelope, frames))
+        self.pending.append((order, envelope, frames))
 
     def reject(self, reason: str) -> None:
         self.counters.rejected += 1
@@ -160,7 +164,7 @@ class Subscription(Generic[M]):
         """Decode and hand up to `limit` pending messages to the callback; returns how many."""
         done = 0
         while self.pending and done < limit:
-            envelope, frames = self.pending.popleft()
+            _, envelope, frames = self.pending.popleft()
             if self.raw:
                 item = (envelope, frames)
             else:

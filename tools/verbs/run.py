@@ -11,7 +11,12 @@ from liquidlab.nodes.runtime.params import Param, parse_assignments, resolve
 NAME = "run"
 HELP = "run one node in the graph (starts a hub if the graph has none)"
 
-HUB_PARAMETERS = (Param("idle_exit", float, 0.0, "exit after this many seconds with no node (0: never)"),)
+HUB_PARAMETERS = (
+    Param("idle_exit", float, 0.0, "exit after this many seconds with no node (0: never)"),
+    Param("record", str, "", "record every message from the hub's start to this MCAP file"),
+    Param("record_topics", str, "", "with record: comma-separated topics or patterns (empty: all)"),
+    Param("record_exclude", str, "", "with record: topics or patterns to leave out"),
+)
 
 
 def add_arguments(parser):
@@ -30,6 +35,10 @@ def main(args) -> int:
         if args.node == "hub":
             values = resolve("hub", HUB_PARAMETERS, params)
             run.setup_logging(values.log_level)
+            if values.record:
+                from liquidlab.tools.recording import inhub
+                return inhub.main(values.record, values.record_topics, values.record_exclude,
+                                  idle_exit_s=values.idle_exit)
             return hub.main(idle_exit_s=values.idle_exit)
         cls = run.node_class(args.node)
     except (ParamError, KeyError, ValueError) as exc:
