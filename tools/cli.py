@@ -26,6 +26,10 @@ VERBS: dict[str, str] = {
     "node info": "node_info",
     "msg list": "msg_list",
     "msg show": "msg_show",
+    "record": "record",
+    "play": "play",
+    "info": "info",
+    "analyze": "analyze",
     "bench": "bench",
     "tracker emulate": "tracker_emulate",
 }

@@ -1,0 +1,63 @@
+"""`liquidlab run record --param out=FILE [--param topics=/a,/b*]`: the recorder as a graph node.
+
+It connects to the hub's capture socket when it starts, so it misses what was published before
+(record inside the hub, `run hub --param record=FILE`, to miss nothing). Flushed every 0.25 s.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from liquidlab.nodes.runtime.errors import ParamError
+from liquidlab.nodes.runtime.node import Node
+from liquidlab.nodes.runtime.params import Param
+from liquidlab.tools.recording.recorder import FLUSH_S, Recorder
+from liquidlab.tools.recording.select import TopicFilter
+
+POLL_S = 0.005  # the capture socket is drained this often; ZeroMQ buffers in between
+
+
+class RecordNode(Node):
+    """Writes the hub's capture stream (all topics, or `topics` minus `exclude`) to `out`."""
+
+    kind = "record"
+    parameters = (
+        Param("out", str, "", "the MCAP file to write (required)"),
+        Param("topics", str, "", "comma-separated names or glob patterns (empty: all)"),
+        Param("exclude", str, "", "comma-separated names or patterns to leave out"),
+        Param("split_mb", float, 0.0, "start a new file past this many MB (0: never)", minimum=0.0),
+        Param("split_s", float, 0.0, "start a new file after this many seconds (0: never)", minimum=0.0),
+        Param("flush_s", float, FLUSH_S, "flush period: a SIGKILL loses at most this much", minimum=0.01),
+        Param("fsync", bool, False, "fsync on every flush"),
+        Param("scene", str, "", "a scene file to attach"),
+        Param("launch", str, "", "a launch description to attach"),
+    )
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        p = self.params
+        if not p.out:
+            raise ParamError(self.name, "out", "is required (the MCAP file to write)")
+        if not Path(p.out).parent.is_dir():
+            raise ParamError(self.name, "out", f"{Path(p.out).parent} is not a directory")
+        files = {"scene.toml": p.scene, "launch.toml": p.launch}
+        try:
+            attachments = {name: Path(path).read_bytes() for name, path in files.items() if path}
+        except OSError as exc:
+            raise ParamError(self.name, "scene" if exc.filename == p.scene else "launch",
+                             f"{exc.filename}: {exc.strerror}") from None
+        self.recorder = Recorder(Path(p.out), self.endpoints.capture, TopicFilter.parse(p.topics, p.exclude),
+                                 p.split_mb * 1e6, p.split_s, p.flush_s, p.fsync, attachments, {"graph": self.graph})
+        self.timer(POLL_S, lambda: self.recorder.poll(0))
+        self.log.info("recording %s to %s", self.recorder.select.describe(), p.out)
+
+    def on_shutdown(self) -> None:
+        self.recorder.close()
+        self.log.info("recorded %d messages in %s", self.recorder.messages,
+                      ", ".join(map(str, self.recorder.files)))
+
+    def info(self) -> dict:
+        info = super().info()
+        info["counters"] = {**info["counters"], "recorded": self.recorder.messages,
+                            "lost": self.recorder.writer.drops()["total"]}
+        return info

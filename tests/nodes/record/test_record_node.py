@@ -1,0 +1,53 @@
+"""The `record` node (for launch descriptions) on a real graph: parameters, topics, a clean file."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from liquidlab.nodes.runtime import graph as g
+from liquidlab.tools.recording import Recording
+
+pytestmark = pytest.mark.timeout(60)
+POSE = '{"target": "cup", "position": [0, 0.3, 0], "orientation": [1, 0, 0, 0]}'
+# `liquidlab run record` once the node is in NODES; until then the same run_node call.
+RUN = ("import sys; from liquidlab.nodes.runtime.run import run_node; from liquidlab.nodes.record.node import RecordNode; "
+       "sys.exit(run_node(RecordNode, None, dict(a.split('=', 1) for a in sys.argv[1:])))")
+
+
+def _node(procs, *params: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", RUN, *params], env={**os.environ, "LIQUIDLAB_GRAPH": procs.graph},
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    procs.procs.append(proc)  # killed at teardown with the others
+    return proc
+
+
+def test_record_node_records_the_chosen_topics_and_finishes_on_sigterm(procs, graph, wait, tmp_path):
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    out = tmp_path / "node.mcap"
+    node = _node(procs, f"out={out}", "topics=/input/*", "exclude=/input/other")
+    time.sleep(1.5)
+    assert procs.cli("node", "list").stdout.count("record") >= 1
+    pubs = [procs.start("topic", "pub", t, "Pose", POSE, "--times", "50", "--rate", "100")
+            for t in ("/input/pose", "/input/other", "/elsewhere")]
+    assert [p.wait(30) for p in pubs] == [0, 0, 0]
+    time.sleep(0.3)
+    node.send_signal(signal.SIGTERM)
+    log, _ = node.communicate(timeout=10)
+    assert node.returncode == 0, log
+    with Recording(out) as rec:
+        assert not rec.truncated and rec.topics == {"/input/pose": "Pose"}
+        assert [m.envelope.seq for m in rec.messages()] == list(range(1, 51))
+
+
+@pytest.mark.parametrize("params, reason", [((), "required"), (("out=nodir/x.mcap",), "nodir is not a directory")])
+def test_record_node_with_a_bad_out_exits_2_naming_it(procs, graph, params, reason):
+    node = _node(procs, *params)
+    log, _ = node.communicate(timeout=20)
+    assert node.returncode == 2 and "'out'" in log and reason in log, log

@@ -1,0 +1,52 @@
+"""A recording of the real liquid model (lab scene, the tap filling the cup), written directly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from liquidlab.launch.description import package_path
+from liquidlab.launch.scene import load_scene, scene_to_dict
+from liquidlab.messages import (ColourSummary, ContainerColour, ContainerState, ContainerStates, Ledger, Scene,
+                                codec)
+from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.tools.recording import RecordingWriter
+
+T0 = 1_700_000_000_000_000_000
+TICKS = 240
+RED = np.array([1.0, 0.0, 0.0, 1.0])
+
+
+def _record(path) -> dict:
+    spec = load_scene(package_path("launch/scenes/lab.toml"))
+    model = LiquidModel(spec)
+    w = RecordingWriter(path)
+    seq = {}
+
+    def add(topic, msg, t, flags=0):
+        seq[topic] = seq.get(topic, 0) + 1
+        w.add(codec.encode(topic, msg, "liquid:1:test", seq[topic], t, flags), t)
+
+    add("/scene", Scene(**scene_to_dict(spec)), T0, codec.FLAG_LATCHED)
+    states, ledgers = [], []
+    tank0 = np.asarray(spec.containers[0].colour)
+    for k in range(1, TICKS + 1):
+        model.step()
+        t = T0 + k * 1_000_000_000 // 120
+        states.append(model.containers())
+        ledgers.append(model.ledger())
+        add("/liquid/containers", ContainerStates(containers=[ContainerState(**c) for c in states[-1]], tick=k), t)
+        add("/liquid/ledger", Ledger(**ledgers[-1], tick=k), t)
+        if k % 10 == 0:  # the tank's colour turns red over the run
+            mix = tank0 + (RED - tank0) * k / TICKS
+            colours = [ContainerColour(name=c.name, average=mix if c.name == "tank" else np.asarray(c.colour),
+                                       weight=1.0, pigment=np.zeros(4)) for c in spec.containers]
+            add("/colour/summary", ColourSummary(containers=colours, tick=k), t)
+    w.close()
+    return {"states": states, "ledgers": ledgers, "scene": spec}
+
+
+@pytest.fixture(scope="module")
+def liquid_run(tmp_path_factory):
+    path = tmp_path_factory.mktemp("analysis") / "lab.mcap"
+    return path, _record(path)

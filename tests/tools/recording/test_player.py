@@ -1,0 +1,125 @@
+"""Playing recordings into a real graph: the same bytes, the timing, loops, windows, control."""
+
+from __future__ import annotations
+
+import time
+
+import msgpack
+import numpy as np
+import pytest
+
+from liquidlab.nodes.runtime import graph as g
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def hub(procs, graph, wait):
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+
+
+def test_play_sends_the_recorded_bytes_with_the_recorded_timing(lab, hub, listen, tmp_path, synthetic, receive):
+    recorded = synthetic(tmp_path / "s.mcap", n=100, period_s=0.01)
+    sock = listen()
+    time.sleep(0.3)
+    play = lab.verb("play", str(tmp_path / "s.mcap"))
+    got = receive(sock, lambda got: len(got) == len(recorded))
+    assert play.wait(10) == 0
+    assert [frames for _, frames in got] == recorded
+    poses = np.array([t for t, f in got if f[0] == b"/input/pose\0"])
+    assert abs(np.median(np.diff(poses)) - 0.01) < 0.002 and abs(poses[-1] - poses[0] - 0.99) < 0.05
+
+
+def test_loop_rewrites_only_the_publisher_id_of_later_passes(lab, hub, listen, tmp_path, synthetic, receive):
+    recorded = synthetic(tmp_path / "s.mcap", n=20, period_s=0.005, particles_every=100)
+    sock = listen()
+    time.sleep(0.3)
+    play = lab.verb("play", str(tmp_path / "s.mcap"), "--loop", "--rate", "2")
+    got = [f for _, f in receive(sock, lambda got: len(got) >= 2 * len(recorded))]
+    lab.stop(play)
+    first, second = got[:len(recorded)], got[len(recorded):2 * len(recorded)]
+    assert first == recorded
+    for old, new in zip(recorded, second):
+        env_old, env_new = msgpack.unpackb(old[1]), msgpack.unpackb(new[1])
+        assert env_new[2] == env_old[2] + "~2" and env_new[:2] + env_new[3:] == env_old[:2] + env_old[3:]
+        assert new[0] == old[0] and new[2:] == old[2:]
+
+
+def test_start_until_resends_latched_state_first(lab, hub, listen, tmp_path, synthetic, receive):
+    recorded = synthetic(tmp_path / "s.mcap", n=100, period_s=0.01, particles_every=1000)
+    sock = listen()
+    time.sleep(0.3)
+    play = lab.verb("play", str(tmp_path / "s.mcap"), "--start", "0.5", "--until", "0.8")
+    got = [f for _, f in receive(sock, lambda got: False, timeout=2.0)]
+    assert play.wait(10) == 0
+    seqs = [msgpack.unpackb(f[1])[3] for f in got[1:]]
+    assert got[0] == recorded[0] and seqs == list(range(50, 81))
+
+
+def test_clock_publishes_the_recorded_time_at_its_rate(lab, hub, listen, tmp_path, synthetic, receive):
+    from liquidlab.messages import codec
+
+    synthetic(tmp_path / "s.mcap", n=100, period_s=0.01)
+    sock = listen(b"/clock\0")
+    time.sleep(0.3)
+    play = lab.verb("play", str(tmp_path / "s.mcap"), "--clock", "50")
+    ticks = receive(sock, lambda got: False, timeout=2.5, topics=("/clock",))
+    assert play.wait(10) == 0
+    stamps = np.array([codec.decode(f)[1].stamp for _, f in ticks])
+    t0 = 1_700_000_000_000_000_000
+    assert 35 <= len(stamps) <= 60 and np.all(np.diff(stamps) > 0)  # about 50 Hz over the 1 s recording
+    assert t0 <= stamps[0] < t0 + 0.1e9 and t0 + 0.9e9 < stamps[-1] <= t0 + 1.0e9
+
+
+def test_pause_step_resume_from_the_control_topic(lab, procs, hub, listen, tmp_path, synthetic, receive):
+    recorded = synthetic(tmp_path / "s.mcap", n=10, period_s=0.01, particles_every=1000)
+    sock = listen()
+    time.sleep(0.3)
+    play = lab.verb("play", str(tmp_path / "s.mcap"), "--paused")
+    time.sleep(1.5)
+    assert receive(sock, lambda got: False, timeout=0.5) == []
+    command = '{"command": "%s", "args": {"n": 2}}'
+    assert procs.cli("topic", "pub", "/play/control", "Command", command % "step", "--once").returncode == 0
+    stepped = receive(sock, lambda got: len(got) == 2, timeout=5)
+    assert [f for _, f in stepped] == recorded[:2]
+    assert receive(sock, lambda got: False, timeout=0.5) == []
+    assert procs.cli("topic", "pub", "/play/control", "Command", command % "resume", "--once").returncode == 0
+    rest = receive(sock, lambda got: len(got) == len(recorded) - 2, timeout=5)
+    assert [f for _, f in rest] == recorded[2:]
+    assert play.wait(10) == 0
+
+
+def test_keyboard_pauses_steps_and_resumes_when_stdin_is_a_terminal(lab, hub, listen, tmp_path, synthetic, receive):
+    import os
+    import pty
+
+    recorded = synthetic(tmp_path / "s.mcap", n=10, period_s=0.01, particles_every=1000)
+    sock = listen()
+    time.sleep(0.3)
+    master, slave = pty.openpty()
+    try:
+        play = lab.verb("play", str(tmp_path / "s.mcap"), "--paused", stdin=slave)
+        time.sleep(1.5)
+        os.write(master, b"s")
+        assert [f for _, f in receive(sock, lambda got: len(got) == 1, timeout=5)] == recorded[:1]
+        assert receive(sock, lambda got: False, timeout=0.5) == []
+        os.write(master, b" ")
+        assert [f for _, f in receive(sock, lambda got: len(got) == len(recorded) - 1, timeout=5)] == recorded[1:]
+        assert play.wait(10) == 0
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_bad_input_exits_2_naming_the_file(lab, hub, tmp_path, synthetic):
+    (tmp_path / "junk.mcap").write_bytes(b"not mcap at all" * 10)
+    result = lab.run_verb("play", str(tmp_path / "junk.mcap"))
+    assert result.returncode == 2 and "junk.mcap: not an MCAP file" in result.stdout
+    missing = lab.run_verb("play", str(tmp_path / "nope.mcap"))
+    assert missing.returncode == 2 and "nope.mcap" in missing.stdout
+    synthetic(tmp_path / "s.mcap", n=5)
+    no_ticks = lab.run_verb("play", str(tmp_path / "s.mcap"), "--ack", "/liquid/containers")
+    assert no_ticks.returncode == 2 and "--ack needs --clock-on" in no_ticks.stdout
+    no_topic = lab.run_verb("play", str(tmp_path / "s.mcap"), "--topics", "/nothing")
+    assert no_topic.returncode == 2 and "no topic" in no_topic.stdout

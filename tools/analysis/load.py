@@ -1,0 +1,134 @@
+"""A recording as numpy arrays over time, one `Series` per topic; no plotting or GL imports.
+
+    with open_run("lab.mcap") as run:
+        c = run.series("/liquid/containers")
+        c.t                              # seconds from the recording's start (log time)
+        c["containers.tank.volume"]      # (N,) float64, NaN where a message lacked it
+        c["containers.cup.base"]         # (N, 3)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from liquidlab.messages.base import Message
+from liquidlab.tools.recording import Recording
+
+
+@dataclass
+class Series:
+    """One topic over time: `t` (s from the recording's start) and numeric columns by field path.
+
+    Lists of named records (``containers``) are keyed by name: ``containers.tank.volume``.
+    Short numeric lists become (N, k) columns; text and large arrays are left out.
+    """
+
+    topic: str
+    t: np.ndarray
+    columns: dict[str, np.ndarray]
+
+    def __getitem__(self, path: str) -> np.ndarray:
+        try:
+            return self.columns[path]
+        except KeyError:
+            raise KeyError(f"{self.topic} has no column {path!r} (has: {', '.join(sorted(self.columns))})") from None
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def names(self, prefix: str) -> list[str]:
+        """The names under a list of named records: ``names("containers")`` -> ["tank", "cup"]."""
+        found = {p[len(prefix) + 1:].split(".")[0] for p in self.columns if p.startswith(prefix + ".")}
+        return sorted(found)
+
+
+class Run:
+    """An open recording for analysis (a context manager)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.rec = Recording(self.path)
+
+    def __enter__(self) -> "Run":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.rec.close()
+
+    @property
+    def duration_s(self) -> float:
+        return self.rec.duration_s
+
+    @lru_cache(maxsize=None)
+    def series(self, topic: str) -> Series:
+        """Every message of `topic` decoded into columns (empty Series if the topic is absent)."""
+        times, rows = [], []
+        for rec in self.rec.messages([topic]):
+            times.append((rec.log_time - self.rec.start_ns) / 1e9)
+            rows.append(flatten(rec.decode().to_plain()))
+        return Series(topic, np.array(times, dtype=float), columns(rows))
+
+    def messages(self, topic: str) -> list[tuple[float, Message]]:
+        """(t, decoded message) for every message of `topic`."""
+        return [((r.log_time - self.rec.start_ns) / 1e9, r.decode()) for r in self.rec.messages([topic])]
+
+    def at(self, topic: str, t: float) -> Message | None:
+        """The last message of `topic` at or before `t` seconds (None if there is none)."""
+        last = None
+        end = self.rec.start_ns + int(t * 1e9) + 1
+        for rec in self.rec.messages([topic], end_ns=end):
+            last = rec
+        return None if last is None else last.decode()
+
+    @lru_cache(maxsize=None)
+    def scene(self):
+        """The scene (`SceneSpec`) from the first `/scene` message, or None."""
+        from liquidlab.launch.scene import scene_from_dict
+
+        msg = self.at("/scene", self.duration_s)
+        if msg is None:
+            return None
+        plain = msg.to_plain()
+        plain.pop("header", None)
+        return scene_from_dict(plain, source=f"{self.path}:/scene")
+
+
+def open_run(path: str | Path) -> Run:
+    """Open a recording for analysis (RecordingError naming the file if it cannot be read)."""
+    return Run(path)
+
+
+def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+    """Numeric leaves of a plain message by dotted path; lists of named records keyed by name."""
+    out: dict[str, Any] = {}
+    if isinstance(value, dict):
+        for k, v in value.items():
+            out.update(flatten(v, f"{prefix}.{k}" if prefix else k))
+    elif isinstance(value, list) and value and all(isinstance(v, dict) and "name" in v for v in value):
+        for v in value:
+            out.update(flatten({k: x for k, x in v.items() if k != "name"}, f"{prefix}.{v['name']}"))
+    elif isinstance(value, bool) or isinstance(value, (int, float)):
+        out[prefix] = float(value)
+    elif isinstance(value, list) and 0 < len(value) <= 16 and all(isinstance(v, (int, float)) for v in value):
+        out[prefix] = np.asarray(value, dtype=float)
+    return out
+
+
+def columns(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Rows of flattened messages to arrays; NaN where a row lacks a path (a container added later)."""
+    out = {}
+    for path in sorted({p for row in rows for p in row}):
+        values = [row.get(path) for row in rows]
+        width = max(np.size(v) for v in values if v is not None)
+        shape = (len(rows),) if all(np.ndim(v) == 0 for v in values if v is not None) else (len(rows), width)
+        col = np.full(shape, np.nan)
+        for i, v in enumerate(values):
+            if v is not None and np.size(v) == (width if len(shape) == 2 else 1):
+                col[i] = v
+        out[path] = col
+    return out

@@ -1,0 +1,361 @@
+"""`liquidlab bench record`: recorder throughput, playback timing and `info` on a 1 GB file.
+
+- throughput: a paced stream of mixed messages (poses, container states, particles, colour
+  grids) through a real hub with the in-hub recorder, at several MB/s; the file is checked for
+  every message (count and sequence gaps). Baseline: `RecordingWriter` alone, from memory.
+- playback: `liquidlab play` of irregularly timed messages, arrival times at a subscriber
+  against the recorded times. Baseline: a sender pacing the same schedule with `time.sleep`.
+- info: the summary of a 1 GB recording (generated once in out_dir with the writer; random,
+  incompressible array data so the file really is 1 GB). Baseline: the stock `mcap` reader's
+  `get_summary()`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from liquidlab.messages import ContainerState, ContainerStates, Particles, Pose, SurfaceColour, codec
+from liquidlab.tools.recording import Recording, RecordingWriter
+
+MB = 1e6
+_HUB = "import sys; from liquidlab.tools.recording.inhub import main; sys.exit(main(sys.argv[1]))"
+_VERB = ("import argparse, importlib, sys; m = importlib.import_module('liquidlab.tools.verbs.' + sys.argv[1]); "
+         "p = argparse.ArgumentParser(); m.add_arguments(p); sys.exit(m.main(p.parse_args(sys.argv[2:])))")
+
+
+def _stats(x) -> dict:
+    x = np.asarray(x, dtype=float)
+    return {"p50": float(np.median(x)), "p99": float(np.percentile(x, 99)), "max": float(x.max()),
+            "iqr": float(np.subtract(*np.percentile(x, [75, 25]))), "n": int(len(x))}
+
+
+# -- the mixed stream --------------------------------------------------------------------------
+
+def mixed_rounds(rng: np.random.Generator, variants: int = 64) -> list[list[tuple[str, list]]]:
+    """Rounds of the stream (about 230 KB each): 20 poses, 5 container states, particles, a colour grid.
+
+    Particles are random and differ between the `variants` rounds (incompressible; the rounds
+    repeat 15 MB apart, beyond zstd's window); the colour grid is smooth (compressible).
+    """
+    return [mixed_round(rng) for _ in range(variants)]
+
+
+def mixed_round(rng: np.random.Generator) -> list[tuple[str, list]]:
+    """One round of the stream (see `mixed_rounds`)."""
+    pose = Pose(target="cup", position=np.array([0.1, 0.3, 0.0]), orientation=np.array([1.0, 0, 0, 0]))
+    state = ContainerState(name="tank", base=np.zeros(3), centre=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]),
+                           tilt=np.zeros(3), volume=1e-3, level=0.01, level_y=0.05, max_volume=2e-3,
+                           outflow_point=np.zeros(3), displaced_volume=0.0, dipped_in=None)
+    particles = Particles(positions=rng.random((2000, 3), dtype=np.float32), colours=rng.random((2000, 4), dtype=np.float32))
+    yy, xx = np.mgrid[0:100, 0:100] / 100.0
+    rgba = np.stack([xx, yy, xx * yy, np.ones_like(xx)], axis=-1).astype(np.float32)
+    surface = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=np.ones((100, 100), dtype=bool))
+    msgs = [("/input/pose", pose)] * 20 + [("/liquid/containers", ContainerStates(containers=[state] * 2))] * 5
+    msgs += [("/liquid/particles", particles), ("/colour/surface/tank", surface)]
+    return [(topic, codec.encode(topic, m, "bench:0:x", 0, 0)) for topic, m in msgs]
+
+
+def _nbytes(frames: list) -> int:
+    return sum(memoryview(f).nbytes for f in frames)
+
+
+def _with_seq(frames: list, seq: int, publisher: str) -> list:
+    import msgpack
+    env = msgpack.unpackb(frames[1])
+    env[2], env[3], env[4] = publisher, seq, time.time_ns()
+    return [frames[0], msgpack.packb(env), *frames[2:]]
+
+
+def bench_writer(out_dir: Path, rounds: int) -> dict:
+    """Baseline: RecordingWriter.add from memory, MB/s (zstd, flushed every 0.25 s of work)."""
+    streams = mixed_rounds(np.random.default_rng(1))
+    size = sum(_nbytes(fr) for _, fr in streams[0])
+    path = out_dir / "writer-only.mcap"
+    w = RecordingWriter(path)
+    seqs: dict[str, int] = {}
+    t = time.perf_counter()
+    next_flush = t + 0.25
+    for k in range(rounds):
+        for topic, frames in streams[k % len(streams)]:
+            seqs[topic] = seqs.get(topic, 0) + 1
+            w.add(_with_seq(frames, seqs[topic], "w:0:x"), time.time_ns())
+        if time.perf_counter() > next_flush:
+            w.flush()
+            next_flush += 0.25
+    w.close()
+    elapsed = time.perf_counter() - t
+    path.unlink()
+    return {"mb_per_s": rounds * size / MB / elapsed, "messages_per_s": rounds * len(streams[0]) / elapsed}
+
+
+def bench_throughput(out_dir: Path, target_mb_s: float, duration_s: float) -> dict:
+    """The paced stream through a hub recording itself; what reached the file."""
+    import zmq
+
+    from liquidlab.nodes.runtime import graph
+
+    name = f"bench{uuid.uuid4().hex[:8]}"
+    path = out_dir / f"throughput-{int(target_mb_s)}.mcap"
+    env = {**os.environ, "LIQUIDLAB_GRAPH": name}
+    hub = subprocess.Popen([sys.executable, "-c", _HUB, str(path)], env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        _wait(lambda: graph.hub_running(name), 10)
+        sock = zmq.Context.instance().socket(zmq.PUB)
+        sock.setsockopt(zmq.SNDHWM, 100_000)
+        sock.connect(graph.endpoints(name).publish)
+        time.sleep(0.5)  # the hub's XSUB subscription reaches this PUB
+        sent, nbytes, late = _send_paced(sock, mixed_rounds(np.random.default_rng(2)), target_mb_s, duration_s)
+        catch_up = _settled(path)
+        sock.close(linger=2000)
+    finally:
+        hub.send_signal(signal.SIGTERM)
+        hub.wait(30)
+    with Recording(path) as rec:
+        recorded, gaps = rec.message_count, rec.drops["total"]
+    size = path.stat().st_size
+    path.unlink()
+    return {"target_mb_s": target_mb_s, "offered_mb_s": nbytes / MB / duration_s, "sent": sent, "recorded": recorded,
+            "lost": sent - recorded, "gaps": gaps, "file_mb": size / MB, "sender_behind_s": late,
+            "recorder_catch_up_s": catch_up}
+
+
+def _settled(path: Path, timeout_s: float = 60.0) -> float:
+    """Seconds until the file stops growing for 0.6 s (flushes come every 0.25 s): the recorder's lag."""
+    start = time.monotonic()
+    size, still_since = -1, start
+    while time.monotonic() - start < timeout_s:
+        now_size = path.stat().st_size if path.exists() else 0
+        if now_size != size:
+            size, still_since = now_size, time.monotonic()
+        elif time.monotonic() - still_since > 0.6:
+            return still_since - start
+        time.sleep(0.05)
+    return timeout_s
+
+
+def _send_paced(sock, streams, target_mb_s: float, duration_s: float) -> tuple[int, int, float]:
+    size = sum(_nbytes(fr) for _, fr in streams[0])
+    period = size / (target_mb_s * MB)
+    seqs: dict[str, int] = {}
+    start = time.perf_counter()
+    sent = nbytes = 0
+    k = 0
+    while (now := time.perf_counter()) - start < duration_s:
+        due = start + k * period
+        if due > now:
+            time.sleep(due - now)
+        for topic, frames in streams[k % len(streams)]:
+            seqs[topic] = seqs.get(topic, 0) + 1
+            sock.send_multipart(_with_seq(frames, seqs[topic], "bench:1:y"), copy=False)
+        sent += len(streams[0])
+        nbytes += size
+        k += 1
+    return sent, nbytes, max(0.0, time.perf_counter() - (start + k * period))
+
+
+# -- playback timing ---------------------------------------------------------------------------
+
+def _timing_file(path: Path, n: int) -> np.ndarray:
+    """n poses at irregular intervals (exponential, mean 2 ms); returns their log times (ns)."""
+    rng = np.random.default_rng(3)
+    times = 1_700_000_000_000_000_000 + np.cumsum(rng.exponential(2e6, n).astype(np.int64) + 200_000)
+    pose = Pose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]))
+    w = RecordingWriter(path)
+    for i, t in enumerate(times):
+        w.add(codec.encode("/input/pose", pose, "t:0:z", i + 1, int(t)), int(t))
+    w.close()
+    return times
+
+
+def naive_sender(path: str, graph_name: str) -> None:
+    """Baseline player: `time.sleep` until each message's time, then send; prints its lateness (ms)."""
+    import zmq
+
+    from liquidlab.nodes.runtime import graph
+
+    sock = zmq.Context.instance().socket(zmq.PUB)
+    sock.connect(graph.endpoints(graph_name).publish)
+    time.sleep(0.5)
+    with Recording(path) as rec:
+        msgs = list(rec.messages())
+    start, t0 = time.perf_counter(), msgs[0].log_time
+    late = []
+    for m in msgs:
+        due = start + (m.log_time - t0) / 1e9
+        if due > time.perf_counter():
+            time.sleep(due - time.perf_counter())
+        sock.send_multipart(m.frames)
+        late.append((time.perf_counter() - due) * 1e3)
+    sock.close(linger=2000)
+    print(json.dumps(late))
+
+
+def player(path: str, graph_name: str) -> None:
+    """The real Player (what `liquidlab play` runs); prints its send lateness (ms)."""
+    from liquidlab.tools.recording.player import Player, PlayNode
+
+    node = PlayNode(name="play_bench", graph_name=graph_name, auto_hub=False)
+    with Recording(path) as rec:
+        p = Player(rec, node)
+        p.run()
+        p.close()
+    node.close()
+    print(json.dumps([ns / 1e6 for ns in p.lateness_ns]))
+
+
+def bench_playback(out_dir: Path, n: int) -> dict:
+    """Send lateness inside each player, and arrival error at a subscriber (both in ms)."""
+    import zmq
+
+    from liquidlab.nodes.runtime import graph
+
+    name = f"bench{uuid.uuid4().hex[:8]}"
+    path = out_dir / "timing.mcap"
+    times = _timing_file(path, n)
+    env = {**os.environ, "LIQUIDLAB_GRAPH": name}
+    hub = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "run", "hub"], env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    results: dict = {"loadavg_before": os.getloadavg()[0]}
+    try:
+        _wait(lambda: graph.hub_running(name), 10)
+        sub = zmq.Context.instance().socket(zmq.SUB)
+        sub.setsockopt(zmq.SUBSCRIBE, b"/input/pose\0")
+        sub.connect(graph.endpoints(name).subscribe)
+        time.sleep(0.3)
+        for label in ("naive_sender", "player"):
+            code = f"import sys; from liquidlab.tools.bench.record import {label}; {label}(sys.argv[1], sys.argv[2])"
+            proc = subprocess.Popen([sys.executable, "-c", code, str(path), name], env=env, text=True,
+                                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+            arrivals = _arrivals(sub, n, timeout_s=30 + n * 0.003)
+            late_ms, _ = proc.communicate(timeout=30)
+            entry = {"send_lateness_ms": _stats(np.abs(json.loads(late_ms)))}
+            if len(arrivals) == n:
+                error_ms = ((arrivals - arrivals[0]) - (times - times[0]) / 1e9) * 1e3
+                entry["arrival_error_ms"] = _stats(np.abs(error_ms - np.median(error_ms)))
+            entry["received"] = len(arrivals)
+            results["play" if label == "player" else "baseline_sleep"] = entry
+        sub.close(linger=0)
+    finally:
+        hub.send_signal(signal.SIGTERM)
+        hub.wait(10)
+        path.unlink()
+    return results
+
+
+def _arrivals(sub, n: int, timeout_s: float) -> np.ndarray:
+    out = []
+    end = time.monotonic() + timeout_s
+    while len(out) < n and time.monotonic() < end:
+        if sub.poll(100):
+            sub.recv_multipart()
+            out.append(time.perf_counter())
+    return np.array(out)
+
+
+# -- info on a big file ------------------------------------------------------------------------
+
+def big_file(out_dir: Path, size_gb: float = 1.0) -> Path:
+    """A size_gb recording, written once (reused if present): 1 MB random arrays and small poses."""
+    path = out_dir / f"big-{size_gb:g}GB.mcap"
+    if path.exists() and path.stat().st_size >= size_gb * 1e9 * 0.95:
+        return path
+    rng = np.random.default_rng(4)
+    blocks = [rng.random((512, 512), dtype=np.float32) for _ in range(16)]   # 1 MiB each, incompressible
+    pose = Pose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]))
+    w = RecordingWriter(path.with_suffix(".part"))
+    t, i = 1_700_000_000_000_000_000, 0
+    while w.size < size_gb * 1e9:
+        i += 1
+        surface = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=blocks[i % 16].reshape(256, 256, 4),
+                                mask=np.ones((256, 256), dtype=bool))
+        w.add(codec.encode("/colour/surface/tank", surface, "b:0:a", i, t), t)
+        for j in range(20):
+            t += 500_000
+            w.add(codec.encode("/input/pose", pose, "b:0:b", i * 20 + j, t), t)
+    w.close()
+    path.with_suffix(".part").rename(path)
+    return path
+
+
+def bench_info(out_dir: Path, repeats: int) -> dict:
+    from mcap.reader import make_reader
+
+    from liquidlab.tools.recording.summary import summarize
+
+    path = big_file(out_dir)
+    api, cli, stock = [], [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        with Recording(path) as rec:
+            info = summarize(rec)
+        api.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", _VERB, "info", str(path), "--json"], check=True, capture_output=True)
+        cli.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        with open(path, "rb") as f:
+            make_reader(f).get_summary()
+        stock.append(time.perf_counter() - t)
+    return {"file_gb": path.stat().st_size / 1e9, "messages": info["messages"], "api_s": _stats(api),
+            "cli_s": _stats(cli), "baseline_stock_get_summary_s": _stats(stock),
+            "api_over_stock": float(np.median(api) / np.median(stock))}
+
+
+def _wait(predicate, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > end:
+            raise RuntimeError("bench: the hub did not start")
+        time.sleep(0.05)
+
+
+def run(out_dir: Path, quick: bool = False) -> dict:
+    """All three measurements; writes record.json into out_dir."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    duration = 3.0 if quick else 10.0
+    results = {"writer_only": bench_writer(out_dir, 100 if quick else 500),
+               "throughput": [bench_throughput(out_dir, mb, duration) for mb in ((50,) if quick else (25, 50, 75, 100))],
+               "playback": bench_playback(out_dir, 1000 if quick else 3000),
+               "info": bench_info(out_dir, 3 if quick else 7),
+               "quick": quick}
+    (out_dir / "record.json").write_text(json.dumps(results, indent=2))
+    return results
+
+
+def table(results: dict) -> str:
+    """The results as Markdown."""
+    w = results["writer_only"]
+    lines = ["| recording: target MB/s | offered MB/s | sent | recorded | lost | gaps | recorder lag after (s) "
+             "| file MB | target / writer-only |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in results["throughput"]:
+        lines.append(f"| {r['target_mb_s']:.0f} | {r['offered_mb_s']:.1f} | {r['sent']} | {r['recorded']} | "
+                     f"{r['lost']} | {r['gaps']} | {r['recorder_catch_up_s']:.2f} | {r['file_mb']:.0f} | "
+                     f"{r['target_mb_s'] / w['mb_per_s']:.2f} |")
+    lines += [f"| baseline: writer only, from memory | {w['mb_per_s']:.0f} | | | | | | | 1 |", "",
+              f"| playback timing (ms; load average {results['playback']['loadavg_before']:.1f}) "
+              "| send lateness p50 | p99 | max | arrival error p50 | p99 | max |", "|---|---|---|---|---|---|---|"]
+    for label in ("play", "baseline_sleep"):
+        r = results["playback"][label]
+        a = r.get("arrival_error_ms")
+        arrival = f"{a['p50']:.3f} | {a['p99']:.3f} | {a['max']:.3f}" if a else f"received {r['received']} | |"
+        s_ = r["send_lateness_ms"]
+        lines.append(f"| {label} | {s_['p50']:.3f} | {s_['p99']:.3f} | {s_['max']:.3f} | {arrival} |")
+    i = results["info"]
+    lines += ["", f"| info on a {i['file_gb']:.2f} GB file ({i['messages']} messages) | median s | max s |",
+              "|---|---|---|",
+              f"| Recording() + summarize (API) | {i['api_s']['p50']:.3f} | {i['api_s']['max']:.3f} |",
+              f"| `info --json` process (Python start included) | {i['cli_s']['p50']:.3f} | {i['cli_s']['max']:.3f} |",
+              f"| baseline: stock mcap get_summary() | {i['baseline_stock_get_summary_s']['p50']:.3f} | "
+              f"{i['baseline_stock_get_summary_s']['max']:.3f} |"]
+    return "\n".join(lines)

@@ -1,0 +1,272 @@
+"""`Player`: publishes a recording's frames into a graph with their original timing.
+
+Frames go out unchanged through one raw PUB socket connected to the hub (so `/clock` and the
+messages it precedes keep their order). Subscribers drop a (publisher, seq) they have already
+seen, so pass n >= 2 of a loop rewrites only the envelope's publisher id, adding ``~n``.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from dataclasses import dataclass, field
+from typing import Callable, Iterator
+
+import msgpack
+import zmq
+
+from liquidlab.messages import Clock, codec, topics
+from liquidlab.messages.base import lookup
+from liquidlab.nodes.runtime import graph
+from liquidlab.nodes.runtime.node import Node
+from liquidlab.nodes.runtime.transport import socket_options
+
+from .reader import Recorded, Recording
+from .select import TopicFilter
+
+SPIN_S = 0.0002   # the last stretch before a message is due is waited out busily
+SLEEP_S = 0.005   # closer than this, sleep (µs resolution) instead of polling the node (ms resolution)
+PROBE = "/_play/probe"
+ACK_TIMEOUT_S = 5.0  # a consumer that does not answer a tick in this time is no longer waited for
+
+
+class PlayNode(Node):
+    """The player's presence in the graph: the registry, and `/play/control` commands."""
+
+    kind = "play"
+
+
+@dataclass
+class Options:
+    """How to play: rate, loop, window (seconds from the recording's start), clock, keys."""
+
+    rate: float = 1.0
+    loop: bool = False
+    start_s: float = 0.0
+    until_s: float | None = None
+    select: TopicFilter = field(default_factory=TopicFilter)
+    clock_hz: float = 0.0
+    clock_on: tuple[str, ...] = ()
+    ack: str = ""
+    paused: bool = False
+
+
+class Player:
+    """Plays `recording` into the graph of `node`; `run()` returns the number of messages sent."""
+
+    def __init__(self, recording: Recording, node: Node, options: Options | None = None):
+        self.rec, self.node, self.opt = recording, node, options or Options()
+        self.rate, self.paused = self.opt.rate, self.opt.paused
+        self.steps = 0
+        self.quit = False
+        self.sent = 0
+        self.lateness_ns: list[int] = []
+        self.topics = [t for t in recording.topics if self.opt.select(t)]
+        self._pub = zmq.Context.instance().socket(zmq.PUB)  # the context every Node uses
+        socket_options(self._pub)
+        self._pub.connect(node.endpoints.publish)
+        self._clock_id = f"play-clock:{uuid.uuid4().hex[:8]}"
+        self._clock_seq = 0
+        self._next_clock = 0.0
+        self._anchor = (0.0, 0)  # (wall perf_counter, recording ns) that are "the same moment"
+        self._position = recording.start_ns  # the log time of the last message sent
+        node.subscribe(topics.PLAY_CONTROL, self.command)
+        self.acks = self._ticks = 0
+        if self.opt.ack:
+            if self.opt.ack in self.topics:
+                raise ValueError(f"--ack {self.opt.ack}: a topic that is also played cannot acknowledge ticks")
+            node.subscribe(self.opt.ack, self._acked, policy="all", raw=True)
+        for t in self.topics:
+            try:
+                node.publisher(t, lookup(recording.topics[t]))
+            except KeyError:
+                pass  # an unknown type still plays; it is just not listed in the registry
+
+    @property
+    def start_ns(self) -> int:
+        return self.rec.start_ns + int(self.opt.start_s * 1e9)
+
+    @property
+    def end_ns(self) -> int | None:
+        return None if self.opt.until_s is None else self.rec.start_ns + int(self.opt.until_s * 1e9) + 1
+
+    def run(self, key: Callable[[], str | None] = lambda: None) -> int:
+        """Play (every pass when looping) until the end, `q`, or a "stop" command."""
+        self._key = key
+        self.connect()
+        passes = 0
+        while not self.quit:
+            passes += 1
+            self._play_pass(passes)
+            if not self.opt.loop:
+                break
+        return self.sent
+
+    def close(self) -> None:
+        self._pub.close(linger=1000)  # what was sent last still reaches the hub
+
+    def connect(self, timeout_s: float = 5.0) -> None:
+        """Wait until a probe sent on the PUB comes back through the hub (no slow-joiner loss)."""
+        sub = zmq.Context.instance().socket(zmq.SUB)
+        socket_options(sub)
+        sub.setsockopt(zmq.SUBSCRIBE, codec.topic_frame(PROBE))
+        sub.connect(self.node.endpoints.subscribe)
+        end = time.monotonic() + timeout_s
+        try:
+            while time.monotonic() < end:
+                self._pub.send_multipart(codec.encode(PROBE, Clock(stamp=0), f"{self._clock_id}-probe", 0, time.time_ns()))
+                if sub.poll(20):
+                    return
+                self.node.spin_once(0)
+            raise graph.GraphError(f"no hub forwarded messages in graph {self.node.graph!r} within {timeout_s} s")
+        finally:
+            sub.close(linger=0)
+
+    # -- control -----------------------------------------------------------------------------
+
+    def command(self, msg) -> None:
+        """A `/play/control` Command: pause, resume, toggle, step (args n), rate (args rate), stop."""
+        verb, args = msg.command, msg.args
+        if verb in ("pause", "resume", "toggle"):
+            self.set_paused(not self.paused if verb == "toggle" else verb == "pause")
+        elif verb == "step":
+            self.steps += int(args.get("n", 1))
+        elif verb == "rate" and float(args.get("rate", 0)) > 0:
+            self.set_rate(float(args["rate"]))
+        elif verb == "stop":
+            self.quit = True
+        else:
+            self.node.count("bad_commands", f"/play/control: unknown command {verb!r} {args}")
+
+    def key(self, k: str) -> None:
+        """Keyboard: space pause/resume, s or right arrow step, + or up faster, - or down slower, q quit."""
+        actions = {" ": lambda: self.set_paused(not self.paused), "s": self._step, "\x1b[C": self._step,
+                   "+": lambda: self.set_rate(self.rate * 1.1), "\x1b[A": lambda: self.set_rate(self.rate * 1.1),
+                   "-": lambda: self.set_rate(self.rate / 1.1), "\x1b[B": lambda: self.set_rate(self.rate / 1.1),
+                   "q": self.stop}
+        action = actions.get(k)
+        if action:
+            action()
+
+    def _acked(self, _item) -> None:
+        self.acks += 1
+
+    def _await_ack(self, log_time: int) -> None:
+        """After a tick: wait for the consumer's answer on the ack topic (credit-based lockstep)."""
+        end = time.monotonic() + ACK_TIMEOUT_S
+        while self.acks < self._ticks and not self.quit:
+            if time.monotonic() > end:
+                self.node.count("ack_timeouts", f"no {self.opt.ack} within {ACK_TIMEOUT_S} s of a tick")
+                self.acks = self._ticks
+                break
+            self.node.spin_once(0.01)
+        if time.perf_counter() > self._due(log_time):
+            self._anchor = (time.perf_counter(), log_time)  # waiting shifted the schedule: keep the spacing
+
+    def _step(self) -> None:
+        self.steps += 1
+
+    def stop(self) -> None:
+        self.quit = True
+
+    def set_paused(self, paused: bool) -> None:
+        if not paused and self.paused:
+            self._anchor = (time.perf_counter(), self._position)  # resume where we stopped
+        self.paused = paused
+
+    def set_rate(self, rate: float) -> None:
+        now = time.perf_counter()
+        self._anchor = (now, self._rec_time(now))
+        self.rate = rate
+
+    # -- playing -----------------------------------------------------------------------------
+
+    def _play_pass(self, n: int) -> None:
+        suffix = "" if n == 1 else f"~{n}"
+        self._position = self.start_ns
+        self._anchor = (time.perf_counter(), self.start_ns)
+        for msg in self._latched_before_start():
+            self._send(msg, suffix, time.perf_counter())
+        chosen = set(self.topics)
+        for msg in self.rec.messages(chosen | set(self.opt.clock_on), self.start_ns, self.end_ns):
+            if not self._wait_for(msg.log_time):
+                return
+            due = self._due(msg.log_time)
+            if msg.topic in self.opt.clock_on:
+                self._send_clock(msg.log_time)
+                if self.opt.ack:
+                    self._ticks += 1
+                    self._await_ack(msg.log_time)
+            if msg.topic in chosen:  # a --clock-on topic may give the ticks without being played
+                self._send(msg, suffix, due)
+
+    def _latched_before_start(self) -> Iterator[Recorded]:
+        """The last message of each latched topic before the start point (re-sent first)."""
+        if self.opt.start_s <= 0:
+            return iter(())
+        latched = [t for t in self.topics if self.rec.stats.get(t) and self.rec.stats[t].latched]
+        last: dict[str, Recorded] = {}
+        for msg in self.rec.messages(latched, None, self.start_ns):
+            last[msg.topic] = msg
+        return iter(sorted(last.values(), key=lambda m: m.log_time))
+
+    def _send(self, msg: Recorded, suffix: str, due: float) -> None:
+        frames = msg.frames if not suffix else _with_publisher(msg.frames, suffix)
+        self._pub.send_multipart(frames)
+        self.lateness_ns.append(int((time.perf_counter() - due) * 1e9))
+        self._position = msg.log_time
+        if msg.latched:
+            self.node._latch(frames)  # late subscribers get it from the hub, as live
+        self.sent += 1
+
+    def _rec_time(self, wall: float) -> int:
+        wall0, rec0 = self._anchor
+        return rec0 + int((wall - wall0) * self.rate * 1e9)
+
+    def _due(self, log_time: int) -> float:
+        wall0, rec0 = self._anchor
+        return wall0 + (log_time - rec0) / 1e9 / self.rate
+
+    def _wait_for(self, log_time: int) -> bool:
+        """Until `log_time` is due (or a step, while paused); False to stop."""
+        while not self.quit:
+            self._service()
+            if self.paused:
+                if self.steps:
+                    self.steps -= 1
+                    self._anchor = (time.perf_counter(), log_time)
+                    return True
+                self.node.spin_once(0.02)
+                continue
+            left = self._due(log_time) - time.perf_counter()
+            if left <= SPIN_S:
+                while time.perf_counter() < self._due(log_time):
+                    pass
+                return True
+            if left < SLEEP_S:
+                time.sleep(left - SPIN_S)
+            else:
+                self.node.spin_once(min(left - SLEEP_S, 0.05))
+        return False
+
+    def _service(self) -> None:
+        self.node.spin_once(0)
+        k = self._key()
+        if k:
+            self.key(k)
+        if self.opt.clock_hz and not self.paused and time.perf_counter() >= self._next_clock:
+            self._next_clock = time.perf_counter() + 1.0 / self.opt.clock_hz
+            self._send_clock(self._rec_time(time.perf_counter()))
+
+    def _send_clock(self, stamp: int) -> None:
+        self._clock_seq += 1
+        msg = Clock(stamp=max(stamp, 0))
+        msg.header.stamp, msg.header.seq = msg.stamp, self._clock_seq
+        self._pub.send_multipart(codec.encode(topics.CLOCK.name, msg, self._clock_id, self._clock_seq, time.time_ns()))
+
+
+def _with_publisher(frames: list[bytes], suffix: str) -> list[bytes]:
+    """The same frames with the envelope's publisher id suffixed (a new identity for a loop pass)."""
+    envelope = msgpack.unpackb(frames[1], raw=False)
+    envelope[2] = f"{envelope[2]}{suffix}"
+    return [frames[0], msgpack.packb(envelope), *frames[2:]]
