@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import importlib
 import logging
 import signal
@@ -41,6 +42,9 @@ def run_node(cls: type[Node], name: str | None = None, params: dict[str, Any] | 
     try:
         if node.auto_hub:
             hubspawn.ensure_hub(node.graph)
+        # Everything made so far (modules, the model, its tables) lives as long as the process:
+        # keep it out of the cyclic collector, whose full passes otherwise pause the message loop.
+        gc.freeze()
         signal.signal(signal.SIGTERM, lambda *_: node.stop())
         signal.signal(signal.SIGINT, lambda *_: node.stop())
         node.log.info("started in graph %r", node.graph)
