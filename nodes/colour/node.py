@@ -124,6 +124,8 @@ class ColourNode(Node):
         moved: dict[str, float] = {}
         due = [e for t, e in self.pending if t <= tick]
         self.pending = [(t, e) for t, e in self.pending if t > tick]
+        if self.tick is None:
+            return moved  # the first state's volumes already hold what these events brought
         for event in due:
             plain = event.to_plain()
             donor = self.geometry.donor(plain, states) if plain["source"] == "transfer" else None

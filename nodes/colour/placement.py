@@ -43,8 +43,10 @@ class ContainerGeometry:
             changed = True
             world = geo.transformed(self.cavities[name], geo.quat_to_matrix(state.orientation), state.base)
             level = state.level_y if state.volume > 0 else float(world.vertices[:, 1].min())
+            # volume: a colour node that starts (or restarts) mid-run begins from what the
+            # container holds now, not from the scene's initial volume
             model.update_container(name, geo.section(world, level), level, state.centre, self.radius[name],
-                                   holes=holes)
+                                   holes=holes, volume=state.volume)
             body = geo.clip_below(world, level) if state.volume > 0 else None
             if body is None or len(body.faces) < 2:
                 model.set_side_faces(name, None, None)

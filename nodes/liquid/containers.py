@@ -165,8 +165,8 @@ class Container:
     def receive(self, volume: float, colour: np.ndarray) -> None:
         """Add liquid; the average colour mixes by volume until the colour node sets it."""
         total = self.volume + volume
-        if total > 0 and volume > 0:
-            self.colour = (self.colour * self.volume + np.asarray(colour) * volume) / total
+        if total > 0 and volume > 0:  # clipped: a convex mix must not round past [0, 1]
+            self.colour = np.clip((self.colour * self.volume + np.asarray(colour) * volume) / total, 0.0, 1.0)
         self.volume = total
 
     # --- pouring ---------------------------------------------------------------------------

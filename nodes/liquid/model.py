@@ -21,6 +21,7 @@ from liquidlab.nodes.liquid.particles import (SOURCE_POUR, SOURCES, Faucet, Part
 from liquidlab.nodes.liquid.ripples import Ripples
 
 QUAT_TOLERANCE = 1e-3   # |q| may differ from 1 by this much (then it is normalised)
+WORLD_LIMIT_M = 1e3     # a pose farther out than this is an error, not a lab position
 POUR_SCATTER = 3e-4     # m: the spread of pour particles about the lip point
 
 
@@ -111,6 +112,8 @@ class LiquidModel:
         if not c.held:
             raise InputError("/input/pose.target", f"container {name!r} is fixed, not held")
         p = _finite_vector(position, 3, "/input/pose.position")
+        if np.abs(p).max() > WORLD_LIMIT_M:
+            raise InputError("/input/pose.position", f"{p.tolist()} is more than {WORLD_LIMIT_M:g} m from the origin")
         q = _finite_vector(orientation, 4, "/input/pose.orientation")
         norm = float(np.linalg.norm(q))
         if abs(norm - 1.0) > QUAT_TOLERANCE:

@@ -1,0 +1,241 @@
+"""Stress of the liquid and colour models without processes: long random runs, any D', stalls.
+
+A seeded random schedule moves, tilts, turns upside down, teleports and dips the held cup;
+wall-clock frames stall at random (a :class:`FixedStepper` catches up, and the colour node
+sometimes gets only the last state of the burst); faucets run up to ten times the default;
+containers start empty or brim-full; D' = D dt / d^2 is swept from 0 to 100. After every frame
+(every ``LIQUIDLAB_STRESS_CHECK_EVERY`` ticks in the long form) every invariant of
+``stress_lab.problems`` must hold: the ledger balances to 1e-9 of initial + poured; each
+container's colour weight is N times its volume to 1e-5 relative plus 1e-6 of all the liquid
+in containers (float32 round-off that transfers carry); pigment is >= 0 and <= weight in every
+cell (every colour in [0, 1], to 1e-4 relative); and no output (container states, particles,
+ripples, surface, side, summary) holds a NaN or an infinity.
+
+The long form (``--slow``) runs ``LIQUIDLAB_STRESS_TICKS`` ticks (default 432,000: one hour of
+simulated time at 120 Hz) per long scenario.
+
+Finding F1 (see ``test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall``): the liquid
+model reports a particle caught on an inner wall above the level (the flared lab cup upright,
+any tilted container) at that wall point; the colour node rejects such inflow ("outside the
+liquid surface") and its colour weight is lost, so the container's colour weight falls behind
+N V. Until that is fixed the random runs hand such events to the colour model again at the
+centre of the section (``Lab(recentre=True)``), so that they keep testing everything else; the
+xfail test pins the finding on the shipped cup.
+
+Finding F6 (``test_inflow_colours_stay_within_0_and_1``): the liquid model's inflow events can
+carry a colour component one rounding above 1, which the colour model rejects, losing that
+colour weight. The random runs clip such colours (``Lab(clip=True)``) and report how many.
+
+Findings F3 (a colour node whose first state comes after a pour), F4 (absurdly far poses), F7
+(side colours overshoot by 1e-5) and F8 (a transfer outside its host) have xfail tests of their
+own below. F8 still fails ``test_hours_of_simulated_time_keep_the_invariants`` with the
+brim-full tank (seed 3, at tick 7190 of the long form).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from liquidlab.launch.scene import load_scene
+from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.liquid.model import LiquidModel
+
+from stress_lab import (Lab, Schedule, brim_full, colour_range, dprime_scene, emptied, faster_faucets,
+                        problems, replace_volume, stalls)
+
+LAB = Path(__file__).resolve().parents[2] / "launch" / "scenes" / "lab.toml"
+SHORT_TICKS = 200
+LONG_TICKS = int(os.environ.get("LIQUIDLAB_STRESS_TICKS", 432_000))
+LONG_CHECK_EVERY = int(os.environ.get("LIQUIDLAB_STRESS_CHECK_EVERY", 120))
+DPRIMES = (0.0, 0.05, 1 / 6, 0.5, 1.0, 10.0, 100.0)
+OVER_TANK = (0.0, 0.55, 0.02)
+F8_LONG = pytest.mark.xfail(LONG_TICKS >= 7200, strict=True,
+                            reason="F8 at tick 7190: a transfer outside the tank is rejected")
+
+
+CHANGES = {      # stress case -> how it changes the lab scene
+    "default": lambda s: s,
+    "faucet_10x_over_tank": lambda s: faster_faucets(s, 10.0, OVER_TANK),
+    "empty_faucet_10x": lambda s: faster_faucets(emptied(s), 10.0, OVER_TANK),
+    "brim_full_tank_faucet_10x": lambda s: faster_faucets(brim_full(s, "tank"), 10.0, OVER_TANK),
+    "brim_full_cup": lambda s: brim_full(s, "cup"),
+    "no_faucet_empty": lambda s: emptied(faster_faucets(s, 0.0)),
+}
+VARIANTS = tuple(CHANGES)
+
+
+def scene_variant(kind: str):
+    """The lab scene changed for one stress case (one of ``VARIANTS``)."""
+    return CHANGES[kind](load_scene(LAB))
+
+
+def stress(lab: Lab, ticks: int, seed: int, check_every: int = 1) -> dict:
+    """Run the random schedule with random stalls for ``ticks`` ticks, checking as it goes.
+
+    Returns
+    -------
+    dict
+        ``frames`` (that ran ticks), ``stalls`` (frames of more than one tick), ``coalesced``
+        (bursts the colour node saw as one state), ``checks``, ``seconds``, ``recentred`` and
+        ``clipped`` (inflow events changed by the F1 and F6 workarounds).
+    """
+    rng = np.random.default_rng(seed)
+    schedule = Schedule(seed, lab.scene.containers[0])
+    frames = stalled = coalesced = checks = 0
+    due = stalls(rng, lab.scene.world.rate_hz)
+    start, next_check = time.perf_counter(), 0
+    while lab.liquid.tick < ticks:
+        owed = min(next(due), ticks - lab.liquid.tick)
+        if owed == 0:               # a frame faster than the tick rate
+            continue
+        for name in lab.held:
+            lab.pose(name, *schedule.pose(lab.liquid.tick))
+        coalesce = owed > 1 and rng.random() < 0.5
+        lab.run(owed, coalesce=coalesce)
+        frames, stalled, coalesced = frames + 1, stalled + (owed > 1), coalesced + coalesce
+        if lab.liquid.tick >= next_check:
+            next_check = lab.liquid.tick + check_every
+            checks += 1
+            found = problems(lab)
+            assert not found, f"tick {lab.liquid.tick} (seed {seed}): " + "; ".join(found)
+    return dict(frames=frames, stalls=stalled, coalesced=coalesced, checks=checks,
+                seconds=time.perf_counter() - start, recentred=lab.recentred, clipped=lab.clipped)
+
+
+@pytest.fixture
+def lab_of(graph):
+    """Function: a :class:`Lab` of a scene in this test's graph, closed at the end."""
+    made = []
+
+    def make(scene, recentre: bool = True, clip: bool = True):
+        made.append(Lab(scene, graph, recentre=recentre, clip=clip))
+        return made[-1]
+
+    yield make
+    for lab in made:
+        lab.close()
+
+
+@pytest.mark.parametrize("dprime", DPRIMES, ids=lambda d: f"D'={d:.3g}")
+def test_every_dprime_keeps_the_invariants_through_a_random_run(lab_of, dprime):
+    lab = lab_of(dprime_scene(scene_variant("default"), dprime))
+    assert lab.colour.dprime(lab.liquid.dt) == pytest.approx(dprime, abs=1e-12)
+    out = stress(lab, SHORT_TICKS, seed=int(dprime * 1000) + 7)
+    assert out["checks"] == out["frames"] and out["stalls"] > 0
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_faucets_empty_and_brim_full_containers_keep_the_invariants(lab_of, variant):
+    lab = lab_of(dprime_scene(scene_variant(variant), 1.0))
+    stress(lab, SHORT_TICKS, seed=11)
+    led = lab.liquid.ledger()
+    if "10x" in variant:
+        assert led["poured"] == pytest.approx(SHORT_TICKS * 10e-6, rel=1e-9)   # 10 mL a tick
+
+
+def test_a_brim_full_tank_overflows_and_a_full_cup_turned_upside_down_empties(lab_of):
+    lab = lab_of(brim_full(brim_full(faster_faucets(load_scene(LAB), 10.0, OVER_TANK), "tank"), "cup"))
+    lab.run(1)                                          # the colour node's first state
+    lab.pose("cup", np.array([0.35, 0.4, 0.0]), np.array([0.0, 1.0, 0.0, 0.0]))
+    for _ in range(60):
+        lab.run(2, coalesce=True)
+        assert not problems(lab)
+    states = {c["name"]: c for c in lab.liquid.containers()}
+    assert states["cup"]["volume"] == 0.0
+    assert states["tank"]["volume"] == pytest.approx(states["tank"]["max_volume"], rel=1e-9)
+    assert lab.liquid.ledger()["removed"] > 0          # the overflow and the cup's load hit the floor
+
+
+@pytest.mark.xfail(strict=True, reason="F1: the colour node rejects inflow captured on the flared cup's "
+                   "inner wall above the level ('... m outside the liquid surface'), and that colour "
+                   "weight is lost: colour weight < N V")
+def test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall(lab_of):
+    # the shipped lab cup, upright and still, its axis 4 cm from the faucet's stream
+    lab = lab_of(load_scene(LAB), recentre=False, clip=False)
+    tap = lab.scene.faucets[0].position
+    lab.pose("cup", np.array([tap[0] - 0.04, 0.25, tap[2]]), np.array([1.0, 0.0, 0.0, 0.0]))
+    lab.run(120)
+    cup = {c["name"]: c for c in lab.liquid.containers()}["cup"]
+    assert cup["volume"] > 50e-6                        # it caught most of the stream
+    assert lab.node.counters.get("rejected_inflow", 0) == 0
+    assert not problems(lab)
+
+
+def test_a_colour_node_whose_first_state_comes_after_a_pour_matches_the_liquid(lab_of):
+    """F3 (fixed): a colour node starts from the volumes of the first state it sees."""
+    lab = lab_of(brim_full(load_scene(LAB), "cup"))
+    lab.pose("cup", np.array([0.35, 0.4, 0.0]), np.array([0.0, 1.0, 0.0, 0.0]))   # upside down
+    lab.run(5, coalesce=True)        # the colour node's first state is that of tick 5
+    assert {c["name"]: c for c in lab.liquid.containers()}["cup"]["volume"] == 0.0
+    assert not problems(lab)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_teleport_from_absurdly_far_away_is_like_one_from_far_away():
+    """F4 (fixed): a pose beyond the world's limit is rejected, so it cannot overflow the geometry."""
+    def tank_after(far: float) -> float:
+        model = LiquidModel(load_scene(LAB))
+        for position, ticks in (([far] * 3, 30), ([0.0, 0.1, 0.0], 30)):   # far, then into the tank
+            try:
+                model.set_pose("cup", position, [1.0, 0.0, 0.0, 0.0])
+            except ValueError as exc:
+                assert "from the origin" in str(exc)
+            for _ in range(ticks):
+                model.step()
+        return {c["name"]: c for c in model.containers()}["tank"]["volume"]
+
+    assert tank_after(1e30) == tank_after(1e15)
+
+
+def test_inflow_colours_stay_within_0_and_1(lab_of):
+    """F6 (fixed): mixed colours are clipped, so no inflow colour rounds past 1."""
+    lab = lab_of(dprime_scene(scene_variant("faucet_10x_over_tank"), 0.05), clip=False)
+    stress(lab, 160, seed=55)               # the D'=0.05 long run's seed: fails at tick 151
+    assert lab.clipped == 0
+
+
+@pytest.mark.xfail(strict=True, reason="F7: the tank's side (DCS) buffer makes colours up to 1.00001 "
+                   "(and 0.749997 below its 0.75 input) where numerics.md section 7 target 3 asks for "
+                   "at most 1e-6 outside the input range")
+def test_side_colours_stay_within_the_input_range_to_1e_6(lab_of):
+    lab = lab_of(dprime_scene(scene_variant("default"), 1.0))
+    stress(lab, 380, seed=3)                # the default long run's seed: 1.00001 at tick 379
+    low, high = colour_range(lab.colour.fields("tank")["side"].u)
+    assert high <= 1 + 1e-6, (low, high)     # 1 is the greatest input (the tank's blue)
+
+
+@pytest.mark.xfail(strict=True, reason="F8: a cup dipped in a brim-full tank and tilted over its rim "
+                   "gives a `transfer` event at a point outside the tank (0.162 m from its centre, "
+                   "radius 0.156 m); the colour node rejects it and the tank's colour weight falls "
+                   "273 units (27 mL) behind N V")
+def test_a_tilted_cup_draining_into_a_brim_full_tank_keeps_the_colour(lab_of):
+    lab = lab_of(replace_volume(brim_full(faster_faucets(load_scene(LAB), 0.0), "tank"), "cup", 66.0))
+    lab.run(1)
+    tilted = geo.matrix_to_quat(geo.rotation_from_tilt(0.67, 1.18, -2.27))   # from the long run's seed 3
+    lab.pose("cup", np.array([-0.044, 0.146, 0.016]), tilted)
+    lab.run(1)
+    assert {c["name"]: c for c in lab.liquid.containers()}["cup"]["dipped_in"] == "tank"
+    assert not problems(lab)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(0)
+@pytest.mark.parametrize("variant", ("default", pytest.param("brim_full_tank_faucet_10x", marks=F8_LONG)))
+def test_hours_of_simulated_time_keep_the_invariants(lab_of, variant):
+    lab = lab_of(dprime_scene(scene_variant(variant), 1.0))
+    out = stress(lab, LONG_TICKS, seed=3, check_every=LONG_CHECK_EVERY)
+    print(f"\n{variant}: {LONG_TICKS} ticks ({LONG_TICKS / 120 / 3600:.2f} h simulated) in "
+          f"{out['seconds']:.0f} s, {out}")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(0)
+@pytest.mark.parametrize("dprime", DPRIMES, ids=lambda d: f"D'={d:.3g}")
+def test_every_dprime_over_a_long_run(lab_of, dprime):
+    lab = lab_of(dprime_scene(scene_variant("faucet_10x_over_tank"), dprime))
+    stress(lab, max(LONG_TICKS // 20, SHORT_TICKS), seed=int(dprime * 1000) + 5, check_every=10)
