@@ -362,6 +362,41 @@ def area_at(poly: Polyhedron, y: float) -> float:
     return volume_area_below(poly, y)[1]
 
 
+def clamp_into(polygon: np.ndarray, points: np.ndarray, inset: float = 5e-4) -> np.ndarray:
+    """Points (N, 2) moved into a convex polygon (K, 2) of either orientation, in (x, z) metres.
+
+    Points inside stay; points outside go to the nearest boundary point, then `inset` metres
+    towards the polygon's centroid, so that they are inside for any later test.
+    """
+    pts = np.array(points, dtype=np.float64)
+    if len(polygon) < 3 or not len(pts):
+        return pts
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    ab = b - a                                                        # (K, 2)
+    rel = pts[:, None, :] - a[None, :, :]                             # (N, K, 2)
+    # a point is inside when it lies on the inner side of every edge (which side that is
+    # depends on which way the polygon turns)
+    cross = ab[None, :, 0] * rel[..., 1] - ab[None, :, 1] * rel[..., 0]
+    outside = (cross > 1e-12).any(axis=1) if _ccw_sign(polygon) < 0 else (cross < -1e-12).any(axis=1)
+    if not outside.any():
+        return pts
+    t = np.clip(np.einsum("nkj,kj->nk", rel, ab) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
+    near = a[None] + t[..., None] * ab[None]                          # (N, K, 2)
+    k = np.argmin(((near - pts[:, None, :]) ** 2).sum(-1), axis=1)
+    best = near[np.arange(len(pts)), k]
+    towards = polygon.mean(axis=0) - best
+    length = np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-300)
+    moved = best + towards / length * np.minimum(inset, length)
+    pts[outside] = moved[outside]
+    return pts
+
+
+def _ccw_sign(polygon: np.ndarray) -> float:
+    """The sign of the polygon's signed area in (x, z) (shoelace)."""
+    x, z = polygon[:, 0], polygon[:, 1]
+    return float(np.sign(np.dot(x, np.roll(z, -1)) - np.dot(z, np.roll(x, -1))))
+
+
 def section(poly: Polyhedron, y: float) -> np.ndarray:
     """Cross-section polygon (K, 3) at Y = y, counter-clockwise seen from above; (0, 3) if empty."""
     return _cap_polygon(poly, np.array([0.0, 1.0, 0.0]), y)

@@ -174,13 +174,28 @@ class LiquidModel:
             c = self._list[cap.container]
             total = float(cap.volume.sum())
             c.receive(total, cap.volume @ cap.colour / total)
+            landed = self._on_surface(c, cap.positions)
             events += [{"container": c.name, "position": p, "volume": v, "colour": col,
                         "source": SOURCES[s]}
-                       for p, v, col, s in zip(cap.positions.tolist(), cap.volume.tolist(),
+                       for p, v, col, s in zip(landed.tolist(), cap.volume.tolist(),
                                                cap.colour.tolist(), cap.source.tolist())]
             self._place_ripples(c)         # at last tick's level: it is solved after pouring
             self._ripples[c.name].excite_drops(cap.positions, cap.volume)
         return events
+
+    @staticmethod
+    def _on_surface(c: Container, points: np.ndarray) -> np.ndarray:
+        """Where captured liquid joins the body (N, 3): at the level, inside its cross-section.
+
+        A particle caught on an inner wall above the level runs down to the surface: the
+        event is where it arrives, not where it touched the wall (DESIGN 3.4).
+        """
+        ring = geo.section(c.cavity(), c.level_y)
+        out = np.array(points, dtype=np.float64)
+        if len(ring) >= 3:
+            out[:, [0, 2]] = geo.clamp_into(ring[:, [0, 2]], out[:, [0, 2]])
+            out[:, 1] = c.level_y
+        return out
 
     def _dip(self, events: list) -> dict[str, float]:
         """Held containers in other containers' liquid; returns the capacities of the hosts."""

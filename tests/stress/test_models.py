@@ -151,10 +151,8 @@ def test_a_brim_full_tank_overflows_and_a_full_cup_turned_upside_down_empties(la
     assert lab.liquid.ledger()["removed"] > 0          # the overflow and the cup's load hit the floor
 
 
-@pytest.mark.xfail(strict=True, reason="F1: the colour node rejects inflow captured on the flared cup's "
-                   "inner wall above the level ('... m outside the liquid surface'), and that colour "
-                   "weight is lost: colour weight < N V")
 def test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall(lab_of):
+    """F1 (fixed): a particle caught on the inner wall joins the liquid at the level."""
     # the shipped lab cup, upright and still, its axis 4 cm from the faucet's stream
     lab = lab_of(load_scene(LAB), recentre=False, clip=False)
     tap = lab.scene.faucets[0].position

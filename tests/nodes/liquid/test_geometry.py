@@ -217,3 +217,14 @@ def test_enclosing_sphere_holds_every_vertex(shape_specs):
 def test_bad_hulls_are_rejected_with_a_reason(points, reason):
     with pytest.raises(g.HullError, match=reason):
         g.hull_faces(points)
+
+
+@pytest.mark.parametrize("turn", [1, -1])
+def test_clamp_into_keeps_inside_points_and_moves_outside_ones_just_inside(turn):
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])[::turn]
+    points = np.array([[0.5, 0.5], [2.0, 0.5], [-1.0, -1.0], [0.5, 1.5]])
+    out = g.clamp_into(square, points, inset=1e-3)
+    np.testing.assert_array_equal(out[0], [0.5, 0.5])
+    np.testing.assert_allclose(out[1], [1.0 - 1e-3, 0.5])
+    np.testing.assert_allclose(out[2], [1e-3 / np.sqrt(2)] * 2)
+    assert ((out > 0) & (out < 1)).all()
