@@ -208,6 +208,9 @@ class LiquidModel:
                     continue
                 out = dip(a, b, self._dip_cache.setdefault((a.name, b.name), {}))
                 if out is not None:
+                    for event in out[0]:  # where the liquid joins its receiver's body (F8)
+                        into = self._by_name[event["container"]]
+                        event["position"] = self._on_surface(into, np.array([event["position"]]))[0].tolist()
                     events.extend(out[0])
                     capacities[b.name] = out[1]
                     break

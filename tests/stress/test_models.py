@@ -54,9 +54,6 @@ LONG_TICKS = int(os.environ.get("LIQUIDLAB_STRESS_TICKS", 432_000))
 LONG_CHECK_EVERY = int(os.environ.get("LIQUIDLAB_STRESS_CHECK_EVERY", 120))
 DPRIMES = (0.0, 0.05, 1 / 6, 0.5, 1.0, 10.0, 100.0)
 OVER_TANK = (0.0, 0.55, 0.02)
-F8_LONG = pytest.mark.xfail(LONG_TICKS >= 7200, strict=True,
-                            reason="F8 at tick 7190: a transfer outside the tank is rejected")
-
 
 CHANGES = {      # stress case -> how it changes the lab scene
     "default": lambda s: s,
@@ -207,10 +204,6 @@ def test_side_colours_stay_within_the_input_range_to_1e_6(lab_of):
     assert high <= 1 + 1e-6, (low, high)     # 1 is the greatest input (the tank's blue)
 
 
-@pytest.mark.xfail(strict=True, reason="F8: a cup dipped in a brim-full tank and tilted over its rim "
-                   "gives a `transfer` event at a point outside the tank (0.162 m from its centre, "
-                   "radius 0.156 m); the colour node rejects it and the tank's colour weight falls "
-                   "273 units (27 mL) behind N V")
 def test_a_tilted_cup_draining_into_a_brim_full_tank_keeps_the_colour(lab_of):
     lab = lab_of(replace_volume(brim_full(faster_faucets(load_scene(LAB), 0.0), "tank"), "cup", 66.0))
     lab.run(1)
@@ -223,7 +216,7 @@ def test_a_tilted_cup_draining_into_a_brim_full_tank_keeps_the_colour(lab_of):
 
 @pytest.mark.slow
 @pytest.mark.timeout(0)
-@pytest.mark.parametrize("variant", ("default", pytest.param("brim_full_tank_faucet_10x", marks=F8_LONG)))
+@pytest.mark.parametrize("variant", ("default", "brim_full_tank_faucet_10x"))
 def test_hours_of_simulated_time_keep_the_invariants(lab_of, variant):
     lab = lab_of(dprime_scene(scene_variant(variant), 1.0))
     out = stress(lab, LONG_TICKS, seed=3, check_every=LONG_CHECK_EVERY)
