@@ -14,22 +14,11 @@ ripples, surface, side, summary) holds a NaN or an infinity.
 The long form (``--slow``) runs ``LIQUIDLAB_STRESS_TICKS`` ticks (default 432,000: one hour of
 simulated time at 120 Hz) per long scenario.
 
-Finding F1 (see ``test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall``): the liquid
-model reports a particle caught on an inner wall above the level (the flared lab cup upright,
-any tilted container) at that wall point; the colour node rejects such inflow ("outside the
-liquid surface") and its colour weight is lost, so the container's colour weight falls behind
-N V. Until that is fixed the random runs hand such events to the colour model again at the
-centre of the section (``Lab(recentre=True)``), so that they keep testing everything else; the
-xfail test pins the finding on the shipped cup.
-
-Finding F6 (``test_inflow_colours_stay_within_0_and_1``): the liquid model's inflow events can
-carry a colour component one rounding above 1, which the colour model rejects, losing that
-colour weight. The random runs clip such colours (``Lab(clip=True)``) and report how many.
-
-Findings F3 (a colour node whose first state comes after a pour), F4 (absurdly far poses), F7
-(side colours overshoot by 1e-5) and F8 (a transfer outside its host) have xfail tests of their
-own below. F8 still fails ``test_hours_of_simulated_time_keep_the_invariants`` with the
-brim-full tank (seed 3, at tick 7190 of the long form).
+Findings of this suite, each pinned by a test below: F1 (liquid caught on an inner wall above
+the level was reported at the wall, so the colour node rejected it), F3 (a colour node whose
+first state came after a pour), F4 (absurdly far poses overflowed the geometry), F6 (mixed
+colours rounding past 1) and F8 (a transfer point outside its receiver) are fixed; F7 (the
+float32 side buffer overshoots its input range by 1e-5 where 1e-6 is asked) is a strict xfail.
 """
 
 from __future__ import annotations
