@@ -69,6 +69,7 @@ class Player:
         self._clock_seq = 0
         self._next_clock = 0.0
         self._anchor = (0.0, 0)  # (wall perf_counter, recording ns) that are "the same moment"
+        self._horizon = 1 << 63  # the next message's log time: /clock does not pass it
         self._position = recording.start_ns  # the log time of the last message sent
         node.subscribe(topics.PLAY_CONTROL, self.command)
         self.acks = self._ticks = 0
@@ -229,6 +230,7 @@ class Player:
 
     def _wait_for(self, log_time: int) -> bool:
         """Until `log_time` is due (or a step, while paused); False to stop."""
+        self._horizon = log_time  # /clock never runs ahead of the next message to send
         while not self.quit:
             self._service()
             if self.paused:
@@ -256,7 +258,7 @@ class Player:
             self.key(k)
         if self.opt.clock_hz and not self.paused and time.perf_counter() >= self._next_clock:
             self._next_clock = time.perf_counter() + 1.0 / self.opt.clock_hz
-            self._send_clock(self._rec_time(time.perf_counter()))
+            self._send_clock(min(self._rec_time(time.perf_counter()), self._horizon))
 
     def _send_clock(self, stamp: int) -> None:
         self._clock_seq += 1

@@ -69,7 +69,8 @@ def test_clock_publishes_the_recorded_time_at_its_rate(lab, hub, listen, tmp_pat
     stamps = np.array([codec.decode(f)[1].stamp for _, f in ticks])
     t0 = 1_700_000_000_000_000_000
     assert 35 <= len(stamps) <= 60 and np.all(np.diff(stamps) > 0)  # about 50 Hz over the 1 s recording
-    assert t0 <= stamps[0] < t0 + 0.1e9 and t0 + 0.9e9 < stamps[-1] <= t0 + 1.0e9
+    # the clock never runs past the last message to send (its log time is within 1 µs of 1 s)
+    assert t0 <= stamps[0] < t0 + 0.1e9 and t0 + 0.9e9 < stamps[-1] <= t0 + 1.0e9 + 1e3
 
 
 def test_pause_step_resume_from_the_control_topic(lab, procs, hub, listen, tmp_path, synthetic, receive):
