@@ -91,7 +91,9 @@ def test_garbage_and_partial_records_cost_only_the_records_they_touch(make_emula
     more, seen = drain(port, em, 0.2)
     # A touched record may be lost, or (when a fault happens to leave it whole) arrive exact.
     records = [(r.truth, not r.intact) for r in em.sent]
-    assert sum(lost for _, lost in records) >= 9  # the iterations with more than garbage
+    # the faults did cost records (at least half of the 12 rounds; a fault that lands between
+    # records can leave them all whole, more often when the machine is busy)
+    assert sum(lost for _, lost in records) >= 6
     assert_in_order(samples + more, records, IN_ORDER_TOL["binary" if binary else "ascii"])
     assert "resyncing" in statuses + seen and port.counters["resyncs"] >= 1
 
