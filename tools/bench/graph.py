@@ -14,6 +14,7 @@ message to its arrival in the receiver's callback.
 
 from __future__ import annotations
 
+import gc
 import json
 import multiprocessing as mp
 import os
@@ -101,6 +102,7 @@ def _node_sender(graph, n, interval, big, go):
     from liquidlab.nodes.runtime.node import Node
     node = Node(name="bench_tx", graph_name=graph, auto_hub=False)
     pub = node.publisher("/bench/data", SurfaceColour if big else Particles)
+    gc.freeze()  # as `liquidlab run` does for every node
     go.wait()
     node.spin(0.8)
     rgba = np.zeros(BIG_SHAPE, np.float32)
@@ -129,6 +131,7 @@ def _node_receiver(graph, n, out, go):
         lat.append(now - msg.header.stamp)
 
     node.subscribe("/bench/data", got, policy="all")
+    gc.freeze()  # as `liquidlab run` does for every node
     end = time.monotonic() + 3
     while node._hub_id is None and time.monotonic() < end:
         node.spin_once(0.05)
