@@ -149,36 +149,6 @@ def bench_tick(quick: bool) -> dict:
     return out
 
 
-def bench_parts(quick: bool) -> dict:
-    """Where a float32 tick goes: the 10 inflows, the geometry updates, the diffusion."""
-    model = default_scene()
-    n = 100 if quick else 400
-    events = [dict(container="tank", position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
-                   volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet")] * 10
-    parts = {"10 inflows": lambda: [model.inflow(e) for e in events],
-             "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
-             "diffusion step": lambda: model.step(TICK)}
-    return {k: _stats(_timed(fn, n)) for k, fn in parts.items()}
-
-
-def bench_tick(quick: bool) -> dict:
-    n = 150 if quick else 600
-    out = {}
-    for label, kwargs in [("float32", {}), ("float64", {"dtype": np.float64}),
-                          ("seed one-step (float32)", {"method": "seed", "side_method": "seed"})]:
-        model = default_scene(**kwargs)
-        rng = np.random.default_rng(1)
-        for _ in range(20):
-            _faucet_tick(model, rng)
-        work = []
-        ms = _timed(lambda: work.append(_faucet_tick(model, rng)), n)
-        out[label] = _stats(ms) | {"substeps_per_tick": float(np.mean(work))}
-    base = out["seed one-step (float32)"]["p50"]
-    for row in out.values():
-        row["ratio_to_seed"] = row["p50"] / base
-    return out
-
-
 def _lab_geometry(ticks: int):
     """Per tick of the lab scene: (name, section, level, C, r, faces, normals) for the tank
     at rest and the cup filling under the tap by 1 mL a tick (the liquid geometry's work,
