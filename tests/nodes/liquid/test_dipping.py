@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
 from liquidlab.nodes.liquid import geometry as g
 
@@ -24,16 +23,7 @@ def test_scooping_takes_the_cups_capacity_at_its_tilt_from_the_tank(lab_with, qu
     assert tank0 - tank["volume"] == pytest.approx(cup["volume"], abs=1e-15)
 
 
-def hull_volume_below(vertices, y, edges):
-    pts = [vertices[vertices[:, 1] <= y]]
-    for i, j in edges:
-        a, b = vertices[i], vertices[j]
-        if (a[1] - y) * (b[1] - y) < 0:
-            pts.append((a + (y - a[1]) / (b[1] - a[1]) * (b - a))[None])
-    return ConvexHull(np.concatenate(pts)).volume
-
-
-def test_a_dipped_cup_displaces_the_tank_liquid_by_its_outer_solid(lab_with, states):
+def test_a_dipped_cup_displaces_the_tank_liquid_by_its_outer_solid(lab_with, states, hull_volume_below):
     model = lab_with()
     base = [0.0, 0.06, 0.0]            # rim at 0.165: above the raised level, so no inflow yet
     model.set_pose("cup", base, [1, 0, 0, 0])
@@ -44,9 +34,9 @@ def test_a_dipped_cup_displaces_the_tank_liquid_by_its_outer_solid(lab_with, sta
     spec_t, spec_c = model.scene.containers
     tank_cav = g.transformed(g.cavity(spec_t), np.eye(3), spec_t.base)
     cup_out = g.transformed(g.outer(spec_c), np.eye(3), base)
-    liquid = (hull_volume_below(tank_cav.vertices, y, tank_cav.edges)
-              - hull_volume_below(cup_out.vertices, y, cup_out.edges))
+    liquid = (hull_volume_below(tank_cav, y)
+              - hull_volume_below(cup_out, y))
     assert liquid == pytest.approx(5000e-6, rel=1e-9)
     assert cup["displaced_volume"] == pytest.approx(
-        hull_volume_below(cup_out.vertices, y, cup_out.edges), rel=1e-9)
+        hull_volume_below(cup_out, y), rel=1e-9)
     assert y > 0.12676 + 0.001

@@ -32,17 +32,6 @@ def test_heights(poly, n=9):
 test_heights.__test__ = False  # a helper, not a test
 
 
-def hull_oracle(poly, y):
-    """Volume below y as the convex hull of the vertices below and every edge crossing."""
-    V = poly.vertices
-    pts = [V[V[:, 1] <= y]]
-    for i, j in poly.edges:
-        a, b = V[i], V[j]
-        if (a[1] - y) * (b[1] - y) < 0:
-            pts.append((a + (y - a[1]) / (b[1] - a[1]) * (b - a))[None])
-    return ConvexHull(np.concatenate(pts)).volume
-
-
 def pyvista_oracle(poly, y):
     import pyvista as pv
     faces = np.concatenate([[len(f), *f] for f in poly.faces])
@@ -71,13 +60,13 @@ def gauss_volume(poly, y):
 
 
 @pytest.mark.parametrize("shape", SHAPES)
-def test_volume_matches_pyvista_and_hull_oracles(shape, shape_specs):
+def test_volume_matches_pyvista_and_hull_oracles(shape, shape_specs, hull_volume_below):
     worst = 0.0
     for tilt in TILTS_DEG:
         poly = world_cavity(shape_specs[shape], tilt)
         for y in test_heights(poly):
             v = g.volume_below(poly, y)
-            for oracle in (hull_oracle(poly, y), pyvista_oracle(poly, y)):
+            for oracle in (hull_volume_below(poly, y), pyvista_oracle(poly, y)):
                 worst = max(worst, abs(v - oracle) / oracle)
     assert worst <= 1e-10
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
 from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid.level import (bisect_level, level_for_volume, solve_level)
@@ -14,19 +13,8 @@ def world(spec, tilt_deg):
     return g.transformed(g.cavity(spec), g.rotation_from_tilt(*np.radians(tilt_deg)), [0, 0.2, 0])
 
 
-def hull_volume_below(poly, y):
-    """Independent oracle: convex hull of the vertices below y and the edge crossings."""
-    V = poly.vertices
-    pts = [V[V[:, 1] <= y]]
-    for i, j in poly.edges:
-        a, b = V[i], V[j]
-        if (a[1] - y) * (b[1] - y) < 0:
-            pts.append((a + (y - a[1]) / (b[1] - a[1]) * (b - a))[None])
-    return ConvexHull(np.concatenate(pts)).volume
-
-
 @pytest.mark.parametrize("shape", SHAPES)
-def test_cold_solves_meet_the_residual_and_the_oracle(shape, shape_specs):
+def test_cold_solves_meet_the_residual_and_the_oracle(shape, shape_specs, hull_volume_below):
     spec = shape_specs[shape]
     for tilt in [(0, 0, 0), (20, 0, 0), (0, 45, 10), (60, 30, 0), (0, 85, 0)]:
         poly = world(spec, tilt)
