@@ -6,7 +6,8 @@ tick is the segment from its previous position, seen in the container's previous
 new one, seen in the current pose; in the body frame that motion is a straight line, so the
 signed distance to a plane goes linearly from s0 to s1, and Cyrus-Beck clipping needs only
 s0 and s1. A moving wall therefore cannot sweep past a particle either. All containers are
-handled in one set of array operations: planes are padded to a common count.
+handled in one set of array operations: planes are padded to a common count. A cheap test on
+the signed distances first sets aside the segments to which nothing can happen this tick.
 """
 
 from __future__ import annotations
@@ -66,48 +67,55 @@ class Hits:
 
 
 def stack(bodies: list[Body]) -> dict:
-    """Pad the bodies' planes to a common count: arrays (B, F, 3) and (B, F).
+    """Pad the bodies' planes to a common count F, plane-major: arrays (F, B, 3) and (F, B).
 
-    A padding plane (n = 0, d = 1) has s = -1 everywhere: always inside, never crossed.
+    A padding plane (n = 0, d = 1) has s = -1 everywhere: always inside, never crossed. Planes
+    come first because every test reduces over them, and numpy reduces over a leading axis
+    (row by row, vectorised) many times faster than over a short trailing one.
     """
     F = max(len(b.d_cavity) for b in bodies)
     B = len(bodies)
-    n = np.zeros((B, F, 3))
-    dc = np.ones((B, F))
-    do = np.ones((B, F))
+    n = np.zeros((F, B, 3))
+    dc = np.ones((F, B))
+    do = np.ones((F, B))
     for i, b in enumerate(bodies):
         k = len(b.d_cavity)
-        n[i, :k], dc[i, :k], do[i, :k] = b.normals, b.d_cavity, b.d_outer
+        n[:k, i], dc[:k, i], do[:k, i] = b.normals, b.d_cavity, b.d_outer
     mouth = np.array([b.mouth for b in bodies])
-    return {"n": n, "d_cavity": dc, "d_outer": do, "mouth": mouth,
-            "not_mouth": np.arange(F)[None, :] != mouth[:, None]}
+    thick = (do - dc)[:, :, None]
+    return {"n": n, "d_cavity": dc, "d_outer": do, "mouth": mouth[:, None], "thick": thick,
+            # the outer solid's planes and the cavity's as one stack: offsets from the
+            # cavity's, and the "inside" tolerance of each
+            "offsets": np.stack([thick, np.zeros_like(thick)]),
+            "inside_tol": np.array([0.0, INSIDE_EPS])[:, None, None, None],
+            "others": ~np.eye(B, dtype=bool)[:, :, None],
+            "is_mouth": (np.arange(F)[:, None] == mouth[None, :])[:, :, None]}
 
 
 def _distances(p: np.ndarray, n_b: np.ndarray, d_b: np.ndarray, R: np.ndarray, t: np.ndarray):
-    """Signed distances (m, B, F) of world points p (m, 3) to planes at poses R (B,3,3), t (B,3)."""
-    nw = np.einsum("bij,bfj->bfi", R, n_b)                  # world normals (B, F, 3)
-    dw = d_b + np.einsum("bfi,bi->bf", nw, t)
-    B, F = d_b.shape
-    return (p @ nw.reshape(B * F, 3).T).reshape(len(p), B, F) - dw
+    """Signed distances (F, B, m) of world points p (m, 3) to the planes n_b (F, B, 3),
+    d_b (F, B) of bodies at poses R (B, 3, 3), t (B, 3)."""
+    nw = np.einsum("bij,fbj->fbi", R, n_b)                  # world normals (F, B, 3)
+    dw = d_b + np.einsum("fbi,bi->fb", nw, t)
+    F, B = d_b.shape
+    return (nw.reshape(F * B, 3) @ p.T).reshape(F, B, len(p)) - dw[:, :, None]
 
 
-def _clip(s0: np.ndarray, s1: np.ndarray, faces: bool = True):
-    """Cyrus-Beck from signed distances (..., F): t_enter, t_exit, entry face, exit face.
+def _clip(s0: np.ndarray, s1: np.ndarray):
+    """Cyrus-Beck from signed distances (..., F, B, m): t_enter, t_exit (..., B, m) and the
+    per-plane t_in, t_out (..., F, B, m).
 
-    The segment meets the set when t_enter <= t_exit (t itself is not clamped to [0, 1]).
-    The faces are None unless asked for.
+    The segment meets the set when t_enter <= t_exit (t itself is not clamped to [0, 1]); the
+    entry face is t_in.argmax(-3), the exit face t_out.argmin(-3). Call it under
+    np.errstate(divide="ignore", invalid="ignore"): a plane parallel to the motion divides by 0.
     """
-    den = s1 - s0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = -s0 / den
-    t_in = np.where(den < 0, t, -np.inf)
-    t_out = np.where(den > 0, t, np.inf)
-    miss = ((den == 0) & (s0 > 0)).any(-1)
-    te, tx = t_in.max(-1), t_out.min(-1)
-    te[miss] = np.inf
-    if not faces:
-        return te, tx, None, None
-    return te, tx, t_in.argmax(-1), t_out.argmin(-1)
+    den = s0 - s1                       # -(s1 - s0) exactly, so t = -s0 / (s1 - s0) exactly
+    t = s0 / den
+    t_in = np.where(den > 0, t, -np.inf)
+    t_out = np.where(den < 0, t, np.inf)
+    te = t_in.max(-3)
+    te[((den == 0) & (s0 > 0)).any(-3)] = np.inf            # parallel and outside: a miss
+    return te, t_out.min(-3), t_in, t_out
 
 
 def hits(planes: dict, poses: list[BodyPose], p0: np.ndarray, p1: np.ndarray) -> Hits:
@@ -120,63 +128,82 @@ def hits(planes: dict, poses: list[BodyPose], p0: np.ndarray, p1: np.ndarray) ->
     T = np.stack([q.t for q in poses])
     Rp = np.stack([q.R_prev for q in poses])
     Tp = np.stack([q.t_prev for q in poses])
+    level = np.array([q.level_y for q in poses])[:, None]
     n, dc = planes["n"], planes["d_cavity"]
     c0 = _distances(p0, n, dc, Rp, Tp)
     c1 = _distances(p1, n, dc, R, T)
-    thick = planes["d_outer"] - dc                       # (B, F) >= 0
-    # Most segments lie wholly outside one face plane of every outer solid (free fall in the
-    # open): nothing can happen to them, so only the others are clipped.
-    clear = ((c0 > thick) & (c1 > thick)).any(-1).all(-1)
-    near = np.flatnonzero(~clear)
+    near = np.flatnonzero(~_quiet(c0, c1, p0[:, 1], p1[:, 1], level, planes["thick"]).all(0))
     if len(near):
-        ev = _events(planes, poses, c0[near], c1[near], p0[near, 1], p1[near, 1], thick)
+        # take(), not c0[:, :, near]: fancy indexing would lay the copy out segment-major
+        ev = _events(planes, level, c0.take(near, 2), c1.take(near, 2), p0[near, 1], p1[near, 1])
         out.t[near], out.kind[near], out.body[near], out.face[near] = ev
     return out
 
 
-def _events(planes, poses, c0, c1, y0, y1, thick):
-    """Per segment (given its signed distances (m, B, F) at both ends and its heights (m,)),
-    the earliest event over the bodies: t, kind, body, face."""
-    m, B, _ = c0.shape
-    o0, o1 = c0 - thick, c1 - thick
-    mouth = planes["mouth"][None, :]                     # (1, B)
-    t = np.full((m, B), np.inf)
-    kind = np.zeros((m, B), np.int8)
-    face = np.zeros((m, B), np.intp)
+def _quiet(c0, c1, y0, y1, level, thick) -> np.ndarray:
+    """Per body and segment (B, m): nothing can happen there this tick (a cheap pre-test), from
+    the signed distances c0, c1 (F, B, m) at both ends, the heights y0, y1 (m,), the levels
+    (B, 1) and the wall thicknesses (F, B, 1), all in metres.
 
-    inside = (c0 <= INSIDE_EPS).all(-1)
-    in_wall = ~inside & (o0 <= 0).all(-1)
-    # Outside: enter the outer solid through the mouth, inside the cavity's rim, or bounce.
-    te, tx, f_in, _ = _clip(o0, o1)
-    hit = ~inside & ~in_wall & (te <= tx) & (te >= 0) & (te <= 1)
-    at = np.where(hit, te, 0.0)[..., None]
-    rim_ok = ((c0 + at * (c1 - c0)) <= INSIDE_EPS) | ~planes["not_mouth"][None]
-    mouth_in = hit & (f_in == mouth) & rim_ok.all(-1)
-    bounce = hit & ~mouth_in
-    t[bounce], kind[bounce], face[bounce] = te[bounce], DEFLECT, f_in[bounce]
-    # In the cavity (from the start, or from the mouth on): the liquid, or a wall from inside.
-    start = np.where(inside, 0.0, np.where(mouth_in, te, np.nan))
-    level = np.array([q.level_y for q in poses])[None, :, None]
-    l0 = np.concatenate([c0, np.broadcast_to(y0[:, None, None] - level, (m, B, 1))], -1)
-    l1 = np.concatenate([c1, np.broadcast_to(y1[:, None, None] - level, (m, B, 1))], -1)
-    li, lo, _, _ = _clip(l0, l1, faces=False)
+    Either the segment lies wholly outside one face plane of the outer solid (free fall in the
+    open, the most common case), or it lies wholly inside the cavity and above the liquid (a
+    drop falling inside a container): no plane is crossed, so there is no event.
+    """
+    clear = (np.minimum(c0, c1) > thick).any(0)
+    inner = np.maximum(c0, c1).max(0) < 0
+    return clear | (inner & (y0 > level) & (y1 > level))
+
+
+def _events(planes, level, c0, c1, y0, y1):
+    """Per segment (given its signed distances (F, B, m) at both ends, its heights (m,) and the
+    bodies' levels (B, 1)), the earliest event over the bodies: t, kind, body, face (m,)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # [0]: the outer solid's planes, [1]: the cavity's, clipped in one go (F, B, m each)
+        s0, s1 = c0 - planes["offsets"], c1 - planes["offsets"]
+        o0, o1 = s0[0], s1[0]
+        in_outer, inside = (s0 <= planes["inside_tol"]).all(1)
+        in_wall = ~inside & in_outer
+        enter, leave, t_in, t_out = _clip(s0, s1)
+        # Outside: enter the outer solid through the mouth, inside the cavity's rim, or bounce.
+        te, tx = enter[0], leave[0]
+        f_in = t_in[0].argmax(0)
+        hit = ~inside & ~in_wall & (te <= tx) & (te >= 0) & (te <= 1)
+        rim_ok = ((c0 + np.where(hit, te, 0.0) * (c1 - c0)) <= INSIDE_EPS) | planes["is_mouth"]
+        mouth_in = hit & (f_in == planes["mouth"]) & rim_ok.all(0)
+        bounce = hit & ~mouth_in
+        # In the cavity (from the start, or from the mouth on): the liquid, or a wall from inside.
+        start = np.where(inside, 0.0, np.where(mouth_in, te, np.nan))
+        cx = leave[1]
+        li, lo = _liquid(enter[1], cx, y0 - level, y1 - level)
     t_liq = np.maximum(li, start)
     cap = (t_liq <= lo) & (t_liq <= 1)                      # NaN start compares False
-    if B > 1 and cap.any():
-        # Not where another container stands in this one's liquid: that spot is its inside.
-        at = np.where(cap, t_liq, 0.0)[:, :, None, None]
-        o_at = o0[:, None] + at * (o1 - o0)[:, None]         # (m, B host, B other, F)
-        in_other = (o_at <= 0).all(-1) & ~np.eye(B, dtype=bool)[None]
-        cap &= ~in_other.any(-1)
-    _, cx, _, fx = _clip(c0, c1)
-    wall = ~cap & np.isfinite(start) & (cx <= 1) & (fx != mouth)
-    t[cap], kind[cap] = t_liq[cap], CAPTURE
-    t[wall], kind[wall] = np.maximum(cx, start)[wall], CAPTURE
-    # Caught inside a wall (the wall moved onto it): out through the nearest face, at once.
-    f_near = o0.argmax(-1)
-    t[in_wall], kind[in_wall], face[in_wall] = 0.0, DEFLECT, f_near[in_wall]
+    if len(level) > 1 and cap.any():
+        cap &= ~_in_other(planes, o0, o1, np.where(cap, t_liq, 0.0))
+    wall = ~cap & np.isfinite(start) & (cx <= 1) & (t_out[1].argmin(0) != planes["mouth"])
+    # The cases are disjoint: a capture, a wall from inside, a bounce, or caught inside a wall
+    # (the wall moved onto it: out through the nearest face, at once).
+    t = np.where(cap, t_liq, np.where(wall, np.maximum(cx, start),
+                                      np.where(bounce, te, np.where(in_wall, 0.0, np.inf))))
+    kind = np.where(cap | wall, CAPTURE, np.where(bounce | in_wall, DEFLECT, NONE))
+    face = np.where(bounce, f_in, np.where(in_wall, o0.argmax(0), 0))
+    best = t.argmin(0)
+    cols = np.arange(t.shape[1])
+    kb = kind[best, cols]
+    return t[best, cols], kb, np.where(kb > 0, best, -1), face[best, cols]
 
-    best = t.argmin(1)
-    rows = np.arange(m)
-    kb = kind[rows, best]
-    return t[rows, best], kb, np.where(kb > 0, best, -1), face[rows, best]
+
+def _liquid(ce, cx, l0, l1):
+    """Entry and exit t (B, m) of the segment into the liquid: the cavity's clip (enter ``ce``,
+    exit ``cx``) cut by the level plane, at signed heights l0, l1 (B, m) above it."""
+    dl = l0 - l1
+    t = l0 / dl
+    li = np.maximum(ce, np.where(dl > 0, t, -np.inf))
+    li[(dl == 0) & (l0 > 0)] = np.inf                        # level with it, above: a miss
+    return li, np.minimum(cx, np.where(dl < 0, t, np.inf))
+
+
+def _in_other(planes, o0, o1, at):
+    """(B, m): the point at ``at`` (B, m) along the segment, seen as a capture in host body b,
+    lies inside another body's outer solid; that spot is the other's inside, not b's liquid."""
+    o_at = o0[:, None] + at[None, :, None] * (o1 - o0)[:, None]     # (F, B host, B other, m)
+    return ((o_at <= 0).all(0) & planes["others"]).any(1)

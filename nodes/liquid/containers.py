@@ -6,7 +6,8 @@ import numpy as np
 
 from liquidlab.launch.scene import ContainerSpec
 from liquidlab.nodes.liquid import geometry as geo
-from liquidlab.nodes.liquid.level import LevelResult, level_for_volume, solve_level
+from liquidlab.nodes.liquid.level import (LevelResult, extrapolated_start, level_for_volume,
+                                          solve_level)
 from liquidlab.nodes.liquid.collide import Body, BodyPose
 from liquidlab.nodes.liquid.particles import MAX_SPEED
 
@@ -50,6 +51,7 @@ class Container:
         self._cache: dict = {}
         self._solved: tuple | None = None
         self._last: LevelResult | None = None
+        self._trail: tuple = ()      # (pose_version, level) of the last two solves
         self.level_y = 0.0
         self.update_level()
 
@@ -91,9 +93,16 @@ class Container:
     def outer(self) -> geo.Polyhedron:
         return self._cached("outer", lambda: geo.transformed(self.outer_b, self.R, self.t))
 
+    def cavity_planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cavity's face planes in the world frame: normals (F, 3), offsets (F,) m."""
+        def make():
+            n = self.body.normals @ self.R.T
+            return n, self.body.d_cavity + n @ self.t
+        return self._cached("planes", make)
+
     def centre(self) -> np.ndarray:
-        """C in the world frame."""
-        return self.R @ self.centre_b + self.t
+        """C in the world frame (a cached array: do not modify it)."""
+        return self._cached("centre", lambda: self.R @ self.centre_b + self.t)
 
     def outflow_index(self) -> int:
         """Index (into the cavity's vertices) of the outflow point F."""
@@ -124,12 +133,23 @@ class Container:
             self.last_steps = 0
             return
         # After a pose change the last value and slope belong to another shape: warm-start
-        # from the height only.
-        warm = self._last if self._solved and self._solved[0] == self.pose_version else self.level_y
+        # from heights only (the last one, or the last two extrapolated).
+        same_pose = self._solved and self._solved[0] == self.pose_version
+        warm = self._last if same_pose else self._moved_start()
         res = self._prism_level() or level_for_volume(self.cavity(), self.volume, warm)
         self.set_level(res)
         self._last = res
         self._solved = key
+        self._trail = (self._trail + ((self.pose_version, res.y),))[-2:]
+
+    def _moved_start(self) -> float:
+        """A start for the first solve at a new pose (m): in a smooth move, solved on each of the
+        last two poses, the level extrapolated from those two (one Newton step fewer); else
+        the last level."""
+        if len(self._trail) == 2 and self._trail[0][0] == self.pose_version - 2 \
+                and self._trail[1][0] == self.pose_version - 1:
+            return extrapolated_start(self._trail[0][1], self._trail[1][1])
+        return self.level_y
 
     def _prism_level(self) -> LevelResult | None:
         """Closed form for prisms and boxes (numerics 2.2): while the surface cuts only the side

@@ -41,6 +41,8 @@ class Polyhedron:
         Fan triangulation of every face (derived; shared by transformed copies).
     edges : ndarray, shape (E, 2), int
         Unique edges (derived).
+    memo : dict
+        Values derived from the vertices, computed once on first use (the vertices never change).
     """
 
     vertices: np.ndarray
@@ -49,6 +51,7 @@ class Polyhedron:
     cap: int | None = None
     tris: np.ndarray = field(default=None, repr=False, compare=False)
     edges: np.ndarray = field(default=None, repr=False, compare=False)
+    memo: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "vertices", np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3))
@@ -300,32 +303,21 @@ def volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
     built. The cap's area is minus the y-part of the clipped triangles' area vectors, because
     the area vectors of a closed surface sum to zero.
     """
-    P = poly.vertices[poly.tris]                      # (T, 3, 3)
-    if len(P) == 0:
+    tris = poly.tris
+    if len(tris) == 0:
         return 0.0, 0.0
+    V = poly.vertices
     # r must lie on the plane only when the plane cuts the solid (then the cap adds nothing);
     # keeping it within the solid's height range avoids cancellation for far-away planes.
-    ys = poly.vertices[:, 1]
-    r = np.array([poly.vertices[:, 0].mean(), min(max(y, ys.min()), ys.max()),
-                  poly.vertices[:, 2].mean()])
-    below = P[:, :, 1] <= y
-    nb = below.sum(1)
-    pieces = [P[nb == 3]]
-    one, two = nb == 1, nb == 2
-    if one.any():
-        Q = _rolled(P[one], np.argmax(below[one], 1))          # a below; b, c above
-        a, b, c = Q[:, 0], Q[:, 1], Q[:, 2]
-        pieces.append(np.stack([a, _cut(a, b, y), _cut(a, c, y)], 1))
-    if two.any():
-        Q = _rolled(P[two], np.argmin(below[two], 1) + 1)      # a, b below; c above
-        a, b, c = Q[:, 0], Q[:, 1], Q[:, 2]
-        pbc, pca = _cut(b, c, y), _cut(a, c, y)
-        pieces.append(np.stack([a, b, pbc], 1))
-        pieces.append(np.stack([a, pbc, pca], 1))
-    T = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
-    if len(T) == 0:
+    if "centre_xz_range_y" not in poly.memo:      # once per pose, not once per evaluation
+        ys = V[:, 1]
+        poly.memo["centre_xz_range_y"] = (V[:, 0].mean(), V[:, 2].mean(), ys.min(), ys.max())
+    x, z, lo, hi = poly.memo["centre_xz_range_y"]
+    r = np.array([x, min(max(y, lo), hi), z])
+    idx, cuts = _clipped_triangles(tris, V, y)
+    if len(idx) == 0:
         return 0.0, 0.0
-    T = T - r
+    T = (np.concatenate([V, cuts])[idx] if len(cuts) else V[idx]) - r
     a, b, c = T[:, 0], T[:, 1], T[:, 2]
     # (b x c) written out: np.cross costs more than the rest of the clip at these sizes.
     bxc_x = b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1]
@@ -338,10 +330,46 @@ def volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
     return float(vol), float(area)
 
 
-def _rolled(P: np.ndarray, first: np.ndarray) -> np.ndarray:
-    """Triangles (n, 3, 3) with their vertices cyclically rotated to start at index ``first``."""
-    idx = (first[:, None] + np.arange(3)) % 3
-    return np.take_along_axis(P, idx[:, :, None], axis=1)
+# A triangle's vertices below the plane as bits (1, 2, 4 for its vertices 0, 1, 2) index these:
+# how many are below; the vertex to start from so that the below ones come first (with one
+# below, that one; with two, the one after the vertex above); and the order of the pieces
+# (all below, then one below, then two below; none below last, dropped).
+_BITS = np.array([1, 2, 4])
+_COUNT = np.array([0, 1, 1, 2, 1, 2, 2, 3])
+_START = np.array([0, 0, 1, 0, 2, 2, 1, 0])
+_GROUP = np.array([3, 1, 1, 2, 1, 2, 2, 0])
+_ROT = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]])
+
+
+def _clipped_triangles(tris: np.ndarray, V: np.ndarray, y: float) -> tuple[np.ndarray, np.ndarray]:
+    """The triangles (T, 3) of a surface with vertices V (N, 3) clipped to Y <= y.
+
+    Returns ``idx`` (K, 3), the pieces' vertex indices into the rows of V stacked on ``cuts``
+    (C, 3), and ``cuts``, the points (m) where edges cross the plane. A triangle with one vertex a below gives (a, ab, ac); one
+    with a, b below gives (a, b, bc) and (a, bc, ac); pieces are ordered by that case, and by
+    triangle within it. All is done on index arrays, with one gather at the end.
+    """
+    code = (V[:, 1] <= y)[tris] @ _BITS
+    order = np.argsort(_GROUP[code], kind="stable")
+    n = np.bincount(_COUNT[code], minlength=4)
+    keep = order[:len(order) - n[0]]
+    rolled = tris[keep[:, None], _ROT[_START[code[keep]]]]
+    full, one, two = n[3], n[1], n[2]
+    part = rolled[full:]                                    # one below first, then two below
+    # the first cut: ab for one below, bc for two below; the second: ac for both
+    p = np.concatenate([part[:one, 0], part[one:, 1], part[:, 0]])
+    q = np.concatenate([part[:one, 1], part[one:, 2], part[:, 2]])
+    cuts = _cut(V[p], V[q], y)
+    first = len(V) + np.arange(one + two)
+    second = first + one + two
+    idx = np.empty((full + one + 2 * two, 3), np.intp)
+    idx[:full] = rolled[:full]
+    k = full + one
+    idx[full:k, 0], idx[full:k, 1], idx[full:k, 2] = part[:one, 0], first[:one], second[:one]
+    j = k + two
+    idx[k:j, 0], idx[k:j, 1], idx[k:j, 2] = part[one:, 0], part[one:, 1], first[one:]
+    idx[j:, 0], idx[j:, 1], idx[j:, 2] = part[one:, 0], first[one:], second[one:]
+    return idx, cuts
 
 
 def _cut(p: np.ndarray, q: np.ndarray, y: float) -> np.ndarray:

@@ -38,6 +38,13 @@ class LevelResult:
         return self.y
 
 
+def extrapolated_start(y_before: float, y_last: float) -> float:
+    """A warm start (m) for the level at the next pose of a smooth move: the line through the
+    levels at the last two poses. Its error is second order in the step (the last level's is
+    first order), so Newton usually needs one step fewer."""
+    return 2.0 * y_last - y_before
+
+
 def solve_level(fun: LevelFunction, target: float, lo: float, hi: float,
                 y0: float | None = None, rtol: float = RTOL, atol: float = ATOL) -> LevelResult:
     """Safeguarded Newton for fun(y) = target on [lo, hi].

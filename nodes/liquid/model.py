@@ -23,6 +23,9 @@ from liquidlab.nodes.liquid.ripples import Ripples
 QUAT_TOLERANCE = 1e-3   # |q| may differ from 1 by this much (then it is normalised)
 WORLD_LIMIT_M = 1e3     # a pose farther out than this is an error, not a lab position
 POUR_SCATTER = 3e-4     # m: the spread of pour particles about the lip point
+# m: a point this far inside every cavity plane is inside the computed section polygon too
+# (whose edges are off those planes by round-off only, ~1e-17 m)
+SURELY_INSIDE_M = 1e-9
 
 
 class InputError(ValueError):
@@ -190,8 +193,15 @@ class LiquidModel:
         A particle caught on an inner wall above the level runs down to the surface: the
         event is where it arrives, not where it touched the wall (DESIGN 3.4).
         """
-        ring = geo.section(c.cavity(), c.level_y)
         out = np.array(points, dtype=np.float64)
+        # Most drops land well inside: then the section has an area and clamping keeps them
+        # where they are, so the section polygon (the costly part) is not needed.
+        n, d = c.cavity_planes()
+        s = out[:, [0, 2]] @ n[:, [0, 2]].T + (c.level_y * n[:, 1] - d)
+        if (s <= -SURELY_INSIDE_M).all():
+            out[:, 1] = c.level_y
+            return out
+        ring = geo.section(c.cavity(), c.level_y)
         if len(ring) >= 3:
             out[:, [0, 2]] = geo.clamp_into(ring[:, [0, 2]], out[:, [0, 2]])
             out[:, 1] = c.level_y

@@ -65,19 +65,28 @@ class ParticleSet:
         k = len(pos)
         if k == 0:
             return
-        vel = np.broadcast_to(np.asarray(vel, dtype=np.float64), (k, 3))
+        vel = np.asarray(vel, dtype=np.float64)
         g = np.array([0.0, -gravity, 0.0])
         prev = pos - vel * dt + 0.5 * g * dt * dt
         self.pos = np.concatenate([self.pos, pos])
         self.prev = np.concatenate([self.prev, prev])
-        self.colour = np.concatenate([self.colour, np.broadcast_to(colour, (k, 4))])
-        self.volume = np.concatenate([self.volume, np.broadcast_to(volume, (k,))])
-        self.source = np.concatenate([self.source, np.full(k, source, np.int8)])
+        # per-particle values filled in place (np.broadcast_to costs more than the copy)
+        self.colour = _grown(self.colour, k, colour)
+        self.volume = _grown(self.volume, k, volume)
+        self.source = _grown(self.source, k, source)
 
     def keep(self, mask: np.ndarray) -> None:
         """Drop every particle where ``mask`` is False."""
         for name in ("pos", "prev", "colour", "volume", "source"):
             setattr(self, name, getattr(self, name)[mask])
+
+
+def _grown(a: np.ndarray, k: int, value) -> np.ndarray:
+    """A copy of ``a`` (n, ...) with k more rows, each set to ``value`` (broadcast)."""
+    out = np.empty((len(a) + k,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    out[len(a):] = value
+    return out
 
 
 class Faucet:
@@ -167,15 +176,17 @@ def advance(ps: ParticleSet, bodies: list[Body], poses: list[BodyPose], floor_y:
     if bodies:
         h = hits(planes if planes is not None else stack(bodies), poses, p0, p1)
         new_prev = p0.copy()
-        for k in np.unique(h.body[h.body >= 0]):
+        ev = np.flatnonzero(h.kind)             # the few particles with an event, in order
+        body, kind = h.body[ev], h.kind[ev]
+        for k in sorted(set(body.tolist())):
             pose = poses[k]
-            cap = np.flatnonzero((h.body == k) & (h.kind == CAPTURE))
+            cap = ev[(body == k) & (kind == CAPTURE)]
             if len(cap):
                 start = _carried(p0[cap], pose)
                 pts = start + h.t[cap, None] * (p1[cap] - start)
                 captures.append(Capture(int(k), pts, ps.volume[cap], ps.colour[cap], ps.source[cap]))
                 alive[cap] = False
-            bnc = np.flatnonzero((h.body == k) & (h.kind == DEFLECT))
+            bnc = ev[(body == k) & (kind == DEFLECT)]
             if len(bnc):
                 pos, vel = _bounce(p0[bnc], p1[bnc], h.t[bnc], bodies[k], h.face[bnc], pose, dt)
                 p1[bnc] = pos

@@ -41,11 +41,12 @@ class Ripples:
         self.origin = np.zeros(3)
         self.still = True
         self._poly_key: tuple | None = None
+        self._outline: tuple | None = None      # what the mask was rasterised from
         self._maskf = np.zeros((self.n, self.n))
         self._lap = np.zeros((self.n, self.n))
         self._ticks = 0
-        self._flux = (np.zeros((self.n, self.n - 1)), np.zeros((self.n - 1, self.n)))
-        self._faces = (np.zeros((self.n, self.n - 1), bool), np.zeros((self.n - 1, self.n), bool))
+        self._count = 0.0           # cells in the mask
+        self._set_box(np.zeros((self.n, self.n), bool))
 
     # --- the surface under the grid -------------------------------------------------------
 
@@ -63,25 +64,49 @@ class Ripples:
         if key == self._poly_key:
             return
         self._poly_key = key
+        polygon, holes = polygon_fn(), list(holes_fn()) if holes_fn else []
+        # The same outlines in (x, z) over the same grid give the same mask: on vertical walls
+        # (an upright prism) the section does not change with the level, so rasterising it
+        # again (the costly part) is skipped; only the mean is reset, as a new mask would.
+        outline = (self.origin[[0, 2]].tobytes(),
+                   *(p[:, [0, 2]].tobytes() for p in [polygon, *holes]))
+        if outline == self._outline:
+            self._recentre()
+            return
+        self._outline = outline
         c = (np.arange(self.n) + 0.5) * self.d
         x = self.origin[0] + c[None, :]
         z = self.origin[2] + c[:, None]
-        inside = _inside(polygon_fn(), x, z)
-        for hole in holes_fn() if holes_fn else ():
+        inside = _inside(polygon, x, z)
+        for hole in holes:
             inside &= ~_inside(hole, x, z)
         self._set_mask(inside)
 
     def _set_mask(self, mask: np.ndarray) -> None:
         self.mask = mask
         self._maskf = mask.astype(np.float64)
-        self._faces = (self._maskf[:, 1:] * self._maskf[:, :-1], self._maskf[1:, :] * self._maskf[:-1, :])
+        self._count = self._maskf.sum()
+        self._set_box(mask)
         self.u *= self._maskf
         self.v *= self._maskf
         self._recentre()
 
+    def _set_box(self, mask: np.ndarray) -> None:
+        """Step only the mask's bounding box (at least one cell): outside it u = v = 0 and no
+        face carries flux, so the rest of the grid would stay 0 anyway."""
+        rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+        r0, r1 = (rows[0], rows[-1] + 1) if len(rows) else (0, 1)
+        c0, c1 = (cols[0], cols[-1] + 1) if len(cols) else (0, 1)
+        self._box = (slice(r0, r1), slice(c0, c1))
+        m = self._maskf[self._box] if len(rows) else np.zeros((1, 1))
+        self._faces = (m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :])
+        h, w = m.shape
+        self._lap = np.zeros((h, w))
+        self._flux = (np.zeros((h, w - 1)), np.zeros((h - 1, w)))
+
     def _recentre(self) -> None:
         # u and v are kept at 0 outside the mask, so whole-array sums are sums over the liquid.
-        k = self._maskf.sum()
+        k = self._count
         if k:
             self.u -= (self.u.sum() / k) * self._maskf
             self.v -= (self.v.sum() / k) * self._maskf
@@ -90,21 +115,23 @@ class Ripples:
 
     def excite_drops(self, points: np.ndarray, volumes: np.ndarray) -> None:
         """Zero-mean dimples where drops (world points (k, 3), volumes (k,) m^3) land."""
-        if not self.mask.any() or len(points) == 0:
+        if not self._count or len(points) == 0:
             return
-        i = np.clip(((points[:, 0] - self.origin[0]) / self.d).astype(int), 0, self.n - 1)
-        j = np.clip(((points[:, 2] - self.origin[2]) / self.d).astype(int), 0, self.n - 1)
+        # (np.minimum / np.maximum: np.clip's wrapper costs more than the work here)
+        top = self.n - 1
+        i = np.minimum(np.maximum(((points[:, 0] - self.origin[0]) / self.d).astype(int), 0), top)
+        j = np.minimum(np.maximum(((points[:, 2] - self.origin[2]) / self.d).astype(int), 0), top)
         amp = DROP_GAIN * volumes / (self.d * self.d) * self._maskf[j, i]
         # the dimples, and their volume given back evenly over the liquid: zero mean
         self.v -= np.bincount(j * self.n + i, amp, self.n * self.n).reshape(self.n, self.n)
-        self.v += (amp.sum() / self._maskf.sum()) * self._maskf
+        self.v += (amp.sum() / self._count) * self._maskf
         self.still = False
 
     def excite_acceleration(self, accel: np.ndarray, gravity: float) -> None:
         """Tilt the surface towards the equilibrium slope -a_h / g of an accelerating container."""
         a = np.asarray(accel, dtype=np.float64)[[0, 2]]
         norm = np.hypot(*a)
-        if norm < 1e-3 or gravity <= 0 or not self.mask.any():
+        if norm < 1e-3 or gravity <= 0 or not self._count:
             return
         a = a * min(1.0, 2 * gravity / norm)          # a teleport must not launch a tsunami
         c = (np.arange(self.n) - 0.5 * (self.n - 1)) * self.d
@@ -124,7 +151,7 @@ class Ripples:
         c2 = (c * self.dt / subs / self.d) ** 2
         gamma = 1.0 - DECAY_PER_TICK ** (1.0 / subs)
         fx, fz = self._faces
-        u, v, lap = self.u, self.v, self._lap
+        u, v, lap = self.u[self._box], self.v[self._box], self._lap
         gx, gz = self._flux
         for _ in range(subs):
             # flux form of the no-flux Laplacian: faces at the liquid's edge carry nothing

@@ -14,7 +14,8 @@ import numpy as np
 
 from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.liquid import geometry as geo
-from liquidlab.nodes.liquid.level import bisect_level, level_for_volume, solve_level
+from liquidlab.nodes.liquid.level import (bisect_level, extrapolated_start, level_for_volume,
+                                          solve_level)
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
@@ -61,6 +62,17 @@ def _baseline() -> None:
         a = a * 1.0000001
 
 
+def _own_cost(n: int, runs: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Per busy tick, the least CPU time (ms) over ``runs`` identical runs of n ticks.
+
+    The busy lab is seeded, so tick k does the same work in every run; the minimum over runs
+    drops what other load on a shared machine added (preemption, a busy sibling core), and
+    what is left is the tick's own cost, its rare expensive ticks included.
+    """
+    cpu = np.min([_timed(busy_lab().step, n)[1] for _ in range(runs)], axis=0)
+    return cpu, cpu
+
+
 def bench_ticks(quick: bool) -> dict:
     n = 400 if quick else 3000
     base = _stats(_timed(_baseline, n))
@@ -71,13 +83,17 @@ def bench_ticks(quick: bool) -> dict:
     idle_ms = _timed(idle.step, n)
     return {"busy": {**_stats(busy_ms), "particles": busy.stats["particles"],
                      "ripple_substeps": busy.stats["ripple_substeps"]},
+            "busy_own_cost": _stats(_own_cost(n // 3)),
             "idle": _stats(idle_ms), "idle_over_busy": float(np.median(idle_ms[0]) / np.median(busy_ms[0])),
             "baseline_100_numpy_ops": base,
             "busy_over_baseline": float(np.median(busy_ms[1]) / base["cpu_p50"])}
 
 
 def bench_level(quick: bool) -> dict:
-    """Warm solves through a tilt sweep of the lab cup; Newton against bisection."""
+    """Warm solves through a tilt sweep of the lab cup; Newton against bisection.
+
+    Newton starts as the model does in a smooth move: from the line through the last two levels.
+    """
     spec = load_scene(SCENES / "lab.toml").containers[1]
     cav = geo.cavity(spec)
     target = 0.4 * geo.capacity(cav)
@@ -85,19 +101,20 @@ def bench_level(quick: bool) -> dict:
     polys = [geo.transformed(cav, geo.rotation_from_tilt(0, np.radians(t), 0), np.zeros(3)) for t in tilts]
     rows = {}
     for name, tol in (("newton", 1e-9), ("newton", 1e-12), ("bisection", 1e-9), ("bisection", 1e-12)):
-        last, ms, steps, resid = None, [], [], []      # (timed with the wall clock only)
+        levels, ms, steps, resid = [], [], [], []      # (timed with the wall clock only)
         for poly in polys:
             ys = poly.vertices[:, 1]
             fun = lambda y, p=poly: geo.volume_area_below(p, y)   # noqa: E731
             t = time.perf_counter()
             if name == "newton":
-                res = solve_level(fun, target, ys.min(), ys.max(), None if last is None else last.y, rtol=tol)
+                y0 = extrapolated_start(*levels[-2:]) if len(levels) > 1 else (levels or [None])[-1]
+                res = solve_level(fun, target, ys.min(), ys.max(), y0, rtol=tol)
             else:
                 res = bisect_level(fun, target, ys.min(), ys.max(), rtol=tol)
             ms.append((time.perf_counter() - t) * 1e3)
             steps.append(res.steps)
             resid.append(res.residual / target)
-            last = res
+            levels.append(res.y)
         ms = np.array(ms[1:])
         rows[f"{name} rtol={tol:g}"] = {**_stats((ms, ms)), "steps_median": float(np.median(steps[1:])),
                                         "steps_max": int(max(steps[1:])), "residual_max": float(max(resid))}
@@ -230,6 +247,8 @@ def table(results: dict) -> str:
              "|---|---|---|---|---|---|",
              row(f"busy lab tick (tap, cup pouring, ripples; {t['busy']['particles']} particles)",
                  t["busy"], "p50 <= 1, p99 <= 3"),
+             row("busy lab tick, per tick the least of 3 identical runs (passing load dropped)",
+                 t["busy_own_cost"], "p50 <= 1, p99 <= 3"),
              row("idle scene tick", t["idle"], "<= 0.1"),
              row("warm level solve (model, one more particle)", lv["model_warm_solve"], "<= 0.3"),
              row("one volume + area evaluation", lv["volume_eval"]),

@@ -3,8 +3,11 @@
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import ColourSpec, ContainerSpec, SceneSpec, WorldSpec
+from liquidlab.launch.scene import ColourSpec, ContainerSpec, SceneSpec, WorldSpec, load_scene
 from liquidlab.nodes.liquid import geometry as g
+from liquidlab.nodes.liquid.collide import (NONE, BodyPose, _distances, _events, _quiet, hits,
+                                            stack)
+from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.model import LiquidModel
 
 CUP = ContainerSpec("cup", role="held", shape="frustum", sides=8, radius=0.035, top_radius=0.046,
@@ -85,3 +88,51 @@ def test_drops_into_a_cup_standing_in_the_tank_land_in_the_cup(lab_with):
         for e in model.step():
             into[e["container"]] += 1
     assert into == {"cup": k, "tank": 0}
+
+
+def _poses_around(rng, containers, nested):
+    """Random poses of the lab's two bodies, moving or not, the cup nested in the tank or not."""
+    poses = []
+    for c in containers:
+        R0 = g.rotation_from_tilt(*rng.normal(0, 0.5, 3))
+        t0 = rng.normal(0, 0.05, 3)
+        still = rng.random() < 0.4
+        R1 = R0 if still else g.rotation_from_tilt(*rng.normal(0, 0.5, 3))
+        t1 = t0 if still else t0 + rng.normal(0, 0.01, 3)
+        level = t1[1] + rng.uniform(-0.02, 0.15)
+        poses.append(BodyPose(R1, t1, R0, t0, level, t1 + R1 @ c.centre_b))
+    if nested:
+        t = poses[0].t + [0, 0.05, 0]
+        cup = poses[1]
+        poses[1] = BodyPose(cup.R, t, cup.R_prev, t, cup.level_y, cup.axis_point)
+    return poses
+
+
+def test_the_pre_test_sets_aside_only_segments_without_events(scene_file):
+    """hits() skips the segments its cheap test calls quiet; the full event computation over
+    every segment (the oracle) must give exactly the same answer, and the quiet ones none."""
+    lab = load_scene(scene_file("lab"))
+    containers = [Container(c, 1 / 120) for c in lab.containers]
+    planes = stack([c.body for c in containers])
+    rng = np.random.default_rng(11)
+    seen = np.zeros(3, int)
+    skipped = 0
+    for trial in range(40):
+        poses = _poses_around(rng, containers, nested=trial % 3 == 0)
+        p0 = rng.normal(0, 0.1, (3000, 3)) + poses[trial % 2].t
+        p1 = p0 + rng.normal(0, 0.02, (3000, 3)) * rng.choice([0.0, 1.0, 5.0], (3000, 1))
+        got = hits(planes, poses, p0, p1)
+        level = np.array([q.level_y for q in poses])[:, None]
+        c0 = _distances(p0, planes["n"], planes["d_cavity"], np.stack([q.R_prev for q in poses]),
+                        np.stack([q.t_prev for q in poses]))
+        c1 = _distances(p1, planes["n"], planes["d_cavity"], np.stack([q.R for q in poses]),
+                        np.stack([q.t for q in poses]))
+        t, kind, body, face = _events(planes, level, c0, c1, p0[:, 1], p1[:, 1])
+        assert np.array_equal(got.t, t) and np.array_equal(got.kind, kind)
+        assert np.array_equal(got.body, body) and np.array_equal(got.face, face)
+        quiet = _quiet(c0, c1, p0[:, 1], p1[:, 1], level, planes["thick"]).all(0)
+        assert (kind[quiet] == NONE).all()
+        seen += np.bincount(kind, minlength=3)
+        skipped += quiet.sum()
+    # every case was exercised, and most segments were set aside
+    assert (seen > 1000).all() and skipped > 0.5 * 40 * 3000

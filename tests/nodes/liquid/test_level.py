@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from liquidlab.nodes.liquid import geometry as g
-from liquidlab.nodes.liquid.level import (bisect_level, level_for_volume, solve_level)
+from liquidlab.nodes.liquid.level import (bisect_level, extrapolated_start, level_for_volume,
+                                          solve_level)
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 
@@ -78,3 +79,27 @@ def test_a_bad_slope_falls_back_to_bisection():
     # f(y) = y^3 on [0, 1] with a slope that lies (always 0): bisection must still converge.
     res = solve_level(lambda y: (y ** 3, 0.0), 0.125, 0.0, 1.0)
     assert res.y == pytest.approx(0.5, abs=1e-9)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_an_extrapolated_start_saves_newton_steps_in_a_smooth_tilt(shape, shape_specs):
+    """Through a 0.1-degree tilt sweep, starting from the line through the last two levels
+    takes no more steps than starting from the last level, at the same residual."""
+    spec = shape_specs[shape]
+    target = 0.4 * g.capacity(world(spec, (0, 0, 0)))
+    levels, plain, extrapolated = [], [], []
+    for deg in np.arange(0.0, 30.0, 0.1):
+        poly = world(spec, (0, deg, 0))
+        fun = lambda y, p=poly: g.volume_area_below(p, y)   # noqa: E731
+        ys = poly.vertices[:, 1]
+        if len(levels) >= 2:
+            a = solve_level(fun, target, ys.min(), ys.max(), levels[-1])
+            b = solve_level(fun, target, ys.min(), ys.max(), extrapolated_start(*levels[-2:]))
+            assert a.residual <= 1e-9 * target and b.residual <= 1e-9 * target
+            plain.append(a.steps)
+            extrapolated.append(b.steps)
+        levels.append(level_for_volume(poly, target, levels[-1] if levels else None).y)
+    # one step throughout; the last level alone needs two where the section's area changes
+    # with the level (everywhere but on a prism's side walls)
+    assert max(extrapolated) <= 1 and sum(extrapolated) <= sum(plain)
+    assert shape == "prism" or sum(extrapolated) < 0.8 * sum(plain)

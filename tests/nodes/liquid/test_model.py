@@ -204,3 +204,31 @@ def test_a_scene_without_containers_runs(scene_file):
         assert model.step() == []
     led = model.ledger()
     assert led["removed"] > 0 and abs(led["imbalance"]) < 1e-15 and model.containers() == []
+
+
+def _landed_by_section(c, points):
+    """The oracle for where captured drops land: always through the section polygon."""
+    ring = g.section(c.cavity(), c.level_y)
+    out = np.array(points, dtype=np.float64)
+    if len(ring) >= 3:
+        out[:, [0, 2]] = g.clamp_into(ring[:, [0, 2]], out[:, [0, 2]])
+        out[:, 1] = c.level_y
+    return out
+
+
+@pytest.mark.parametrize("theta", [0.0, 25.0, 70.0])
+def test_landing_points_skip_the_section_only_when_that_changes_nothing(lab_with, quat, theta):
+    model = lab_with(cup_ml=150.0)
+    model.set_pose("cup", [0.1, 0.3, 0.0], quat(theta=theta))
+    model.step()
+    cup = model._by_name["cup"]
+    ring = g.section(cup.cavity(), cup.level_y)
+    rng = np.random.default_rng(int(theta))
+    centre = ring.mean(0)
+    corners = ring[rng.integers(0, len(ring), 200)]
+    inner = centre + 0.6 * (corners - centre) * rng.uniform(0, 1, (200, 1))
+    edge = ring + 1e-12 * (centre - ring)                      # on the boundary, within round-off
+    outer = centre + 1.5 * (ring - centre)
+    for pts in (inner, np.concatenate([inner, edge]), np.concatenate([inner, outer])):
+        pts = pts + [0.0, 0.01, 0.0]                           # caught a little above the level
+        assert np.array_equal(LiquidModel._on_surface(cup, pts), _landed_by_section(cup, pts))

@@ -92,3 +92,20 @@ def test_acceleration_tilts_the_surface_against_it_and_a_teleport_is_capped():
     at_limit.excite_acceleration(np.array([2 * 9.81, 0.0, 0.0]), 9.81)
     assert np.abs(capped.v).max() > 0
     assert np.allclose(capped.v, at_limit.v, rtol=1e-12, atol=0)
+
+
+def test_stepping_only_the_mask_box_matches_stepping_the_whole_grid():
+    """Outside the mask's bounding box u = v = 0 and no face carries flux: stepping the box
+    alone must give the same field as stepping every cell (the oracle)."""
+    boxed, full = tank_ripples(), tank_ripples()
+    n = full.n
+    full._box = (slice(0, n), slice(0, n))
+    m = full._maskf
+    full._faces = (m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :])
+    full._lap = np.zeros((n, n))
+    full._flux = (np.zeros((n, n - 1)), np.zeros((n - 1, n)))
+    assert boxed._lap.size < 0.8 * full._lap.size
+    for r in (boxed, full):
+        run(r, 300, np.random.default_rng(5))
+    assert np.array_equal(boxed.u, full.u) and np.array_equal(boxed.v, full.v)
+    assert np.abs(boxed.u).max() > 1e-6
