@@ -55,25 +55,33 @@ class Struct:
         return {name: spec.encode(getattr(self, name), frames) for name, spec in self.specs().items()}
 
     @classmethod
-    def _decoders(cls) -> tuple[tuple[str, Spec, bool], ...]:
-        """(name, spec, required) per field, computed once: decoding is on the hot path."""
-        if "_decoder_table" not in cls.__dict__:
-            cls._decoder_table = tuple(
+    def _decoders(cls, path: str) -> tuple[tuple[str, Spec, bool, str], ...]:
+        """(name, spec, required, field path) per field, computed once per path: decoding is
+        on the hot path, and a nested struct sits at the same path in every message."""
+        tables = cls.__dict__.get("_decoder_tables")
+        if tables is None:
+            tables = cls._decoder_tables = {}
+        table = tables.get(path)
+        if table is None:
+            table = tables[path] = tuple(
                 (f.name, cls.specs()[f.name],
-                 f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+                 f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
+                 f"{path}.{f.name}" if path else f.name)
                 for f in dataclasses.fields(cls))
-        return cls._decoder_table
+            if len(tables) > 4096:  # paths with list indices: keep the cache bounded
+                tables.clear()
+        return table
 
     @classmethod
     def from_wire(cls, value: Any, frames: list, path: str = "") -> "Struct":
         if not isinstance(value, dict):
             raise DecodeError(path, f"expected a map, got {type(value).__name__}")
         kwargs = {}
-        for name, spec, required in cls._decoders():
+        for name, spec, required, field_path in cls._decoders(path):
             if name in value:
-                kwargs[name] = spec.decode(value[name], frames, f"{path}.{name}" if path else name)
+                kwargs[name] = spec.decode(value[name], frames, field_path)
             elif required:
-                raise DecodeError(f"{path}.{name}" if path else name, "missing field")
+                raise DecodeError(field_path, "missing field")
         obj = cls(**kwargs)
         obj.check()
         return obj
@@ -133,6 +141,16 @@ class Header(Struct):
     stamp: Stamp = 0
     seq: Annotated[int, Int(lo=0)] = 0
     frame: str = "world"
+
+    @classmethod
+    def from_wire(cls, value: Any, frames: list, path: str = "") -> "Header":
+        # Every message has one: accept a well-formed header in a few checks, and leave the
+        # reasons for anything else to the general path.
+        if type(value) is dict and len(value) == 3:
+            stamp, seq, frame = value.get("stamp"), value.get("seq"), value.get("frame")
+            if type(stamp) is int and type(seq) is int and type(frame) is str and stamp >= 0 and seq >= 0:
+                return cls(stamp=stamp, seq=seq, frame=frame)
+        return super().from_wire(value, frames, path)
 
 
 @dataclass(kw_only=True)

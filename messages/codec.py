@@ -56,20 +56,23 @@ def encode(topic: str, msg: Message, publisher: str, seq: int, t_pub: int, flags
     return [topic_frame(topic), envelope, payload, *buffers]
 
 
+# Exact types (a bool is not a seq): msgpack only ever makes these.
+_ENVELOPE_TYPES = [str, int, str, int, int, int]
+
+
 def parse_envelope(frames: Sequence) -> Envelope:
     """Frames 0-1 of a message, checked; raises DecodeError on anything malformed."""
     if len(frames) < 3:
         raise DecodeError("", f"{len(frames)} frames, a message has at least 3")
     head = bytes(frames[0])
-    if not head.endswith(TOPIC_END) or len(head) > MAX_TOPIC:
+    if head[-1:] != TOPIC_END or len(head) > MAX_TOPIC:
         raise DecodeError("topic", "frame 0 is not a NUL-terminated topic name")
     try:
         topic = head[:-1].decode()
-        fields = msgpack.unpackb(bytes(frames[1]), raw=False)
+        fields = msgpack.unpackb(frames[1], raw=False)
     except _MALFORMED as exc:
         raise DecodeError("envelope", f"not a msgpack envelope ({exc.__class__.__name__})") from None
-    if (not isinstance(fields, list) or len(fields) != 6
-            or not all(isinstance(f, t) for f, t in zip(fields, (str, int, str, int, int, int)))):
+    if type(fields) is not list or list(map(type, fields)) != _ENVELOPE_TYPES:
         raise DecodeError("envelope", "expected [type, version, publisher, seq, t_pub, flags]")
     return Envelope(topic, *fields)
 
@@ -82,7 +85,7 @@ def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message]
     if envelope.version > cls.VERSION:
         raise DecodeError("version", f"{cls.TYPE} v{envelope.version} is newer than this reader's v{cls.VERSION}")
     try:
-        value = msgpack.unpackb(bytes(frames[2]), raw=False)
+        value = msgpack.unpackb(frames[2], raw=False)
     except _MALFORMED as exc:
         raise DecodeError("payload", f"not msgpack ({exc.__class__.__name__})") from None
     return cls.from_wire(value, list(frames[3:]))

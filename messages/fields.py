@@ -213,37 +213,63 @@ class Array(Spec):
         frames.append(arr)
         return {ND_KEY: len(frames) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape)}
 
+    def __post_init__(self):
+        # Resolved once: np.dtype() costs microseconds, and decoding is on every message's path.
+        object.__setattr__(self, "_dtype", np.dtype(self.dtype))
+        object.__setattr__(self, "_checks_values", self.finite or self.lo is not None or self.hi is not None)
+        object.__setattr__(self, "_hi_bits", _bits_limit(self._dtype, self.lo, self.hi))
+
     def decode(self, value, frames, path):
         if not isinstance(value, dict) or ND_KEY not in value:
             _fail(path, "expected an array reference")
-        index, dtype, shape = value.get(ND_KEY), value.get("dtype"), value.get("shape")
+        index, shape = value.get(ND_KEY), value.get("shape")
         if not isinstance(index, int) or not 0 <= index < len(frames):
             _fail(path, "array frame missing")
-        if not isinstance(shape, list) or not all(isinstance(n, int) and n >= 0 for n in shape):
-            _fail(path, "bad array shape")
-        try:
-            wire_dtype = np.dtype(dtype)
-        except TypeError:
-            _fail(path, f"bad dtype {dtype!r}")
-        if wire_dtype != np.dtype(self.dtype):
-            _fail(path, f"dtype {wire_dtype} where {np.dtype(self.dtype)} is required")
-        if len(shape) != len(self.shape) or any(
-            want is not None and got != want for want, got in zip(self.shape, shape)
-        ):
-            _fail(path, f"shape {tuple(shape)} where {self._shape_text()} is required")
+        if not isinstance(shape, list) or len(shape) != len(self.shape):
+            _fail(path, f"bad array shape {shape!r} where {self._shape_text()} is required")
+        count = 1
+        for want, got in zip(self.shape, shape):
+            if not isinstance(got, int) or got < 0 or (want is not None and got != want):
+                _fail(path, f"shape {tuple(shape)} where {self._shape_text()} is required")
+            count *= got
+        dtype = self._wire_dtype(value.get("dtype"), path)
         buf = memoryview(frames[index])
-        if buf.nbytes != wire_dtype.itemsize * math.prod(shape):
-            _fail(path, f"frame holds {buf.nbytes} bytes, shape {tuple(shape)} needs "
-                        f"{wire_dtype.itemsize * math.prod(shape)}")
-        arr = np.frombuffer(buf, dtype=wire_dtype).reshape(shape)
-        if arr.size and arr.dtype.kind in "fiu" and (self.finite or self.lo is not None or self.hi is not None):
-            # min and max are NaN if any element is, and inf if any is: two passes, no temporaries
-            low, high = arr.min(), arr.max()
-            if self.finite and arr.dtype.kind == "f" and not (np.isfinite(low) and np.isfinite(high)):
-                _fail(path, "not finite")
-            if (self.lo is not None and not low >= self.lo) or (self.hi is not None and not high <= self.hi):
-                _fail(path, f"values outside [{self.lo}, {self.hi}]")
+        if buf.nbytes != dtype.itemsize * count:
+            _fail(path, f"frame holds {buf.nbytes} bytes, shape {tuple(shape)} needs {dtype.itemsize * count}")
+        arr = np.ndarray(shape, dtype, buf)  # one call: frombuffer + reshape cost twice as much cold
+        if count and self._checks_values and dtype.kind in "fiu":
+            self._check_values(arr, buf, path)
         return arr
+
+    def _wire_dtype(self, name, path) -> np.dtype:
+        """The wire's dtype string, which must name this field's dtype (any spelling numpy reads)."""
+        if name == self._dtype.str:  # what every encoder here writes: no parsing
+            return self._dtype
+        try:
+            wire = np.dtype(name)
+        except TypeError:
+            _fail(path, f"bad dtype {name!r}")
+        if wire != self._dtype:
+            _fail(path, f"dtype {wire} where {self._dtype} is required")
+        return wire
+
+    def _check_values(self, arr: np.ndarray, buf: memoryview, path: str) -> None:
+        """Finiteness and bounds of every element, in as few passes as the spec needs."""
+        if self.lo is None and self.hi is None:
+            # One pass: the sum is finite only if every element is (an overflowing sum of finite
+            # values is judged by min and max below).
+            if arr.dtype.kind != "f" or math.isfinite(_sum(arr, buf)):
+                return
+        elif self._hi_bits is not None and arr.dtype == self._dtype:
+            # One pass for [0, hi]: non-negative floats order as their bit patterns, and a sign
+            # bit or a NaN makes the pattern greater than hi's (-0.0 is judged below).
+            if np.maximum.reduce(arr.view(self._hi_bits.dtype), axis=None) <= self._hi_bits:
+                return
+        low, high = arr.min(), arr.max()  # NaN if any element is, inf if any is
+        if self.finite and arr.dtype.kind == "f" and not (np.isfinite(low) and np.isfinite(high)):
+            _fail(path, "not finite")
+        if (self.lo is not None and not low >= self.lo) or (self.hi is not None and not high <= self.hi):
+            _fail(path, f"values outside [{self.lo}, {self.hi}]")
 
     def _shape_text(self):
         return "(" + ", ".join("N" if n is None else str(n) for n in self.shape) + ")"
@@ -264,6 +290,29 @@ class Array(Spec):
 
     def example(self):
         return np.zeros([1 if n is None else n for n in self.shape], dtype=self.dtype)
+
+
+SMALL_ARRAY = 512  # elements; see _sum
+_UINT = {4: np.uint32, 8: np.uint64}
+
+
+def _bits_limit(dtype: np.dtype, lo: float | None, hi: float | None):
+    """hi's bit pattern as an unsigned integer, where bounds [0, hi] can be checked on bits."""
+    if dtype.kind != "f" or not dtype.isnative or dtype.itemsize not in _UINT or lo != 0.0 or hi is None or hi < 0:
+        return None
+    return np.array(hi, dtype).view(_UINT[dtype.itemsize])[()]
+
+
+def _sum(arr: np.ndarray, buf: memoryview) -> float:
+    """The sum of a float array whose bytes are `buf`.
+
+    Numpy's reduction machinery costs about 20 µs when its code is cold (a node woken by one
+    small message), where Python's own sum over a few hundred floats costs a few µs either way.
+    """
+    if arr.size <= SMALL_ARRAY and arr.dtype.isnative and arr.dtype.char in "fd":
+        return sum(buf.cast("B").cast(arr.dtype.char))
+    with np.errstate(over="ignore", invalid="ignore"):  # an inf or NaN sum is the answer, not a fault
+        return float(np.add.reduce(arr, axis=None))
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from liquidlab.messages.fields import DecodeError
 
 from . import clock, graph, hubspawn
 from .params import Param, resolve
-from .transport import Publisher, Subscription, Timer, socket_options
+from .transport import Publisher, Subscription, Timer, recv_ready, socket_options
 
 HEARTBEAT_S = 0.5
 HUB_TIMEOUT_S = 2.0
@@ -119,11 +119,15 @@ class Node:
         self._next_beat = 0.0
         return sub
 
-    def timer(self, period_s: float, callback: Callable[[], None]) -> Timer:
-        """Call `callback()` every `period_s` seconds of wall time."""
+    def timer(self, period_s: float, callback: Callable[[], None], catch_up: int = 0) -> Timer:
+        """Call `callback()` every `period_s` seconds of wall time.
+
+        A late tick is not repeated, unless `catch_up` > 0: then up to that many late ticks are
+        made up, so the average rate holds through a slow tick (a video's frame rate).
+        """
         if not period_s > 0:
             raise ValueError(f"timer period must be > 0, got {period_s}")
-        t = Timer(time.monotonic() + period_s, period_s, callback)
+        t = Timer(time.monotonic() + period_s, period_s, callback, catch_up)
         heapq.heappush(self._timers, t)
         return t
 
@@ -228,9 +232,14 @@ class Node:
     def _deliver(self) -> None:
         """Callbacks in arrival order across subscriptions (a /clock tick before the pose that
         followed it), at most DELIVER_LIMIT per subscription per round."""
-        for _ in range(DELIVER_LIMIT * len(self._subscriptions)):
-            sub = min(self._subscriptions, key=Subscription.next_order, default=None)
-            if sub is None or not sub.pending:
+        waiting = [s for s in self._subscriptions if s.pending]
+        if len(waiting) <= 1:  # the usual case: no order to keep across subscriptions
+            if waiting:
+                waiting[0].deliver(DELIVER_LIMIT)
+            return
+        for _ in range(DELIVER_LIMIT * len(waiting)):
+            sub = min(waiting, key=Subscription.next_order)
+            if not sub.pending:
                 return
             sub.deliver(1)
 
@@ -250,14 +259,13 @@ class Node:
 
     def _drain_sub(self) -> None:
         for _ in range(DRAIN_LIMIT):
-            try:
-                frames = self._sub.recv_multipart(zmq.NOBLOCK, copy=False)
-            except zmq.Again:
+            frames = recv_ready(self._sub)
+            if frames is None:
                 return
             self._route(frames)
 
     def _route(self, frames: list) -> None:
-        head = frames[0].bytes
+        head = bytes(frames[0])
         targets = [s for s in self._subscriptions if s.matches(head)]
         try:
             envelope = codec.parse_envelope(frames)
@@ -271,15 +279,10 @@ class Node:
             sub.offer(envelope, frames, self._arrivals)
 
     def _drain_ctl(self) -> None:
-        while True:
-            try:
-                frames = self._ctl.recv_multipart(zmq.NOBLOCK, copy=False)
-            except zmq.Again:
-                return
-            kind = frames[0].bytes
-            if kind == b"beat-ok":
-                self._on_beat_reply(codec.unpack(frames[1].bytes))
-            elif kind == b"cached":
+        while (frames := recv_ready(self._ctl)) is not None:
+            if frames[0] == b"beat-ok":
+                self._on_beat_reply(codec.unpack(frames[1]))
+            elif frames[0] == b"cached":
                 self._route(frames[1:])
 
     def _on_beat_reply(self, reply: dict) -> None:
@@ -317,7 +320,7 @@ class Node:
             t = heapq.heappop(self._timers)
             if t.cancelled:
                 continue
-            t.due = max(t.due + t.period, now)  # a late tick is not repeated
+            t.advance(now)
             heapq.heappush(self._timers, t)
             t.callback()
 

@@ -31,6 +31,10 @@ from liquidlab.messages.fields import DecodeError
 from .errors import TopicNameError
 
 M = TypeVar("M", bound=Message)
+# Plain ints: pyzmq's enum constants cost microseconds per use on the receive path.
+_EVENTS, _POLLIN, _RCVMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.RCVMORE)
+# Topic, envelope and payload: small, and cheaper received as bytes than as zmq.Frame objects.
+HEAD_FRAMES = 3
 _TOPIC = re.compile(r"/[A-Za-z0-9_/]*")
 _POLICY = re.compile(r"latest|all|queue (\d+)")
 
@@ -189,15 +193,39 @@ class Subscription(Generic[M]):
 
 @dataclass(order=True)
 class Timer:
-    """Calls `callback()` every `period` seconds (monotonic); a late tick is not repeated."""
+    """Calls `callback()` every `period` seconds (monotonic).
+
+    A late tick is made up (run at once) while the timer is at most `catch_up` periods behind
+    its schedule; further behind, the schedule slips (0: a late tick is never repeated).
+    """
 
     due: float
     period: float = field(compare=False)
     callback: Callable[[], None] = field(compare=False)
+    catch_up: int = field(default=0, compare=False)
     cancelled: bool = field(default=False, compare=False)
+
+    def advance(self, now: float) -> None:
+        """Schedule the next tick after one that ran at `now`."""
+        self.due = max(self.due + self.period, now - self.catch_up * self.period)
 
     def cancel(self) -> None:
         self.cancelled = True
+
+
+def recv_ready(sock: zmq.Socket) -> list | None:
+    """The next queued multipart message, or None when there is none.
+
+    The first HEAD_FRAMES frames come as bytes, the rest (arrays) as zero-copy zmq.Frames.
+    Asking the socket first is cheaper than the zmq.Again exception that ends a NOBLOCK loop,
+    and this loop cheaper than recv_multipart's; together they halve a small message's cost.
+    """
+    if not sock.getsockopt(_EVENTS) & _POLLIN:
+        return None
+    parts = [sock.recv(0, True)]
+    while sock.getsockopt(_RCVMORE):
+        parts.append(sock.recv(0, len(parts) < HEAD_FRAMES))
+    return parts
 
 
 def socket_options(sock: zmq.Socket) -> None:

@@ -107,6 +107,34 @@ def test_non_finite_array_values_are_rejected():
         codec.decode(frames_of(Particles(positions=positions, colours=np.zeros((4, 4), np.float32))))
 
 
+SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.4e38, -3.4e38, 0.5]
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("size", [1, 7, 512, 513, 40_000])   # either side of the small-array sum
+@pytest.mark.parametrize("bounds", [(None, None), (0.0, 1.0), (-1.0, None)])
+def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
+    """Whatever shortcut a check takes (a sum, bit patterns), its verdict is numpy's elementwise one."""
+    from liquidlab.messages.fields import Array
+
+    lo, hi = bounds
+    spec = Array((None,), dtype, lo=lo, hi=hi)
+    rng = np.random.default_rng(size)
+    for trial in range(60):
+        with np.errstate(over="ignore"):   # 1e300 overflows float32 to inf: also a case
+            a = (rng.random(size) * (1.0 if hi else rng.choice([1.0, 1e30, 1e300]))).astype(dtype)
+        for _ in range(int(rng.integers(0, 3))):
+            a[int(rng.integers(0, size))] = rng.choice(SPECIAL)
+        with np.errstate(all="ignore"):
+            ok = bool(np.isfinite(a).all() and (lo is None or (a >= lo).all()) and (hi is None or (a <= hi).all()))
+        ref = {"__nd__": 0, "dtype": a.dtype.str, "shape": [size]}
+        if ok:
+            assert np.array_equal(spec.decode(ref, [a.tobytes()], "x"), a), (trial, a)
+        else:
+            with pytest.raises(DecodeError, match="x: (not finite|values outside)"):
+                spec.decode(ref, [a.tobytes()], "x")
+
+
 def test_random_bytes_only_ever_raise_decode_error():
     rng = np.random.default_rng(1)
     good = frames_of(pose())

@@ -1,0 +1,73 @@
+"""Timers' schedules, and the receive path's framing over a real ZeroMQ socket pair."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import zmq
+
+from liquidlab.messages import Particles, codec
+from liquidlab.nodes.runtime.transport import HEAD_FRAMES, Timer, recv_ready
+
+
+def ticks(timer: Timer, run_times: list[float]) -> list[float]:
+    """The due times a timer gives when its ticks run at `run_times`."""
+    out = []
+    for now in run_times:
+        timer.advance(now)
+        out.append(round(timer.due, 9))
+    return out
+
+
+def test_a_late_tick_is_not_repeated_without_catch_up():
+    timer = Timer(due=1.0, period=1.0, callback=lambda: None)
+    assert ticks(timer, [1.0, 4.5, 4.6]) == [2.0, 4.5, 5.5]   # 4.5: the schedule slips to now
+
+
+@pytest.mark.parametrize("catch_up, run_times, expected", [
+    (1, [1.0, 5.5, 5.5, 5.6], [2.0, 4.5, 5.5, 6.5]),   # 3.5 periods late: slips to one behind
+    (3, [1.0, 3.5, 3.5, 3.6], [2.0, 3.0, 4.0, 5.0]),   # within three periods: all made up
+])
+def test_catch_up_makes_up_late_ticks_up_to_its_bound(catch_up, run_times, expected):
+    timer = Timer(due=1.0, period=1.0, callback=lambda: None, catch_up=catch_up)
+    assert ticks(timer, run_times) == expected
+
+
+def test_catch_up_keeps_the_average_rate_through_slow_ticks():
+    """A 60 Hz frame timer whose every 10th tick takes 3 periods still ticks 60 times a second."""
+    period = 1 / 60
+    for catch_up, rate in ((0, (50, 57)), (3, (59.9, 60.1))):   # without: ticks lost
+        timer, now, count = Timer(due=period, period=period, callback=lambda: None, catch_up=catch_up), 0.0, 0
+        while now < 10.0:
+            now = max(now, timer.due)               # the node sleeps until the tick is due
+            timer.advance(now)                      # as Node._run_timers does, before the callback
+            count += 1
+            now += (3.0 if count % 10 == 0 else 0.2) * period   # the tick's own work
+        assert rate[0] <= count / 10.0 <= rate[1], (catch_up, count)
+
+
+@pytest.fixture
+def pair():
+    ctx = zmq.Context.instance()
+    push, pull = ctx.socket(zmq.PUSH), ctx.socket(zmq.PULL)
+    pull.bind("inproc://test-transport")
+    push.connect("inproc://test-transport")
+    yield push, pull
+    push.close(0)
+    pull.close(0)
+
+
+def test_recv_ready_returns_whole_messages_then_none(pair):
+    push, pull = pair
+    assert recv_ready(pull) is None
+    positions = np.arange(12, dtype=np.float32).reshape(4, 3)
+    msg = Particles(positions=positions, colours=np.ones((4, 4), np.float32))
+    for seq in (1, 2):
+        push.send_multipart(codec.encode("/t", msg, "p", seq, 0))
+    for seq in (1, 2):
+        frames = recv_ready(pull)
+        assert all(isinstance(f, bytes) for f in frames[:HEAD_FRAMES])
+        assert all(isinstance(f, zmq.Frame) for f in frames[HEAD_FRAMES:])   # arrays: zero-copy
+        envelope, got = codec.decode(frames)
+        assert envelope.seq == seq and np.array_equal(got.positions, positions)
+    assert recv_ready(pull) is None
