@@ -26,6 +26,7 @@ from liquidlab.nodes.runtime.params import Param
 
 
 IDLE_FPS = 10.0  # frames per second of a still scene (nothing to draw again)
+FRAME_CATCH_UP = 3  # late frames made up back to back before the schedule slips
 
 
 def _vector(text: str, name: str) -> np.ndarray | None:
@@ -38,6 +39,20 @@ def _vector(text: str, name: str) -> np.ndarray | None:
     if value.shape != (3,):
         raise ValueError(f"render: parameter {name!r}: {text!r} is not x,y,z")
     return value
+
+
+def _same(a: tuple | None, b: tuple) -> bool:
+    """Whether two argument tuples hold equal values (arrays compared by shape and content)."""
+    if a is None or len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not (isinstance(x, np.ndarray) and isinstance(y, np.ndarray) and x.shape == y.shape
+                    and x.dtype == y.dtype and np.array_equal(x, y)):
+                return False
+        elif x is not y and x != y:
+            return False
+    return True
 
 
 class RenderNode(Node):
@@ -81,6 +96,7 @@ class RenderNode(Node):
         self.pointer_pub = self.publisher(topics.POINTER)
         self.frame_pub = self.publisher(topics.FRAME)
         self._named: set[str] = set()
+        self._given: dict[tuple, tuple] = {}  # (update, container) -> the arguments last given
         self._last_view = None
         self._last_pointer = None
         self.subscribe(topics.SCENE, self.on_scene)
@@ -94,7 +110,8 @@ class RenderNode(Node):
         self._drawn_camera = None
         self._image = None
         self.subscribe(topics.CONTAINERS, self._keep_containers, policy="latest")
-        self._frame_timer = self.timer(1.0 / p.fps, self.frame)
+        # A slow frame (the cores are shared) is made up, so the rate and a video's timing hold.
+        self._frame_timer = self.timer(1.0 / p.fps, self.frame, catch_up=FRAME_CATCH_UP)
         self._still_since = time.monotonic()
         self.timer(1.0, self.publish_stats)
 
@@ -184,12 +201,20 @@ class RenderNode(Node):
         return (tuple(cam.eye), tuple(cam.target), tuple(cam.up), cam.fov_deg)
 
     def _update(self, method, *args) -> None:
-        """Hand a message's data to the scene; bad data is counted and the last good state kept."""
+        """Hand a message's data to the scene; bad data is counted and the last good state kept.
+
+        Data equal to what the scene already has (a publisher's keep-alive of a still scene)
+        changes nothing: no upload, no redraw, no return to the full frame rate.
+        """
+        key = (method.__name__, args[0] if args and isinstance(args[0], str) else None)
+        if _same(self._given.get(key), args):
+            return
         try:
             method(*args)
         except ValueError as exc:
             self.count("rejected_updates", str(exc))
             return
+        self._given[key] = args
         self._dirty = True
         self.retime(self._frame_timer, 1.0 / self.params.fps)
 

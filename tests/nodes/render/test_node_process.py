@@ -1,0 +1,62 @@
+"""The render node as a process (headless EGL): a still scene is not drawn again.
+
+The liquid and colour nodes of a still scene re-send their unchanged state as keep-alives; a
+frame is drawn (and `/render/frame` published) only when something that is shown changes.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from liquidlab.messages import Pose, topics
+from liquidlab.nodes.render import gl
+from liquidlab.nodes.runtime.node import Node
+
+pytestmark = pytest.mark.timeout(120)
+
+IDLE = "launch/scenes/idle.toml"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def egl():
+    try:
+        gl.create("headless", 16, 16).close()
+    except gl.GLUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+def spin_until(node: Node, predicate, timeout: float = 30.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        node.spin_once(0.05)
+        if predicate():
+            return True
+    return False
+
+
+def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(procs, graph):
+    procs.node("liquid", scene=IDLE)
+    procs.node("colour")
+    procs.node("render", mode="headless", width=160, height=120)
+    probe = Node(name="probe")
+    frames, states = [], []
+    probe.subscribe(topics.FRAME, frames.append, policy="all")
+    probe.subscribe(topics.CONTAINERS, states.append, policy="all")
+    pose = probe.publisher(topics.POSE)
+    try:
+        assert spin_until(probe, lambda: frames and len(states) > 5), "the render node drew no frame"
+        probe.spin(2.5)                      # let the start-up changes settle
+        before, keep_alives = len(frames), len(states)
+        probe.spin(3.0)
+        assert len(states) - keep_alives >= 2, "the liquid node sent no keep-alive to test against"
+        assert len(frames) == before, f"{len(frames) - before} frames drawn of a still scene"
+
+        cup = states[-1].containers[1]
+        pose.publish(Pose(target=cup.name, position=np.asarray(cup.base) + [0.01, 0.0, 0.0],
+                          orientation=np.asarray(cup.orientation)))
+        assert spin_until(probe, lambda: len(frames) > before, timeout=10.0), "a moved cup drew no frame"
+    finally:
+        probe.close()
