@@ -3,8 +3,10 @@
 - throughput: a paced stream of mixed messages (poses, container states, particles, colour
   grids) through a real hub with the in-hub recorder, at several MB/s; the file is checked for
   every message (count and sequence gaps). Baseline: `RecordingWriter` alone, from memory.
-- playback: `liquidlab play` of irregularly timed messages, arrival times at a subscriber
-  against the recorded times. Baseline: a sender pacing the same schedule with `time.sleep`.
+- playback: `liquidlab play` of irregularly timed messages (and once more with colour grids
+  among them, so that chunks are decompressed while playing), send lateness, arrival times at a
+  subscriber against the recorded times, and the player's CPU use, over several trials.
+  Baseline: a sender pacing the same schedule with `time.sleep`, from messages read beforehand.
 - info: the summary of a 1 GB recording (generated once in out_dir with the writer; random,
   incompressible array data so the file really is 1 GB). Baseline: the stock `mcap` reader's
   `get_summary()`.
@@ -165,20 +167,29 @@ def _send_paced(sock, streams, target_mb_s: float, duration_s: float) -> tuple[i
 
 # -- playback timing ---------------------------------------------------------------------------
 
-def _timing_file(path: Path, n: int) -> np.ndarray:
-    """n poses at irregular intervals (exponential, mean 2 ms); returns their log times (ns)."""
+def _timing_file(path: Path, n: int, grids_every: int = 0) -> np.ndarray:
+    """n poses at irregular intervals (exponential, mean 2 ms); returns their log times (ns).
+
+    With `grids_every`, a colour grid (160 KB, compressible, as the colour node sends) follows
+    every that many poses, halfway to the next one: the file then has a 4 MiB chunk to
+    decompress every ~0.6 s of playing, as a real recording does.
+    """
     rng = np.random.default_rng(3)
     times = 1_700_000_000_000_000_000 + np.cumsum(rng.exponential(2e6, n).astype(np.int64) + 200_000)
     pose = Pose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]))
+    grid = mixed_round(rng)[-1][1]
     w = RecordingWriter(path)
     for i, t in enumerate(times):
         w.add(codec.encode("/input/pose", pose, "t:0:z", i + 1, int(t)), int(t))
+        if grids_every and i % grids_every == 0 and i + 1 < n:
+            w.add(_with_seq(grid, i // grids_every + 1, "t:0:g"), int(t + times[i + 1]) // 2)
     w.close()
     return times
 
 
 def naive_sender(path: str, graph_name: str) -> None:
-    """Baseline player: `time.sleep` until each message's time, then send; prints its lateness (ms)."""
+    """Baseline player: every message read first, then `time.sleep` until each one's time; prints
+    its lateness (ms) and CPU use."""
     import zmq
 
     from liquidlab.nodes.runtime import graph
@@ -188,68 +199,127 @@ def naive_sender(path: str, graph_name: str) -> None:
     time.sleep(0.5)
     with Recording(path) as rec:
         msgs = list(rec.messages())
-    start, t0 = time.perf_counter(), msgs[0].log_time
+    cpu, start, t0 = time.process_time(), time.perf_counter(), msgs[0].log_time
     late = []
     for m in msgs:
         due = start + (m.log_time - t0) / 1e9
-        if due > time.perf_counter():
-            time.sleep(due - time.perf_counter())
+        wait = due - time.perf_counter()  # once: read twice, the second could be negative
+        if wait > 0:
+            time.sleep(wait)
         sock.send_multipart(m.frames)
         late.append((time.perf_counter() - due) * 1e3)
+    _report(late, time.process_time() - cpu, time.perf_counter() - start)
     sock.close(linger=2000)
-    print(json.dumps(late))
 
 
 def player(path: str, graph_name: str) -> None:
-    """The real Player (what `liquidlab play` runs); prints its send lateness (ms)."""
+    """The real Player (what `liquidlab play` runs); prints its send lateness (ms) and CPU use."""
     from liquidlab.tools.recording.player import Player, PlayNode
 
     node = PlayNode(name="play_bench", graph_name=graph_name, auto_hub=False)
     with Recording(path) as rec:
         p = Player(rec, node)
+        cpu, start = time.process_time(), time.perf_counter()
         p.run()
+        cpu, wall = time.process_time() - cpu, time.perf_counter() - start
         p.close()
     node.close()
-    print(json.dumps([ns / 1e6 for ns in p.lateness_ns]))
+    _report([ns / 1e6 for ns in p.lateness_ns], cpu, wall)
 
 
-def bench_playback(out_dir: Path, n: int) -> dict:
-    """Send lateness inside each player, and arrival error at a subscriber (both in ms)."""
+def _report(late_ms: list[float], cpu_s: float, wall_s: float) -> None:
+    print(json.dumps({"late_ms": late_ms, "cpu_s": cpu_s, "wall_s": wall_s}))
+
+
+PLAYERS = {"baseline_sleep": "naive_sender", "play": "player"}
+
+
+def bench_playback(out_dir: Path, n: int, repeats: int, grids_every: int = 0, players: dict | None = None) -> dict:
+    """Send lateness inside each player, and arrival error at a subscriber (both in ms).
+
+    The players take turns, `repeats` times each, so that all meet the same machine; the
+    machine's own stalls (`machine_stalls`) set a floor no player can beat. `players`: label ->
+    code that `python -c` runs with the file and the graph name (default: `PLAYERS`).
+    """
     import zmq
 
     from liquidlab.nodes.runtime import graph
 
+    players = players or {label: _player_code(f) for label, f in PLAYERS.items()}
     name = f"bench{uuid.uuid4().hex[:8]}"
     path = out_dir / "timing.mcap"
-    times = _timing_file(path, n)
+    times = _timing_file(path, n, grids_every)
     env = {**os.environ, "LIQUIDLAB_GRAPH": name}
     hub = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "run", "hub"], env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    results: dict = {"loadavg_before": os.getloadavg()[0]}
+    results: dict = {"loadavg_before": os.getloadavg()[0], "messages": n, "grids_every": grids_every,
+                     "machine_stalls": machine_stalls(1.0)}
+    trials: dict[str, list] = {label: [] for label in players}
     try:
         _wait(lambda: graph.hub_running(name), 10)
         sub = zmq.Context.instance().socket(zmq.SUB)
         sub.setsockopt(zmq.SUBSCRIBE, b"/input/pose\0")
         sub.connect(graph.endpoints(name).subscribe)
         time.sleep(0.3)
-        for label in ("naive_sender", "player"):
-            code = f"import sys; from liquidlab.tools.bench.record import {label}; {label}(sys.argv[1], sys.argv[2])"
-            proc = subprocess.Popen([sys.executable, "-c", code, str(path), name], env=env, text=True,
-                                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-            arrivals = _arrivals(sub, n, timeout_s=30 + n * 0.003)
-            late_ms, _ = proc.communicate(timeout=30)
-            entry = {"send_lateness_ms": _stats(np.abs(json.loads(late_ms)))}
-            if len(arrivals) == n:
-                error_ms = ((arrivals - arrivals[0]) - (times - times[0]) / 1e9) * 1e3
-                entry["arrival_error_ms"] = _stats(np.abs(error_ms - np.median(error_ms)))
-            entry["received"] = len(arrivals)
-            results["play" if label == "player" else "baseline_sleep"] = entry
+        for _ in range(repeats):
+            for label, code in players.items():
+                trials[label].append(_trial(code, path, env, sub, times))
         sub.close(linger=0)
     finally:
         hub.send_signal(signal.SIGTERM)
         hub.wait(10)
         path.unlink()
-    return results
+    return {**results, **{label: _over_trials(t) for label, t in trials.items()}}
+
+
+def _player_code(function: str) -> str:
+    return f"import sys; from liquidlab.tools.bench.record import {function}; {function}(sys.argv[1], sys.argv[2])"
+
+
+def _trial(code: str, path: Path, env: dict, sub, times: np.ndarray) -> dict:
+    """One play of the file by the player `code` runs: its lateness, CPU, and the arrivals at `sub`."""
+    from .lab import machine_jiffies
+
+    busy0, total0 = machine_jiffies()
+    proc = subprocess.Popen([sys.executable, "-c", code, str(path), env["LIQUIDLAB_GRAPH"]], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    arrivals = _arrivals(sub, len(times), timeout_s=30 + len(times) * 0.003)
+    stdout, stderr = proc.communicate(timeout=30)
+    if proc.returncode:
+        raise RuntimeError(f"bench: a player exited {proc.returncode}: {stderr[-2000:]}")
+    busy1, total1 = machine_jiffies()
+    report = json.loads(stdout)
+    entry = {"send_lateness_ms": _stats(np.abs(report["late_ms"])), "cpu_pct": 100 * report["cpu_s"] / report["wall_s"],
+             "machine_busy_cores": (busy1 - busy0) / max(1, total1 - total0) * (os.cpu_count() or 1),
+             "received": len(arrivals)}
+    if len(arrivals) == len(times):
+        error_ms = ((arrivals - arrivals[0]) - (times - times[0]) / 1e9) * 1e3
+        entry["arrival_error_ms"] = _stats(np.abs(error_ms - np.median(error_ms)))
+    return entry
+
+
+def _over_trials(trials: list[dict]) -> dict:
+    """Each trial, and the median / min / max over trials of its main figures."""
+    from .lab import spread
+
+    def over(group: str, key: str):
+        return spread(t[group][key] if group in t else None for t in trials)
+
+    return {"trials": trials, "send_p50_ms": over("send_lateness_ms", "p50"),
+            "send_p99_ms": over("send_lateness_ms", "p99"), "send_max_ms": over("send_lateness_ms", "max"),
+            "arrival_p99_ms": over("arrival_error_ms", "p99"), "cpu_pct": spread(t["cpu_pct"] for t in trials)}
+
+
+def machine_stalls(seconds: float) -> dict:
+    """How long a busy loop here goes without the CPU (gaps over 1 ms): the VM's or the host's doing."""
+    gaps = []
+    end = last = time.perf_counter()
+    end += seconds
+    while (now := time.perf_counter()) < end:
+        if now - last > 1e-3:
+            gaps.append(now - last)
+        last = now
+    return {"stalled_pct": 100 * sum(gaps) / seconds, "count": len(gaps), "max_ms": 1e3 * max(gaps, default=0.0)}
 
 
 def _arrivals(sub, n: int, timeout_s: float) -> np.ndarray:
@@ -326,7 +396,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     duration = 3.0 if quick else 10.0
     results = {"writer_only": bench_writer(out_dir, 100 if quick else 500),
                "throughput": [bench_throughput(out_dir, mb, duration) for mb in ((50,) if quick else (25, 50, 75, 100))],
-               "playback": bench_playback(out_dir, 1000 if quick else 3000),
+               "playback": bench_playback(out_dir, 1000 if quick else 3000, 3 if quick else 5),
+               "playback_chunked": bench_playback(out_dir, 1000 if quick else 3000, 2 if quick else 3, grids_every=10),
                "info": bench_info(out_dir, 3 if quick else 7),
                "quick": quick}
     (out_dir / "record.json").write_text(json.dumps(results, indent=2))
@@ -342,15 +413,9 @@ def table(results: dict) -> str:
         lines.append(f"| {r['target_mb_s']:.0f} | {r['offered_mb_s']:.1f} | {r['sent']} | {r['recorded']} | "
                      f"{r['lost']} | {r['gaps']} | {r['recorder_catch_up_s']:.2f} | {r['file_mb']:.0f} | "
                      f"{r['target_mb_s'] / w['mb_per_s']:.2f} |")
-    lines += [f"| baseline: writer only, from memory | {w['mb_per_s']:.0f} | | | | | | | 1 |", "",
-              f"| playback timing (ms; load average {results['playback']['loadavg_before']:.1f}) "
-              "| send lateness p50 | p99 | max | arrival error p50 | p99 | max |", "|---|---|---|---|---|---|---|"]
-    for label in ("play", "baseline_sleep"):
-        r = results["playback"][label]
-        a = r.get("arrival_error_ms")
-        arrival = f"{a['p50']:.3f} | {a['p99']:.3f} | {a['max']:.3f}" if a else f"received {r['received']} | |"
-        s_ = r["send_lateness_ms"]
-        lines.append(f"| {label} | {s_['p50']:.3f} | {s_['p99']:.3f} | {s_['max']:.3f} | {arrival} |")
+    lines += [f"| baseline: writer only, from memory | {w['mb_per_s']:.0f} | | | | | | | 1 |"]
+    for key in ("playback", "playback_chunked"):
+        lines += ["", *_playback_table(key, results[key])]
     i = results["info"]
     lines += ["", f"| info on a {i['file_gb']:.2f} GB file ({i['messages']} messages) | median s | max s |",
               "|---|---|---|",
@@ -359,3 +424,20 @@ def table(results: dict) -> str:
               f"| baseline: stock mcap get_summary() | {i['baseline_stock_get_summary_s']['p50']:.3f} | "
               f"{i['baseline_stock_get_summary_s']['max']:.3f} |"]
     return "\n".join(lines)
+
+
+def _playback_table(key: str, r: dict) -> list[str]:
+    """One playback scenario: medians over trials, with min-max where the spread matters."""
+    def mm(x) -> str:
+        return "-" if x is None else f"{x['median']:.2f} ({x['min']:.2f}-{x['max']:.2f})"
+
+    m = r["machine_stalls"]
+    what = f"{r['messages']} poses" + (f", a colour grid every {r['grids_every']}" if r["grids_every"] else "")
+    lines = [f"| {key}: {what}; load {r['loadavg_before']:.1f}; the machine stalled a busy loop {m['stalled_pct']:.1f}% "
+             f"of 1 s (max {m['max_ms']:.1f} ms) | trials | send lateness p50 | p99 (min-max) | max | "
+             "arrival error p99 (min-max) | player CPU % |", "|---|---|---|---|---|---|---|"]
+    for label in (k for k in r if isinstance(r[k], dict) and "trials" in r[k]):
+        x = r[label]
+        lines.append(f"| {label} | {len(x['trials'])} | {x['send_p50_ms']['median']:.3f} | {mm(x['send_p99_ms'])} | "
+                     f"{x['send_max_ms']['median']:.1f} | {mm(x['arrival_p99_ms'])} | {x['cpu_pct']['median']:.0f} |")
+    return lines

@@ -3,10 +3,17 @@
 Frames go out unchanged through one raw PUB socket connected to the hub (so `/clock` and the
 messages it precedes keep their order). Subscribers drop a (publisher, seq) they have already
 seen, so pass n >= 2 of a loop rewrites only the envelope's publisher id, adding ``~n``.
+
+Timing: messages are read (chunks decompressed, loop frames rewritten) ahead, while the next
+send is far off; the last few ms before a send are a sleep and a short busy wait, with nothing
+else in between. What is left of the lateness is the machine's: a VM that does not run the
+process when it is due (`liquidlab bench record` measures both).
 """
 
 from __future__ import annotations
 
+import collections
+import gc
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -26,6 +33,10 @@ from .select import TopicFilter
 
 SPIN_S = 0.0002   # the last stretch before a message is due is waited out busily
 SLEEP_S = 0.005   # closer than this, sleep (µs resolution) instead of polling the node (ms resolution)
+SERVICE_S = 0.005  # however dense the messages, the node, keys and /clock are served this often
+READ_S = 0.008    # read ahead only this far before a send or earlier: a read may decompress a chunk (4 MiB: ~3 ms)
+AHEAD = 1000      # messages read ahead at most, and at most AHEAD_BYTES of them
+AHEAD_BYTES = 16 << 20
 PROBE = "/_play/probe"
 ACK_TIMEOUT_S = 5.0  # a consumer that does not answer a tick in this time is no longer waited for
 
@@ -71,6 +82,8 @@ class Player:
         self._anchor = (0.0, 0)  # (wall perf_counter, recording ns) that are "the same moment"
         self._horizon = 1 << 63  # the next message's log time: /clock does not pass it
         self._position = recording.start_ns  # the log time of the last message sent
+        self._serviced = 0.0  # perf_counter of the last `_service()`
+        self._ahead: _Ahead | None = None
         node.subscribe(topics.PLAY_CONTROL, self.command)
         self.acks = self._ticks = 0
         if self.opt.ack:
@@ -95,6 +108,7 @@ class Player:
         """Play (every pass when looping) until the end, `q`, or a "stop" command."""
         self._key = key
         self.connect()
+        gc.freeze()  # what exists now lives on: a full collection of it would pause playing (~6 ms)
         passes = 0
         while not self.quit:
             passes += 1
@@ -186,10 +200,13 @@ class Player:
         suffix = "" if n == 1 else f"~{n}"
         self._position = self.start_ns
         self._anchor = (time.perf_counter(), self.start_ns)
+        prepare = (lambda m: m.frames) if not suffix else (lambda m: _with_publisher(m.frames, suffix))
         for msg in self._latched_before_start():
-            self._send(msg, suffix, time.perf_counter())
+            self._send(msg, prepare(msg), time.perf_counter())
         chosen = set(self.topics)
-        for msg in self.rec.messages(chosen | set(self.opt.clock_on), self.start_ns, self.end_ns):
+        self._ahead = _Ahead(self.rec.messages(chosen | set(self.opt.clock_on), self.start_ns, self.end_ns), prepare)
+        while (item := self._ahead.pop()) is not None:
+            msg, frames = item
             if not self._wait_for(msg.log_time):
                 return
             due = self._due(msg.log_time)
@@ -199,7 +216,7 @@ class Player:
                     self._ticks += 1
                     self._await_ack(msg.log_time)
             if msg.topic in chosen:  # a --clock-on topic may give the ticks without being played
-                self._send(msg, suffix, due)
+                self._send(msg, frames, due)
 
     def _latched_before_start(self) -> Iterator[Recorded]:
         """The last message of each latched topic before the start point (re-sent first)."""
@@ -211,8 +228,7 @@ class Player:
             last[msg.topic] = msg
         return iter(sorted(last.values(), key=lambda m: m.log_time))
 
-    def _send(self, msg: Recorded, suffix: str, due: float) -> None:
-        frames = msg.frames if not suffix else _with_publisher(msg.frames, suffix)
+    def _send(self, msg: Recorded, frames: list[bytes], due: float) -> None:
         self._pub.send_multipart(frames)
         self.lateness_ns.append(int((time.perf_counter() - due) * 1e9))
         self._position = msg.log_time
@@ -232,26 +248,33 @@ class Player:
         """Until `log_time` is due (or a step, while paused); False to stop."""
         self._horizon = log_time  # /clock never runs ahead of the next message to send
         while not self.quit:
-            self._service()
-            if self.paused:
-                if self.steps:
-                    self.steps -= 1
-                    self._anchor = (time.perf_counter(), log_time)
-                    return True
-                self.node.spin_once(0.02)
-                continue
             left = self._due(log_time) - time.perf_counter()
-            if left <= SPIN_S:
-                while time.perf_counter() < self._due(log_time):
-                    pass
+            if left > SLEEP_S or time.perf_counter() - self._serviced > SERVICE_S:
+                self._service()
+            if self.paused:
+                if self._stepped(log_time):
+                    return True
+                continue
+            due = self._due(log_time)
+            left = due - time.perf_counter()
+            if left <= SLEEP_S:
+                _sleep_until(due)  # nothing else now: serving the node could make this send late
                 return True
-            if left < SLEEP_S:
-                time.sleep(left - SPIN_S)
-            else:
+            if not self._ahead.read(due - READ_S):
                 self.node.spin_once(min(left - SLEEP_S, 0.05))
         return False
 
+    def _stepped(self, log_time: int) -> bool:
+        """While paused: whether a step lets `log_time` go now (else wait a little for commands)."""
+        if not self.steps:
+            self.node.spin_once(0.02)
+            return False
+        self.steps -= 1
+        self._anchor = (time.perf_counter(), log_time)
+        return True
+
     def _service(self) -> None:
+        self._serviced = time.perf_counter()
         self.node.spin_once(0)
         k = self._key()
         if k:
@@ -272,3 +295,53 @@ def _with_publisher(frames: list[bytes], suffix: str) -> list[bytes]:
     envelope = msgpack.unpackb(frames[1], raw=False)
     envelope[2] = f"{envelope[2]}{suffix}"
     return [frames[0], msgpack.packb(envelope), *frames[2:]]
+
+
+def _sleep_until(due: float) -> None:
+    """Sleep to just before `due` (a sleep wakes about 0.1 ms late), then wait the rest out busily."""
+    left = due - time.perf_counter()
+    if left > SPIN_S:
+        time.sleep(left - SPIN_S)
+    while time.perf_counter() < due:
+        pass
+
+
+class _Ahead:
+    """Messages read (and their frames prepared) before they are due, bounded in count and bytes.
+
+    The reader decompresses a whole chunk when it reaches one; reading ahead while the next send
+    is far off keeps that work out of the moments when a message is due.
+    """
+
+    def __init__(self, messages: Iterator[Recorded], prepare: Callable[[Recorded], list[bytes]]):
+        self._messages, self._prepare = messages, prepare
+        self._queue: collections.deque[tuple[Recorded, list[bytes], int]] = collections.deque()
+        self._bytes = 0
+        self._done = False
+
+    def pop(self) -> tuple[Recorded, list[bytes]] | None:
+        """The next message and its frames (read now if none was read ahead); None at the end."""
+        if not self._queue and not self._read_one():
+            return None
+        msg, frames, size = self._queue.popleft()
+        self._bytes -= size
+        return msg, frames
+
+    def read(self, until: float) -> bool:
+        """Read ahead until perf_counter `until`, the end, or the bounds; whether anything was read."""
+        n = len(self._queue)
+        while time.perf_counter() < until and len(self._queue) < AHEAD and self._bytes < AHEAD_BYTES:
+            if not self._read_one():
+                break
+        return len(self._queue) > n
+
+    def _read_one(self) -> bool:
+        msg = None if self._done else next(self._messages, None)
+        if msg is None:
+            self._done = True
+            return False
+        frames = self._prepare(msg)
+        size = sum(len(f) for f in frames)
+        self._queue.append((msg, frames, size))
+        self._bytes += size
+        return True
