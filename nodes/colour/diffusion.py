@@ -20,7 +20,9 @@ One tick advances by D' = D dt / d^2 (dimensionless). Methods:
     Positive and conservative for every D'; cost independent of D'.
 ``dct``
     The exact step exp(D' L) through the DCT-II, which diagonalises the Neumann
-    Laplacian of a rectangle. Only for masks that fill their bounding box.
+    Laplacian of a rectangle. Only for masks that fill their bounding box. Computed in
+    float64 for any field dtype (in float32 its rounding, relative to the largest value,
+    pushed the colour of light cells out of the input range: F7).
 ``seed``
     The seed's scheme: one explicit step per tick whatever D' (unstable above about 0.18,
     negative colour above 1/6). For comparison only.
@@ -44,13 +46,16 @@ SUBSTEP_LIMIT = 1.0 / 6.0
 
 #: ``auto`` switches from FTCS to LOD (masked) above this many substeps (D' > 2). Measured
 #: by ``tools/bench/colour.py`` (5 fields x 3 layers, float32, 2 shared cores): one LOD step
-#: costs about 8 FTCS substeps on a 40-cell disk and about 12-25 on an 80-cell disk, and
-#: FTCS is the more accurate of the two at every D', so FTCS is kept up to 12 substeps.
+#: costs about 13 FTCS substeps on a 40-cell disk and about 19-25 on an 80-cell disk (since
+#: the flat FTCS of issue 4; 8 and 12-25 before), and FTCS is the more accurate of the two
+#: at every D', so FTCS is kept up to 12 substeps, below both crossovers.
 MAX_FTCS_SUBSTEPS_MASKED = 12
 
-#: ``auto`` switches from FTCS to the DCT on rectangles above this many substeps (D' > 1/3):
-#: one exact DCT step costs about 2 (40 cells) to 3 (80 cells) float32 FTCS substeps.
-MAX_FTCS_SUBSTEPS_RECT = 2
+#: ``auto`` switches from FTCS to the DCT on rectangles above this many substeps (D' > 4/3):
+#: the DCT runs in float64 (see ``Diffuser._dct``), and one step of it costs about 8 (40
+#: cells) to 10-14 (80 to 126 cells; the DCS buffers of the default scene are 84 and 126)
+#: float32 FTCS substeps (``tools/bench/colour.py``'s Pareto sweep, 5 fields x 3 layers).
+MAX_FTCS_SUBSTEPS_RECT = 8
 
 METHODS = ("auto", "ftcs", "lod", "dct", "seed", "seed_side")
 
@@ -73,10 +78,10 @@ def choose_method(dprime: float, rectangular: bool) -> str:
       LOD's constant cost wins (4 ms against 17 ms at D' = 10), and LOD's error stays far
       under 1/255. So FTCS up to :data:`MAX_FTCS_SUBSTEPS_MASKED` substeps, then LOD.
     - rectangles (a DCS buffer, an upright box's surface): the exact DCT step (error
-      1e-14 at any D') costs 2 to 3 FTCS substeps and nothing more as D' grows, so FTCS
-      only while it needs at most :data:`MAX_FTCS_SUBSTEPS_RECT` substeps (D' <= 1/3,
-      where it is the cheapest point and its error, 5e-4 at D' = 0.1, is invisible),
-      then the DCT.
+      1e-14 at any D', computed in float64) costs 8 to 14 FTCS substeps and nothing more
+      as D' grows, so FTCS while it needs at most :data:`MAX_FTCS_SUBSTEPS_RECT`
+      substeps (D' <= 4/3, where its error, 5e-4 at D' = 0.1 and less above, is
+      invisible), then the DCT.
 
     The default scene has D' = 1e-4 * (1/120) / 0.003^2 = 0.093: one FTCS substep everywhere.
 
@@ -124,10 +129,13 @@ class Diffuser:
         # cell is inactive (zero, no flux). The grid is 2r wide but a section is often less.
         self.crop = _bounding_box(self.mask)
         m = self.mask[self.crop]
-        self.face_x = (m[:, 1:] & m[:, :-1]).astype(self.dtype)   # (by, bx-1)
-        self.face_y = (m[1:, :] & m[:-1, :]).astype(self.dtype)   # (by-1, bx)
         self.box = _filled_box(self.mask)
-        self._ftcs_r = None
+        # FTCS works on a contiguous array (see _ftcs): the whole grid when the box covers
+        # most of it (a copy of the box in and out would cost more than the extra cells),
+        # else a copy of the box.
+        box_cells = m.size
+        self.ftcs_region = self.crop if box_cells < 0.6 * self.mask.size else (slice(None),) * 2
+        self._ftcs_key = None
         self._lod_r = None
         self._dct_r = None
         self._scratch = None
@@ -152,14 +160,11 @@ class Diffuser:
             method = choose_method(dprime, self.rectangular)
         if dprime == 0 or not self.mask.any():
             return 0
-        block = u[(slice(None), slice(None)) + self.crop]
-        if method == "ftcs":
-            n = substeps_for(dprime)
-            self._ftcs(block, dprime / n, n)
+        if method in ("ftcs", "seed"):
+            n = substeps_for(dprime) if method == "ftcs" else 1
+            self._ftcs(u[(slice(None), slice(None)) + self.ftcs_region], dprime / n, n)
             return n
-        if method == "seed":
-            self._ftcs(block, dprime, 1)
-            return 1
+        block = u[(slice(None), slice(None)) + self.crop]
         if method == "lod":
             block[...] = self._lod(block, dprime)
             return 1
@@ -175,31 +180,60 @@ class Diffuser:
 
     # -- FTCS ---------------------------------------------------------------------------
     def _ftcs(self, u: np.ndarray, r: float, n: int) -> None:
-        if self._ftcs_r != r:
-            # Pre-scaling the face masks by r saves one pass over the field per axis.
-            self._fx, self._fy = self.face_x * r, self.face_y * r
-            self._rz = self.dtype.type(r)
-            self._ftcs_r = r
-        if self._scratch is None or self._scratch[0].shape != u[..., 1:].shape:
-            self._scratch = (np.empty(u[..., 1:].shape, self.dtype),
-                             np.empty(u[..., 1:, :].shape, self.dtype),
-                             np.empty(u[:, 1:].shape, self.dtype))
-        gx, gy, gz = self._scratch
+        """``n`` flux-form substeps of r on ``u`` (F, L, by, bx), the field's
+        :attr:`ftcs_region`, in place.
+
+        Each quantity is worked on as one flat C-ordered row of M = L * by * bx cells,
+        where the x, y and layer neighbours of a cell are 1, bx and by * bx elements away:
+        each pass is then one long contiguous numpy loop per quantity (on a strided crop
+        it costs about twice as much). A block that is not contiguous is copied in and
+        out once per tick, not per substep.
+        """
+        work = u if u.flags.c_contiguous else np.ascontiguousarray(u)
+        flat = work.reshape(work.shape[0], -1)                          # (F, M)
+        faces = self._ftcs_faces(work.shape[1:], r)
+        if self._scratch is None or self._scratch[0].shape != flat.shape:
+            self._scratch = [np.empty(flat.shape, self.dtype) for _ in range(3)]
         for _ in range(n):
             # All three fluxes from the old field first (Jacobi), then applied in pairs:
             # what leaves one cell enters its neighbour, so the total is unchanged.
-            np.subtract(u[..., 1:], u[..., :-1], out=gx)
-            gx *= self._fx
-            np.subtract(u[..., 1:, :], u[..., :-1, :], out=gy)
-            gy *= self._fy
-            np.subtract(u[:, 1:], u[:, :-1], out=gz)   # inactive cells are 0 in all layers
-            gz *= self._rz
-            u[..., :-1] += gx
-            u[..., 1:] -= gx
-            u[..., :-1, :] += gy
-            u[..., 1:, :] -= gy
-            u[:, :-1] += gz
-            u[:, 1:] -= gz
+            fluxes = [_face_flux(flat, k, weight, edges, s)
+                      for (k, weight, edges), s in zip(faces, self._scratch)]
+            for (k, _, _), g in zip(faces, fluxes):
+                flat[:, :-k] += g
+                flat[:, k:] -= g
+        if work is not u:
+            u[...] = work
+
+    def _ftcs_faces(self, shape, r: float) -> list:
+        """Per axis (x, y, layers): (k, weight, edges) for one flat (L, by, bx) quantity.
+
+        k is the flat distance to the neighbour; the flux through face (i, i + k) is
+        weight * (u[i + k] - u[i]). ``weight`` is r times the face's activity, shape
+        (M - k,); with every cell active it is the scalar r instead, and ``edges`` (a
+        function of the (F, M) scratch) gives the entries that pair cells across a row
+        or layer end, which are zeroed.
+        """
+        if self._ftcs_key == (shape, r):
+            return self._faces
+        layers, by, bx = shape
+        m = self.mask[self.ftcs_region]
+        if m.all():
+            r32 = self.dtype.type(r)
+            faces = [(1, r32, lambda s: s.reshape(-1, bx)[:, -1]),
+                     (bx, r32, lambda s: s.reshape(-1, by, bx)[:, -1]),
+                     (by * bx, r32, None)]
+        else:
+            fx = np.zeros((by, bx), self.dtype)
+            fx[:, :-1] = m[:, 1:] & m[:, :-1]
+            fy = np.zeros((by, bx), self.dtype)
+            fy[:-1] = m[1:, :] & m[:-1, :]
+            fz = np.broadcast_to(m, shape).astype(self.dtype)
+            size = fz.size
+            faces = [(k, (np.broadcast_to(w, shape).reshape(-1)[:size - k] * r).astype(self.dtype), None)
+                     for k, w in ((1, fx), (bx, fy), (by * bx, fz))]
+        self._faces, self._ftcs_key = faces, (shape, r)
+        return faces
 
     # -- LOD implicit Euler --------------------------------------------------------------
     def _lod(self, u: np.ndarray, r: float) -> np.ndarray:
@@ -218,10 +252,15 @@ class Diffuser:
         (y0, y1), (x0, x1) = self.box
         block = u[..., y0:y1, x0:x1]
         if self._dct_r != r:
-            self._dct_gain, self._dct_layers = _dct_operators(block.shape[1:], r, u.dtype)
+            self._dct_gain, self._dct_layers = _dct_operators(block.shape[1:], r)
             self._dct_r = r
         c = self._dct_layers
-        spec = sfft.dctn(block, type=2, norm="ortho", axes=(2, 3))
+        # In float64 whatever the field's dtype: the transform's rounding is relative to the
+        # largest value, not to each cell's, so in float32 the colour Q/P of a cell holding
+        # much less weight than the peak left the input range by 1e-5 (F7, numerics.md 7
+        # target 3 asks for 1e-6). In float64 that error is ~1e-9 times smaller, and the one
+        # rounding to float32 at the end is relative to each cell's own P and Q.
+        spec = sfft.dctn(block.astype(np.float64), type=2, norm="ortho", axes=(2, 3))
         spec = np.einsum("kl,flyx->fkyx", c, spec)
         spec *= self._dct_gain
         spec = np.einsum("kl,fkyx->flyx", c, spec)
@@ -251,6 +290,17 @@ def seed_side_step(u: np.ndarray, dprime: float) -> None:
     u += dprime * acc
 
 
+def _face_flux(flat: np.ndarray, k: int, weight, edges, scratch: np.ndarray) -> np.ndarray:
+    """weight * (flat[:, k:] - flat[:, :-k]) into ``scratch`` (F, M) (see
+    ``Diffuser._ftcs_faces``); returns that view, shape (F, M - k)."""
+    g = scratch[:, :flat.shape[1] - k]
+    np.subtract(flat[:, k:], flat[:, :-k], out=g)
+    g *= weight
+    if edges is not None:
+        edges(scratch)[...] = 0
+    return g
+
+
 def _bounding_box(mask: np.ndarray) -> tuple[slice, slice]:
     """Row and column slices of the active cells' bounding box (the whole grid if none)."""
     rows = np.flatnonzero(mask.any(axis=1))
@@ -271,14 +321,14 @@ def _filled_box(mask: np.ndarray):
     return box if area == int(mask.sum()) else None
 
 
-def _dct_operators(shape, r: float, dtype):
+def _dct_operators(shape, r: float):
     """Spectral gain exp(-r (lam_l + lam_y + lam_x)), shape (L, ny, nx), and the (L, L)
-    orthonormal DCT-II matrix of the layer axis (a matrix product beats an FFT of 3)."""
+    orthonormal DCT-II matrix of the layer axis (a matrix product beats an FFT of 3), float64."""
     layers, ny, nx = shape
     lam = (neumann_eigenvalues(layers)[:, None, None] + neumann_eigenvalues(ny)[None, :, None]
            + neumann_eigenvalues(nx)[None, None, :])
     layer_dct = sfft.dct(np.eye(layers), type=2, norm="ortho", axis=0)
-    return np.exp(-r * lam).astype(dtype), layer_dct.astype(dtype)
+    return np.exp(-r * lam), layer_dct
 
 
 def _lod_systems(mask: np.ndarray, layers: int, r: float):

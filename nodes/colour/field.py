@@ -94,11 +94,17 @@ class ColourField:
         Inactive cells are 0; active cells with no weight show the average colour.
         """
         p = self.u[0, layer]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = self.u[1:, layer] / p
-        c = np.where(p > 0, c, self.average()[:, None, None])
-        c = np.where(self.mask, np.clip(c, 0.0, 1.0), 0.0)
-        return np.ascontiguousarray(np.moveaxis(c, 0, -1), dtype=np.float32)
+        live = self.mask & (p > 0)
+        out = np.zeros(p.shape + (4,), dtype=np.float32)
+        # Divided straight into the (ny, nx, 4) output (a view of it as (4, ny, nx)): no
+        # float64 temporaries, no transposed copy. The average (a sum over the whole
+        # field) only when some active cell is dry.
+        np.divide(self.u[1:, layer], p, out=out.transpose(2, 0, 1), where=live)
+        np.clip(out, 0.0, 1.0, out=out)
+        dry = self.mask & ~live
+        if dry.any():
+            out[dry] = np.clip(self.average(), 0.0, 1.0)
+        return out
 
     # -- mask ---------------------------------------------------------------------------
     def set_mask(self, mask: np.ndarray) -> bool:
@@ -130,12 +136,24 @@ class ColourField:
 
     def nearest_active(self, cell) -> tuple[int, int]:
         """The active cell nearest to ``cell`` = (row, column); ``cell`` itself if active."""
+        rows, cols = self.nearest_active_cells(np.asarray([cell]))
+        return int(rows[0]), int(cols[0])
+
+    def nearest_active_cells(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`nearest_active` of many cells (n, 2) at once: (rows (n,), columns (n,)).
+
+        Cells are clipped to the grid first; a grid with no active cell returns them so.
+        """
         ny, nx = self.mask.shape
-        j, i = min(max(int(cell[0]), 0), ny - 1), min(max(int(cell[1]), 0), nx - 1)
-        if self.mask[j, i] or not self._active.size:
-            return j, i
-        d2 = ((self._active - (j, i)) ** 2).sum(axis=1)
-        return tuple(int(v) for v in self._active[np.argmin(d2)])
+        # np.minimum/np.maximum rather than np.clip: a few inflows a tick, and np.clip's
+        # Python wrapper costs more than the work
+        rows = np.minimum(np.maximum(cells[:, 0].astype(int), 0), ny - 1)
+        cols = np.minimum(np.maximum(cells[:, 1].astype(int), 0), nx - 1)
+        off = ~self.mask[rows, cols]
+        if off.any() and self._active.size:
+            d2 = ((self._active[None] - np.column_stack([rows[off], cols[off]])[:, None]) ** 2).sum(axis=2)
+            rows[off], cols[off] = self._active[np.argmin(d2, axis=1)].T
+        return rows, cols
 
     # -- exchange -----------------------------------------------------------------------
     def deposit(self, cell, weight: float, colour, layer: int = 0) -> None:
@@ -144,17 +162,30 @@ class ColourField:
         P += weight and Q += weight * colour in that cell of ``layer``. A grid with no
         active cell activates ``cell`` first.
         """
-        if weight <= 0:
+        self.deposit_many(np.asarray([cell]), np.asarray([weight], dtype=np.float64),
+                          np.asarray([colour], dtype=np.float64), layer)
+
+    def deposit_many(self, cells: np.ndarray, weights: np.ndarray, colours: np.ndarray,
+                     layer: int = 0) -> None:
+        """:meth:`deposit` of n inflows at once (a tick's): cells (n, 2), weights (n,),
+        colours (n, 4).
+
+        One ``np.add.at`` for all of them (it sums repeated cells) instead of a numpy
+        round trip per inflow; each inflow is rounded to the stored dtype as before.
+        """
+        keep = weights > 0
+        if not keep.all():
+            cells, weights, colours = cells[keep], weights[keep], colours[keep]
+        if not len(weights):
             return
         if not self.mask.any():
             single = np.zeros_like(self.mask)
-            single[self.nearest_active(cell)] = True
+            single[self.nearest_active(cells[0])] = True
             self.set_mask(single)
-        j, i = self.nearest_active(cell)
-        colour = np.asarray(colour, dtype=np.float64)
-        self.opaque = self.opaque and colour[3] == 1.0
-        self.u[0, layer, j, i] += weight
-        self.u[1:, layer, j, i] += weight * colour
+        rows, cols = self.nearest_active_cells(cells)
+        self.opaque = self.opaque and bool(np.all(colours[:, 3] == 1.0))
+        values = np.concatenate([weights[None], weights * colours.T])         # (5, n)
+        np.add.at(self.u[:, layer], (slice(None), rows, cols), values)
         self._wake()
 
     def remove(self, weight: float, near=None) -> tuple[float, np.ndarray]:
@@ -191,8 +222,9 @@ class ColourField:
         n = self._diffuser.step(u, dprime, method or self.method)
         if (method or self.method) == "seed_side":
             u *= self.mask        # the literal stencil also writes into inactive cells
-        if self.opaque:
-            self.u[4] = self.u[0]
+        if self.opaque:   # the active cells' box only: outside it both are zero
+            box = (slice(None),) + self._diffuser.crop
+            self.u[4][box] = self.u[0][box]
         self.substeps += n
         self.ticks_diffused += 1
         self._since_check += 1
@@ -202,17 +234,25 @@ class ColourField:
         return n
 
     def is_flat(self) -> bool:
-        """Whether every cell's colour is within ``flat_tol`` of its region's average."""
-        labels = self._labels
-        count = int(labels.max()) + 1
-        p = self.u[0].sum(axis=0, dtype=np.float64).ravel()
-        q = self.u[1:].sum(axis=1, dtype=np.float64).reshape(4, -1)
-        region_p = np.bincount(labels.ravel(), p, count)
-        region_q = np.stack([np.bincount(labels.ravel(), qc, count) for qc in q])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            colour = np.where(region_p > 0, region_q / region_p, 0.0)[:, labels]   # (4, ny, nx)
-        deviation = np.abs(self.u[1:] - colour[:, None] * self.u[0])
-        return bool(np.all(deviation <= self.flat_tol * self.u[0]))
+        """Whether every cell's colour is within ``flat_tol`` of its region's average.
+
+        Checked one channel at a time on the active cells' bounding box, so that a field
+        still mixing (the usual case) is found out after one channel; in the stored dtype,
+        whose rounding (~1e-7 of P) is far below ``flat_tol``.
+        """
+        crop = (slice(None),) + self._diffuser.crop
+        labels = self._labels[crop[1:]].ravel()
+        count = int(self._labels.max()) + 1
+        u = self.u[(slice(None),) + crop]                             # (5, L, by, bx)
+        region_p = np.bincount(labels, u[0].sum(axis=0, dtype=np.float64).ravel(), count)
+        region_p[region_p <= 0] = np.inf                              # empty region: colour 0
+        limit = self.flat_tol * u[0]
+        for q in u[1:4] if self.opaque else u[1:]:                    # opaque: Q_A is P
+            region_q = np.bincount(labels, q.sum(axis=0, dtype=np.float64).ravel(), count)
+            colour = (region_q / region_p)[labels].reshape(u.shape[2:]).astype(u.dtype)
+            if not np.all(np.abs(q - colour * u[0]) <= limit):
+                return False
+        return True
 
     # -- internals ----------------------------------------------------------------------
     def _set_mask_state(self, mask: np.ndarray) -> None:

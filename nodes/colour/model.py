@@ -70,6 +70,7 @@ class ColourModel:
         self._side_options = dict(dtype=dtype, method=side_method, flat_tol=flat_tol)
         self._containers = {c.name: _Container(c) for c in scene.containers}
         self.eye: np.ndarray | None = None
+        self._queued: list = []           # checked inflows (container, position, weight, colour)
 
     # -- inputs -------------------------------------------------------------------------
     def update_container(self, name: str, section_polygon, level_y: float, centre, radius: float,
@@ -99,6 +100,7 @@ class ColourModel:
         GeometryError
             Unknown container or a malformed, non-finite or changed value; nothing changes.
         """
+        self.flush()
         c = self._container(name, GeometryError)
         where = f"container {name!r}"
         section = points(section_polygon, f"{where}: section_polygon", GeometryError)
@@ -129,6 +131,7 @@ class ColourModel:
 
     def set_view(self, eye) -> None:
         """Set the eye position (3,) (m), or None when there is no viewer (no side buffers)."""
+        self.flush()
         self.eye = None if eye is None else vector(eye, 3, "view: eye", GeometryError)
         for c in self._containers.values():
             c.side_ready = False
@@ -143,6 +146,7 @@ class ColourModel:
         normals : array_like, shape (F, 3)
             Their outward normals (see :func:`~liquidlab.nodes.colour.side.face_normals`).
         """
+        self.flush()
         c = self._container(name, GeometryError)
         where = f"container {name!r}: side faces"
         if faces is None:                 # no liquid body: no side buffer
@@ -177,6 +181,10 @@ class ColourModel:
         container near the position, and the pigment taken is what arrives, so colour
         moves between containers exactly (then ``colour`` is not used).
 
+        The event is checked at once; the deposit is queued and made, together with the
+        other queued ones of its container (one numpy pass for a tick's inflows, not one
+        per event), before anything reads or changes the colour fields or the geometry.
+
         Raises
         ------
         InflowError
@@ -186,8 +194,29 @@ class ColourModel:
         c, position, weight, colour, donor = self._checked_inflow(event)
         if c.surface is None:
             c.pending.append((position, weight, colour, donor))
-        else:
+        elif donor is None:
+            self._queued.append((c, position, weight, colour))
+        else:                                   # a transfer reads the fields
+            self.flush()
             self._deposit(c, position, weight, colour, donor)
+
+    def flush(self) -> None:
+        """Make the queued deposits now (see :meth:`inflow`), one batch per container; they
+        are made anyway before anything reads or changes the fields or the geometry."""
+        if not self._queued:
+            return
+        batches: dict[str, tuple] = {}
+        for c, position, weight, colour in self._queued:
+            batches.setdefault(c.spec.name, (c, []))[1].append((position, weight, colour))
+        self._queued = []
+        for c, rows in batches.values():
+            positions = np.array([r[0] for r in rows])                     # (n, 3)
+            weights = np.array([r[1] for r in rows])                       # (n,)
+            colours = np.array([r[2] for r in rows])                       # (n, 4)
+            side = self._side(c)   # before the deposit: a new buffer starts from the totals
+            c.surface.field.deposit_many(c.surface.cells_of(positions), weights, colours)
+            if side is not None:
+                side.deposit_many(positions, weights, colours)
 
     def outflow(self, name: str, volume: float, position=None) -> np.ndarray:
         """Remove ``volume`` (m^3) from a container; return the colour (4,) that left.
@@ -195,6 +224,7 @@ class ColourModel:
         With ``position`` (3,) the liquid leaves at the local colour there (the outflow
         point F); without, at the average colour. Asking for more than it holds empties it.
         """
+        self.flush()
         c = self._container(name, InflowError)
         volume = number(volume, f"outflow from {name!r}: volume", InflowError)
         if volume < 0:
@@ -212,6 +242,7 @@ class ColourModel:
     def step(self, dt: float) -> int:
         """Diffuse every surface grid and DCS buffer by one tick; return the substeps done
         (0 when every field is at rest)."""
+        self.flush()
         dt = number(dt, "step: dt", ValueError)
         if dt < 0:
             raise ValueError(f"step: dt: must be >= 0 (got {dt})")
@@ -231,6 +262,7 @@ class ColourModel:
         """The top layer for ``/colour/surface/NAME``: origin (3,) (the grid's min-x, level,
         min-z corner), spacing, rgba (ny, nx, 4) float32, mask (ny, nx) bool; None before the
         container's first geometry."""
+        self.flush()
         s = self._container(name, KeyError).surface
         if s is None:
             return None
@@ -241,11 +273,13 @@ class ColourModel:
         """The DCS buffer for ``/colour/side/NAME`` (see
         :meth:`~liquidlab.nodes.colour.side.SideBuffer.state`), or None when none is
         computed (no viewer, opaque container, ``sides = false``, no front face)."""
+        self.flush()
         side = self._side(self._container(name, KeyError))
         return None if side is None else side.state()
 
     def summary(self) -> list[dict]:
         """Per container: name, average [4], weight (particle units), pigment [4]."""
+        self.flush()
         out = []
         for name, c in self._containers.items():
             if c.surface is None:
@@ -261,6 +295,7 @@ class ColourModel:
     def fields(self, name: str) -> dict:
         """The colour fields of a container (for tests and benchmarks): ``surface`` and
         ``side`` (:class:`~liquidlab.nodes.colour.field.ColourField` or None)."""
+        self.flush()
         c = self._container(name, KeyError)
         side = self._side(c)
         return dict(surface=None if c.surface is None else c.surface.field,
@@ -296,8 +331,8 @@ class ColourModel:
             if weight <= 0:
                 return
             colour = pigment / weight
+        side = self._side(c)   # before the deposit: a new buffer starts from the totals
         c.surface.field.deposit(c.surface.cell_of(position), weight, colour)
-        side = self._side(c)
         if side is not None:
             side.deposit(position, weight, colour)
 
@@ -306,8 +341,8 @@ class ColourModel:
         if c.surface is None:
             return 0.0, np.zeros(4)
         near = None if position is None else c.surface.cell_of(position)
+        side = self._side(c)   # before the removal: a new buffer starts from the totals
         taken = c.surface.field.remove(weight, near)
-        side = self._side(c)
         if side is not None:
             side.remove(weight, position)
         return taken
@@ -358,7 +393,7 @@ class ColourModel:
         """Reject a point outside the container's enclosing sphere or away from its section,
         with a tolerance of two cells for landing points on the rim."""
         slack = 2.0 * self.spacing
-        distance = float(np.linalg.norm(p - c.centre))
+        distance = math.dist(p, c.centre)
         if distance > c.surface.radius + slack:
             raise InflowError(f"{where}: position: {p.tolist()} is outside the container "
                               f"({distance:.4g} m from its centre, radius {c.surface.radius:.4g} m)")

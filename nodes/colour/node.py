@@ -4,6 +4,12 @@ It steps when a `/liquid/containers` message says the simulation advanced (by it
 on its own clock, so it stays in step with the liquid node live and in replays. Inflow events of
 a tick arrive before that tick's container states (the liquid node publishes them first) and
 are applied once the geometry of the tick is known.
+
+Any node may publish `/scene`. Once the colour node has a scene, a `/scene` that names other
+containers does not replace it (F5: a stray scene made it refuse every container state of the
+real one): it is refused with the reason logged and kept aside, and the colour node switches to
+it only when `/liquid/containers` has reported exactly its containers, and not the current
+scene's, for `SCENE_SWITCH_S` (the liquid node restarted with another scene).
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ from liquidlab.nodes.runtime.params import Param
 
 VOLUME_EPS = 1e-12  # m^3: volume changes below this are round-off, not outflow
 KEEPALIVE_S = 1.0   # an unchanged colour field is re-sent this often (late subscribers)
+SCENE_SWITCH_S = 1.0  # states of another scene's containers for this long switch to that scene
+MAX_SCENES = 8      # scenes kept aside (the latest per set of container names)
 
 
 class ColourNode(Node):
@@ -42,6 +50,9 @@ class ColourNode(Node):
         self._next_keepalive = 0.0
         self._changed = True
         self.tick_ms: list[float] = []
+        self.scenes: dict[frozenset, object] = {}   # container names -> the latest such SceneSpec
+        self.scene_key: frozenset | None = None     # the container names of the model's scene
+        self._matched_at = 0.0                      # last /liquid/containers with those names
         self.substeps = 0
         self.summary_pub = self.publisher(topics.SUMMARY)
         self.surface_pubs: dict = {}
@@ -54,13 +65,31 @@ class ColourNode(Node):
         self.subscribe(topics.VIEW, self.on_view)
 
     def on_scene(self, msg) -> None:
+        """Use a valid /scene if it names the current scene's containers (or is the first);
+        refuse, log and keep aside one that names others (see the module docstring)."""
         try:
             spec = scene_from_message(msg.to_plain())
         except ValueError as exc:
             self.count("rejected_scenes", str(exc))
             return
+        key = frozenset(c.name for c in spec.containers)
+        self.scenes.pop(key, None)
+        self.scenes[key] = spec
+        while len(self.scenes) > MAX_SCENES:
+            self.scenes.pop(next(iter(self.scenes)))
+        if self.model is not None and key != self.scene_key:
+            self.count("rejected_scenes", f"/scene {spec.path!r}: refused: its containers "
+                       f"{sorted(key)} are not the {sorted(self.scene_key)} of the scene in use; "
+                       f"kept aside until /liquid/containers reports them for {SCENE_SWITCH_S:g} s")
+            return
+        self.use_scene(spec)
+
+    def use_scene(self, spec) -> None:
+        """Make ``spec`` (a SceneSpec) the colour model's scene, from its initial colours."""
         self.model = ColourModel(spec, method=self.params.method, side_method=self.params.side_method)
         self.geometry = ContainerGeometry(spec)
+        self.scene_key = frozenset(c.name for c in spec.containers)
+        self._matched_at = time.monotonic()
         self.rate_hz = spec.world.rate_hz
         self.tick, self.volumes, self.pending = None, {}, []
         self.surface_pubs = {c.name: self.publisher(topics.SURFACE.of(c.name)) for c in spec.containers}
@@ -75,9 +104,27 @@ class ColourNode(Node):
     def on_containers(self, msg) -> None:
         if self.model is None:
             return
+        names = frozenset(c.name for c in msg.containers)
+        self._follow_scene(names)
+        if names - self.scene_key:
+            self.count("rejected_states", f"/liquid/containers: containers {sorted(names - self.scene_key)} "
+                       f"are not in the /scene in use ({self.model.scene.path!r}: {sorted(self.scene_key)})")
+            return
         start = time.perf_counter()
         self._colour_tick(msg)
         self.tick_ms = (self.tick_ms + [1e3 * (time.perf_counter() - start)])[-1000:]
+
+    def _follow_scene(self, names: frozenset) -> None:
+        """Switch to the kept-aside scene of ``names`` once the liquid node has reported
+        those containers, and not the current scene's, for ``SCENE_SWITCH_S``."""
+        now = time.monotonic()
+        if names == self.scene_key:
+            self._matched_at = now
+        elif names in self.scenes and now - self._matched_at >= SCENE_SWITCH_S:
+            spec = self.scenes[names]
+            self.log.warning("/liquid/containers has reported %s for %.1f s: switching to the /scene %r "
+                             "that describes them", sorted(names), now - self._matched_at, spec.path)
+            self.use_scene(spec)
 
     def info(self) -> dict:
         """`node info` adds the colour tick time and the work done (diffusion substeps, side buffers)."""
@@ -166,9 +213,9 @@ class ColourNode(Node):
         for name, pub in self.surface_pubs.items():
             if pub.wants() and (grid := self.model.surface(name)) is not None:
                 pub.publish(SurfaceColour(origin=grid["origin"], spacing=grid["spacing"],
-                                          rgba=np.clip(grid["rgba"], 0, 1), mask=grid["mask"]))
+                                          rgba=grid["rgba"], mask=grid["mask"]))   # in [0, 1]
         for name, pub in self.side_pubs.items():
             if pub.wants() and (side := self.model.side(name)) is not None:
                 pub.publish(SideColour(axis=side["axis"], origin=side["origin"], width=side["width"],
                                        top_y=side["top_y"], spacing=side["spacing"],
-                                       rgba=np.clip(side["rgba"], 0, 1), fragments=side["fragments"]))
+                                       rgba=side["rgba"], fragments=side["fragments"]))

@@ -123,7 +123,6 @@ class SideBuffer:
         self.width = 0.0
         self.top_y = 0.0
         self.table = np.zeros((0, 5))
-        self._rows = []
 
     def fill(self, weight: float, colour) -> None:
         """Uniform state: the whole buffer active, P = weight / cells, Q = P * colour."""
@@ -136,7 +135,6 @@ class SideBuffer:
         self.top_y = float(level_y)
         self.origin, self.width, self.table = fragments(faces, normals, eye, self.axis,
                                                         self.length)
-        self._rows = [tuple(r) for r in self.table.tolist()]
         return self.width > 0
 
     def column_of(self, point) -> int:
@@ -144,17 +142,30 @@ class SideBuffer:
 
         A point outside every front face's WS range goes to the nearest one.
         """
+        return int(self.columns_of(np.asarray(point, dtype=np.float64)[None])[0])
+
+    def columns_of(self, points: np.ndarray) -> np.ndarray:
+        """:meth:`column_of` of many points (n, 3) at once, shape (n,) int."""
         if not len(self.table):
-            return 0
-        w = float(point[0] * self.axis[0] + point[2] * self.axis[2])   # the axis is horizontal
-        # The first fragment whose face contains w, else the nearest (a few rows: plain Python).
-        _, w0, w1, u0, u1 = min(self._rows, key=lambda r: max(r[1] - w, 0.0) + max(w - r[2], 0.0))
-        t = min(max((w - w0) / (w1 - w0), 0.0), 1.0) if w1 > w0 else 0.0
-        return min(max(int((u0 + t * (u1 - u0)) // self.spacing), 0), self.n - 1)
+            return np.zeros(len(points), dtype=int)
+        w = points[:, 0] * self.axis[0] + points[:, 2] * self.axis[2]      # the axis is horizontal
+        _, w0, w1, u0, u1 = self.table.T
+        # The first fragment whose face contains w, else the nearest.
+        gap = np.maximum(w0 - w[:, None], 0.0) + np.maximum(w[:, None] - w1, 0.0)   # (n, m)
+        k = np.argmin(gap, axis=1)
+        w0, w1, u0, u1 = w0[k], w1[k], u0[k], u1[k]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(w1 > w0, np.minimum(np.maximum((w - w0) / (w1 - w0), 0.0), 1.0), 0.0)
+        return np.minimum(np.maximum((u0 + t * (u1 - u0)) // self.spacing, 0), self.n - 1).astype(int)
 
     def deposit(self, point, weight: float, colour) -> None:
         """Add an inflow that landed at surface point ``point`` (3,): top row, front layer."""
         self.field.deposit((0, self.column_of(point)), weight, colour)
+
+    def deposit_many(self, points: np.ndarray, weights: np.ndarray, colours: np.ndarray) -> None:
+        """:meth:`deposit` of n inflows at once: points (n, 3), weights (n,), colours (n, 4)."""
+        cells = np.column_stack([np.zeros(len(points), dtype=int), self.columns_of(points)])
+        self.field.deposit_many(cells, weights, colours)
 
     def remove(self, weight: float, point=None):
         """Remove ``weight`` (at the average colour, or near the top of ``point``'s column)."""

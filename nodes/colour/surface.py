@@ -81,6 +81,12 @@ class SurfaceGrid:
         j = math.floor((point[2] - self.origin[2]) / self.spacing)
         return min(max(j, 0), self.n - 1), min(max(i, 0), self.n - 1)
 
+    def cells_of(self, points: np.ndarray) -> np.ndarray:
+        """:meth:`cell_of` of many points (n, 3) at once: (row, column) pairs, shape (n, 2)."""
+        i = np.floor((points[:, 0] - self.origin[0]) / self.spacing)
+        j = np.floor((points[:, 2] - self.origin[2]) / self.spacing)
+        return np.minimum(np.maximum(np.column_stack([j, i]), 0), self.n - 1).astype(int)
+
     def mask_for(self, section: np.ndarray, holes=()) -> np.ndarray | None:
         """Active cells for a cross-section polygon and holes, at the current placement.
 

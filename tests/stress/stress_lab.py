@@ -24,8 +24,8 @@ LEDGER_TOL = 1e-9      # |imbalance| / (initial + poured)
 WEIGHT_TOL = 1e-5      # |colour weight - N V| <= WEIGHT_TOL N V + SCENE_TOL N V_all, per container,
 SCENE_TOL = 1e-6       # V_all: all the liquid in containers; the second term is float32 storage:
                        # a transfer out of a big float32 field takes its stored round-off with it
-COLOUR_TOL = 1e-4      # colours may leave [0, 1] by this much, relative (float32 storage; the
-                       # side buffers reach 1e-5: finding F7, pinned at 1e-6 in test_models.py)
+COLOUR_TOL = 1e-4      # colours may leave [0, 1] by this much, relative (float32 storage); the
+                       # side buffers' own bound is 1e-6 (F7, fixed), pinned in test_models.py
 UPSIDE_DOWN = np.array([0.0, 1.0, 0.0, 0.0])   # 180 degrees about x
 
 

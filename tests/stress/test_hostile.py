@@ -243,10 +243,9 @@ def check_published(got: dict) -> None:
             assert c.weight >= 0 and 0 <= min(c.average) and max(c.average) <= 1, c
 
 
-@pytest.mark.xfail(strict=True, reason="F5: a well-formed /scene from any publisher replaces the colour "
-                   "node's model (and the hub keeps it latched); with other containers the colour node "
-                   "then rejects every /liquid/containers and stops publishing /colour/summary")
 def test_a_foreign_scene_does_not_stop_the_colour_node(lab_graph):
+    """F5 (fixed): a well-formed /scene naming other containers than the liquid's used to
+    replace the colour node's model, which then refused every /liquid/containers."""
     from liquidlab.messages import Scene
 
     probe, got = lab_graph

@@ -17,8 +17,8 @@ simulated time at 120 Hz) per long scenario.
 Findings of this suite, each pinned by a test below: F1 (liquid caught on an inner wall above
 the level was reported at the wall, so the colour node rejected it), F3 (a colour node whose
 first state came after a pour), F4 (absurdly far poses overflowed the geometry), F6 (mixed
-colours rounding past 1) and F8 (a transfer point outside its receiver) are fixed; F7 (the
-float32 side buffer overshoots its input range by 1e-5 where 1e-6 is asked) is a strict xfail.
+colours rounding past 1), F7 (the float32 side buffer overshot its input range by 1e-5 where
+1e-6 is asked) and F8 (a transfer point outside its receiver) are fixed.
 """
 
 from __future__ import annotations
@@ -183,14 +183,14 @@ def test_inflow_colours_stay_within_0_and_1(lab_of):
     assert lab.clipped == 0
 
 
-@pytest.mark.xfail(strict=True, reason="F7: the tank's side (DCS) buffer makes colours up to 1.00001 "
-                   "(and 0.749997 below its 0.75 input) where numerics.md section 7 target 3 asks for "
-                   "at most 1e-6 outside the input range")
 def test_side_colours_stay_within_the_input_range_to_1e_6(lab_of):
+    """F7 (fixed): the side buffer's DCT step ran in float32, whose rounding is relative to
+    the largest value; a cell of little weight got colours 1e-5 outside the input range."""
     lab = lab_of(dprime_scene(scene_variant("default"), 1.0))
     stress(lab, 380, seed=3)                # the default long run's seed: 1.00001 at tick 379
     low, high = colour_range(lab.colour.fields("tank")["side"].u)
     assert high <= 1 + 1e-6, (low, high)     # 1 is the greatest input (the tank's blue)
+    assert low >= 0.75 - 1e-6, (low, high)   # 0.75 the least (no faucet liquid reaches the tank here)
 
 
 def test_a_tilted_cup_draining_into_a_brim_full_tank_keeps_the_colour(lab_of):

@@ -113,14 +113,19 @@ def _faucet_tick(model, rng):
 
 
 def bench_parts(quick: bool) -> dict:
-    """Where a float32 tick goes: the 10 inflows, the geometry updates, the diffusion."""
+    """Where a float32 tick goes: the 10 inflows, the geometry updates, the diffusion; and
+    the outputs the node makes at up to 60 Hz when the renderer subscribes (surface and
+    side colour of both containers)."""
     model = default_scene()
     n = 100 if quick else 400
     events = [dict(container="tank", position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
                    volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet")] * 10
-    parts = {"10 inflows": lambda: [model.inflow(e) for e in events],
+    parts = {"10 inflows (checked, then deposited)": lambda: ([model.inflow(e) for e in events],
+                                                              model.flush()),
              "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
-             "diffusion step": lambda: model.step(TICK)}
+             "diffusion step": lambda: model.step(TICK),
+             "outputs (surface + side, 2 containers)": lambda: [(model.surface(k), model.side(k))
+                                                               for k in RADII]}
     return {k: _stats(_timed(fn, n)) for k, fn in parts.items()}
 
 

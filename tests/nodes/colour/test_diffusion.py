@@ -112,6 +112,25 @@ def test_maximum_principle_for_a_one_cell_drop(dprime, domain):
         assert u[:, :, mask].max() <= hi + 1e-12
 
 
+@pytest.mark.parametrize("method,domain", [("ftcs", "disk"), ("lod", "disk"), ("ftcs", "rect"),
+                                           ("dct", "rect")])
+def test_float32_colours_stay_in_the_input_range_next_to_a_much_heavier_cell(method, domain):
+    """F7: a colour Q/P leaves [min, max] of the inputs by at most 1e-6 in float32, even in
+    cells holding 1/5000 of the peak weight (the float32 DCT was 1e-5 out here)."""
+    mask = disk_mask() if domain == "disk" else rect_mask()
+    j, i = np.argwhere(mask)[len(np.argwhere(mask)) // 3]
+    p = np.where(mask, 1e-2, 0.0)[None].repeat(3, axis=0)
+    p[0, j, i] = 50.0
+    c = np.full((4,) + p.shape, 0.75)
+    c[:, 0, j, i] = 0.25                       # the heavy cell has the least colour
+    u = np.concatenate([p[None], c * p[None]]).astype(np.float32)
+    d = Diffuser(mask, 5, 3, np.float32)
+    for _ in range(5):
+        d.step(u, 1.0, method)
+        colour = u[1:, :, mask].astype(np.float64) / u[0][:, mask]
+        assert 0.25 - 1e-6 <= colour.min() and colour.max() <= 0.75 + 1e-6
+
+
 def test_seed_one_step_scheme_blows_up_at_dprime_1_and_the_default_does_not():
     mask = disk_mask()
     drop = np.zeros((1, 3) + mask.shape)

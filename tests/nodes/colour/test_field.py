@@ -151,6 +151,20 @@ def test_rgba_is_the_top_layer_colour_with_inactive_cells_zero():
     assert np.allclose(rgba[f.mask & ~(np.arange(30)[:, None] == 15)][0], BLUE, rtol=1e-6)
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_rgba_shows_the_average_in_dry_active_cells_and_clips_rounding(dtype):
+    f = filled(disk(), dtype=dtype)
+    f.deposit((15, 15), 100.0, RED)
+    f.u[:, 0, 15, 10] = 0                         # an active cell with no weight
+    f.u[1, 0, 14, 15] = 1.00001 * f.u[0, 0, 14, 15]   # a red a rounding above its weight
+    rgba = f.rgba()
+    average = f.u[1:].sum(axis=(1, 2, 3), dtype=np.float64) / f.u[0].sum(dtype=np.float64)
+    assert np.allclose(rgba[15, 10], average, rtol=1e-6)
+    assert rgba[14, 15, 0] == 1.0
+    assert np.allclose(rgba[15, 15], f.u[1:, 0, 15, 15] / f.u[0, 0, 15, 15], rtol=1e-6)
+    assert rgba.dtype == np.float32 and not rgba[~f.mask].any()
+
+
 @pytest.mark.parametrize("dprime", [0.17, 0.5, 1.0, 10.0])
 @pytest.mark.parametrize("grid", ["masked", "rectangle"])
 def test_no_cell_leaves_the_previous_range_after_a_one_cell_drop(dprime, grid):

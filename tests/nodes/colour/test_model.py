@@ -140,6 +140,37 @@ def test_side_buffer_follows_the_inflow_and_outflow_of_its_container():
     assert side.totals()[0] == pytest.approx(2000.0 + 10.0 - 5.0, rel=1e-12)
 
 
+def test_a_side_buffer_made_by_an_inflow_counts_that_inflow_once():
+    model = ColourModel(small_scene(), dtype=np.float64)
+    model.set_view([0.0, 0.3, -0.5])
+    place(model)                     # no output asked for yet: the first inflow makes the buffer
+    for _ in range(3):
+        model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED,
+                          source="faucet"))
+    assert model.fields("tank")["side"].totals()[0] == pytest.approx(2000.0 + 30.0, rel=1e-12)
+
+
+def test_queued_inflows_land_as_if_each_were_deposited_at_once():
+    """Deposits are queued and batched per container (see ColourModel.inflow); asking for
+    the fields after every event makes them one at a time, in order."""
+    events = [dict(container="tank", position=[0.01 * k - 0.02, 0.04, 0.005 * k], volume=1e-7 * (k + 1),
+                   colour=[0.1 * k, 0.5, 0.9, 1.0], source="faucet") for k in range(5)]
+    events.insert(3, dict(container="cup", position=[0.15, 0.06, 0.0], volume=2e-8, colour=[0, 0, 0, 1],
+                          source="transfer", **{"from": "tank"}))
+    one, batched = (ColourModel(small_scene(), dtype=np.float64) for _ in range(2))
+    for model in (one, batched):
+        model.set_view([0.0, 0.3, -0.5])
+        place(model)
+    for event in events:
+        one.inflow(event)
+        one.fields("tank")
+        batched.inflow(event)
+    assert len(batched._queued) == 2          # the two after the transfer, which flushed the rest
+    for name in ("tank", "cup"):
+        for key in ("surface", "side"):
+            assert np.allclose(batched.fields(name)[key].u, one.fields(name)[key].u, rtol=1e-12, atol=0)
+
+
 def snapshot(model):
     return {n: [None if f is None else f.u.copy() for f in model.fields(n).values()]
             for n in ("tank", "cup")}, model.summary()
