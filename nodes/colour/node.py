@@ -24,6 +24,7 @@ from liquidlab.nodes.colour.placement import ContainerGeometry
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.runtime.ticks import TickTimes
 
 VOLUME_EPS = 1e-12  # m^3: volume changes below this are round-off, not outflow
 KEEPALIVE_S = 1.0   # an unchanged colour field is re-sent this often (late subscribers)
@@ -49,7 +50,7 @@ class ColourNode(Node):
         self._next_heavy = 0.0
         self._next_keepalive = 0.0
         self._changed = True
-        self.tick_ms: list[float] = []
+        self.ticks = TickTimes()
         self.scenes: dict[frozenset, object] = {}   # container names -> the latest such SceneSpec
         self.scene_key: frozenset | None = None     # the container names of the model's scene
         self._matched_at = 0.0                      # last /liquid/containers with those names
@@ -110,9 +111,8 @@ class ColourNode(Node):
             self.count("rejected_states", f"/liquid/containers: containers {sorted(names - self.scene_key)} "
                        f"are not in the /scene in use ({self.model.scene.path!r}: {sorted(self.scene_key)})")
             return
-        start = time.perf_counter()
-        self._colour_tick(msg)
-        self.tick_ms = (self.tick_ms + [1e3 * (time.perf_counter() - start)])[-1000:]
+        with self.ticks.timed():
+            self._colour_tick(msg)
 
     def _follow_scene(self, names: frozenset) -> None:
         """Switch to the kept-aside scene of ``names`` once the liquid node has reported
@@ -129,9 +129,8 @@ class ColourNode(Node):
     def info(self) -> dict:
         """`node info` adds the colour tick time and the work done (diffusion substeps, side buffers)."""
         info = super().info()
-        if self.tick_ms:
-            ms = np.array(self.tick_ms)
-            info["tick_ms"] = {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "n": len(ms)}
+        if self.ticks.summary() is not None:
+            info["tick_ms"] = self.ticks.summary()
         sides = 0 if self.model is None else sum(
             self.model.fields(c.name)["side"] is not None for c in self.model.scene.containers)
         info["work"] = {"substeps": self.substeps, "side_buffers": sides}

@@ -14,6 +14,7 @@ from liquidlab.messages.liquid import HeightField
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.runtime.ticks import TickTimes
 
 
 class LiquidNode(Node):
@@ -46,7 +47,7 @@ class LiquidNode(Node):
             self.subscribe(topics.CLOCK, lambda msg: self.advance(1))
         else:
             self._timer = self.timer(1.0 / self.spec.world.rate_hz, self.on_timer)
-        self.tick_ms: list[float] = []
+        self.ticks = TickTimes()
         self._idle_since: float | None = None
         self._published_particles = 0
         self._next_heavy = 0.0
@@ -92,9 +93,8 @@ class LiquidNode(Node):
         """
         active = False
         for _ in range(ticks):
-            start = time.perf_counter()
-            events = self.model.step()
-            self.tick_ms = (self.tick_ms + [1e3 * (time.perf_counter() - start)])[-1000:]
+            with self.ticks.timed():
+                events = self.model.step()
             active = self.publish_tick(events) or active
         now = time.monotonic()
         if ticks and now >= self._next_heavy:  # the renderer draws at most 60 fps
@@ -138,8 +138,7 @@ class LiquidNode(Node):
 
     def info(self) -> dict:
         info = super().info()
-        if self.tick_ms:
-            ms = np.array(self.tick_ms)
-            info["tick_ms"] = {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "n": len(ms)}
+        if self.ticks.summary() is not None:
+            info["tick_ms"] = self.ticks.summary()
         info["tick"] = self.model.tick
         return info

@@ -26,7 +26,7 @@ from liquidlab.nodes.runtime.params import Param
 
 
 IDLE_FPS = 10.0  # frames per second of a still scene (nothing to draw again)
-FRAME_CATCH_UP = 3  # late frames made up back to back before the schedule slips
+FRAME_CATCH_UP = 6  # late frames made up back to back (100 ms at 60 fps: this VM stalls up to ~60 ms)
 
 
 def _vector(text: str, name: str) -> np.ndarray | None:

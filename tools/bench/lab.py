@@ -231,10 +231,11 @@ def _registry_deltas(before: dict, after: dict, dt: float) -> dict:
               for t in HEAVY}
     frames = publish_count(after.get("render", {}), "/render/frame") - \
         publish_count(before.get("render", {}), "/render/frame")
-    return {"tick_ms_p50": {n: after[n]["tick_ms"]["p50"] for n in ("liquid", "colour")
-                            if "tick_ms" in after.get(n, {})},
-            "tick_ms_p99": {n: after[n]["tick_ms"]["p99"] for n in ("liquid", "colour")
-                            if "tick_ms" in after.get(n, {})},
+    ticks = {n: after[n]["tick_ms"] for n in ("liquid", "colour") if "tick_ms" in after.get(n, {})}
+    return {"tick_ms_p50": {n: t["p50"] for n, t in ticks.items()},
+            "tick_ms_p99": {n: t["p99"] for n, t in ticks.items()},
+            # the tick's own CPU: the wall time less what it waited for a core
+            "tick_cpu_ms_p50": {n: t["cpu_p50"] for n, t in ticks.items() if "cpu_p50" in t},
             "substeps": work_a.get("substeps", 0) - work_b.get("substeps", 0),
             "side_buffers": work_a.get("side_buffers", 0),
             "heavy_published": counts, "frame_fps": frames / dt,
@@ -278,6 +279,7 @@ def summarise(samples: list[dict], slice_s: float = 1.0) -> dict:
         "other_cores": over(lambda s: s["machine_cores"] - sum(s["cpu_pct"].values()) / 100),
         "tick_ms_p50": {n: over(lambda s, n=n: s["tick_ms_p50"].get(n)) for n in ("liquid", "colour")},
         "tick_ms_p99": {n: over(lambda s, n=n: s["tick_ms_p99"].get(n)) for n in ("liquid", "colour")},
+        "tick_cpu_ms_p50": {n: over(lambda s, n=n: s.get("tick_cpu_ms_p50", {}).get(n)) for n in ("liquid", "colour")},
         "ticks_per_s": {n: over(lambda s, n=n: s.get("ticks_per_s", {}).get(n)) for n in ("liquid", "colour")},
         "fps": over(lambda s: s["stats_fps"]), "frame_fps": over(lambda s: s["frame_fps"]),
         "substeps_per_s": over(lambda s: s["substeps"]), "substeps_total": sum(s["substeps"] for s in samples),
@@ -428,13 +430,14 @@ def _pct(p: dict | None, key: str, digits: int = 1) -> str:
 
 def _target_rows(r: dict) -> list[str]:
     busy, lat = r["busy"], r["latency"]["latency"]
-    tick = {n: f"{_f(busy['tick_ms_p50'][n], 2)} / {_f(busy['tick_ms_p99'][n], 2)}" for n in ("liquid", "colour")}
+    tick = {n: f"{_f(busy['tick_ms_p50'][n], 2)} / {_f(busy['tick_ms_p99'][n], 2)}; "
+               f"CPU p50 {_f(busy.get('tick_cpu_ms_p50', {}).get(n), 2)}" for n in ("liquid", "colour")}
     return [
         "| measure (busy lab: 1280x720 full, script input) | median (min–max over slices) | target |",
         "|---|---|---|",
         f"| render fps (`/render/stats`) | {_f(busy['fps'])} | ≥ 60 |",
-        f"| liquid tick p50 / p99 (ms) | {tick['liquid']} | p50 ≤ 1 |",
-        f"| colour tick p50 / p99 (ms) | {tick['colour']} | p50 ≤ 2 |",
+        f"| liquid tick p50 / p99 (ms, wall); its own CPU p50 | {tick['liquid']} | p50 ≤ 1 |",
+        f"| colour tick p50 / p99 (ms, wall); its own CPU p50 | {tick['colour']} | p50 ≤ 2 |",
         f"| ticks per second: liquid / colour | {_f(busy['ticks_per_s']['liquid'], 0)} / "
         f"{_f(busy['ticks_per_s']['colour'], 0)} | |",
         f"| pose → frame latency p50 / p99 (ms), bench poses, n = {(lat['ms'] or {}).get('n', 0)} | "
