@@ -35,7 +35,7 @@ from liquidlab.messages.fields import DecodeError
 
 from . import clock, graph, hubspawn
 from .params import Param, resolve
-from .transport import Publisher, Subscription, Timer, recv_ready, socket_options
+from .transport import Publisher, Subscription, Timer, recv_ready, send_frames, socket_options
 
 HEARTBEAT_S = 0.5
 HUB_TIMEOUT_S = 2.0
@@ -222,9 +222,8 @@ class Node:
                 self.counters["unsent_dropped"] = self.counters.get("unsent_dropped", 0) + 1
             self._unsent.append(frames)
             return
-        # copy=False: large array frames go out without a copy (a fresh 400 KB buffer costs ~100
-        # page faults here); pyzmq still copies frames under its copy_threshold (64 KB).
-        self._pub.send_multipart(frames, copy=False)
+        # Large array frames go out without a copy (a fresh 400 KB buffer costs ~100 page faults).
+        send_frames(self._pub, frames)
 
     def _latch(self, frames: list) -> None:
         self._ctl.send_multipart([b"latch", *frames])
@@ -255,7 +254,7 @@ class Node:
             elif frame[:1] == b"\x00" and len(frame) == 1:
                 self._pub_ready = False
         while self._pub_ready and self._unsent:
-            self._pub.send_multipart(self._unsent.popleft(), copy=False)
+            send_frames(self._pub, self._unsent.popleft())
 
     def _drain_sub(self) -> None:
         for _ in range(DRAIN_LIMIT):

@@ -32,7 +32,7 @@ from .errors import TopicNameError
 
 M = TypeVar("M", bound=Message)
 # Plain ints: pyzmq's enum constants cost microseconds per use on the receive path.
-_EVENTS, _POLLIN, _RCVMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.RCVMORE)
+_EVENTS, _POLLIN, _RCVMORE, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.RCVMORE), int(zmq.SNDMORE)
 # Topic, envelope and payload: small, and cheaper received as bytes than as zmq.Frame objects.
 HEAD_FRAMES = 3
 _TOPIC = re.compile(r"/[A-Za-z0-9_/]*")
@@ -211,6 +211,16 @@ class Timer:
 
     def cancel(self) -> None:
         self.cancelled = True
+
+
+def send_frames(sock: zmq.Socket, frames: list) -> None:
+    """One multipart message, arrays without a copy (pyzmq still copies frames under 64 KB).
+
+    A plain loop with int flags: a third of send_multipart's cost for a small message.
+    """
+    for frame in frames[:-1]:
+        sock.send(frame, _SNDMORE, False)
+    sock.send(frames[-1], 0, False)
 
 
 def recv_ready(sock: zmq.Socket) -> list | None:

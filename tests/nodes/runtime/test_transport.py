@@ -7,7 +7,7 @@ import pytest
 import zmq
 
 from liquidlab.messages import Particles, codec
-from liquidlab.nodes.runtime.transport import HEAD_FRAMES, Timer, recv_ready
+from liquidlab.nodes.runtime.transport import HEAD_FRAMES, Timer, recv_ready, send_frames
 
 
 def ticks(timer: Timer, run_times: list[float]) -> list[float]:
@@ -57,13 +57,13 @@ def pair():
     pull.close(0)
 
 
-def test_recv_ready_returns_whole_messages_then_none(pair):
+def test_messages_sent_as_frames_arrive_whole_then_recv_ready_says_none(pair):
     push, pull = pair
     assert recv_ready(pull) is None
-    positions = np.arange(12, dtype=np.float32).reshape(4, 3)
-    msg = Particles(positions=positions, colours=np.ones((4, 4), np.float32))
+    positions = np.arange(3 * 40_000, dtype=np.float32).reshape(-1, 3)   # over pyzmq's copy threshold
+    msg = Particles(positions=positions, colours=np.ones((len(positions), 4), np.float32))
     for seq in (1, 2):
-        push.send_multipart(codec.encode("/t", msg, "p", seq, 0))
+        send_frames(push, codec.encode("/t", msg, "p", seq, 0))   # arrays: numpy buffers, no copy
     for seq in (1, 2):
         frames = recv_ready(pull)
         assert all(isinstance(f, bytes) for f in frames[:HEAD_FRAMES])
