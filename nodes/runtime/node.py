@@ -164,6 +164,15 @@ class Node:
         while self._running and (end is None or time.monotonic() < end):
             self.spin_once(0.1 if end is None else max(0.0, min(0.1, end - time.monotonic())))
 
+    def spin_until(self, predicate: Callable[[], Any], timeout_s: float = 10.0) -> bool:
+        """Spin until `predicate()` is true (True) or `timeout_s` has passed (False)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            self.spin_once(min(0.05, max(0.0, end - time.monotonic())))
+            if predicate():
+                return True
+        return False
+
     def spin_once(self, timeout_s: float = 0.0) -> None:
         """One round: wait up to `timeout_s` (less if a timer is due), then handle everything ready."""
         now = time.monotonic()

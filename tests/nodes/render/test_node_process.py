@@ -6,8 +6,6 @@ frame is drawn (and `/render/frame` published) only when something that is shown
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -28,15 +26,6 @@ def egl():
         pytest.skip(str(exc))
 
 
-def spin_until(node: Node, predicate, timeout: float = 30.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        node.spin_once(0.05)
-        if predicate():
-            return True
-    return False
-
-
 def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(procs, graph):
     procs.node("liquid", scene=IDLE)
     procs.node("colour")
@@ -47,7 +36,7 @@ def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(pr
     probe.subscribe(topics.CONTAINERS, states.append, policy="all")
     pose = probe.publisher(topics.POSE)
     try:
-        assert spin_until(probe, lambda: frames and len(states) > 5), "the render node drew no frame"
+        assert probe.spin_until(lambda: frames and len(states) > 5, 30.0), "the render node drew no frame"
         probe.spin(2.5)                      # let the start-up changes settle
         before, keep_alives = len(frames), len(states)
         probe.spin(3.0)
@@ -57,6 +46,6 @@ def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(pr
         cup = states[-1].containers[1]
         pose.publish(Pose(target=cup.name, position=np.asarray(cup.base) + [0.01, 0.0, 0.0],
                           orientation=np.asarray(cup.orientation)))
-        assert spin_until(probe, lambda: len(frames) > before, timeout=10.0), "a moved cup drew no frame"
+        assert probe.spin_until(lambda: len(frames) > before, 10.0), "a moved cup drew no frame"
     finally:
         probe.close()

@@ -29,14 +29,6 @@ class Probe(Node):
         self.got = []
         self.sub = self.subscribe(topic, self.got.append, policy=policy)
 
-    def spin_until(self, predicate, timeout=10.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.spin_once(0.05)
-            if predicate():
-                return True
-        return False
-
 
 def pose(seq_hint=0.0):
     return Pose(target="cup", position=np.array([seq_hint, 0.0, 0.0]), orientation=np.array([1.0, 0, 0, 0]))
@@ -166,8 +158,8 @@ def test_nodes_reconnect_after_the_hub_is_killed(procs, graph):
         old = hub_pid(graph)
         os.kill(old, signal.SIGKILL)
         before = len(probe.got)
-        assert probe.spin_until(lambda: hub_pid(graph) not in (None, old), timeout=15)
-        assert probe.spin_until(lambda: len(probe.got) >= before + 5, timeout=10)
+        assert probe.spin_until(lambda: hub_pid(graph) not in (None, old), timeout_s=15)
+        assert probe.spin_until(lambda: len(probe.got) >= before + 5, timeout_s=10)
         assert procs.procs[0].poll() is None  # the talker never stopped
     finally:
         probe.close()
