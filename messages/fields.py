@@ -158,7 +158,7 @@ class Vec(Spec):
     hi: float | None = None
 
     def encode(self, value, frames):
-        return [float(x) for x in np.asarray(value, dtype=np.float64).reshape(-1)]
+        return np.asarray(value, dtype=np.float64).ravel().tolist()  # Python floats, for msgpack
 
     def decode(self, value, frames, path):
         if not isinstance(value, (list, tuple)) or len(value) != self.n:
@@ -209,7 +209,7 @@ class Array(Spec):
     hi: float | None = None
 
     def encode(self, value, frames):
-        arr = np.ascontiguousarray(value, dtype=self.dtype)
+        arr = np.ascontiguousarray(value, dtype=self._dtype)
         frames.append(arr)
         return {ND_KEY: len(frames) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape)}
 
