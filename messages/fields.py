@@ -161,22 +161,24 @@ class Vec(Spec):
         return np.asarray(value, dtype=np.float64).ravel().tolist()  # Python floats, for msgpack
 
     def decode(self, value, frames, path):
+        # Checked in plain Python: for a few numbers that is several times cheaper than numpy's
+        # ufuncs, whose code is cold when a node wakes for one message (~20 µs a call).
         if not isinstance(value, (list, tuple)) or len(value) != self.n:
             _fail(path, f"expected a list of {self.n} numbers")
-        if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in value):
-            _fail(path, f"expected a list of {self.n} numbers")
-        arr = np.array(value, dtype=np.float64)
-        if not np.all(np.isfinite(arr)):
+        for x in value:
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                _fail(path, f"expected a list of {self.n} numbers")
+        values = [float(x) for x in value]
+        if not all(map(math.isfinite, values)):
             _fail(path, "not finite")
-        if (self.lo is not None and arr.min() < self.lo) or (self.hi is not None and arr.max() > self.hi):
+        if (self.lo is not None and min(values) < self.lo) or (self.hi is not None and max(values) > self.hi):
             _fail(path, f"component outside [{self.lo}, {self.hi}]")
         if self.unit:
-            with np.errstate(over="ignore"):
-                norm = float(np.linalg.norm(arr))
+            norm = math.hypot(*values)  # no overflow, however large the components
             if abs(norm - 1.0) > self.unit_tol:
                 _fail(path, f"not a unit quaternion (norm {norm:.6g})")
-            arr /= norm
-        return arr
+            values = [x / norm for x in values]
+        return np.array(values)
 
     def schema(self):
         item: dict = {"type": "number"}

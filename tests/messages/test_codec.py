@@ -135,6 +135,32 @@ def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
                 spec.decode(ref, [a.tobytes()], "x")
 
 
+@pytest.mark.parametrize("unit, lo, hi", [(False, None, None), (True, None, None), (False, 0.0, 1.0)])
+def test_vector_checks_agree_with_numpy(unit, lo, hi):
+    """Short vectors are checked in plain Python: the verdicts and values are numpy's."""
+    from liquidlab.messages.fields import Vec
+
+    spec = Vec(4, unit=unit, lo=lo, hi=hi)
+    rng = np.random.default_rng(4)
+    for trial in range(400):
+        v = rng.normal(size=4) / (2.0 if not unit else 1.0)
+        if unit and trial % 2:
+            v /= np.linalg.norm(v) * (1 + rng.choice([0.0, 5e-4, 2e-3]))
+        value = [float(x) for x in v]
+        if trial % 5 == 0:
+            value[int(rng.integers(0, 4))] = float(rng.choice(SPECIAL))
+        with np.errstate(all="ignore"):
+            a = np.array(value)
+            norm = np.linalg.norm(a)
+            ok = (np.isfinite(a).all() and (lo is None or a.min() >= lo) and (hi is None or a.max() <= hi)
+                  and (not unit or abs(norm - 1.0) <= 1e-3))
+        if ok:
+            np.testing.assert_allclose(spec.decode(value, [], "v"), a / norm if unit else a, rtol=1e-15)
+        else:
+            with pytest.raises(DecodeError, match="v: (not finite|component outside|not a unit)"):
+                spec.decode(value, [], "v")
+
+
 def test_random_bytes_only_ever_raise_decode_error():
     rng = np.random.default_rng(1)
     good = frames_of(pose())
