@@ -136,9 +136,15 @@ class Diffuser:
         box_cells = m.size
         self.ftcs_region = self.crop if box_cells < 0.6 * self.mask.size else (slice(None),) * 2
         self._ftcs_key = None
+        self._full = bool(self.mask.all())
         self._lod_r = None
         self._dct_r = None
         self._scratch = None
+
+    @property
+    def full(self) -> bool:
+        """Whether every cell of the grid is active (FTCS may then run on any box of it)."""
+        return self._full
 
     @property
     def rectangular(self) -> bool:
@@ -178,6 +184,19 @@ class Diffuser:
             return 1
         raise ValueError(f"diffusion: unknown method {method!r}; expected one of {METHODS}")
 
+    def step_box(self, u: np.ndarray, dprime: float, box: tuple[slice, slice]) -> int:
+        """FTCS substeps of one tick of D' on the rows and columns ``box`` of ``u`` only,
+        with no flux through the box's edges; for a :attr:`full` grid (see
+        ``ColourField._ftcs_box`` for when that equals the whole grid's step). Returns
+        the substeps."""
+        if not self._full:
+            raise ValueError("diffusion: step_box needs a grid whose every cell is active")
+        n = substeps_for(dprime)
+        block = u[(slice(None), slice(None)) + box]
+        if n and block.size:
+            self._ftcs(block, dprime / n, n)
+        return n
+
     # -- FTCS ---------------------------------------------------------------------------
     def _ftcs(self, u: np.ndarray, r: float, n: int) -> None:
         """``n`` flux-form substeps of r on ``u`` (F, L, by, bx), the field's
@@ -192,13 +211,15 @@ class Diffuser:
         work = u if u.flags.c_contiguous else np.ascontiguousarray(u)
         flat = work.reshape(work.shape[0], -1)                          # (F, M)
         faces = self._ftcs_faces(work.shape[1:], r)
-        if self._scratch is None or self._scratch[0].shape != flat.shape:
-            self._scratch = [np.empty(flat.shape, self.dtype) for _ in range(3)]
+        if self._scratch is None or self._scratch.shape[1] < flat.size:
+            self._scratch = np.empty((3, flat.size), self.dtype)
+        # Views of one buffer: the quiet box of a DCS buffer changes shape every tick.
+        scratch = [s[:flat.size].reshape(flat.shape) for s in self._scratch]
         for _ in range(n):
             # All three fluxes from the old field first (Jacobi), then applied in pairs:
             # what leaves one cell enters its neighbour, so the total is unchanged.
             fluxes = [_face_flux(flat, k, weight, edges, s)
-                      for (k, weight, edges), s in zip(faces, self._scratch)]
+                      for (k, weight, edges), s in zip(faces, scratch)]
             for (k, _, _), g in zip(faces, fluxes):
                 flat[:, :-k] += g
                 flat[:, k:] -= g

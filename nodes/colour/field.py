@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from liquidlab.nodes.colour.diffusion import METHODS, Diffuser
+from liquidlab.nodes.colour.diffusion import METHODS, Diffuser, choose_method, substeps_for
 
 FIELDS = 5   # P, then Q for R, G, B, A
 
@@ -38,10 +38,16 @@ class ColourField:
         never drift visibly; it stays at rest until a deposit or a local removal.
     check_every : int, default: 8
         Diffusing ticks between two rest checks (a check costs about one FTCS substep).
+    quiet_box : bool, default: True
+        On a grid whose every cell is active (a DCS buffer), keep the box of rows and
+        columns outside which every cell holds the same values (one per quantity, in every
+        layer), and run FTCS on that box grown by the substeps only: outside it every flux
+        is exactly 0, so the result is bit for bit the whole grid's (see :meth:`step`).
+        False: always the whole grid (the reference the tests compare with).
     """
 
     def __init__(self, shape, layers: int, dtype=np.float32, method: str = "auto",
-                 flat_tol: float = 1e-4, check_every: int = 8):
+                 flat_tol: float = 1e-4, check_every: int = 8, quiet_box: bool = True):
         if method not in METHODS:
             raise ValueError(f"colour field: unknown method {method!r}; expected one of {METHODS}")
         self.u = np.zeros((FIELDS, layers) + tuple(shape), dtype=dtype)
@@ -54,9 +60,16 @@ class ColourField:
         # same operations on the same numbers), so it is copied instead of diffused: 1/5 less.
         self.opaque = True
         self.substeps = 0          # diffusion substeps done (work counter)
+        # Bumped by every method here that changes ``u`` or the mask, so that a reader (the
+        # model's summary and images) can reuse what it computed from an unchanged field; a
+        # write to ``u`` from outside these methods must bump it too.
+        self.version = 0
         self.ticks_diffused = 0    # ticks on which diffusion ran
         self._since_check = 0
+        self._since_shrink = 0
+        self.quiet_box = bool(quiet_box)
         self._set_mask_state(self.mask)
+        self._live = (0, 0, 0, 0)  # rows r0:r1, columns c0:c1 that may differ; None: any
 
     # -- state --------------------------------------------------------------------------
     def fill(self, mask: np.ndarray, weight: float, colour) -> None:
@@ -77,10 +90,17 @@ class ColourField:
         self.u[...] = values[:, None, None, None] * mask
         self.opaque = bool(values[4] == values[0])
         self.resting = True
+        self.version += 1
+        self._live = (0, 0, 0, 0)     # uniform: no cell differs
 
     def totals(self) -> tuple[float, np.ndarray]:
-        """(total weight, total pigment (4,)), summed in float64."""
-        sums = self.u.sum(axis=(1, 2, 3), dtype=np.float64)
+        """(total weight, total pigment (4,)), summed in float64.
+
+        Over the active cells' bounding box only: every other cell holds zero, and the
+        float32 to float64 sum (published every tick) costs by the cell.
+        """
+        box = self.u[(slice(None), slice(None)) + self._diffuser.crop]
+        sums = box.sum(axis=(1, 2, 3), dtype=np.float64)
         return float(sums[0]), sums[1:]
 
     def average(self) -> np.ndarray:
@@ -132,6 +152,8 @@ class ColourField:
             if leave.any():
                 self._merge(flat, mask, leave)
         self._set_mask_state(mask)
+        self.version += 1
+        self._live = None
         return True
 
     def nearest_active(self, cell) -> tuple[int, int]:
@@ -183,6 +205,7 @@ class ColourField:
             single[self.nearest_active(cells[0])] = True
             self.set_mask(single)
         rows, cols = self.nearest_active_cells(cells)
+        self._disturb(rows, cols)
         self.opaque = self.opaque and bool(np.all(colours[:, 3] == 1.0))
         values = np.concatenate([weights[None], weights * colours.T])         # (5, n)
         np.add.at(self.u[:, layer], (slice(None), rows, cols), values)
@@ -201,6 +224,7 @@ class ColourField:
             return 0.0, np.zeros(4)
         if weight >= total:
             self.u[...] = 0
+            self._live = (0, 0, 0, 0)
         elif near is None:
             # Subtract the fraction rather than scale by (1 - f): in float32 the rounding of
             # 1 - f is a fixed relative error of the removed amount, the same every time.
@@ -208,6 +232,7 @@ class ColourField:
         else:
             self._remove_near(weight, near)
             self._wake()
+        self.version += 1
         # What left is what the totals lost (float64 sums of the stored values), so the
         # books balance exactly whatever the rounding of the stored dtype.
         after, after_pigment = self.totals()
@@ -219,19 +244,38 @@ class ColourField:
         if self.resting or dprime == 0:
             return 0
         u = self.u[:4] if self.opaque else self.u
-        n = self._diffuser.step(u, dprime, method or self.method)
-        if (method or self.method) == "seed_side":
+        method = method or self.method
+        region = self._ftcs_box(dprime, method)
+        if region is None:
+            n = self._diffuser.step(u, dprime, method)
+            self._live = None
+        else:
+            n = self._diffuser.step_box(u, dprime, region)
+        if method == "seed_side":
             u *= self.mask        # the literal stencil also writes into inactive cells
         if self.opaque:   # the active cells' box only: outside it both are zero
             box = (slice(None),) + self._diffuser.crop
             self.u[4][box] = self.u[0][box]
         self.substeps += n
         self.ticks_diffused += 1
+        self.version += 1
         self._since_check += 1
         if self._since_check >= self.check_every:
             self._since_check = 0
             self.resting = self.is_flat()
+        # Its own count: inflow every tick wakes the field and puts the rest check off.
+        self._since_shrink += 1
+        if self._since_shrink >= self.check_every and self.quiet_box and self._diffuser.full:
+            self._since_shrink = 0
+            self._live = self._loud_box()     # shrunk to what differs now
         return n
+
+    def touch(self) -> None:
+        """Call after writing :attr:`u` from outside this class: forgets what is known about
+        it (the quiet box of :meth:`step`, the ``version`` readers compare)."""
+        self.version += 1
+        self._live = None
+        self._wake()
 
     def is_flat(self) -> bool:
         """Whether every cell's colour is within ``flat_tol`` of its region's average.
@@ -261,9 +305,55 @@ class ColourField:
         self._labels = ndimage.label(mask)[0]
         self._diffuser = Diffuser(mask, FIELDS, self.u.shape[1], self.u.dtype)
 
+    def _ftcs_box(self, dprime: float, method: str) -> tuple[slice, slice] | None:
+        """Rows and columns FTCS must cover this tick, or None for the whole step.
+
+        Every cell outside ``_live`` holds the same value per quantity in every layer, so
+        its fluxes are exactly 0 and it stays so; each substep can change only cells one
+        step further out. So ``n`` substeps on ``_live`` grown by ``n``, with no flux at
+        that box's edges (every flux there is 0 anyway), do exactly what the whole grid
+        would. Worth it only below about 85% of the grid: the box is copied in and out.
+        """
+        if self._live is None or not self.quiet_box or not self._diffuser.full:
+            return None
+        if method == "auto":
+            method = choose_method(dprime, self._diffuser.rectangular)
+        if method != "ftcs":
+            return None
+        n = substeps_for(dprime)
+        ny, nx = self.mask.shape
+        r0, r1, c0, c1 = self._live
+        if r0 >= r1:                   # nothing differs: nothing moves
+            return slice(0, 0), slice(0, 0)
+        r0, r1, c0, c1 = max(r0 - n, 0), min(r1 + n, ny), max(c0 - n, 0), min(c1 + n, nx)
+        self._live = (r0, r1, c0, c1)
+        if (r1 - r0) * (c1 - c0) > 0.85 * ny * nx:
+            return slice(None), slice(None)
+        return slice(r0, r1), slice(c0, c1)
+
+    def _disturb(self, rows: np.ndarray, cols: np.ndarray) -> None:
+        """Cells (rows[k], cols[k]) were written: grow the quiet box's complement to hold them."""
+        if self._live is None or not len(rows):
+            return
+        r0, r1, c0, c1 = self._live
+        lo_r, hi_r, lo_c, hi_c = int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
+        if r0 < r1:
+            lo_r, hi_r, lo_c, hi_c = min(lo_r, r0), max(hi_r, r1), min(lo_c, c0), max(hi_c, c1)
+        self._live = (lo_r, hi_r, lo_c, hi_c)
+
+    def _loud_box(self) -> tuple[int, int, int, int]:
+        """The bounding box of the cells that differ, in any quantity or layer, from the last
+        cell's layer 0 (outside it every cell holds those values): ~ a tenth of a substep."""
+        loud = (self.u != self.u[:, :1, -1:, -1:]).any(axis=(0, 1))     # (ny, nx)
+        rows, cols = np.flatnonzero(loud.any(axis=1)), np.flatnonzero(loud.any(axis=0))
+        if not rows.size:
+            return (0, 0, 0, 0)
+        return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
     def _wake(self) -> None:
         self.resting = False
         self._since_check = 0
+        self.version += 1
 
     def _share(self, flat: np.ndarray, old: np.ndarray, join: np.ndarray) -> None:
         nx = old.shape[1]
@@ -294,6 +384,8 @@ class ColourField:
         k = int(np.searchsorted(cumulative, weight))      # columns order[:k] go whole
         whole = self._active[order[:k]]
         self.u[:, :, whole[:, 0], whole[:, 1]] = 0
+        touched = self._active[order[:k + 1]]          # the last one in part
+        self._disturb(touched[:, 0], touched[:, 1])
         if k < order.size:
             j, i = self._active[order[k]]
             left = weight - (cumulative[k - 1] if k else 0.0)

@@ -14,6 +14,7 @@ import numpy as np
 
 from liquidlab.nodes.colour.checks import (GeometryError, InflowError, Outline, number, points,
                                            vector)
+from liquidlab.nodes.colour.field import ColourField
 from liquidlab.nodes.colour.side import SideBuffer
 from liquidlab.nodes.colour.surface import SurfaceGrid
 
@@ -32,7 +33,8 @@ class _Container:
     centre: np.ndarray | None = None
     level_y: float = 0.0
     section: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    outline: object = None             # an Outline of the section, for inflow checks
+    outline: object = None             # an Outline of the section, for inflow checks (made
+                                       # at the first check: a moving cup's changes each tick)
     faces: list | None = None
     faces_flat: np.ndarray | None = None   # faces and normals stacked, to spot a change
     normals: np.ndarray | None = None
@@ -71,6 +73,7 @@ class ColourModel:
         self._containers = {c.name: _Container(c) for c in scene.containers}
         self.eye: np.ndarray | None = None
         self._queued: list = []           # checked inflows (container, position, weight, colour)
+        self._reused: dict = {}           # (what, name) -> (field, field.version, value)
 
     # -- inputs -------------------------------------------------------------------------
     def update_container(self, name: str, section_polygon, level_y: float, centre, radius: float,
@@ -123,7 +126,7 @@ class ColourModel:
         if c.side is not None:
             c.side.top_y = level_y
         if not np.array_equal(section, c.section):
-            c.section, c.outline = section, Outline(section[:, [0, 2]])
+            c.section, c.outline = section, None
         c.centre, c.level_y = centre, level_y
         if c.surface is None:
             self._create_surface(c, radius, volume, holes)
@@ -266,8 +269,9 @@ class ColourModel:
         s = self._container(name, KeyError).surface
         if s is None:
             return None
-        return dict(origin=s.origin.copy(), spacing=s.spacing, rgba=s.field.rgba(0),
-                    mask=s.field.mask.copy())
+        rgba, mask = self._reuse(("surface", name), s.field,
+                                 lambda f: (_frozen(f.rgba(0)), _frozen(f.mask.copy())))
+        return dict(origin=s.origin.copy(), spacing=s.spacing, rgba=rgba, mask=mask)
 
     def side(self, name: str) -> dict | None:
         """The DCS buffer for ``/colour/side/NAME`` (see
@@ -275,7 +279,9 @@ class ColourModel:
         computed (no viewer, opaque container, ``sides = false``, no front face)."""
         self.flush()
         side = self._side(self._container(name, KeyError))
-        return None if side is None else side.state()
+        if side is None:
+            return None
+        return side.state(rgba=self._reuse(("side", name), side.field, lambda f: _frozen(f.rgba(0))))
 
     def summary(self) -> list[dict]:
         """Per container: name, average [4], weight (particle units), pigment [4]."""
@@ -286,7 +292,7 @@ class ColourModel:
                 weight = float(c.spec.volume_ml) * self.per_m3 / ML_PER_M3
                 pigment = weight * np.asarray(c.spec.colour, dtype=np.float64)
             else:
-                weight, pigment = c.surface.field.totals()
+                weight, pigment = self._reuse(("totals", name), c.surface.field, ColourField.totals)
             average = pigment / weight if weight > 0 else np.zeros(4)
             out.append(dict(name=name, average=np.clip(average, 0, 1).tolist(), weight=weight,
                             pigment=pigment.tolist()))
@@ -302,6 +308,21 @@ class ColourModel:
                     side=None if side is None else side.field)
 
     # -- internals ----------------------------------------------------------------------
+    def _reuse(self, key: tuple, field: ColourField, compute):
+        """``compute(field)``, or what it gave for the same field at the same version.
+
+        The node publishes the summary every tick and the images at up to 60 Hz, but a
+        field at rest (or not touched this tick) has not changed: its sums (a pass over the
+        whole grid, ~0.1 ms for the lab's tank) and images are reused. ``version`` is bumped
+        by every :class:`ColourField` method that writes the field.
+        """
+        hit = self._reused.get(key)
+        if hit is not None and hit[0] is field and hit[1] == field.version:
+            return hit[2]
+        value = compute(field)
+        self._reused[key] = (field, field.version, value)
+        return value
+
     def _container(self, name, error) -> _Container:
         if not isinstance(name, str) or name not in self._containers:
             raise error(f"unknown container {name!r} (known: {', '.join(self._containers)})")
@@ -397,8 +418,16 @@ class ColourModel:
         if distance > c.surface.radius + slack:
             raise InflowError(f"{where}: position: {p.tolist()} is outside the container "
                               f"({distance:.4g} m from its centre, radius {c.surface.radius:.4g} m)")
+        if c.outline is None and len(c.section):
+            c.outline = Outline(c.section[:, [0, 2]])
         if c.outline is not None:
             gap = c.outline.distance(p[0], p[2])
             if gap > slack:
                 raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside "
                                   "the liquid surface")
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only: it is handed out again while its field is unchanged."""
+    a.flags.writeable = False
+    return a

@@ -9,7 +9,8 @@ Any node may publish `/scene`. Once the colour node has a scene, a `/scene` that
 containers does not replace it (F5: a stray scene made it refuse every container state of the
 real one): it is refused with the reason logged and kept aside, and the colour node switches to
 it only when `/liquid/containers` has reported exactly its containers, and not the current
-scene's, for `SCENE_SWITCH_S` (the liquid node restarted with another scene).
+scene's, for `SCENE_SWITCH_S` (the liquid node restarted with another scene). A `/scene` equal
+to the one in use (the liquid node latching it again) changes nothing: the colours are kept.
 """
 
 from __future__ import annotations
@@ -78,6 +79,8 @@ class ColourNode(Node):
         self.scenes[key] = spec
         while len(self.scenes) > MAX_SCENES:
             self.scenes.pop(next(iter(self.scenes)))
+        if self.model is not None and spec == self.model.scene:
+            return      # the same scene again (the liquid node latching it anew): keep the colours
         if self.model is not None and key != self.scene_key:
             self.count("rejected_scenes", f"/scene {spec.path!r}: refused: its containers "
                        f"{sorted(key)} are not the {sorted(self.scene_key)} of the scene in use; "

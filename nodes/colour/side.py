@@ -30,29 +30,57 @@ def ws_axis(centre: np.ndarray, eye: np.ndarray) -> np.ndarray:
     return axis / norm if norm > 1e-12 * max(np.linalg.norm(s), 1e-300) else np.array([1.0, 0, 0])
 
 
+def _stacked(faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The vertices of polygons (k_i, 3) stacked, shape (sum k_i, 3) float64, the index of
+    each polygon's first vertex and its k_i, shape (F,) each: one numpy pass for all faces."""
+    v = np.concatenate([np.asarray(f, dtype=np.float64).reshape(-1, 3) for f in faces])
+    sizes = np.array([len(f) for f in faces])
+    return v, np.cumsum(sizes) - sizes, sizes
+
+
 def face_normals(faces) -> np.ndarray:
     """Unit normals (F, 3) of planar polygons (k, 3) by Newell's method.
 
-    Vertices counter-clockwise seen from outside give outward normals.
+    Vertices counter-clockwise seen from outside give outward normals; a polygon with no
+    area gets a zero normal.
     """
-    normals = []
-    for face in faces:
-        v = np.asarray(face, dtype=np.float64)
-        w = np.roll(v, -1, axis=0)
-        n = np.array([np.sum((v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2])),
-                      np.sum((v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0])),
-                      np.sum((v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]))])
-        length = np.linalg.norm(n)
-        normals.append(n / length if length > 0 else n)
-    return np.array(normals).reshape(-1, 3)
+    if not len(faces) or not all(len(f) for f in faces):
+        return np.array([_newell(f) for f in faces]).reshape(-1, 3)
+    v, starts, sizes = _stacked(faces)
+    following = np.arange(1, len(v) + 1)           # each vertex's successor in its polygon
+    following[starts + sizes - 1] = starts
+    w = v[following]
+    terms = np.column_stack([(v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2]),
+                             (v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0]),
+                             (v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1])])
+    n = np.add.reduceat(terms, starts, axis=0)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def _newell(face) -> np.ndarray:
+    """Newell's normal (3,) of one polygon (k, 3), unit or zero (the reference form)."""
+    v = np.asarray(face, dtype=np.float64).reshape(-1, 3)
+    w = np.roll(v, -1, axis=0)
+    n = np.array([np.sum((v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2])),
+                  np.sum((v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0])),
+                  np.sum((v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]))])
+    length = np.linalg.norm(n)
+    return n / length if length > 0 else n
 
 
 def front_facing(faces, normals: np.ndarray, eye: np.ndarray) -> np.ndarray:
     """Indices of the faces seen from the front: normal . (centroid - eye) < 0."""
-    centroids = np.array([np.mean(np.asarray(f, dtype=np.float64), axis=0) for f in faces])
-    if centroids.size == 0:
+    if not len(faces):
         return np.zeros(0, dtype=int)
-    facing = np.einsum("ij,ij->i", np.asarray(normals, dtype=np.float64), centroids - eye)
+    return _front(*_stacked(faces), np.asarray(normals, dtype=np.float64), eye)
+
+
+def _front(v: np.ndarray, starts: np.ndarray, sizes: np.ndarray, normals: np.ndarray,
+           eye) -> np.ndarray:
+    """:func:`front_facing` of stacked faces (see :func:`_stacked`); normals (F, 3)."""
+    centroids = np.add.reduceat(v, starts, axis=0) / sizes[:, None]
+    facing = np.einsum("ij,ij->i", normals, centroids - eye)
     return np.flatnonzero(facing < 0)
 
 
@@ -83,19 +111,23 @@ def fragments(faces, normals: np.ndarray, eye: np.ndarray, axis: np.ndarray, len
         (its fragment in the buffer, m; u1 - u0 = L_i, the u1 of one row is the u0 of
         the next, the last u1 is ``length``).
     """
-    front = front_facing(faces, normals, eye)
-    rows = []
-    for i in front:
-        w = np.asarray(faces[i], dtype=np.float64) @ axis
-        rows.append((i, w.min(), w.max()))
-    table = np.array(sorted(rows, key=lambda r: (r[1], r[2])), dtype=np.float64).reshape(-1, 3)
+    if not len(faces) or not all(len(f) for f in faces):
+        return 0.0, 0.0, np.zeros((0, 5))
+    v, starts, sizes = _stacked(faces)
+    front = _front(v, starts, sizes, np.asarray(normals, dtype=np.float64), eye)
+    if not front.size:
+        return 0.0, 0.0, np.zeros((0, 5))
+    w = v @ axis
+    w0, w1 = np.minimum.reduceat(w, starts)[front], np.maximum.reduceat(w, starts)[front]
+    order = np.lexsort((w1, w0))                   # by w0, then w1; stable like sorted()
+    table = np.column_stack([front[order], w0[order], w1[order]]).astype(np.float64)
     widths = table[:, 2] - table[:, 1]
     total = float(widths.sum())
     if total <= 0:
         return 0.0, 0.0, np.zeros((0, 5))
     ends = np.cumsum(widths / total * length)
-    starts = np.concatenate([[0.0], ends[:-1]])
-    return float(table[:, 1].min()), total, np.column_stack([table, starts, ends])
+    begins = np.concatenate([[0.0], ends[:-1]])
+    return float(table[:, 1].min()), total, np.column_stack([table, begins, ends])
 
 
 class SideBuffer:
@@ -172,12 +204,14 @@ class SideBuffer:
         near = None if point is None else (0, self.column_of(point))
         return self.field.remove(weight, near)
 
-    def state(self) -> dict:
+    def state(self, rgba: np.ndarray | None = None) -> dict:
         """The buffer for the ``/colour/side`` topic: axis, origin, width, top_y, spacing,
-        rgba (n, n, 4) float32 (row 0 at the level, column 0 at u = 0), fragments (m, 5)."""
+        rgba (n, n, 4) float32 (row 0 at the level, column 0 at u = 0), fragments (m, 5).
+
+        ``rgba``, if given, is this field's ``rgba(0)`` computed already (by the model)."""
         return dict(axis=self.axis.copy(), origin=self.origin, width=self.width,
-                    top_y=self.top_y, spacing=self.spacing, rgba=self.field.rgba(0),
-                    fragments=self.table.copy())
+                    top_y=self.top_y, spacing=self.spacing,
+                    rgba=self.field.rgba(0) if rgba is None else rgba, fragments=self.table.copy())
 
 
 def liquid_side_faces(body) -> tuple[list, np.ndarray]:

@@ -39,11 +39,17 @@ def inside_polygon(points_x: np.ndarray, points_z: np.ndarray, polygon: np.ndarr
     z = points_z[:, None]
     # Half-open rule in z, so a vertex on a row is counted once.
     crosses = (a[:, 1] <= z) != (b[:, 1] <= z)                       # (ny, K)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):   # level edges: never crossed
         t = (z - a[:, 1]) / (b[:, 1] - a[:, 1])
-    x_cross = np.where(crosses, a[:, 0] + t * (b[:, 0] - a[:, 0]), -np.inf)   # (ny, K)
+        x_cross = np.where(crosses, a[:, 0] + t * (b[:, 0] - a[:, 0]), -np.inf)   # (ny, K)
     count = (x_cross[:, None, :] > points_x[None, :, None]).sum(axis=2)
     return count % 2 == 1
+
+
+def _span(centres: np.ndarray, coords: np.ndarray) -> slice:
+    """The cells (a slice of the sorted ``centres``) whose centre lies in [min, max] of ``coords``."""
+    return slice(int(np.searchsorted(centres, coords.min(), side="left")),
+                 int(np.searchsorted(centres, coords.max(), side="right")))
 
 
 class SurfaceGrid:
@@ -109,11 +115,18 @@ class SurfaceGrid:
             return None
         centres = self.spacing * (np.arange(self.n) + 0.5)
         xs, zs = self.origin[0] + centres, self.origin[2] + centres
-        inside = inside_polygon(xs, zs, np.asarray(section)[:, [0, 2]])
+        polygon = np.asarray(section)[:, [0, 2]]
+        # Only the cells under the section's bounding box can be inside it (the test is the
+        # same per cell): a moving cup is re-masked every tick.
+        box = _span(xs, polygon[:, 0]), _span(zs, polygon[:, 1])
+        inside = np.zeros((self.n, self.n), dtype=bool)
         mask = inside.copy()
+        sub_x, sub_z = xs[box[0]], zs[box[1]]
+        inside[box[1], box[0]] = inside_polygon(sub_x, sub_z, polygon)
+        mask[box[1], box[0]] = inside[box[1], box[0]]
         for hole in holes:
             if len(hole) >= 3:
-                mask &= ~inside_polygon(xs, zs, np.asarray(hole)[:, [0, 2]])
+                mask[box[1], box[0]] &= ~inside_polygon(sub_x, sub_z, np.asarray(hole)[:, [0, 2]])
         if not mask.any():
             mask = inside
         if not mask.any():

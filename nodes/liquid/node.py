@@ -17,6 +17,9 @@ from liquidlab.nodes.runtime.params import Param
 from liquidlab.nodes.runtime.ticks import TickTimes
 
 
+SCENE_RESTORE_S = 1.0  # the latched /scene is put right at most this often
+
+
 class LiquidNode(Node):
     """Fixed-step liquid: `rate_hz` ticks per second of wall time, or one per `/clock` in lockstep."""
 
@@ -43,6 +46,10 @@ class LiquidNode(Node):
         self.subscribe(topics.POSE, self.on_pose, policy="all")
         self.subscribe(topics.SUMMARY, self.on_summary)
         self.scene_pub.publish(Scene(**scene_to_dict(self.spec)))
+        # /scene is latched: a foreign one would replace ours for every node that starts later
+        self.subscribe(topics.SCENE, self.on_scene, raw=True, policy="all")
+        self._scene_published_at, self._scene_owed = time.monotonic(), False
+        self.timer(SCENE_RESTORE_S, self._restore_scene)
         if self.params.lockstep:
             self.subscribe(topics.CLOCK, lambda msg: self.advance(1))
         else:
@@ -53,6 +60,23 @@ class LiquidNode(Node):
         self._next_heavy = 0.0
         self._next_idle_publish = 0.0
         self._posed = False
+
+    def on_scene(self, item) -> None:
+        """A /scene from another publisher: say so, and latch ours again (rate-limited, so two
+        liquid nodes in one graph cannot answer each other without end)."""
+        envelope, _ = item
+        if envelope.publisher == self.publisher_id:
+            return
+        self.count("foreign_scenes", f"/scene from {envelope.publisher!r}: latching this liquid node's "
+                   f"scene {self.params.scene!r} again")
+        self._scene_owed = True
+        self._restore_scene()
+
+    def _restore_scene(self) -> None:
+        now = time.monotonic()
+        if self._scene_owed and now - self._scene_published_at >= SCENE_RESTORE_S:
+            self._scene_published_at, self._scene_owed = now, False
+            self.scene_pub.publish(Scene(**scene_to_dict(self.spec)))
 
     def on_pose(self, msg) -> None:
         try:

@@ -254,3 +254,43 @@ def test_a_foreign_scene_does_not_stop_the_colour_node(lab_graph):
     got["summary"].clear()
     probe.spin(1.0)
     assert got["summary"], "the colour node stopped publishing"
+
+
+def test_the_liquid_node_latches_its_scene_again_over_a_foreign_one(lab_graph, wait):
+    """A node that starts after a stray /scene still gets the liquid's (the hub latches the last)."""
+    from liquidlab.messages import Scene
+
+    probe, _ = lab_graph
+    probe.publisher(topics.SCENE).publish(Scene(world={}, colour={}, containers=[], path="impostor"))
+    probe.spin(2.5)                                   # the liquid node answers within a second
+    late, scenes = Node(name="late"), []
+    late.subscribe(topics.SCENE, scenes.append)
+    try:
+        wait(lambda: late.spin_once(0.05) or scenes, 10)
+        assert [c["name"] for c in scenes[-1].containers] == ["tank", "cup"], scenes[-1].path
+    finally:
+        late.close()
+
+
+def test_the_same_scene_again_does_not_reset_the_colours(lab_graph):
+    """A /scene equal to the one in use (the liquid node latching it again) changes nothing:
+    the cup, moved under the tap, keeps the tap's red (a reset gives it the scene's pale blue)."""
+    from liquidlab.messages import Pose, Scene
+
+    probe, got = lab_graph
+    scenes = []
+    probe.subscribe(topics.SCENE, scenes.append)
+    probe.publisher(topics.POSE).publish(Pose(target="cup", position=np.array([0.16, 0.30, 0.0]),
+                                              orientation=np.array([1.0, 0.0, 0.0, 0.0])))
+    probe.spin(2.5)
+    assert cup(got["summary"][-1]).weight > 0, "the tap has not poured into the cup"
+    fields = ("world", "colour", "containers", "faucets", "path")
+    probe.publisher(topics.SCENE).publish(Scene(**{k: getattr(scenes[-1], k) for k in fields}))
+    got["summary"].clear()
+    probe.spin(1.5)
+    reds = [cup(m).average[0] for m in got["summary"]]
+    assert reds and min(reds) > 0.85, reds                  # the tap's red is 0.9, the cup's own 0.75
+
+
+def cup(summary):
+    return [c for c in summary.containers if c.name == "cup"][0]

@@ -10,6 +10,11 @@ returns the results; ``table(results)`` renders them as Markdown. Run it with
   against the seed's one-step scheme in the same run;
 - lab: the shipped ``lab.toml`` through the liquid geometry: the tank at rest, the tap
   filling the cup (its level rises, so it is re-masked every tick), both DCS buffers;
+- moving cup: the lab's scripted demo (``nodes/script/scripts/demo.toml``: fill under the tap,
+  carry, pour into the tank, dip, lift) through the liquid model, fed to a real colour node as
+  the running lab feeds it (its ``/liquid/containers`` and ``/liquid/inflow`` callbacks, the
+  renderer subscribed, so the surface and side images are built and encoded every other tick,
+  at 60 Hz of 120); the node's own tick, CPU (thread time) and wall;
 - flat tick: the same scene at rest (no inflow, every field flat): no diffusion work;
 - Pareto: per method, D' and resolution, the median time of one tick (5 fields x 3 layers,
   float32) against the max error after 1 s (120 ticks) of a sharp-edged field against the
@@ -22,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +39,10 @@ from liquidlab.nodes.colour.reference import exact
 from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
+SCRIPTS = Path(__file__).resolve().parents[2] / "nodes" / "script" / "scripts"
+EYE = (0.0, 0.35, 0.9)    # the moving-cup bench's viewer (the stress lab's), so side buffers run
 
-TARGETS_MS = {"tick_p50": 2.0, "flat_tick_p50": 0.05}
+TARGETS_MS = {"tick_p50": 2.0, "flat_tick_p50": 0.05, "moving_cpu_p50": 2.0}
 TICK = 1 / 120
 RADII = {"tank": 0.12, "cup": 0.08}
 CENTRES = {"tank": np.array([0.0, 0.1, 0.0]), "cup": np.array([0.3, 0.1, 0.0])}
@@ -112,6 +120,16 @@ def _faucet_tick(model, rng):
     return model.step(TICK)
 
 
+def _outputs(model, name: str, changed: bool):
+    """The node's two images of a container; ``changed``: as after a tick that changed its
+    fields (the model reuses the images of an unchanged field)."""
+    if changed:
+        for f in model.fields(name).values():
+            if f is not None:
+                f.touch()
+    return model.surface(name), model.side(name)
+
+
 def bench_parts(quick: bool) -> dict:
     """Where a float32 tick goes: the 10 inflows, the geometry updates, the diffusion; and
     the outputs the node makes at up to 60 Hz when the renderer subscribes (surface and
@@ -124,8 +142,9 @@ def bench_parts(quick: bool) -> dict:
                                                               model.flush()),
              "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
              "diffusion step": lambda: model.step(TICK),
-             "outputs (surface + side, 2 containers)": lambda: [(model.surface(k), model.side(k))
-                                                               for k in RADII]}
+             "outputs (surface + side, 2 containers)": lambda: [_outputs(model, k, True) for k in RADII],
+             "outputs again, fields unchanged (reused)": lambda: [_outputs(model, k, False)
+                                                                 for k in RADII]}
     return {k: _stats(_timed(fn, n)) for k, fn in parts.items()}
 
 
@@ -204,6 +223,56 @@ def bench_lab(quick: bool) -> dict:
     it = iter(frames[20:])
     ms = _timed(lambda: tick(next(it)), n)
     return _stats(ms) | {"substeps_per_tick": float(np.mean(work))}
+
+
+def _demo_frames(quick: bool):
+    """The scene and, per tick, the inflow events and container states of the lab's demo
+    (the liquid model's work, done before timing); ``quick``: its first 16 s (fill, carry,
+    pour, start of the dip)."""
+    from liquidlab.messages import ContainerState, ContainerStates, InflowEvent
+    from liquidlab.nodes.liquid.model import LiquidModel
+    from liquidlab.nodes.script.keyframes import load_script
+
+    scene = load_scene(SCENES / "lab.toml")
+    script = load_script(SCRIPTS / "demo.toml")
+    liquid = LiquidModel(scene)
+    ticks = int((16.0 if quick else script.duration) * scene.world.rate_hz)
+    frames = []
+    for i in range(ticks):
+        liquid.set_pose(script.target, *script.at(i / scene.world.rate_hz))
+        events = [InflowEvent(**e) for e in liquid.step()]
+        states = ContainerStates(containers=[ContainerState(**c) for c in liquid.containers()],
+                                 tick=liquid.tick)
+        frames.append((events, states))
+    return scene, frames
+
+
+def bench_moving(quick: bool, warm: int = 120) -> dict:
+    """The colour node's tick in the lab's scripted demo: p50/p99 of its CPU (thread time)
+    and wall ms over the demo's ticks after the first ``warm``."""
+    from liquidlab.launch.scene import scene_to_dict
+    from liquidlab.messages import Scene
+    from liquidlab.nodes.colour.node import ColourNode
+
+    scene, frames = _demo_frames(quick)
+    cpu, wall = np.empty(len(frames)), np.empty(len(frames))
+    node = ColourNode(name="bench_colour", graph_name=f"bench-colour-{uuid.uuid4().hex[:8]}",
+                      auto_hub=False)
+    try:
+        node.on_scene(Scene(**scene_to_dict(scene)))
+        node.model.set_view(np.array(EYE))
+        node._subscribed = (["/colour/"], set())   # as the hub's registry says with a renderer
+        for i, (events, states) in enumerate(frames):
+            node.pending.extend((states.tick, e) for e in events)
+            # The heavy topics at 60 Hz of the 120 Hz ticks, as in real time (the bench
+            # runs faster than that, which would otherwise publish them less often).
+            node._next_heavy = 0.0 if i % 2 == 0 else math.inf
+            t, c = time.perf_counter(), time.thread_time()
+            node.on_containers(states)
+            cpu[i], wall[i] = time.thread_time() - c, time.perf_counter() - t
+    finally:
+        node.close()
+    return {"cpu": _stats(1e3 * cpu[warm:]), "wall": _stats(1e3 * wall[warm:]), "ticks": len(frames)}
 
 
 def bench_flat(quick: bool) -> dict:
@@ -329,7 +398,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     res = {"targets_ms": TARGETS_MS, "tick": bench_tick(quick), "parts": bench_parts(quick),
-           "lab": bench_lab(quick),
+           "lab": bench_lab(quick), "moving": bench_moving(quick),
            "flat_tick": bench_flat(quick),
            "pareto": bench_pareto(quick), "quick": quick}
     (out_dir / "colour.json").write_text(json.dumps(res, indent=2))
@@ -349,6 +418,12 @@ def table(results: dict) -> str:
     r = results["lab"]
     lines.append(f"| lab.toml: tap fills the cup, tank at rest | {r['p50']:.3f} | {r['p99']:.3f} | "
                  f"{r['iqr']:.3f} | {r['substeps_per_tick']:.1f} | |")
+    if "moving" in results:
+        c, w = results["moving"]["cpu"], results["moving"]["wall"]
+        lines.append(f"| moving cup (the lab's scripted demo), node tick CPU | {c['p50']:.3f} | "
+                     f"{c['p99']:.3f} | {c['iqr']:.3f} | | |")
+        lines.append(f"| moving cup (the lab's scripted demo), node tick wall | {w['p50']:.3f} | "
+                     f"{w['p99']:.3f} | {w['iqr']:.3f} | | |")
     f = results["flat_tick"]
     lines.append(f"| flat scene (at rest): step | {f['p50']:.4f} | {f['p99']:.4f} | {f['iqr']:.4f} | "
                  f"{f['substeps']} in {2 * f['n']} ticks | |")

@@ -73,6 +73,7 @@ def test_remove_near_takes_the_local_colour():
     mask = np.ones((10, 20), dtype=bool)
     f = filled(mask, weight=600.0)
     f.u[1:, :, :, :10] = f.u[0][None, :, :, :10] * RED[:, None, None, None]   # left half red
+    f.touch()                                        # written from outside the class
     taken_w, taken_q = f.remove(25.0, near=(5, 1))   # about 8 columns' worth, all on the left
     assert taken_w == pytest.approx(25.0, rel=1e-12)
     assert np.allclose(taken_q / taken_w, RED, rtol=1e-12)
