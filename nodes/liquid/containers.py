@@ -49,6 +49,8 @@ class Container:
         self.moved = False
         self.pose_version = 0
         self._cache: dict = {}
+        self._turn_cache: dict = {}  # what only the rotation sets: kept through pure moves
+        self._basis: tuple | None = None   # (R, base y, volume) of the last own level solve
         self._solved: tuple | None = None
         self._last: LevelResult | None = None
         self._trail: tuple = ()      # (pose_version, level) of the last two solves
@@ -73,6 +75,8 @@ class Container:
                 self.moved = True
                 self.pose_version += 1
                 self._cache.clear()
+                if not np.array_equal(self.R, self.R_prev):
+                    self._turn_cache.clear()
 
     def point_velocity(self, p_b: np.ndarray) -> np.ndarray:
         """World velocity (m/s) of a body-frame point from the last pose change, capped."""
@@ -82,10 +86,11 @@ class Container:
 
     # --- world geometry (cached until the pose changes) ----------------------------------
 
-    def _cached(self, key: str, make):
-        if key not in self._cache:
-            self._cache[key] = make()
-        return self._cache[key]
+    def _cached(self, key: str, make, cache: dict | None = None):
+        cache = self._cache if cache is None else cache
+        if key not in cache:
+            cache[key] = make()
+        return cache[key]
 
     def cavity(self) -> geo.Polyhedron:
         return self._cached("cavity", lambda: geo.transformed(self.cavity_b, self.R, self.t))
@@ -109,16 +114,39 @@ class Container:
         def make():
             m = self.cavity_b.faces[self.cavity_b.mouth]
             return int(m[np.argmin(self.cavity().vertices[m, 1])])
-        return self._cached("outflow", make)
+        # which mouth vertex is lowest depends on the rotation only
+        return self._cached("outflow", make, self._turn_cache)
 
     def outflow_point(self) -> np.ndarray:
         return self.cavity().vertices[self.outflow_index()]
 
     def capacity(self) -> float:
         """V_m = v(F_y) at the current pose (m^3)."""
-        # max(0, .): at a plane through the lowest vertex round-off can give -1e-20
+        # max(0, .): at a plane through the lowest vertex round-off can give -1e-20. A move
+        # without a turn keeps it (v is translation invariant): not clipped again.
         return self._cached("capacity", lambda: max(
-            0.0, geo.volume_below(self.cavity(), self.outflow_point()[1])))
+            0.0, geo.volume_below(self.cavity(), self.outflow_point()[1])), self._turn_cache)
+
+    def volume_area_below(self, y: float) -> tuple[float, float]:
+        """v(y) (m^3) and the section area A(y) (m^2) of the cavity below the world plane Y = y.
+
+        A prism or a box whose surface cuts only its side walls holds A_base x the axial height
+        where the plane crosses the axis, with A = A_base / cos(tilt) (the closed form of
+        _prism_level): exact without clipping. Anything else is clipped.
+        """
+        if self.prism_base_area is not None and self.R[1, 1] > 1e-6:
+            bottom_top, top_bottom = self._cached("ring_span", self._ring_span)
+            if bottom_top < y < top_bottom:
+                axis_y = self.R[1, 1]
+                return (self.prism_base_area * (y - self.t[1]) / axis_y,
+                        self.prism_base_area / axis_y)
+        return geo.volume_area_below(self.cavity(), y)
+
+    def _ring_span(self) -> tuple[float, float]:
+        """The highest bottom vertex and the lowest top vertex in world y (m), prisms and boxes."""
+        ys = self.cavity().vertices[:, 1]
+        k = len(ys) // 2                             # bottom ring first, then the top ring
+        return float(ys[:k].max()), float(ys[k:].min())
 
     def bounds_y(self) -> tuple[float, float]:
         ys = self.cavity().vertices[:, 1]
@@ -136,10 +164,12 @@ class Container:
         # from heights only (the last one, or the last two extrapolated).
         same_pose = self._solved and self._solved[0] == self.pose_version
         warm = self._last if same_pose else self._moved_start()
-        res = self._prism_level() or level_for_volume(self.cavity(), self.volume, warm)
+        res = (self._prism_level() or self._translated_level()
+               or level_for_volume(self.cavity(), self.volume, warm))
         self.set_level(res)
         self._last = res
         self._solved = key
+        self._basis = (self.R, float(self.t[1]), self.volume)
         self._trail = (self._trail + ((self.pose_version, res.y),))[-2:]
 
     def _moved_start(self) -> float:
@@ -150,6 +180,16 @@ class Container:
                 and self._trail[1][0] == self.pose_version - 1:
             return extrapolated_start(self._trail[0][1], self._trail[1][1])
         return self.level_y
+
+    def _translated_level(self) -> LevelResult | None:
+        """After a move without a turn, holding the same volume: v is translation invariant, so
+        the last own solution raised by the base's rise (m) solves it too, with the same
+        residual up to round-off, and nothing is clipped. None when it does not apply."""
+        basis, last = self._basis, self._last
+        if basis is None or basis[2] != self.volume or not np.array_equal(basis[0], self.R):
+            return None
+        return LevelResult(last.y + (float(self.t[1]) - basis[1]), 0, last.residual,
+                           last.value, last.slope)
 
     def _prism_level(self) -> LevelResult | None:
         """Closed form for prisms and boxes (numerics 2.2): while the surface cuts only the side
@@ -172,15 +212,24 @@ class Container:
         self.level_y = res.y
         self.last_steps = res.steps
         self._solved = None
+        self._basis = None          # set by update_level after its own solve
 
-    def solve(self, fun, target: float, lo: float, hi: float) -> None:
-        """Set the level from a level function other than v (dipping, DESIGN 3.6)."""
-        if target <= fun(lo)[0]:
-            self.set_level(LevelResult(lo, 0, 0.0))
-        elif target >= fun(hi)[0]:
-            self.set_level(LevelResult(hi, 0, 0.0))
+    def solve(self, fun, target: float, lo: float, hi: float, y0: float | None = None,
+              f_lo: float | None = None, f_hi: float | None = None) -> LevelResult:
+        """Set the level from a level function other than v (dipping, DESIGN 3.6); returns it.
+
+        ``y0`` is the warm start (m; the current level when None); ``f_lo``, ``f_hi`` are
+        fun(lo)[0] and fun(hi)[0] (m^3) where the caller already has them.
+        """
+        f_lo = fun(lo)[0] if f_lo is None else f_lo
+        if target <= f_lo:
+            res = LevelResult(lo, 0, 0.0)
+        elif target >= (fun(hi)[0] if f_hi is None else f_hi):
+            res = LevelResult(hi, 0, 0.0)
         else:
-            self.set_level(solve_level(fun, target, lo, hi, self.level_y))
+            res = solve_level(fun, target, lo, hi, self.level_y if y0 is None else y0)
+        self.set_level(res)
+        return res
 
     def receive(self, volume: float, colour: np.ndarray) -> None:
         """Add liquid; the average colour mixes by volume until the colour node sets it."""

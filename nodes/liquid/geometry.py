@@ -436,13 +436,19 @@ def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
     if len(V) == 0:
         return np.zeros((0, 3))
     s = V @ n - d
-    tol = _EPS * max(np.ptp(V, axis=0).max(), 1e-300)
+    if "tol" not in poly.memo:                  # once per pose, not once per section
+        poly.memo["tol"] = _EPS * max(np.ptp(V, axis=0).max(), 1e-300)
+    tol = poly.memo["tol"]
     on = V[np.abs(s) <= tol]
     e = poly.edges
-    s0, s1 = s[e[:, 0]], s[e[:, 1]]
-    cross = ((s0 < -tol) & (s1 > tol)) | ((s0 > tol) & (s1 < -tol))
-    p, q = V[e[cross, 0]], V[e[cross, 1]]
-    t = (s0[cross] / (s0[cross] - s1[cross]))[:, None]
+    # a vertex's side (-1 below, 0 on, 1 above): an edge crosses where its ends' sides differ
+    # in sign; classifying the vertices once is cheaper than comparing both ends per edge
+    side = (s > tol).view(np.int8) - (s < -tol).view(np.int8)
+    cross = np.flatnonzero(side[e[:, 0]] * side[e[:, 1]] < 0)
+    i, j = e[cross, 0], e[cross, 1]
+    s0, s1 = s[i], s[j]
+    p, q = V[i], V[j]
+    t = (s0 / (s0 - s1))[:, None]
     pts = np.concatenate([on, p + t * (q - p)])
     if len(pts) < 3:
         return np.zeros((0, 3))
@@ -451,17 +457,22 @@ def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
         if len(pts) < 3:
             return np.zeros((0, 3))
     c = pts.mean(0)
-    u = pts[np.argmax(np.linalg.norm(pts - c, axis=1))] - c
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    ang = np.arctan2((pts - c) @ v, (pts - c) @ u)
+    w = pts - c
+    # (norms and the cross product written out: the same arithmetic as np.linalg.norm and
+    # np.cross, without their overhead, which is most of the cost at these sizes)
+    u = w[np.argmax(np.sqrt((w * w).sum(1)))]
+    u = u / np.sqrt(u.dot(u))
+    v = np.array([n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0]])
+    ang = np.arctan2(w @ v, w @ u)
     return pts[np.argsort(ang)]
 
 
 def _unique_rows(pts: np.ndarray, tol: float) -> np.ndarray:
-    """Points with near-duplicates (within about tol) removed."""
-    _, first = np.unique(np.round(pts / (16 * tol)), axis=0, return_index=True)
-    return pts[np.sort(first)]
+    """Points (K, 3) with near-duplicates (within about tol) removed, the first of each kept."""
+    key = np.round(pts / (16 * tol))
+    # a section has a few dozen points at most: comparing all pairs is cheaper than np.unique
+    same = (key[:, None, :] == key[None, :, :]).all(-1)
+    return pts[~np.triu(same, 1).any(0)]
 
 
 def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> Polyhedron:
@@ -527,15 +538,21 @@ def clip_below(poly: Polyhedron, y: float) -> Polyhedron:
     return clip_halfspace(poly, (0.0, 1.0, 0.0), y)
 
 
-def intersect(a: Polyhedron, b: Polyhedron) -> Polyhedron:
-    """The convex solid a ∩ b (every face plane of b clips a)."""
-    n, d = planes(b)
+def intersect(a: Polyhedron, b: Polyhedron,
+              b_planes: tuple[np.ndarray, np.ndarray] | None = None) -> Polyhedron:
+    """The convex solid a ∩ b (every face plane of b clips a).
+
+    ``b_planes`` is ``planes(b)`` (normals (F, 3), offsets (F,) m) where the caller keeps them
+    (a container's world planes): computing them again costs more than the clipping.
+    """
+    n, d = planes(b) if b_planes is None else b_planes
     out = a
     for ni, di in zip(n, d):
         out = clip_halfspace(out, ni, di)
         if len(out.vertices) == 0:
             break
-    return Polyhedron(out.vertices, out.faces, None)
+    # the triangulation and edges depend on the faces only: pass them on, do not rebuild them
+    return Polyhedron(out.vertices, out.faces, None, None, out.tris, out.edges)
 
 
 # --- outflow and capacity ------------------------------------------------------------------

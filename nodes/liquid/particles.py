@@ -77,6 +77,8 @@ class ParticleSet:
 
     def keep(self, mask: np.ndarray) -> None:
         """Drop every particle where ``mask`` is False."""
+        if mask.all():          # most ticks drop none: five array copies saved
+            return
         for name in ("pos", "prev", "colour", "volume", "source"):
             setattr(self, name, getattr(self, name)[mask])
 

@@ -42,6 +42,7 @@ class Ripples:
         self.still = True
         self._poly_key: tuple | None = None
         self._outline: tuple | None = None      # what the mask was rasterised from
+        self._section: tuple = (None, None)     # (grid and section outline, its raster)
         self._maskf = np.zeros((self.n, self.n))
         self._lap = np.zeros((self.n, self.n))
         self._ticks = 0
@@ -77,7 +78,11 @@ class Ripples:
         c = (np.arange(self.n) + 0.5) * self.d
         x = self.origin[0] + c[None, :]
         z = self.origin[2] + c[:, None]
-        inside = _inside(polygon, x, z)
+        # A held container moving in the liquid moves only the holes: the section's own
+        # raster (the same outline over the same grid) is kept, not computed again.
+        if outline[:2] != self._section[0]:
+            self._section = (outline[:2], _inside(polygon, x, z))
+        inside = self._section[1].copy()
         for hole in holes:
             inside &= ~_inside(hole, x, z)
         self._set_mask(inside)
@@ -187,10 +192,27 @@ class Ripples:
                 "heights": self.u.copy(), "mask": self.mask.copy()}
 
 
+# m: cells farther than this outside a polygon's bounding box are outside it; far above the
+# round-off of the edge test (~1e-17 m), so skipping them cannot change the mask
+BOX_MARGIN = 1e-6
+
+
 def _inside(polygon: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Cells (broadcast of x (1, n) and z (n, 1)) inside a convex polygon ccw from above."""
-    inside = np.full(np.broadcast(x, z).shape, len(polygon) >= 3)
+    """Cells (broadcast of x (1, n) and z (n, 1), m) inside a convex polygon (K, 3) ccw from
+    above: a bool (n, n) array. Only the cells within the polygon's bounding box are tested."""
+    inside = np.zeros(np.broadcast(x, z).shape, bool)
+    if len(polygon) < 3:
+        return inside
+    lo, hi = polygon.min(0) - BOX_MARGIN, polygon.max(0) + BOX_MARGIN
+    cols = np.flatnonzero((x[0] >= lo[0]) & (x[0] <= hi[0]))
+    rows = np.flatnonzero((z[:, 0] >= lo[2]) & (z[:, 0] <= hi[2]))
+    if not len(cols) or not len(rows):
+        return inside
+    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    xb, zb = x[:, box[1]], z[box[0], :]
+    sub = np.ones((len(rows), len(cols)), bool)
     for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
         # ccw from above: inside is where cross_y(b - a, p - a) >= 0
-        inside &= (b[2] - a[2]) * (x - a[0]) - (b[0] - a[0]) * (z - a[2]) >= 0
+        sub &= (b[2] - a[2]) * (xb - a[0]) - (b[0] - a[0]) * (zb - a[2]) >= 0
+    inside[box] = sub
     return inside

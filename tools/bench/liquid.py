@@ -17,6 +17,8 @@ from liquidlab.nodes.liquid import geometry as geo
 from liquidlab.nodes.liquid.level import (bisect_level, extrapolated_start, level_for_volume,
                                           solve_level)
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
+from liquidlab.nodes.script.keyframes import load_script
+from liquidlab.nodes.script.node import DEMO, ScriptNode
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 TARGETS_MS = {"tick_p50": 1.0, "tick_p99": 3.0, "warm_level": 0.3, "idle_tick": 0.1}
@@ -73,6 +75,34 @@ def _own_cost(n: int, runs: int = 3) -> tuple[np.ndarray, np.ndarray]:
     return cpu, cpu
 
 
+def script_rate_hz() -> float:
+    """The script node's pose rate (Hz): its ``rate`` parameter's default, as the lab runs it."""
+    return next(p.default for p in ScriptNode.parameters if p.name == "rate")
+
+
+def moving_cup(pose_hz: float, quick: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and CPU times (ms) of every tick of the lab's scripted demo, driven as the lab does.
+
+    The script node publishes the cup's pose at ``pose_hz`` from script time 0; the liquid
+    node applies each one before its next tick (120 Hz), so with poses at 60 Hz every other
+    tick starts at a new pose. The whole 26 s path: filling under the tap, carrying, tilting
+    and pouring, dipping and lifting out (quick: its first 40%, filling and carrying).
+    """
+    script = load_script(DEMO)
+    model = LiquidModel(load_scene(SCENES / "lab.toml"))
+    rate = model.scene.world.rate_hz
+    ticks = int(script.duration * rate) + 1
+    ticks = ticks * 2 // 5 if quick else ticks
+    per_tick = pose_hz / rate
+    wall, cpu = np.empty(ticks), np.empty(ticks)
+    for i in range(ticks):
+        # as in the node: the pose is applied on arrival, outside the tick's timing
+        if i == 0 or int(i * per_tick) > int((i - 1) * per_tick):   # a pose came since the last
+            model.set_pose(script.target, *script.at(i / rate))
+        wall[i:i + 1], cpu[i:i + 1] = _timed(model.step, 1)
+    return wall, cpu
+
+
 def bench_ticks(quick: bool) -> dict:
     n = 400 if quick else 3000
     base = _stats(_timed(_baseline, n))
@@ -84,6 +114,10 @@ def bench_ticks(quick: bool) -> dict:
     return {"busy": {**_stats(busy_ms), "particles": busy.stats["particles"],
                      "ripple_substeps": busy.stats["ripple_substeps"]},
             "busy_own_cost": _stats(_own_cost(n // 3)),
+            "moving_cup": {**_stats(moving_cup(script_rate_hz(), quick)),
+                           "pose_hz": script_rate_hz(),
+                           "path": "first 40% of the path" if quick else "the whole path"},
+            "moving_cup_every_tick": _stats(moving_cup(120.0, quick)),
             "idle": _stats(idle_ms), "idle_over_busy": float(np.median(idle_ms[0]) / np.median(busy_ms[0])),
             "baseline_100_numpy_ops": base,
             "busy_over_baseline": float(np.median(busy_ms[1]) / base["cpu_p50"])}
@@ -249,6 +283,9 @@ def table(results: dict) -> str:
                  t["busy"], "p50 <= 1, p99 <= 3"),
              row("busy lab tick, per tick the least of 3 identical runs (passing load dropped)",
                  t["busy_own_cost"], "p50 <= 1, p99 <= 3"),
+             row(f"moving cup (the lab's scripted demo, a pose at {t['moving_cup']['pose_hz']:g} Hz, "
+                 f"{t['moving_cup']['path']})", t["moving_cup"], "p50 <= 1"),
+             row("moving cup, a new pose every tick (120 Hz)", t["moving_cup_every_tick"], "p50 <= 1"),
              row("idle scene tick", t["idle"], "<= 0.1"),
              row("warm level solve (model, one more particle)", lv["model_warm_solve"], "<= 0.3"),
              row("one volume + area evaluation", lv["volume_eval"]),
