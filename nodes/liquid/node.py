@@ -29,7 +29,7 @@ class LiquidNode(Node):
         Param("lockstep", bool, False, "step once per /clock message instead of on the wall clock"),
         Param("max_catch_up", int, 30, "most ticks run at once after a stall", minimum=1),
         Param("heavy_hz", float, 60.0, "most particle and ripple messages per second", minimum=0.1),
-        Param("idle_hz", float, 10.0, "state messages per second while nothing changes", minimum=0.1),
+        Param("idle_hz", float, 2.0, "state messages per second while nothing changes", minimum=0.1),
     )
 
     def __init__(self, **kw):

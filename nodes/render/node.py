@@ -25,7 +25,8 @@ from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 
 
-IDLE_FPS = 10.0  # frames per second of a still scene (nothing to draw again)
+IDLE_FPS = 10.0  # frames per second of a still scene in a window (it still answers its events)
+HEADLESS_IDLE_FPS = 2.0  # ... and headless with no video to feed (only the frame limit to watch)
 FRAME_CATCH_UP = 6  # late frames made up back to back (100 ms at 60 fps: this VM stalls up to ~60 ms)
 
 
@@ -188,13 +189,14 @@ class RenderNode(Node):
         self.stills.append(path)
 
     def _pace(self, redraw: bool) -> None:
-        """Full frame rate while anything changes; after a still second, IDLE_FPS (a window
-        still answers its events) unless frames are being written (a video keeps its rate)."""
+        """Full frame rate while anything changes; after a still second, IDLE_FPS in a window,
+        HEADLESS_IDLE_FPS headless, unless frames are being written (a video keeps its rate)."""
         now = time.monotonic()
         if redraw:
             self._still_since = now
         still = self.sink is None and now - self._still_since > 1.0
-        self.retime(self._frame_timer, 1.0 / (IDLE_FPS if still else self.params.fps))
+        idle_fps = IDLE_FPS if self.surface.window is not None else HEADLESS_IDLE_FPS
+        self.retime(self._frame_timer, 1.0 / (idle_fps if still else self.params.fps))
 
     def _camera_key(self) -> tuple:
         cam = self.scene.camera

@@ -252,7 +252,7 @@ def test_a_foreign_scene_does_not_stop_the_colour_node(lab_graph):
     probe.publisher(topics.SCENE).publish(Scene(world={}, colour={}, containers=[], path="impostor"))
     probe.spin(1.0)
     got["summary"].clear()
-    probe.spin(1.0)
+    probe.spin(2.5)                  # a still field is re-sent once a second (KEEPALIVE_S)
     assert got["summary"], "the colour node stopped publishing"
 
 

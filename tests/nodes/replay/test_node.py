@@ -71,7 +71,8 @@ def test_poses_come_at_their_recorded_times_and_the_bad_one_never(procs, graph, 
     np.testing.assert_allclose(xs, good)  # in order, each once, without the NaN
     assert all(m.target == "cup" and np.all(np.isfinite(m.position)) for m in got)
     sent = np.array([m.header.stamp for m in got]) - got[0].header.stamp  # when published
-    np.testing.assert_allclose(sent * 1e-9, good, atol=0.05)
+    # 0.1 s: this VM stalls a process for up to ~65 ms (bench record's stall probe)
+    np.testing.assert_allclose(sent * 1e-9, good, atol=0.1)
     assert {m.header.seq for m in got} == set(range(1, len(good) + 1))  # republished: our numbering
     info = json.loads(procs.cli("node", "info", "replay", "--json").stdout)
     assert info["counters"]["rejected_poses"] == 1

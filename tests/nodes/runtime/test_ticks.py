@@ -18,7 +18,7 @@ def test_a_waiting_tick_costs_wall_time_and_a_working_tick_cpu_time():
             pass
     (wait_wall, work_wall), (wait_cpu, work_cpu) = ticks.wall_ms, ticks.cpu_ms
     assert wait_wall >= 30 and wait_cpu < wait_wall / 3
-    assert work_cpu >= 20 and work_wall >= work_cpu
+    assert work_cpu >= 20 and work_wall >= work_cpu - 0.5   # two clocks: a little apart
     s = ticks.summary()
     assert s["n"] == 2 and s["p50"] >= s["cpu_p50"]
 
