@@ -356,22 +356,14 @@ class ColourField:
         self.version += 1
 
     def _share(self, flat: np.ndarray, old: np.ndarray, join: np.ndarray) -> None:
-        nx = old.shape[1]
-        nearest = ndimage.distance_transform_edt(~old, return_distances=False, return_indices=True)
-        rows, cols = np.nonzero(join)
-        receivers = rows * nx + cols
-        donors = nearest[0][rows, cols] * nx + nearest[1][rows, cols]
+        receivers, donors = _to_nearest(join, old)
         shares = np.bincount(donors, minlength=old.size) + 1
         flat[:, :, receivers] = flat[:, :, donors] / shares[donors]
         unique = np.unique(donors)
         flat[:, :, unique] /= shares[unique]
 
     def _merge(self, flat: np.ndarray, mask: np.ndarray, leave: np.ndarray) -> None:
-        nx = mask.shape[1]
-        nearest = ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True)
-        rows, cols = np.nonzero(leave)
-        sources = rows * nx + cols
-        targets = nearest[0][rows, cols] * nx + nearest[1][rows, cols]
+        sources, targets = _to_nearest(leave, mask)
         moved = flat[:, :, sources].copy()
         flat[:, :, sources] = 0
         np.add.at(flat, (slice(None), slice(None), targets), moved)
@@ -390,3 +382,11 @@ class ColourField:
             j, i = self._active[order[k]]
             left = weight - (cumulative[k - 1] if k else 0.0)
             self.u[:, :, j, i] -= self.u[:, :, j, i] * np.float64(left / columns[order[k]])
+
+
+def _to_nearest(cells: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of the `cells` (bool (ny, nx)) and of the cell of `mask` nearest to each."""
+    nx = mask.shape[1]
+    nearest = ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True)
+    rows, cols = np.nonzero(cells)
+    return rows * nx + cols, nearest[0][rows, cols] * nx + nearest[1][rows, cols]
