@@ -132,8 +132,8 @@ class ColourNode(Node):
     def info(self) -> dict:
         """`node info` adds the colour tick time and the work done (diffusion substeps, side buffers)."""
         info = super().info()
-        if self.ticks.summary() is not None:
-            info["tick_ms"] = self.ticks.summary()
+        if (ticks := self.ticks.summary()) is not None:
+            info["tick_ms"] = ticks
         sides = 0 if self.model is None else sum(
             self.model.fields(c.name)["side"] is not None for c in self.model.scene.containers)
         info["work"] = {"substeps": self.substeps, "side_buffers": sides}

@@ -162,7 +162,7 @@ class LiquidNode(Node):
 
     def info(self) -> dict:
         info = super().info()
-        if self.ticks.summary() is not None:
-            info["tick_ms"] = self.ticks.summary()
+        if (ticks := self.ticks.summary()) is not None:
+            info["tick_ms"] = ticks
         info["tick"] = self.model.tick
         return info
