@@ -52,7 +52,10 @@ class Struct:
         return cls._specs
 
     def to_wire(self, frames: list) -> dict:
-        return {name: spec.encode(getattr(self, name), frames) for name, spec in self.specs().items()}
+        wire = {}
+        for name, spec in self.specs().items():  # a loop, not a comprehension: one call fewer
+            wire[name] = spec.encode(getattr(self, name), frames)
+        return wire
 
     @classmethod
     def _decoders(cls, path: str) -> tuple[tuple[str, Spec, bool, str], ...]:
@@ -82,7 +85,7 @@ class Struct:
                 kwargs[name] = spec.decode(value[name], frames, field_path)
             elif required:
                 raise DecodeError(field_path, "missing field")
-        obj = cls(**kwargs)
+        obj = _with_fields(cls, kwargs) if len(kwargs) == len(cls.specs()) else cls(**kwargs)
         obj.check()
         return obj
 
@@ -142,6 +145,9 @@ class Header(Struct):
     seq: Annotated[int, Int(lo=0)] = 0
     frame: str = "world"
 
+    def to_wire(self, frames: list) -> dict:
+        return {"stamp": int(self.stamp), "seq": int(self.seq), "frame": str(self.frame)}  # every message's
+
     @classmethod
     def from_wire(cls, value: Any, frames: list, path: str = "") -> "Header":
         # Every message has one: accept a well-formed header in a few checks, and leave the
@@ -149,7 +155,7 @@ class Header(Struct):
         if type(value) is dict and len(value) == 3:
             stamp, seq, frame = value.get("stamp"), value.get("seq"), value.get("frame")
             if type(stamp) is int and type(seq) is int and type(frame) is str and stamp >= 0 and seq >= 0:
-                return cls(stamp=stamp, seq=seq, frame=frame)
+                return _with_fields(cls, value)
         return super().from_wire(value, frames, path)
 
 
@@ -167,6 +173,17 @@ class Message(Struct):
         return {"$schema": "https://json-schema.org/draft/2020-12/schema",
                 "title": cls.TYPE, "description": (cls.__doc__ or "").strip().splitlines()[0],
                 "x-liquidlab-version": cls.VERSION} | schema
+
+
+def _with_fields(cls: type, values: dict) -> Struct:
+    """A record of `cls` whose every field is in `values` (decoded, checked, owned by the caller).
+
+    The dataclass __init__ would only assign them, and as a Python call it costs microseconds
+    when a node wakes for one message; records here have no __post_init__ (tested).
+    """
+    obj = object.__new__(cls)
+    obj.__dict__ = values
+    return obj
 
 
 REGISTRY: dict[str, type[Message]] = {}

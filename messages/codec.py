@@ -51,7 +51,7 @@ def topic_frame(topic: str) -> bytes:
 def encode(topic: str, msg: Message, publisher: str, seq: int, t_pub: int, flags: int = 0) -> list:
     """Frames for one message. Array fields go out as their own buffers (not copied here)."""
     buffers: list = []
-    payload = msgpack.packb(msg.to_wire(buffers), use_bin_type=True)
+    payload = msgpack.packb(msg.to_wire(buffers))  # bin type for bytes: msgpack's default
     envelope = msgpack.packb([msg.TYPE, msg.VERSION, publisher, seq, t_pub, flags])
     return [topic_frame(topic), envelope, payload, *buffers]
 
@@ -64,17 +64,23 @@ def parse_envelope(frames: Sequence) -> Envelope:
     """Frames 0-1 of a message, checked; raises DecodeError on anything malformed."""
     if len(frames) < 3:
         raise DecodeError("", f"{len(frames)} frames, a message has at least 3")
-    head = bytes(frames[0])
+    head = frames[0]
+    if type(head) is not bytes:
+        head = bytes(head)
     if head[-1:] != TOPIC_END or len(head) > MAX_TOPIC:
         raise DecodeError("topic", "frame 0 is not a NUL-terminated topic name")
     try:
         topic = head[:-1].decode()
-        fields = msgpack.unpackb(frames[1], raw=False)
+        fields = msgpack.unpackb(frames[1])  # str for str (raw=False is msgpack's default)
     except _MALFORMED as exc:
         raise DecodeError("envelope", f"not a msgpack envelope ({exc.__class__.__name__})") from None
     if type(fields) is not list or list(map(type, fields)) != _ENVELOPE_TYPES:
         raise DecodeError("envelope", "expected [type, version, publisher, seq, t_pub, flags]")
-    return Envelope(topic, *fields)
+    fields.insert(0, topic)
+    return _new_envelope(Envelope, fields)  # NamedTuple's own __new__ is a Python function
+
+
+_new_envelope = tuple.__new__
 
 
 def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message] | None = None) -> Message:
@@ -85,10 +91,10 @@ def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message]
     if envelope.version > cls.VERSION:
         raise DecodeError("version", f"{cls.TYPE} v{envelope.version} is newer than this reader's v{cls.VERSION}")
     try:
-        value = msgpack.unpackb(frames[2], raw=False)
+        value = msgpack.unpackb(frames[2])
     except _MALFORMED as exc:
         raise DecodeError("payload", f"not msgpack ({exc.__class__.__name__})") from None
-    return cls.from_wire(value, list(frames[3:]))
+    return cls.from_wire(value, frames[3:])
 
 
 def decode(frames: Sequence, expected: type[Message] | None = None) -> tuple[Envelope, Message]:

@@ -213,13 +213,17 @@ class Array(Spec):
     def encode(self, value, frames):
         arr = np.ascontiguousarray(value, dtype=self._dtype)
         frames.append(arr)
-        return {ND_KEY: len(frames) - 1, "dtype": arr.dtype.str, "shape": list(arr.shape)}
+        return {ND_KEY: len(frames) - 1, "dtype": self._dtype_str, "shape": list(arr.shape)}
 
     def __post_init__(self):
         # Resolved once: np.dtype() costs microseconds, and decoding is on every message's path.
         object.__setattr__(self, "_dtype", np.dtype(self.dtype))
         object.__setattr__(self, "_checks_values", self.finite or self.lo is not None or self.hi is not None)
         object.__setattr__(self, "_hi_bits", _bits_limit(self._dtype, self.lo, self.hi))
+        object.__setattr__(self, "_dtype_str", self._dtype.str)  # dtype.str builds a new string each use
+        # Finite-only float fields: a small array's finiteness is one Python sum (see _sum).
+        object.__setattr__(self, "_sum_char", self._dtype.char if self.finite and self.lo is None and
+                           self.hi is None and self._dtype.isnative and self._dtype.char in "fd" else None)
 
     def decode(self, value, frames, path):
         if not isinstance(value, dict) or ND_KEY not in value:
@@ -234,18 +238,23 @@ class Array(Spec):
             if not isinstance(got, int) or got < 0 or (want is not None and got != want):
                 _fail(path, f"shape {tuple(shape)} where {self._shape_text()} is required")
             count *= got
-        dtype = self._wire_dtype(value.get("dtype"), path)
+        name = value.get("dtype")
+        dtype = self._dtype if name == self._dtype_str else self._wire_dtype(name, path)
         buf = memoryview(frames[index])
         if buf.nbytes != dtype.itemsize * count:
             _fail(path, f"frame holds {buf.nbytes} bytes, shape {tuple(shape)} needs {dtype.itemsize * count}")
         arr = np.ndarray(shape, dtype, buf)  # one call: frombuffer + reshape cost twice as much cold
         if count and self._checks_values and dtype.kind in "fiu":
-            self._check_values(arr, buf, path)
+            # Inline, the common case of a small finite-only array: each Python call costs
+            # microseconds when a node wakes for one message.
+            if not (self._sum_char and count <= SMALL_ARRAY and dtype is self._dtype
+                    and math.isfinite(sum(buf.cast("B").cast(self._sum_char)))):
+                self._check_values(arr, buf, path)
         return arr
 
     def _wire_dtype(self, name, path) -> np.dtype:
         """The wire's dtype string, which must name this field's dtype (any spelling numpy reads)."""
-        if name == self._dtype.str:  # what every encoder here writes: no parsing
+        if name == self._dtype_str:  # what every encoder here writes: no parsing
             return self._dtype
         try:
             wire = np.dtype(name)

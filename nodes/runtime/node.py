@@ -72,10 +72,8 @@ class Node:
         self._unsent: collections.deque = collections.deque(maxlen=UNSENT_LIMIT)
         self._sub = self._socket(zmq.SUB, self.endpoints.subscribe)
         self._ctl = self._socket(zmq.DEALER, self.endpoints.control)
-        self._poller = zmq.Poller()
-        self._poller.register(self._sub, zmq.POLLIN)
-        self._poller.register(self._ctl, zmq.POLLIN)
-        self._poller.register(self._pub, zmq.POLLIN)
+        # Polled with zmq_poll itself: zmq.Poller.poll is a Python layer over it, run every round.
+        self._poll_items = [(self._sub, zmq.POLLIN), (self._ctl, zmq.POLLIN), (self._pub, zmq.POLLIN)]
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
         self._timers: list[Timer] = []
@@ -178,10 +176,14 @@ class Node:
         now = time.monotonic()
         if now >= self._next_beat:
             self._heartbeat(now)
-        wait = 0.0 if any(s.pending for s in self._subscriptions) else min(timeout_s, self._next_beat - now)
+        wait = min(timeout_s, self._next_beat - now)
+        for sub in self._subscriptions:  # plain loops on this path: a generator costs a call
+            if sub.pending:
+                wait = 0.0
+                break
         if self._timers:
             wait = min(wait, self._timers[0].due - now)
-        events = dict(self._poller.poll(max(0, math.ceil(wait * 1000))))  # ceil: no busy loop under 1 ms
+        events = dict(zmq.zmq_poll(self._poll_items, max(0, math.ceil(wait * 1000))))  # ceil: no busy loop under 1 ms
         if self._sub in events:
             self._drain_sub()
         if self._ctl in events:
@@ -240,7 +242,10 @@ class Node:
     def _deliver(self) -> None:
         """Callbacks in arrival order across subscriptions (a /clock tick before the pose that
         followed it), at most DELIVER_LIMIT per subscription per round."""
-        waiting = [s for s in self._subscriptions if s.pending]
+        waiting = []
+        for sub in self._subscriptions:
+            if sub.pending:
+                waiting.append(sub)
         if len(waiting) <= 1:  # the usual case: no order to keep across subscriptions
             if waiting:
                 waiting[0].deliver(DELIVER_LIMIT)
@@ -273,8 +278,11 @@ class Node:
             self._route(frames)
 
     def _route(self, frames: list) -> None:
-        head = bytes(frames[0])
-        targets = [s for s in self._subscriptions if s.matches(head)]
+        head = frames[0]  # bytes (recv_ready)
+        targets = []
+        for sub in self._subscriptions:
+            if head.startswith(sub.prefix):  # Subscription.matches, inline
+                targets.append(sub)
         try:
             envelope = codec.parse_envelope(frames)
         except DecodeError as exc:

@@ -35,6 +35,9 @@ M = TypeVar("M", bound=Message)
 _EVENTS, _POLLIN, _RCVMORE, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.RCVMORE), int(zmq.SNDMORE)
 # Topic, envelope and payload: small, and cheaper received as bytes than as zmq.Frame objects.
 HEAD_FRAMES = 3
+# pyzmq's Socket.send is a Python wrapper (for DRAFT routing ids) around the compiled send; the
+# hot path calls the compiled one directly, with the same arguments.
+_send = zmq.backend.Socket.send
 _TOPIC = re.compile(r"/[A-Za-z0-9_/]*")
 _POLICY = re.compile(r"latest|all|queue (\d+)")
 
@@ -85,7 +88,7 @@ class Publisher(Generic[M]):
                               codec.FLAG_LATCHED if self.latched else 0)
         self.node._send(frames)
         self.count += 1
-        self.bytes += sum(memoryview(f).nbytes for f in frames)
+        self.bytes += wire_size(frames)
         if self.latched:
             self.last_frames = frames
             self.node._latch(frames)
@@ -213,14 +216,22 @@ class Timer:
         self.cancelled = True
 
 
+def wire_size(frames: list) -> int:
+    """Bytes of an encoded message: head frames are bytes, the rest numpy arrays (codec.encode)."""
+    size = len(frames[0]) + len(frames[1]) + len(frames[2])
+    for array in frames[3:]:
+        size += array.nbytes
+    return size
+
+
 def send_frames(sock: zmq.Socket, frames: list) -> None:
     """One multipart message, arrays without a copy (pyzmq still copies frames under 64 KB).
 
     A plain loop with int flags: a third of send_multipart's cost for a small message.
     """
     for frame in frames[:-1]:
-        sock.send(frame, _SNDMORE, False)
-    sock.send(frames[-1], 0, False)
+        _send(sock, frame, _SNDMORE, False)
+    _send(sock, frames[-1], 0, False)
 
 
 def recv_ready(sock: zmq.Socket) -> list | None:

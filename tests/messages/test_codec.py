@@ -196,3 +196,25 @@ def test_declared_topics_resolve_families():
     assert topics.known("/liquid/ripples/tank").type.TYPE == "HeightField"
     assert topics.known("/colour/summary").type.TYPE == "ColourSummary"
     assert topics.known("/nope") is None
+
+
+def _all_records(cls=None):
+    from liquidlab.messages.base import Struct
+    for sub in (cls or Struct).__subclasses__():
+        yield sub
+        yield from _all_records(sub)
+
+
+def test_decoded_records_are_what_their_constructor_makes():
+    # Decoding sets a fully sent record's fields without calling __init__ (messages/base.py),
+    # which holds only while no record needs __post_init__ or __slots__.
+    records = list(_all_records())
+    assert len(records) > len(REGISTRY)
+    for cls in records:
+        assert not hasattr(cls, "__post_init__") and "__slots__" not in vars(cls), cls.__name__
+    for type_name in sorted(REGISTRY):
+        cls = lookup(type_name)
+        _, back = codec.decode(frames_of(cls.from_plain(cls.example())))
+        assert type(back) is cls
+        rebuilt = cls(**{name: getattr(back, name) for name in cls.specs()})
+        assert set(vars(back)) == set(vars(rebuilt)) and back.to_plain() == rebuilt.to_plain()

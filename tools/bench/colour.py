@@ -37,6 +37,7 @@ from liquidlab.nodes.colour.diffusion import Diffuser, choose_method
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.reference import exact
 from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
+from liquidlab.tools.bench import Pacer
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 SCRIPTS = Path(__file__).resolve().parents[2] / "nodes" / "script" / "scripts"
@@ -247,9 +248,10 @@ def _demo_frames(quick: bool):
     return scene, frames
 
 
-def bench_moving(quick: bool, warm: int = 120) -> dict:
+def bench_moving(quick: bool, warm: int = 120, paced: bool = False) -> dict:
     """The colour node's tick in the lab's scripted demo: p50/p99 of its CPU (thread time)
-    and wall ms over the demo's ticks after the first ``warm``."""
+    and wall ms over the demo's ticks after the first ``warm``; ``paced``: in real time,
+    sleeping between ticks as the node does (see bench.Pacer)."""
     from liquidlab.launch.scene import scene_to_dict
     from liquidlab.messages import Scene
     from liquidlab.nodes.colour.node import ColourNode
@@ -262,7 +264,10 @@ def bench_moving(quick: bool, warm: int = 120) -> dict:
         node.on_scene(Scene(**scene_to_dict(scene)))
         node.model.set_view(np.array(EYE))
         node._subscribed = (["/colour/"], set())   # as the hub's registry says with a renderer
+        pacer = Pacer(scene.world.rate_hz) if paced else None
         for i, (events, states) in enumerate(frames):
+            if pacer:
+                pacer.wait()
             node.pending.extend((states.tick, e) for e in events)
             # The heavy topics at 60 Hz of the 120 Hz ticks, as in real time (the bench
             # runs faster than that, which would otherwise publish them less often).
@@ -399,6 +404,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     res = {"targets_ms": TARGETS_MS, "tick": bench_tick(quick), "parts": bench_parts(quick),
            "lab": bench_lab(quick), "moving": bench_moving(quick),
+           "moving_paced": bench_moving(quick, paced=True),
            "flat_tick": bench_flat(quick),
            "pareto": bench_pareto(quick), "quick": quick}
     (out_dir / "colour.json").write_text(json.dumps(res, indent=2))
@@ -424,6 +430,11 @@ def table(results: dict) -> str:
                      f"{c['p99']:.3f} | {c['iqr']:.3f} | | |")
         lines.append(f"| moving cup (the lab's scripted demo), node tick wall | {w['p50']:.3f} | "
                      f"{w['p99']:.3f} | {w['iqr']:.3f} | | |")
+    if "moving_paced" in results:
+        c, w = results["moving_paced"]["cpu"], results["moving_paced"]["wall"]
+        lines.append(f"| moving cup in real time, sleeping between ticks as the node does: CPU / wall | "
+                     f"{c['p50']:.3f} / {w['p50']:.3f} | {c['p99']:.3f} / {w['p99']:.3f} | "
+                     f"{c['iqr']:.3f} / {w['iqr']:.3f} | | |")
     f = results["flat_tick"]
     lines.append(f"| flat scene (at rest): step | {f['p50']:.4f} | {f['p99']:.4f} | {f['iqr']:.4f} | "
                  f"{f['substeps']} in {2 * f['n']} ticks | |")

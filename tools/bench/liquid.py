@@ -19,6 +19,7 @@ from liquidlab.nodes.liquid.level import (bisect_level, extrapolated_start, leve
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 from liquidlab.nodes.script.keyframes import load_script
 from liquidlab.nodes.script.node import DEMO, ScriptNode
+from liquidlab.tools.bench import Pacer
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 TARGETS_MS = {"tick_p50": 1.0, "tick_p99": 3.0, "warm_level": 0.3, "idle_tick": 0.1}
@@ -80,13 +81,14 @@ def script_rate_hz() -> float:
     return next(p.default for p in ScriptNode.parameters if p.name == "rate")
 
 
-def moving_cup(pose_hz: float, quick: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def moving_cup(pose_hz: float, quick: bool = False, paced: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Wall and CPU times (ms) of every tick of the lab's scripted demo, driven as the lab does.
 
     The script node publishes the cup's pose at ``pose_hz`` from script time 0; the liquid
     node applies each one before its next tick (120 Hz), so with poses at 60 Hz every other
     tick starts at a new pose. The whole 26 s path: filling under the tap, carrying, tilting
     and pouring, dipping and lifting out (quick: its first 40%, filling and carrying).
+    ``paced``: in real time, sleeping between ticks as the node does (see bench.Pacer).
     """
     script = load_script(DEMO)
     model = LiquidModel(load_scene(SCENES / "lab.toml"))
@@ -95,10 +97,13 @@ def moving_cup(pose_hz: float, quick: bool = False) -> tuple[np.ndarray, np.ndar
     ticks = ticks * 2 // 5 if quick else ticks
     per_tick = pose_hz / rate
     wall, cpu = np.empty(ticks), np.empty(ticks)
+    pacer = Pacer(rate) if paced else None
     for i in range(ticks):
         # as in the node: the pose is applied on arrival, outside the tick's timing
         if i == 0 or int(i * per_tick) > int((i - 1) * per_tick):   # a pose came since the last
             model.set_pose(script.target, *script.at(i / rate))
+        if pacer:
+            pacer.wait()
         wall[i:i + 1], cpu[i:i + 1] = _timed(model.step, 1)
     return wall, cpu
 
@@ -118,6 +123,7 @@ def bench_ticks(quick: bool) -> dict:
                            "pose_hz": script_rate_hz(),
                            "path": "first 40% of the path" if quick else "the whole path"},
             "moving_cup_every_tick": _stats(moving_cup(120.0, quick)),
+            "moving_cup_paced": _stats(moving_cup(script_rate_hz(), quick, paced=True)),
             "idle": _stats(idle_ms), "idle_over_busy": float(np.median(idle_ms[0]) / np.median(busy_ms[0])),
             "baseline_100_numpy_ops": base,
             "busy_over_baseline": float(np.median(busy_ms[1]) / base["cpu_p50"])}
@@ -286,6 +292,8 @@ def table(results: dict) -> str:
              row(f"moving cup (the lab's scripted demo, a pose at {t['moving_cup']['pose_hz']:g} Hz, "
                  f"{t['moving_cup']['path']})", t["moving_cup"], "p50 <= 1"),
              row("moving cup, a new pose every tick (120 Hz)", t["moving_cup_every_tick"], "p50 <= 1"),
+             row("moving cup in real time, sleeping between ticks as the node does",
+                 t["moving_cup_paced"], "p50 <= 1"),
              row("idle scene tick", t["idle"], "<= 0.1"),
              row("warm level solve (model, one more particle)", lv["model_warm_solve"], "<= 0.3"),
              row("one volume + area evaluation", lv["volume_eval"]),
