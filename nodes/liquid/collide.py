@@ -95,10 +95,42 @@ def stack(bodies: list[Body]) -> dict:
 def _distances(p: np.ndarray, n_b: np.ndarray, d_b: np.ndarray, R: np.ndarray, t: np.ndarray):
     """Signed distances (F, B, m) of world points p (m, 3) to the planes n_b (F, B, 3),
     d_b (F, B) of bodies at poses R (B, 3, 3), t (B, 3)."""
+    return _signed(_world_planes(n_b, d_b, R, t), p)
+
+
+def _world_planes(n_b: np.ndarray, d_b: np.ndarray, R: np.ndarray, t: np.ndarray):
+    """The planes n_b (F, B, 3), d_b (F, B) of bodies at poses R (B, 3, 3), t (B, 3) in the
+    world frame: normals (F * B, 3) and offsets (F, B, 1), laid out for ``_signed``."""
     nw = np.einsum("bij,fbj->fbi", R, n_b)                  # world normals (F, B, 3)
     dw = d_b + np.einsum("fbi,bi->fb", nw, t)
     F, B = d_b.shape
-    return (nw.reshape(F * B, 3) @ p.T).reshape(F, B, len(p)) - dw[:, :, None]
+    return nw.reshape(F * B, 3), dw[:, :, None]
+
+
+def _signed(world: tuple, p: np.ndarray) -> np.ndarray:
+    """Signed distances (F, B, m) of world points p (m, 3) to the world planes ``world``."""
+    nw, dw = world
+    out = (nw @ p.T).reshape(dw.shape[0], dw.shape[1], len(p))
+    out -= dw                       # in place: the same difference, one array fewer
+    return out
+
+
+def _posed_planes(planes: dict, poses: list[BodyPose], prev: bool) -> tuple:
+    """``_world_planes`` of the cavities at the poses' previous (``prev``) or current poses.
+
+    Kept in ``planes`` for the last two distinct pose sets, keyed on the poses' exact bytes:
+    a still body (most ticks) and the previous pose of a moving one (the last tick's current
+    pose) are not transformed again, and a changed value can never hit a stale entry.
+    """
+    Rs = [q.R_prev if prev else q.R for q in poses]
+    ts = [q.t_prev if prev else q.t for q in poses]
+    key = b"".join([R.tobytes() for R in Rs] + [t.tobytes() for t in ts])
+    cache = planes.setdefault("posed", {})
+    if key not in cache:
+        if len(cache) >= 2:
+            del cache[next(iter(cache))]                    # the oldest pose set
+        cache[key] = _world_planes(planes["n"], planes["d_cavity"], np.stack(Rs), np.stack(ts))
+    return cache[key]
 
 
 def _clip(s0: np.ndarray, s1: np.ndarray):
@@ -124,20 +156,27 @@ def hits(planes: dict, poses: list[BodyPose], p0: np.ndarray, p1: np.ndarray) ->
     out = Hits(np.full(m, np.inf), np.zeros(m, np.int8), np.full(m, -1), np.zeros(m, np.intp))
     if not poses or m == 0:
         return out
-    R = np.stack([q.R for q in poses])
-    T = np.stack([q.t for q in poses])
-    Rp = np.stack([q.R_prev for q in poses])
-    Tp = np.stack([q.t_prev for q in poses])
-    level = np.array([q.level_y for q in poses])[:, None]
-    n, dc = planes["n"], planes["d_cavity"]
-    c0 = _distances(p0, n, dc, Rp, Tp)
-    c1 = _distances(p1, n, dc, R, T)
-    near = np.flatnonzero(~_quiet(c0, c1, p0[:, 1], p1[:, 1], level, planes["thick"]).all(0))
+    near, ev = near_hits(planes, poses, p0, p1)
     if len(near):
-        # take(), not c0[:, :, near]: fancy indexing would lay the copy out segment-major
-        ev = _events(planes, level, c0.take(near, 2), c1.take(near, 2), p0[near, 1], p1[near, 1])
         out.t[near], out.kind[near], out.body[near], out.face[near] = ev
     return out
+
+
+def near_hits(planes: dict, poses: list[BodyPose], p0: np.ndarray, p1: np.ndarray):
+    """``hits`` for the segments the pre-test cannot set aside only: their indices ``near``
+    (k,) into p0 and their (t, kind, body, face) (k,) each; (near, None) when k = 0.
+
+    Most ticks only a few segments are near a wall: the caller works on those alone.
+    """
+    level = np.array([q.level_y for q in poses])[:, None]
+    c0 = _signed(_posed_planes(planes, poses, True), p0)
+    c1 = _signed(_posed_planes(planes, poses, False), p1)
+    y0, y1 = p0[:, 1], p1[:, 1]
+    near = np.flatnonzero(~_quiet(c0, c1, y0, y1, level, planes["thick"]).all(0))
+    if not len(near):
+        return near, None
+    # take(), not c0[:, :, near]: fancy indexing would lay the copy out segment-major
+    return near, _events(planes, level, c0.take(near, 2), c1.take(near, 2), y0[near], y1[near])
 
 
 def _quiet(c0, c1, y0, y1, level, thick) -> np.ndarray:
@@ -151,7 +190,7 @@ def _quiet(c0, c1, y0, y1, level, thick) -> np.ndarray:
     """
     clear = (np.minimum(c0, c1) > thick).any(0)
     inner = np.maximum(c0, c1).max(0) < 0
-    return clear | (inner & (y0 > level) & (y1 > level))
+    return clear | (inner & (np.minimum(y0, y1) > level))    # both ends above the level
 
 
 def _events(planes, level, c0, c1, y0, y1):

@@ -43,6 +43,9 @@ class Polyhedron:
         Unique edges (derived).
     memo : dict
         Values derived from the vertices, computed once on first use (the vertices never change).
+    shared : dict
+        Values derived from the faces only, computed once on first use and shared, like
+        ``tris`` and ``edges``, by the transformed copies.
     """
 
     vertices: np.ndarray
@@ -52,8 +55,11 @@ class Polyhedron:
     tris: np.ndarray = field(default=None, repr=False, compare=False)
     edges: np.ndarray = field(default=None, repr=False, compare=False)
     memo: dict = field(default_factory=dict, repr=False, compare=False)
+    shared: dict = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if self.shared is None:
+            object.__setattr__(self, "shared", {})
         object.__setattr__(self, "vertices", np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3))
         object.__setattr__(self, "faces", tuple(np.asarray(f, dtype=np.intp) for f in self.faces))
         if self.tris is None:
@@ -290,7 +296,8 @@ def enclosing_sphere(spec: ContainerSpec) -> tuple[np.ndarray, float]:
 def transformed(poly: Polyhedron, rotation: np.ndarray, translation: np.ndarray) -> Polyhedron:
     """The polyhedron moved to the world frame: x_world = rotation @ x + translation."""
     v = poly.vertices @ np.asarray(rotation, dtype=np.float64).T + np.asarray(translation, np.float64)
-    return Polyhedron(v, poly.faces, poly.mouth, poly.cap, poly.tris, poly.edges)
+    return Polyhedron(v, poly.faces, poly.mouth, poly.cap, poly.tris, poly.edges,
+                      shared=poly.shared)
 
 
 # --- volume, area and sections below a horizontal plane -----------------------------------
@@ -314,7 +321,7 @@ def volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
         poly.memo["centre_xz_range_y"] = (V[:, 0].mean(), V[:, 2].mean(), ys.min(), ys.max())
     x, z, lo, hi = poly.memo["centre_xz_range_y"]
     r = np.array([x, min(max(y, lo), hi), z])
-    idx, cuts = _clipped_triangles(tris, V, y)
+    idx, cuts = _clipped_triangles(tris, V, y, poly.shared.setdefault("clip", {}))
     if len(idx) == 0:
         return 0.0, 0.0
     T = (np.concatenate([V, cuts])[idx] if len(cuts) else V[idx]) - r
@@ -341,26 +348,55 @@ _GROUP = np.array([3, 1, 1, 2, 1, 2, 2, 0])
 _ROT = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]])
 
 
-def _clipped_triangles(tris: np.ndarray, V: np.ndarray, y: float) -> tuple[np.ndarray, np.ndarray]:
+# Clip patterns kept per surface (which vertices are below -> pieces); a surface has few that
+# occur, but an unbounded run of poses could meet many: the memo starts afresh past this many.
+CLIP_MEMO_LIMIT = 512
+
+
+def _clipped_triangles(tris: np.ndarray, V: np.ndarray, y: float,
+                       memo: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The triangles (T, 3) of a surface with vertices V (N, 3) clipped to Y <= y.
 
     Returns ``idx`` (K, 3), the pieces' vertex indices into the rows of V stacked on ``cuts``
-    (C, 3), and ``cuts``, the points (m) where edges cross the plane. A triangle with one vertex a below gives (a, ab, ac); one
-    with a, b below gives (a, b, bc) and (a, bc, ac); pieces are ordered by that case, and by
-    triangle within it. All is done on index arrays, with one gather at the end.
+    (C, 3), and ``cuts``, the points (m) where edges cross the plane. The pieces depend only on
+    which vertices are below the plane: ``memo`` (a dict kept with ``tris``) keeps them per
+    such pattern, so a level solve, whose plane moves between the same vertices, builds them
+    once; only the cut points are computed each time.
     """
-    code = (V[:, 1] <= y)[tris] @ _BITS
+    below = V[:, 1] <= y
+    if memo is None:
+        idx, p, q = _clip_pattern(tris, below, len(V))
+    else:
+        key = below.tobytes()
+        kept = memo.get(key)
+        if kept is None:
+            if len(memo) >= CLIP_MEMO_LIMIT:
+                memo.clear()
+            kept = memo[key] = _clip_pattern(tris, below, len(V))
+        idx, p, q = kept
+    return idx, _cut(V[p], V[q], y)
+
+
+def _clip_pattern(tris: np.ndarray, below: np.ndarray, n: int):
+    """The pieces of triangles ``tris`` (T, 3) clipped to the side where ``below`` (n,) holds.
+
+    Returns ``idx`` (K, 3) as ``_clipped_triangles`` does (cut points numbered from n on) and
+    the end points p, q (C,) (p below) of the edges cut, in the order of the cut points. A
+    triangle with one vertex a below gives (a, ab, ac); one with a, b below gives (a, b, bc) and
+    (a, bc, ac); pieces are ordered by that case, and by triangle within it. All is done on
+    index arrays; the arrays returned are read-only (they are kept).
+    """
+    code = below[tris] @ _BITS
     order = np.argsort(_GROUP[code], kind="stable")
-    n = np.bincount(_COUNT[code], minlength=4)
-    keep = order[:len(order) - n[0]]
+    counts = np.bincount(_COUNT[code], minlength=4)
+    keep = order[:len(order) - counts[0]]
     rolled = tris[keep[:, None], _ROT[_START[code[keep]]]]
-    full, one, two = n[3], n[1], n[2]
+    full, one, two = counts[3], counts[1], counts[2]
     part = rolled[full:]                                    # one below first, then two below
     # the first cut: ab for one below, bc for two below; the second: ac for both
     p = np.concatenate([part[:one, 0], part[one:, 1], part[:, 0]])
     q = np.concatenate([part[:one, 1], part[one:, 2], part[:, 2]])
-    cuts = _cut(V[p], V[q], y)
-    first = len(V) + np.arange(one + two)
+    first = n + np.arange(one + two)
     second = first + one + two
     idx = np.empty((full + one + 2 * two, 3), np.intp)
     idx[:full] = rolled[:full]
@@ -369,7 +405,9 @@ def _clipped_triangles(tris: np.ndarray, V: np.ndarray, y: float) -> tuple[np.nd
     j = k + two
     idx[k:j, 0], idx[k:j, 1], idx[k:j, 2] = part[one:, 0], part[one:, 1], first[one:]
     idx[j:, 0], idx[j:, 1], idx[j:, 2] = part[one:, 0], first[one:], second[one:]
-    return idx, cuts
+    for a in (idx, p, q):
+        a.flags.writeable = False
+    return idx, p, q
 
 
 def _cut(p: np.ndarray, q: np.ndarray, y: float) -> np.ndarray:
@@ -439,13 +477,20 @@ def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
     if "tol" not in poly.memo:                  # once per pose, not once per section
         poly.memo["tol"] = _EPS * max(np.ptp(V, axis=0).max(), 1e-300)
     tol = poly.memo["tol"]
-    on = V[np.abs(s) <= tol]
-    e = poly.edges
-    # a vertex's side (-1 below, 0 on, 1 above): an edge crosses where its ends' sides differ
-    # in sign; classifying the vertices once is cheaper than comparing both ends per edge
-    side = (s > tol).view(np.int8) - (s < -tol).view(np.int8)
-    cross = np.flatnonzero(side[e[:, 0]] * side[e[:, 1]] < 0)
-    i, j = e[cross, 0], e[cross, 1]
+    # a vertex's side (below, on, above): the vertices on the plane and the edges whose ends
+    # lie on opposite sides depend on that pattern and the edges only, so they are kept per
+    # pattern with the edges (shared by the transformed copies): a level's sections at nearby
+    # heights and poses find them
+    above, under = s > tol, s < -tol
+    memo = poly.shared.setdefault("cap", {})
+    key = above.tobytes() + under.tobytes()
+    kept = memo.get(key)
+    if kept is None:
+        if len(memo) >= CLIP_MEMO_LIMIT:
+            memo.clear()
+        kept = memo[key] = _crossing(poly.edges, above, under)
+    on_idx, i, j = kept
+    on = V[on_idx]
     s0, s1 = s[i], s[j]
     p, q = V[i], V[j]
     t = (s0 / (s0 - s1))[:, None]
@@ -456,15 +501,29 @@ def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
         pts = _unique_rows(pts, tol)
         if len(pts) < 3:
             return np.zeros((0, 3))
-    c = pts.mean(0)
+    c = pts.sum(0) / len(pts)                   # what pts.mean(0) computes, without its overhead
     w = pts - c
-    # (norms and the cross product written out: the same arithmetic as np.linalg.norm and
-    # np.cross, without their overhead, which is most of the cost at these sizes)
+    # (norms and the cross product written out, the latter in Python floats: the same
+    # arithmetic as np.linalg.norm and np.cross, without their overhead, which is most of the
+    # cost at these sizes)
     u = w[np.argmax(np.sqrt((w * w).sum(1)))]
     u = u / np.sqrt(u.dot(u))
-    v = np.array([n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0]])
+    (n0, n1, n2), (u0, u1, u2) = n.tolist(), u.tolist()
+    v = np.array([n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0])
     ang = np.arctan2(w @ v, w @ u)
     return pts[np.argsort(ang)]
+
+
+def _crossing(e: np.ndarray, above: np.ndarray, under: np.ndarray):
+    """For vertices above / under a plane (bool (V,) each; neither: on it) and edges e (E, 2):
+    the indices of the vertices on the plane and the ends i, j (C,) of the edges crossing it
+    (read-only: they are kept)."""
+    side = above.view(np.int8) - under.view(np.int8)       # -1 below, 0 on, 1 above
+    cross = np.flatnonzero(side[e[:, 0]] * side[e[:, 1]] < 0)
+    out = (np.flatnonzero(side == 0), e[cross, 0], e[cross, 1])
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _unique_rows(pts: np.ndarray, tol: float) -> np.ndarray:

@@ -26,6 +26,11 @@ POUR_SCATTER = 3e-4     # m: the spread of pour particles about the lip point
 # m: a point this far inside every cavity plane is inside the computed section polygon too
 # (whose edges are off those planes by round-off only, ~1e-17 m)
 SURELY_INSIDE_M = 1e-9
+# |n_x|, |n_z| of a face's unit normal at most this: a horizontal face but for round-off
+# (~1e-16). Across a container its height varies by far less than a section's on-plane
+# tolerance (1e-12 of the size), so its vertices are all on one side or on the plane: it
+# never gives a section an edge.
+FLAT_NORMAL = 1e-15
 
 
 class InputError(ValueError):
@@ -91,7 +96,9 @@ class LiquidModel:
         self._planes = stack([c.body for c in self._list]) if self._list else None
         self._ripples = {c.name: Ripples(scene.colour.grid_spacing, c.radius, self.dt)
                          for c in self._list}
-        self._velocity = {c.name: np.zeros(3) for c in self._list}
+        self._velocity = {c.name: [0.0, 0.0, 0.0] for c in self._list}   # m/s, last tick's
+        self._sections: dict = {}       # (name, outer) -> ((pose_version, y), section)
+        self._landing: dict = {}        # name -> (pose_version, the landing test's planes)
         self._dip_cache: dict = {}
         total = sum(c.volume for c in self._list)
         self._ledger = Ledger(initial=total, in_containers=total)
@@ -186,8 +193,7 @@ class LiquidModel:
             self._ripples[c.name].excite_drops(cap.positions, cap.volume)
         return events
 
-    @staticmethod
-    def _on_surface(c: Container, points: np.ndarray) -> np.ndarray:
+    def _on_surface(self, c: Container, points: np.ndarray) -> np.ndarray:
         """Where captured liquid joins the body (N, 3): at the level, inside its cross-section.
 
         A particle caught on an inner wall above the level runs down to the surface: the
@@ -196,16 +202,34 @@ class LiquidModel:
         out = np.array(points, dtype=np.float64)
         # Most drops land well inside: then the section has an area and clamping keeps them
         # where they are, so the section polygon (the costly part) is not needed.
-        n, d = c.cavity_planes()
-        s = out[:, [0, 2]] @ n[:, [0, 2]].T + (c.level_y * n[:, 1] - d)
-        if (s <= -SURELY_INSIDE_M).all():
+        n_xz, n_y, d, bound = self._landing_planes(c)
+        s = out[:, [0, 2]] @ n_xz + (c.level_y * n_y - d)
+        if (s <= bound).all():
             out[:, 1] = c.level_y
             return out
-        ring = geo.section(c.cavity(), c.level_y)
+        ring = self._section(c, c.level_y)
         if len(ring) >= 3:
             out[:, [0, 2]] = geo.clamp_into(ring[:, [0, 2]], out[:, [0, 2]])
             out[:, 1] = c.level_y
         return out
+
+    def _landing_planes(self, c: Container) -> tuple:
+        """c's cavity planes for the landing test, kept per pose: the normals' (x, z) parts
+        (2, F), their y parts (F,), the offsets (F,) m and the bound on a landing point's signed
+        distance (F,) m: -SURELY_INSIDE_M, or 0 for a horizontal face.
+
+        A horizontal face (the mouth of an upright cup, whose level stands at it when the cup
+        is full) bounds no section edge: with the level on its inner side (s <= 0) the section
+        is the side faces' polygon, so a point surely inside those is inside the section.
+        """
+        kept = self._landing.get(c.name)
+        if kept is None or kept[0] != c.pose_version:
+            n, d = c.cavity_planes()
+            flat = (np.abs(n[:, [0, 2]]) <= FLAT_NORMAL).all(1)
+            kept = (c.pose_version, n[:, [0, 2]].T, n[:, 1], d,
+                    np.where(flat, 0.0, -SURELY_INSIDE_M))
+            self._landing[c.name] = kept
+        return kept[1:]
 
     def _dip(self, events: list) -> dict[str, float]:
         """Held containers in other containers' liquid; returns the capacities of the hosts."""
@@ -242,22 +266,37 @@ class LiquidModel:
         guests = [a for a in self._list if a.dipped_in == c.name]
         key = (c.pose_version, *((a.name, a.pose_version) for a in guests))
         self._ripples[c.name].set_surface(
-            c.centre(), c.level_y, key, lambda: geo.section(c.cavity(), c.level_y),
-            lambda: [geo.section(a.outer(), c.level_y) for a in guests])
+            c.centre(), c.level_y, key, lambda: self._section(c, c.level_y),
+            lambda: [self._section(a, c.level_y, outer=True) for a in guests])
+
+    def _section(self, c: Container, y: float, outer: bool = False) -> np.ndarray:
+        """``geo.section`` (K, 3) of c's cavity (or outer solid) at Y = y (m); do not modify it.
+
+        The last one per solid is kept for its pose and height: a tick's drops landing at the
+        edge and its ripple mask ask for the same section, and the next tick's drops for the
+        one its ripples asked for at the level it ends with.
+        """
+        key = (c.pose_version, y)
+        kept = self._sections.get((c.name, outer))
+        if kept is None or kept[0] != key:
+            kept = (key, geo.section(c.outer() if outer else c.cavity(), y))
+            self._sections[(c.name, outer)] = kept
+        return kept[1]
 
     def _step_ripples(self) -> int:
         subs = 0
         for c in self._list:
             r = self._ripples[c.name]
-            v = (c.t - c.t_prev) / self.dt
-            accel = (v - self._velocity[c.name]) / self.dt
+            # in Python floats: the same IEEE arithmetic as on (3,) arrays, without the calls
+            v = [(a - b) / self.dt for a, b in zip(c.t.tolist(), c.t_prev.tolist())]
+            accel = [(a - b) / self.dt for a, b in zip(v, self._velocity[c.name])]
             self._velocity[c.name] = v
-            shaken = bool(np.any(accel != 0))
+            shaken = any(a != 0 for a in accel)
             if r.still and not shaken:
                 continue
             self._place_ripples(c)
             if shaken:
-                r.excite_acceleration(accel, self.gravity)
+                r.excite_acceleration(np.array(accel), self.gravity)
             subs += r.step(c.level_y - c.bounds_y()[0], self.gravity)
         return subs
 

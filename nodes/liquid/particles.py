@@ -7,11 +7,14 @@ collision test against the containers is in ``collide.py``.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from liquidlab.nodes.liquid.collide import CAPTURE, DEFLECT, Body, BodyPose, hits, stack
+from liquidlab.nodes.liquid.collide import (CAPTURE, DEFLECT, NONE, Body, BodyPose,
+                                            near_hits, stack)
 
 __all__ = ["Body", "BodyPose", "ParticleSet", "Faucet", "Capture", "advance"]
 
@@ -65,9 +68,7 @@ class ParticleSet:
         k = len(pos)
         if k == 0:
             return
-        vel = np.asarray(vel, dtype=np.float64)
-        g = np.array([0.0, -gravity, 0.0])
-        prev = pos - vel * dt + 0.5 * g * dt * dt
+        prev = pos - np.asarray(vel, dtype=np.float64) * dt + _half_g_dt2(gravity, dt)
         self.pos = np.concatenate([self.pos, pos])
         self.prev = np.concatenate([self.prev, prev])
         # per-particle values filled in place (np.broadcast_to costs more than the copy)
@@ -79,8 +80,25 @@ class ParticleSet:
         """Drop every particle where ``mask`` is False."""
         if mask.all():          # most ticks drop none: five array copies saved
             return
+        # take() with the indices found once: a boolean mask is searched again per array
+        idx = mask.nonzero()[0]
         for name in ("pos", "prev", "colour", "volume", "source"):
-            setattr(self, name, getattr(self, name)[mask])
+            setattr(self, name, getattr(self, name).take(idx, 0))
+
+
+@functools.lru_cache(maxsize=8)
+def _half_g_dt2(gravity: float, dt: float) -> np.ndarray:
+    """g dt^2 / 2 (3,) m, computed as the Verlet start always did; read-only, it is shared."""
+    out = 0.5 * np.array([0.0, -gravity, 0.0]) * dt * dt
+    out.flags.writeable = False
+    return out
+
+
+def _frozen(values) -> np.ndarray:
+    """``values`` as a read-only float64 array."""
+    out = np.array(values, dtype=np.float64)
+    out.flags.writeable = False
+    return out
 
 
 def _grown(a: np.ndarray, k: int, value) -> np.ndarray:
@@ -99,11 +117,14 @@ class Faucet:
         self.per_tick = spec.rate_ml_per_s * dt * particles_per_ml
         self.particle_volume = 1e-6 / particles_per_ml
         self.remainder = 0.0
+        # the spec's tuples as arrays once, not at every emission (read-only: shared)
+        self._position, self._velocity, self._colour = (
+            _frozen(v) for v in (spec.position, spec.velocity, spec.colour))
 
     def count(self) -> int:
         """Particles to emit this tick (the remainder carries to the next)."""
         total = self.per_tick + self.remainder
-        k = int(np.floor(total))
+        k = math.floor(total)
         self.remainder = total - k
         return k
 
@@ -114,8 +135,8 @@ class Faucet:
         if k == 0:
             return 0.0
         jitter = rng.normal(0.0, self.spec.spread, (k, 3)) if self.spec.spread > 0 else 0.0
-        pos = np.asarray(self.spec.position) + jitter
-        particles.add(pos, self.spec.velocity, self.spec.colour, self.particle_volume,
+        pos = self._position + jitter
+        particles.add(pos, self._velocity, self._colour, self.particle_volume,
                       SOURCE_FAUCET, dt, gravity)
         return k * self.particle_volume
 
@@ -169,32 +190,51 @@ def advance(ps: ParticleSet, bodies: list[Body], poses: list[BodyPose], floor_y:
     """
     if len(ps) == 0:
         return [], 0.0
-    g = np.array([0.0, -gravity, 0.0])
+    gdd = np.array([0.0, -gravity, 0.0]) * dt * dt
     p0 = ps.pos
-    p1 = 2.0 * p0 - ps.prev + g * dt * dt
+    p1 = 2.0 * p0                   # 2 p0 - prev + g dt^2, in place: the same sums
+    p1 -= ps.prev
+    p1 += gdd
     new_prev = p0
-    alive = np.ones(len(ps), bool)
-    captures = []
+    captures, gone = [], None       # gone: indices of the captured particles
     if bodies:
-        h = hits(planes if planes is not None else stack(bodies), poses, p0, p1)
-        new_prev = p0.copy()
-        ev = np.flatnonzero(h.kind)             # the few particles with an event, in order
-        body, kind = h.body[ev], h.kind[ev]
-        for k in sorted(set(body.tolist())):
-            pose = poses[k]
-            cap = ev[(body == k) & (kind == CAPTURE)]
-            if len(cap):
-                start = _carried(p0[cap], pose)
-                pts = start + h.t[cap, None] * (p1[cap] - start)
-                captures.append(Capture(int(k), pts, ps.volume[cap], ps.colour[cap], ps.source[cap]))
-                alive[cap] = False
-            bnc = ev[(body == k) & (kind == DEFLECT)]
-            if len(bnc):
-                pos, vel = _bounce(p0[bnc], p1[bnc], h.t[bnc], bodies[k], h.face[bnc], pose, dt)
-                p1[bnc] = pos
-                new_prev[bnc] = pos - vel * dt + 0.5 * g * dt * dt
+        near, h = near_hits(planes if planes is not None else stack(bodies), poses, p0, p1)
+        if h is not None:
+            captures, gone, new_prev = _resolve(ps, bodies, poses, p0, p1, near, h, dt, gdd)
     ps.pos, ps.prev = p1, new_prev
-    below = alive & (ps.pos[:, 1] < floor_y)
-    removed = float(ps.volume[below].sum())
-    ps.keep(alive & ~below)
+    below = p1[:, 1] < floor_y
+    if gone is not None:
+        below[gone] = False         # captured first: a capture is never also removed
+    removed = float(ps.volume[below].sum()) if below.any() else 0.0
+    keep = ~below
+    if gone is not None:
+        keep[gone] = False
+    ps.keep(keep)
     return captures, removed
+
+
+def _resolve(ps: ParticleSet, bodies, poses, p0, p1, near, h, dt: float, gdd):
+    """Captures and bounces of the segments ``near`` (k,) with events h = (t, kind, body,
+    face) (k,) each: returns the captures, the captured particles' indices (or None) and the
+    Verlet history (``p0``, or a copy of it with the bounced rows restarted). Bounced rows of
+    p1 are moved in place."""
+    t, kind, body, face = h
+    captures, gone, new_prev = [], [], p0
+    for k in sorted(set(body[kind != NONE].tolist())):
+        pose, of_k = poses[k], body == k
+        sel = of_k & (kind == CAPTURE)
+        if sel.any():
+            cap = near[sel]
+            start = _carried(p0[cap], pose)
+            pts = start + t[sel, None] * (p1[cap] - start)
+            captures.append(Capture(int(k), pts, ps.volume[cap], ps.colour[cap], ps.source[cap]))
+            gone.append(cap)
+        sel = of_k & (kind == DEFLECT)
+        if sel.any():
+            bnc = near[sel]
+            pos, vel = _bounce(p0[bnc], p1[bnc], t[sel], bodies[k], face[sel], pose, dt)
+            p1[bnc] = pos
+            if new_prev is p0:
+                new_prev = p0.copy()
+            new_prev[bnc] = pos - vel * dt + 0.5 * gdd
+    return captures, (np.concatenate(gone) if gone else None), new_prev

@@ -44,7 +44,7 @@ class Ripples:
         self._outline: tuple | None = None      # what the mask was rasterised from
         self._section: tuple = (None, None)     # (grid and section outline, its raster)
         self._maskf = np.zeros((self.n, self.n))
-        self._lap = np.zeros((self.n, self.n))
+        self._lap = np.zeros((0, 0))      # the work arrays of the box (set by _use_box)
         self._ticks = 0
         self._count = 0.0           # cells in the mask
         self._set_box(np.zeros((self.n, self.n), bool))
@@ -85,7 +85,15 @@ class Ripples:
         inside = self._section[1].copy()
         for hole in holes:
             inside &= ~_inside(hole, x, z)
-        self._set_mask(inside)
+        self._apply_mask(inside)
+
+    def _apply_mask(self, mask: np.ndarray) -> None:
+        """``_set_mask``, which for the same raster (a level moving up a sloping wall often
+        gives it) multiplies u and v by the same 0 / 1 mask, a no-op, and recentres: only that."""
+        if (mask == self.mask).all():
+            self._recentre()
+        else:
+            self._set_mask(mask)
 
     def _set_mask(self, mask: np.ndarray) -> None:
         self.mask = mask
@@ -102,12 +110,21 @@ class Ripples:
         rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
         r0, r1 = (rows[0], rows[-1] + 1) if len(rows) else (0, 1)
         c0, c1 = (cols[0], cols[-1] + 1) if len(cols) else (0, 1)
-        self._box = (slice(r0, r1), slice(c0, c1))
-        m = self._maskf[self._box] if len(rows) else np.zeros((1, 1))
+        self._use_box((slice(r0, r1), slice(c0, c1)))
+
+    def _use_box(self, box: tuple) -> None:
+        """Step the cells ``box`` (two slices): its face masks and work arrays.
+
+        The fluxes are kept with a zero face before the first and after the last cell of each
+        row (column), so the Laplacian is one difference of them, not four updates.
+        """
+        self._box = box
+        m = self._maskf[box]
         self._faces = (m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :])
         h, w = m.shape
-        self._lap = np.zeros((h, w))
-        self._flux = (np.zeros((h, w - 1)), np.zeros((h - 1, w)))
+        if self._lap.shape != (h, w):       # else the arrays are kept: each step overwrites
+            self._lap = np.zeros((h, w))    # the Laplacian and the fluxes' inner faces
+            self._flux = (np.zeros((h, w + 1)), np.zeros((h + 1, w)))
 
     def _recentre(self) -> None:
         # u and v are kept at 0 outside the mask, so whole-array sums are sums over the liquid.
@@ -122,10 +139,10 @@ class Ripples:
         """Zero-mean dimples where drops (world points (k, 3), volumes (k,) m^3) land."""
         if not self._count or len(points) == 0:
             return
-        # (np.minimum / np.maximum: np.clip's wrapper costs more than the work here)
-        top = self.n - 1
-        i = np.minimum(np.maximum(((points[:, 0] - self.origin[0]) / self.d).astype(int), 0), top)
-        j = np.minimum(np.maximum(((points[:, 2] - self.origin[2]) / self.d).astype(int), 0), top)
+        # the cells (column i, row j), both at once (np.minimum / np.maximum: np.clip's wrapper
+        # costs more than the work here)
+        ij = ((points[:, ::2] - self.origin[::2]) / self.d).astype(int)
+        i, j = np.minimum(np.maximum(ij, 0), self.n - 1).T
         amp = DROP_GAIN * volumes / (self.d * self.d) * self._maskf[j, i]
         # the dimples, and their volume given back evenly over the liquid: zero mean
         self.v -= np.bincount(j * self.n + i, amp, self.n * self.n).reshape(self.n, self.n)
@@ -157,18 +174,18 @@ class Ripples:
         gamma = 1.0 - DECAY_PER_TICK ** (1.0 / subs)
         fx, fz = self._faces
         u, v, lap = self.u[self._box], self.v[self._box], self._lap
-        gx, gz = self._flux
+        px, pz = self._flux                 # padded: (h, w + 1) and (h + 1, w), ends 0
+        gx, gz = px[:, 1:-1], pz[1:-1, :]   # the faces between cells
         for _ in range(subs):
             # flux form of the no-flux Laplacian: faces at the liquid's edge carry nothing
             np.subtract(u[:, 1:], u[:, :-1], out=gx)
             gx *= fx
             np.subtract(u[1:, :], u[:-1, :], out=gz)
             gz *= fz
-            lap[:] = 0.0
-            lap[:, :-1] += gx
-            lap[:, 1:] -= gx
-            lap[:-1, :] += gz
-            lap[1:, :] -= gz
+            # (in flux out of each cell, the order of the four terms as it always was)
+            np.subtract(px[:, 1:], px[:, :-1], out=lap)
+            lap += pz[1:, :]
+            lap -= pz[:-1, :]
             lap *= c2
             v += lap
             v *= 1.0 - gamma
@@ -209,10 +226,12 @@ def _inside(polygon: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
     if not len(cols) or not len(rows):
         return inside
     box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-    xb, zb = x[:, box[1]], z[box[0], :]
-    sub = np.ones((len(rows), len(cols)), bool)
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
-        # ccw from above: inside is where cross_y(b - a, p - a) >= 0
-        sub &= (b[2] - a[2]) * (xb - a[0]) - (b[0] - a[0]) * (zb - a[2]) >= 0
-    inside[box] = sub
+    xb, zb = x[:, box[1]], z[box[0], :]                     # (1, w), (h, 1)
+    # every edge a -> b at once (K, h, w), the same arithmetic as one edge at a time; ccw from
+    # above, inside is where cross_y(b - a, p - a) >= 0 for all edges
+    # (p >= q rather than p - q >= 0: for finite p, q the same test, as p - q rounds to 0 only
+    # when p == q, and one (K, h, w) operation fewer)
+    a = polygon[:, :, None, None]                           # (K, 3, 1, 1)
+    ab = polygon[(np.arange(len(polygon)) + 1) % len(polygon)][:, :, None, None] - a
+    inside[box] = (ab[:, 2] * (xb - a[:, 0]) >= ab[:, 0] * (zb - a[:, 2])).all(0)
     return inside

@@ -216,12 +216,18 @@ def _landed_by_section(c, points):
     return out
 
 
-@pytest.mark.parametrize("theta", [0.0, 25.0, 70.0])
-def test_landing_points_skip_the_section_only_when_that_changes_nothing(lab_with, quat, theta):
-    model = lab_with(cup_ml=150.0)
+# partly filled and brim-full at each tilt, and empty upright (tilted, its section is a point)
+@pytest.mark.parametrize("theta, cup_ml", [(th, ml) for th in (0.0, 25.0, 70.0) for ml in (150.0, 900.0)]
+                         + [(0.0, 0.0)])
+def test_landing_points_skip_the_section_only_when_that_changes_nothing(lab_with, quat, theta, cup_ml):
+    model = lab_with(cup_ml=cup_ml)
     model.set_pose("cup", [0.1, 0.3, 0.0], quat(theta=theta))
     model.step()
+    model.step()                                                # the excess has left
     cup = model._by_name["cup"]
+    sections = []
+    section = model._section
+    model._section = lambda *a, **k: (sections.append(a), section(*a, **k))[1]
     ring = g.section(cup.cavity(), cup.level_y)
     rng = np.random.default_rng(int(theta))
     centre = ring.mean(0)
@@ -229,6 +235,23 @@ def test_landing_points_skip_the_section_only_when_that_changes_nothing(lab_with
     inner = centre + 0.6 * (corners - centre) * rng.uniform(0, 1, (200, 1))
     edge = ring + 1e-12 * (centre - ring)                      # on the boundary, within round-off
     outer = centre + 1.5 * (ring - centre)
-    for pts in (inner, np.concatenate([inner, edge]), np.concatenate([inner, outer])):
+    just_out = centre + (1 + 1e-5) * (ring - centre)           # about 1e-6 m outside
+    for pts in (inner, np.concatenate([inner, edge]), np.concatenate([inner, outer]),
+                np.concatenate([inner, just_out])):
         pts = pts + [0.0, 0.01, 0.0]                           # caught a little above the level
-        assert np.array_equal(LiquidModel._on_surface(cup, pts), _landed_by_section(cup, pts))
+        assert np.array_equal(model._on_surface(cup, pts), _landed_by_section(cup, pts))
+    if theta == 0.0:
+        # a level just beyond a horizontal face has no section: the points are not moved
+        lo, hi = cup.bounds_y()
+        level = cup.level_y
+        for y in (hi + 1e-6, lo - 1e-6):
+            cup.level_y = y
+            assert np.array_equal(model._on_surface(cup, inner), _landed_by_section(cup, inner))
+        cup.level_y = level
+    # drops well inside skip the section, also with the level on a horizontal face (the
+    # bottom of the empty cup, the mouth of the full one); those at the edge do not
+    sections.clear()
+    model._on_surface(cup, inner)
+    assert sections == []
+    model._on_surface(cup, np.concatenate([inner, outer]))
+    assert len(sections) == 1

@@ -99,11 +99,7 @@ def test_stepping_only_the_mask_box_matches_stepping_the_whole_grid():
     alone must give the same field as stepping every cell (the oracle)."""
     boxed, full = tank_ripples(), tank_ripples()
     n = full.n
-    full._box = (slice(0, n), slice(0, n))
-    m = full._maskf
-    full._faces = (m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :])
-    full._lap = np.zeros((n, n))
-    full._flux = (np.zeros((n, n - 1)), np.zeros((n - 1, n)))
+    full._use_box((slice(0, n), slice(0, n)))
     assert boxed._lap.size < 0.8 * full._lap.size
     for r in (boxed, full):
         run(r, 300, np.random.default_rng(5))

@@ -1,0 +1,255 @@
+"""The tick's hot-path shortcuts against the plain computation they replace, bit for bit.
+
+Kept clip patterns and section crossings (per vertex pattern, shared by transformed copies),
+kept world planes of the bodies (per pose), the particle tick on the few segments near a wall,
+the padded-flux Laplacian, the ripple mask kept when its raster does not change, and the
+model's kept sections and Python-float container velocities: each is compared with the
+computation it shortcuts, done from scratch.
+"""
+
+import copy
+
+import numpy as np
+import pytest
+
+from liquidlab.launch.scene import load_scene
+from liquidlab.nodes.liquid import collide as cl
+from liquidlab.nodes.liquid import geometry as g
+from liquidlab.nodes.liquid import model as model_module
+from liquidlab.nodes.liquid import ripples as rp
+from liquidlab.nodes.liquid.containers import Container
+from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.nodes.liquid.particles import (CAPTURE, DEFLECT, Capture, _bounce, _carried,
+                                              advance)
+
+SHAPES = ["prism", "frustum", "box", "hull"]
+
+
+def _fresh(poly: g.Polyhedron) -> g.Polyhedron:
+    """The same solid with nothing kept: its clip patterns and crossings are found afresh."""
+    return g.Polyhedron(poly.vertices.copy(), poly.faces, poly.mouth, poly.cap)
+
+
+def _heights(poly, rng, n=12):
+    """Heights through the solid, its vertex heights exactly among them, and beyond it."""
+    ys = poly.vertices[:, 1]
+    return np.concatenate([rng.uniform(ys.min() - 0.01, ys.max() + 0.01, n), ys[:4]])
+
+
+@pytest.mark.parametrize("limit", [g.CLIP_MEMO_LIMIT, 2])
+@pytest.mark.parametrize("shape", SHAPES)
+def test_kept_clip_patterns_and_crossings_give_the_fresh_volume_and_section(
+        shape, limit, shape_specs, monkeypatch):
+    monkeypatch.setattr(g, "CLIP_MEMO_LIMIT", limit)          # 2: the memo is cleared often
+    rng = np.random.default_rng(12)
+    for body in (g.cavity(shape_specs[shape]), g.outer(shape_specs[shape])):
+        for _ in range(15):
+            # transformed copies share what is kept; a few upright, as a filling cup is
+            R = np.eye(3) if rng.random() < 0.3 else g.rotation_from_tilt(*rng.uniform(-1.2, 1.2, 3))
+            poly = g.transformed(body, R, rng.uniform(-0.1, 0.1, 3))
+            for y in _heights(poly, rng):
+                for _ in range(2):                              # the second one finds it kept
+                    fresh = _fresh(poly)
+                    assert g.volume_area_below(poly, y) == g.volume_area_below(fresh, y)
+                    assert np.array_equal(g.section(poly, y), g.section(fresh, y))
+        assert body.shared["clip"] and len(body.shared["clip"]) <= limit
+
+
+def _reference_step(r: rp.Ripples, depth: float, gravity: float) -> None:
+    """Ripples.step as first written: the Laplacian built by four updates of a zeroed array."""
+    if r.still:
+        return
+    c = min(np.sqrt(max(gravity * depth, 0.0)), rp.MAX_SPEED)
+    subs = max(1, int(np.ceil(c * r.dt / r.d / rp.COURANT)))
+    c2 = (c * r.dt / subs / r.d) ** 2
+    gamma = 1.0 - rp.DECAY_PER_TICK ** (1.0 / subs)
+    m = r._maskf[r._box]
+    fx, fz = m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :]
+    u, v = r.u[r._box], r.v[r._box]
+    for _ in range(subs):
+        gx = (u[:, 1:] - u[:, :-1]) * fx
+        gz = (u[1:, :] - u[:-1, :]) * fz
+        lap = np.zeros(u.shape)
+        lap[:, :-1] += gx
+        lap[:, 1:] -= gx
+        lap[:-1, :] += gz
+        lap[1:, :] -= gz
+        lap *= c2
+        v += lap
+        v *= 1.0 - gamma
+        u += v
+    r._ticks += 1
+    if r._ticks % rp.CHECK_EVERY == 0:
+        r._recentre()
+        if np.abs(u).max() < rp.STILL_U and np.abs(v).max() < rp.STILL_V:
+            u[:] = 0.0
+            v[:] = 0.0
+            r.still = True
+
+
+@pytest.mark.parametrize("shape", ["prism", "frustum"])
+def test_the_padded_flux_laplacian_steps_as_the_four_update_form(shape, shape_specs):
+    spec = shape_specs[shape]
+    centre, radius = g.enclosing_sphere(spec)
+    cav = g.cavity(spec)
+    fast = rp.Ripples(0.003, radius, 1 / 120)
+    fast.set_surface(centre, 0.05, 0, lambda: g.section(cav, 0.05))
+    plain = copy.deepcopy(fast)
+    rng = np.random.default_rng(8)
+    for n in range(400):
+        if n % 40 == 0:
+            k = 15
+            pts = np.column_stack([rng.uniform(-0.04, 0.04, k), np.zeros(k), rng.uniform(-0.04, 0.04, k)])
+            accel = np.array([rng.normal(), 0.0, rng.normal()])
+            for r in (fast, plain):
+                r.excite_drops(pts, np.full(k, 1e-7))
+                r.excite_acceleration(accel, 9.81)
+        depth = 0.1 if n < 200 else 0.4     # 0.4: two substeps at this spacing
+        fast.step(depth, 9.81)
+        _reference_step(plain, depth, 9.81)
+        assert np.array_equal(fast.u, plain.u) and np.array_equal(fast.v, plain.v)
+    assert np.abs(fast.u).max() > 1e-7
+
+
+def test_a_raster_that_did_not_change_is_kept_as_setting_it_again_would(shape_specs):
+    """The cup filling: its level climbs the sloping walls, the section grows, the raster
+    mostly stays. Against a twin that always sets the mask (the plain computation)."""
+    spec = shape_specs["frustum"]
+    centre, radius = g.enclosing_sphere(spec)
+    cav = g.transformed(g.cavity(spec), np.eye(3), [0.01, 0.2, 0.0])
+    kept, plain = (rp.Ripples(0.003, radius, 1 / 120) for _ in range(2))
+    plain._apply_mask = plain._set_mask
+    rng = np.random.default_rng(9)
+    sets = []
+    set_mask = kept._set_mask
+    kept._set_mask = lambda m: (sets.append(1), set_mask(m))
+    levels = 0.2 + np.linspace(0.005, 0.1, 300)
+    for n, y in enumerate(levels):
+        pts = np.column_stack([rng.uniform(-0.02, 0.02, 5) + 0.01, np.full(5, y), rng.uniform(-0.02, 0.02, 5)])
+        for r in (kept, plain):
+            r.set_surface(centre + [0.01, 0.2, 0.0], y, 0, lambda: g.section(cav, y))
+            if n % 10 == 0:
+                r.excite_drops(pts, np.full(5, 1e-7))
+            r.step(y - 0.2, 9.81)
+        assert np.array_equal(kept.mask, plain.mask)
+        assert np.array_equal(kept.u, plain.u) and np.array_equal(kept.v, plain.v)
+    assert 0 < len(sets) < 0.5 * len(levels)                   # mostly kept, sometimes set
+
+
+def _pose(R, t, R_prev, t_prev, level, c):
+    return cl.BodyPose(R, t, R_prev, t_prev, level, t + R @ c.centre_b)
+
+
+def test_kept_world_planes_follow_every_pose_change(scene_file):
+    """Bodies still, moving, moving back to a pose seen two poses ago, or teleporting: the
+    planes kept per pose set and the hits found with them equal those made afresh."""
+    lab = load_scene(scene_file("lab"))
+    cs = [Container(c, 1 / 120) for c in lab.containers]
+    planes = cl.stack([c.body for c in cs])
+    rng = np.random.default_rng(13)
+    Ts = [rng.normal(0, 0.03, 3) for _ in range(3)]
+    Rs = [g.rotation_from_tilt(*rng.normal(0, 0.4, 3)) for _ in range(3)]
+    tank = (np.eye(3), np.array([0.0, 0.004, 0.0]))
+    prev = (Rs[0], Ts[0])
+    for tick in range(60):
+        k = [0, 1, 0, 2, 2, 1][tick % 6]                      # revisits and repeats
+        now = (Rs[k], Ts[k] + [0, 0.1, 0]) if tick % 7 else (Rs[k], Ts[k].copy())
+        poses = [_pose(*tank, *tank, 0.1, cs[0]), _pose(*now, *prev, now[1][1] + 0.03, cs[1])]
+        p0 = rng.normal(0, 0.08, (500, 3)) + [0, 0.1, 0]
+        p1 = p0 + rng.normal(0, 0.01, (500, 3))
+        got = cl.hits(planes, poses, p0, p1)
+        fresh = cl.hits(cl.stack([c.body for c in cs]), poses, p0, p1)
+        for a, b in zip((got.t, got.kind, got.body, got.face), (fresh.t, fresh.kind, fresh.body, fresh.face)):
+            assert np.array_equal(a, b)
+        for use_prev in (True, False):
+            kept = cl._posed_planes(planes, poses, use_prev)
+            made = cl._world_planes(planes["n"], planes["d_cavity"],
+                                    np.stack([q.R_prev if use_prev else q.R for q in poses]),
+                                    np.stack([q.t_prev if use_prev else q.t for q in poses]))
+            assert all(np.array_equal(x, y) for x, y in zip(kept, made))
+        assert len(planes["posed"]) <= 2
+        prev = now
+
+
+def _reference_advance(ps, bodies, poses, floor_y, dt, gravity, planes):
+    """particles.advance as first written: full per-particle hits, boolean masks, copies."""
+    g_ = np.array([0.0, -gravity, 0.0])
+    p0 = ps.pos
+    p1 = 2.0 * p0 - ps.prev + g_ * dt * dt
+    alive = np.ones(len(ps), bool)
+    captures = []
+    h = cl.hits(planes, poses, p0, p1)
+    kinds = np.bincount(h.kind, minlength=3)
+    new_prev = p0.copy()
+    ev = np.flatnonzero(h.kind)
+    body, kind = h.body[ev], h.kind[ev]
+    for k in sorted(set(body.tolist())):
+        pose = poses[k]
+        cap = ev[(body == k) & (kind == CAPTURE)]
+        if len(cap):
+            start = _carried(p0[cap], pose)
+            pts = start + h.t[cap, None] * (p1[cap] - start)
+            captures.append(Capture(int(k), pts, ps.volume[cap], ps.colour[cap], ps.source[cap]))
+            alive[cap] = False
+        bnc = ev[(body == k) & (kind == DEFLECT)]
+        if len(bnc):
+            pos, vel = _bounce(p0[bnc], p1[bnc], h.t[bnc], bodies[k], h.face[bnc], pose, dt)
+            p1[bnc] = pos
+            new_prev[bnc] = pos - vel * dt + 0.5 * g_ * dt * dt
+    ps.pos, ps.prev = p1, new_prev
+    below = alive & (ps.pos[:, 1] < floor_y)
+    removed = float(ps.volume[below].sum())
+    for name in ("pos", "prev", "colour", "volume", "source"):
+        setattr(ps, name, getattr(ps, name)[alive & ~below])
+    return captures, removed, kinds
+
+
+# The cup's loop (tick, (x, y, theta_deg)): fill under the tap, carry it over the tank, pour,
+# dip and scoop, lift it, spill it beside the tank, come back.
+KEYS = [(0, (0.16, 0.30, 0)), (300, (0.16, 0.30, 0)), (420, (0.0, 0.30, 0)), (540, (0.0, 0.30, 110)),
+        (620, (0.0, 0.30, 0)), (720, (0.0, 0.02, 0)), (760, (0.0, 0.02, 0)), (860, (0.0, 0.32, 0)),
+        (960, (0.35, 0.32, 0)), (1040, (0.35, 0.32, 130)), (1120, (0.35, 0.32, 0)), (1200, (0.16, 0.30, 0))]
+
+
+def _cup_pose(tick):
+    k = tick % 1200
+    for (t0, a), (t1, b) in zip(KEYS, KEYS[1:]):
+        if t0 <= k <= t1:
+            x, y, th = np.array(a) + (np.array(b) - np.array(a)) * (k - t0) / (t1 - t0)
+            return [x, y, 0.0], g.matrix_to_quat(g.rotation_from_tilt(0.0, np.radians(th), 0.0))
+    raise AssertionError(k)
+
+
+def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene_file, monkeypatch):
+    """The lab with its tap and the cup looping through filling, pouring, dipping and spilling:
+    every tick's advance equals the plain one on a copy of the particles, and the model's kept
+    sections and container velocities equal those computed afresh."""
+    checked = {"ticks": 0, "kinds": np.zeros(3, int)}
+
+    def both(ps, bodies, poses, floor_y, dt, gravity, planes=None):
+        twin = copy.deepcopy(ps)
+        want = _reference_advance(twin, bodies, poses, floor_y, dt, gravity, planes)
+        got = advance(ps, bodies, poses, floor_y, dt, gravity, planes)
+        assert got[1] == want[1] and len(got[0]) == len(want[0])
+        for a, b in zip(got[0], want[0]):
+            assert a.container == b.container
+            for f in ("positions", "volume", "colour", "source"):
+                assert np.array_equal(getattr(a, f), getattr(b, f))
+        for f in ("pos", "prev", "colour", "volume", "source"):
+            assert np.array_equal(getattr(ps, f), getattr(twin, f)) and getattr(ps, f).dtype == getattr(twin, f).dtype
+        checked["ticks"] += 1
+        checked["kinds"] += want[2]
+        return got
+
+    monkeypatch.setattr(model_module, "advance", both)
+    model = LiquidModel(load_scene(scene_file("lab")))
+    for tick in range(1200):
+        model.set_pose("cup", *_cup_pose(tick))
+        model.step()
+        for c in model._list:
+            for outer in (False, True):
+                poly = c.outer() if outer else c.cavity()
+                assert np.array_equal(model._section(c, c.level_y, outer), g.section(_fresh(poly), c.level_y))
+            assert model._velocity[c.name] == ((c.t - c.t_prev) / model.dt).tolist()
+    # every tick had particles in flight; captures and bounces both happened
+    assert checked["ticks"] == 1200 and checked["kinds"][CAPTURE] > 1000 and checked["kinds"][DEFLECT] > 0
