@@ -23,6 +23,7 @@ class Outline:
         self.ab = np.roll(polygon, -1, axis=0) - polygon
         self.ab2 = np.maximum(np.einsum("ij,ij->i", self.ab, self.ab), 1e-300)
         self.centre = polygon.mean(axis=0) if len(polygon) else np.zeros(2)
+        self._cx, self._cz = (float(c) for c in self.centre)   # Python floats: see distance()
         # A disc about an inside point that touches no edge is inside: a quick accept.
         self.safe2 = 0.0
         if len(polygon) >= 3 and self._inside(self.centre):
@@ -32,7 +33,9 @@ class Outline:
         """Distance (m) from (x, z) to the polygon; 0 inside (even-odd rule)."""
         if len(self.a) < 3:
             return 0.0
-        dx, dz = x - self.centre[0], z - self.centre[1]
+        # In Python floats: numpy scalar arithmetic costs about ten times as much, and this
+        # quick accept is what most inflow checks come to.
+        dx, dz = float(x) - self._cx, float(z) - self._cz
         if dx * dx + dz * dz < self.safe2:
             return 0.0
         p = np.array([x, z])
@@ -68,7 +71,9 @@ def vector(value, n: int, what: str, error) -> np.ndarray:
         raise error(f"{what}: expected {n} numbers") from None
     if v.shape != (n,):
         raise error(f"{what}: expected {n} numbers, got shape {v.shape}")
-    if not np.isfinite(v).all():
+    # A few numbers (checked per inflow event): Python's isfinite over the list costs less
+    # than numpy's ufunc and reduction calls.
+    if not all(map(math.isfinite, v.tolist())):
         raise error(f"{what}: must be finite (got {v.tolist()})")
     return v
 

@@ -57,6 +57,11 @@ MAX_FTCS_SUBSTEPS_MASKED = 12
 #: float32 FTCS substeps (``tools/bench/colour.py``'s Pareto sweep, 5 fields x 3 layers).
 MAX_FTCS_SUBSTEPS_RECT = 8
 
+#: FTCS steps at most this many cells (over the quantities of a group) at a time, where a
+#: quantity has fewer: 256 KiB of float32, so that the group and its three flux buffers
+#: (1 MiB) stay in a 2 MiB L2 cache. Measured on the lab's grids (``Diffuser._ftcs``).
+FTCS_GROUP_CELLS = 65536
+
 METHODS = ("auto", "ftcs", "lod", "dct", "seed", "seed_side")
 
 
@@ -137,6 +142,7 @@ class Diffuser:
         self.ftcs_region = self.crop if box_cells < 0.6 * self.mask.size else (slice(None),) * 2
         self._ftcs_key = None
         self._full = bool(self.mask.all())
+        self._any = bool(self.mask.any())
         self._lod_r = None
         self._dct_r = None
         self._scratch = None
@@ -164,7 +170,7 @@ class Diffuser:
             raise ValueError(f"diffusion: D' must be finite and >= 0, got {dprime!r}")
         if method == "auto":
             method = choose_method(dprime, self.rectangular)
-        if dprime == 0 or not self.mask.any():
+        if dprime == 0 or not self._any:
             return 0
         if method in ("ftcs", "seed"):
             n = substeps_for(dprime) if method == "ftcs" else 1
@@ -200,7 +206,20 @@ class Diffuser:
     # -- FTCS ---------------------------------------------------------------------------
     def _ftcs(self, u: np.ndarray, r: float, n: int) -> None:
         """``n`` flux-form substeps of r on ``u`` (F, L, by, bx), the field's
-        :attr:`ftcs_region`, in place.
+        :attr:`ftcs_region`, in place, a few quantities at a time.
+
+        The quantities do not interact, so they are stepped in groups of at most
+        :data:`FTCS_GROUP_CELLS` cells where one quantity is smaller than that: the group,
+        its copy and the three flux buffers then stay in the core's L2 cache through the
+        dozen passes of a substep (the tank's DCS buffer, 4 x 3 x 113 x 164 cells: 0.49 ms
+        a quantity at a time against 0.64 ms all at once). Bit for bit the same either way.
+        """
+        per = max(1, FTCS_GROUP_CELLS // max(1, u[0].size))
+        for f in range(0, u.shape[0], per):
+            self._ftcs_group(u[f:f + per], r, n)
+
+    def _ftcs_group(self, u: np.ndarray, r: float, n: int) -> None:
+        """:meth:`_ftcs` on one group of quantities ``u`` (F, L, by, bx).
 
         Each quantity is worked on as one flat C-ordered row of M = L * by * bx cells,
         where the x, y and layer neighbours of a cell are 1, bx and by * bx elements away:
@@ -217,7 +236,10 @@ class Diffuser:
         scratch = [s[:flat.size].reshape(flat.shape) for s in self._scratch]
         for _ in range(n):
             # All three fluxes from the old field first (Jacobi), then applied in pairs:
-            # what leaves one cell enters its neighbour, so the total is unchanged.
+            # what leaves one cell enters its neighbour, so the total is unchanged. Each is
+            # r (u[i + k] - u[i]), not r u[i + k] - r u[i] (one product less per axis): the
+            # rounding of r u is relative to the larger cell, which took the colour of a
+            # light cell next to a heavy one out of the input range (tests/stress, F7).
             fluxes = [_face_flux(flat, k, weight, edges, s)
                       for (k, weight, edges), s in zip(faces, scratch)]
             for (k, _, _), g in zip(faces, fluxes):

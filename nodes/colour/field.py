@@ -56,8 +56,9 @@ class ColourField:
         self.flat_tol = float(flat_tol)
         self.check_every = int(check_every)
         self.resting = True
-        # While every colour that came in was opaque (A = 1), Q_A equals P bit for bit (the
-        # same operations on the same numbers), so it is copied instead of diffused: 1/5 less.
+        # While Q_A equals P bit for bit in every cell, it is copied instead of diffused: 1/5
+        # less. Every operation here does the same to both (the same operations on the same
+        # numbers) except a deposit, which checks the cells it wrote (see deposit_many).
         self.opaque = True
         self.substeps = 0          # diffusion substeps done (work counter)
         # Bumped by every method here that changes ``u`` or the mask, so that a reader (the
@@ -70,6 +71,7 @@ class ColourField:
         self.quiet_box = bool(quiet_box)
         self._set_mask_state(self.mask)
         self._live = (0, 0, 0, 0)  # rows r0:r1, columns c0:c1 that may differ; None: any
+        self._probe = (0, 0)       # the last deposit's cell (row, column)
 
     # -- state --------------------------------------------------------------------------
     def fill(self, mask: np.ndarray, weight: float, colour) -> None:
@@ -88,7 +90,7 @@ class ColourField:
         per_cell = weight / cells if cells else 0.0
         values = per_cell * np.concatenate([[1.0], np.asarray(colour, dtype=np.float64)])
         self.u[...] = values[:, None, None, None] * mask
-        self.opaque = bool(values[4] == values[0])
+        self.opaque = self._alpha_is_weight(np.s_[...])
         self.resting = True
         self.version += 1
         self._live = (0, 0, 0, 0)     # uniform: no cell differs
@@ -100,8 +102,12 @@ class ColourField:
         float32 to float64 sum (published every tick) costs by the cell.
         """
         box = self.u[(slice(None), slice(None)) + self._diffuser.crop]
-        sums = box.sum(axis=(1, 2, 3), dtype=np.float64)
-        return float(sums[0]), sums[1:]
+        if not self.opaque:
+            sums = box.sum(axis=(1, 2, 3), dtype=np.float64)
+            return float(sums[0]), sums[1:]
+        # Q_A is P bit for bit, so its sum is P's (the same numbers in the same order).
+        sums = box[:4].sum(axis=(1, 2, 3), dtype=np.float64)
+        return float(sums[0]), np.append(sums[1:], sums[0])
 
     def average(self) -> np.ndarray:
         """Average colour (4,) = total Q / total P; zeros for an empty field."""
@@ -115,15 +121,20 @@ class ColourField:
         """
         p = self.u[0, layer]
         live = self.mask & (p > 0)
-        out = np.zeros(p.shape + (4,), dtype=np.float32)
+        # A DCS buffer (every cell active and wet) divides everywhere: a divide with where=
+        # costs half as much again, and the zeros it would leave are not needed.
+        everywhere = bool(live.all())
+        out = (np.empty if everywhere else np.zeros)(p.shape + (4,), dtype=np.float32)
         # Divided straight into the (ny, nx, 4) output (a view of it as (4, ny, nx)): no
         # float64 temporaries, no transposed copy. The average (a sum over the whole
         # field) only when some active cell is dry.
-        np.divide(self.u[1:, layer], p, out=out.transpose(2, 0, 1), where=live)
+        np.divide(self.u[1:, layer], p, out=out.transpose(2, 0, 1),
+                  where=True if everywhere else live)
         np.clip(out, 0.0, 1.0, out=out)
-        dry = self.mask & ~live
-        if dry.any():
-            out[dry] = np.clip(self.average(), 0.0, 1.0)
+        if not everywhere:
+            dry = self.mask & ~live
+            if dry.any():
+                out[dry] = np.clip(self.average(), 0.0, 1.0)
         return out
 
     # -- mask ---------------------------------------------------------------------------
@@ -206,18 +217,26 @@ class ColourField:
             self.set_mask(single)
         rows, cols = self.nearest_active_cells(cells)
         self._disturb(rows, cols)
-        self.opaque = self.opaque and bool(np.all(colours[:, 3] == 1.0))
+        self._probe = (int(rows[-1]), int(cols[-1]))     # a cell that differs, for _surely_mixing
         values = np.concatenate([weights[None], weights * colours.T])         # (5, n)
         np.add.at(self.u[:, layer], (slice(None), rows, cols), values)
+        # Opaque is a property of the stored numbers, not of the colours that came in: an A a
+        # rounding below 1 (the model takes the liquid node's 1 - 3e-16 as 1, ALPHA_ROUNDING)
+        # mostly rounds to the same float32 Q_A as P, but not at a tie. Checking the cells
+        # written keeps "Q_A = P bit for bit" true, so the copy in step() stays exact.
+        self.opaque = self.opaque and self._alpha_is_weight((layer, rows, cols))
         self._wake()
 
-    def remove(self, weight: float, near=None) -> tuple[float, np.ndarray]:
+    def remove(self, weight: float, near=None,
+               report: bool = True) -> tuple[float, np.ndarray] | None:
         """Take out ``weight`` of P with the matching Q; return (weight, pigment (4,)) taken.
 
         With ``near`` = None every cell gives the same fraction (the liquid leaves at the
         average colour and no cell's colour changes). With ``near`` = (row, column) whole
         columns are taken in order of distance from it, the last one in part, so the
         liquid leaves at the local colour. Asking for more than the field holds empties it.
+        ``report`` = False returns None and spares the sums after the removal (a DCS
+        buffer's: what a container gives is what its surface gave).
         """
         total, pigment = self.totals()
         if weight <= 0 or total <= 0:
@@ -233,6 +252,8 @@ class ColourField:
             self._remove_near(weight, near)
             self._wake()
         self.version += 1
+        if not report:
+            return None
         # What left is what the totals lost (float64 sums of the stored values), so the
         # books balance exactly whatever the rounding of the stored dtype.
         after, after_pigment = self.totals()
@@ -253,8 +274,8 @@ class ColourField:
             n = self._diffuser.step_box(u, dprime, region)
         if method == "seed_side":
             u *= self.mask        # the literal stencil also writes into inactive cells
-        if self.opaque:   # the active cells' box only: outside it both are zero
-            box = (slice(None),) + self._diffuser.crop
+        if self.opaque:   # where P may have changed: the quiet box, else the active cells' box
+            box = (slice(None),) + (self._diffuser.crop if region is None else region)
             self.u[4][box] = self.u[0][box]
         self.substeps += n
         self.ticks_diffused += 1
@@ -282,8 +303,13 @@ class ColourField:
 
         Checked one channel at a time on the active cells' bounding box, so that a field
         still mixing (the usual case) is found out after one channel; in the stored dtype,
-        whose rounding (~1e-7 of P) is far below ``flat_tol``.
+        whose rounding (~1e-7 of P) is far below ``flat_tol``. A field still mixing is
+        usually found out by a few cells first (:meth:`_surely_mixing`).
         """
+        return not self._surely_mixing() and self._flat_everywhere()
+
+    def _flat_everywhere(self) -> bool:
+        """:meth:`is_flat` by the pass over every cell."""
         crop = (slice(None),) + self._diffuser.crop
         labels = self._labels[crop[1:]].ravel()
         count = int(self._labels.max()) + 1
@@ -299,9 +325,40 @@ class ColourField:
         return True
 
     # -- internals ----------------------------------------------------------------------
+    def _surely_mixing(self) -> bool:
+        """Whether two of a few sample cells of one region (the last deposit's, the first
+        and the last active cell; front and back layer) differ in some colour channel by
+        more than 2 ``flat_tol``: then one of them is more than ``flat_tol`` from the
+        region's average, whatever it is, and the field is not flat. ~20 us against a pass
+        over the field (0.4 ms for the tank's DCS buffer) for a field still mixing.
+
+        The margin of 1e-5 (colour units) covers the rounding of :meth:`_flat_everywhere`'s
+        float32 test, so this never says "mixing" where that would say "flat".
+        """
+        if not len(self._active):
+            return False
+        cells = np.array([self._probe, self._active[0], self._active[-1]])
+        rows, cols = cells.T
+        labels = self._labels[rows, cols]
+        same = labels == labels[0]
+        rows, cols = rows[same], cols[same]
+        layers = np.array([[0], [self.u.shape[1] - 1]])
+        p = self.u[0][layers, rows, cols].astype(np.float64)              # (2, s)
+        q = self.u[1:][:, layers, rows, cols]                             # (4, 2, s)
+        wet = p > 0
+        if np.count_nonzero(wet) < 2:
+            return False
+        colour = q[:, wet] / p[wet]                                       # (4, w)
+        return bool(np.max(colour.max(axis=1) - colour.min(axis=1)) > 2 * self.flat_tol + 1e-5)
+
+    def _alpha_is_weight(self, where) -> bool:
+        """Whether Q_A equals P bit for bit in the cells ``where`` (an index of u[0])."""
+        return bool(np.array_equal(self.u[4][where], self.u[0][where]))
+
     def _set_mask_state(self, mask: np.ndarray) -> None:
         self.mask = mask.copy()
         self._active = np.argwhere(mask)
+        self._near_key = None          # the order of _nearest_columns is the old mask's
         self._labels = ndimage.label(mask)[0]
         self._diffuser = Diffuser(mask, FIELDS, self.u.shape[1], self.u.dtype)
 
@@ -369,19 +426,42 @@ class ColourField:
         np.add.at(flat, (slice(None), slice(None), targets), moved)
 
     def _remove_near(self, weight: float, near) -> None:
-        columns = self.u[0].sum(axis=0, dtype=np.float64)[tuple(self._active.T)]
-        d2 = ((self._active - np.asarray(near, dtype=np.float64)) ** 2).sum(axis=1)
-        order = np.argsort(d2, kind="stable")
-        cumulative = np.cumsum(columns[order])
-        k = int(np.searchsorted(cumulative, weight))      # columns order[:k] go whole
-        whole = self._active[order[:k]]
-        self.u[:, :, whole[:, 0], whole[:, 1]] = 0
-        touched = self._active[order[:k + 1]]          # the last one in part
+        """Take ``weight`` of P (and the matching Q) from whole columns (all layers of a cell)
+        in order of distance from ``near`` = (row, column), the last one in part."""
+        cells, columns = self._nearest_columns(weight, near)     # (m, 2), (m,)
+        cumulative = np.cumsum(columns)
+        k = int(np.searchsorted(cumulative, weight))      # columns cells[:k] go whole
+        self.u[:, :, cells[:k, 0], cells[:k, 1]] = 0
+        touched = cells[:k + 1]                           # the last one in part
         self._disturb(touched[:, 0], touched[:, 1])
-        if k < order.size:
-            j, i = self._active[order[k]]
+        if k < len(cells):
+            j, i = cells[k]
             left = weight - (cumulative[k - 1] if k else 0.0)
-            self.u[:, :, j, i] -= self.u[:, :, j, i] * np.float64(left / columns[order[k]])
+            self.u[:, :, j, i] -= self.u[:, :, j, i] * np.float64(left / columns[k])
+
+    def _nearest_columns(self, weight: float, near) -> tuple[np.ndarray, np.ndarray]:
+        """The active cells nearest to ``near`` (m, 2), in order of distance (ties in cell
+        order), and their columns' P summed over the layers in float64 (m,), far enough that
+        these hold ``weight`` (all active cells if they do not).
+
+        An outflow takes a few columns of thousands, every tick while a cup pours: the order
+        is kept while ``near`` and the mask stay, and the columns are summed a chunk at a time.
+        A prefix of a cumulative sum is the cumulative sum of that prefix, so what is taken
+        is what the sum over every column would give, bit for bit.
+        """
+        key = tuple(float(x) for x in near)
+        if self._near_key != key:
+            d2 = ((self._active - np.asarray(key)) ** 2).sum(axis=1)
+            self._near_order = self._active[np.argsort(d2, kind="stable")]
+            self._near_key = key
+        order = self._near_order
+        size = 64
+        while True:
+            cells = order[:size]
+            columns = self.u[0][:, cells[:, 0], cells[:, 1]].sum(axis=0, dtype=np.float64)
+            if size >= len(order) or np.cumsum(columns)[-1] >= weight:
+                return cells, columns
+            size *= 8
 
 
 def _to_nearest(cells: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

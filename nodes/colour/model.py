@@ -22,6 +22,13 @@ __all__ = ["ColourModel", "GeometryError", "InflowError"]
 
 ML_PER_M3 = 1e6
 
+#: An alpha this little below 1 is the rounding of a mix of opaque colours, not a
+#: translucency: the liquid node averages colours by volume in float64 (``cap.volume @
+#: cap.colour / total``: a dot product over a pairwise sum), which gives A = 1 - 3e-16. It
+#: is taken as 1, so that an opaque liquid stays opaque (its Q_A stays P bit for bit and is
+#: copied, not diffused: ``field.py``). 8 ulps of 1: no output can tell the two apart.
+ALPHA_ROUNDING = 8 * float(np.finfo(np.float64).eps)
+
 
 @dataclass
 class _Container:
@@ -365,7 +372,7 @@ class ColourModel:
         side = self._side(c)   # before the removal: a new buffer starts from the totals
         taken = c.surface.field.remove(weight, near)
         if side is not None:
-            side.remove(weight, position)
+            side.remove(weight, position, report=False)
         return taken
 
     def _side(self, c: _Container) -> SideBuffer | None:
@@ -399,8 +406,10 @@ class ColourModel:
         if volume < 0:
             raise InflowError(f"{where}: volume: must be >= 0 (got {volume})")
         colour = vector(event["colour"], 4, f"{where}: colour", InflowError)
-        if colour.min() < 0 or colour.max() > 1:
+        channels = colour.tolist()           # four numbers: Python's min/max beat numpy's
+        if min(channels) < 0 or max(channels) > 1:
             raise InflowError(f"{where}: colour: components must lie in [0, 1] (got {colour.tolist()})")
+        colour = _opaque_if_rounded(colour)
         donor = None
         if event.get("from") is not None:
             donor = self._container(event["from"], InflowError)
@@ -414,17 +423,25 @@ class ColourModel:
         """Reject a point outside the container's enclosing sphere or away from its section,
         with a tolerance of two cells for landing points on the rim."""
         slack = 2.0 * self.spacing
-        distance = math.dist(p, c.centre)
+        x, y, z = p.tolist()                 # Python floats: cheaper than numpy scalars here
+        distance = math.dist((x, y, z), c.centre.tolist())
         if distance > c.surface.radius + slack:
             raise InflowError(f"{where}: position: {p.tolist()} is outside the container "
                               f"({distance:.4g} m from its centre, radius {c.surface.radius:.4g} m)")
         if c.outline is None and len(c.section):
             c.outline = Outline(c.section[:, [0, 2]])
         if c.outline is not None:
-            gap = c.outline.distance(p[0], p[2])
+            gap = c.outline.distance(x, z)
             if gap > slack:
                 raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside "
                                   "the liquid surface")
+
+
+def _opaque_if_rounded(colour: np.ndarray) -> np.ndarray:
+    """``colour`` (4,) with an alpha within :data:`ALPHA_ROUNDING` below 1 set to 1 (in place)."""
+    if 1.0 - ALPHA_ROUNDING <= colour[3] < 1.0:
+        colour[3] = 1.0
+    return colour
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

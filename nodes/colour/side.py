@@ -199,10 +199,11 @@ class SideBuffer:
         cells = np.column_stack([np.zeros(len(points), dtype=int), self.columns_of(points)])
         self.field.deposit_many(cells, weights, colours)
 
-    def remove(self, weight: float, point=None):
-        """Remove ``weight`` (at the average colour, or near the top of ``point``'s column)."""
+    def remove(self, weight: float, point=None, report: bool = True):
+        """Remove ``weight`` (at the average colour, or near the top of ``point``'s column);
+        see :meth:`~liquidlab.nodes.colour.field.ColourField.remove` for ``report``."""
         near = None if point is None else (0, self.column_of(point))
-        return self.field.remove(weight, near)
+        return self.field.remove(weight, near, report)
 
     def state(self, rgba: np.ndarray | None = None) -> dict:
         """The buffer for the ``/colour/side`` topic: axis, origin, width, top_y, spacing,
