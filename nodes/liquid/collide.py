@@ -89,7 +89,9 @@ def stack(bodies: list[Body]) -> dict:
             "offsets": np.stack([thick, np.zeros_like(thick)]),
             "inside_tol": np.array([0.0, INSIDE_EPS])[:, None, None, None],
             "others": ~np.eye(B, dtype=bool)[:, :, None],
-            "is_mouth": (np.arange(F)[:, None] == mouth[None, :])[:, :, None]}
+            # the rim test's bound per cavity plane (F, B, 1): none (inf) on the mouth's
+            "rim_tol": np.where((np.arange(F)[:, None] == mouth[None, :])[:, :, None],
+                                np.inf, INSIDE_EPS)}
 
 
 def _distances(p: np.ndarray, n_b: np.ndarray, d_b: np.ndarray, R: np.ndarray, t: np.ndarray):
@@ -140,13 +142,16 @@ def _clip(s0: np.ndarray, s1: np.ndarray):
     The segment meets the set when t_enter <= t_exit (t itself is not clamped to [0, 1]); the
     entry face is t_in.argmax(-3), the exit face t_out.argmin(-3). Call it under
     np.errstate(divide="ignore", invalid="ignore"): a plane parallel to the motion divides by 0.
+    For finite s0, s1, t = s0 / (s0 - s1) is +inf exactly when the plane is parallel (den = 0)
+    and the segment outside it (s0 > 0): a nonzero den is at least half of s0's ulp (or
+    |s0| / 2), so |t| <= 2^54 never overflows. ``_liquid`` finds a level miss the same way.
     """
     den = s0 - s1                       # -(s1 - s0) exactly, so t = -s0 / (s1 - s0) exactly
     t = s0 / den
     t_in = np.where(den > 0, t, -np.inf)
     t_out = np.where(den < 0, t, np.inf)
     te = t_in.max(-3)
-    te[((den == 0) & (s0 > 0)).any(-3)] = np.inf            # parallel and outside: a miss
+    te[(t == np.inf).any(-3)] = np.inf                      # parallel and outside: a miss
     return te, t_out.min(-3), t_in, t_out
 
 
@@ -206,8 +211,10 @@ def _events(planes, level, c0, c1, y0, y1):
         # Outside: enter the outer solid through the mouth, inside the cavity's rim, or bounce.
         te, tx = enter[0], leave[0]
         f_in = t_in[0].argmax(0)
-        hit = ~inside & ~in_wall & (te <= tx) & (te >= 0) & (te <= 1)
-        rim_ok = ((c0 + np.where(hit, te, 0.0) * (c1 - c0)) <= INSIDE_EPS) | planes["is_mouth"]
+        # ~(inside | in_outer) is ~inside & ~in_wall: outside both
+        hit = ~(inside | in_outer) & (te <= tx) & (te >= 0) & (te <= 1)
+        # inside the rim: within every cavity plane but the mouth's (whose bound is inf)
+        rim_ok = (c0 + np.where(hit, te, 0.0) * (c1 - c0)) <= planes["rim_tol"]
         mouth_in = hit & (f_in == planes["mouth"]) & rim_ok.all(0)
         bounce = hit & ~mouth_in
         # In the cavity (from the start, or from the mouth on): the liquid, or a wall from inside.
@@ -237,7 +244,7 @@ def _liquid(ce, cx, l0, l1):
     dl = l0 - l1
     t = l0 / dl
     li = np.maximum(ce, np.where(dl > 0, t, -np.inf))
-    li[(dl == 0) & (l0 > 0)] = np.inf                        # level with it, above: a miss
+    li[t == np.inf] = np.inf            # level with it (dl = 0), above (l0 > 0): a miss
     return li, np.minimum(cx, np.where(dl < 0, t, np.inf))
 
 

@@ -71,11 +71,13 @@ class Container:
         if self.pending is not None:
             self.t, self.R = self.pending
             self.pending = None
-            if not (np.array_equal(self.t, self.t_prev) and np.array_equal(self.R, self.R_prev)):
+            # (a == b).all(): np.array_equal for arrays of one shape, without its wrapper
+            turned = not (self.R == self.R_prev).all()
+            if turned or not (self.t == self.t_prev).all():
                 self.moved = True
                 self.pose_version += 1
                 self._cache.clear()
-                if not np.array_equal(self.R, self.R_prev):
+                if turned:
                     self._turn_cache.clear()
 
     def point_velocity(self, p_b: np.ndarray) -> np.ndarray:
@@ -149,8 +151,12 @@ class Container:
         return float(ys[:k].max()), float(ys[k:].min())
 
     def bounds_y(self) -> tuple[float, float]:
-        ys = self.cavity().vertices[:, 1]
-        return float(ys.min()), float(ys.max())
+        """The cavity's lowest and highest world y (m), kept for the pose (asked every tick by
+        the ripples' depth)."""
+        def make():
+            ys = self.cavity().vertices[:, 1]
+            return float(ys.min()), float(ys.max())
+        return self._cached("bounds_y", make)
 
     # --- level -----------------------------------------------------------------------------
 
@@ -235,7 +241,9 @@ class Container:
         """Add liquid; the average colour mixes by volume until the colour node sets it."""
         total = self.volume + volume
         if total > 0 and volume > 0:  # clipped: a convex mix must not round past [0, 1]
-            self.colour = np.clip((self.colour * self.volume + np.asarray(colour) * volume) / total, 0.0, 1.0)
+            mix = (self.colour * self.volume + np.asarray(colour) * volume) / total
+            # np.clip's values (NaN too) without its wrapper, which costs more than the work
+            self.colour = np.minimum(np.maximum(mix, 0.0), 1.0)
         self.volume = total
 
     # --- pouring ---------------------------------------------------------------------------
@@ -257,13 +265,28 @@ class Container:
         return F + (t.min(1) + LIP_CLEARANCE)[:, None] * w
 
     def pour_start(self) -> tuple[np.ndarray, np.ndarray]:
-        """World position and velocity for liquid leaving at F: rim velocity plus outward push."""
+        """World position and velocity for liquid leaving at F: rim velocity plus outward push
+        (3,) each; read-only.
+
+        Not moved this tick, the rim's velocity is exactly 0 (its last pose has the same values)
+        and the rest depends on the pose alone: a container pouring while still (the filled
+        cup overflowing under the tap) keeps it for the pose.
+        """
+        if self.moved:
+            return self._pour_start()
+        return self._cached("pour_start", self._pour_start)
+
+    def _pour_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """``pour_start`` computed."""
         m = self.cavity_b.faces[self.cavity_b.mouth]
         k = int(np.flatnonzero(m == self.outflow_index())[0])
         lip_b = self.lips_b[k]
         out_b = lip_b - self.cavity_b.vertices[m[k]]
         out_w = self.R @ (out_b / np.linalg.norm(out_b))
-        return self.R @ lip_b + self.t, self.point_velocity(lip_b) + POUR_OUTWARD_SPEED * out_w
+        out = (self.R @ lip_b + self.t, self.point_velocity(lip_b) + POUR_OUTWARD_SPEED * out_w)
+        for a in out:
+            a.flags.writeable = False       # it may be kept
+        return out
 
     def pose(self) -> BodyPose:
         """The pose as the particle collision test needs it."""

@@ -305,6 +305,21 @@ def transformed(poly: Polyhedron, rotation: np.ndarray, translation: np.ndarray)
 def volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
     """Volume of poly ∩ {Y <= y} (m^3) and the cross-section area at Y = y (m^2), exactly.
 
+    The last result per solid is kept for its height (compared bit for bit, so -0.0 is not
+    0.0): a level solve ends with an evaluation at the level it returns, and what follows asks
+    for the same one again (a dipped container's displaced volume at its host's level, the
+    next tick's start at an unchanged level), about half of all the calls in the lab's demo.
+    """
+    key = float(y).hex()
+    kept = poly.memo.get("below")
+    if kept is None or kept[0] != key:
+        kept = poly.memo["below"] = (key, _volume_area_below(poly, y))
+    return kept[1]
+
+
+def _volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
+    """``volume_area_below`` computed: nothing kept but the clip patterns.
+
     Each triangle is clipped to Y <= y and the signed tetrahedra about a point r on the plane
     are summed (divergence theorem); with r on the plane the cap adds no volume, so it is never
     built. The cap's area is minus the y-part of the clipped triangles' area vectors, because

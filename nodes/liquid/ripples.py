@@ -45,6 +45,7 @@ class Ripples:
         self._section: tuple = (None, None)     # (grid and section outline, its raster)
         self._maskf = np.zeros((self.n, self.n))
         self._lap = np.zeros((0, 0))      # the work arrays of the box (set by _use_box)
+        self._cells = (self._lap, self._lap)
         self._ticks = 0
         self._count = 0.0           # cells in the mask
         self._set_box(np.zeros((self.n, self.n), bool))
@@ -115,16 +116,28 @@ class Ripples:
     def _use_box(self, box: tuple) -> None:
         """Step the cells ``box`` (two slices): its face masks and work arrays.
 
-        The fluxes are kept with a zero face before the first and after the last cell of each
-        row (column), so the Laplacian is one difference of them, not four updates.
+        The box (h, w) is stepped in flat contiguous copies, its rows laid end to end with one
+        pad cell after each (row stride W = w + 1): a difference of neighbours along x or z is
+        then one shift of a 1-D array. numpy is several times slower on the box's strided 2-D
+        view than on contiguous arrays; the copies in and out cost less than that. The pad
+        cells hold u = v = 0 and the faces beside them are reset to exact zeros, so each cell
+        sees the fluxes of the 2-D form (whose ends are zero faces), in the same order.
         """
         self._box = box
         m = self._maskf[box]
-        self._faces = (m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :])
         h, w = m.shape
-        if self._lap.shape != (h, w):       # else the arrays are kept: each step overwrites
-            self._lap = np.zeros((h, w))    # the Laplacian and the fluxes' inner faces
-            self._flux = (np.zeros((h, w + 1)), np.zeros((h + 1, w)))
+        W = w + 1
+        fx, fz = np.zeros((h, W)), np.zeros((h - 1, W))
+        fx[:, :w - 1] = m[:, 1:] * m[:, :-1]
+        fz[:, :w] = m[1:, :] * m[:-1, :]
+        # faces between flat cells k and k + 1 (h W - 1,) and k and k + W ((h - 1) W,)
+        self._faces = (fx.ravel()[:-1].copy(), fz.ravel())
+        if self._cells[0].shape != (h, W):  # else the arrays are kept: each step overwrites
+            self._lap = np.zeros(h * W)     # the Laplacian, the cells and the inner faces
+            self._cells = (np.zeros((h, W)), np.zeros((h, W)))
+            # padded fluxes: a zero face before the first cell and after the last (x), a
+            # zero row of faces before the first row and after the last (z)
+            self._flux = (np.zeros(h * W + 1), np.zeros((h + 1) * W))
 
     def _recentre(self) -> None:
         # u and v are kept at 0 outside the mask, so whole-array sums are sums over the liquid.
@@ -174,22 +187,30 @@ class Ripples:
         gamma = 1.0 - DECAY_PER_TICK ** (1.0 / subs)
         fx, fz = self._faces
         u, v, lap = self.u[self._box], self.v[self._box], self._lap
-        px, pz = self._flux                 # padded: (h, w + 1) and (h + 1, w), ends 0
-        gx, gz = px[:, 1:-1], pz[1:-1, :]   # the faces between cells
+        uw, vw = self._cells                # (h, W): the box's cells and a pad column
+        w = u.shape[1]
+        W = w + 1
+        uw[:, :w], vw[:, :w] = u, v
+        uf, vf = uw.reshape(-1), vw.reshape(-1)     # views: the cells laid end to end
+        px, pz = self._flux
+        gx, gz = px[1:-1], pz[W:-W]         # the faces between cells (and beside the pads)
         for _ in range(subs):
             # flux form of the no-flux Laplacian: faces at the liquid's edge carry nothing
-            np.subtract(u[:, 1:], u[:, :-1], out=gx)
+            np.subtract(uf[1:], uf[:-1], out=gx)
             gx *= fx
-            np.subtract(u[1:, :], u[:-1, :], out=gz)
+            gx[w - 1::W] = 0.0              # into and out of the pads: +0 exactly, as the
+            gx[w::W] = 0.0                  # 2-D form's end faces (a difference x 0 may be -0)
+            np.subtract(uf[W:], uf[:-W], out=gz)
             gz *= fz
             # (in flux out of each cell, the order of the four terms as it always was)
-            np.subtract(px[:, 1:], px[:, :-1], out=lap)
-            lap += pz[1:, :]
-            lap -= pz[:-1, :]
+            np.subtract(px[1:], px[:-1], out=lap)
+            lap += pz[W:]
+            lap -= pz[:-W]
             lap *= c2
-            v += lap
-            v *= 1.0 - gamma
-            u += v
+            vf += lap
+            vf *= 1.0 - gamma
+            uf += vf
+        u[...], v[...] = uw[:, :w], vw[:, :w]
         # The flux form and the damping keep the mean exactly in exact arithmetic: recentring
         # and the stillness test only every few ticks remove round-off and save the work.
         self._ticks += 1

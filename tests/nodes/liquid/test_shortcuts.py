@@ -253,3 +253,184 @@ def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene
             assert model._velocity[c.name] == ((c.t - c.t_prev) / model.dt).tolist()
     # every tick had particles in flight; captures and bounces both happened
     assert checked["ticks"] == 1200 and checked["kinds"][CAPTURE] > 1000 and checked["kinds"][DEFLECT] > 0
+
+
+# --- the flat ripple step, the kept volume below, the collision test's fewer operations -------
+
+def _strided_step(r: rp.Ripples, depth: float, gravity: float) -> None:
+    """Ripples.step as it was before the flat copies: the padded-flux form on the box's
+    strided 2-D views (u, v and the fluxes); recentring and the stillness test as it does."""
+    c = min(np.sqrt(max(gravity * depth, 0.0)), rp.MAX_SPEED)
+    subs = max(1, int(np.ceil(c * r.dt / r.d / rp.COURANT)))
+    c2 = (c * r.dt / subs / r.d) ** 2
+    gamma = 1.0 - rp.DECAY_PER_TICK ** (1.0 / subs)
+    m = r._maskf[r._box]
+    fx, fz = m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :]
+    u, v = r.u[r._box], r.v[r._box]
+    h, w = u.shape
+    px, pz = np.zeros((h, w + 1)), np.zeros((h + 1, w))
+    gx, gz, lap = px[:, 1:-1], pz[1:-1, :], np.zeros((h, w))
+    for _ in range(subs):
+        np.subtract(u[:, 1:], u[:, :-1], out=gx)
+        gx *= fx
+        np.subtract(u[1:, :], u[:-1, :], out=gz)
+        gz *= fz
+        np.subtract(px[:, 1:], px[:, :-1], out=lap)
+        lap += pz[1:, :]
+        lap -= pz[:-1, :]
+        lap *= c2
+        v += lap
+        v *= 1.0 - gamma
+        u += v
+    r._ticks += 1
+    if r._ticks % rp.CHECK_EVERY == 0:
+        r._recentre()
+        if np.abs(u).max() < rp.STILL_U and np.abs(v).max() < rp.STILL_V:
+            u[:] = 0.0
+            v[:] = 0.0
+            r.still = True
+
+
+def _masks(n, rng):
+    """Masks (n, n) for the step: a disc with holes, one row, one column, one cell, a ring."""
+    j, i = np.mgrid[:n, :n]
+    disc = (i - n / 2) ** 2 + (j - n / 2) ** 2 < (0.4 * n) ** 2
+    holes = disc & (rng.random((n, n)) > 0.1)
+    row, col, cell = (np.zeros((n, n), bool) for _ in range(3))
+    row[n // 2, 3:n - 5] = True
+    col[2:n - 1, n // 3] = True
+    cell[4, 7] = True
+    ring = disc & ((i - n / 2) ** 2 + (j - n / 2) ** 2 > (0.25 * n) ** 2)
+    return [holes, row, col, cell, ring]
+
+
+def test_the_flat_ripple_step_is_the_strided_one_bit_for_bit():
+    """Cell for cell, bit for bit (the sign of a zero too: masked cells may hold -0.0 after a
+    mask shrinks), for boxes of one row, one column and one cell and masks with holes; one and two
+    substeps."""
+    rng = np.random.default_rng(21)
+    for mask in _masks(rp.Ripples(0.003, 0.033, 1 / 120).n, rng):
+        flat = rp.Ripples(0.003, 0.033, 1 / 120)
+        flat._set_mask(np.ones((flat.n, flat.n), bool))
+        for _ in range(3):       # ripples everywhere, then the mask: -0.0 where u, v were < 0
+            k = 20
+            pts = np.column_stack([rng.uniform(0, 0.069, k), np.zeros(k), rng.uniform(0, 0.069, k)])
+            flat.excite_drops(pts, np.full(k, 1e-7))
+            flat.step(0.1, 9.81)
+        flat._set_mask(mask)
+        # u *= mask leaves -0.0 where u was < 0 (the recentring may flip it): some for sure
+        neg = ~mask & (rng.random(mask.shape) < 0.5)
+        flat.u[neg], flat.v[neg] = -0.0, -0.0
+        plain = copy.deepcopy(flat)
+        for n in range(60):
+            depth = 0.1 if n < 30 else 0.4              # 0.4: two substeps
+            flat.step(depth, 9.81)
+            _strided_step(plain, depth, 9.81)
+            assert flat.u.tobytes() == plain.u.tobytes() and flat.v.tobytes() == plain.v.tobytes()
+        assert np.abs(flat.u[mask]).max() > 0 or mask.sum() == 1     # one cell: zero mean
+        # the pad cells stay exact +0 (the next box of this shape reuses them)
+        assert not flat._cells[0][:, -1].any() and not np.signbit(flat._cells[0][:, -1]).any()
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_the_kept_volume_below_is_the_one_computed(shape, shape_specs):
+    """Heights asked again and again, in runs and alternating, +0.0 and -0.0 among them: each
+    answer equals the computation on a solid with nothing kept, bit for bit."""
+    rng = np.random.default_rng(22)
+    poly = g.transformed(g.cavity(shape_specs[shape]), g.rotation_from_tilt(0.3, 0.2, 0.0),
+                         [0.0, -0.02, 0.0])                     # the plane Y = 0 cuts it
+    heights = list(_heights(poly, rng)) + [0.0, -0.0, 0.0, -0.0]
+    asked = [heights[k] for k in rng.integers(0, len(heights), 200)] + heights + heights[::-1]
+    for y in asked:
+        got = g.volume_area_below(poly, y)
+        want = g._volume_area_below(_fresh(poly), y)
+        assert [v.hex() for v in got] == [v.hex() for v in want]
+        assert poly.memo["below"][0] == float(y).hex()
+    assert g.volume_below(poly, 0.0) == g._volume_area_below(_fresh(poly), 0.0)[0]
+
+
+def _distance_pairs(rng, shape):
+    """Signed distances s0, s1 (shape) with many parallel planes (s1 == s0), zeros,
+    subnormals, and neighbours one ulp apart: where t = s0 / (s0 - s1) is largest."""
+    pool = np.array([0.0, -0.0, 5e-324, -5e-324, 1e-310, -1e-310, 1e-9, -1e-9, 0.3, -0.3, 1e3])
+    s0 = np.where(rng.random(shape) < 0.5, rng.choice(pool, shape), rng.normal(0, 0.01, shape))
+    kind = rng.integers(0, 4, shape)
+    s1 = np.select([kind == 0, kind == 1, kind == 2],
+                   [s0, np.nextafter(s0, np.inf), rng.choice(pool, shape)], rng.normal(0, 0.01, shape))
+    return s0, s1
+
+
+def test_parallel_misses_are_found_from_the_quotient_as_from_the_signs():
+    """t == +inf is (s0 - s1 == 0) & (s0 > 0) for finite s0, s1: the clip's entry and the
+    liquid's entry and exit equal those of the sign test they replace."""
+    rng = np.random.default_rng(23)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for _ in range(20):
+            s0, s1 = _distance_pairs(rng, (2, 10, 2, 30))
+            den = s0 - s1
+            assert np.array_equal(s0 / den == np.inf, (den == 0) & (s0 > 0))
+            te, tx, t_in, t_out = cl._clip(s0, s1)
+            want = np.where(den > 0, s0 / den, -np.inf).max(-3)
+            want[((den == 0) & (s0 > 0)).any(-3)] = np.inf
+            assert np.array_equal(te, want) and np.array_equal(tx, t_out.min(-3))
+            ce, cx = rng.uniform(-0.5, 1.5, (2, 2, 30))
+            l0, l1 = _distance_pairs(rng, (2, 30))
+            li, lo = cl._liquid(ce, cx, l0, l1)
+            dl = l0 - l1
+            want = np.maximum(ce, np.where(dl > 0, l0 / dl, -np.inf))
+            want[(dl == 0) & (l0 > 0)] = np.inf
+            assert np.array_equal(li, want)
+            assert np.array_equal(lo, np.minimum(cx, np.where(dl < 0, l0 / dl, np.inf)))
+
+
+def test_the_rim_bound_is_the_tolerance_or_the_mouth(scene_file):
+    """x <= rim_tol (inf on a body's mouth plane) is (x <= INSIDE_EPS) | is_mouth for every
+    non-NaN x, as the rim test once wrote it."""
+    lab = load_scene(scene_file("lab"))
+    planes = cl.stack([Container(c, 1 / 120).body for c in lab.containers])
+    F, B = planes["d_cavity"].shape
+    is_mouth = (np.arange(F)[:, None] == planes["mouth"][:, 0][None, :])[:, :, None]
+    rng = np.random.default_rng(24)
+    x = np.concatenate([rng.normal(0, 1e-8, (F, B, 40)), rng.normal(0, 0.1, (F, B, 40)),
+                        np.broadcast_to([[[np.inf, -np.inf, 1e300, cl.INSIDE_EPS, 0.0]]], (F, B, 5))], 2)
+    assert np.array_equal(x <= planes["rim_tol"], (x <= cl.INSIDE_EPS) | is_mouth)
+
+
+def test_receiving_clips_the_mix_as_np_clip(shape_specs):
+    """The mixed colour is np.clip's, for mixes that round past [0, 1] and for NaN."""
+    rng = np.random.default_rng(25)
+    c = Container(shape_specs["prism"], 1 / 120)
+    for colour in [*rng.uniform(-0.2, 1.2, (30, 4)), [1.0, 1.0, 0.0, np.nan]]:
+        before, volume = c.colour.copy(), c.volume
+        added = rng.uniform(1e-9, 1e-4)
+        c.receive(added, colour)
+        want = np.clip((before * volume + np.asarray(colour) * added) / (volume + added), 0.0, 1.0)
+        assert c.colour.tobytes() == want.tobytes()
+        c.colour = np.nan_to_num(c.colour)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_the_pour_start_and_bounds_kept_are_the_ones_computed(shape, shape_specs):
+    """Moves, turns, an unchanged pose sent again and still spells: every tick's pour start
+    equals the one computed afresh, bit for bit (a moving tick's is never kept: it has the
+    rim's velocity), and the kept height bounds those of the cavity moved afresh."""
+    rng = np.random.default_rng(26)
+    c = Container(shape_specs[shape], 1 / 120)
+    R, t = c.R, c.t
+    for tick in range(120):
+        step = tick % 10
+        if step == 0:
+            R = g.rotation_from_tilt(*rng.uniform(-1.5, 1.5, 3))
+            t = t + rng.normal(0, 0.01, 3)
+        elif step == 3:
+            t = t + rng.normal(0, 0.01, 3)              # a move without a turn
+        if step in (0, 3, 5):
+            c.set_pose(t, R)                            # at 5: the same pose again
+        c.begin_tick()
+        got, want = c.pour_start(), c._pour_start()
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(got, want))
+        assert c.moved == (step in (0, 3)) and not got[0].flags.writeable
+        if not c.moved:
+            assert np.array_equal(c.point_velocity(c.lips_b[0]), np.zeros(3))
+        ys = g.transformed(c.cavity_b, c.R, c.t).vertices[:, 1]      # the kept bounds too
+        assert c.bounds_y() == (ys.min(), ys.max())
