@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from liquidlab.nodes.colour.checks import (GeometryError, InflowError, Outline, number, points,
-                                           vector)
+from liquidlab.nodes.colour.checks import (GeometryError, InflowError, Outline, convex_hull,
+                                           number, points, vector)
 from liquidlab.nodes.colour.field import ColourField
 from liquidlab.nodes.colour.side import SideBuffer
 from liquidlab.nodes.colour.surface import SurfaceGrid
@@ -42,6 +42,9 @@ class _Container:
     section: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     outline: object = None             # an Outline of the section, for inflow checks (made
                                        # at the first check: a moving cup's changes each tick)
+    cavity: np.ndarray | None = None   # the cavity's world vertices (V, 3), or None
+    footprint: object = None           # an Outline of the cavity seen from above (made at the
+                                       # first point outside the section)
     faces: list | None = None
     faces_flat: np.ndarray | None = None   # faces and normals stacked, to spot a change
     normals: np.ndarray | None = None
@@ -84,7 +87,7 @@ class ColourModel:
 
     # -- inputs -------------------------------------------------------------------------
     def update_container(self, name: str, section_polygon, level_y: float, centre, radius: float,
-                         holes=(), volume: float | None = None) -> None:
+                         holes=(), volume: float | None = None, cavity=None) -> None:
         """Set a container's surface geometry for this tick (re-masks, conserving colour).
 
         Parameters
@@ -104,6 +107,9 @@ class ColourModel:
         volume : float, optional
             Liquid held (m^3), used only on the first call, to start with N * volume of
             the container's colour instead of the scene's ``volume_ml`` (after a restart).
+        cavity : array_like, shape (V, 3), optional
+            The cavity's vertices (world, m). An inflow outside the section but over the
+            cavity (seen from above) is then accepted: see :meth:`_check_inside`.
 
         Raises
         ------
@@ -134,6 +140,9 @@ class ColourModel:
             c.side.top_y = level_y
         if not np.array_equal(section, c.section):
             c.section, c.outline = section, None
+        if cavity is not None:
+            cavity = points(cavity, f"{where}: cavity", GeometryError)
+        c.cavity, c.footprint = cavity, None      # the footprint is made again if needed
         c.centre, c.level_y = centre, level_y
         if c.surface is None:
             self._create_surface(c, radius, volume, holes)
@@ -420,8 +429,16 @@ class ColourModel:
         return c, position, volume * self.per_m3, colour, donor
 
     def _check_inside(self, c: _Container, p: np.ndarray, where: str) -> None:
-        """Reject a point outside the container's enclosing sphere or away from its section,
-        with a tolerance of two cells for landing points on the rim."""
+        """Reject a point outside the container's enclosing sphere or away from where liquid
+        can reach its surface, with a tolerance of two cells for landing points on the rim.
+
+        Liquid can reach the surface from anywhere over the cavity: a transfer arrives at the
+        donor's outflow point F, on its rim (``nodes/liquid/dipping.py``), and a flared cup's
+        mouth is wider than its section at a low level (by 9 mm in the demo recording), so a
+        point outside the section but inside the cavity's outline seen from above (when the
+        cavity is known) is accepted: it runs down to the surface and is deposited at the
+        active cell nearest to it (:meth:`ColourField.deposit`), so no pigment is lost.
+        """
         slack = 2.0 * self.spacing
         x, y, z = p.tolist()                 # Python floats: cheaper than numpy scalars here
         distance = math.dist((x, y, z), c.centre.tolist())
@@ -430,16 +447,21 @@ class ColourModel:
                               f"({distance:.4g} m from its centre, radius {c.surface.radius:.4g} m)")
         if c.outline is None and len(c.section):
             c.outline = Outline(c.section[:, [0, 2]])
-        if c.outline is not None:
-            gap = c.outline.distance(x, z)
-            if gap > slack:
-                raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside "
-                                  "the liquid surface")
+        if c.outline is None or (gap := c.outline.distance(x, z)) <= slack:
+            return
+        if c.footprint is None and c.cavity is not None and len(c.cavity) >= 3:
+            c.footprint = Outline(convex_hull(c.cavity[:, [0, 2]]))
+        if c.footprint is not None and c.footprint.distance(x, z) <= slack:
+            return
+        raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside "
+                          "the liquid surface")
 
 
 def _opaque_if_rounded(colour: np.ndarray) -> np.ndarray:
-    """``colour`` (4,) with an alpha within :data:`ALPHA_ROUNDING` below 1 set to 1 (in place)."""
+    """``colour`` (4,), or a copy with an alpha within :data:`ALPHA_ROUNDING` below 1 set to 1
+    (a copy: ``colour`` may be the caller's own array, which :func:`vector` does not copy)."""
     if 1.0 - ALPHA_ROUNDING <= colour[3] < 1.0:
+        colour = colour.copy()
         colour[3] = 1.0
     return colour
 

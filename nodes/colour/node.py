@@ -176,7 +176,9 @@ class ColourNode(Node):
         if self.tick is None:
             return moved  # the first state's volumes already hold what these events brought
         for event in due:
-            plain = event.to_plain()
+            # The fields as they are, not ``to_plain()``'s deep copy (a dozen calls an event,
+            # tens of events a tick): the model only reads them, never writes into them.
+            plain = {name: getattr(event, name) for name in event.specs()}
             donor = self.geometry.donor(plain, states) if plain["source"] == "transfer" else None
             if donor:
                 plain["from"] = donor

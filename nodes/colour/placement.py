@@ -3,15 +3,17 @@
 Pure (numpy and the liquid's geometry): for each container it computes the cavity in the world
 frame, its cross-section at the level (the surface grid's mask), the holes cut by a container
 dipped into it (its outer cross-section, DESIGN 3.6) and the liquid body's side faces (the DCS
-buffer). A container whose pose and level did not change costs nothing.
+buffer; by clip pattern, ``body.py``). A container whose pose and level did not change costs
+nothing; one whose level alone changed (a cup filling in place) keeps its world cavity.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from liquidlab.nodes.colour.body import SideFaces
 from liquidlab.nodes.colour.model import ColourModel
-from liquidlab.nodes.colour.side import liquid_side_faces
+from liquidlab.nodes.colour.side import face_normals
 from liquidlab.nodes.liquid import geometry as geo
 
 
@@ -23,7 +25,9 @@ class ContainerGeometry:
         self.cavities = {n: geo.cavity(s) for n, s in self.specs.items()}
         self.outers = {n: geo.outer(s) for n, s in self.specs.items()}
         self.radius = {n: geo.enclosing_sphere(s)[1] for n, s in self.specs.items()}
+        self.side_faces = {n: SideFaces() for n in self.specs}
         self._last: dict[str, tuple] = {}
+        self._world: dict[tuple, tuple] = {}   # (solid, name) -> (pose, it in the world frame)
 
     def update(self, model: ColourModel, states: dict) -> bool:
         """Feed this tick's states (name -> ContainerState) to the model; ValueError if malformed.
@@ -41,26 +45,33 @@ class ContainerGeometry:
                 continue
             self._last[name] = key
             changed = True
-            world = geo.transformed(self.cavities[name], geo.quat_to_matrix(state.orientation), state.base)
+            world = self._placed(name, state)
             level = state.level_y if state.volume > 0 else float(world.vertices[:, 1].min())
             # volume: a colour node that starts (or restarts) mid-run begins from what the
             # container holds now, not from the scene's initial volume
             model.update_container(name, geo.section(world, level), level, state.centre, self.radius[name],
-                                   holes=holes, volume=state.volume)
-            body = geo.clip_below(world, level) if state.volume > 0 else None
-            if body is None or len(body.faces) < 2:
-                model.set_side_faces(name, None, None)
-            else:
-                model.set_side_faces(name, *liquid_side_faces(body))
+                                   holes=holes, volume=state.volume, cavity=world.vertices)
+            faces = self.side_faces[name](world, level) if state.volume > 0 else None
+            model.set_side_faces(name, faces, None if faces is None else face_normals(faces))
         return changed
+
+    def _placed(self, name: str, state, solid: str = "cavity") -> geo.Polyhedron:
+        """A container's cavity (or ``solid="outer"``, its outer solid) in the world frame,
+        kept while its pose holds: a cup filling in place, or still in the tank it cuts."""
+        pose = (tuple(state.base), tuple(state.orientation))
+        kept = self._world.get((solid, name))
+        if kept is None or kept[0] != pose:
+            local = (self.cavities if solid == "cavity" else self.outers)[name]
+            world = geo.transformed(local, geo.quat_to_matrix(state.orientation), state.base)
+            self._world[(solid, name)] = kept = (pose, world)
+        return kept[1]
 
     def _holes(self, name: str, state, states: dict) -> list[np.ndarray]:
         """Outer cross-sections, at this container's level, of containers dipped into it."""
         holes = []
         for other, s in states.items():
             if s.dipped_in == name and other in self.outers:
-                outer = geo.transformed(self.outers[other], geo.quat_to_matrix(s.orientation), s.base)
-                ring = geo.section(outer, state.level_y)
+                ring = geo.section(self._placed(other, s, "outer"), state.level_y)
                 if len(ring) >= 3:
                     holes.append(ring)
         return holes

@@ -16,7 +16,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 from liquidlab.launch.scene import ContainerSpec
 
 # Relative tolerance (times the body's size) for "on the plane" and coplanar-face tests.
-_EPS = 1e-12
+PLANE_EPS = 1e-12
 
 
 class HullError(ValueError):
@@ -490,7 +490,7 @@ def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
         return np.zeros((0, 3))
     s = V @ n - d
     if "tol" not in poly.memo:                  # once per pose, not once per section
-        poly.memo["tol"] = _EPS * max(np.ptp(V, axis=0).max(), 1e-300)
+        poly.memo["tol"] = PLANE_EPS * max(np.ptp(V, axis=0).max(), 1e-300)
     tol = poly.memo["tol"]
     # a vertex's side (below, on, above): the vertices on the plane and the edges whose ends
     # lie on opposite sides depend on that pattern and the edges only, so they are kept per
@@ -558,7 +558,7 @@ def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> 
     n = np.asarray(normal, dtype=np.float64)
     V = poly.vertices
     s = V @ n - offset
-    tol = _EPS * max(np.ptp(V, axis=0).max() if len(V) else 0.0, 1e-300)
+    tol = PLANE_EPS * max(np.ptp(V, axis=0).max() if len(V) else 0.0, 1e-300)
     if (s <= tol).all():
         return poly
     if (s >= -tol).all():
