@@ -55,10 +55,8 @@ def test_kept_clip_patterns_and_crossings_give_the_fresh_volume_and_section(
         assert body.shared["clip"] and len(body.shared["clip"]) <= limit
 
 
-def _reference_step(r: rp.Ripples, depth: float, gravity: float) -> None:
-    """Ripples.step as first written: the Laplacian built by four updates of a zeroed array."""
-    if r.still:
-        return
+def _step_terms(r: rp.Ripples, depth: float, gravity: float) -> tuple:
+    """A ripple tick's substeps, c² and damping, the face masks fx, fz and the box's views u, v."""
     c = min(np.sqrt(max(gravity * depth, 0.0)), rp.MAX_SPEED)
     subs = max(1, int(np.ceil(c * r.dt / r.d / rp.COURANT)))
     c2 = (c * r.dt / subs / r.d) ** 2
@@ -66,6 +64,25 @@ def _reference_step(r: rp.Ripples, depth: float, gravity: float) -> None:
     m = r._maskf[r._box]
     fx, fz = m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :]
     u, v = r.u[r._box], r.v[r._box]
+    return subs, c2, gamma, fx, fz, u, v
+
+
+def _end_tick(r: rp.Ripples, u: np.ndarray, v: np.ndarray) -> None:
+    """The end of a ripple tick, as the model does it: count, recentre, go still when quiet."""
+    r._ticks += 1
+    if r._ticks % rp.CHECK_EVERY == 0:
+        r._recentre()
+        if np.abs(u).max() < rp.STILL_U and np.abs(v).max() < rp.STILL_V:
+            u[:] = 0.0
+            v[:] = 0.0
+            r.still = True
+
+
+def _reference_step(r: rp.Ripples, depth: float, gravity: float) -> None:
+    """Ripples.step as first written: the Laplacian built by four updates of a zeroed array."""
+    if r.still:
+        return
+    subs, c2, gamma, fx, fz, u, v = _step_terms(r, depth, gravity)
     for _ in range(subs):
         gx = (u[:, 1:] - u[:, :-1]) * fx
         gz = (u[1:, :] - u[:-1, :]) * fz
@@ -78,13 +95,7 @@ def _reference_step(r: rp.Ripples, depth: float, gravity: float) -> None:
         v += lap
         v *= 1.0 - gamma
         u += v
-    r._ticks += 1
-    if r._ticks % rp.CHECK_EVERY == 0:
-        r._recentre()
-        if np.abs(u).max() < rp.STILL_U and np.abs(v).max() < rp.STILL_V:
-            u[:] = 0.0
-            v[:] = 0.0
-            r.still = True
+    _end_tick(r, u, v)
 
 
 @pytest.mark.parametrize("shape", ["prism", "frustum"])
@@ -260,13 +271,7 @@ def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene
 def _strided_step(r: rp.Ripples, depth: float, gravity: float) -> None:
     """Ripples.step as it was before the flat copies: the padded-flux form on the box's
     strided 2-D views (u, v and the fluxes); recentring and the stillness test as it does."""
-    c = min(np.sqrt(max(gravity * depth, 0.0)), rp.MAX_SPEED)
-    subs = max(1, int(np.ceil(c * r.dt / r.d / rp.COURANT)))
-    c2 = (c * r.dt / subs / r.d) ** 2
-    gamma = 1.0 - rp.DECAY_PER_TICK ** (1.0 / subs)
-    m = r._maskf[r._box]
-    fx, fz = m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :]
-    u, v = r.u[r._box], r.v[r._box]
+    subs, c2, gamma, fx, fz, u, v = _step_terms(r, depth, gravity)
     h, w = u.shape
     px, pz = np.zeros((h, w + 1)), np.zeros((h + 1, w))
     gx, gz, lap = px[:, 1:-1], pz[1:-1, :], np.zeros((h, w))
@@ -282,13 +287,7 @@ def _strided_step(r: rp.Ripples, depth: float, gravity: float) -> None:
         v += lap
         v *= 1.0 - gamma
         u += v
-    r._ticks += 1
-    if r._ticks % rp.CHECK_EVERY == 0:
-        r._recentre()
-        if np.abs(u).max() < rp.STILL_U and np.abs(v).max() < rp.STILL_V:
-            u[:] = 0.0
-            v[:] = 0.0
-            r.still = True
+    _end_tick(r, u, v)
 
 
 def _masks(n, rng):

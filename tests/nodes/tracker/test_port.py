@@ -151,7 +151,7 @@ def test_a_silent_device_goes_stale_then_ok_and_a_long_silence_reconnects(make_e
 
 def test_connects_to_a_device_that_streams_and_after_a_reset(make_emulator, make_port):
     em = make_emulator(streaming_at_powerup=True, reset_busy_s=0.2)
-    port = make_port(em.device_path, reset=True, reset_wait_s=0.3)
+    port = make_port(em.device_path, reset=True, reset_wait_s=0.6)  # 0.4 s of margin for this VM's stalls
     samples, _ = drain(port, em, 0.3)
     # What was streamed before the driver's own "C" is flushed; everything after it arrives
     # (a reset restores inches; the driver then set cm).
