@@ -104,7 +104,8 @@ def test_a_stalled_device_sends_nothing_then_resumes(make_emulator, host):
     port.write(b"C")
     read_for(port, 0.1)
     em.stall(0.5)
-    assert len(read_for(port, 0.3)) < 47  # at most the rest of a record read in two parts
+    read_for(port, 0.05)  # what it wrote before the stall (more than a record if this VM stalled us)
+    assert read_for(port, 0.25) == b""  # 0.2 s of the stall left for this VM's own stalls
     assert read_for(port, 0.6).count(b"\r\n") >= 3
     em.stop()
     em.stop()  # stopping twice is harmless
