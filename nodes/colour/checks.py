@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 
 class InflowError(ValueError):
@@ -94,23 +95,13 @@ def points(value, what: str, error) -> np.ndarray:
 
 
 def convex_hull(xz: np.ndarray) -> np.ndarray:
-    """Convex hull (K, 2) of points (n, 2), counter-clockwise (Andrew's monotone chain).
+    """Convex hull (K, 2) of points (n, 2), counter-clockwise (scipy's Qhull, as the liquid's
+    geometry uses it); (0, 2) when the points span no area.
 
-    A convex cavity's outline seen from above (the inflow check's footprint): n is a few
-    dozen vertices and it is made at most once per pose, so plain Python is enough.
+    A convex cavity's outline seen from above (the inflow check's footprint).
     """
-    pts = sorted(set(map(tuple, np.asarray(xz, dtype=np.float64).tolist())))
-    if len(pts) < 3:
-        return np.array(pts, dtype=np.float64).reshape(-1, 2)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    def chain(seq):
-        out = []
-        for q in seq:
-            while len(out) >= 2 and cross(out[-2], out[-1], q) <= 0:
-                out.pop()
-            out.append(q)
-        return out[:-1]
-    return np.array(chain(pts) + chain(pts[::-1]), dtype=np.float64)
+    pts = np.asarray(xz, dtype=np.float64).reshape(-1, 2)
+    try:
+        return pts[ConvexHull(pts).vertices]   # in 2-D, Qhull lists them counter-clockwise
+    except (QhullError, ValueError):
+        return np.zeros((0, 2))

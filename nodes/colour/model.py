@@ -449,8 +449,9 @@ class ColourModel:
             c.outline = Outline(c.section[:, [0, 2]])
         if c.outline is None or (gap := c.outline.distance(x, z)) <= slack:
             return
-        if c.footprint is None and c.cavity is not None and len(c.cavity) >= 3:
-            c.footprint = Outline(convex_hull(c.cavity[:, [0, 2]]))
+        if c.footprint is None and c.cavity is not None:
+            hull = convex_hull(c.cavity[:, [0, 2]])
+            c.footprint = Outline(hull) if len(hull) >= 3 else None  # an Outline of less is everywhere
         if c.footprint is not None and c.footprint.distance(x, z) <= slack:
             return
         raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside "

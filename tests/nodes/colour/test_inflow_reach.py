@@ -86,8 +86,11 @@ def test_convex_hull_holds_every_point_with_its_vertices_on_the_boundary(seed):
         - edges[:, None, 1] * (pts[None, :, 0] - hull[:, None, 0])
     assert (side >= -1e-12).all()
     assert {tuple(p) for p in hull} <= {tuple(p) for p in pts}
-    from scipy.spatial import ConvexHull
-    assert len(hull) == len(ConvexHull(pts).vertices)
+
+
+def test_points_that_span_no_area_have_no_hull():
+    assert convex_hull(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])).shape == (0, 2)
+    assert convex_hull(np.zeros((2, 2))).shape == (0, 2)
 
 
 def test_an_events_own_arrays_are_read_not_changed():
