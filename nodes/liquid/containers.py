@@ -13,6 +13,14 @@ from liquidlab.nodes.liquid.particles import MAX_SPEED
 
 POUR_OUTWARD_SPEED = 0.05   # m/s: the small outward push of liquid leaving over the rim
 LIP_CLEARANCE = 1e-3        # m: pour particles start this far outside the outer wall
+# m: a point this far inside every cavity plane is inside the computed section polygon too
+# (whose edges are off those planes by round-off only, ~1e-17 m)
+SURELY_INSIDE_M = 1e-9
+# |n_x|, |n_z| of a face's unit normal at most this: a horizontal face but for round-off
+# (~1e-16). Across a container its height varies by far less than a section's on-plane
+# tolerance (1e-12 of the size), so its vertices are all on one side or on the plane: it
+# never gives a section an edge.
+FLAT_NORMAL = 1e-15
 
 
 class Container:
@@ -106,6 +114,21 @@ class Container:
             n = self.body.normals @ self.R.T
             return n, self.body.d_cavity + n @ self.t
         return self._cached("planes", make)
+
+    def landing_planes(self) -> tuple:
+        """The cavity planes for the model's landing test, kept for the pose: the normals'
+        (x, z) parts (2, F), their y parts (F,), the offsets (F,) m and the bound on a landing
+        point's signed distance (F,) m: -SURELY_INSIDE_M, or 0 for a horizontal face.
+
+        A horizontal face (the mouth of an upright cup, whose level stands at it when the cup
+        is full) bounds no section edge: with the level on its inner side (s <= 0) the section
+        is the side faces' polygon, so a point surely inside those is inside the section.
+        """
+        def make():
+            n, d = self.cavity_planes()
+            flat = (np.abs(n[:, [0, 2]]) <= FLAT_NORMAL).all(1)
+            return n[:, [0, 2]].T, n[:, 1], d, np.where(flat, 0.0, -SURELY_INSIDE_M)
+        return self._cached("landing", make)
 
     def centre(self) -> np.ndarray:
         """C in the world frame (a cached array: do not modify it)."""

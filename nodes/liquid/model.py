@@ -23,14 +23,6 @@ from liquidlab.nodes.liquid.ripples import Ripples
 QUAT_TOLERANCE = 1e-3   # |q| may differ from 1 by this much (then it is normalised)
 WORLD_LIMIT_M = 1e3     # a pose farther out than this is an error, not a lab position
 POUR_SCATTER = 3e-4     # m: the spread of pour particles about the lip point
-# m: a point this far inside every cavity plane is inside the computed section polygon too
-# (whose edges are off those planes by round-off only, ~1e-17 m)
-SURELY_INSIDE_M = 1e-9
-# |n_x|, |n_z| of a face's unit normal at most this: a horizontal face but for round-off
-# (~1e-16). Across a container its height varies by far less than a section's on-plane
-# tolerance (1e-12 of the size), so its vertices are all on one side or on the plane: it
-# never gives a section an edge.
-FLAT_NORMAL = 1e-15
 
 
 class InputError(ValueError):
@@ -98,7 +90,6 @@ class LiquidModel:
                          for c in self._list}
         self._velocity = {c.name: [0.0, 0.0, 0.0] for c in self._list}   # m/s, last tick's
         self._sections: dict = {}       # (name, outer) -> ((pose_version, y), section)
-        self._landing: dict = {}        # name -> (pose_version, the landing test's planes)
         self._dip_cache: dict = {}
         total = sum(c.volume for c in self._list)
         self._ledger = Ledger(initial=total, in_containers=total)
@@ -202,7 +193,7 @@ class LiquidModel:
         out = np.array(points, dtype=np.float64)
         # Most drops land well inside: then the section has an area and clamping keeps them
         # where they are, so the section polygon (the costly part) is not needed.
-        n_xz, n_y, d, bound = self._landing_planes(c)
+        n_xz, n_y, d, bound = c.landing_planes()
         s = out[:, [0, 2]] @ n_xz + (c.level_y * n_y - d)
         if (s <= bound).all():
             out[:, 1] = c.level_y
@@ -212,24 +203,6 @@ class LiquidModel:
             out[:, [0, 2]] = geo.clamp_into(ring[:, [0, 2]], out[:, [0, 2]])
             out[:, 1] = c.level_y
         return out
-
-    def _landing_planes(self, c: Container) -> tuple:
-        """c's cavity planes for the landing test, kept per pose: the normals' (x, z) parts
-        (2, F), their y parts (F,), the offsets (F,) m and the bound on a landing point's signed
-        distance (F,) m: -SURELY_INSIDE_M, or 0 for a horizontal face.
-
-        A horizontal face (the mouth of an upright cup, whose level stands at it when the cup
-        is full) bounds no section edge: with the level on its inner side (s <= 0) the section
-        is the side faces' polygon, so a point surely inside those is inside the section.
-        """
-        kept = self._landing.get(c.name)
-        if kept is None or kept[0] != c.pose_version:
-            n, d = c.cavity_planes()
-            flat = (np.abs(n[:, [0, 2]]) <= FLAT_NORMAL).all(1)
-            kept = (c.pose_version, n[:, [0, 2]].T, n[:, 1], d,
-                    np.where(flat, 0.0, -SURELY_INSIDE_M))
-            self._landing[c.name] = kept
-        return kept[1:]
 
     def _dip(self, events: list) -> dict[str, float]:
         """Held containers in other containers' liquid; returns the capacities of the hosts."""
