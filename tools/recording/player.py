@@ -28,6 +28,7 @@ from liquidlab.nodes.runtime import graph
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.transport import socket_options
 
+from ..common import err
 from .reader import Recorded, Recording
 from .select import TopicFilter
 
@@ -146,6 +147,7 @@ class Player:
             self.set_paused(not self.paused if verb == "toggle" else verb == "pause")
         elif verb == "step":
             self.steps += int(args.get("n", 1))
+            self._say(f"stepping {self.steps} message(s) at {self._elapsed_s():.3f} s")
         elif verb == "rate" and float(args.get("rate", 0)) > 0:
             self.set_rate(float(args["rate"]))
         elif verb == "stop":
@@ -162,6 +164,14 @@ class Player:
         action = actions.get(k)
         if action:
             action()
+
+    def _say(self, text: str) -> None:
+        """A state change, on stderr as the verb's other lines (the user sees what a key or command did)."""
+        err(f"play: {text}")
+
+    def _elapsed_s(self) -> float:
+        """Where playing stands: seconds into the recording of the last message sent."""
+        return (self._position - self.rec.start_ns) / 1e9
 
     def _acked(self, _item) -> None:
         self.acks += 1
@@ -187,6 +197,8 @@ class Player:
     def set_paused(self, paused: bool) -> None:
         if not paused and self.paused:
             self._anchor = (time.perf_counter(), self._position)  # resume where we stopped
+        if paused != self.paused:
+            self._say(f"{'paused' if paused else 'resumed'} at {self._elapsed_s():.3f} s")
         self.paused = paused
 
     def set_rate(self, rate: float) -> None:

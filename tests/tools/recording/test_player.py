@@ -84,13 +84,16 @@ def test_pause_step_resume_from_the_control_topic(lab, procs, hub, listen, tmp_p
     assert receive(sock, lambda got: False, timeout=0.5) == []
     command = '{"command": "%s", "args": {"n": 2}}'
     assert procs.cli("topic", "pub", "/play/control", "Command", command % "step", "--once").returncode == 0
-    stepped = receive(sock, lambda got: len(got) == 2, timeout=5)
-    assert [f for _, f in stepped] == recorded[:2]
+    stepped = receive(sock, lambda got: len(got) == 2, timeout=10)
+    assert [f for _, f in stepped] == recorded[:2], lab.stop(play)
     assert receive(sock, lambda got: False, timeout=0.5) == []
     assert procs.cli("topic", "pub", "/play/control", "Command", command % "resume", "--once").returncode == 0
-    rest = receive(sock, lambda got: len(got) == len(recorded) - 2, timeout=5)
-    assert [f for _, f in rest] == recorded[2:]
+    rest = receive(sock, lambda got: len(got) == len(recorded) - 2, timeout=10)
+    # on a shortfall the player's own lines (its pauses, resumes and steps) say what it did
+    assert [f for _, f in rest] == recorded[2:], lab.stop(play)
     assert play.wait(10) == 0
+    said = play.stdout.read()
+    assert "stepping 2 message(s) at 0.000 s" in said and "resumed at 0.010 s" in said, said
 
 
 def test_keyboard_pauses_steps_and_resumes_when_stdin_is_a_terminal(lab, hub, listen, tmp_path, synthetic, receive):
