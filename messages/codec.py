@@ -1,4 +1,5 @@
-"""The wire codec: a message to ZeroMQ frames and back. The only module that imports msgpack.
+"""The wire codec: a message to ZeroMQ frames and back. The only module that imports msgpack
+(fastpath.py decodes the same payloads with msgspec, in front of the reference decoder here).
 
 Frames of one message (messages/README.md has the full description):
 
@@ -17,6 +18,7 @@ from typing import NamedTuple, Sequence
 
 import msgpack
 
+from . import fastpath
 from .base import Message, lookup
 from .fields import DecodeError
 
@@ -90,6 +92,12 @@ def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message]
         raise DecodeError("type", f"{envelope.type} on a {cls.TYPE} subscription")
     if envelope.version > cls.VERSION:
         raise DecodeError("version", f"{cls.TYPE} v{envelope.version} is newer than this reader's v{cls.VERSION}")
+    fast = fastpath.decoder(cls)
+    if fast is not None:
+        try:
+            return fast(frames[2], frames[3:])
+        except fastpath.REFUSED:
+            pass  # the reference decoder below accepts it or gives the reason
     try:
         value = msgpack.unpackb(frames[2])
     except _MALFORMED as exc:

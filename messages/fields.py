@@ -168,7 +168,10 @@ class Vec(Spec):
         for x in value:
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 _fail(path, f"expected a list of {self.n} numbers")
-        values = [float(x) for x in value]
+        return self.finish([float(x) for x in value], path)
+
+    def finish(self, values: list[float], path: str) -> np.ndarray:
+        """The vector from its n floats: finite, within bounds, normalised if a unit vector."""
         if not all(map(math.isfinite, values)):
             _fail(path, "not finite")
         if (self.lo is not None and min(values) < self.lo) or (self.hi is not None and max(values) > self.hi):
@@ -228,22 +231,26 @@ class Array(Spec):
     def decode(self, value, frames, path):
         if not isinstance(value, dict) or ND_KEY not in value:
             _fail(path, "expected an array reference")
-        index, shape = value.get(ND_KEY), value.get("shape")
-        if not isinstance(index, int) or not 0 <= index < len(frames):
+        return self.from_ref(value.get(ND_KEY), value.get("shape"), value.get("dtype"), frames, path)
+
+    def from_ref(self, index, shape, name, frames, path) -> np.ndarray:
+        """The array a reference's frame index, shape and dtype name point at, checked."""
+        if type(index) is not int or not 0 <= index < len(frames):  # exact: a bool is no index
             _fail(path, "array frame missing")
         if not isinstance(shape, list) or len(shape) != len(self.shape):
             _fail(path, f"bad array shape {shape!r} where {self._shape_text()} is required")
         count = 1
         for want, got in zip(self.shape, shape):
-            if not isinstance(got, int) or got < 0 or (want is not None and got != want):
+            if type(got) is not int or got < 0 or (want is not None and got != want):
                 _fail(path, f"shape {tuple(shape)} where {self._shape_text()} is required")
             count *= got
-        name = value.get("dtype")
         dtype = self._dtype if name == self._dtype_str else self._wire_dtype(name, path)
         buf = memoryview(frames[index])
         if buf.nbytes != dtype.itemsize * count:
             _fail(path, f"frame holds {buf.nbytes} bytes, shape {tuple(shape)} needs {dtype.itemsize * count}")
-        arr = np.ndarray(shape, dtype, buf)  # one call: frombuffer + reshape cost twice as much cold
+        # One call (frombuffer + reshape cost twice as much cold), and the shape as a tuple: numpy
+        # converts a list through its generic sequence path, ~8 µs more when cold.
+        arr = np.ndarray(tuple(shape), dtype, buf)
         if count and self._checks_values and dtype.kind in "fiu":
             # Inline, the common case of a small finite-only array: each Python call costs
             # microseconds when a node wakes for one message.

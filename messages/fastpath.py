@@ -1,0 +1,128 @@
+"""Compiled decoding: a msgspec type generated from each record's field specs.
+
+The specs (fields.py, `Struct.from_wire`) are the reference decoder: they give every reason a
+message is refused. This is a fast path in front of them for well-formed payloads. msgspec checks
+in C what it can express (types, bounds, lengths, choices); what it cannot (array frames, unit
+quaternions, cross-field checks) is then done by the same spec methods the reference uses. A
+payload the fast path refuses goes to the reference decoder, which accepts it or says why not;
+the fast path is never more lenient than the reference (tests/messages/test_fastpath.py).
+
+Why: the reference decoder is a few Python calls per field, and a node woken for one message
+runs them with cold caches (a 1 KB message decoded in ~60 µs where msgspec needs ~35).
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated, Any, Callable, Literal
+
+import msgspec
+
+from .fields import Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
+
+#: What the fast path raises on a payload it does not take (the reference decoder then judges it).
+REFUSED = (msgspec.DecodeError, ValueError, TypeError)
+
+# A converter turns the msgspec value of a field into the record's value: (value, frames) -> value.
+Converter = Callable[[Any, list], Any]
+
+
+class ArrayRef(msgspec.Struct, rename={"index": "__nd__"}):
+    """An array field on the wire: frame index, dtype name, shape (messages/README.md)."""
+
+    index: int
+    dtype: str
+    shape: list[int]
+
+
+def _float(spec: Float) -> Any:
+    # A finite float is one within +-max: NaN and inf fail a bound.
+    lo = spec.lo if spec.lo is not None else (-sys.float_info.max if spec.finite else None)
+    hi = spec.hi if spec.hi is not None else (sys.float_info.max if spec.finite else None)
+    return float if lo is None and hi is None else Annotated[float, msgspec.Meta(ge=lo, le=hi)]
+
+
+def _wire(spec: Spec) -> tuple[Any, Converter | None]:
+    """The msgspec annotation of a field and its converter (None where the value is kept as is)."""
+    if isinstance(spec, Float):
+        return _float(spec), None
+    if isinstance(spec, Int):
+        return (int if spec.lo is None else Annotated[int, msgspec.Meta(ge=spec.lo)]), None
+    if isinstance(spec, Bool):
+        return bool, None
+    if isinstance(spec, Str):
+        return (str if spec.choices is None else Literal[spec.choices]), None
+    if isinstance(spec, Vec):
+        items = Annotated[list[float], msgspec.Meta(min_length=spec.n, max_length=spec.n)]
+        return items, lambda value, frames: spec.finish(value, "")  # finite, bounds, unit
+    if isinstance(spec, Array):
+        return ArrayRef, lambda ref, frames: spec.from_ref(ref.index, ref.shape, ref.dtype, frames, "")
+    if isinstance(spec, Optional):
+        inner, convert = _wire(spec.inner)
+        if convert is None:
+            return inner | None, None
+        return inner | None, lambda value, frames: None if value is None else convert(value, frames)
+    if isinstance(spec, ListOf):
+        inner, convert = _wire(spec.inner)
+        items = Annotated[list[inner], msgspec.Meta(max_length=spec.max_items)]
+        if convert is None:
+            return items, None
+        return items, lambda values, frames: [convert(v, frames) for v in values]
+    if isinstance(spec, Plain):
+        return Any, lambda value, frames: spec.decode(value, frames, "")
+    cls = getattr(spec, "cls", None)  # StructSpec (base.py imports this module's user, not this)
+    if cls is not None:
+        wire_type, convert = _record(cls)
+        return wire_type, convert
+    raise TypeError(f"no fast path for {spec!r}")
+
+
+_RECORDS: dict[type, tuple[type, Converter]] = {}
+
+
+def _record(cls: type) -> tuple[type, Converter]:
+    """The msgspec Struct of a record class and the converter that builds the record from it."""
+    if cls in _RECORDS:
+        return _RECORDS[cls]
+    fields, converters = [], {}
+    for name, spec in cls.specs().items():
+        wire_type, convert = _wire(spec)
+        fields.append((name, wire_type))
+        if convert is not None:
+            converters[name] = convert
+    # Every field required: a payload that leaves one to its default goes to the reference.
+    wire = msgspec.defstruct(f"{cls.__name__}Wire", fields)
+    _RECORDS[cls] = wire, _converter(cls, [n for n, _ in fields], converters)
+    return _RECORDS[cls]
+
+
+def _converter(cls: type, names: list[str], converters: dict[str, Converter]) -> Converter:
+    """Generated code (as dataclasses generates __init__): one expression per field, no loop,
+    because each Python call and loop turn is microseconds in a node woken for one message."""
+    from .base import Struct
+
+    items = ", ".join(f"{n!r}: c_{n}(w.{n}, frames)" if n in converters else f"{n!r}: w.{n}" for n in names)
+    check = "" if cls.check is Struct.check else "\n    obj.check()"
+    source = f"def convert(w, frames):\n    obj = new(cls)\n    obj.__dict__ = {{{items}}}{check}\n    return obj\n"
+    namespace = {"new": object.__new__, "cls": cls, **{f"c_{n}": c for n, c in converters.items()}}
+    exec(source, namespace)  # noqa: S102 -- the source is built from field names only
+    return namespace["convert"]
+
+
+_DECODERS: dict[type, Callable[[bytes, list], Any] | None] = {}
+
+
+def decoder(cls: type) -> Callable[[bytes, list], Any] | None:
+    """`decode(payload, array_frames)` for a message class (None if it has no fast path)."""
+    if cls not in _DECODERS:
+        try:
+            wire, convert = _record(cls)
+        except TypeError:
+            _DECODERS[cls] = None
+        else:
+            decode = msgspec.msgpack.Decoder(wire).decode
+            _DECODERS[cls] = lambda payload, frames: convert(decode(payload), frames)
+    return _DECODERS[cls]
+
+
+__all__ = ["REFUSED", "decoder"]
