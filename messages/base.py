@@ -24,6 +24,7 @@ from typing import Annotated, Any, ClassVar
 
 import numpy as np
 
+from . import fastpath
 from .fields import (
     Array, Bool, DecodeError, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec,
 )
@@ -52,10 +53,16 @@ class Struct:
         return cls._specs
 
     def to_wire(self, frames: list) -> dict:
-        wire = {}
-        for name, spec in self.specs().items():  # a loop, not a comprehension: one call fewer
-            wire[name] = spec.encode(getattr(self, name), frames)
-        return wire
+        """The fields as msgpack-ready values (arrays appended to `frames`, referenced)."""
+        cls = type(self)
+        if "to_wire" in cls.__dict__:  # a class with its own, calling this one
+            return self.wire_by_specs(frames)
+        cls.to_wire = fastpath.to_wire(cls)  # first use: the generated encoder replaces this method
+        return cls.to_wire(self, frames)
+
+    def wire_by_specs(self, frames: list) -> dict:
+        """The reference encoder: each field through its spec's encode (what fastpath inlines)."""
+        return {name: spec.encode(getattr(self, name), frames) for name, spec in self.specs().items()}
 
     @classmethod
     def _decoders(cls, path: str) -> tuple[tuple[str, Spec, bool, str], ...]:

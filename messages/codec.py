@@ -53,9 +53,14 @@ def topic_frame(topic: str) -> bytes:
 def encode(topic: str, msg: Message, publisher: str, seq: int, t_pub: int, flags: int = 0) -> list:
     """Frames for one message. Array fields go out as their own buffers (not copied here)."""
     buffers: list = []
-    payload = msgpack.packb(msg.to_wire(buffers))  # bin type for bytes: msgpack's default
-    envelope = msgpack.packb([msg.TYPE, msg.VERSION, publisher, seq, t_pub, flags])
+    payload = _pack(msg.to_wire(buffers))
+    envelope = _pack([msg.TYPE, msg.VERSION, publisher, seq, t_pub, flags])
     return [topic_frame(topic), envelope, payload, *buffers]
+
+
+# msgspec's encoder writes the same bytes as msgpack.packb for these plain values (tested) in
+# half the time when cold: packb builds a Packer per call.
+_pack = fastpath.ENCODER.encode
 
 
 # Exact types (a bool is not a seq): msgpack only ever makes these.
@@ -73,6 +78,13 @@ def parse_envelope(frames: Sequence) -> Envelope:
         raise DecodeError("topic", "frame 0 is not a NUL-terminated topic name")
     try:
         topic = head[:-1].decode()
+    except UnicodeDecodeError:
+        raise DecodeError("topic", "frame 0 is not UTF-8") from None
+    try:
+        return _new_envelope(Envelope, (topic, *_decode_envelope(frames[1])))
+    except fastpath.REFUSED:
+        pass  # the checks below give the reason
+    try:
         fields = msgpack.unpackb(frames[1])  # str for str (raw=False is msgpack's default)
     except _MALFORMED as exc:
         raise DecodeError("envelope", f"not a msgpack envelope ({exc.__class__.__name__})") from None
@@ -83,6 +95,7 @@ def parse_envelope(frames: Sequence) -> Envelope:
 
 
 _new_envelope = tuple.__new__
+_decode_envelope = fastpath.ENVELOPE.decode
 
 
 def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message] | None = None) -> Message:

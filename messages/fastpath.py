@@ -1,4 +1,4 @@
-"""Compiled decoding: a msgspec type generated from each record's field specs.
+"""Compiled codecs: a msgspec type and a generated encoder from each record's field specs.
 
 The specs (fields.py, `Struct.from_wire`) are the reference decoder: they give every reason a
 message is refused. This is a fast path in front of them for well-formed payloads. msgspec checks
@@ -7,8 +7,13 @@ quaternions, cross-field checks) is then done by the same spec methods the refer
 payload the fast path refuses goes to the reference decoder, which accepts it or says why not;
 the fast path is never more lenient than the reference (tests/messages/test_fastpath.py).
 
-Why: the reference decoder is a few Python calls per field, and a node woken for one message
-runs them with cold caches (a 1 KB message decoded in ~60 µs where msgspec needs ~35).
+Encoding has no reference to fall back to: a generated `to_wire` per record (plain fields cast
+inline, the others through their spec's encode, as `Struct.wire_by_specs` does) and msgspec's
+encoder, which writes the bytes msgpack.packb writes (tested).
+
+Why: the reference is a few Python calls per field, and a node woken for one message runs them
+with cold caches. Cold, on the demo recording's messages: ContainerStates decoded in 78 µs
+instead of 123, Inflow 84 instead of 149, Pose 32 instead of 47; encoding 20-25 % less.
 """
 
 from __future__ import annotations
@@ -22,6 +27,11 @@ from .fields import Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str,
 
 #: What the fast path raises on a payload it does not take (the reference decoder then judges it).
 REFUSED = (msgspec.DecodeError, ValueError, TypeError)
+
+#: Frame 1: [type, version, publisher, seq, t_pub, flags], exact types (a bool is not a seq).
+ENVELOPE = msgspec.msgpack.Decoder(tuple[str, int, str, int, int, int])
+#: Plain values to msgpack (codec.encode).
+ENCODER = msgspec.msgpack.Encoder()
 
 # A converter turns the msgspec value of a field into the record's value: (value, frames) -> value.
 Converter = Callable[[Any, list], Any]
@@ -70,10 +80,10 @@ def _wire(spec: Spec) -> tuple[Any, Converter | None]:
         return items, lambda values, frames: [convert(v, frames) for v in values]
     if isinstance(spec, Plain):
         return Any, lambda value, frames: spec.decode(value, frames, "")
-    cls = getattr(spec, "cls", None)  # StructSpec (base.py imports this module's user, not this)
-    if cls is not None:
-        wire_type, convert = _record(cls)
-        return wire_type, convert
+    from .base import StructSpec  # here: base imports this module
+
+    if isinstance(spec, StructSpec):
+        return _record(spec.cls)
     raise TypeError(f"no fast path for {spec!r}")
 
 
@@ -97,16 +107,38 @@ def _record(cls: type) -> tuple[type, Converter]:
 
 
 def _converter(cls: type, names: list[str], converters: dict[str, Converter]) -> Converter:
-    """Generated code (as dataclasses generates __init__): one expression per field, no loop,
-    because each Python call and loop turn is microseconds in a node woken for one message."""
+    """The record from its msgspec value: `convert(wire, frames)`, generated."""
     from .base import Struct
 
     items = ", ".join(f"{n!r}: c_{n}(w.{n}, frames)" if n in converters else f"{n!r}: w.{n}" for n in names)
     check = "" if cls.check is Struct.check else "\n    obj.check()"
     source = f"def convert(w, frames):\n    obj = new(cls)\n    obj.__dict__ = {{{items}}}{check}\n    return obj\n"
-    namespace = {"new": object.__new__, "cls": cls, **{f"c_{n}": c for n, c in converters.items()}}
-    exec(source, namespace)  # noqa: S102 -- the source is built from field names only
-    return namespace["convert"]
+    return _generated(source, {"new": object.__new__, "cls": cls, **{f"c_{n}": c for n, c in converters.items()}})
+
+
+_CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
+
+
+def to_wire(cls: type) -> Callable[[Any, list], dict]:
+    """The record's wire map: `to_wire(record, frames)`, generated from its specs. Plain fields
+    are cast inline; the others call their spec's encode (arrays go to `frames`)."""
+    items, namespace = [], {}
+    for name, spec in cls.specs().items():
+        cast = _CASTS.get(type(spec))
+        if cast:
+            items.append(f"{name!r}: {cast}(self.{name})")
+        else:
+            namespace[f"e_{name}"] = spec.encode
+            items.append(f"{name!r}: e_{name}(self.{name}, frames)")
+    return _generated(f"def to_wire(self, frames):\n    return {{{', '.join(items)}}}\n", namespace)
+
+
+def _generated(source: str, namespace: dict) -> Callable:
+    """A function from its source (as dataclasses generates __init__): one expression per field,
+    no loop, because each Python call and loop turn costs microseconds in a node woken for one
+    message. The source is built from field names only."""
+    exec(source, namespace)  # noqa: S102
+    return namespace[source[4:source.index("(")]]
 
 
 _DECODERS: dict[type, Callable[[bytes, list], Any] | None] = {}
@@ -125,4 +157,4 @@ def decoder(cls: type) -> Callable[[bytes, list], Any] | None:
     return _DECODERS[cls]
 
 
-__all__ = ["REFUSED", "decoder"]
+__all__ = ["ENCODER", "ENVELOPE", "REFUSED", "decoder", "to_wire"]

@@ -158,3 +158,66 @@ def test_array_values_outside_bounds_or_not_finite_go_to_the_reference():
         index = next(i for i, a in enumerate(arrays) if len(a) == values.nbytes)
         swapped = [values.tobytes() if i == index else a for i, a in enumerate(arrays)]
         assert not check_agreement(SurfaceColour, payload, swapped)
+
+
+def test_encoding_writes_the_bytes_msgpack_writes():
+    from liquidlab.tools.recording.reader import Recording
+
+    with Recording(DEMO) as rec:
+        for i, recorded in enumerate(rec.messages()):
+            if i % 5:
+                continue
+            envelope, msg = codec.decode(recorded.frames)
+            frames = codec.encode(envelope.topic, msg, envelope.publisher, envelope.seq, envelope.t_pub, envelope.flags)
+            assert frames[1] == msgpack.packb([msg.TYPE, msg.VERSION, envelope.publisher, envelope.seq,
+                                               envelope.t_pub, envelope.flags])
+            assert frames[2] == msgpack.packb(msg.to_wire([]))  # (not the recorded bytes: decoding normalises quaternions)
+
+
+ENVELOPE_VALUES = [None, True, 0, -5, 2**64 - 1, 1.0, "", "Pose", b"Pose", [], {}]
+
+
+def test_envelopes_parse_as_a_plain_msgpack_oracle_says():
+    good = ["Pose", 1, "talker:2:b", 7, 1_700_000_000_000_000_000, 0]
+    cases = [good, good[:5], [*good, 0], {"type": "Pose"}, "Pose"]
+    cases += [[*good[:i], v, *good[i + 1:]] for i in range(len(good)) for v in ENVELOPE_VALUES]
+    accepted = 0
+    for fields in cases:
+        raw = msgpack.packb(fields)
+        oracle = msgpack.unpackb(raw)
+        ok = type(oracle) is list and [type(v) for v in oracle] == [str, int, str, int, int, int]
+        try:
+            envelope = codec.parse_envelope([b"/input/pose\0", raw, b"\x80"])
+        except DecodeError as exc:
+            assert not ok and exc.path == "envelope", fields
+        else:
+            assert ok and tuple(envelope) == ("/input/pose", *oracle), fields
+            accepted += 1
+    assert accepted == 1 + 4 * 3 + 2 * 2  # the good one; 3 other ints in 4 int places; 2 other strings in 2
+    with pytest.raises(DecodeError, match="frame 0 is not UTF-8"):
+        codec.parse_envelope([b"\xff\xfe\0", msgpack.packb(good), b"\x80"])
+
+
+def _records_of_every_type():
+    from liquidlab.tools.recording.reader import Recording
+
+    records = [cls.from_plain(cls.example()) for cls in REGISTRY.values()]
+    with Recording(DEMO) as rec:
+        seen: dict[str, int] = {}
+        for recorded in rec.messages():
+            if seen.setdefault(recorded.type, 0) < 20:
+                seen[recorded.type] += 1
+                records.append(codec.decode(recorded.frames)[1])
+    return records
+
+
+def test_the_generated_encoder_writes_what_the_specs_write():
+    for record in _records_of_every_type():
+        generated, by_specs = [], []
+        wire = record.to_wire(generated)
+        assert "to_wire" in type(record).__dict__  # installed on first use
+        assert_same(wire, record.wire_by_specs(by_specs))
+        assert [a.tobytes() for a in generated] == [a.tobytes() for a in by_specs]
+        # nested records are encoded by their generated encoders: the round trip holds them
+        frames = codec.encode("/t", record, "p", 1, 0)
+        assert_same(codec.decode([bytes(memoryview(f)) for f in frames])[1], record)
