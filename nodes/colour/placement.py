@@ -3,17 +3,17 @@
 Pure (numpy and the liquid's geometry): for each container it computes the cavity in the world
 frame, its cross-section at the level (the surface grid's mask), the holes cut by a container
 dipped into it (its outer cross-section, DESIGN 3.6) and the liquid body's side faces (the DCS
-buffer; by clip pattern, ``body.py``). A container whose pose and level did not change costs
-nothing; one whose level alone changed (a cup filling in place) keeps its world cavity.
+buffer: the geometry's ``clip_below``, whose bookkeeping is kept per vertex pattern, so a cup
+filling in place only computes the cut points and the cap). A container whose pose and level
+did not change costs nothing; one whose level alone changed keeps its world cavity.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from liquidlab.nodes.colour.body import SideFaces
 from liquidlab.nodes.colour.model import ColourModel
-from liquidlab.nodes.colour.side import face_normals
+from liquidlab.nodes.colour.side import liquid_side_faces
 from liquidlab.nodes.liquid import geometry as geo
 
 
@@ -25,7 +25,6 @@ class ContainerGeometry:
         self.cavities = {n: geo.cavity(s) for n, s in self.specs.items()}
         self.outers = {n: geo.outer(s) for n, s in self.specs.items()}
         self.radius = {n: geo.enclosing_sphere(s)[1] for n, s in self.specs.items()}
-        self.side_faces = {n: SideFaces() for n in self.specs}
         self._last: dict[str, tuple] = {}
         self._world: dict[tuple, tuple] = {}   # (solid, name) -> (pose, it in the world frame)
 
@@ -51,9 +50,19 @@ class ContainerGeometry:
             # container holds now, not from the scene's initial volume
             model.update_container(name, geo.section(world, level), level, state.centre, self.radius[name],
                                    holes=holes, volume=state.volume, cavity=world.vertices)
-            faces = self.side_faces[name](world, level) if state.volume > 0 else None
-            model.set_side_faces(name, faces, None if faces is None else face_normals(faces))
+            model.set_side_faces(name, *self._side_faces(world, level, state.volume))
         return changed
+
+    @staticmethod
+    def _side_faces(world: geo.Polyhedron, level: float, volume: float) -> tuple:
+        """The liquid body's side faces (k, 3) (world, m) and their unit normals (F, 3); (None,
+        None) when the container is empty or the body has fewer than two faces."""
+        if not volume > 0:                      # (NaN too, as before)
+            return None, None
+        body = geo.clip_below(world, level)
+        if len(body.faces) < 2:
+            return None, None
+        return liquid_side_faces(body)
 
     def _placed(self, name: str, state, solid: str = "cavity") -> geo.Polyhedron:
         """A container's cavity (or ``solid="outer"``, its outer solid) in the world frame,

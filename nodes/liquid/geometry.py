@@ -7,6 +7,7 @@ shared by the liquid, colour and render nodes: do not copy them elsewhere.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -17,6 +18,11 @@ from liquidlab.launch.scene import ContainerSpec
 
 # Relative tolerance (times the body's size) for "on the plane" and coplanar-face tests.
 PLANE_EPS = 1e-12
+
+
+class _Faces(tuple):
+    """A tuple of index arrays (intp) that a Polyhedron has already converted: passed on (a
+    transformed copy, a clip's kept body), it is not converted again, face by face."""
 
 
 class HullError(ValueError):
@@ -61,7 +67,8 @@ class Polyhedron:
         if self.shared is None:
             object.__setattr__(self, "shared", {})
         object.__setattr__(self, "vertices", np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3))
-        object.__setattr__(self, "faces", tuple(np.asarray(f, dtype=np.intp) for f in self.faces))
+        if type(self.faces) is not _Faces:
+            object.__setattr__(self, "faces", _Faces(np.asarray(f, dtype=np.intp) for f in self.faces))
         if self.tris is None:
             tris = [(f[0], f[i], f[i + 1]) for f in self.faces for i in range(1, len(f) - 1)]
             object.__setattr__(self, "tris", np.array(tris, dtype=np.intp).reshape(-1, 3))
@@ -266,14 +273,21 @@ def _faces_of_points(pts: np.ndarray, check: bool = False):
 
 
 def _sort_ccw(verts: np.ndarray, idx: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Indices of a convex planar polygon sorted counter-clockwise seen from the normal's tip."""
+    """Indices of a convex planar polygon sorted counter-clockwise seen from the normal's tip.
+
+    verts (V, 3) m, idx (K,) int, normal (3,). The angles are about the vertices' mean, from
+    the first vertex. (The mean, norm and cross product are written out: the same arithmetic
+    as p.mean(0), np.linalg.norm and np.cross, without their overhead, which at these sizes is
+    most of the cost of a clip's cap; the clip's tests hold it bit for bit to those.)
+    """
     p = verts[idx]
-    c = p.mean(0)
-    u = p[0] - c
-    u /= np.linalg.norm(u)
-    v = np.cross(normal, u)
-    ang = np.arctan2((p - c) @ v, (p - c) @ u)
-    return idx[np.argsort(ang)]
+    w = p - p.sum(0) / len(p)
+    u = w[0]
+    u = u / math.sqrt(u.dot(u))
+    (n0, n1, n2), (u0, u1, u2) = normal.tolist(), u.tolist()
+    v = np.array([n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0])
+    ang = np.arctan2(w @ v, w @ u)
+    return idx[ang.argsort()]
 
 
 def enclosing_sphere(spec: ContainerSpec) -> tuple[np.ndarray, float]:
@@ -549,67 +563,198 @@ def _unique_rows(pts: np.ndarray, tol: float) -> np.ndarray:
     return pts[~np.triu(same, 1).any(0)]
 
 
+# --- clipping by a plane, kept per vertex pattern ------------------------------------------
+
+# Recipes kept per solid's faces (vertex pattern -> the clip's bookkeeping): a solid meets few
+# patterns while it fills or moves a little, but an unbounded run of poses could meet many, so
+# the memo starts afresh past this many; likewise the bodies kept per recipe (by cap order).
+CLIP_RECIPE_LIMIT = 256
+CLIP_BODY_LIMIT = 16
+_UP = np.array([0.0, 1.0, 0.0])
+_UP.flags.writeable = False
+
+
+@dataclass(frozen=True)
+class ClipRecipe:
+    """What ``clip_halfspace`` does for one vertex pattern, from the faces alone (no coordinates).
+
+    A pattern gives each vertex's side of the plane, with the clip's tolerance: below, on,
+    above (or NaN, which the clip neither keeps nor cuts). ``kind`` is "cut", or "whole"
+    (nothing above: the clip is the solid itself) or "empty" (nothing below); the other
+    attributes matter for "cut" only.
+
+    Attributes
+    ----------
+    cut_i, cut_j : ndarray, shape (C,), int
+        The edges cut, in the order the clip first meets them: cut point k, numbered V + k
+        after the solid's V vertices, is interpolated from vertex cut_i[k] towards cut_j[k];
+        ``cut_ij`` (2C,) is both, for one gather.
+    used : ndarray, shape (U,), int
+        The rows of [vertices; cut points] the result keeps, ascending: its vertices.
+    faces : tuple of ndarray of int
+        The surviving faces, in order, as indices into the result's vertices.
+    mouth : int or None
+        The mouth's index in ``faces`` when it survives.
+    cap : ndarray, shape (K,), int
+        The cap's vertices (result numbering), ascending, not yet counter-clockwise (that
+        order depends on the coordinates); fewer than 3: no cap.
+    bodies : dict
+        Per cap order (its bytes; None without a cap): the result's faces, tris and edges,
+        derived once (a filling cup keeps one).
+    """
+
+    kind: str
+    cut_i: np.ndarray = None
+    cut_j: np.ndarray = None
+    cut_ij: np.ndarray = None
+    used: np.ndarray = None
+    faces: tuple = ()
+    mouth: int | None = None
+    cap: np.ndarray = None
+    bodies: dict = field(default_factory=dict, repr=False, compare=False)
+
+
+_WHOLE, _EMPTY = ClipRecipe("whole"), ClipRecipe("empty")
+
+
+def clip_recipe(faces: tuple, mouth: int | None, le: np.ndarray, ge: np.ndarray) -> ClipRecipe:
+    """The clip's bookkeeping for a vertex pattern: ``le`` (V,) bool is s <= tol and ``ge``
+    (V,) bool is s >= -tol, s being each vertex's signed distance (m) to the plane.
+
+    Follows the clip's loop face by face (``_clipped_face``); a face left with fewer than 3
+    distinct vertices is gone.
+    """
+    if le.all():
+        return _WHOLE
+    if ge.all():
+        return _EMPTY
+    sides = (le.tolist(), (le & ~ge).tolist(), (ge & ~le).tolist())
+    cuts: dict[tuple[int, int], tuple[int, int, int]] = {}
+    kept, new_mouth = [], None
+    for fi, f in enumerate(faces):
+        out = _clipped_face(f.tolist(), sides, cuts)
+        if len(set(out)) >= 3:
+            if fi == mouth:
+                new_mouth = len(kept)
+            kept.append(out)
+    return _renumbered(kept, new_mouth, list(cuts.values()), sides[1])
+
+
+def _clipped_face(f: list, sides: tuple, cuts: dict) -> list:
+    """One face (vertex indices, ccw) clipped: a vertex not above is kept, an edge whose ends
+    lie strictly on either side gets a cut point, numbered after the V vertices in the order
+    first met (``cuts``: edge (min, max) -> (number, i, j), interpolated from i towards j, a
+    dict so that the face across the edge finds it); repeats in a row are dropped."""
+    keep, under, above = sides
+    n, out = len(keep), []
+    for k, i in enumerate(f):
+        j = f[k + 1 - len(f)]
+        if keep[i]:
+            out.append(i)
+        if (under[i] and above[j]) or (above[i] and under[j]):
+            edge = (i, j) if i < j else (j, i)
+            if edge not in cuts:
+                cuts[edge] = (n + len(cuts), i, j)
+            out.append(cuts[edge][0])
+    return [v for k, v in enumerate(out) if v != out[k - 1]]
+
+
+def _renumbered(kept: list, mouth: int | None, cuts: list, under: list) -> ClipRecipe:
+    """The recipe from the surviving faces (indices into [vertices; cut points]) and the cuts
+    (number, i, j) in order: the vertices used, renumbered ascending, and the cap's (on the
+    plane: a kept vertex not under it, or a cut point)."""
+    n = len(under)
+    in_faces = {v for f in kept for v in f}
+    on_plane = sorted({v for v in in_faces if v >= n or not under[v]} | {c[0] for c in cuts})
+    used = sorted(in_faces | set(on_plane))
+    remap = np.full(n + len(cuts), -1, dtype=np.intp)
+    remap[used] = np.arange(len(used))
+    cut_i, cut_j = [c[1] for c in cuts], [c[2] for c in cuts]
+    return ClipRecipe(
+        "cut", _frozen(np.array(cut_i, dtype=np.intp)), _frozen(np.array(cut_j, dtype=np.intp)),
+        _frozen(np.array(cut_i + cut_j, dtype=np.intp)), _frozen(np.array(used, dtype=np.intp)),
+        tuple(_frozen(remap[np.array(f, dtype=np.intp)]) for f in kept), mouth,
+        _frozen(remap[on_plane]))
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """a made read-only: it is kept, and shared by every clip that finds its recipe."""
+    a.flags.writeable = False
+    return a
+
+
+def _recipes(poly: Polyhedron) -> dict:
+    """The recipes kept for poly's faces and mouth (shared by its transformed copies)."""
+    return poly.shared.setdefault(("clip recipes", poly.mouth), {})
+
+
+def _tolerance(poly: Polyhedron) -> float:
+    """The clip's and the sections' "on the plane" distance (m) for poly, kept with its vertices."""
+    tol = poly.memo.get("tol")
+    if tol is None:
+        V = poly.vertices
+        tol = poly.memo["tol"] = PLANE_EPS * max(np.ptp(V, axis=0).max() if len(V) else 0.0, 1e-300)
+    return tol
+
+
 def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> Polyhedron:
     """The closed solid poly ∩ {normal . x <= offset}; its last face is the cap when cut.
 
     ``cap`` is set to the cap's index when the plane cuts the solid; the mouth index follows the
-    mouth face when it survives. An empty result has no vertices.
+    mouth face when it survives. An empty result has no vertices. ``normal`` (3,) need not be
+    a unit vector; ``offset`` is in metres times its length. The bookkeeping (which faces
+    survive, which edges are cut) is kept per vertex pattern (``clip_recipe``); each call
+    computes the cut points, the cap's counter-clockwise order and the result.
     """
     n = np.asarray(normal, dtype=np.float64)
     V = poly.vertices
     s = V @ n - offset
-    tol = PLANE_EPS * max(np.ptp(V, axis=0).max() if len(V) else 0.0, 1e-300)
-    if (s <= tol).all():
+    tol = _tolerance(poly)
+    le, ge = s <= tol, s >= -tol
+    memo = _recipes(poly)
+    key = le.tobytes() + ge.tobytes()
+    recipe = memo.get(key)
+    if recipe is None:
+        if len(memo) >= CLIP_RECIPE_LIMIT:
+            memo.clear()
+        recipe = memo[key] = clip_recipe(poly.faces, poly.mouth, le, ge)
+    if recipe.kind == "whole":
         return poly
-    if (s >= -tol).all():
+    if recipe.kind == "empty":
         return Polyhedron(np.zeros((0, 3)), (), None)
-    new_verts = [V[i] for i in range(len(V))]
-    cut_index: dict[tuple[int, int], int] = {}
+    c = len(recipe.cut_i)
+    if c:
+        # both ends of every cut edge gathered at once (i's then j's), then split
+        sij, Vij = s[recipe.cut_ij], V[recipe.cut_ij]
+        si, Vi = sij[:c], Vij[:c]
+        t = si / (si - sij[c:])
+        verts = np.concatenate([V, Vi + t[:, None] * (Vij[c:] - Vi)])[recipe.used]
+    else:
+        verts = V[recipe.used]
+    cap = recipe.cap
+    order = _sort_ccw(verts, cap, n) if len(cap) >= 3 else None
+    faces, tris, edges = _body(recipe, order)
+    return Polyhedron(verts, faces, recipe.mouth, None if order is None else len(faces) - 1,
+                      tris, edges)
 
-    def cut(i: int, j: int) -> int:
-        if abs(s[i]) <= tol:
-            return i
-        if abs(s[j]) <= tol:
-            return j
-        key = (min(i, j), max(i, j))
-        if key not in cut_index:
-            t = s[i] / (s[i] - s[j])
-            new_verts.append(V[i] + t * (V[j] - V[i]))
-            cut_index[key] = len(new_verts) - 1
-        return cut_index[key]
 
-    faces, mouth = [], None
-    for fi, f in enumerate(poly.faces):
-        out = []
-        for k in range(len(f)):
-            i, j = f[k], f[(k + 1) % len(f)]
-            if s[i] <= tol:
-                out.append(i)
-            if (s[i] < -tol and s[j] > tol) or (s[i] > tol and s[j] < -tol):
-                out.append(cut(i, j))
-        out = [v for k, v in enumerate(out) if v != out[k - 1]]
-        if len(set(out)) >= 3:
-            if fi == poly.mouth:
-                mouth = len(faces)
-            faces.append(np.array(out))
-    verts = np.array(new_verts)
-    on_plane = sorted({v for f in faces for v in f if abs(verts[v] @ n - offset) <= tol}
-                      | set(cut_index.values()))
-    used = sorted({v for f in faces for v in f} | set(on_plane))
-    remap = -np.ones(len(verts), dtype=np.intp)
-    remap[used] = np.arange(len(used))
-    faces = [remap[f] for f in faces]
-    verts = verts[used]
-    cap = None
-    if len(on_plane) >= 3:
-        faces.append(_sort_ccw(verts, remap[on_plane], n))
-        cap = len(faces) - 1
-    return Polyhedron(verts, tuple(faces), mouth, cap)
+def _body(recipe: ClipRecipe, order: np.ndarray | None) -> tuple[tuple, np.ndarray, np.ndarray]:
+    """The result's faces (the recipe's, then the cap in ``order``), tris and edges, kept per
+    cap order: ``Polyhedron`` derives the tris and edges from the faces once, not per call."""
+    key = None if order is None else order.tobytes()
+    kept = recipe.bodies.get(key)
+    if kept is None:
+        if len(recipe.bodies) >= CLIP_BODY_LIMIT:
+            recipe.bodies.clear()
+        faces = recipe.faces if order is None else recipe.faces + (_frozen(order.copy()),)
+        derived = Polyhedron(np.zeros((0, 3)), faces)
+        kept = recipe.bodies[key] = (derived.faces, _frozen(derived.tris), _frozen(derived.edges))
+    return kept
 
 
 def clip_below(poly: Polyhedron, y: float) -> Polyhedron:
     """The closed solid poly ∩ {Y <= y}; its last face is the cap (the liquid surface)."""
-    return clip_halfspace(poly, (0.0, 1.0, 0.0), y)
+    return clip_halfspace(poly, _UP, y)
 
 
 def intersect(a: Polyhedron, b: Polyhedron,

@@ -1,16 +1,35 @@
-"""SideFaces (the side faces by clip pattern) against the liquid's clip, bit for bit."""
+"""The side faces placement hands the model: the liquid body's, as the previous clip made it.
 
+``clip_below`` itself is held bit for bit to the previous loop clip in
+``tests/nodes/liquid/test_clip_patterns.py``; here placement's use of it is checked against
+that oracle: the same faces and normals, and None where the body has fewer than two faces or
+the container is empty.
+"""
+
+import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from liquidlab.launch.scene import load_scene
-from liquidlab.nodes.colour.body import SideFaces
-from liquidlab.nodes.colour.side import liquid_side_faces
+from liquidlab.nodes.colour.placement import ContainerGeometry
+from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
 from liquidlab.nodes.liquid import geometry as geo
 
-SCENES = Path(__file__).resolve().parents[3] / "launch" / "scenes"
+TESTS = Path(__file__).resolve().parents[2]
+SCENES = TESTS.parent / "launch" / "scenes"
+
+
+def _oracle_module():
+    spec = importlib.util.spec_from_file_location(
+        "clip_patterns_oracle", TESTS / "nodes" / "liquid" / "test_clip_patterns.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+ORACLE = _oracle_module()
 
 
 def cavities():
@@ -19,43 +38,29 @@ def cavities():
 
 
 def oracle(world, level):
-    """What placement did before: clip, then the body's side faces (None: fewer than 2 faces)."""
-    body = geo.clip_below(world, level)
+    """What placement did before: the side faces of the loop clip (None: fewer than 2 faces)."""
+    body = ORACLE.clip_halfspace_loop(world, (0.0, 1.0, 0.0), level)
     return None if len(body.faces) < 2 else liquid_side_faces(body)[0]
 
 
-def same(got, want):
-    if want is None or got is None:
-        return got is None and want is None
-    return len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
-
-
-def levels(world, rng):
-    """Levels through the body, at and a rounding beside every vertex, below and above it."""
-    y = world.vertices[:, 1]
-    lo, hi = y.min(), y.max()
-    return np.concatenate([rng.uniform(lo, hi, 30), y, np.nextafter(y, np.inf),
-                           y + 1e-13 * (hi - lo), y - 1e-13 * (hi - lo), [lo - 0.01, hi + 0.01]])
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_side_faces_match_the_clip_bit_for_bit_at_any_pose_and_level(seed):
+@pytest.mark.parametrize("seed", range(3))
+def test_placement_side_faces_match_the_previous_clip(seed):
     rng = np.random.default_rng(seed)
     for cavity in cavities():
-        faces = SideFaces()
-        for _ in range(4):
-            tilt = 0.0 if seed == 0 else rng.uniform(-1.2, 1.2, 3)
-            R = geo.rotation_from_tilt(*np.broadcast_to(tilt, 3))
-            world = geo.transformed(cavity, R, rng.uniform(-0.3, 0.3, 3))
-            for level in levels(world, rng):           # many levels share a pattern: reused
-                assert same(faces(world, float(level)), oracle(world, float(level))), level
+        for _ in range(3):
+            world = ORACLE.posed(cavity, rng, upright=seed == 0)
+            for level in ORACLE.levels(world.vertices[:, 1], rng)[::2]:
+                faces, normals = ContainerGeometry._side_faces(world, float(level), 1e-6)
+                want = oracle(world, float(level))
+                if want is None:
+                    assert faces is None and normals is None
+                    continue
+                assert len(faces) == len(want) and all(map(np.array_equal, faces, want))
+                assert np.array_equal(normals, face_normals(want))
 
 
-def test_a_filling_cup_reuses_its_pattern():
-    cavity = cavities()[-1]
-    world = geo.transformed(cavity, np.eye(3), np.zeros(3))
-    faces = SideFaces()
-    lo = world.vertices[:, 1].min()
-    for level in lo + np.linspace(0.001, 0.02, 40):
-        assert same(faces(world, float(level)), oracle(world, float(level)))
-    assert len(faces._recipes) == 1                       # one clip's bookkeeping for 40 ticks
+def test_an_empty_container_has_no_side_faces():
+    world = geo.transformed(cavities()[0], np.eye(3), np.zeros(3))
+    level = float(world.vertices[:, 1].min()) + 0.01
+    assert ContainerGeometry._side_faces(world, level, 0.0) == (None, None)
+    assert ContainerGeometry._side_faces(world, level, float("nan")) == (None, None)
