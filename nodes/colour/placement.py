@@ -3,8 +3,8 @@
 Pure (numpy and the liquid's geometry): for each container it computes the cavity in the world
 frame, its cross-section at the level (the surface grid's mask), the holes cut by a container
 dipped into it (its outer cross-section, DESIGN 3.6) and the liquid body's side faces (the DCS
-buffer: the geometry's ``clip_below``, whose bookkeeping is kept per vertex pattern, so a cup
-filling in place only computes the cut points and the cap). A container whose pose and level
+buffer: the geometry's ``side_faces_below``, whose clip is kept per vertex pattern, so a cup
+filling in place only computes the cut points). A container whose pose and level
 did not change costs nothing; one whose level alone changed keeps its world cavity.
 """
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from liquidlab.nodes.colour.model import ColourModel
-from liquidlab.nodes.colour.side import liquid_side_faces
+from liquidlab.nodes.colour.side import face_normals
 from liquidlab.nodes.liquid import geometry as geo
 
 
@@ -59,10 +59,8 @@ class ContainerGeometry:
         None) when the container is empty or the body has fewer than two faces."""
         if not volume > 0:                      # (NaN too, as before)
             return None, None
-        body = geo.clip_below(world, level)
-        if len(body.faces) < 2:
-            return None, None
-        return liquid_side_faces(body)
+        faces = geo.side_faces_below(world, level)
+        return (None, None) if faces is None else (faces, face_normals(faces))
 
     def _placed(self, name: str, state, solid: str = "cavity") -> geo.Polyhedron:
         """A container's cavity (or ``solid="outer"``, its outer solid) in the world frame,

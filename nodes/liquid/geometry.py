@@ -707,6 +707,40 @@ def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> 
     computes the cut points, the cap's counter-clockwise order and the result.
     """
     n = np.asarray(normal, dtype=np.float64)
+    recipe, verts = _clipped(poly, n, offset)
+    if recipe.kind == "whole":
+        return poly
+    if recipe.kind == "empty":
+        return Polyhedron(np.zeros((0, 3)), (), None)
+    cap = recipe.cap
+    order = _sort_ccw(verts, cap, n) if len(cap) >= 3 else None
+    faces, tris, edges = _body(recipe, order)
+    return Polyhedron(verts, faces, recipe.mouth, None if order is None else len(faces) - 1,
+                      tris, edges)
+
+
+def side_faces_below(poly: Polyhedron, y: float) -> list[np.ndarray] | None:
+    """The side faces (k, 3) (m) of ``clip_below(poly, y)``: every face but the cap and the
+    mouth, in its order; None when that body has fewer than two faces.
+
+    What the colour's side buffer needs, without the cap's counter-clockwise order (a third of
+    a clip's cost while a cup fills) or a Polyhedron.
+    """
+    recipe, verts = _clipped(poly, _UP, y)
+    if recipe.kind == "empty":
+        return None
+    if recipe.kind == "whole":
+        verts, faces, skip, count = poly.vertices, poly.faces, (poly.cap, poly.mouth), len(poly.faces)
+    else:
+        faces, skip, count = recipe.faces, (recipe.mouth,), len(recipe.faces) + (len(recipe.cap) >= 3)
+    if count < 2:
+        return None
+    return [verts[f] for k, f in enumerate(faces) if k not in skip]
+
+
+def _clipped(poly: Polyhedron, n: np.ndarray, offset: float) -> tuple[ClipRecipe, np.ndarray | None]:
+    """The recipe of poly's pattern for the plane n . x = offset, and the result's vertices
+    (U, 3) (m): poly's that are kept and the cut points (None for the trivial recipes)."""
     V = poly.vertices
     s = V @ n - offset
     tol = _tolerance(poly)
@@ -718,24 +752,16 @@ def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> 
         if len(memo) >= CLIP_RECIPE_LIMIT:
             memo.clear()
         recipe = memo[key] = clip_recipe(poly.faces, poly.mouth, le, ge)
-    if recipe.kind == "whole":
-        return poly
-    if recipe.kind == "empty":
-        return Polyhedron(np.zeros((0, 3)), (), None)
+    if recipe.kind != "cut":
+        return recipe, None
     c = len(recipe.cut_i)
-    if c:
-        # both ends of every cut edge gathered at once (i's then j's), then split
-        sij, Vij = s[recipe.cut_ij], V[recipe.cut_ij]
-        si, Vi = sij[:c], Vij[:c]
-        t = si / (si - sij[c:])
-        verts = np.concatenate([V, Vi + t[:, None] * (Vij[c:] - Vi)])[recipe.used]
-    else:
-        verts = V[recipe.used]
-    cap = recipe.cap
-    order = _sort_ccw(verts, cap, n) if len(cap) >= 3 else None
-    faces, tris, edges = _body(recipe, order)
-    return Polyhedron(verts, faces, recipe.mouth, None if order is None else len(faces) - 1,
-                      tris, edges)
+    if not c:
+        return recipe, V[recipe.used]
+    # both ends of every cut edge gathered at once (i's then j's), then split
+    sij, Vij = s[recipe.cut_ij], V[recipe.cut_ij]
+    si, Vi = sij[:c], Vij[:c]
+    t = si / (si - sij[c:])
+    return recipe, np.concatenate([V, Vi + t[:, None] * (Vij[c:] - Vi)])[recipe.used]
 
 
 def _body(recipe: ClipRecipe, order: np.ndarray | None) -> tuple[tuple, np.ndarray, np.ndarray]:

@@ -149,6 +149,22 @@ def test_clip_below_matches_the_loop_at_any_pose_and_level(seed):
                 assert_same(geo.clip_below(world, level), clip_halfspace_loop(world, (0, 1, 0), level))
 
 
+@pytest.mark.parametrize("seed", range(2))
+def test_side_faces_below_are_the_loop_bodys_side_faces(seed):
+    """Every face but the cap and the mouth, in order; None where the body has under 2 faces."""
+    rng = np.random.default_rng(50 + seed)
+    for solid in solids():
+        world = posed(solid, rng, upright=seed == 0)
+        for level in levels(world.vertices[:, 1], rng):
+            body = clip_halfspace_loop(world, (0, 1, 0), float(level))
+            got = geo.side_faces_below(world, float(level))
+            if len(body.faces) < 2:
+                assert got is None
+                continue
+            want = [body.vertices[f] for k, f in enumerate(body.faces) if k not in (body.cap, body.mouth)]
+            assert len(got) == len(want) and all(map(np.array_equal, got, want))
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_clip_halfspace_matches_the_loop_on_the_planes_of_another_solid(seed):
     """Arbitrary normals, as ``intersect`` meets them: another posed solid's face planes, each
