@@ -19,7 +19,7 @@ The format (``launch/lab.toml`` is the full example)::
     name = "emulator"
     cmd = ["$(python)", "-m", "..."]
     # both kinds of entry also take: env = { VAR = "value" }, required, respawn, respawn_delay,
-    # respawn_max_delay, respawn_max_retries (see Supervision), and if = "CONDITION"
+    # respawn_max_delay, respawn_max_retries, nice (see Supervision), and if = "CONDITION"
 
 Strings in ``params``, ``remap``, ``env`` and ``cmd`` may hold ``$(arg NAME)`` and
 ``$(python)`` (the running interpreter). A condition is ``ARG == VALUE``, ``ARG != VALUE``,
@@ -114,13 +114,16 @@ class Condition:
 
 @dataclass(frozen=True)
 class Supervision:
-    """How the runner treats a process when it exits.
+    """How the runner runs a process and treats it when it exits.
 
     ``required``: its exit stops the whole launch. ``respawn``: it is started again whenever it
     exits, with any code, while the launch runs (``required`` applies once retries run out).
     ``respawn_delay`` doubles after each respawn up to ``respawn_max_delay``, and returns to
     its start after a run that lasted long enough (the runner's ``stable_s``);
     ``respawn_max_retries`` counts every respawn of the launch, -1 meaning no limit.
+    ``nice``: how much lower than the launcher's its scheduling priority is (0-19, as
+    nice(1); raising it would need privileges): a process with slack in its deadline (the
+    renderer, 16.7 ms a frame for a few ms of work) yields the CPU to short periodic ticks.
     """
 
     required: bool = False
@@ -128,6 +131,7 @@ class Supervision:
     respawn_delay: float = 0.5
     respawn_max_delay: float = 30.0
     respawn_max_retries: int = -1
+    nice: int = 0
 
 
 @dataclass(frozen=True)
@@ -448,7 +452,8 @@ def _read_supervision(fields: _Fields) -> Supervision:
         respawn_delay=delay,
         respawn_max_delay=float(fields.get("respawn_max_delay", (float,),
                                            max(base.respawn_max_delay, delay))),
-        respawn_max_retries=fields.get("respawn_max_retries", (int,), base.respawn_max_retries))
+        respawn_max_retries=fields.get("respawn_max_retries", (int,), base.respawn_max_retries),
+        nice=fields.get("nice", (int,), base.nice))
     if sup.respawn_delay < 0:
         raise LaunchError(fields.path, fields.field("respawn_delay"), "must be >= 0 seconds")
     if sup.respawn_max_delay < sup.respawn_delay:
@@ -457,6 +462,9 @@ def _read_supervision(fields: _Fields) -> Supervision:
     if sup.respawn_max_retries < -1:
         raise LaunchError(fields.path, fields.field("respawn_max_retries"),
                           "must be -1 (no limit) or a count >= 0")
+    if not 0 <= sup.nice <= 19:
+        raise LaunchError(fields.path, fields.field("nice"),
+                          "must be 0 to 19 (how much lower than the launcher's its priority is)")
     return sup
 
 

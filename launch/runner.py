@@ -77,16 +77,22 @@ def default_log_dir(env: Mapping[str, str] = os.environ) -> Path:
     raise AssertionError("unreachable")
 
 
-def _parent_death_signal(parent: int) -> Callable[[], None] | None:
-    """A ``preexec_fn`` that makes the child get SIGTERM when the launcher dies (Linux only)."""
-    if not sys.platform.startswith("linux"):
+def _preexec(parent: int, nice: int) -> Callable[[], None] | None:
+    """A ``preexec_fn``: the child gets SIGTERM when the launcher dies (Linux only), and runs
+    ``nice`` steps below the launcher's priority."""
+    linux = sys.platform.startswith("linux")
+    if not linux and not nice:
         return None
-    libc = ctypes.CDLL(None, use_errno=True)  # loaded here: the child must not load libraries
+    # loaded here: the child must not load libraries
+    libc = ctypes.CDLL(None, use_errno=True) if linux else None
 
     def preexec() -> None:
-        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-        if os.getppid() != parent:  # the launcher died before prctl took effect
-            os.kill(os.getpid(), signal.SIGKILL)
+        if nice:
+            os.nice(nice)
+        if libc is not None:
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+            if os.getppid() != parent:  # the launcher died before prctl took effect
+                os.kill(os.getpid(), signal.SIGKILL)
     return preexec
 
 
@@ -254,7 +260,7 @@ class Runner:
             proc = subprocess.Popen(
                 entry.cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                 stderr=subprocess.STDOUT, env={**self.env, **entry.env}, bufsize=0,
-                process_group=0, preexec_fn=_parent_death_signal(os.getpid()))
+                process_group=0, preexec_fn=_preexec(os.getpid(), entry.supervision.nice))
         except OSError as exc:
             how = f"cannot start {entry.cmd[0]!r}: {exc.strerror or exc}"
             child.log.write(f"--- {how}\n".encode())

@@ -30,6 +30,7 @@ respawn = true
 respawn_delay = 0.25
 respawn_max_delay = 2
 respawn_max_retries = 3
+nice = 4
 if = "input == script"
 [[process]]
 name = "emulator"
@@ -58,7 +59,7 @@ def test_example_parses_into_the_documented_fields(tmp_path: Path) -> None:
     assert (node.name, node.kind, node.field) == ("sim", "liquid", "node[0]")
     sup = node.supervision
     assert (sup.required, sup.respawn, sup.respawn_delay, sup.respawn_max_delay,
-            sup.respawn_max_retries) == (True, True, 0.25, 2.0, 3)
+            sup.respawn_max_retries, sup.nice) == (True, True, 0.25, 2.0, 3, 4)
     assert node.condition is not None and node.condition.text == "input == script"
     assert (process.name, process.kind, process.field) == ("emulator", None, "process[0]")
 
@@ -105,6 +106,9 @@ def test_name_defaults_to_kind_and_an_empty_argument_leaves_the_param_unset(
      "-1 (no limit)"),
     ("[[node]]\nkind = 'liquid'\nrespawn_max_retries = 1.5\n", "node[0].respawn_max_retries",
      "expected an integer"),
+    ("[[node]]\nkind = 'liquid'\nnice = -1\n", "node[0].nice", "must be 0 to 19"),
+    ("[[node]]\nkind = 'liquid'\nnice = 20\n", "node[0].nice", "must be 0 to 19"),
+    ("[[node]]\nkind = 'liquid'\nnice = 2.5\n", "node[0].nice", "expected an integer"),
     ("[[node]]\nkind = 'liquid'\nrestart = true\n", "node[0].restart", "unknown key"),
     ("[[node]]\nkind = 'liquid'\nname = 'a b'\n", "node[0].name", "not a usable name"),
     ("[[node]]\nkind = 'liquid'\nname = 'launch'\n", "node[0].name", "taken by the launcher"),

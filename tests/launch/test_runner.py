@@ -279,3 +279,12 @@ def test_log_dirs_are_new_each_time(tmp_path: Path) -> None:
     first, second = default_log_dir(env), default_log_dir(env)
     assert first != second and first.parent == second.parent == tmp_path
     assert first.is_dir() and second.is_dir()
+
+
+def test_nice_lowers_the_child_priority_below_the_launchers(tmp_path: Path) -> None:
+    child = _entry("child", None, "import os; print('nice', os.nice(0))", nice=7)
+    plain = _entry("plain", None, "import os; print('nice', os.nice(0))")
+    code, out = _run(tmp_path, plain, child)
+    own = os.nice(0)
+    assert code == 0
+    assert re.search(rf"\[child\] nice {own + 7}\b", out) and re.search(rf"\[plain\] nice {own}\b", out), out
