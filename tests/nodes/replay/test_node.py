@@ -91,8 +91,10 @@ def test_rate_and_loop(procs, graph, tmp_path):
     assert xs.count(0.0) >= 4 and xs.count(1.2) >= 3  # several passes, each whole
     first = [i for i, x in enumerate(xs) if x == 0.0][:2]
     one_pass = [m.header.stamp for m in got[first[0]:first[1]]]
+    # 0.1 s, as above: one of this VM's stalls made a send 67 ms late once; rate 2 instead of 4
+    # would still be 0.3 s off at the last pose
     np.testing.assert_allclose((np.array(one_pass) - one_pass[0]) * 1e-9,
-                               [o / 4 for i, o in enumerate(OFFSETS_S) if i != BAD], atol=0.06)
+                               [o / 4 for i, o in enumerate(OFFSETS_S) if i != BAD], atol=0.1)
 
 
 @pytest.mark.parametrize("content, reason", [
