@@ -173,7 +173,9 @@ def test_a_node_can_wait_on_the_file_descriptor_and_poll_without_blocking(make_e
         if select.select([port.fileno()], [], [], 0.1)[0]:
             t = time.monotonic()
             samples += port.poll(0)
-            assert time.monotonic() - t < 0.05
+            # not blocking: a (re)connect would take the 0.5 s reply timeout; 0.2 s leaves room
+            # for one of this VM's stalls (up to ~80 ms seen)
+            assert time.monotonic() - t < 0.2
     assert len(samples) >= 10 and port.status == "ok"
 
 
