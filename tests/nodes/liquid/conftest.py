@@ -7,6 +7,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from liquidlab.launch.scene import load_scene
+from liquidlab.nodes.liquid import geometry as g
 
 SCENES = Path(__file__).resolve().parents[3] / "launch" / "scenes"
 
@@ -74,3 +75,26 @@ def _hull_volume_below(poly, y: float) -> float:
 def hull_volume_below():
     """`hull_volume_below(poly, y)`: volume of poly below Y = y by a convex hull (no clipping code)."""
     return _hull_volume_below
+
+
+# A 10 s loop for the lab cup: fill under the tap, pour into the tank, dip and scoop, lift out,
+# spill onto the floor beside the tank, come back. (tick in the loop, (x, y, theta_deg))
+CUP_KEYS = [(0, (0.16, 0.30, 0)), (300, (0.16, 0.30, 0)), (420, (0.0, 0.30, 0)), (540, (0.0, 0.30, 110)),
+            (620, (0.0, 0.30, 0)), (720, (0.0, 0.02, 0)), (760, (0.0, 0.02, 0)), (860, (0.0, 0.32, 0)),
+            (960, (0.35, 0.32, 0)), (1040, (0.35, 0.32, 130)), (1120, (0.35, 0.32, 0)), (1200, (0.16, 0.30, 0))]
+
+
+def _cup_pose(tick):
+    k = tick % 1200
+    for (t0, a), (t1, b) in zip(CUP_KEYS, CUP_KEYS[1:]):
+        if t0 <= k <= t1:
+            s = (k - t0) / (t1 - t0)
+            x, y, th = (np.array(a) * (1 - s) + np.array(b) * s)
+            return [x, y, 0.0], g.matrix_to_quat(g.rotation_from_tilt(0.0, np.radians(th), 0.0))
+    raise AssertionError(k)
+
+
+@pytest.fixture(scope="session")
+def cup_pose():
+    """Function: the lab cup's (position [3], quaternion [w, x, y, z]) at a tick of its loop."""
+    return _cup_pose

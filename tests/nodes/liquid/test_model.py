@@ -11,24 +11,7 @@ CONTAINER_FIELDS = {"name", "base", "centre", "orientation", "tilt", "volume", "
                     "max_volume", "outflow_point", "displaced_volume", "dipped_in"}
 
 
-# A 10 s loop for the lab cup: fill under the tap, pour into the tank, dip and scoop, lift out,
-# spill onto the floor beside the tank, come back. (tick in the loop, (x, y, theta_deg))
-KEYS = [(0, (0.16, 0.30, 0)), (300, (0.16, 0.30, 0)), (420, (0.0, 0.30, 0)), (540, (0.0, 0.30, 110)),
-        (620, (0.0, 0.30, 0)), (720, (0.0, 0.02, 0)), (760, (0.0, 0.02, 0)), (860, (0.0, 0.32, 0)),
-        (960, (0.35, 0.32, 0)), (1040, (0.35, 0.32, 130)), (1120, (0.35, 0.32, 0)), (1200, (0.16, 0.30, 0))]
-
-
-def cup_pose(tick):
-    k = tick % 1200
-    for (t0, a), (t1, b) in zip(KEYS, KEYS[1:]):
-        if t0 <= k <= t1:
-            s = (k - t0) / (t1 - t0)
-            x, y, th = (np.array(a) * (1 - s) + np.array(b) * s)
-            return [x, y, 0.0], g.matrix_to_quat(g.rotation_from_tilt(0.0, np.radians(th), 0.0))
-    raise AssertionError(k)
-
-
-def run_loop(model, ticks):
+def run_loop(model, ticks, cup_pose):
     total_in = model.ledger()["initial"]
     seen, worst, dipped = set(), 0.0, False
     for tick in range(ticks):
@@ -40,9 +23,9 @@ def run_loop(model, ticks):
     return seen, worst, dipped
 
 
-def test_ledger_balances_through_fill_pour_dip_scoop_and_spill(scene_file):
+def test_ledger_balances_through_fill_pour_dip_scoop_and_spill(scene_file, cup_pose):
     model = LiquidModel(load_scene(scene_file("lab")))
-    seen, worst, dipped = run_loop(model, 5000)
+    seen, worst, dipped = run_loop(model, 5000, cup_pose)
     led = model.ledger()
     assert worst <= 1e-9
     assert seen == {"faucet", "pour", "transfer"} and dipped
@@ -52,9 +35,9 @@ def test_ledger_balances_through_fill_pour_dip_scoop_and_spill(scene_file):
 
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
-def test_ledger_balances_over_1e5_ticks(scene_file):
+def test_ledger_balances_over_1e5_ticks(scene_file, cup_pose):
     model = LiquidModel(load_scene(scene_file("lab")))
-    seen, worst, dipped = run_loop(model, 100_000)
+    seen, worst, dipped = run_loop(model, 100_000, cup_pose)
     assert worst <= 1e-9 and dipped and seen == {"faucet", "pour", "transfer"}
     assert np.isfinite(model.particles()[0]).all()
 
@@ -121,7 +104,7 @@ def test_containers_report_exactly_the_contract_fields(scene_file, states):
     assert pos.dtype == np.float32 and col.dtype == np.float32 and pos.shape[1] == 3
 
 
-def test_same_seed_same_inputs_same_run(scene_file):
+def test_same_seed_same_inputs_same_run(scene_file, cup_pose):
     runs = []
     for _ in range(2):
         model = LiquidModel(load_scene(scene_file("lab")))

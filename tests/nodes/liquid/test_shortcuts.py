@@ -215,23 +215,7 @@ def _reference_advance(ps, bodies, poses, floor_y, dt, gravity, planes):
     return captures, removed, kinds
 
 
-# The cup's loop (tick, (x, y, theta_deg)): fill under the tap, carry it over the tank, pour,
-# dip and scoop, lift it, spill it beside the tank, come back.
-KEYS = [(0, (0.16, 0.30, 0)), (300, (0.16, 0.30, 0)), (420, (0.0, 0.30, 0)), (540, (0.0, 0.30, 110)),
-        (620, (0.0, 0.30, 0)), (720, (0.0, 0.02, 0)), (760, (0.0, 0.02, 0)), (860, (0.0, 0.32, 0)),
-        (960, (0.35, 0.32, 0)), (1040, (0.35, 0.32, 130)), (1120, (0.35, 0.32, 0)), (1200, (0.16, 0.30, 0))]
-
-
-def _cup_pose(tick):
-    k = tick % 1200
-    for (t0, a), (t1, b) in zip(KEYS, KEYS[1:]):
-        if t0 <= k <= t1:
-            x, y, th = np.array(a) + (np.array(b) - np.array(a)) * (k - t0) / (t1 - t0)
-            return [x, y, 0.0], g.matrix_to_quat(g.rotation_from_tilt(0.0, np.radians(th), 0.0))
-    raise AssertionError(k)
-
-
-def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene_file, monkeypatch):
+def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene_file, monkeypatch, cup_pose):
     """The lab with its tap and the cup looping through filling, pouring, dipping and spilling:
     every tick's advance equals the plain one on a copy of the particles, and the model's kept
     sections and container velocities equal those computed afresh."""
@@ -255,7 +239,7 @@ def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene
     monkeypatch.setattr(model_module, "advance", both)
     model = LiquidModel(load_scene(scene_file("lab")))
     for tick in range(1200):
-        model.set_pose("cup", *_cup_pose(tick))
+        model.set_pose("cup", *cup_pose(tick))
         model.step()
         for c in model._list:
             for outer in (False, True):
