@@ -585,10 +585,10 @@ class ClipRecipe:
 
     Attributes
     ----------
-    cut_i, cut_j : ndarray, shape (C,), int
-        The edges cut, in the order the clip first meets them: cut point k, numbered V + k
-        after the solid's V vertices, is interpolated from vertex cut_i[k] towards cut_j[k];
-        ``cut_ij`` (2C,) is both, for one gather.
+    cut_ij : ndarray, shape (2C,), int
+        The edges (i, j) cut, in the order the clip first meets them, as the C i's then the C
+        j's (one gather for both ends): cut point k, numbered V + k after the solid's V
+        vertices, is interpolated from vertex i[k] towards j[k].
     used : ndarray, shape (U,), int
         The rows of [vertices; cut points] the result keeps, ascending: its vertices.
     faces : tuple of ndarray of int
@@ -604,8 +604,6 @@ class ClipRecipe:
     """
 
     kind: str
-    cut_i: np.ndarray = None
-    cut_j: np.ndarray = None
     cut_ij: np.ndarray = None
     used: np.ndarray = None
     faces: tuple = ()
@@ -669,10 +667,9 @@ def _renumbered(kept: list, mouth: int | None, cuts: list, under: list) -> ClipR
     used = sorted(in_faces | set(on_plane))
     remap = np.full(n + len(cuts), -1, dtype=np.intp)
     remap[used] = np.arange(len(used))
-    cut_i, cut_j = [c[1] for c in cuts], [c[2] for c in cuts]
+    cut_ij = [c[1] for c in cuts] + [c[2] for c in cuts]
     return ClipRecipe(
-        "cut", _frozen(np.array(cut_i, dtype=np.intp)), _frozen(np.array(cut_j, dtype=np.intp)),
-        _frozen(np.array(cut_i + cut_j, dtype=np.intp)), _frozen(np.array(used, dtype=np.intp)),
+        "cut", _frozen(np.array(cut_ij, dtype=np.intp)), _frozen(np.array(used, dtype=np.intp)),
         tuple(_frozen(remap[np.array(f, dtype=np.intp)]) for f in kept), mouth,
         _frozen(remap[on_plane]))
 
@@ -754,7 +751,7 @@ def _clipped(poly: Polyhedron, n: np.ndarray, offset: float) -> tuple[ClipRecipe
         recipe = memo[key] = clip_recipe(poly.faces, poly.mouth, le, ge)
     if recipe.kind != "cut":
         return recipe, None
-    c = len(recipe.cut_i)
+    c = len(recipe.cut_ij) // 2
     if not c:
         return recipe, V[recipe.used]
     # both ends of every cut edge gathered at once (i's then j's), then split
