@@ -57,7 +57,7 @@ class Struct:
         cls = type(self)
         if "to_wire" in cls.__dict__:  # a class with its own, calling this one
             return self.wire_by_specs(frames)
-        cls.to_wire = fastpath.to_wire(cls)  # first use: the generated encoder replaces this method
+        cls.to_wire = fastpath.to_wire(cls, Struct.to_wire)  # first use: generated, replaces this
         return cls.to_wire(self, frames)
 
     def wire_by_specs(self, frames: list) -> dict:

@@ -119,10 +119,11 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter]) ->
 _CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
 
 
-def to_wire(cls: type) -> Callable[[Any, list], dict]:
+def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, list], dict]:
     """The record's wire map: `to_wire(record, frames)`, generated from its specs. Plain fields
-    are cast inline; the others call their spec's encode (arrays go to `frames`)."""
-    items, namespace = [], {}
+    are cast inline; the others call their spec's encode (arrays go to `frames`). A record of
+    a subclass, which inherits this function but may have more fields, goes to ``other``."""
+    items, namespace = [], {"cls": cls, "other": other}
     for name, spec in cls.specs().items():
         cast = _CASTS.get(type(spec))
         if cast:
@@ -130,7 +131,9 @@ def to_wire(cls: type) -> Callable[[Any, list], dict]:
         else:
             namespace[f"e_{name}"] = spec.encode
             items.append(f"{name!r}: e_{name}(self.{name}, frames)")
-    return _generated(f"def to_wire(self, frames):\n    return {{{', '.join(items)}}}\n", namespace)
+    source = ("def to_wire(self, frames):\n    if type(self) is not cls:\n        return other(self, frames)\n"
+              f"    return {{{', '.join(items)}}}\n")
+    return _generated(source, namespace)
 
 
 def _generated(source: str, namespace: dict) -> Callable:

@@ -221,3 +221,19 @@ def test_the_generated_encoder_writes_what_the_specs_write():
         # nested records are encoded by their generated encoders: the round trip holds them
         frames = codec.encode("/t", record, "p", 1, 0)
         assert_same(codec.decode([bytes(memoryview(f)) for f in frames])[1], record)
+
+
+def test_a_subclass_of_an_encoded_record_encodes_its_own_fields():
+    from dataclasses import dataclass
+
+    from liquidlab.messages import Pose
+
+    @dataclass(kw_only=True)
+    class TaggedPose(Pose):
+        tag: str = "x"
+
+    pose = Pose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]))
+    assert "tag" not in pose.to_wire([])                  # Pose's generated encoder is installed
+    tagged = TaggedPose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]), tag="t")
+    assert tagged.to_wire([]) == tagged.wire_by_specs([]) and tagged.to_wire([])["tag"] == "t"
+    assert "tag" not in pose.to_wire([])
