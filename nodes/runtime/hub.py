@@ -1,6 +1,6 @@
 """The hub: the graph's one XSUB/XPUB forwarder, registry and last-value cache.
 
-Two threads:
+Two threads of its own (and two ZeroMQ I/O threads, one per side of the proxy):
 
 - the proxy thread runs `zmq.proxy_steerable` (in C): publishers' messages from the XSUB go to
   subscribers on the XPUB, and a copy of everything to the capture PUB, which the recorder reads.
@@ -31,6 +31,13 @@ from .transport import socket_options
 
 HUB_EXPIRY_S = 2.0
 CAPTURE_HWM = 100_000
+#: One I/O thread per side of the proxy (ZMQ_AFFINITY bitmasks below): a large array is read
+#: from its publisher on one while the one before it is written to subscribers on the other.
+#: The ZeroMQ guide's rule is one I/O thread per GB/s in or out; the lab's 400 KB colour grids
+#: at 120 Hz plus `bench graph`'s back-to-back arrays (1.5 GB/s) are past it. One thread here
+#: held 400 KB throughput to ×0.6 of a raw proxy, two reach ×0.8; 1 KB latency did not move.
+HUB_IO_THREADS = 2
+PUBLISHERS_SIDE, SUBSCRIBERS_SIDE = 0b01, 0b10
 
 log = logging.getLogger("hub")
 
@@ -49,7 +56,7 @@ class Hub:
         self.latched: dict[str, list[bytes]] = {}
         #: ROUTER identity -> topic prefixes it asked snapshots of (it gets new latched values too)
         self.interest: dict[bytes, set[bytes]] = {}
-        self._ctx = zmq.Context()
+        self._ctx = zmq.Context(io_threads=HUB_IO_THREADS)
         self._running = False
         self._bound = threading.Event()
         self._proxy_error: BaseException | None = None
@@ -114,6 +121,9 @@ class Hub:
             for sock in (xsub, xpub, capture):
                 socket_options(sock)
             capture.setsockopt(zmq.SNDHWM, CAPTURE_HWM)
+            xsub.setsockopt(zmq.AFFINITY, PUBLISHERS_SIDE)  # before bind: it applies to new connections
+            for sock in (xpub, capture):
+                sock.setsockopt(zmq.AFFINITY, SUBSCRIBERS_SIDE)
             xpub.setsockopt(zmq.XPUB_VERBOSE, 1)
             xsub.bind(self.endpoints.publish)
             xpub.bind(self.endpoints.subscribe)

@@ -4,7 +4,9 @@ Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
 
 - latency of 1 KB messages, one every 2 ms: raw PUB->SUB direct, raw through a `zmq.proxy`
   process, and the node API through the hub (encode, route, decode, validate, callback);
-- throughput of 400 KB arrays sent back to back: raw through a proxy against the node API;
+- throughput of 400 KB arrays sent back to back: raw through a proxy against the node API (the
+  raw proxy also with two I/O threads, one per side, as the hub has: the ratio the issue asks
+  for is against the plain one, the other shows what the I/O threads alone give);
 - `topic hz` (the real CLI process) against the publisher's own count, for 1 kHz small messages
   and 120 Hz 400 KB messages.
 
@@ -29,7 +31,7 @@ import numpy as np
 
 N_LATENCY = 400
 INTERVAL_S = 0.002
-N_THROUGHPUT = 400
+N_THROUGHPUT = 1000  # a window of a few hundred ms: one VM stall of ~80 ms moves it less
 SMALL = 1024
 BIG_SHAPE = (160, 160, 4)  # 409,600 bytes of float32
 
@@ -41,10 +43,14 @@ def _endpoints():
 
 # -- raw pyzmq ---------------------------------------------------------------------------------
 
-def _raw_proxy(front, back, ready):
+def _raw_proxy(front, back, ready, io_threads=1):
     import zmq
-    ctx = zmq.Context()
+    from liquidlab.nodes.runtime import hub
+    ctx = zmq.Context(io_threads=io_threads)
     xsub, xpub = ctx.socket(zmq.XSUB), ctx.socket(zmq.XPUB)
+    if io_threads == 2:  # the hub's layout
+        xsub.setsockopt(zmq.AFFINITY, hub.PUBLISHERS_SIDE)
+        xpub.setsockopt(zmq.AFFINITY, hub.SUBSCRIBERS_SIDE)
     xsub.bind(front)
     xpub.bind(back)
     ready.set()
@@ -155,8 +161,8 @@ def _run_case(case: str, n: int, interval: float, nbytes: int) -> dict:
     if case == "direct":
         procs += [ctx.Process(target=_raw_receiver, args=(a, True, n, out, go)),
                   ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
-    elif case == "proxy":
-        procs.append(ctx.Process(target=_raw_proxy, args=(a, b, ready)))
+    elif case in ("proxy", "proxy2"):
+        procs.append(ctx.Process(target=_raw_proxy, args=(a, b, ready, 2 if case == "proxy2" else 1)))
         procs[0].start()
         ready.wait(5)
         procs += [ctx.Process(target=_raw_receiver, args=(b, False, n, out, go)),
@@ -241,7 +247,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     runs = 2 if quick else 5
     n = 150 if quick else N_LATENCY
     lat = {c: [] for c in ("direct", "proxy", "node")}
-    tput = {c: [] for c in ("proxy", "node")}
+    tput = {c: [] for c in ("proxy", "proxy2", "node")}
     for _ in range(runs):
         for case in lat:
             r = _run_case(case, n, INTERVAL_S, SMALL)
@@ -253,6 +259,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "node_p50_over_proxy_p50": _stats([lat["node"][i]["p50"] / lat["proxy"][i]["p50"] for i in range(runs)]),
         "node_p50_over_direct_p50": _stats([lat["node"][i]["p50"] / lat["direct"][i]["p50"] for i in range(runs)]),
         "node_tput_over_proxy_tput": _stats([tput["node"][i] / tput["proxy"][i] for i in range(runs)]),
+        "node_tput_over_proxy2_tput": _stats([tput["node"][i] / tput["proxy2"][i] for i in range(runs)]),
     }
     hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
     results = {
@@ -283,6 +290,9 @@ def table(r: dict) -> str:
         f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | {f(lat['node']['p99'])} | | ≤ 2000 µs |",
         f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | ×{ra['node_tput_over_proxy_tput']['median']:.2f} "
         f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.7 |",
+        f"| the same, raw proxy with two I/O threads as the hub (msg/s) | | {f(tp['proxy2'])} | {f(tp['node'])} | "
+        f"×{ra['node_tput_over_proxy2_tput']['median']:.2f} ({ra['node_tput_over_proxy2_tput']['min']:.2f}–"
+        f"{ra['node_tput_over_proxy2_tput']['max']:.2f}) | |",
     ]
     for h in r["topic_hz"]:
         rows.append(f"| `topic hz` at {h['target_hz']:.0f} Hz | publisher {h['publisher_hz']:.2f} Hz | | "

@@ -278,3 +278,38 @@ def test_remap_renames_a_nodes_topic(procs, graph):
     finally:
         probe.close()
         plain.close()
+
+
+def io_thread_cpu_ticks(pid: int) -> dict[str, int]:
+    """CPU time (clock ticks) of each ZeroMQ I/O thread of a process, by thread name."""
+    ticks = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        stat = open(f"/proc/{pid}/task/{tid}/stat").read()
+        name, rest = stat[stat.index("(") + 1:stat.rindex(")")], stat[stat.rindex(")") + 2:].split()
+        if name.startswith("ZMQbg/IO"):
+            ticks[name] = int(rest[11]) + int(rest[12])  # utime + stime
+    return ticks
+
+
+def test_the_hub_reads_publishers_and_writes_subscribers_on_separate_io_threads(procs, graph, wait):
+    from liquidlab.messages import SurfaceColour
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    sender, probe = Node(name="sender"), Probe(topic="/test/grid")
+    try:
+        pub = sender.publisher("/test/grid", SurfaceColour)
+        assert probe.spin_until(lambda: probe._hub_id is not None)
+        sender.spin_once(0.3)
+        time.sleep(0.3)  # the subscription reaches the sender's PUB through the hub
+        before = io_thread_cpu_ticks(hub_pid(graph))
+        rgba, mask = np.zeros((160, 160, 4), np.float32), np.ones((160, 160), bool)
+        for _ in range(500):  # 218 MB: tens of milliseconds of copying on each side
+            pub.publish(SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask))
+        assert probe.spin_until(lambda: len(probe.got) == 500, timeout_s=30)
+        after = io_thread_cpu_ticks(hub_pid(graph))
+    finally:
+        sender.close()
+        probe.close()
+    assert sorted(after) == ["ZMQbg/IO/0", "ZMQbg/IO/1"]
+    busy = {name: after[name] - before.get(name, 0) for name in after}
+    assert all(ticks > 0 for ticks in busy.values()), busy  # one thread doing both would leave the other at 0
