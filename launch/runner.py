@@ -77,9 +77,9 @@ def default_log_dir(env: Mapping[str, str] = os.environ) -> Path:
     raise AssertionError("unreachable")
 
 
-def _preexec(parent: int, nice: int) -> Callable[[], None] | None:
-    """A ``preexec_fn``: the child gets SIGTERM when the launcher dies (Linux only), and runs
-    ``nice`` steps below the launcher's priority."""
+def child_setup(parent: int, nice: int = 0) -> Callable[[], None] | None:
+    """A ``preexec_fn``: the child gets SIGTERM when its parent (the launcher, or a test run)
+    dies (Linux only), and runs ``nice`` steps below the parent's priority."""
     linux = sys.platform.startswith("linux")
     if not linux and not nice:
         return None
@@ -260,7 +260,7 @@ class Runner:
             proc = subprocess.Popen(
                 entry.cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                 stderr=subprocess.STDOUT, env={**self.env, **entry.env}, bufsize=0,
-                process_group=0, preexec_fn=_preexec(os.getpid(), entry.supervision.nice))
+                process_group=0, preexec_fn=child_setup(os.getpid(), entry.supervision.nice))
         except OSError as exc:
             how = f"cannot start {entry.cmd[0]!r}: {exc.strerror or exc}"
             child.log.write(f"--- {how}\n".encode())

@@ -11,6 +11,8 @@ import uuid
 
 import pytest
 
+from liquidlab.launch.runner import child_setup
+
 
 def pytest_addoption(parser):
     parser.addoption("--slow", action="store_true", help="also run tests marked slow (stress, long runs)")
@@ -41,13 +43,18 @@ class Processes:
         self.procs: list[subprocess.Popen] = []
         self.extra_graphs: list[str] = []  # other graphs whose auto-started hubs must die too
 
-    def start(self, *args: str, env: dict | None = None, **kw) -> subprocess.Popen:
-        environment = {**os.environ, "LIQUIDLAB_GRAPH": self.graph, "PYTHONUNBUFFERED": "1", **(env or {})}
-        proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", *args], env=environment,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True, **kw)
+    def popen(self, argv: list[str], **kw) -> subprocess.Popen:
+        """Start `argv` in a session of its own, so that teardown kills its whole group, and
+        with a parent-death signal, so that it dies with pytest even where no teardown runs
+        (pytest killed by a CI timeout): the launcher's own mechanism (`child_setup`)."""
+        proc = subprocess.Popen(argv, start_new_session=True, preexec_fn=child_setup(os.getpid()), **kw)
         self.procs.append(proc)
         return proc
+
+    def start(self, *args: str, env: dict | None = None, **kw) -> subprocess.Popen:
+        environment = {**os.environ, "LIQUIDLAB_GRAPH": self.graph, "PYTHONUNBUFFERED": "1", **(env or {})}
+        return self.popen([sys.executable, "-m", "liquidlab.tools.cli", *args], env=environment,
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
 
     def node(self, kind: str, **params) -> subprocess.Popen:
         """`liquidlab run KIND --param KEY=VALUE ...` in the test's graph."""

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from liquidlab.launch.runner import child_setup
 from liquidlab.nodes.runtime.graph import runtime_root
 
 # The verb as `liquidlab launch` runs it, without the start-up time of the whole CLI.
@@ -62,7 +63,8 @@ class Launch:
         self.tag, self.graph = tag, env["LIQUIDLAB_GRAPH"]
         self.proc = subprocess.Popen(cmd, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     start_new_session=True, text=True)
+                                     start_new_session=True, text=True,
+                                     preexec_fn=child_setup(os.getpid()))  # dies with pytest
         self.lines: queue.Queue[str | None] = queue.Queue()
         self.seen: list[str] = []
         threading.Thread(target=self._pump, daemon=True).start()

@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from liquidlab.launch.runner import child_setup
 from liquidlab.messages import topics
 from liquidlab.nodes.runtime import graph as g
 from liquidlab.nodes.runtime.node import Node
@@ -48,7 +49,8 @@ def launched(tmp_path, graph):
     path.write_text(DESCRIPTION)
     env = {**os.environ, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
     proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=child_setup(os.getpid()))  # dies with pytest
     yield proc
     proc.send_signal(signal.SIGINT)
     try:

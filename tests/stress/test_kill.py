@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from liquidlab.launch.runner import child_setup
 from liquidlab.messages import topics
 from liquidlab.nodes.runtime.node import Node
 
@@ -100,7 +101,8 @@ def launched(tmp_path, graph):
     tag = uuid.uuid4().hex
     env = {**os.environ, TAG: tag, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
     proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=child_setup(os.getpid()))  # dies with pytest
     yield proc, tag
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)

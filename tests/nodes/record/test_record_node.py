@@ -21,10 +21,8 @@ RUN = ("import sys; from liquidlab.nodes.runtime.run import run_node; from liqui
 
 
 def _node(procs, *params: str) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-c", RUN, *params], env={**os.environ, "LIQUIDLAB_GRAPH": procs.graph},
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    procs.procs.append(proc)  # killed at teardown with the others
-    return proc
+    return procs.popen([sys.executable, "-c", RUN, *params], env={**os.environ, "LIQUIDLAB_GRAPH": procs.graph},
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # killed at teardown
 
 
 def test_record_node_records_the_chosen_topics_and_finishes_on_sigterm(procs, graph, wait, tmp_path):

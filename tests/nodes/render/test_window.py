@@ -12,6 +12,8 @@ import sys
 import numpy as np
 import pytest
 
+from liquidlab.launch.runner import child_setup
+
 pytestmark = [pytest.mark.window, pytest.mark.gl,
               pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not on PATH")]
 
@@ -22,7 +24,8 @@ def display(monkeypatch):
     read_end, write_end = os.pipe()
     server = subprocess.Popen(["Xvfb", "-displayfd", str(write_end), "-screen", "0", "320x240x24",
                                "-nolisten", "tcp"], pass_fds=(write_end,),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              preexec_fn=child_setup(os.getpid()))  # dies with pytest
     os.close(write_end)
     try:
         ready, _, _ = select.select([read_end], [], [], 10.0)

@@ -25,10 +25,7 @@ class Lab:
         self.env = {**os.environ, "LIQUIDLAB_GRAPH": procs.graph, "PYTHONUNBUFFERED": "1"}
 
     def _popen(self, argv: list[str], **kw) -> subprocess.Popen:
-        proc = subprocess.Popen(argv, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True, **kw)
-        self.procs.procs.append(proc)  # killed with the others at teardown
-        return proc
+        return self.procs.popen(argv, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
 
     def verb(self, module: str, *args: str, **kw) -> subprocess.Popen:
         return self._popen([sys.executable, "-c", SHIM, module, *args], **kw)

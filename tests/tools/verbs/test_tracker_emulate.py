@@ -8,13 +8,15 @@ import time
 
 import serial
 
+from liquidlab.launch.runner import child_setup
+
 RUN = ("import argparse, sys; from liquidlab.tools.verbs import tracker_emulate as v; "
        "p = argparse.ArgumentParser(); v.add_arguments(p); sys.exit(v.main(p.parse_args()))")
 
 
 def start(*args):
     return subprocess.Popen([sys.executable, "-c", RUN, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=child_setup(os.getpid()))
 
 
 def test_prints_the_device_path_answers_and_stops_on_sigterm():
