@@ -291,9 +291,15 @@ class Player:
         k = self._key()
         if k:
             self.key(k)
-        if self.opt.clock_hz and not self.paused and time.perf_counter() >= self._next_clock:
-            self._next_clock = time.perf_counter() + 1.0 / self.opt.clock_hz
-            self._send_clock(min(self._rec_time(time.perf_counter()), self._horizon))
+        now = time.perf_counter()
+        if self.opt.clock_hz and not self.paused and now >= self._next_clock:
+            # On a fixed schedule: counted from the tick's due time, not from when the node was
+            # served (that slipped --clock 50 to ~42 Hz); more than a period late, it starts anew.
+            period = 1.0 / self.opt.clock_hz
+            self._next_clock += period
+            if self._next_clock < now:
+                self._next_clock = now + period
+            self._send_clock(min(self._rec_time(now), self._horizon))
 
     def _send_clock(self, stamp: int) -> None:
         self._clock_seq += 1

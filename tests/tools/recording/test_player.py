@@ -28,9 +28,10 @@ def test_play_sends_the_recorded_bytes_with_the_recorded_timing(lab, hub, listen
     assert play.wait(10) == 0
     assert [frames for _, frames in got] == recorded
     poses = np.array([t for t, f in got if f[0] == b"/input/pose\0"])
-    # The span allows one of this VM's stalls (up to ~80 ms seen); a rate 11 % off or more
-    # still fails it, and the median spacing holds the timing itself.
-    assert abs(np.median(np.diff(poses)) - 0.01) < 0.002 and abs(poses[-1] - poses[0] - 0.99) < 0.1
+    # The median spacing holds the timing itself, and the median of the 50 spans of 0.5 s (pose i
+    # to pose i + 50) the rate: one of this VM's stalls (up to ~100 ms) makes at most ten poses
+    # late, which moves neither median, while a rate 5 % off is over 0.02 s off.
+    assert abs(np.median(np.diff(poses)) - 0.01) < 0.002 and abs(np.median(poses[50:] - poses[:50]) - 0.5) < 0.02
 
 
 def test_loop_rewrites_only_the_publisher_id_of_later_passes(lab, hub, listen, tmp_path, synthetic, receive):
@@ -70,7 +71,11 @@ def test_clock_publishes_the_recorded_time_at_its_rate(lab, hub, listen, tmp_pat
     assert play.wait(10) == 0
     stamps = np.array([codec.decode(f)[1].stamp for _, f in ticks])
     t0 = 1_700_000_000_000_000_000
-    assert 35 <= len(stamps) <= 60 and np.all(np.diff(stamps) > 0)  # about 50 Hz over the 1 s recording
+    # 50 Hz over the 1 s recording, on a fixed schedule (a schedule counted from each service
+    # gave 20-26 ms): by the median spacing, which a stall of this VM (~100 ms, five ticks fewer)
+    # does not move
+    assert 30 <= len(stamps) <= 60 and np.all(np.diff(stamps) > 0)
+    assert 0.018e9 < np.median(np.diff(stamps)) < 0.022e9, np.diff(stamps)
     # the clock never runs past the last message to send (its log time is within 1 µs of 1 s)
     assert t0 <= stamps[0] < t0 + 0.1e9 and t0 + 0.9e9 < stamps[-1] <= t0 + 1.0e9 + 1e3
 
