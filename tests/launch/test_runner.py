@@ -229,15 +229,17 @@ def _run(tmp_path: Path, *entries: Entry, **options) -> tuple[int, str]:
     return runner.run(), out.getvalue().decode()
 
 
-@pytest.mark.parametrize("runs_for, delays", [
-    (0.0, ["0.1", "0.2", "0.4"]),     # quick failures: the delay doubles
-    (0.4, ["0.1", "0.1", "0.1"]),     # runs longer than stable_s: back to the first delay
+@pytest.mark.parametrize("runs_for, stable_s, delays", [
+    # quick failures: the delay doubles (a run is an interpreter's start-up, 1 s leaves room for a
+    # loaded machine and this VM's stalls of ~100 ms)
+    (0.0, 1.0, ["0.1", "0.2", "0.4"]),
+    (0.4, 0.3, ["0.1", "0.1", "0.1"]),     # runs longer than stable_s: back to the first delay
 ])
-def test_back_off_resets_after_a_stable_run(tmp_path: Path, runs_for: float,
+def test_back_off_resets_after_a_stable_run(tmp_path: Path, runs_for: float, stable_s: float,
                                             delays: list[str]) -> None:
     child = _entry("child", None, f"import time, sys; time.sleep({runs_for}); sys.exit(1)",
                    respawn=True, respawn_delay=0.1, respawn_max_retries=3)
-    code, out = _run(tmp_path, child, stable_s=0.3)
+    code, out = _run(tmp_path, child, stable_s=stable_s)
     assert code == 1
     assert re.findall(r"respawning in ([\d.]+) s", out) == delays
 

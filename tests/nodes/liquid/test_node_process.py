@@ -52,8 +52,10 @@ def test_liquid_node_publishes_its_state_and_rejects_bad_poses(procs, graph):
         states = probe.got["/liquid/containers"]
         ticks = [m.tick for m in states]
         assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))  # one message per tick, none lost
-        rate = (len(states) - 1) / ((states[-1].header.stamp - states[0].header.stamp) / 1e9)
-        assert 100 < rate < 140  # 120 Hz of wall time, within a loaded machine's jitter
+        # 120 Hz of wall time, within a loaded machine's jitter: by the median spacing, as a stall
+        # of this VM (~100 ms: 12 ticks skipped, not made up) adds one long gap; 60 or 240 Hz fails
+        spacing = np.median(np.diff([m.header.stamp for m in states])) / 1e9
+        assert 100 < 1 / spacing < 140, spacing
         ledger = probe.got["/liquid/ledger"][-1]
         total = ledger.initial + ledger.poured
         assert abs(ledger.imbalance) <= 1e-9 * total

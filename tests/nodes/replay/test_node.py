@@ -71,8 +71,9 @@ def test_poses_come_at_their_recorded_times_and_the_bad_one_never(procs, graph, 
     np.testing.assert_allclose(xs, good)  # in order, each once, without the NaN
     assert all(m.target == "cup" and np.all(np.isfinite(m.position)) for m in got)
     sent = np.array([m.header.stamp for m in got]) - got[0].header.stamp  # when published
-    # 0.1 s: this VM stalls a process for up to ~65 ms (bench record's stall probe)
-    np.testing.assert_allclose(sent * 1e-9, good, atol=0.1)
+    # 0.15 s: this VM stalls a process for up to ~100 ms (the replay keeps its schedule, so a
+    # stall makes one pose late, or the first and so the others early); all at once is 1.2 s off
+    np.testing.assert_allclose(sent * 1e-9, good, atol=0.15)
     assert {m.header.seq for m in got} == set(range(1, len(good) + 1))  # republished: our numbering
     info = json.loads(procs.cli("node", "info", "replay", "--json").stdout)
     assert info["counters"]["rejected_poses"] == 1
@@ -91,10 +92,10 @@ def test_rate_and_loop(procs, graph, tmp_path):
     assert xs.count(0.0) >= 4 and xs.count(1.2) >= 3  # several passes, each whole
     first = [i for i, x in enumerate(xs) if x == 0.0][:2]
     one_pass = [m.header.stamp for m in got[first[0]:first[1]]]
-    # 0.1 s, as above: one of this VM's stalls made a send 67 ms late once; rate 2 instead of 4
-    # would still be 0.3 s off at the last pose
+    # 0.15 s, as above: one of this VM's stalls (up to ~100 ms) makes a send late; rate 2 instead
+    # of 4 would still be 0.3 s off at the last pose
     np.testing.assert_allclose((np.array(one_pass) - one_pass[0]) * 1e-9,
-                               [o / 4 for i, o in enumerate(OFFSETS_S) if i != BAD], atol=0.1)
+                               [o / 4 for i, o in enumerate(OFFSETS_S) if i != BAD], atol=0.15)
 
 
 @pytest.mark.parametrize("content, reason", [

@@ -9,9 +9,11 @@ import serial
 from liquidlab.nodes.tracker.emulator import Emulator
 
 
-def read_for(port, seconds):
+def read_for(port, seconds, until=lambda got: False):
+    """What the port gives in ``seconds``, or until ``until(got)`` (a reply awaited: polled to a
+    deadline far past its due time, for this VM's stalls of ~100 ms)."""
     got, end = bytearray(), time.monotonic() + seconds
-    while time.monotonic() < end:
+    while time.monotonic() < end and not until(got):
         got += port.read(max(1, port.in_waiting))
     return bytes(got)
 
@@ -34,8 +36,8 @@ def test_answers_without_echo_and_what_it_sends_is_its_record(make_emulator, hos
     em = make_emulator()
     port = host(em.device_path)
     port.write(b"uP")
-    reply = read_for(port, 0.2)
-    assert reply == em.sent[-1].wire and len(reply) == 47  # no echo of "uP"
+    reply = read_for(port, 5.0, until=lambda got: len(got) >= 47)
+    assert reply == em.sent[-1].wire and len(reply) == 47  # no echo of "uP" (it would come first)
     assert em.sent[-1].intact
 
 
@@ -64,7 +66,7 @@ def test_ctrl_s_and_ctrl_q_suspend_and_resume(make_emulator, host):
     read_for(port, 0.1)
     assert len(read_for(port, 0.3)) < 47  # at most the rest of a record read in two parts
     port.write(b"\x11")
-    assert len(read_for(port, 0.2)) > 0
+    assert len(read_for(port, 5.0, until=lambda got: got)) > 0
 
 
 def test_baud_mismatch_garbles_output_and_ignores_commands(make_emulator, host):
@@ -88,7 +90,7 @@ def test_unplug_removes_the_path_and_replug_brings_a_new_pty(make_emulator, host
     assert os.path.realpath(em.device_path) != old
     port2 = host(em.device_path)
     port2.write(b"P")
-    assert read_for(port2, 0.2).startswith(b"01")
+    assert read_for(port2, 5.0, until=lambda got: len(got) >= 2).startswith(b"01")
 
 
 def test_stop_leaves_nothing_behind():

@@ -104,7 +104,9 @@ def test_nan_records_never_become_samples_or_poses(make_emulator, make_port):
     cal = Calibration()
     samples, _ = collect(port, 0.1)
     em.nan_next(5)
-    more, _ = drain(port, em, 0.3)
+    # the next five records (83 ms at 60 Hz), polled to a deadline for this VM's stalls (~100 ms)
+    more, _ = collect(port, 5.0, until=lambda s, p: sum(np.isnan(r.truth.position_cm).any() for r in em.sent) >= 5)
+    more += drain(port, em, 0.1)[0]
     poses = [cal.pose(s.position_cm, s.euler_deg) for s in samples + more]
     assert all(p is not None and np.all(np.isfinite(p[0])) for p in poses)
     assert sum(np.isnan(r.truth.position_cm).any() for r in em.sent) == 5

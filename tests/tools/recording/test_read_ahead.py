@@ -69,7 +69,9 @@ def test_a_dense_stream_still_pauses_and_stops_on_command(lab, procs, listen, tm
     command = '{"command": "%s", "args": {}}'
     assert procs.cli("topic", "pub", "/play/control", "Command", command % "pause", "--once").returncode == 0
     time.sleep(0.5)  # what was in flight when the pause arrived
-    receive(sock, lambda got: False, timeout=0.2)
+    end = time.monotonic() + 3.0  # is read until 0.1 s pass without a message (or 3 s, if it never pauses)
+    while receive(sock, lambda got: len(got) >= 100, timeout=0.1) and time.monotonic() < end:
+        pass
     assert receive(sock, lambda got: False, timeout=1.0) == []
     assert procs.cli("topic", "pub", "/play/control", "Command", command % "stop", "--once").returncode == 0
     assert play.wait(10) == 0

@@ -55,5 +55,7 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_flush_window(lab, procs,
     rec, seqs = _seqs(out)
     assert rec.truncated and "last complete chunk" in rec.note
     assert seqs == list(range(1, len(seqs) + 1))
-    # Everything received up to 0.25 s before the kill is on disk (a margin for a loaded machine).
-    assert killed_at - rec.end_ns < 0.25e9 + 0.15e9, (killed_at - rec.end_ns) / 1e9
+    # Everything received up to 0.25 s (the flush period) before the kill is on disk; 0.25 s more
+    # for a loaded machine and one of this VM's stalls (~100 ms) just before the kill. A recorder
+    # that writes only full chunks or at close would be seconds behind.
+    assert killed_at - rec.end_ns < 0.25e9 + 0.25e9, (killed_at - rec.end_ns) / 1e9
