@@ -188,7 +188,7 @@ class Lab:
         for _ in range(ticks):
             events = self.liquid.step()
             tick = self.liquid.tick
-            self.node.pending.extend((tick, InflowEvent(**self._clipped(e))) for e in events)
+            self.node.stepper.pending.extend((tick, InflowEvent(**self._clipped(e))) for e in events)
             states = ContainerStates(containers=[ContainerState(**c) for c in self.liquid.containers()],
                                      tick=tick)
             if not coalesce:

@@ -12,7 +12,7 @@ import pytest
 
 from liquidlab.launch.scene import load_scene, scene_to_dict
 from liquidlab.messages import ContainerState, ContainerStates, Scene
-from liquidlab.nodes.colour import node as colour_node
+from liquidlab.nodes.colour import scenes
 from liquidlab.nodes.colour.node import ColourNode
 from liquidlab.nodes.liquid.model import LiquidModel
 
@@ -51,7 +51,7 @@ def test_a_scene_of_other_containers_is_refused_with_its_reason_and_the_model_ke
     assert node.counters["rejected_scenes"] == 1
     assert "/scene 'impostor': refused" in caplog.text and "['cup', 'tank']" in caplog.text
     node.on_containers(states(lab, 2))                  # the colour node goes on
-    assert node.tick == 2 and "rejected_states" not in node.counters
+    assert node.stepper.tick == 2 and "rejected_states" not in node.counters
 
 
 def test_the_node_switches_to_a_kept_scene_once_the_liquid_reports_its_containers(node, monkeypatch):
@@ -61,10 +61,10 @@ def test_the_node_switches_to_a_kept_scene_once_the_liquid_reports_its_container
     node.on_scene(Scene(**scene_to_dict(lab)))
     node.on_scene(Scene(**scene_to_dict(other)))        # the liquid node restarted with another scene
     node.on_containers(first)                           # too soon: refused, the old scene kept
-    assert node.scene_key == {"tank", "cup"} and node.counters["rejected_states"] == 1
-    monkeypatch.setattr(colour_node, "SCENE_SWITCH_S", 0.0)
+    assert node.scenes.key == {"tank", "cup"} and node.counters["rejected_states"] == 1
+    monkeypatch.setattr(scenes, "SCENE_SWITCH_S", 0.0)
     node.on_containers(second)
-    assert node.scene_key == {"tank_b", "cup_b"} and node.tick == 2
+    assert node.scenes.key == {"tank_b", "cup_b"} and node.stepper.tick == 2
     assert [s["name"] for s in node.model.summary()] == ["tank_b", "cup_b"]
 
 
@@ -74,8 +74,8 @@ def test_one_stray_state_does_not_switch_while_the_liquid_reports_the_scene_in_u
     stray = states(renamed(lab, "_b"), 4)
     node.on_scene(Scene(**scene_to_dict(lab)))
     node.on_scene(Scene(**scene_to_dict(renamed(lab, "_b"))))
-    monkeypatch.setattr(colour_node, "SCENE_SWITCH_S", 0.5)
+    monkeypatch.setattr(scenes, "SCENE_SWITCH_S", 0.5)
     for msg in liquid:
         node.on_containers(msg)
     node.on_containers(stray)                           # a stray message among the liquid's
-    assert node.scene_key == {"tank", "cup"} and node.tick == 3
+    assert node.scenes.key == {"tank", "cup"} and node.stepper.tick == 3

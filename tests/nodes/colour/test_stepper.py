@@ -1,0 +1,115 @@
+"""ColourStepper without a node: the lab's container states, synthetic inflow events and
+volumes, and what each tick does to the colour model (inflow, outflow, diffusion, changed)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from liquidlab.launch.scene import load_scene
+from liquidlab.messages import InflowEvent
+from liquidlab.nodes.colour.model import ColourModel
+from liquidlab.nodes.colour.stepper import VOLUME_EPS, ColourStepper
+
+from .test_node_scene import LAB, states
+
+RED = [0.9, 0.1, 0.1, 1.0]
+
+
+def tick_states(scene, tick: int, **volumes: float) -> dict:
+    """The lab's container states (name -> ContainerState) at ``tick``, with the given
+    volumes (m^3) instead of the liquid's."""
+    out = {c.name: c for c in states(scene, tick).containers}
+    return {n: replace(s, volume=volumes.get(n, s.volume)) for n, s in out.items()}
+
+
+def event(state, volume: float = 1e-6, container: str | None = None) -> InflowEvent:
+    """``volume`` (m^3) of red arriving at the middle of ``state``'s liquid surface."""
+    return InflowEvent(container=container or state.name, volume=volume, colour=RED,
+                       position=[state.centre[0], state.level_y, state.centre[2]])
+
+
+def weight(stepper: ColourStepper, name: str) -> float:
+    return {s["name"]: s for s in stepper.model.summary()}[name]["weight"]
+
+
+@pytest.fixture
+def lab():
+    return load_scene(LAB)
+
+
+@pytest.fixture
+def stepper(lab):
+    """A stepper that has seen the lab's first state (tick 1)."""
+    s = ColourStepper(ColourModel(lab))
+    s.step(tick_states(lab, 1), 1)
+    return s
+
+
+def recorded_steps(model: ColourModel) -> list[float]:
+    """The dts (s) that ``model.step`` is called with from now on."""
+    dts, step = [], model.step
+
+    def recording(dt: float) -> int:
+        dts.append(dt)
+        return step(dt)
+    model.step = recording
+    return dts
+
+
+def test_the_first_state_sets_the_volumes_without_outflow_or_its_inflow(lab):
+    s = ColourStepper(ColourModel(lab))      # the scene's tank holds 5 L, the state says 4 L
+    first = tick_states(lab, 3, tank=4e-3)
+    s.pending = [(2, event(first["tank"])), (3, event(first["tank"]))]
+    done = s.step(first, 3)
+    assert done.moved and not done.poured and done.inflow == {} and done.changed
+    assert s.pending == [] and s.tick == 3 and s.volumes["tank"] == 4e-3
+    assert weight(s, "tank") == pytest.approx(4e-3 * s.model.per_m3, rel=1e-6)
+
+
+def test_inflow_of_later_ticks_waits_for_their_state(stepper, lab):
+    tank = tick_states(lab, 1)["tank"]
+    stepper.pending = [(2, event(tank, 1e-6)), (3, event(tank, 2e-6))]
+    before = weight(stepper, "tank")
+    done = stepper.step(tick_states(lab, 2, tank=tank.volume + 1e-6), 2)
+    assert done.inflow == {"tank": 1e-6} and not done.poured      # the event holds the new volume
+    assert [t for t, _ in stepper.pending] == [3]
+    assert weight(stepper, "tank") - before == pytest.approx(1e-6 * stepper.model.per_m3, rel=1e-3)
+
+
+def test_an_inflow_the_model_rejects_is_returned_with_its_reason(stepper, lab):
+    tank = tick_states(lab, 1)["tank"]
+    stepper.pending = [(2, event(tank, container="jug")), (2, event(tank, 1e-6))]
+    done = stepper.step(tick_states(lab, 2, tank=tank.volume + 1e-6), 2)
+    assert len(done.refused) == 1 and "jug" in done.refused[0]
+    assert done.inflow == {"tank": 1e-6}
+
+
+@pytest.mark.parametrize("lost, poured", [(1e-4, True), (2 * VOLUME_EPS, True), (0.5 * VOLUME_EPS, False)])
+def test_outflow_above_volume_eps_leaves_the_colour(stepper, lab, lost, poured):
+    volume = stepper.volumes["tank"]
+    before = weight(stepper, "tank")
+    done = stepper.step(tick_states(lab, 2, tank=volume - lost), 2)
+    assert done.poured is poured and done.inflow == {}
+    if lost > 1e-9:                     # (a round-off's weight is below float32's resolution)
+        assert before - weight(stepper, "tank") == pytest.approx(lost * stepper.model.per_m3, rel=1e-4)
+
+
+def test_the_first_state_diffuses_one_tick_then_missed_ticks_one_step_and_a_repeat_none(lab):
+    s = ColourStepper(ColourModel(lab))
+    dts, tick = recorded_steps(s.model), 1 / lab.world.rate_hz
+    same = tick_states(lab, 1)                      # the same geometry at every tick
+    s.step(same, 3)
+    assert dts == [pytest.approx(tick)]
+    assert not s.step(same, 7).moved and dts[1:] == [pytest.approx(4 * tick)]
+    again = s.step(same, 7)
+    assert not again.changed and again.substeps == 0 and len(dts) == 2
+
+
+def test_malformed_states_raise_before_any_change(stepper, lab):
+    tank = tick_states(lab, 1)["tank"]
+    stepper.pending = [(2, event(tank))]
+    with pytest.raises(ValueError, match="unknown container 'jug'"):
+        stepper.step({"jug": replace(tank, name="jug")}, 2)
+    assert stepper.tick == 1 and len(stepper.pending) == 1
