@@ -26,7 +26,7 @@ from liquidlab.messages import Clock, codec, topics
 from liquidlab.messages.base import lookup
 from liquidlab.nodes.runtime import graph
 from liquidlab.nodes.runtime.node import Node
-from liquidlab.nodes.runtime.transport import socket_options
+from liquidlab.nodes.runtime.transport import Timer, socket_options
 
 from ..common import err
 from .reader import Recorded, Recording
@@ -79,7 +79,9 @@ class Player:
         self._pub.connect(node.endpoints.publish)
         self._clock_id = f"play-clock:{uuid.uuid4().hex[:8]}"
         self._clock_seq = 0
-        self._next_clock = 0.0
+        # The node API's timer schedule: each tick counted from the last one's due time, not
+        # from when the player was served (that slipped --clock 50 to ~42 Hz).
+        self._clock = Timer(0.0, 1.0 / self.opt.clock_hz, self._tick_clock) if self.opt.clock_hz else None
         self._anchor = (0.0, 0)  # (wall perf_counter, recording ns) that are "the same moment"
         self._horizon = 1 << 63  # the next message's log time: /clock does not pass it
         self._position = recording.start_ns  # the log time of the last message sent
@@ -292,14 +294,12 @@ class Player:
         if k:
             self.key(k)
         now = time.perf_counter()
-        if self.opt.clock_hz and not self.paused and now >= self._next_clock:
-            # On a fixed schedule: counted from the tick's due time, not from when the node was
-            # served (that slipped --clock 50 to ~42 Hz); more than a period late, it starts anew.
-            period = 1.0 / self.opt.clock_hz
-            self._next_clock += period
-            if self._next_clock < now:
-                self._next_clock = now + period
-            self._send_clock(min(self._rec_time(now), self._horizon))
+        if self._clock is not None and not self.paused and now >= self._clock.due:
+            self._clock.advance(now)
+            self._clock.callback()
+
+    def _tick_clock(self) -> None:
+        self._send_clock(min(self._rec_time(time.perf_counter()), self._horizon))
 
     def _send_clock(self, stamp: int) -> None:
         self._clock_seq += 1
