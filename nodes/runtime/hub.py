@@ -33,9 +33,10 @@ HUB_EXPIRY_S = 2.0
 CAPTURE_HWM = 100_000
 #: One I/O thread per side of the proxy (ZMQ_AFFINITY bitmasks below): a large array is read
 #: from its publisher on one while the one before it is written to subscribers on the other.
-#: The ZeroMQ guide's rule is one I/O thread per GB/s in or out; the lab's 400 KB colour grids
-#: at 120 Hz plus `bench graph`'s back-to-back arrays (1.5 GB/s) are past it. One thread here
-#: held 400 KB throughput to ×0.6 of a raw proxy, two reach ×0.8; 1 KB latency did not move.
+#: The ZeroMQ guide's rule is one I/O thread per GB/s in or out: the lab moves tens of MB/s,
+#: but a burst of back-to-back arrays (`bench graph`: 1.5 GB/s) is past it. One thread here
+#: held 400 KB throughput to ×0.6 of a raw proxy, two reached ×0.85 (A/B in the README);
+#: 1 KB latency did not move.
 HUB_IO_THREADS = 2
 PUBLISHERS_SIDE, SUBSCRIBERS_SIDE = 0b01, 0b10
 
