@@ -79,7 +79,10 @@ def _kill_graph_hub(graph_name: str) -> None:
     """An auto-started hub is detached from the test: stop it through its lock file's pid."""
     from liquidlab.nodes.runtime import graph as g
 
-    pid = g.hub_pid(graph_name)
+    try:
+        pid = g.hub_pid(graph_name)
+    except g.GraphError:  # settings no hub could start with (a test of bad ones)
+        return
     if pid is not None:
         try:
             os.kill(pid, signal.SIGKILL)

@@ -10,6 +10,8 @@ import argparse
 import importlib
 import sys
 
+from liquidlab.nodes.runtime.errors import GraphConfigError
+
 from .status import ExitStatus
 
 #: Verb name -> module (under liquidlab.tools.verbs).
@@ -32,6 +34,7 @@ VERBS: dict[str, str] = {
     "analyze": "analyze",
     "bench": "bench",
     "tracker emulate": "tracker_emulate",
+    "keys": "keys",
 }
 
 
@@ -74,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
         return ExitStatus.CTRL_C
     except BrokenPipeError:
         return ExitStatus.SUCCESS
+    except GraphConfigError as exc:  # a bad $LIQUIDLAB_GRAPH, $LIQUIDLAB_HUB or key: an input error
+        print(f"liquidlab: error: {exc}", file=sys.stderr)
+        return ExitStatus.USAGE
     except Exception as exc:  # the one place an unexpected error becomes a message and an exit code
         if args.traceback:
             raise

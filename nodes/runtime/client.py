@@ -21,10 +21,12 @@ def query(what: str, graph_name: str | None = None, timeout_s: float = 2.0):
     sock = ctx.socket(zmq.DEALER)
     socket_options(sock)
     try:
-        sock.connect(graph.endpoints(name).control)
+        ep = graph.endpoints(name)
+        graph.connect(sock, ep.control)
         sock.send_multipart([b"query", codec.pack({"what": what})])
         if not sock.poll(int(timeout_s * 1000)):
-            raise GraphError(f"the hub of graph {name!r} did not answer within {timeout_s} s")
+            where = f" at {ep.control} (is it running there, with the same keys?)" if ep.tcp else ""
+            raise GraphError(f"the hub of graph {name!r} did not answer within {timeout_s} s{where}")
         kind, body = sock.recv_multipart()[:2]
         return codec.unpack(body)
     finally:

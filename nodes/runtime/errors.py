@@ -7,6 +7,11 @@ class GraphError(RuntimeError):
     """The graph cannot be reached or set up (bad name, runtime directory, hub)."""
 
 
+class GraphConfigError(GraphError):
+    """The graph's settings are wrong (its name, $LIQUIDLAB_HUB, $LIQUIDLAB_KEYS, a key file):
+    an input error, exit status 2."""
+
+
 class ParamError(ValueError):
     """A node parameter that is unknown or cannot be converted: names the key and the reason."""
 

@@ -4,32 +4,48 @@ A graph is named by ``LIQUIDLAB_GRAPH`` (default ``default``). Its sockets are i
 per-user directory of mode 0700, so nothing listens on the network and other users cannot
 connect. The hub holds an exclusive lock on ``hub.lock`` for its whole life: that lock, not the
 socket files, says whether a hub is running (a second ipc bind would silently steal the path).
+
+``LIQUIDLAB_HUB=tcp://HOST:PORT`` puts the hub on four tcp ports from PORT instead (publish,
+subscribe, control, capture), for nodes on other machines. HOST is where the hub listens and
+where nodes connect. A loopback HOST needs nothing more; any other HOST is refused unless
+``LIQUIDLAB_KEYS`` names CURVE keys (keys.py), and then every tcp socket of the graph
+authenticates with them.
 """
 
 from __future__ import annotations
 
 import fcntl
+import ipaddress
 import os
 import re
+import socket
 import stat
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import GraphError
+import zmq
 
-__all__ = ["Endpoints", "GraphError", "endpoints", "graph_name", "hub_pid", "hub_running", "take_hub_lock"]
+from . import keys
+from .errors import GraphConfigError, GraphError
+
+__all__ = ["Endpoints", "GraphError", "bind", "connect", "endpoints", "graph_name", "hub_pid", "hub_running",
+           "take_hub_lock"]
 
 GRAPH_ENV = "LIQUIDLAB_GRAPH"
+HUB_ENV = "LIQUIDLAB_HUB"
 DEFAULT_GRAPH = "default"
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,39}")
+_TCP = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(?P<port>[0-9]{1,5})")
+#: The hub's sockets in port order from $LIQUIDLAB_HUB's PORT.
+SOCKETS = ("pub", "sub", "ctl", "cap")
 
 
 def graph_name(name: str | None = None) -> str:
     """The graph to use: `name`, else $LIQUIDLAB_GRAPH, else `default`; checked."""
     name = name or os.environ.get(GRAPH_ENV) or DEFAULT_GRAPH
     if not _NAME.fullmatch(name):
-        raise GraphError(f"bad graph name {name!r} (${GRAPH_ENV}): use 1-40 letters, digits, '_', '.', '-'")
+        raise GraphConfigError(f"bad graph name {name!r} (${GRAPH_ENV}): use 1-40 letters, digits, '_', '.', '-'")
     return name
 
 
@@ -46,48 +62,133 @@ def runtime_root() -> Path:
 
 @dataclass(frozen=True)
 class Endpoints:
-    """The hub's sockets for one graph."""
+    """The hub's sockets for one graph: ipc files in `directory`, or tcp ports from `tcp`'s."""
 
     directory: Path
+    #: (host, first port) from $LIQUIDLAB_HUB; None for ipc.
+    tcp: tuple[str, int] | None = None
 
     @property
     def publish(self) -> str:
         """Publishers connect here (the hub's XSUB)."""
-        return f"ipc://{self.directory / 'pub'}"
+        return self._address(0)
 
     @property
     def subscribe(self) -> str:
         """Subscribers connect here (the hub's XPUB)."""
-        return f"ipc://{self.directory / 'sub'}"
+        return self._address(1)
 
     @property
     def control(self) -> str:
         """Registry, heartbeats, latched values (the hub's ROUTER)."""
-        return f"ipc://{self.directory / 'ctl'}"
+        return self._address(2)
 
     @property
     def capture(self) -> str:
         """A copy of all traffic through the hub, for the recorder (the hub's capture PUB)."""
-        return f"ipc://{self.directory / 'cap'}"
+        return self._address(3)
 
     @property
     def lock(self) -> Path:
+        """Held by the running hub (on its own machine)."""
         return self.directory / "hub.lock"
 
+    @property
+    def local(self) -> bool:
+        """Whether the hub's address is on this machine (so its lock here says if it runs)."""
+        return self.tcp is None or _is_local(self.tcp[0])
+
     def socket_files(self) -> list[Path]:
-        return [self.directory / n for n in ("pub", "sub", "ctl", "cap")]
+        return [] if self.tcp else [self.directory / n for n in SOCKETS]
+
+    def _address(self, index: int) -> str:
+        if self.tcp is None:
+            return f"ipc://{self.directory / SOCKETS[index]}"
+        host, port = self.tcp
+        return f"tcp://{f'[{host}]' if ':' in host else host}:{port + index}"
 
 
 def endpoints(name: str | None = None) -> Endpoints:
-    """Endpoints of a graph (its directory is created if needed)."""
+    """Endpoints of a graph (its directory is created if needed); GraphError for a bad
+    $LIQUIDLAB_HUB, or one beyond loopback without $LIQUIDLAB_KEYS."""
     directory = runtime_root() / graph_name(name)
     directory.mkdir(mode=0o700, exist_ok=True)
-    return Endpoints(directory)
+    return Endpoints(directory, _hub_address())
+
+
+def connect(sock: zmq.Socket, endpoint: str) -> None:
+    """Connect to one of the hub's endpoints, as a CURVE client on tcp when the graph has keys."""
+    graph_keys = keys.from_env() if endpoint.startswith("tcp://") else None
+    if graph_keys:
+        graph_keys.client(sock)
+    sock.connect(endpoint)
+
+
+def bind(sock: zmq.Socket, endpoint: str) -> None:
+    """Listen on one of the hub's endpoints, as the CURVE server on tcp when the graph has keys."""
+    graph_keys = keys.from_env() if endpoint.startswith("tcp://") else None
+    if graph_keys:
+        graph_keys.server(sock)
+    try:
+        sock.bind(endpoint)
+    except zmq.ZMQError as exc:
+        raise GraphError(f"the hub cannot listen on {endpoint}: {exc}") from None
+
+
+def _hub_address() -> tuple[str, int] | None:
+    """(host, first port) of ``$LIQUIDLAB_HUB``, checked; None when unset (ipc)."""
+    text = os.environ.get(HUB_ENV)
+    if not text:
+        return None
+    match = _TCP.fullmatch(text)
+    last = 65536 - len(SOCKETS)
+    if not match or not 1 <= int(match["port"]) <= last:
+        raise GraphConfigError(f"bad ${HUB_ENV} {text!r}: expected tcp://HOST:PORT, PORT the first of "
+                               f"{len(SOCKETS)} ports (1-{last}); unset it for ipc")
+    host = match["host"].strip("[]")
+    graph_keys = keys.from_env()
+    if graph_keys:
+        graph_keys.check()  # a bad key is named here, before anything starts
+    elif not _is_loopback(host):
+        raise GraphConfigError(f"${HUB_ENV} {text!r} is beyond loopback: a graph listens there only with CURVE "
+                               f"authentication (make keys with `liquidlab keys DIR`, then set ${keys.KEYS_ENV}=DIR)")
+    return host, int(match["port"])
+
+
+def _is_loopback(host: str) -> bool:
+    """127.0.0.0/8, ::1 or `localhost`; a name is taken for what it may resolve to elsewhere."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _is_local(host: str) -> bool:
+    """Whether `host` is an address of this machine: binding a throwaway socket to it works
+    (no listen: nothing is opened to anyone)."""
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+    except socket.gaierror:
+        return False
+    for family, kind, _, _, address in infos:
+        with socket.socket(family, kind) as probe:
+            try:
+                probe.bind((address[0], 0))
+            except OSError:
+                continue
+            return True
+    return False
 
 
 def hub_running(name: str | None = None) -> bool:
-    """Whether a hub holds the graph's lock right now."""
-    lock = endpoints(name).lock
+    """Whether a hub holds the graph's lock right now. A hub on another machine has no lock
+    here: it is taken to run (whoever asks it something is told if it does not answer)."""
+    ep = endpoints(name)
+    if not ep.local:
+        return True
+    lock = ep.lock
     try:
         fd = os.open(lock, os.O_RDONLY)
     except FileNotFoundError:

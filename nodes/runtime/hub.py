@@ -22,11 +22,13 @@ import time
 import uuid
 
 import zmq
+from zmq.auth.thread import ThreadAuthenticator
 
 from liquidlab.messages import codec
 from liquidlab.messages.fields import DecodeError
 
-from . import graph
+from . import graph, keys
+from .errors import GraphConfigError
 from .transport import socket_options
 
 HUB_EXPIRY_S = 2.0
@@ -88,16 +90,19 @@ class Hub:
                 lock_fd = graph.take_hub_lock(self.endpoints)
             if lock_fd is None:
                 return 0
+        authenticator = None
         try:
             for path in self.endpoints.socket_files():
                 path.unlink(missing_ok=True)  # stale files of a dead hub: the lock proves it is gone
+            authenticator = self._authenticator()
             proxy = threading.Thread(target=self._proxy, name="proxy", daemon=True)
             proxy.start()
             if not self._bound.wait(5.0) or self._proxy_error:
                 raise graph.GraphError(f"hub could not bind: {self._proxy_error}")
             for hook in self.on_bound:
                 hook(self)
-            log.info("hub %s serving graph %r in %s", self.hub_id[:8], self.graph, self.endpoints.directory)
+            log.info("hub %s serving graph %r at %s", self.hub_id[:8], self.graph,
+                     self.endpoints.publish if self.endpoints.tcp else self.endpoints.directory)
             self._serve()
             return 0
         finally:
@@ -108,7 +113,23 @@ class Hub:
             for path in self.endpoints.socket_files():
                 path.unlink(missing_ok=True)
             os.close(lock_fd)
+            if authenticator is not None:
+                authenticator.stop()
             self._ctx.term()
+
+    def _authenticator(self) -> ThreadAuthenticator | None:
+        """ZAP for a tcp graph with keys, started before any socket binds: a CURVE server with
+        no ZAP handler would let in every client key."""
+        graph_keys = keys.from_env() if self.endpoints.tcp else None
+        if graph_keys is None:
+            return None
+        if not graph_keys.authorized.is_dir():
+            raise GraphConfigError(f"{graph_keys.authorized}: no such folder of authorized keys "
+                                   f"(make it with `liquidlab keys {graph_keys.folder}`)")
+        authenticator = ThreadAuthenticator(self._ctx, log=logging.getLogger("hub.auth"))
+        authenticator.start()
+        authenticator.configure_curve(domain="*", location=str(graph_keys.authorized))
+        return authenticator
 
     def stop(self, *_):
         self._running = False
@@ -126,13 +147,13 @@ class Hub:
             for sock in (xpub, capture):
                 sock.setsockopt(zmq.AFFINITY, SUBSCRIBERS_SIDE)
             xpub.setsockopt(zmq.XPUB_VERBOSE, 1)
-            xsub.bind(self.endpoints.publish)
-            xpub.bind(self.endpoints.subscribe)
-            capture.bind(self.endpoints.capture)
+            graph.bind(xsub, self.endpoints.publish)
+            graph.bind(xpub, self.endpoints.subscribe)
+            graph.bind(capture, self.endpoints.capture)
             capture.bind(self.capture_inproc)  # an in-hub recorder connects here before any traffic
             control.bind(f"inproc://hub-control-{self.hub_id}")
             xsub.send(b"\x01")  # subscribe to everything: every message reaches the capture
-        except zmq.ZMQError as exc:
+        except (zmq.ZMQError, graph.GraphError) as exc:
             self._proxy_error = exc
             self._bound.set()
             return
@@ -160,7 +181,7 @@ class Hub:
         router = self._ctx.socket(zmq.ROUTER)
         socket_options(router)
         router.setsockopt(zmq.ROUTER_MANDATORY, 0)
-        router.bind(self.endpoints.control)
+        graph.bind(router, self.endpoints.control)
         poller = zmq.Poller()
         poller.register(router, zmq.POLLIN)
         self._running = True

@@ -213,7 +213,7 @@ class Node:
     def _socket(self, kind: int, endpoint: str) -> zmq.Socket:
         sock = self._ctx.socket(kind)
         socket_options(sock)
-        sock.connect(endpoint)
+        graph.connect(sock, endpoint)
         return sock
 
     def _topic(self, topic, msg_type):

@@ -76,7 +76,7 @@ class Player:
         self.topics = [t for t in recording.topics if self.opt.select(t)]
         self._pub = zmq.Context.instance().socket(zmq.PUB)  # the context every Node uses
         socket_options(self._pub)
-        self._pub.connect(node.endpoints.publish)
+        graph.connect(self._pub, node.endpoints.publish)
         self._clock_id = f"play-clock:{uuid.uuid4().hex[:8]}"
         self._clock_seq = 0
         # The node API's timer schedule: each tick counted from the last one's due time, not
@@ -128,7 +128,7 @@ class Player:
         sub = zmq.Context.instance().socket(zmq.SUB)
         socket_options(sub)
         sub.setsockopt(zmq.SUBSCRIBE, codec.topic_frame(PROBE))
-        sub.connect(self.node.endpoints.subscribe)
+        graph.connect(sub, self.node.endpoints.subscribe)
         end = time.monotonic() + timeout_s
         try:
             while time.monotonic() < end:

@@ -15,6 +15,7 @@ import zmq
 
 from liquidlab.messages import codec
 from liquidlab.messages.fields import DecodeError
+from liquidlab.nodes.runtime import graph
 
 from . import format as fmt
 from .select import TopicFilter
@@ -60,7 +61,7 @@ class Recorder:
         self._sock.setsockopt(zmq.LINGER, 0)
         self._sock.setsockopt(zmq.RCVHWM, RCVHWM)
         self._sock.setsockopt(zmq.SUBSCRIBE, b"")
-        self._sock.connect(endpoint)
+        graph.connect(self._sock, endpoint)
         self.writer = self._open()
         self._next_flush = time.monotonic() + flush_s
 

@@ -178,34 +178,13 @@ def test_two_graphs_side_by_side_do_not_see_each_other(procs, graph, monkeypatch
         probe.close()
 
 
-def _listening_inet_sockets(pids):
-    inodes = {}
-    for pid in pids:
-        for fd in os.listdir(f"/proc/{pid}/fd"):
-            try:
-                target = os.readlink(f"/proc/{pid}/fd/{fd}")
-            except OSError:
-                continue
-            if target.startswith("socket:["):
-                inodes[target[8:-1]] = pid
-    found = []
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        with open(table) as f:
-            for line in f.readlines()[1:]:
-                parts = line.split()
-                local, state, inode = parts[1], parts[3], parts[9]
-                if state == "0A" and inode in inodes:
-                    found.append(local)
-    return found
-
-
-def test_nothing_listens_on_the_network(procs, graph, wait):
+def test_nothing_listens_on_the_network(procs, graph, wait, listening):
     procs.start("run", "talker")
     procs.start("run", "listener")
     wait(lambda: g.hub_running(graph))
     time.sleep(1.0)
     pids = [p.pid for p in procs.procs] + [hub_pid(graph)]
-    assert _listening_inet_sockets(pids) == []
+    assert listening(pids) == set()
     mode = os.stat(g.endpoints(graph).directory.parent).st_mode & 0o777
     assert mode == 0o700
 

@@ -1,0 +1,104 @@
+"""CURVE keys of a graph whose hub listens on tcp (ZeroMQ's CurveZMQ; the hub checks them by ZAP).
+
+`liquidlab keys DIR` makes the folder, in ``zmq.auth``'s certificate format, and
+``$LIQUIDLAB_KEYS`` names it in every process of the graph:
+
+- ``hub.key``, ``hub.key_secret``: the hub's pair (the secret one is needed only where the hub runs);
+- ``node.key``, ``node.key_secret``: the pair every node and tool presents;
+- ``authorized/``: the public keys the hub lets in (``node.key``).
+
+A machine that runs nodes but no hub needs ``hub.key`` and ``node.key_secret``. Secret files
+must be readable by their owner only, as ssh asks of its keys: a copy left readable by others is
+refused with its path, not used.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import stat
+from dataclasses import dataclass
+from pathlib import Path
+
+import zmq
+import zmq.auth
+
+from .errors import GraphConfigError
+
+KEYS_ENV = "LIQUIDLAB_KEYS"
+HUB, NODE, AUTHORIZED = "hub", "node", "authorized"
+
+
+@dataclass(frozen=True)
+class Keys:
+    """A key folder; sets the CURVE options of a socket as the hub (server) or a node (client)."""
+
+    folder: Path
+
+    @property
+    def authorized(self) -> Path:
+        return self.folder / AUTHORIZED
+
+    def server(self, sock: zmq.Socket) -> None:
+        sock.curve_publickey, sock.curve_secretkey = _secret_pair(self.folder / f"{HUB}.key_secret")
+        sock.curve_server = True
+
+    def check(self) -> None:
+        """Raise GraphConfigError now for a key a node would need and could not use."""
+        _public(self.folder / f"{HUB}.key")
+        _secret_pair(self.folder / f"{NODE}.key_secret")
+
+    def client(self, sock: zmq.Socket) -> None:
+        sock.curve_serverkey = _public(self.folder / f"{HUB}.key")
+        sock.curve_publickey, sock.curve_secretkey = _secret_pair(self.folder / f"{NODE}.key_secret")
+
+
+def from_env() -> Keys | None:
+    """The folder ``$LIQUIDLAB_KEYS`` names, or None when it is unset."""
+    text = os.environ.get(KEYS_ENV)
+    if not text:
+        return None
+    folder = Path(text).expanduser()
+    if not folder.is_dir():
+        raise GraphConfigError(f"${KEYS_ENV} {text!r} is not a folder (make one with `liquidlab keys {text}`)")
+    return Keys(folder)
+
+
+def create(folder: Path) -> list[Path]:
+    """Make the key folder (mode 0700) or complete it; keys already there are kept. Returns
+    the files written."""
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    folder.chmod(0o700)
+    made = []
+    for name in (HUB, NODE):
+        if not (folder / f"{name}.key_secret").exists():
+            public, secret = zmq.auth.create_certificates(str(folder), name)
+            Path(secret).chmod(0o600)
+            made += [Path(public), Path(secret)]
+    authorized = folder / AUTHORIZED
+    authorized.mkdir(mode=0o700, exist_ok=True)
+    if not (authorized / f"{NODE}.key").exists():
+        made.append(Path(shutil.copy(folder / f"{NODE}.key", authorized / f"{NODE}.key")))
+    return made
+
+
+def _public(path: Path) -> bytes:
+    return _load(path)[0]
+
+
+def _secret_pair(path: Path) -> tuple[bytes, bytes]:
+    if path.exists() and stat.S_IMODE(path.stat().st_mode) & 0o077:
+        raise GraphConfigError(f"{path}: a secret key must be readable by its owner only (chmod 600 it)")
+    public, secret = _load(path)
+    if secret is None:
+        raise GraphConfigError(f"{path}: holds no secret key")
+    return public, secret
+
+
+def _load(path: Path) -> tuple[bytes, bytes | None]:
+    if not path.exists():
+        raise GraphConfigError(f"{path}: no such key (make the folder with `liquidlab keys {path.parent}`)")
+    try:
+        return zmq.auth.load_certificate(str(path))
+    except (ValueError, OSError) as exc:
+        raise GraphConfigError(f"{path}: not a key file ({exc})") from None

@@ -1,0 +1,206 @@
+"""A graph on tcp ($LIQUIDLAB_HUB): loopback by default, beyond it only with CURVE keys.
+
+Real processes, real tcp sockets and real CurveZMQ handshakes (the hub's ZAP handler decides).
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import socket
+import time
+
+import pytest
+import zmq
+
+from liquidlab.messages import codec, topics
+from liquidlab.nodes.runtime import graph as g
+from liquidlab.nodes.runtime import keys
+from liquidlab.nodes.runtime.node import Node
+
+pytestmark = pytest.mark.timeout(60)
+
+
+class Probe(Node):
+    kind = "probe"
+
+    def __init__(self, **kw):
+        super().__init__(auto_hub=False, **kw)
+        self.got = []
+        self.subscribe(topics.POSE, self.got.append, policy="all")
+
+
+def free_port_base(count: int = len(g.SOCKETS)) -> int:
+    """The first of `count` consecutive ports that nothing listens on now."""
+    for _ in range(100):
+        base = random.randrange(20000, 60000)
+        held = []
+        try:
+            for port in range(base, base + count):
+                s = socket.socket()
+                held.append(s)
+                s.bind(("0.0.0.0", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in held:
+                s.close()
+    raise RuntimeError("no free ports")
+
+
+@pytest.fixture
+def hub_at(monkeypatch):
+    """`hub_at(host)`: set $LIQUIDLAB_HUB to `host` on free ports; returns the first port."""
+    def set_hub(host: str) -> int:
+        port = free_port_base()
+        monkeypatch.setenv(g.HUB_ENV, f"tcp://{host}:{port}")
+        return port
+    return set_hub
+
+
+@pytest.fixture
+def key_folder(tmp_path, monkeypatch):
+    """A key folder made by keys.create, named by $LIQUIDLAB_KEYS for the test and its children."""
+    folder = tmp_path / "keys"
+    keys.create(folder)
+    monkeypatch.setenv(keys.KEYS_ENV, str(folder))
+    return folder
+
+
+def _receives(probe: Probe, count: int = 5) -> bool:
+    return probe.spin_until(lambda: len(probe.got) >= count, timeout_s=10)
+
+
+def test_a_loopback_tcp_graph_carries_messages_and_listens_on_loopback_only(procs, graph, wait, listening,
+                                                                            hub_at):
+    port = hub_at("127.0.0.1")
+    procs.start("run", "talker", "--param", "rate=50")  # starts the hub too
+    probe = Probe()
+    try:
+        assert _receives(probe)
+        listed = procs.cli("node", "list", "--json")
+        assert listed.returncode == 0, listed.stderr
+        assert "talker" in [n["name"] for n in json.loads(listed.stdout)]
+        pids = [p.pid for p in procs.procs] + [g.hub_pid(graph)]
+        assert listening(pids) == {("127.0.0.1", port + i) for i in range(4)}
+        assert not [f for f in g.endpoints().socket_files() if f.exists()]
+        assert not any((g.endpoints().directory / name).exists() for name in g.SOCKETS)  # no ipc files
+    finally:
+        probe.close()
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "192.0.2.1", "lab-pc.example"])
+def test_beyond_loopback_without_keys_nothing_starts(procs, hub_at, host, monkeypatch):
+    monkeypatch.delenv(keys.KEYS_ENV, raising=False)
+    port = hub_at(host)
+    hub = procs.start("run", "hub")
+    out, _ = hub.communicate(timeout=20)
+    assert hub.returncode == 2
+    assert "LIQUIDLAB_HUB" in out and "LIQUIDLAB_KEYS" in out and "liquidlab keys" in out
+    for args in (("run", "talker"), ("node", "list")):
+        done = procs.cli(*args)
+        assert done.returncode == 2 and "beyond loopback" in done.stderr, (args, done.stderr)
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", port)) != 0  # nobody listens there
+
+
+def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(procs, graph, listening, hub_at,
+                                                                         key_folder, tmp_path):
+    port = hub_at("0.0.0.0")
+    procs.start("run", "talker", "--param", "rate=50")
+    probe = Probe()
+    try:
+        assert _receives(probe)
+        pids = [p.pid for p in procs.procs] + [g.hub_pid(graph)]
+        assert listening(pids) == {("0.0.0.0", port + i) for i in range(4)}
+        subscribe = g.endpoints().subscribe
+        stranger = tmp_path / "stranger"
+        keys.create(stranger)
+        (stranger / "hub.key").write_bytes((key_folder / "hub.key").read_bytes())  # knows the hub, not let in
+        assert _raw_subscriber_gets(subscribe, keys.Keys(key_folder))  # the check below can fail
+        assert not _raw_subscriber_gets(subscribe, keys.Keys(stranger))
+        assert not _raw_subscriber_gets(subscribe, None)  # no CURVE at all
+        assert _receives(probe, len(probe.got) + 5)  # the graph went on
+    finally:
+        probe.close()
+
+
+def _raw_subscriber_gets(endpoint: str, client_keys: keys.Keys | None, seconds: float = 1.5) -> bool:
+    """Whether a plain pyzmq SUB with these client keys (or none) receives a pose in `seconds`."""
+    sock = zmq.Context.instance().socket(zmq.SUB)
+    sock.linger = 0
+    try:
+        if client_keys:
+            client_keys.client(sock)
+        sock.setsockopt(zmq.SUBSCRIBE, codec.topic_frame(topics.POSE.name))
+        sock.connect(endpoint)
+        return bool(sock.poll(int(seconds * 1000)))
+    finally:
+        sock.close()
+
+
+def test_the_recorder_records_a_tcp_graph_with_keys(procs, graph, wait, hub_at, key_folder, tmp_path):
+    hub_at("0.0.0.0")
+    procs.start("run", "talker", "--param", "rate=50")
+    wait(lambda: g.hub_pid(graph))
+    out = tmp_path / "tcp.mcap"
+    done = procs.cli("record", "-a", "-o", str(out), "--duration", "3")
+    assert done.returncode == 0, done.stderr
+    info = procs.cli("info", str(out), "--json")
+    assert info.returncode == 0, info.stderr
+    assert json.loads(info.stdout)["topics"][topics.POSE.name]["count"] > 20
+
+
+def test_a_secret_key_readable_by_others_is_refused_with_its_path(procs, hub_at, key_folder):
+    hub_at("127.0.0.1")
+    (key_folder / "node.key_secret").chmod(0o644)
+    done = procs.cli("node", "list")
+    assert done.returncode == 2
+    assert str(key_folder / "node.key_secret") in done.stderr and "owner only" in done.stderr
+
+
+@pytest.mark.parametrize("value", ["tcp://127.0.0.1", "tcp://127.0.0.1:70000", "tcp://127.0.0.1:65534",
+                                   "udp://127.0.0.1:7400", "tcp://*:7400"])
+def test_a_bad_hub_address_is_refused_naming_the_variable(procs, monkeypatch, value):
+    monkeypatch.setenv(g.HUB_ENV, value)
+    done = procs.cli("node", "list")
+    assert done.returncode == 2
+    assert "LIQUIDLAB_HUB" in done.stderr and repr(value) in done.stderr
+
+
+def test_a_hub_on_another_machine_is_not_started_here(procs, hub_at, key_folder):
+    port = hub_at("192.0.2.1")  # TEST-NET-1: no machine's own address
+    assert not g.endpoints().local and g.hub_running()
+    start = time.monotonic()
+    talker = procs.start("run", "talker", "--duration", "1.5")
+    talker.communicate(timeout=20)
+    assert talker.returncode == 0 and time.monotonic() - start < 15
+    assert not (g.endpoints().directory / "hub.log").exists()  # spawn_hub would have written it
+    done = procs.cli("node", "list")
+    assert done.returncode == 1 and f"tcp://192.0.2.1:{port + 2}" in done.stderr
+
+
+def test_keys_makes_a_complete_folder_and_keeps_what_is_there(procs, tmp_path):
+    folder = tmp_path / "k"
+    first = procs.cli("keys", str(folder), "--json")
+    assert first.returncode == 0, first.stderr
+    written = json.loads(first.stdout)["written"]
+    assert sorted(p.rsplit("/", 2)[-1] if "authorized" not in p else "authorized/node.key" for p in written) == \
+        ["authorized/node.key", "hub.key", "hub.key_secret", "node.key", "node.key_secret"]
+    assert oct(folder.stat().st_mode & 0o777) == "0o700"
+    assert all(oct((folder / f).stat().st_mode & 0o777) == "0o600" for f in ("hub.key_secret", "node.key_secret"))
+    before = (folder / "hub.key_secret").read_bytes()
+    again = procs.cli("keys", str(folder), "--json")
+    assert json.loads(again.stdout)["written"] == [] and (folder / "hub.key_secret").read_bytes() == before
+
+
+def test_endpoints_on_tcp_are_four_consecutive_ports(monkeypatch):
+    monkeypatch.setenv(g.HUB_ENV, "tcp://localhost:7400")
+    ep = g.endpoints()
+    assert [ep.publish, ep.subscribe, ep.control, ep.capture] == [f"tcp://localhost:{p}" for p in range(7400, 7404)]
+    assert ep.local and ep.socket_files() == []
+    monkeypatch.setenv(g.HUB_ENV, "tcp://[::1]:7400")
+    assert g.endpoints().control == "tcp://[::1]:7402"
+    monkeypatch.delenv(g.HUB_ENV)
+    assert g.endpoints().publish.startswith("ipc://")
