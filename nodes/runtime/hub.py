@@ -74,6 +74,8 @@ class Hub:
         self.on_stop: list = []
         #: Set when the proxy has stopped forwarding: nothing more will reach the capture.
         self.stopped = threading.Event()
+        #: The ZAP check of a tcp graph with keys (None otherwise): `refused` counts strangers.
+        self.gate: keys.Gate | None = None
 
     def run(self) -> int:
         lock_fd = graph.take_hub_lock(self.endpoints)
@@ -126,9 +128,10 @@ class Hub:
         if not graph_keys.authorized.is_dir():
             raise GraphConfigError(f"{graph_keys.authorized}: no such folder of authorized keys "
                                    f"(make it with `liquidlab keys {graph_keys.folder}`)")
+        self.gate = keys.Gate(graph_keys.authorized, logging.getLogger("hub.auth"))
         authenticator = ThreadAuthenticator(self._ctx, log=logging.getLogger("hub.auth"))
         authenticator.start()
-        authenticator.configure_curve(domain="*", location=str(graph_keys.authorized))
+        authenticator.configure_curve_callback(domain="*", credentials_provider=self.gate)
         return authenticator
 
     def stop(self, *_):
@@ -262,7 +265,10 @@ class Hub:
                     for n in self.nodes.values()]
         if what == "hub":
             return {"id": self.hub_id, "pid": os.getpid(), "graph": self.graph, "started": self.started,
-                    "latched": sorted(self.latched), "directory": str(self.endpoints.directory)}
+                    "latched": sorted(self.latched), "directory": str(self.endpoints.directory),
+                    "endpoints": [self.endpoints.publish, self.endpoints.subscribe, self.endpoints.control,
+                                  self.endpoints.capture],
+                    "refused_clients": None if self.gate is None else self.gate.refused}
         raise ValueError(f"unknown query {what!r}")
 
 

@@ -14,9 +14,11 @@ refused with its path, not used.
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import stat
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +53,27 @@ class Keys:
     def client(self, sock: zmq.Socket) -> None:
         sock.curve_serverkey = _public(self.folder / f"{HUB}.key")
         sock.curve_publickey, sock.curve_secretkey = _secret_pair(self.folder / f"{NODE}.key_secret")
+
+
+class Gate:
+    """The hub's ZAP check of a CURVE client (`ThreadAuthenticator.configure_curve_callback`):
+    lets in the public keys in `folder`, read once, and counts and logs the others."""
+
+    def __init__(self, folder: Path, log: logging.Logger):
+        self.allowed = set(zmq.auth.load_certificates(str(folder)))  # z85 public keys
+        self.refused = 0
+        self._log, self._last_warning = log, 0.0
+
+    def callback(self, domain: str, client_key: bytes) -> bool:
+        if client_key in self.allowed:
+            return True
+        self.refused += 1
+        now = time.monotonic()
+        if now - self._last_warning > 1.0:  # rate-limited: a stranger retrying must not flood the log
+            self._last_warning = now
+            self._log.warning("refused a client whose key is not authorized: %s (%d refused so far)",
+                              client_key.decode(errors="replace"), self.refused)
+        return False
 
 
 def from_env() -> Keys | None:

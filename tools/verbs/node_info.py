@@ -16,6 +16,8 @@ def add_arguments(parser):
 
 
 def main(args) -> int:
+    if args.name == "hub":
+        return _hub(args)
     matches = [n for n in client.query("nodes") if n["name"] == args.name]
     if not matches:
         err(f"node info: no node named {args.name!r} in the graph")
@@ -36,4 +38,18 @@ def main(args) -> int:
         for s in n["subscribes"]:
             out(f"    {s['topic']} [{s['type']}] policy {s['policy']}: {s['delivered']} delivered, "
                 f"{s['gaps']} lost, {s['rejected']} rejected, {s['dropped']} dropped by policy")
+    return 0
+
+
+def _hub(args) -> int:
+    """The hub is no registered node: its own answer (pid, endpoints, latched topics, refusals)."""
+    hub = client.query("hub")
+    if args.json:
+        out(to_json(hub))
+        return 0
+    out(f"hub {hub['id'][:8]} pid {hub['pid']} of graph {hub['graph']!r}, up {time.time() - hub['started']:.1f} s")
+    out("  endpoints: " + " ".join(hub["endpoints"]))
+    out("  latched: " + (", ".join(hub["latched"]) or "none"))
+    if hub["refused_clients"] is not None:
+        out(f"  clients refused for an unauthorized key: {hub['refused_clients']}")
     return 0

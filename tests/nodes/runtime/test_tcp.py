@@ -121,6 +121,10 @@ def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(procs, 
         assert _raw_subscriber_gets(subscribe, keys.Keys(key_folder))  # the check below can fail
         assert not _raw_subscriber_gets(subscribe, keys.Keys(stranger))
         assert not _raw_subscriber_gets(subscribe, None)  # no CURVE at all
+        hub = procs.cli("node", "info", "hub", "--json")
+        assert hub.returncode == 0, hub.stderr
+        assert json.loads(hub.stdout)["refused_clients"] >= 1  # the stranger, counted (and logged)
+        assert f"tcp://0.0.0.0:{port}" in json.loads(hub.stdout)["endpoints"]
         assert _receives(probe, len(probe.got) + 5)  # the graph went on
     finally:
         probe.close()
