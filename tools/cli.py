@@ -85,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"liquidlab: error: {exc}", file=sys.stderr)
         return ExitStatus.ERROR
+    finally:
+        if "zmq" in sys.modules:  # a verb that used the graph: what it queued leaves first
+            from liquidlab.nodes.runtime.run import release_context
+            release_context()
 
 
 if __name__ == "__main__":

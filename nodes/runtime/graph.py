@@ -182,6 +182,30 @@ def _is_local(host: str) -> bool:
     return False
 
 
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A PORT for ``$LIQUIDLAB_HUB=tcp://HOST:PORT``: the first of four consecutive ports that
+    nothing holds on `host` now (tests and benchmarks; a lab picks its own fixed port)."""
+    for _ in range(100):
+        with socket.socket() as first:
+            first.bind((host, 0))
+            base = first.getsockname()[1]
+        if base > 65536 - len(SOCKETS):
+            continue
+        held = []
+        try:
+            for port in range(base, base + len(SOCKETS)):
+                probe = socket.socket()
+                held.append(probe)
+                probe.bind((host, port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for probe in held:
+                probe.close()
+    raise GraphError(f"no {len(SOCKETS)} consecutive free ports on {host}")
+
+
 def hub_running(name: str | None = None) -> bool:
     """Whether a hub holds the graph's lock right now. A hub on another machine has no lock
     here: it is taken to run (whoever asks it something is told if it does not answer)."""

@@ -42,6 +42,11 @@ HUB_TIMEOUT_S = 2.0
 DRAIN_LIMIT = 2000  # messages read per poll round, so timers still run under a flood
 DELIVER_LIMIT = 100  # callbacks per subscription per round, for the same reason
 UNSENT_LIMIT = 1000  # messages kept while the hub is not (yet) connected
+#: How long closed sockets may still send what is queued: none for the SUB; for the PUB and the
+#: control DEALER, long enough that a node's last messages reach the hub (over CURVE a 400 KB
+#: array takes ~1.5 ms to encrypt, so a burst queues up: with no linger `bench graph` lost its
+#: last 80-170 of 500), short enough that a node whose hub is gone still exits.
+CLOSE_LINGER_MS = {False: 0, True: 1000}
 
 
 class Node:
@@ -206,7 +211,7 @@ class Node:
             except zmq.ZMQError:
                 pass
             for sock in (self._pub, self._sub, self._ctl):
-                sock.close(linger=100 if sock is self._ctl else 0)
+                sock.close(linger=CLOSE_LINGER_MS[sock is self._pub or sock is self._ctl])
 
     # -- internals ---------------------------------------------------------------------------
 

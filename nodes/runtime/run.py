@@ -9,11 +9,13 @@ import signal
 import sys
 from typing import Any
 
+import zmq
+
 from liquidlab.nodes import NODES
 
 from . import hubspawn
 from .errors import GraphError, ParamError
-from .node import Node
+from .node import CLOSE_LINGER_MS, Node
 
 
 def node_class(kind: str) -> type[Node]:
@@ -51,4 +53,18 @@ def run_node(cls: type[Node], name: str | None = None, params: dict[str, Any] | 
         node.spin(duration_s)
         return 0
     finally:
-        node.close()
+        close_process_node(node)
+
+
+def close_process_node(node: Node) -> None:
+    """Close the node of this process, then the process's ZeroMQ context (release_context)."""
+    node.close()
+    release_context()
+
+
+def release_context() -> None:
+    """End the process's ZeroMQ context, waiting (at most the sockets' linger) for queued
+    messages to leave. pyzmq does not terminate contexts at exit: a process that exited with
+    its I/O threads still sending lost what they held, and over tcp with CURVE, busy
+    encrypting a burst of 400 KB arrays, it died of SIGSEGV."""
+    zmq.Context.instance().destroy(linger=max(CLOSE_LINGER_MS.values()))

@@ -8,7 +8,9 @@ Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
   raw proxy also with two I/O threads, one per side, as the hub has: the ratio the issue asks
   for is against the plain one, the other shows what the I/O threads alone give);
 - `topic hz` (the real CLI process) against the publisher's own count, for 1 kHz small messages
-  and 120 Hz 400 KB messages.
+  and 120 Hz 400 KB messages;
+- the node API's latency and throughput again with the hub on tcp loopback ($LIQUIDLAB_HUB),
+  plain and with CURVE keys ($LIQUIDLAB_KEYS), against the same over ipc.
 
 Latency is one-way, from CLOCK_MONOTONIC (shared by all processes on the host) carried in the
 message to its arrival in the receiver's callback.
@@ -16,10 +18,12 @@ message to its arrival in the receiver's callback.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
 import multiprocessing as mp
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -82,18 +86,25 @@ def _raw_receiver(endpoint, bind, n, out, go):
     sock.setsockopt(zmq.SUBSCRIBE, b"t")
     (sock.bind if bind else sock.connect)(endpoint)
     go.set()
-    lat, first = [], None
+    lat, arrivals = [], []
     sock.RCVTIMEO = 5000
     try:
         for _ in range(n):
             frames = sock.recv_multipart(copy=False)
             now = time.monotonic_ns()
-            first = first or now
+            arrivals.append(now)
             lat.append(now - int.from_bytes(frames[1].bytes, "little"))
     except Exception:
         pass
-    out.put({"lat_us": [x / 1e3 for x in lat], "count": len(lat),
-             "rate": (len(lat) - 1) / ((time.monotonic_ns() - first) / 1e9) if first and len(lat) > 1 else 0})
+    out.put(_received(lat, arrivals))
+
+
+def _received(lat: list[int], arrivals: list[int]) -> dict:
+    """What a receiver reports: latencies (µs), the count, and the rate from the first arrival
+    to the last (not to when it gave up waiting for messages that never came: count says so)."""
+    span_s = (arrivals[-1] - arrivals[0]) / 1e9 if len(arrivals) > 1 else 0.0
+    return {"lat_us": [x / 1e3 for x in lat], "count": len(lat),
+            "rate": (len(lat) - 1) / span_s if span_s > 0 else 0.0}
 
 
 # -- node API ----------------------------------------------------------------------------------
@@ -106,6 +117,7 @@ def _hub(graph):
 def _node_sender(graph, n, interval, big, go):
     from liquidlab.messages import Particles, SurfaceColour
     from liquidlab.nodes.runtime.node import Node
+    from liquidlab.nodes.runtime.run import close_process_node
     node = Node(name="bench_tx", graph_name=graph, auto_hub=False)
     pub = node.publisher("/bench/data", SurfaceColour if big else Particles)
     gc.freeze()  # as `liquidlab run` does for every node
@@ -122,18 +134,17 @@ def _node_sender(graph, n, interval, big, go):
         if interval:
             node.spin_once(interval)
     node.spin(0.5)
-    node.close()
+    close_process_node(node)  # what is still queued leaves before the process ends
 
 
 def _node_receiver(graph, n, out, go):
     from liquidlab.nodes.runtime.node import Node
     node = Node(name="bench_rx", graph_name=graph, auto_hub=False)
-    lat, first = [], []
+    lat, arrivals = [], []
 
     def got(msg):
         now = time.monotonic_ns()
-        if not first:
-            first.append(now)
+        arrivals.append(now)
         lat.append(now - msg.header.stamp)
 
     node.subscribe("/bench/data", got, policy="all")
@@ -145,10 +156,9 @@ def _node_receiver(graph, n, out, go):
     end = time.monotonic() + 30
     while len(lat) < n and time.monotonic() < end:
         node.spin_once(0.1)
-        if lat and time.monotonic_ns() - first[0] > 25e9:
+        if arrivals and time.monotonic_ns() - arrivals[0] > 25e9:
             break
-    out.put({"lat_us": [x / 1e3 for x in lat], "count": len(lat),
-             "rate": (len(lat) - 1) / ((time.monotonic_ns() - first[0]) / 1e9) if len(lat) > 1 else 0})
+    out.put(_received(lat, arrivals))
     node.close()
 
 
@@ -158,37 +168,58 @@ def _run_case(case: str, n: int, interval: float, nbytes: int) -> dict:
     directory, a, b = _endpoints()
     procs = []
     graph = f"bench{uuid.uuid4().hex[:8]}"
-    if case == "direct":
-        procs += [ctx.Process(target=_raw_receiver, args=(a, True, n, out, go)),
-                  ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
-    elif case in ("proxy", "proxy2"):
-        procs.append(ctx.Process(target=_raw_proxy, args=(a, b, ready, 2 if case == "proxy2" else 1)))
-        procs[0].start()
-        ready.wait(5)
-        procs += [ctx.Process(target=_raw_receiver, args=(b, False, n, out, go)),
-                  ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
-    else:
-        procs.append(ctx.Process(target=_hub, args=(graph,)))
-        procs[0].start()
-        from liquidlab.nodes.runtime import graph as g
-        end = time.monotonic() + 5
-        while not g.hub_running(graph) and time.monotonic() < end:
-            time.sleep(0.02)
-        procs += [ctx.Process(target=_node_receiver, args=(graph, n, out, go)),
-                  ctx.Process(target=_node_sender, args=(graph, n, interval, nbytes > 10000, go))]
-    for p in procs:
-        if not p.is_alive() and p.exitcode is None:
-            p.start()
+    with _transport(case, directory):  # spawned children copy os.environ when started
+        if case == "direct":
+            procs += [ctx.Process(target=_raw_receiver, args=(a, True, n, out, go)),
+                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
+        elif case in ("proxy", "proxy2"):
+            procs.append(ctx.Process(target=_raw_proxy, args=(a, b, ready, 2 if case == "proxy2" else 1)))
+            procs[0].start()
+            ready.wait(5)
+            procs += [ctx.Process(target=_raw_receiver, args=(b, False, n, out, go)),
+                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
+        else:
+            procs.append(ctx.Process(target=_hub, args=(graph,)))
+            procs[0].start()
+            from liquidlab.nodes.runtime import graph as g
+            end = time.monotonic() + 5
+            while not g.hub_running(graph) and time.monotonic() < end:
+                time.sleep(0.02)
+            procs += [ctx.Process(target=_node_receiver, args=(graph, n, out, go)),
+                      ctx.Process(target=_node_sender, args=(graph, n, interval, nbytes > 10000, go))]
+        for p in procs:
+            if not p.is_alive() and p.exitcode is None:
+                p.start()
     try:
         result = out.get(timeout=60)
     finally:
         for p in procs:
             p.terminate()
             p.join(5)
-        for f in directory.iterdir():
-            f.unlink()
-        directory.rmdir()
+        shutil.rmtree(directory)
     return result
+
+
+@contextlib.contextmanager
+def _transport(case: str, directory: Path):
+    """$LIQUIDLAB_HUB on tcp loopback for `node_tcp` and `node_curve`, and CURVE keys made in
+    `directory` for `node_curve`, while the case's processes start."""
+    from liquidlab.nodes.runtime import graph as g
+    from liquidlab.nodes.runtime import keys
+    saved = {k: os.environ.get(k) for k in (g.HUB_ENV, keys.KEYS_ENV)}
+    if case in ("node_tcp", "node_curve"):
+        os.environ[g.HUB_ENV] = f"tcp://127.0.0.1:{g.free_tcp_port()}"
+    if case == "node_curve":
+        keys.create(directory / "keys")
+        os.environ[keys.KEYS_ENV] = str(directory / "keys")
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _hz_case(rate: float, big: bool, seconds: float) -> dict:
@@ -246,20 +277,27 @@ def _stats(values) -> dict:
 def run(out_dir: Path, quick: bool = False) -> dict:
     runs = 2 if quick else 5
     n = 150 if quick else N_LATENCY
-    lat = {c: [] for c in ("direct", "proxy", "node")}
-    tput = {c: [] for c in ("proxy", "proxy2", "node")}
+    lat = {c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve")}
+    tput = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
+    received = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
     for _ in range(runs):
         for case in lat:
             r = _run_case(case, n, INTERVAL_S, SMALL)
             a = np.array(r["lat_us"][10:])  # the first few include connection set-up
             lat[case].append({"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "count": r["count"]})
         for case in tput:
-            tput[case].append(_run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, 409_600)["rate"])
+            r = _run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, 409_600)
+            tput[case].append(r["rate"])
+            received[case].append(r["count"])
     ratios = {
         "node_p50_over_proxy_p50": _stats([lat["node"][i]["p50"] / lat["proxy"][i]["p50"] for i in range(runs)]),
         "node_p50_over_direct_p50": _stats([lat["node"][i]["p50"] / lat["direct"][i]["p50"] for i in range(runs)]),
         "node_tput_over_proxy_tput": _stats([tput["node"][i] / tput["proxy"][i] for i in range(runs)]),
         "node_tput_over_proxy2_tput": _stats([tput["node"][i] / tput["proxy2"][i] for i in range(runs)]),
+        **{f"{c}_p50_over_node_p50": _stats([lat[c][i]["p50"] / lat["node"][i]["p50"] for i in range(runs)])
+           for c in ("node_tcp", "node_curve")},
+        **{f"{c}_tput_over_node_tput": _stats([tput[c][i] / tput["node"][i] for i in range(runs)])
+           for c in ("node_tcp", "node_curve")},
     }
     hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
     results = {
@@ -267,6 +305,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "latency_us": {c: {"p50": _stats([x["p50"] for x in v]), "p99": _stats([x["p99"] for x in v])}
                        for c, v in lat.items()},
         "throughput_msg_per_s_400KB": {c: _stats(v) for c, v in tput.items()},
+        "throughput_received": received,
         "ratios": ratios, "topic_hz": hz,
         "targets": {"node_p50_over_proxy_p50": 1.3, "node_p50_over_direct_p50": 2.0, "node_p99_us": 2000,
                     "node_tput_over_proxy_tput": 0.7, "topic_hz_error": 0.01},
@@ -294,6 +333,10 @@ def table(r: dict) -> str:
         f"×{ra['node_tput_over_proxy2_tput']['median']:.2f} ({ra['node_tput_over_proxy2_tput']['min']:.2f}–"
         f"{ra['node_tput_over_proxy2_tput']['max']:.2f}) | |",
     ]
+    for c, name in (("node_tcp", "tcp loopback"), ("node_curve", "tcp loopback with CURVE")):
+        rows.append(f"| node API over {name}: 1 KB p50 (µs) / 400 KB msg/s | | | {f(lat[c]['p50'])} / {f(tp[c])} | "
+                    f"×{ra[c + '_p50_over_node_p50']['median']:.2f} / ×{ra[c + '_tput_over_node_tput']['median']:.2f} "
+                    "of the node API over ipc | |")
     for h in r["topic_hz"]:
         rows.append(f"| `topic hz` at {h['target_hz']:.0f} Hz | publisher {h['publisher_hz']:.2f} Hz | | "
                     f"topic hz {h['topic_hz']:.2f} Hz | error {100 * h['error']:.3f} % | ≤ 1 % |")

@@ -6,8 +6,8 @@ Real processes, real tcp sockets and real CurveZMQ handshakes (the hub's ZAP han
 from __future__ import annotations
 
 import json
-import random
 import socket
+import sys
 import time
 
 import pytest
@@ -30,30 +30,11 @@ class Probe(Node):
         self.subscribe(topics.POSE, self.got.append, policy="all")
 
 
-def free_port_base(count: int = len(g.SOCKETS)) -> int:
-    """The first of `count` consecutive ports that nothing listens on now."""
-    for _ in range(100):
-        base = random.randrange(20000, 60000)
-        held = []
-        try:
-            for port in range(base, base + count):
-                s = socket.socket()
-                held.append(s)
-                s.bind(("0.0.0.0", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in held:
-                s.close()
-    raise RuntimeError("no free ports")
-
-
 @pytest.fixture
 def hub_at(monkeypatch):
     """`hub_at(host)`: set $LIQUIDLAB_HUB to `host` on free ports; returns the first port."""
     def set_hub(host: str) -> int:
-        port = free_port_base()
+        port = g.free_tcp_port("0.0.0.0")
         monkeypatch.setenv(g.HUB_ENV, f"tcp://{host}:{port}")
         return port
     return set_hub
@@ -208,3 +189,37 @@ def test_endpoints_on_tcp_are_four_consecutive_ports(monkeypatch):
     assert g.endpoints().control == "tcp://[::1]:7402"
     monkeypatch.delenv(g.HUB_ENV)
     assert g.endpoints().publish.startswith("ipc://")
+
+
+BURST = """
+import numpy as np
+from liquidlab.messages import SurfaceColour
+from liquidlab.nodes.runtime.node import Node
+from liquidlab.nodes.runtime.run import close_process_node
+node = Node(name="burst", auto_hub=False)
+pub = node.publisher("/test/burst", SurfaceColour)
+node.spin(1.0)
+rgba, mask = np.zeros((160, 160, 4), np.float32), np.ones((160, 160), bool)
+for _ in range({count}):
+    pub.publish(SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask))
+close_process_node(node)  # at once: what is still queued must leave before the process ends
+"""
+
+
+def test_a_node_process_that_exits_after_a_burst_delivers_all_of_it(procs, hub_at, key_folder):
+    """Over CURVE a 400 KB array takes ~1.5 ms to encrypt, so a burst is still queued when the
+    publisher closes; exiting with the context open dropped the tail (80-170 of 500 in `bench graph`)."""
+    hub_at("127.0.0.1")
+    procs.start("run", "hub")
+    count = 150
+    receiver = Node(name="burst_rx", auto_hub=False)
+    seqs = []
+    receiver.subscribe("/test/burst", lambda m: seqs.append(m.header.seq), policy="all")
+    try:
+        assert receiver.spin_until(lambda: receiver._hub_id is not None, timeout_s=10)
+        burst = procs.popen([sys.executable, "-c", BURST.format(count=count)])
+        assert burst.wait(30) == 0
+        receiver.spin_until(lambda: len(seqs) >= count, timeout_s=10)
+        assert seqs == list(range(1, count + 1))
+    finally:
+        receiver.close()
