@@ -100,6 +100,8 @@ class Hub:
             proxy = threading.Thread(target=self._proxy, name="proxy", daemon=True)
             proxy.start()
             if not self._bound.wait(5.0) or self._proxy_error:
+                if isinstance(self._proxy_error, graph.GraphError):
+                    raise self._proxy_error  # it names the endpoint
                 raise graph.GraphError(f"hub could not bind: {self._proxy_error}")
             for hook in self.on_bound:
                 hook(self)
@@ -140,9 +142,9 @@ class Hub:
     # -- proxy thread ------------------------------------------------------------------------
 
     def _proxy(self) -> None:
+        xsub, xpub = self._ctx.socket(zmq.XSUB), self._ctx.socket(zmq.XPUB)
+        capture, control = self._ctx.socket(zmq.PUB), self._ctx.socket(zmq.PAIR)
         try:
-            xsub, xpub = self._ctx.socket(zmq.XSUB), self._ctx.socket(zmq.XPUB)
-            capture, control = self._ctx.socket(zmq.PUB), self._ctx.socket(zmq.PAIR)
             for sock in (xsub, xpub, capture):
                 socket_options(sock)
             capture.setsockopt(zmq.SNDHWM, CAPTURE_HWM)
@@ -158,14 +160,15 @@ class Hub:
             xsub.send(b"\x01")  # subscribe to everything: every message reaches the capture
         except (zmq.ZMQError, graph.GraphError) as exc:
             self._proxy_error = exc
-            self._bound.set()
-            return
         self._bound.set()
         try:
-            zmq.proxy_steerable(xsub, xpub, capture, control)
+            if self._proxy_error is None:
+                zmq.proxy_steerable(xsub, xpub, capture, control)
         except zmq.ContextTerminated:
             pass
         finally:
+            # Closed on every path: an open socket would hold the context's term() for ever
+            # (a hub whose port was taken printed why, then hung).
             for sock in (xsub, xpub, capture, control):
                 sock.close(linger=0)
 

@@ -145,6 +145,17 @@ def test_a_secret_key_readable_by_others_is_refused_with_its_path(procs, hub_at,
     assert str(key_folder / "node.key_secret") in done.stderr and "owner only" in done.stderr
 
 
+def test_a_second_hub_on_ports_in_use_exits_2_naming_them(procs, graph, wait, hub_at, monkeypatch):
+    port = hub_at("127.0.0.1")
+    procs.start("run", "hub")
+    wait(lambda: g.hub_pid(graph))
+    second = procs.start("run", "hub", env={"LIQUIDLAB_GRAPH": f"{graph}-2"})
+    procs.extra_graphs.append(f"{graph}-2")
+    out, _ = second.communicate(timeout=20)  # it used to print why, then hang on its open sockets
+    assert second.returncode == 2
+    assert f"tcp://127.0.0.1:{port}" in out and "in use" in out
+
+
 @pytest.mark.parametrize("value", ["tcp://127.0.0.1", "tcp://127.0.0.1:70000", "tcp://127.0.0.1:65534",
                                    "udp://127.0.0.1:7400", "tcp://*:7400"])
 def test_a_bad_hub_address_is_refused_naming_the_variable(procs, monkeypatch, value):
