@@ -29,8 +29,8 @@ import zmq
 from . import keys
 from .errors import GraphConfigError, GraphError
 
-__all__ = ["Endpoints", "GraphError", "bind", "connect", "endpoints", "graph_name", "hub_pid", "hub_running",
-           "take_hub_lock"]
+__all__ = ["Endpoints", "GraphError", "bind", "connect", "endpoints", "free_tcp_port", "graph_name", "hub_pid",
+           "hub_running", "take_hub_lock"]
 
 GRAPH_ENV = "LIQUIDLAB_GRAPH"
 HUB_ENV = "LIQUIDLAB_HUB"
