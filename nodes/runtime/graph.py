@@ -15,6 +15,7 @@ authenticates with them.
 from __future__ import annotations
 
 import fcntl
+import functools
 import ipaddress
 import os
 import re
@@ -165,9 +166,11 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
+@functools.lru_cache(maxsize=16)
 def _is_local(host: str) -> bool:
     """Whether `host` is an address of this machine: binding a throwaway socket to it works
-    (no listen: nothing is opened to anyone)."""
+    (no listen: nothing is opened to anyone). Cached: loops ask it, and a name may take a
+    slow DNS lookup."""
     try:
         infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
     except socket.gaierror:

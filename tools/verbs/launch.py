@@ -11,7 +11,7 @@ from liquidlab.launch.description import (Description, LaunchError, Plan, find, 
                                           parse_assignments, resolve)
 from liquidlab.launch.runner import Runner, default_log_dir
 from liquidlab.launch.scene import SceneError, load_scene
-from liquidlab.nodes.runtime.graph import GraphError, graph_name, hub_running
+from liquidlab.nodes.runtime.graph import GraphError, endpoints, graph_name, hub_running
 
 NAME = "launch"
 HELP = "run a launch description: start, supervise and stop a graph of nodes"
@@ -50,6 +50,7 @@ def main(args: argparse.Namespace) -> int:
             return 0
         plan = resolve(desc, parse_assignments(args.assignments, path))
         graph = graph_name(args.graph)
+        endpoints(graph)  # a bad $LIQUIDLAB_HUB or key stops the launch here, before anything starts
         _preflight(plan)
     except (LaunchError, GraphError, SceneError) as exc:
         print(f"liquidlab launch: error: {exc}", file=sys.stderr)

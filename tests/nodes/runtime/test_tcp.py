@@ -79,7 +79,7 @@ def test_beyond_loopback_without_keys_nothing_starts(procs, hub_at, host, monkey
     out, _ = hub.communicate(timeout=20)
     assert hub.returncode == 2
     assert "LIQUIDLAB_HUB" in out and "LIQUIDLAB_KEYS" in out and "liquidlab keys" in out
-    for args in (("run", "talker"), ("node", "list")):
+    for args in (("run", "talker"), ("node", "list"), ("launch", "demo")):
         done = procs.cli(*args)
         assert done.returncode == 2 and "beyond loopback" in done.stderr, (args, done.stderr)
     with socket.socket() as s:
