@@ -18,6 +18,7 @@ import fcntl
 import functools
 import ipaddress
 import os
+import random
 import re
 import socket
 import stat
@@ -119,21 +120,26 @@ def endpoints(name: str | None = None) -> Endpoints:
 
 def connect(sock: zmq.Socket, endpoint: str) -> None:
     """Connect to one of the hub's endpoints, as a CURVE client on tcp when the graph has keys."""
-    graph_keys = keys.from_env() if endpoint.startswith("tcp://") else None
-    if graph_keys:
-        graph_keys.client(sock)
+    _tcp_options(sock, endpoint, server=False)
     sock.connect(endpoint)
 
 
 def bind(sock: zmq.Socket, endpoint: str) -> None:
     """Listen on one of the hub's endpoints, as the CURVE server on tcp when the graph has keys."""
-    graph_keys = keys.from_env() if endpoint.startswith("tcp://") else None
-    if graph_keys:
-        graph_keys.server(sock)
+    _tcp_options(sock, endpoint, server=True)
     try:
         sock.bind(endpoint)
-    except zmq.ZMQError as exc:
-        raise GraphError(f"the hub cannot listen on {endpoint}: {exc}") from None
+    except zmq.ZMQError as exc:  # a port in use, an address not this machine's: the setting is wrong
+        raise GraphConfigError(f"the hub cannot listen on {endpoint}: {exc.strerror} (${HUB_ENV})") from None
+
+
+def _tcp_options(sock: zmq.Socket, endpoint: str, server: bool) -> None:
+    if not endpoint.startswith("tcp://"):
+        return
+    sock.setsockopt(zmq.IPV6, 1)  # [::1] and other IPv6 hosts; IPv4 ones work the same
+    graph_keys = keys.from_env()
+    if graph_keys:
+        (graph_keys.server if server else graph_keys.client)(sock)
 
 
 def _hub_address() -> tuple[str, int] | None:
@@ -187,17 +193,16 @@ def _is_local(host: str) -> bool:
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:
     """A PORT for ``$LIQUIDLAB_HUB=tcp://HOST:PORT``: the first of four consecutive ports that
-    nothing holds on `host` now (tests and benchmarks; a lab picks its own fixed port)."""
-    for _ in range(100):
-        with socket.socket() as first:
-            first.bind((host, 0))
-            base = first.getsockname()[1]
-        if base > 65536 - len(SOCKETS):
-            continue
+    nothing holds on `host` now (tests and benchmarks; a lab picks its own fixed port). Chosen
+    below Linux's ephemeral range (32768 and up), where outgoing connections take their ports,
+    so none can take one before the hub binds it."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    for _ in range(200):
+        base = random.randrange(20000, 32768 - len(SOCKETS))
         held = []
         try:
             for port in range(base, base + len(SOCKETS)):
-                probe = socket.socket()
+                probe = socket.socket(family)
                 held.append(probe)
                 probe.bind((host, port))
             return base
@@ -245,9 +250,9 @@ def take_hub_lock(ep: Endpoints) -> int | None:
 
 
 def hub_pid(name: str | None = None) -> int | None:
-    """The pid of the graph's running hub, or None."""
-    if not hub_running(name):
-        return None
+    """The pid of the graph's running hub on this machine, or None."""
+    if not endpoints(name).local or not hub_running(name):
+        return None  # a hub elsewhere: the lock file here may be an old local hub's
     try:
         return int(endpoints(name).lock.read_text().split()[0])
     except (OSError, ValueError, IndexError):

@@ -92,7 +92,7 @@ class Hub:
                 lock_fd = graph.take_hub_lock(self.endpoints)
             if lock_fd is None:
                 return 0
-        authenticator = None
+        authenticator = proxy = None
         try:
             for path in self.endpoints.socket_files():
                 path.unlink(missing_ok=True)  # stale files of a dead hub: the lock proves it is gone
@@ -105,12 +105,12 @@ class Hub:
                 raise graph.GraphError(f"hub could not bind: {self._proxy_error}")
             for hook in self.on_bound:
                 hook(self)
-            log.info("hub %s serving graph %r at %s", self.hub_id[:8], self.graph,
-                     self.endpoints.publish if self.endpoints.tcp else self.endpoints.directory)
             self._serve()
             return 0
         finally:
             self._stop_proxy()
+            if proxy is not None:
+                proxy.join(2.0)  # its sockets closed before ZAP stops: none is left open without it
             self.stopped.set()
             for hook in self.on_stop:
                 hook()
@@ -133,7 +133,7 @@ class Hub:
         self.gate = keys.Gate(graph_keys.authorized, logging.getLogger("hub.auth"))
         authenticator = ThreadAuthenticator(self._ctx, log=logging.getLogger("hub.auth"))
         authenticator.start()
-        authenticator.configure_curve_callback(domain="*", credentials_provider=self.gate)
+        authenticator.configure_curve_callback(domain=keys.ZAP_DOMAIN.decode(), credentials_provider=self.gate)
         return authenticator
 
     def stop(self, *_):
@@ -142,9 +142,10 @@ class Hub:
     # -- proxy thread ------------------------------------------------------------------------
 
     def _proxy(self) -> None:
-        xsub, xpub = self._ctx.socket(zmq.XSUB), self._ctx.socket(zmq.XPUB)
-        capture, control = self._ctx.socket(zmq.PUB), self._ctx.socket(zmq.PAIR)
+        sockets: list[zmq.Socket] = []
         try:
+            xsub, xpub, capture, control = sockets[:] = [self._ctx.socket(kind) for kind in
+                                                         (zmq.XSUB, zmq.XPUB, zmq.PUB, zmq.PAIR)]
             for sock in (xsub, xpub, capture):
                 socket_options(sock)
             capture.setsockopt(zmq.SNDHWM, CAPTURE_HWM)
@@ -169,7 +170,7 @@ class Hub:
         finally:
             # Closed on every path: an open socket would hold the context's term() for ever
             # (a hub whose port was taken printed why, then hung).
-            for sock in (xsub, xpub, capture, control):
+            for sock in sockets:
                 sock.close(linger=0)
 
     def _stop_proxy(self) -> None:
@@ -185,14 +186,16 @@ class Hub:
 
     def _serve(self) -> None:
         router = self._ctx.socket(zmq.ROUTER)
-        socket_options(router)
-        router.setsockopt(zmq.ROUTER_MANDATORY, 0)
-        graph.bind(router, self.endpoints.control)
-        poller = zmq.Poller()
-        poller.register(router, zmq.POLLIN)
-        self._running = True
-        idle_since = time.monotonic()
-        try:
+        try:  # closed on every path, a failed bind included (an open socket holds term())
+            socket_options(router)
+            router.setsockopt(zmq.ROUTER_MANDATORY, 0)
+            graph.bind(router, self.endpoints.control)
+            log.info("hub %s serving graph %r at %s", self.hub_id[:8], self.graph,
+                     self.endpoints.publish if self.endpoints.tcp else self.endpoints.directory)
+            poller = zmq.Poller()
+            poller.register(router, zmq.POLLIN)
+            self._running = True
+            idle_since = time.monotonic()
             while self._running:
                 if poller.poll(200):
                     self._drain(router)

@@ -35,5 +35,7 @@ def ensure_hub(graph_name: str, timeout_s: float = 5.0) -> bool:
         if proc.poll() is not None and not graph.hub_running(graph_name):
             break
         time.sleep(0.02)
-    raise graph.GraphError(f"could not start a hub for graph {graph_name!r} "
-                           f"(see {graph.endpoints(graph_name).directory / 'hub.log'})")
+    log = graph.endpoints(graph_name).directory / "hub.log"
+    lines = log.read_text(errors="replace").strip().splitlines() if log.exists() else []
+    raise graph.GraphError(f"could not start a hub for graph {graph_name!r}"
+                           + (f": {lines[-1]}" if lines else "") + f" (see {log})")

@@ -7,9 +7,10 @@
 - ``node.key``, ``node.key_secret``: the pair every node and tool presents;
 - ``authorized/``: the public keys the hub lets in (``node.key``).
 
-A machine that runs nodes but no hub needs ``hub.key`` and ``node.key_secret``. Secret files
-must be readable by their owner only, as ssh asks of its keys: a copy left readable by others is
-refused with its path, not used.
+A machine that runs nodes but no hub needs ``hub.key`` and ``node.key_secret``. As ssh asks of
+its keys, secret files must be readable by their owner only, and the folder and ``authorized/``
+must be the user's own and writable by no one else (or anyone could add a key, or swap the
+hub's): anything else is refused with its path, not used.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ from .errors import GraphConfigError
 
 KEYS_ENV = "LIQUIDLAB_KEYS"
 HUB, NODE, AUTHORIZED = "hub", "node", "authorized"
+#: The ZAP domain of the hub's sockets, enforced: with no handler answering for it, a CURVE
+#: server refuses every client (without enforcement libzmq would let every key in).
+ZAP_DOMAIN = b"liquidlab"
 
 
 @dataclass(frozen=True)
@@ -43,6 +47,8 @@ class Keys:
 
     def server(self, sock: zmq.Socket) -> None:
         sock.curve_publickey, sock.curve_secretkey = _secret_pair(self.folder / f"{HUB}.key_secret")
+        sock.setsockopt(zmq.ZAP_DOMAIN, ZAP_DOMAIN)
+        sock.setsockopt(zmq.ZAP_ENFORCE_DOMAIN, 1)
         sock.curve_server = True
 
     def check(self) -> None:
@@ -60,6 +66,7 @@ class Gate:
     lets in the public keys in `folder`, read once, and counts and logs the others."""
 
     def __init__(self, folder: Path, log: logging.Logger):
+        _private_folder(folder)
         self.allowed = set(zmq.auth.load_certificates(str(folder)))  # z85 public keys
         self.refused = 0
         self._log, self._last_warning = log, 0.0
@@ -84,14 +91,22 @@ def from_env() -> Keys | None:
     folder = Path(text).expanduser()
     if not folder.is_dir():
         raise GraphConfigError(f"${KEYS_ENV} {text!r} is not a folder (make one with `liquidlab keys {text}`)")
+    _private_folder(folder)
     return Keys(folder)
+
+
+def _private_folder(folder: Path) -> None:
+    info = folder.stat()
+    if info.st_uid != os.getuid() or stat.S_IMODE(info.st_mode) & 0o022:
+        raise GraphConfigError(f"{folder}: a key folder must be yours and writable by you only "
+                               f"(it has mode {stat.S_IMODE(info.st_mode):o}; chmod 700 it)")
 
 
 def create(folder: Path) -> list[Path]:
     """Make the key folder (mode 0700) or complete it; keys already there are kept. Returns
     the files written."""
-    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-    folder.chmod(0o700)
+    if not folder.exists():
+        folder.mkdir(mode=0o700, parents=True)
     made = []
     for name in (HUB, NODE):
         if not (folder / f"{name}.key_secret").exists():
@@ -100,8 +115,9 @@ def create(folder: Path) -> list[Path]:
             made += [Path(public), Path(secret)]
     authorized = folder / AUTHORIZED
     authorized.mkdir(mode=0o700, exist_ok=True)
-    if not (authorized / f"{NODE}.key").exists():
-        made.append(Path(shutil.copy(folder / f"{NODE}.key", authorized / f"{NODE}.key")))
+    node_public = folder / f"{NODE}.key"
+    if folder / f"{NODE}.key" in made or not (authorized / node_public.name).exists():
+        made.append(Path(shutil.copy(node_public, authorized / node_public.name)))  # a new pair replaces the old
     return made
 
 

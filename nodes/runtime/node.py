@@ -33,7 +33,7 @@ from liquidlab.messages import codec, topics
 from liquidlab.messages.base import Message
 from liquidlab.messages.fields import DecodeError
 
-from . import clock, graph, hubspawn
+from . import clock, graph, hubspawn, keys
 from .params import Param, resolve
 from .transport import Publisher, Subscription, Timer, recv_ready, send_frames, socket_options
 
@@ -86,6 +86,7 @@ class Node:
         self._hub_id: str | None = None
         self._last_hub_reply = time.monotonic()
         self._last_hub_spawn = 0.0
+        self._hub_silent = False  # warned that the hub does not answer (until it does)
         self._next_beat = 0.0
         self._running = False
         self.garbage = 0
@@ -308,6 +309,9 @@ class Node:
 
     def _on_beat_reply(self, reply: dict) -> None:
         self._last_hub_reply = time.monotonic()
+        if self._hub_silent:
+            self._hub_silent = False
+            self.log.info("the hub answers again")
         patterns = reply.get("subscribed", [])
         self._subscribed = ([p[:-1] for p in patterns if p.endswith("*")],
                             {p for p in patterns if not p.endswith("*")})
@@ -329,11 +333,16 @@ class Node:
     def _heartbeat(self, now: float) -> None:
         self._next_beat = now + HEARTBEAT_S
         self._ctl.send_multipart([b"beat", codec.pack(self.info())])
-        if now - self._last_hub_reply > HUB_TIMEOUT_S and self.auto_hub and now - self._last_hub_spawn > HUB_TIMEOUT_S:
+        if now - self._last_hub_reply > HUB_TIMEOUT_S and now - self._last_hub_spawn > HUB_TIMEOUT_S:
             self._last_hub_spawn = now
-            if not graph.hub_running(self.graph):
+            if self.auto_hub and not graph.hub_running(self.graph):
                 self.log.warning("no hub in graph %r: starting one", self.graph)
                 hubspawn.spawn_hub(self.graph)
+            elif not self._hub_silent:
+                # Wrong keys, a firewall and a hub that is down all look alike to ZeroMQ: silence.
+                self._hub_silent = True
+                self.log.warning("no answer from the hub at %s for %.0f s (is it running? with the same $%s?)",
+                                 self.endpoints.control, HUB_TIMEOUT_S, keys.KEYS_ENV)
 
     def _run_timers(self) -> None:
         now = time.monotonic()

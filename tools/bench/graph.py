@@ -203,10 +203,11 @@ def _run_case(case: str, n: int, interval: float, nbytes: int) -> dict:
 @contextlib.contextmanager
 def _transport(case: str, directory: Path):
     """$LIQUIDLAB_HUB on tcp loopback for `node_tcp` and `node_curve`, and CURVE keys made in
-    `directory` for `node_curve`, while the case's processes start."""
+    `directory` for `node_curve`, while the case's processes start (the others on ipc, whatever
+    the shell has set)."""
     from liquidlab.nodes.runtime import graph as g
     from liquidlab.nodes.runtime import keys
-    saved = {k: os.environ.get(k) for k in (g.HUB_ENV, keys.KEYS_ENV)}
+    saved = {k: os.environ.pop(k, None) for k in (g.HUB_ENV, keys.KEYS_ENV)}  # ipc unless asked
     if case in ("node_tcp", "node_curve"):
         os.environ[g.HUB_ENV] = f"tcp://127.0.0.1:{g.free_tcp_port()}"
     if case == "node_curve":

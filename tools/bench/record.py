@@ -114,7 +114,7 @@ def bench_throughput(out_dir: Path, target_mb_s: float, duration_s: float) -> di
         _wait(lambda: graph.hub_running(name), 10)
         sock = zmq.Context.instance().socket(zmq.PUB)
         sock.setsockopt(zmq.SNDHWM, 100_000)
-        sock.connect(graph.endpoints(name).publish)
+        graph.connect(sock, graph.endpoints(name).publish)
         time.sleep(0.5)  # the hub's XSUB subscription reaches this PUB
         sent, nbytes, late = _send_paced(sock, mixed_rounds(np.random.default_rng(2)), target_mb_s, duration_s)
         catch_up = _settled(path)
@@ -195,7 +195,7 @@ def naive_sender(path: str, graph_name: str) -> None:
     from liquidlab.nodes.runtime import graph
 
     sock = zmq.Context.instance().socket(zmq.PUB)
-    sock.connect(graph.endpoints(graph_name).publish)
+    graph.connect(sock, graph.endpoints(graph_name).publish)
     time.sleep(0.5)
     with Recording(path) as rec:
         msgs = list(rec.messages())
@@ -259,7 +259,7 @@ def bench_playback(out_dir: Path, n: int, repeats: int, grids_every: int = 0, pl
         _wait(lambda: graph.hub_running(name), 10)
         sub = zmq.Context.instance().socket(zmq.SUB)
         sub.setsockopt(zmq.SUBSCRIBE, b"/input/pose\0")
-        sub.connect(graph.endpoints(name).subscribe)
+        graph.connect(sub, graph.endpoints(name).subscribe)
         time.sleep(0.3)
         for _ in range(repeats):
             for label, code in players.items():

@@ -48,8 +48,8 @@ def _hub(args) -> int:
         out(to_json(hub))
         return 0
     out(f"hub {hub['id'][:8]} pid {hub['pid']} of graph {hub['graph']!r}, up {time.time() - hub['started']:.1f} s")
-    out("  endpoints: " + " ".join(hub["endpoints"]))
+    out("  endpoints: " + " ".join(hub.get("endpoints", [hub.get("directory", "?")])))  # an older hub: its folder
     out("  latched: " + (", ".join(hub["latched"]) or "none"))
-    if hub["refused_clients"] is not None:
+    if hub.get("refused_clients") is not None:
         out(f"  clients refused for an unauthorized key: {hub['refused_clients']}")
     return 0

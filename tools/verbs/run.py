@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from liquidlab.nodes.runtime import hub, run
-from liquidlab.nodes.runtime.errors import GraphError, ParamError
+from liquidlab.nodes.runtime.errors import GraphConfigError, ParamError
 from liquidlab.nodes.runtime.params import Param, parse_assignments, resolve
 
 NAME = "run"
@@ -41,7 +41,7 @@ def main(args) -> int:
                                   idle_exit_s=values.idle_exit)
             return hub.main(idle_exit_s=values.idle_exit)
         cls = run.node_class(args.node)
-    except (ParamError, GraphError, KeyError, ValueError) as exc:  # a hub that cannot listen included
+    except (ParamError, GraphConfigError, KeyError, ValueError) as exc:  # a hub that cannot listen included
         print(f"liquidlab run: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 2
     return run.run_node(cls, args.name, params, remap, args.duration)

@@ -32,11 +32,14 @@ def listening_addresses(pids) -> set[tuple[str, int]]:
 
 
 def _address(hex_address: str) -> tuple[str, int]:
-    """'0100007F:1D4C' (host-order words of the address, then the port) as ('127.0.0.1', 7500)."""
+    """'0100007F:1D4C' (host-order words of the address, then the port) as ('127.0.0.1', 7500);
+    an IPv4-mapped IPv6 address (an IPv6 socket bound to an IPv4 one) as that IPv4 address."""
     host, port = hex_address.split(":")
     raw = bytes.fromhex(host)
     raw = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
-    return str(ipaddress.ip_address(raw)), int(port, 16)
+    address = ipaddress.ip_address(raw)
+    mapped = getattr(address, "ipv4_mapped", None)
+    return str(mapped or address), int(port, 16)
 
 
 @pytest.fixture

@@ -34,7 +34,7 @@ class Probe(Node):
 def hub_at(monkeypatch):
     """`hub_at(host)`: set $LIQUIDLAB_HUB to `host` on free ports; returns the first port."""
     def set_hub(host: str) -> int:
-        port = g.free_tcp_port("0.0.0.0")
+        port = g.free_tcp_port("::" if host.startswith("[") else "0.0.0.0")
         monkeypatch.setenv(g.HUB_ENV, f"tcp://{host}:{port}")
         return port
     return set_hub
@@ -53,9 +53,10 @@ def _receives(probe: Probe, count: int = 5) -> bool:
     return probe.spin_until(lambda: len(probe.got) >= count, timeout_s=10)
 
 
+@pytest.mark.parametrize("host", ["127.0.0.1", "::1"])
 def test_a_loopback_tcp_graph_carries_messages_and_listens_on_loopback_only(procs, graph, wait, listening,
-                                                                            hub_at):
-    port = hub_at("127.0.0.1")
+                                                                            hub_at, host):
+    port = hub_at(f"[{host}]" if ":" in host else host)
     procs.start("run", "talker", "--param", "rate=50")  # starts the hub too
     probe = Probe()
     try:
@@ -64,7 +65,7 @@ def test_a_loopback_tcp_graph_carries_messages_and_listens_on_loopback_only(proc
         assert listed.returncode == 0, listed.stderr
         assert "talker" in [n["name"] for n in json.loads(listed.stdout)]
         pids = [p.pid for p in procs.procs] + [g.hub_pid(graph)]
-        assert listening(pids) == {("127.0.0.1", port + i) for i in range(4)}
+        assert listening(pids) == {(host, port + i) for i in range(4)}
         assert not [f for f in g.endpoints().socket_files() if f.exists()]
         assert not any((g.endpoints().directory / name).exists() for name in g.SOCKETS)  # no ipc files
     finally:
@@ -82,8 +83,9 @@ def test_beyond_loopback_without_keys_nothing_starts(procs, hub_at, host, monkey
     for args in (("run", "talker"), ("node", "list"), ("launch", "demo")):
         done = procs.cli(*args)
         assert done.returncode == 2 and "beyond loopback" in done.stderr, (args, done.stderr)
-    with socket.socket() as s:
-        assert s.connect_ex(("127.0.0.1", port)) != 0  # nobody listens there
+    for offset in range(4):
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", port + offset)) != 0  # nobody listens there
 
 
 def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(procs, graph, listening, hub_at,
@@ -102,6 +104,8 @@ def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(procs, 
         assert _raw_subscriber_gets(subscribe, keys.Keys(key_folder))  # the check below can fail
         assert not _raw_subscriber_gets(subscribe, keys.Keys(stranger))
         assert not _raw_subscriber_gets(subscribe, None)  # no CURVE at all
+        assert not _raw_subscriber_gets(g.endpoints().capture, keys.Keys(stranger), topic=b"")
+        assert not _control_answers(keys.Keys(stranger)) and _control_answers(keys.Keys(key_folder))
         hub = procs.cli("node", "info", "hub", "--json")
         assert hub.returncode == 0, hub.stderr
         assert json.loads(hub.stdout)["refused_clients"] >= 1  # the stranger, counted (and logged)
@@ -111,15 +115,29 @@ def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(procs, 
         probe.close()
 
 
-def _raw_subscriber_gets(endpoint: str, client_keys: keys.Keys | None, seconds: float = 1.5) -> bool:
+def _raw_subscriber_gets(endpoint: str, client_keys: keys.Keys | None, seconds: float = 1.5,
+                         topic: bytes = codec.topic_frame(topics.POSE.name)) -> bool:
     """Whether a plain pyzmq SUB with these client keys (or none) receives a pose in `seconds`."""
     sock = zmq.Context.instance().socket(zmq.SUB)
     sock.linger = 0
     try:
         if client_keys:
             client_keys.client(sock)
-        sock.setsockopt(zmq.SUBSCRIBE, codec.topic_frame(topics.POSE.name))
+        sock.setsockopt(zmq.SUBSCRIBE, topic)
         sock.connect(endpoint)
+        return bool(sock.poll(int(seconds * 1000)))
+    finally:
+        sock.close()
+
+
+def _control_answers(client_keys: keys.Keys, seconds: float = 1.5) -> bool:
+    """Whether the hub's control socket answers a query from a DEALER with these keys."""
+    sock = zmq.Context.instance().socket(zmq.DEALER)
+    sock.linger = 0
+    try:
+        client_keys.client(sock)
+        sock.connect(g.endpoints().control)
+        sock.send_multipart([b"query", codec.pack({"what": "hub"})])
         return bool(sock.poll(int(seconds * 1000)))
     finally:
         sock.close()
@@ -128,7 +146,7 @@ def _raw_subscriber_gets(endpoint: str, client_keys: keys.Keys | None, seconds: 
 def test_the_recorder_records_a_tcp_graph_with_keys(procs, graph, wait, hub_at, key_folder, tmp_path):
     hub_at("0.0.0.0")
     procs.start("run", "talker", "--param", "rate=50")
-    wait(lambda: g.hub_pid(graph))
+    wait(lambda: g.hub_pid(graph) and "talker" in procs.cli("node", "list").stdout, timeout=30)
     out = tmp_path / "tcp.mcap"
     done = procs.cli("record", "-a", "-o", str(out), "--duration", "3")
     assert done.returncode == 0, done.stderr
@@ -145,6 +163,16 @@ def test_a_secret_key_readable_by_others_is_refused_with_its_path(procs, hub_at,
     assert str(key_folder / "node.key_secret") in done.stderr and "owner only" in done.stderr
 
 
+def test_a_hub_whose_control_port_is_taken_exits_2_naming_it(procs, hub_at):
+    port = hub_at("127.0.0.1")
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", port + 2))
+        taken.listen()
+        hub = procs.start("run", "hub")
+        out, _ = hub.communicate(timeout=20)  # the control socket's failed bind used to hang the hub
+    assert hub.returncode == 2 and f"tcp://127.0.0.1:{port + 2}" in out
+
+
 def test_a_second_hub_on_ports_in_use_exits_2_naming_them(procs, graph, wait, hub_at, monkeypatch):
     port = hub_at("127.0.0.1")
     procs.start("run", "hub")
@@ -154,6 +182,23 @@ def test_a_second_hub_on_ports_in_use_exits_2_naming_them(procs, graph, wait, hu
     out, _ = second.communicate(timeout=20)  # it used to print why, then hang on its open sockets
     assert second.returncode == 2
     assert f"tcp://127.0.0.1:{port}" in out and "in use" in out
+
+
+def test_a_hub_secret_key_readable_by_others_is_refused_with_its_path(procs, hub_at, key_folder):
+    hub_at("127.0.0.1")
+    (key_folder / "hub.key_secret").chmod(0o644)
+    hub = procs.start("run", "hub")
+    out, _ = hub.communicate(timeout=20)
+    assert hub.returncode == 2 and str(key_folder / "hub.key_secret") in out and "owner only" in out
+
+
+@pytest.mark.parametrize("where", [".", "authorized"])
+def test_a_key_folder_others_may_write_is_refused(procs, hub_at, key_folder, where):
+    hub_at("127.0.0.1")
+    (key_folder / where).chmod(0o777)
+    done = procs.start("run", "hub")
+    out, _ = done.communicate(timeout=20)
+    assert done.returncode == 2 and "writable by you only" in out and str((key_folder / where).resolve()).rstrip("/.") in out
 
 
 @pytest.mark.parametrize("value", ["tcp://127.0.0.1", "tcp://127.0.0.1:70000", "tcp://127.0.0.1:65534",
@@ -169,9 +214,10 @@ def test_a_hub_on_another_machine_is_not_started_here(procs, hub_at, key_folder)
     port = hub_at("192.0.2.1")  # TEST-NET-1: no machine's own address
     assert not g.endpoints().local and g.hub_running()
     start = time.monotonic()
-    talker = procs.start("run", "talker", "--duration", "1.5")
-    talker.communicate(timeout=20)
-    assert talker.returncode == 0 and time.monotonic() - start < 15
+    talker = procs.start("run", "talker", "--duration", "3.5")
+    out, _ = talker.communicate(timeout=30)
+    assert talker.returncode == 0 and time.monotonic() - start < 25
+    assert f"no answer from the hub at tcp://192.0.2.1:{port + 2}" in out  # not silence
     assert not (g.endpoints().directory / "hub.log").exists()  # spawn_hub would have written it
     done = procs.cli("node", "list")
     assert done.returncode == 1 and f"tcp://192.0.2.1:{port + 2}" in done.stderr
@@ -189,6 +235,10 @@ def test_keys_makes_a_complete_folder_and_keeps_what_is_there(procs, tmp_path):
     before = (folder / "hub.key_secret").read_bytes()
     again = procs.cli("keys", str(folder), "--json")
     assert json.loads(again.stdout)["written"] == [] and (folder / "hub.key_secret").read_bytes() == before
+    (folder / "node.key_secret").unlink()  # a new node pair: the hub must let in the new key, not the old
+    procs.cli("keys", str(folder))
+    assert (folder / "authorized" / "node.key").read_bytes() == (folder / "node.key").read_bytes()
+    assert (folder / "hub.key_secret").read_bytes() == before
 
 
 def test_endpoints_on_tcp_are_four_consecutive_ports(monkeypatch):
