@@ -107,6 +107,9 @@ def create(folder: Path) -> list[Path]:
     the files written."""
     if not folder.exists():
         folder.mkdir(mode=0o700, parents=True)
+    elif not folder.is_dir():
+        raise GraphConfigError(f"{folder}: not a folder")
+    _private_folder(folder)  # an existing one others may write would be refused when used
     made = []
     for name in (HUB, NODE):
         if not (folder / f"{name}.key_secret").exists():

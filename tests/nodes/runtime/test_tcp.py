@@ -235,6 +235,12 @@ def test_keys_makes_a_complete_folder_and_keeps_what_is_there(procs, tmp_path):
     before = (folder / "hub.key_secret").read_bytes()
     again = procs.cli("keys", str(folder), "--json")
     assert json.loads(again.stdout)["written"] == [] and (folder / "hub.key_secret").read_bytes() == before
+    (tmp_path / "file").write_text("")
+    for bad in (tmp_path / "file", tmp_path):  # not a folder; a folder others may write
+        tmp_path.chmod(0o777 if bad == tmp_path else 0o700)
+        refused = procs.cli("keys", str(bad))
+        assert refused.returncode == 2 and str(bad) in refused.stderr, refused.stderr
+    tmp_path.chmod(0o700)
     (folder / "node.key_secret").unlink()  # a new node pair: the hub must let in the new key, not the old
     procs.cli("keys", str(folder))
     assert (folder / "authorized" / "node.key").read_bytes() == (folder / "node.key").read_bytes()
