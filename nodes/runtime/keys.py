@@ -5,7 +5,9 @@
 
 - ``hub.key``, ``hub.key_secret``: the hub's pair (the secret one is needed only where the hub runs);
 - ``node.key``, ``node.key_secret``: the pair every node and tool presents;
-- ``authorized/``: the public keys the hub lets in (``node.key``).
+- ``authorized/``: the public keys the hub lets in (``node.key``, and one per client);
+- ``clients/NAME/``: with ``liquidlab keys DIR --client NAME``, a machine's own folder (its own
+  node pair and ``hub.key``) to copy there, so that it can be revoked alone.
 
 A machine that runs nodes but no hub needs ``hub.key`` and ``node.key_secret``. As ssh asks of
 its keys, secret files must be readable by their owner only, and the folder and ``authorized/``
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import shutil
 import stat
 import time
@@ -102,26 +105,54 @@ def _private_folder(folder: Path) -> None:
                                f"(it has mode {stat.S_IMODE(info.st_mode):o}; chmod 700 it)")
 
 
-def create(folder: Path) -> list[Path]:
-    """Make the key folder (mode 0700) or complete it; keys already there are kept. Returns
-    the files written."""
+def create(folder: Path, client: str | None = None) -> list[Path]:
+    """Make the key folder (mode 0700) or complete it; keys already there are kept. With
+    `client`, also a folder of that machine's own: ``clients/NAME/`` with a node pair of its
+    own and ``hub.key``, ready to copy there, its public key in ``authorized/NAME.key`` (delete
+    that file and restart the hub to revoke the machine). Returns the files written."""
     if not folder.exists():
         folder.mkdir(mode=0o700, parents=True)
     elif not folder.is_dir():
         raise GraphConfigError(f"{folder}: not a folder")
     _private_folder(folder)  # an existing one others may write would be refused when used
+    made = _pairs(folder, (HUB, NODE))
+    authorized = folder / AUTHORIZED
+    authorized.mkdir(mode=0o700, exist_ok=True)
+    made += _authorize(folder / f"{NODE}.key", authorized / f"{NODE}.key", folder / f"{NODE}.key" in made)
+    if client is not None:
+        if not _CLIENT.fullmatch(client) or client in (HUB, NODE):
+            raise GraphConfigError(f"--client {client!r}: use 1-40 letters, digits, '_', '.', '-' "
+                                   f"(not {HUB!r} or {NODE!r})")
+        (folder / "clients").mkdir(mode=0o700, exist_ok=True)
+        home = folder / "clients" / client
+        home.mkdir(mode=0o700, exist_ok=True)
+        made += _pairs(home, (NODE,))
+        if not (home / f"{HUB}.key").exists():
+            made.append(Path(shutil.copy(folder / f"{HUB}.key", home / f"{HUB}.key")))
+        made += _authorize(home / f"{NODE}.key", authorized / f"{client}.key", home / f"{NODE}.key" in made)
+    return made
+
+
+_CLIENT = re.compile(r"[A-Za-z0-9_.-]{1,40}")
+
+
+def _pairs(folder: Path, names) -> list[Path]:
+    """The key pairs `names` in `folder` that are not there yet (secrets at 0600); the files."""
     made = []
-    for name in (HUB, NODE):
+    for name in names:
         if not (folder / f"{name}.key_secret").exists():
             public, secret = zmq.auth.create_certificates(str(folder), name)
             Path(secret).chmod(0o600)
             made += [Path(public), Path(secret)]
-    authorized = folder / AUTHORIZED
-    authorized.mkdir(mode=0o700, exist_ok=True)
-    node_public = folder / f"{NODE}.key"
-    if folder / f"{NODE}.key" in made or not (authorized / node_public.name).exists():
-        made.append(Path(shutil.copy(node_public, authorized / node_public.name)))  # a new pair replaces the old
     return made
+
+
+def _authorize(public: Path, entry: Path, renewed: bool) -> list[Path]:
+    """`public` as the hub's `entry` in authorized/, unless there already (a renewed pair
+    replaces the old key)."""
+    if entry.exists() and not renewed:
+        return []
+    return [Path(shutil.copy(public, entry))]
 
 
 def _public(path: Path) -> bytes:

@@ -143,6 +143,24 @@ def _control_answers(client_keys: keys.Keys, seconds: float = 1.5) -> bool:
         sock.close()
 
 
+def test_a_machine_with_keys_of_its_own_can_be_revoked_alone(procs, graph, wait, hub_at, key_folder):
+    hub_at("0.0.0.0")
+    made = procs.cli("keys", str(key_folder), "--client", "tracker-pc")
+    assert made.returncode == 0, made.stderr
+    machine = keys.Keys(key_folder / "clients" / "tracker-pc")
+    hub = procs.start("run", "hub")
+    wait(lambda: g.hub_pid(graph) == hub.pid)  # the hub killed below is the one serving
+    procs.start("run", "talker", "--param", "rate=50")
+    subscribe = g.endpoints().subscribe
+    assert wait(lambda: _raw_subscriber_gets(subscribe, machine), timeout=20)  # let in with its own pair
+    (key_folder / "authorized" / "tracker-pc.key").unlink()
+    hub.kill()
+    hub.wait(10)
+    procs.start("run", "hub")  # authorized/ is read when the hub starts
+    assert wait(lambda: _raw_subscriber_gets(subscribe, keys.Keys(key_folder)), timeout=20)  # the graph goes on
+    assert not _raw_subscriber_gets(subscribe, machine)
+
+
 def test_the_recorder_records_a_tcp_graph_with_keys(procs, graph, wait, hub_at, key_folder, tmp_path):
     hub_at("0.0.0.0")
     procs.start("run", "talker", "--param", "rate=50")
