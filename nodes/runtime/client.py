@@ -23,7 +23,10 @@ def query(what: str, graph_name: str | None = None, timeout_s: float = 2.0):
     try:
         ep = graph.endpoints(name)
         graph.connect(sock, ep.control)
-        sock.send_multipart([b"query", codec.pack({"what": what})])
+        try:  # never blocking: a hub that refused this key leaves the DEALER no pipe to send on
+            sock.send_multipart([b"query", codec.pack({"what": what})], zmq.NOBLOCK)
+        except zmq.Again:
+            pass  # answered below as a hub that does not answer
         if not sock.poll(int(timeout_s * 1000)):
             where = f" at {ep.control} (is it running there, with the same keys?)" if ep.tcp else ""
             raise GraphError(f"the hub of graph {name!r} did not answer within {timeout_s} s{where}")

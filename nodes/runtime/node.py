@@ -87,6 +87,7 @@ class Node:
         self._last_hub_reply = time.monotonic()
         self._last_hub_spawn = 0.0
         self._hub_silent = False  # warned that the hub does not answer (until it does)
+        self._resend_to_hub = False  # a latched value or snapshot request was dropped (_control)
         self._next_beat = 0.0
         self._running = False
         self.garbage = 0
@@ -119,7 +120,7 @@ class Node:
                            policy or (spec.policy if spec else "latest"), raw=raw)
         self._sub.setsockopt(zmq.SUBSCRIBE, sub.prefix)
         self._subscriptions.append(sub)
-        self._ctl.send_multipart([b"snapshot", codec.pack(sub.prefix.decode())])
+        self._control([b"snapshot", codec.pack(sub.prefix.decode())])
         self._next_beat = 0.0
         return sub
 
@@ -243,7 +244,18 @@ class Node:
         send_frames(self._pub, frames)
 
     def _latch(self, frames: list) -> None:
-        self._ctl.send_multipart([b"latch", *frames])
+        self._control([b"latch", *frames])
+
+    def _control(self, frames: list) -> None:
+        """A request to the hub, never blocking: a DEALER blocks on send when it has no pipe
+        (a hub that refused this node's key) or a full one (a hub gone for an hour of
+        heartbeats), and a node blocked there ignored even SIGTERM. What is dropped is counted
+        and sent again when the hub answers (heartbeats are sent anyway)."""
+        try:
+            self._ctl.send_multipart(frames, zmq.NOBLOCK)
+        except zmq.Again:
+            self.counters["control_unsent"] = self.counters.get("control_unsent", 0) + 1
+            self._resend_to_hub = True
 
     def _deliver(self) -> None:
         """Callbacks in arrival order across subscriptions (a /clock tick before the pose that
@@ -315,16 +327,17 @@ class Node:
         patterns = reply.get("subscribed", [])
         self._subscribed = ([p[:-1] for p in patterns if p.endswith("*")],
                             {p for p in patterns if not p.endswith("*")})
-        if reply.get("hub") != self._hub_id:
-            restarted = self._hub_id is not None
-            self._hub_id = reply.get("hub")
+        restarted = self._hub_id is not None and reply.get("hub") != self._hub_id
+        self._hub_id = reply.get("hub")
+        if restarted or self._resend_to_hub:
             if restarted:
                 self.log.info("hub restarted: re-sending latched values and asking for snapshots")
-                for pub in self._publishers:
-                    if pub.last_frames is not None:
-                        self._latch(pub.last_frames)
-                for sub in self._subscriptions:
-                    self._ctl.send_multipart([b"snapshot", codec.pack(sub.prefix.decode())])
+            self._resend_to_hub = False
+            for pub in self._publishers:
+                if pub.last_frames is not None:
+                    self._latch(pub.last_frames)
+            for sub in self._subscriptions:
+                self._control([b"snapshot", codec.pack(sub.prefix.decode())])
 
     def _has_subscribers(self, topic: str) -> bool:
         prefixes, exact = self._subscribed
@@ -332,7 +345,7 @@ class Node:
 
     def _heartbeat(self, now: float) -> None:
         self._next_beat = now + HEARTBEAT_S
-        self._ctl.send_multipart([b"beat", codec.pack(self.info())])
+        self._control([b"beat", codec.pack(self.info())])
         if now - self._last_hub_reply > HUB_TIMEOUT_S and now - self._last_hub_spawn > HUB_TIMEOUT_S:
             self._last_hub_spawn = now
             if self.auto_hub and not graph.hub_running(self.graph):

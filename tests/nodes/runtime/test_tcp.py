@@ -6,6 +6,7 @@ Real processes, real tcp sockets and real CurveZMQ handshakes (the hub's ZAP han
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import sys
 import time
@@ -137,7 +138,10 @@ def _control_answers(client_keys: keys.Keys, seconds: float = 1.5) -> bool:
     try:
         client_keys.client(sock)
         sock.connect(g.endpoints().control)
-        sock.send_multipart([b"query", codec.pack({"what": "hub"})])
+        try:  # a refused handshake can drop the DEALER's pipe, and a send then blocks for ever
+            sock.send_multipart([b"query", codec.pack({"what": "hub"})], zmq.NOBLOCK)
+        except zmq.Again:
+            return False
         return bool(sock.poll(int(seconds * 1000)))
     finally:
         sock.close()
@@ -159,6 +163,22 @@ def test_a_machine_with_keys_of_its_own_can_be_revoked_alone(procs, graph, wait,
     procs.start("run", "hub")  # authorized/ is read when the hub starts
     assert wait(lambda: _raw_subscriber_gets(subscribe, keys.Keys(key_folder)), timeout=20)  # the graph goes on
     assert not _raw_subscriber_gets(subscribe, machine)
+
+
+def test_a_node_whose_key_the_hub_refuses_says_so_and_stops_on_sigterm(procs, graph, wait, hub_at, key_folder,
+                                                                        tmp_path):
+    hub_at("127.0.0.1")
+    hub = procs.start("run", "hub")
+    wait(lambda: g.hub_pid(graph) == hub.pid)
+    stranger = tmp_path / "stranger"
+    keys.create(stranger)
+    (stranger / "hub.key").write_bytes((key_folder / "hub.key").read_bytes())
+    talker = procs.start("run", "talker", "--param", "rate=50", env={keys.KEYS_ENV: str(stranger)})
+    time.sleep(3.5)  # past HUB_TIMEOUT_S: its warning is due
+    talker.send_signal(signal.SIGTERM)
+    out, _ = talker.communicate(timeout=15)  # it used to block for ever in a heartbeat's send
+    assert talker.returncode == 0
+    assert "no answer from the hub at tcp://127.0.0.1:" in out
 
 
 def test_the_recorder_records_a_tcp_graph_with_keys(procs, graph, wait, hub_at, key_folder, tmp_path):
