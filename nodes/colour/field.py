@@ -72,6 +72,9 @@ class ColourField:
         self._set_mask_state(self.mask)
         self._live = (0, 0, 0, 0)  # rows r0:r1, columns c0:c1 that may differ; None: any
         self._probe = (0, 0)       # the last deposit's cell (row, column)
+        # What the stored numbers lack of P and Q put in minus taken out (5,), float64: the
+        # round-off of the stored dtype, carried to the next deposit instead of piling up.
+        self._unstored = np.zeros(FIELDS)
 
     # -- state --------------------------------------------------------------------------
     def fill(self, mask: np.ndarray, weight: float, colour) -> None:
@@ -90,6 +93,8 @@ class ColourField:
         per_cell = weight / cells if cells else 0.0
         values = per_cell * np.concatenate([[1.0], np.asarray(colour, dtype=np.float64)])
         self.u[...] = values[:, None, None, None] * mask
+        # Each cell rounds the same share the same way: owe the share's round-off times cells.
+        self._unstored = (values - values.astype(self.u.dtype)) * cells
         self.opaque = self._alpha_is_weight(np.s_[...])
         self.resting = True
         self.version += 1
@@ -203,8 +208,10 @@ class ColourField:
         """:meth:`deposit` of n inflows at once (a tick's): cells (n, 2), weights (n,),
         colours (n, 4).
 
-        One ``np.add.at`` for all of them (it sums repeated cells) instead of a numpy
-        round trip per inflow; each inflow is rounded to the stored dtype as before.
+        The inflows of a cell are summed in float64 and stored with one rounding (a stream
+        lands thousands of drops a second in the same few cells), and what that rounding
+        kept back is carried to the next deposit (:meth:`_store`): P stays the sum of what
+        came in, without drift, however long a run.
         """
         keep = weights > 0
         if not keep.all():
@@ -219,7 +226,7 @@ class ColourField:
         self._disturb(rows, cols)
         self._probe = (int(rows[-1]), int(cols[-1]))     # a cell that differs, for _surely_mixing
         values = np.concatenate([weights[None], weights * colours.T])         # (5, n)
-        np.add.at(self.u[:, layer], (slice(None), rows, cols), values)
+        self._store(layer, rows * self.mask.shape[1] + cols, values)
         # Opaque is a property of the stored numbers, not of the colours that came in: an A a
         # rounding below 1 (the model takes the liquid node's 1 - 3e-16 as 1, ALPHA_ROUNDING)
         # mostly rounds to the same float32 Q_A as P, but not at a tie. Checking the cells
@@ -235,8 +242,9 @@ class ColourField:
         average colour and no cell's colour changes). With ``near`` = (row, column) whole
         columns are taken in order of distance from it, the last one in part, so the
         liquid leaves at the local colour. Asking for more than the field holds empties it.
-        ``report`` = False returns None and spares the sums after the removal (a DCS
-        buffer's: what a container gives is what its surface gave).
+        ``report`` = False returns None and spares the sums after the removal and the
+        carrying of their round-off (a DCS buffer's: what a container gives is what its
+        surface gave). Emptying takes the round-off owed to the field too (see _store).
         """
         total, pigment = self.totals()
         if weight <= 0 or total <= 0:
@@ -244,20 +252,31 @@ class ColourField:
         if weight >= total:
             self.u[...] = 0
             self._live = (0, 0, 0, 0)
+            taken = np.append(total, pigment) + self._unstored    # all of it, owed round-off too
+            self._unstored = np.zeros(FIELDS)
         elif near is None:
             # Subtract the fraction rather than scale by (1 - f): in float32 the rounding of
             # 1 - f is a fixed relative error of the removed amount, the same every time.
             self.u -= self.u * np.float64(weight / total)
+            after, after_pigment = self.totals() if report else (total, pigment)
+            taken = self._taken(weight, np.append(total - after, pigment - after_pigment), report)
         else:
-            self._remove_near(weight, near)
+            taken = self._taken(weight, self._remove_near(weight, near), report)
             self._wake()
         self.version += 1
         if not report:
             return None
-        # What left is what the totals lost (float64 sums of the stored values), so the
-        # books balance exactly whatever the rounding of the stored dtype.
-        after, after_pigment = self.totals()
-        return total - after, pigment - after_pigment
+        return float(taken[0]), taken[1:]
+
+    def _taken(self, weight: float, lost: np.ndarray, report: bool) -> np.ndarray:
+        """What a removal of ``weight`` took (5,), given what the stored numbers lost (5,),
+        summed in float64: exactly ``weight``, at the colour of what they lost; the loss's
+        round-off is owed to them (see _store). Without ``report`` nothing is carried."""
+        if not report or lost[0] <= 0:
+            return np.append(weight, np.zeros(4)) if lost[0] <= 0 else lost
+        taken = lost * (weight / lost[0])
+        self._unstored = self._unstored + lost - taken
+        return taken
 
     # -- diffusion ----------------------------------------------------------------------
     def step(self, dprime: float, method: str | None = None) -> int:
@@ -425,19 +444,48 @@ class ColourField:
         flat[:, :, sources] = 0
         np.add.at(flat, (slice(None), slice(None), targets), moved)
 
-    def _remove_near(self, weight: float, near) -> None:
+    def _store(self, layer: int, flat_cells: np.ndarray, values: np.ndarray) -> None:
+        """Add ``values`` (5, n) to the cells ``flat_cells`` (n,) (row * nx + column) of
+        ``layer``, summed per cell in float64, plus the round-off owed by earlier operations.
+
+        In float32 a cell of a few thousand holds its P to about 2e-4: adding the same drop to
+        it again and again rounds the same way, and the error grows with every drop. What the
+        stored numbers lack of what came in (``_unstored``, (5,) float64) goes into the cell that
+        gets the most, but for a quantity it would make negative there.
+        """
+        hit = np.unique(flat_cells)
+        slot, k = np.searchsorted(hit, flat_cells), len(hit)   # (twice as quick as return_inverse)
+        channel = np.arange(FIELDS)[:, None] * k
+        sums = np.bincount((slot + channel).ravel(), values.ravel(), FIELDS * k).reshape(FIELDS, k)
+        plane = self.u[:, layer].reshape(FIELDS, -1)                  # a view: (5, ny * nx)
+        old = plane[:, hit].astype(np.float64)                         # (5, k)
+        wanted = old + sums
+        most = int(np.argmax(wanted[0]))
+        owed = np.where(wanted[:, most] + self._unstored >= 0, self._unstored, 0.0)
+        wanted[:, most] += owed
+        plane[:, hit] = wanted
+        # what this rounding kept back, and what is still owed
+        self._unstored = self._unstored - owed + (wanted - plane[:, hit]).sum(axis=1)
+
+    def _remove_near(self, weight: float, near) -> np.ndarray:
         """Take ``weight`` of P (and the matching Q) from whole columns (all layers of a cell)
-        in order of distance from ``near`` = (row, column), the last one in part."""
+        in order of distance from ``near`` = (row, column), the last one in part; return what
+        the stored numbers lost (5,), summed in float64 over the cells touched."""
         cells, columns = self._nearest_columns(weight, near)     # (m, 2), (m,)
         cumulative = np.cumsum(columns)
         k = int(np.searchsorted(cumulative, weight))      # columns cells[:k] go whole
+        whole = self.u[:, :, cells[:k, 0], cells[:k, 1]]
+        lost = whole.sum(axis=(1, 2), dtype=np.float64)
         self.u[:, :, cells[:k, 0], cells[:k, 1]] = 0
         touched = cells[:k + 1]                           # the last one in part
         self._disturb(touched[:, 0], touched[:, 1])
         if k < len(cells):
             j, i = cells[k]
             left = weight - (cumulative[k - 1] if k else 0.0)
+            before = self.u[:, :, j, i].astype(np.float64)
             self.u[:, :, j, i] -= self.u[:, :, j, i] * np.float64(left / columns[k])
+            lost += (before - self.u[:, :, j, i]).sum(axis=1)
+        return lost
 
     def _nearest_columns(self, weight: float, near) -> tuple[np.ndarray, np.ndarray]:
         """The active cells nearest to ``near`` (m, 2), in order of distance (ties in cell

@@ -253,6 +253,17 @@ class ColourModel:
         weight, pigment = self._take(c, volume * self.per_m3, position)
         return pigment / weight if weight > 0 else np.zeros(4)
 
+    def empty(self, name: str) -> bool:
+        """Take out what colour is left in a container whose liquid is all gone; return
+        whether any was. Only round-off is left there: a cup that passes a stream on keeps
+        a trace of the float32 rounding of every mask change and diffusion substep."""
+        self.flush()
+        c = self._container(name, InflowError)
+        if c.surface is None or c.surface.field.totals()[0] <= 0:
+            return False
+        self._take(c, math.inf, None)
+        return True
+
     # -- tick ---------------------------------------------------------------------------
     def dprime(self, dt: float) -> float:
         """D' = D dt / d^2 for a tick of ``dt`` seconds."""

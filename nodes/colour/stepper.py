@@ -91,7 +91,8 @@ class ColourStepper:
     def account_outflow(self, states: dict, moved: dict[str, float]) -> bool:
         """Liquid that left a container without an event (pouring, spilling) leaves its colour
         too: a volume below the last tick's plus ``moved`` (m^3) by more than `VOLUME_EPS`.
-        The first state of a container only records its volume. Returns whether any left."""
+        The first state of a container only records its volume; an empty one keeps no colour
+        (see ColourModel.empty). Returns whether any left."""
         poured = False
         for name, state in states.items():
             before = self.volumes.get(name)
@@ -101,5 +102,7 @@ class ColourStepper:
             lost = before + moved.get(name, 0.0) - state.volume
             if lost > VOLUME_EPS:
                 self.model.outflow(name, lost, position=state.outflow_point)
+                poured = True
+            if state.volume <= 0 and self.model.empty(name):
                 poured = True
         return poured

@@ -96,6 +96,19 @@ def test_outflow_above_volume_eps_leaves_the_colour(stepper, lab, lost, poured):
         assert before - weight(stepper, "tank") == pytest.approx(lost * stepper.model.per_m3, rel=1e-4)
 
 
+
+def test_an_empty_container_keeps_no_colour_not_even_a_round_off(stepper, lab):
+    """A trace below VOLUME_EPS is not an outflow, but a container the liquid says is empty
+    holds none: what float32 round-off left there goes (seen in hour-long stress runs)."""
+    cup = tick_states(lab, 1)["cup"]
+    assert stepper.volumes["cup"] == 0.0
+    stepper.pending = [(2, event(cup, 0.4 * VOLUME_EPS))]
+    done = stepper.step(tick_states(lab, 2, cup=0.0), 2)
+    assert done.inflow == {"cup": 0.4 * VOLUME_EPS} and done.poured
+    assert weight(stepper, "cup") == 0.0
+    done = stepper.step(tick_states(lab, 3, cup=0.0), 3)
+    assert not done.poured                       # nothing left: no work, no new message
+
 def test_the_first_state_diffuses_one_tick_then_missed_ticks_one_step_and_a_repeat_none(lab):
     s = ColourStepper(ColourModel(lab))
     dts, tick = recorded_steps(s.model), 1 / lab.world.rate_hz
