@@ -453,19 +453,24 @@ class ColourField:
         stored numbers lack of what came in (``_unstored``, (5,) float64) goes into the cell that
         gets the most, but for a quantity it would make negative there.
         """
-        hit = np.unique(flat_cells)
-        slot, k = np.searchsorted(hit, flat_cells), len(hit)   # (twice as quick as return_inverse)
-        channel = np.arange(FIELDS)[:, None] * k
-        sums = np.bincount((slot + channel).ravel(), values.ravel(), FIELDS * k).reshape(FIELDS, k)
+        first = int(flat_cells[0])
+        if (flat_cells == first).all():    # the usual case: one drop, or a stream's drops
+            cells = slice(first, first + 1)                    # a view, not a fancy-index copy
+            sums = values.sum(axis=1, keepdims=True)
+        else:
+            cells = np.unique(flat_cells)
+            slot, k = np.searchsorted(cells, flat_cells), len(cells)   # (quicker than return_inverse)
+            channel = np.arange(FIELDS)[:, None] * k
+            sums = np.bincount((slot + channel).ravel(), values.ravel(), FIELDS * k).reshape(FIELDS, k)
         plane = self.u[:, layer].reshape(FIELDS, -1)                  # a view: (5, ny * nx)
-        old = plane[:, hit].astype(np.float64)                         # (5, k)
+        old = plane[:, cells].astype(np.float64)                       # (5, k)
         wanted = old + sums
         most = int(np.argmax(wanted[0]))
         owed = np.where(wanted[:, most] + self._unstored >= 0, self._unstored, 0.0)
         wanted[:, most] += owed
-        plane[:, hit] = wanted
+        plane[:, cells] = wanted
         # what this rounding kept back, and what is still owed
-        self._unstored = self._unstored - owed + (wanted - plane[:, hit]).sum(axis=1)
+        self._unstored = self._unstored - owed + (wanted - plane[:, cells]).sum(axis=1)
 
     def _remove_near(self, weight: float, near) -> np.ndarray:
         """Take ``weight`` of P (and the matching Q) from whole columns (all layers of a cell)
