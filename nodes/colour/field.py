@@ -44,10 +44,15 @@ class ColourField:
         layer), and run FTCS on that box grown by the substeps only: outside it every flux
         is exactly 0, so the result is bit for bit the whole grid's (see :meth:`step`).
         False: always the whole grid (the reference the tests compare with).
+    books : bool, default: True
+        Keep P and Q the sums of what came in and left, whatever the rounding of the stored
+        dtype (see :meth:`_store`): a container's surface. False: each deposit rounded as it
+        comes, a little quicker (a DCS buffer, whose weight follows its surface's).
     """
 
     def __init__(self, shape, layers: int, dtype=np.float32, method: str = "auto",
-                 flat_tol: float = 1e-4, check_every: int = 8, quiet_box: bool = True):
+                 flat_tol: float = 1e-4, check_every: int = 8, quiet_box: bool = True,
+                 books: bool = True):
         if method not in METHODS:
             raise ValueError(f"colour field: unknown method {method!r}; expected one of {METHODS}")
         self.u = np.zeros((FIELDS, layers) + tuple(shape), dtype=dtype)
@@ -69,6 +74,7 @@ class ColourField:
         self._since_check = 0
         self._since_shrink = 0
         self.quiet_box = bool(quiet_box)
+        self.books = bool(books)
         self._set_mask_state(self.mask)
         self._live = (0, 0, 0, 0)  # rows r0:r1, columns c0:c1 that may differ; None: any
         self._probe = (0, 0)       # the last deposit's cell (row, column)
@@ -226,7 +232,10 @@ class ColourField:
         self._disturb(rows, cols)
         self._probe = (int(rows[-1]), int(cols[-1]))     # a cell that differs, for _surely_mixing
         values = np.concatenate([weights[None], weights * colours.T])         # (5, n)
-        self._store(layer, rows * self.mask.shape[1] + cols, values)
+        if self.books:
+            self._store(layer, rows, cols, values)
+        else:   # one np.add.at (it sums repeated cells), each inflow rounded as it comes
+            np.add.at(self.u[:, layer], (slice(None), rows, cols), values)
         # Opaque is a property of the stored numbers, not of the colours that came in: an A a
         # rounding below 1 (the model takes the liquid node's 1 - 3e-16 as 1, ALPHA_ROUNDING)
         # mostly rounds to the same float32 Q_A as P, but not at a tie. Checking the cells
@@ -444,33 +453,36 @@ class ColourField:
         flat[:, :, sources] = 0
         np.add.at(flat, (slice(None), slice(None), targets), moved)
 
-    def _store(self, layer: int, flat_cells: np.ndarray, values: np.ndarray) -> None:
-        """Add ``values`` (5, n) to the cells ``flat_cells`` (n,) (row * nx + column) of
-        ``layer``, summed per cell in float64, plus the round-off owed by earlier operations.
+    def _store(self, layer: int, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> None:
+        """Add ``values`` (5, n) to the cells (``rows``, ``cols``) (n,) of ``layer``, summed per
+        cell in float64 and rounded once, with the round-off owed by earlier operations.
 
         In float32 a cell of a few thousand holds its P to about 2e-4: adding the same drop to
-        it again and again rounds the same way, and the error grows with every drop. What the
-        stored numbers lack of what came in (``_unstored``, (5,) float64) goes into the cell that
-        gets the most, but for a quantity it would make negative there.
+        it again and again rounds the same way, and the error grew with every drop. What the
+        stored numbers lack of what came in (``_unstored``, (5,) float64) goes into the first
+        cell, but for a quantity it would make negative there (it waits). Few numpy calls, and
+        none of its Python-level ones (np.unique): a tick's deposit runs with cold caches,
+        where each costs several microseconds; a tick's inflows land in a few cells.
         """
-        first = int(flat_cells[0])
-        if (flat_cells == first).all():    # the usual case: one drop, or a stream's drops
-            cells = slice(first, first + 1)                    # a view, not a fancy-index copy
+        plane = self.u[:, layer]                                        # (5, ny, nx), a view
+        nx = plane.shape[2]
+        flat = (rows * nx + cols).tolist()
+        index = dict.fromkeys(flat)                                     # the cells, once each
+        if len(index) == 1:
+            cells = (slice(None), int(rows[0]), slice(int(cols[0]), int(cols[0]) + 1))  # (5, 1) view
             sums = values.sum(axis=1, keepdims=True)
         else:
-            cells = np.unique(flat_cells)
-            slot, k = np.searchsorted(cells, flat_cells), len(cells)   # (quicker than return_inverse)
-            channel = np.arange(FIELDS)[:, None] * k
-            sums = np.bincount((slot + channel).ravel(), values.ravel(), FIELDS * k).reshape(FIELDS, k)
-        plane = self.u[:, layer].reshape(FIELDS, -1)                  # a view: (5, ny * nx)
-        old = plane[:, cells].astype(np.float64)                       # (5, k)
-        wanted = old + sums
-        most = int(np.argmax(wanted[0]))
-        owed = np.where(wanted[:, most] + self._unstored >= 0, self._unstored, 0.0)
-        wanted[:, most] += owed
-        plane[:, cells] = wanted
+            for i, cell in enumerate(index):
+                index[cell] = i
+            sums = np.zeros((FIELDS, len(index)))
+            np.add.at(sums, (slice(None), [index[cell] for cell in flat]), values)
+            cells = (slice(None),) + np.divmod(list(index), nx)
+        wanted = plane[cells] + sums                                    # (5, k) float64
+        owed = np.where(wanted[:, 0] + self._unstored >= 0, self._unstored, 0.0)
+        wanted[:, 0] += owed
+        plane[cells] = wanted
         # what this rounding kept back, and what is still owed
-        self._unstored = self._unstored - owed + (wanted - plane[:, cells]).sum(axis=1)
+        self._unstored = self._unstored - owed + (wanted - plane[cells]).sum(axis=1)
 
     def _remove_near(self, weight: float, near) -> np.ndarray:
         """Take ``weight`` of P (and the matching Q) from whole columns (all layers of a cell)

@@ -149,7 +149,7 @@ class SideBuffer:
         self.length = math.pi * float(radius)
         self.spacing = float(spacing)
         self.n = max(1, math.ceil(self.length / self.spacing - 1e-9))
-        self.field = ColourField((self.n, self.n), layers, **field_options)
+        self.field = ColourField((self.n, self.n), layers, books=False, **field_options)   # follows its surface
         self.axis = np.array([1.0, 0.0, 0.0])
         self.origin = 0.0
         self.width = 0.0
