@@ -35,6 +35,7 @@ M = TypeVar("M", bound=Message)
 _EVENTS, _POLLIN, _RCVMORE, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.RCVMORE), int(zmq.SNDMORE)
 # Topic, envelope and payload: small, and cheaper received as bytes than as zmq.Frame objects.
 HEAD_FRAMES = 3
+COPY_BELOW = zmq.COPY_THRESHOLD   # bytes: smaller arrays are sent copied (see send_frames)
 # pyzmq's Socket.send is a Python wrapper (for DRAFT routing ids) around the compiled send; the
 # hot path calls the compiled one directly, with the same arguments.
 _send = zmq.backend.Socket.send
@@ -225,13 +226,16 @@ def wire_size(frames: list) -> int:
 
 
 def send_frames(sock: zmq.Socket, frames: list) -> None:
-    """One multipart message, arrays without a copy (pyzmq still copies frames under 64 KB).
+    """One multipart message: the head frames (bytes) and arrays under 64 KB copied, larger
+    arrays without a copy.
 
-    A plain loop with int flags: a third of send_multipart's cost for a small message.
+    A plain loop with int flags: a third of send_multipart's cost for a small message. pyzmq
+    copies a frame under its copy threshold (64 KB) anyway, but asked not to, it first makes a
+    zmq.Frame of it: 3 µs an array, cold, on a 1 KB message's path.
     """
-    for frame in frames[:-1]:
-        _send(sock, frame, _SNDMORE, False)
-    _send(sock, frames[-1], 0, False)
+    last = len(frames) - 1
+    for i, frame in enumerate(frames):
+        _send(sock, frame, _SNDMORE if i < last else 0, i < HEAD_FRAMES or frame.nbytes < COPY_BELOW)
 
 
 def recv_ready(sock: zmq.Socket) -> list | None:
