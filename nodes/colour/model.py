@@ -49,6 +49,7 @@ class _Container:
     faces_flat: np.ndarray | None = None   # faces and normals stacked, to spot a change
     normals: np.ndarray | None = None
     pending: list = field(default_factory=list)   # inflows that came before any geometry
+    dry_version: int = -1              # the surface field's version when last found empty
 
 
 class ColourModel:
@@ -259,10 +260,13 @@ class ColourModel:
         a trace of the float32 rounding of every mask change and diffusion substep."""
         self.flush()
         c = self._container(name, InflowError)
-        if c.surface is None or c.surface.field.totals()[0] <= 0:
-            return False
-        self._take(c, math.inf, None)
-        return True
+        if c.surface is None or c.surface.field.version == c.dry_version:
+            return False                # (an empty cup's field is not summed again every tick)
+        held = c.surface.field.totals()[0] > 0
+        if held:
+            self._take(c, math.inf, None)
+        c.dry_version = c.surface.field.version
+        return held
 
     # -- tick ---------------------------------------------------------------------------
     def dprime(self, dt: float) -> float:
