@@ -256,36 +256,40 @@ class ColourField:
         surface gave). Emptying takes the round-off owed to the field too (see _store).
         """
         total, pigment = self.totals()
-        if weight <= 0 or total <= 0:
+        if weight <= 0:
+            return 0.0, np.zeros(4)
+        if total <= 0:                 # nothing stored: what was owed was the round-off of what left
+            self._unstored = np.zeros(FIELDS)
             return 0.0, np.zeros(4)
         if weight >= total:
             self.u[...] = 0
             self._live = (0, 0, 0, 0)
-            taken = np.append(total, pigment) + self._unstored    # all of it, owed round-off too
+            self.resting = self.opaque = True   # zeros: nothing to diffuse, Q_A = P
+            # All of it, with the round-off owed to it (never below zero: that is round-off too).
+            taken = np.maximum(np.append(total, pigment) + self._unstored, 0.0)
             self._unstored = np.zeros(FIELDS)
         elif near is None:
             # Subtract the fraction rather than scale by (1 - f): in float32 the rounding of
             # 1 - f is a fixed relative error of the removed amount, the same every time.
             self.u -= self.u * np.float64(weight / total)
-            after, after_pigment = self.totals() if report else (total, pigment)
-            taken = self._taken(weight, np.append(total - after, pigment - after_pigment), report)
+            taken = np.append(total, pigment) * (weight / total)    # exactly: at the average
+            if report:
+                after, after_pigment = self.totals()
+                self._owe(np.append(total - after, pigment - after_pigment), taken)
         else:
-            taken = self._taken(weight, self._remove_near(weight, near), report)
+            taken, lost = self._remove_near(weight, near)
+            if report:
+                self._owe(lost, taken)
             self._wake()
         self.version += 1
         if not report:
             return None
         return float(taken[0]), taken[1:]
 
-    def _taken(self, weight: float, lost: np.ndarray, report: bool) -> np.ndarray:
-        """What a removal of ``weight`` took (5,), given what the stored numbers lost (5,),
-        summed in float64: exactly ``weight``, at the colour of what they lost; the loss's
-        round-off is owed to them (see _store). Without ``report`` nothing is carried."""
-        if not report or lost[0] <= 0:
-            return np.append(weight, np.zeros(4)) if lost[0] <= 0 else lost
-        taken = lost * (weight / lost[0])
+    def _owe(self, lost: np.ndarray, taken: np.ndarray) -> None:
+        """A removal took ``taken`` (5,) from the books and the stored numbers lost ``lost`` (5,)
+        (float64 sums): the difference, their round-off, is owed to them (see _store)."""
         self._unstored = self._unstored + lost - taken
-        return taken
 
     # -- diffusion ----------------------------------------------------------------------
     def step(self, dprime: float, method: str | None = None) -> int:
@@ -484,25 +488,28 @@ class ColourField:
         # what this rounding kept back, and what is still owed
         self._unstored = self._unstored - owed + (wanted - plane[cells]).sum(axis=1)
 
-    def _remove_near(self, weight: float, near) -> np.ndarray:
+    def _remove_near(self, weight: float, near) -> tuple[np.ndarray, np.ndarray]:
         """Take ``weight`` of P (and the matching Q) from whole columns (all layers of a cell)
-        in order of distance from ``near`` = (row, column), the last one in part; return what
-        the stored numbers lost (5,), summed in float64 over the cells touched."""
+        in order of distance from ``near`` = (row, column), the last one in part. Returns what
+        was taken, exactly (5,), and what the stored numbers lost (5,), both float64 sums over
+        the cells touched."""
         cells, columns = self._nearest_columns(weight, near)     # (m, 2), (m,)
         cumulative = np.cumsum(columns)
         k = int(np.searchsorted(cumulative, weight))      # columns cells[:k] go whole
         whole = self.u[:, :, cells[:k, 0], cells[:k, 1]]
-        lost = whole.sum(axis=(1, 2), dtype=np.float64)
+        taken = whole.sum(axis=(1, 2), dtype=np.float64)
+        lost = taken.copy()
         self.u[:, :, cells[:k, 0], cells[:k, 1]] = 0
         touched = cells[:k + 1]                           # the last one in part
         self._disturb(touched[:, 0], touched[:, 1])
         if k < len(cells):
             j, i = cells[k]
             left = weight - (cumulative[k - 1] if k else 0.0)
-            before = self.u[:, :, j, i].astype(np.float64)
+            before = self.u[:, :, j, i].astype(np.float64)                      # (5, layers)
             self.u[:, :, j, i] -= self.u[:, :, j, i] * np.float64(left / columns[k])
+            taken += before.sum(axis=1) * (left / columns[k])
             lost += (before - self.u[:, :, j, i]).sum(axis=1)
-        return lost
+        return taken, lost
 
     def _nearest_columns(self, weight: float, near) -> tuple[np.ndarray, np.ndarray]:
         """The active cells nearest to ``near`` (m, 2), in order of distance (ties in cell

@@ -262,9 +262,8 @@ class ColourModel:
         c = self._container(name, InflowError)
         if c.surface is None or c.surface.field.version == c.dry_version:
             return False                # (an empty cup's field is not summed again every tick)
-        held = c.surface.field.totals()[0] > 0
-        if held:
-            self._take(c, math.inf, None)
+        held = c.surface.field.totals()[0] > 0 or (c.side is not None and c.side.field.totals()[0] > 0)
+        self._take(c, math.inf, None)   # the round-off owed to the field goes too
         c.dry_version = c.surface.field.version
         return held
 

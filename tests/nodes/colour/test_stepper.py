@@ -106,8 +106,11 @@ def test_an_empty_container_keeps_no_colour_not_even_a_round_off(stepper, lab):
     done = stepper.step(tick_states(lab, 2, cup=0.0), 2)
     assert done.inflow == {"cup": 0.4 * VOLUME_EPS} and done.poured
     assert weight(stepper, "cup") == 0.0
-    done = stepper.step(tick_states(lab, 3, cup=0.0), 3)
-    assert not done.poured                       # nothing left: no work, no new message
+    field = stepper.model.fields("cup")["surface"]
+    version, diffused = field.version, field.ticks_diffused
+    for tick in range(3, 20):                    # nothing left: no work, no new message
+        assert not stepper.step(tick_states(lab, tick, cup=0.0), tick).poured
+    assert (field.version, field.ticks_diffused) == (version, diffused)
 
 def test_the_first_state_diffuses_one_tick_then_missed_ticks_one_step_and_a_repeat_none(lab):
     s = ColourStepper(ColourModel(lab))

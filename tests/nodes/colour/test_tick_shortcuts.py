@@ -127,10 +127,10 @@ def test_removal_near_a_point_matches_the_full_sort_bit_for_bit(dtype):
             f.step(0.2)
         # a part of one column, a few, and more than the first chunk of 64 columns
         weight = per_cell * float(rng.choice([0.4, 7.5, 150.0]))
-        quick.remove(weight, near=near, report=False)   # the reference carries no round-off
+        quick.remove(weight, near=near, report=tick % 2 == 0)   # the cells alike either way
         remove_near_reference(slow, weight, near)
         slow.version += 1
-        slow._unstored = quick._unstored.copy()   # emptied, quick drops its carry: not compared here
+        slow._unstored = quick._unstored.copy()   # the round-off owed: not what is compared here
         assert np.array_equal(quick.u, slow.u)
 
 
