@@ -8,6 +8,7 @@ colour node places its side buffers by it) and `/render/stats`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -43,17 +44,24 @@ def _vector(text: str, name: str) -> np.ndarray | None:
 
 
 def _same(a: tuple | None, b: tuple) -> bool:
-    """Whether two argument tuples hold equal values (arrays compared by shape and content)."""
-    if a is None or len(a) != len(b):
-        return False
-    for x, y in zip(a, b):
-        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
-            if not (isinstance(x, np.ndarray) and isinstance(y, np.ndarray) and x.shape == y.shape
-                    and x.dtype == y.dtype and np.array_equal(x, y)):
-                return False
-        elif x is not y and x != y:
-            return False
-    return True
+    """Whether two argument tuples hold equal values (see `_equal`)."""
+    return a is not None and _equal(a, b)
+
+
+def _equal(x, y) -> bool:
+    """Equal values: arrays by shape, dtype and content, lists, tuples and records (a message's
+    dataclasses, whose own == asks an array for one truth value) item by item."""
+    if x is y:
+        return True
+    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        return (isinstance(x, np.ndarray) and isinstance(y, np.ndarray) and x.shape == y.shape
+                and x.dtype == y.dtype and np.array_equal(x, y))
+    if isinstance(x, (list, tuple)):
+        return type(x) is type(y) and len(x) == len(y) and all(map(_equal, x, y))
+    if dataclasses.is_dataclass(x):
+        return type(x) is type(y) and all(_equal(getattr(x, f.name), getattr(y, f.name))
+                                          for f in dataclasses.fields(x))
+    return x == y
 
 
 class RenderNode(Node):

@@ -11,6 +11,7 @@ import pytest
 
 from liquidlab.messages import Pose, topics
 from liquidlab.nodes.render import gl
+from liquidlab.nodes.runtime import client
 from liquidlab.nodes.runtime.node import Node
 
 pytestmark = pytest.mark.timeout(120)
@@ -47,5 +48,11 @@ def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(pr
         pose.publish(Pose(target=cup.name, position=np.asarray(cup.base) + [0.01, 0.0, 0.0],
                           orientation=np.asarray(cup.orientation)))
         assert probe.spin_until(lambda: len(frames) > before, 10.0), "a moved cup drew no frame"
+        # The states were taken in, not refused by a comparison that raised (the renderer drew
+        # the cup where it first was, for ever: a record's == asked its arrays for one truth value).
+        probe.spin(1.5)                      # a heartbeat carries the render node's counters
+        render = {n["kind"]: n for n in client.query("nodes", graph)}["render"]
+        errors = {s["topic"]: s["callback_errors"] for s in render["subscribes"] if s["callback_errors"]}
+        assert not errors, f"render callbacks raised: {errors}"
     finally:
         probe.close()
