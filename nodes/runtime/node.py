@@ -289,8 +289,9 @@ class Node:
             send_frames(self._pub, self._unsent.popleft())
 
     def _drain_sub(self) -> None:
-        for _ in range(DRAIN_LIMIT):
-            frames = recv_ready(self._sub)
+        """Route what the SUB socket holds (zmq_poll said it holds something)."""
+        for i in range(DRAIN_LIMIT):
+            frames = recv_ready(self._sub, polled=not i)
             if frames is None:
                 return
             self._route(frames)

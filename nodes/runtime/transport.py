@@ -33,6 +33,7 @@ from .errors import TopicNameError
 M = TypeVar("M", bound=Message)
 # Plain ints: pyzmq's enum constants cost microseconds per use on the receive path.
 _EVENTS, _POLLIN, _RCVMORE, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.RCVMORE), int(zmq.SNDMORE)
+_NOBLOCK = int(zmq.NOBLOCK)
 # Topic, envelope and payload: small, and cheaper received as bytes than as zmq.Frame objects.
 HEAD_FRAMES = 3
 COPY_BELOW = zmq.COPY_THRESHOLD   # bytes: smaller arrays are sent copied (see send_frames)
@@ -238,16 +239,24 @@ def send_frames(sock: zmq.Socket, frames: list) -> None:
         _send(sock, frame, _SNDMORE if i < last else 0, i < HEAD_FRAMES or frame.nbytes < COPY_BELOW)
 
 
-def recv_ready(sock: zmq.Socket) -> list | None:
+def recv_ready(sock: zmq.Socket, polled: bool = False) -> list | None:
     """The next queued multipart message, or None when there is none.
 
     The first HEAD_FRAMES frames come as bytes, the rest (arrays) as zero-copy zmq.Frames.
     Asking the socket first is cheaper than the zmq.Again exception that ends a NOBLOCK loop,
     and this loop cheaper than recv_multipart's; together they halve a small message's cost.
+    ``polled``: zmq_poll has just said a message is ready, so the socket is not asked again
+    (3 µs of a woken node's latency); the receive still does not block if it was wrong.
     """
-    if not sock.getsockopt(_EVENTS) & _POLLIN:
+    if polled:
+        try:
+            parts = [sock.recv(_NOBLOCK, True)]
+        except zmq.Again:
+            return None
+    elif not sock.getsockopt(_EVENTS) & _POLLIN:
         return None
-    parts = [sock.recv(0, True)]
+    else:
+        parts = [sock.recv(0, True)]
     while sock.getsockopt(_RCVMORE):
         parts.append(sock.recv(0, len(parts) < HEAD_FRAMES))
     return parts

@@ -71,3 +71,14 @@ def test_messages_sent_as_frames_arrive_whole_then_recv_ready_says_none(pair):
         envelope, got = codec.decode(frames)
         assert envelope.seq == seq and np.array_equal(got.positions, positions)
     assert recv_ready(pull) is None
+
+
+def test_recv_ready_after_a_poll_takes_the_message_and_never_blocks_when_the_poll_was_wrong(pair):
+    push, pull = pair
+    assert recv_ready(pull, polled=True) is None        # nothing there: None, not a blocked node
+    msg = Particles(positions=np.zeros((2, 3), np.float32), colours=np.ones((2, 4), np.float32))
+    send_frames(push, codec.encode("/t", msg, "p", 1, 0))
+    assert zmq.zmq_poll([(pull, zmq.POLLIN)], 2000)
+    frames = recv_ready(pull, polled=True)
+    assert codec.decode(frames)[0].seq == 1 and len(frames) == HEAD_FRAMES + 2
+    assert recv_ready(pull, polled=True) is None
