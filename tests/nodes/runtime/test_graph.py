@@ -82,6 +82,33 @@ def test_policies_latest_queue_and_all(procs, graph):
             r.close()
 
 
+def test_a_flood_past_the_drain_limit_is_delivered_whole_and_timers_still_run(procs, graph):
+    """A round reads at most DRAIN_LIMIT messages: the rest wait for the next round, none is lost
+    at the boundary, and a timer due meanwhile runs between rounds."""
+    from liquidlab.nodes.runtime.node import DRAIN_LIMIT
+
+    procs.start("run", "hub")
+    sender, receiver = Node(name="sender"), Probe(name="flooded")
+    ticks = []
+    try:
+        pub = sender.publisher(topics.POSE)
+        assert receiver.spin_until(lambda: receiver._hub_id is not None)
+        sender.spin_once(0.3)
+        time.sleep(0.3)  # the subscription reaches the sender's PUB through the hub
+        count = 2 * DRAIN_LIMIT + 7
+        for i in range(count):
+            pub.publish(pose(float(i)))
+        time.sleep(1.0)  # all of them queued in the receiver's socket before it looks
+        receiver.timer(1e-4, lambda: ticks.append(len(receiver.got)))
+        assert receiver.spin_until(lambda: len(receiver.got) >= count, timeout_s=20)
+        assert [m.header.seq for m in receiver.got] == list(range(1, count + 1))
+        assert receiver.sub.counters.gaps == 0 and receiver.sub.counters.dropped == 0
+        assert any(0 < n < count for n in ticks), ticks[:10]  # a timer ran mid-flood
+    finally:
+        sender.close()
+        receiver.close()
+
+
 def raw_publisher(graph_name):
     sock = zmq.Context.instance().socket(zmq.PUB)
     sock.connect(g.endpoints(graph_name).publish)
