@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import uuid
+
 import numpy as np
 import pytest
 import zmq
@@ -50,8 +52,11 @@ def test_catch_up_keeps_the_average_rate_through_slow_ticks():
 def pair():
     ctx = zmq.Context.instance()
     push, pull = ctx.socket(zmq.PUSH), ctx.socket(zmq.PULL)
-    pull.bind("inproc://test-transport")
-    push.connect("inproc://test-transport")
+    # An address of its own: a closed socket's inproc name is freed later, by ZeroMQ's reaper,
+    # and the next test binding the same name could find it still taken.
+    address = f"inproc://test-transport-{uuid.uuid4().hex}"
+    pull.bind(address)
+    push.connect(address)
     yield push, pull
     push.close(0)
     pull.close(0)
