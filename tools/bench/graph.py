@@ -22,6 +22,7 @@ import contextlib
 import gc
 import json
 import multiprocessing as mp
+import operator
 import os
 import shutil
 import subprocess
@@ -290,18 +291,37 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             r = _run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, 409_600)
             tput[case].append(r["rate"])
             received[case].append(r["count"])
+    hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
+    results = summarise(lat, tput, received, hz, n)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "graph.json").write_text(json.dumps(results, indent=2))
+    return results
+
+
+def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
+    """The results from each case's per-repeat figures: `lat[case]` a list of {"p50", "p99",
+    "count"} (µs), `tput[case]` a list of msg/s, `received[case]` a list of counts, `hz` the
+    `topic hz` cases. Ratios and differences are taken repeat by repeat (the cases of one
+    repeat ran side by side in time), then summarised as median, min and max."""
+    runs = len(lat["node"])
+
+    def paired(a, b, op):
+        return _stats([op(a[i], b[i]) for i in range(runs)])
+
+    p50 = {c: [x["p50"] for x in v] for c, v in lat.items()}
     ratios = {
-        "node_p50_over_proxy_p50": _stats([lat["node"][i]["p50"] / lat["proxy"][i]["p50"] for i in range(runs)]),
-        "node_p50_over_direct_p50": _stats([lat["node"][i]["p50"] / lat["direct"][i]["p50"] for i in range(runs)]),
-        "node_tput_over_proxy_tput": _stats([tput["node"][i] / tput["proxy"][i] for i in range(runs)]),
-        "node_tput_over_proxy2_tput": _stats([tput["node"][i] / tput["proxy2"][i] for i in range(runs)]),
-        **{f"{c}_p50_over_node_p50": _stats([lat[c][i]["p50"] / lat["node"][i]["p50"] for i in range(runs)])
-           for c in ("node_tcp", "node_curve")},
-        **{f"{c}_tput_over_node_tput": _stats([tput[c][i] / tput["node"][i] for i in range(runs)])
+        "node_p50_over_proxy_p50": paired(p50["node"], p50["proxy"], operator.truediv),
+        "node_p50_over_direct_p50": paired(p50["node"], p50["direct"], operator.truediv),
+        # What the node API adds to the hop, in µs: the ratios move with the day's hop cost (this
+        # VM's wake-ups are slower when it is otherwise idle), this much less.
+        "node_p50_minus_proxy_p50_us": paired(p50["node"], p50["proxy"], operator.sub),
+        "node_tput_over_proxy_tput": paired(tput["node"], tput["proxy"], operator.truediv),
+        "node_tput_over_proxy2_tput": paired(tput["node"], tput["proxy2"], operator.truediv),
+        **{f"{c}_p50_over_node_p50": paired(p50[c], p50["node"], operator.truediv) for c in ("node_tcp", "node_curve")},
+        **{f"{c}_tput_over_node_tput": paired(tput[c], tput["node"], operator.truediv)
            for c in ("node_tcp", "node_curve")},
     }
-    hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
-    results = {
+    return {
         "suite": "graph", "runs": runs, "messages_per_run": n,
         "latency_us": {c: {"p50": _stats([x["p50"] for x in v]), "p99": _stats([x["p99"] for x in v])}
                        for c, v in lat.items()},
@@ -311,9 +331,6 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "targets": {"node_p50_over_proxy_p50": 1.3, "node_p50_over_direct_p50": 2.0, "node_p99_us": 2000,
                     "node_tput_over_proxy_tput": 0.7, "topic_hz_error": 0.01},
     }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "graph.json").write_text(json.dumps(results, indent=2))
-    return results
 
 
 def table(r: dict) -> str:
@@ -327,6 +344,7 @@ def table(r: dict) -> str:
         "|---|---|---|---|---|---|",
         f"| 1 KB latency p50 (µs) | {f(lat['direct']['p50'])} | {f(lat['proxy']['p50'])} | {f(lat['node']['p50'])} | "
         f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, ×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
+        f"| 1 KB latency p50, node API minus raw proxy (µs, paired) | | | {f(ra['node_p50_minus_proxy_p50_us'])} | | |",
         f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | {f(lat['node']['p99'])} | | ≤ 2000 µs |",
         f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | ×{ra['node_tput_over_proxy_tput']['median']:.2f} "
         f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.7 |",

@@ -1,0 +1,51 @@
+"""`bench graph`'s arithmetic: figures paired repeat by repeat, and the table that shows them."""
+
+from __future__ import annotations
+
+import pytest
+
+from liquidlab.tools.bench.graph import summarise, table
+
+CASES = ("direct", "proxy", "node", "node_tcp", "node_curve")
+
+
+def _repeats(p50s: dict[str, list[float]]) -> dict[str, list[dict]]:
+    return {c: [{"p50": v, "p99": 10 * v, "count": 400} for v in values] for c, values in p50s.items()}
+
+
+@pytest.fixture
+def results():
+    # Three repeats in which the hop cost moved (the proxy 100, 300, 200 µs) and the node API
+    # added 200, 30 and 20 µs: repeat-by-repeat ratios 3.0, 1.1, 1.1, but medians 300 / 200 = 1.5.
+    lat = _repeats({"direct": [50.0, 150.0, 100.0], "proxy": [100.0, 300.0, 200.0],
+                    "node": [300.0, 330.0, 220.0], "node_tcp": [330.0, 330.0, 330.0],
+                    "node_curve": [600.0, 660.0, 440.0]})
+    tput = {"proxy": [1000.0, 2000.0, 4000.0], "proxy2": [2000.0, 2000.0, 2000.0],
+            "node": [900.0, 1000.0, 3000.0], "node_tcp": [900.0, 1000.0, 3000.0],
+            "node_curve": [300.0, 250.0, 1500.0]}
+    received = {c: [1000, 1000, 1000] for c in tput}
+    hz = [{"target_hz": 1000.0, "publisher_hz": 1000.0, "topic_hz": 999.0, "error": 0.001, "gaps": 0},
+          {"target_hz": 120.0, "publisher_hz": 120.0, "topic_hz": 120.0, "error": 0.0, "gaps": 0}]
+    return summarise(lat, tput, received, hz, 400)
+
+
+def test_ratios_are_taken_repeat_by_repeat_not_between_medians(results):
+    ratios = results["ratios"]
+    assert ratios["node_p50_over_proxy_p50"] == pytest.approx({"median": 1.1, "min": 1.1, "max": 3.0})
+    assert ratios["node_p50_over_direct_p50"]["median"] == pytest.approx(2.2)
+    assert ratios["node_tput_over_proxy_tput"] == pytest.approx({"median": 0.75, "min": 0.5, "max": 0.9})
+    assert ratios["node_curve_p50_over_node_p50"]["median"] == pytest.approx(2.0)
+    assert results["latency_us"]["node"]["p50"]["median"] == 300.0 and results["runs"] == 3
+
+
+def test_what_the_node_api_adds_to_the_hop_is_reported_in_microseconds(results):
+    assert results["ratios"]["node_p50_minus_proxy_p50_us"] == pytest.approx({"median": 30.0, "min": 20.0, "max": 200.0})
+    rows = [r for r in table(results).splitlines() if "minus raw proxy" in r]
+    assert len(rows) == 1 and "| 30 (20–200) |" in rows[0]
+
+
+def test_the_table_shows_the_targets_beside_the_measured_ratios(results):
+    text = table(results)
+    assert "×1.10 of proxy, ×2.20 of direct | ≤ ×1.3, ≤ ×2 |" in text
+    assert "×0.75 (0.50–0.90) | ≥ ×0.7 |" in text
+    assert "error 0.100 % | ≤ 1 % |" in text
