@@ -14,7 +14,7 @@ and never decode the payload.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import msgpack
 
@@ -98,14 +98,22 @@ _new_envelope = tuple.__new__
 _decode_envelope = fastpath.ENVELOPE.decode
 
 
-def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message] | None = None) -> Message:
-    """The message in frames 2.., validated against its type (or `expected`, which must match)."""
-    cls = expected or _lookup(envelope.type)
-    if envelope.type != cls.TYPE:
-        raise DecodeError("type", f"{envelope.type} on a {cls.TYPE} subscription")
+def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message] | None = None,
+                   known: dict | None = None) -> Message:
+    """The message in frames 2.., validated against its type (or `expected`, which must match).
+
+    ``known``: a dict the caller keeps for the types it has decoded before (a subscription's),
+    so that a message of one of them skips the registry lookup and its checks: three Python
+    calls, 2-3 µs each in a node woken for one message.
+    """
+    entry = known.get(envelope.type) if known is not None else None
+    if entry is None:
+        entry = _decoding(envelope.type, expected)
+        if known is not None:
+            known[envelope.type] = entry  # registered types only (_decoding raises on others)
+    cls, fast = entry
     if envelope.version > cls.VERSION:
         raise DecodeError("version", f"{cls.TYPE} v{envelope.version} is newer than this reader's v{cls.VERSION}")
-    fast = fastpath.decoder(cls)
     if fast is not None:
         try:
             return fast(frames[2], frames[3:])
@@ -122,6 +130,14 @@ def decode(frames: Sequence, expected: type[Message] | None = None) -> tuple[Env
     """Envelope and message from frames; raises DecodeError with the field and the reason."""
     envelope = parse_envelope(frames)
     return envelope, decode_payload(envelope, frames, expected)
+
+
+def _decoding(type_name: str, expected: type[Message] | None) -> tuple[type[Message], Callable | None]:
+    """The class a type name decodes to (`expected`, which it must name) and its compiled decoder."""
+    cls = expected or _lookup(type_name)
+    if type_name != cls.TYPE:
+        raise DecodeError("type", f"{type_name} on a {cls.TYPE} subscription")
+    return cls, fastpath.decoder(cls)
 
 
 def _lookup(type_name: str) -> type[Message]:

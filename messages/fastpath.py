@@ -19,6 +19,7 @@ instead of 123, Inflow 84 instead of 149, Pose 32 instead of 47; encoding 20-25 
 from __future__ import annotations
 
 import sys
+from math import prod
 from typing import Annotated, Any, Callable, Literal
 
 import msgspec
@@ -37,12 +38,20 @@ ENCODER = msgspec.msgpack.Encoder()
 Converter = Callable[[Any, list], Any]
 
 
-class ArrayRef(msgspec.Struct, rename={"index": "__nd__"}):
-    """An array field on the wire: frame index, dtype name, shape (messages/README.md)."""
+_ARRAY_REFS: dict[tuple, type] = {}
 
-    index: int
-    dtype: str
-    shape: list[int]
+
+def _array_ref(spec: Array) -> type:
+    """The msgspec Struct of an array field's reference on the wire (messages/README.md): a
+    frame index, the field's own dtype string and a shape of its rank with its fixed axes, all
+    checked in C. Another spelling of the dtype goes to the reference decoder."""
+    key = (spec._dtype_str, spec.shape)
+    if key not in _ARRAY_REFS:
+        axes = tuple(Annotated[int, msgspec.Meta(ge=0)] if n is None else Literal[n] for n in spec.shape)
+        _ARRAY_REFS[key] = msgspec.defstruct(
+            "ArrayRef", [("index", Annotated[int, msgspec.Meta(ge=0)]), ("dtype", Literal[spec._dtype_str]),
+                         ("shape", tuple[axes] if axes else tuple[()])], rename={"index": "__nd__"})
+    return _ARRAY_REFS[key]
 
 
 def _float(spec: Float) -> Any:
@@ -66,7 +75,8 @@ def _wire(spec: Spec) -> tuple[Any, Converter | None]:
         items = Annotated[list[float], msgspec.Meta(min_length=spec.n, max_length=spec.n)]
         return items, lambda value, frames: spec.finish(value, "")  # finite, bounds, unit
     if isinstance(spec, Array):
-        return ArrayRef, lambda ref, frames: spec.from_ref(ref.index, ref.shape, ref.dtype, frames, "")
+        return _array_ref(spec), lambda ref, frames: spec.array_at(frames, ref.index, ref.shape, spec._dtype,
+                                                                  prod(ref.shape), "")
     if isinstance(spec, Optional):
         inner, convert = _wire(spec.inner)
         if convert is None:
@@ -88,6 +98,7 @@ def _wire(spec: Spec) -> tuple[Any, Converter | None]:
 
 
 _RECORDS: dict[type, tuple[type, Converter]] = {}
+_FIELDS: dict[type, tuple[list[str], dict[str, Converter]]] = {}
 
 
 def _record(cls: type) -> tuple[type, Converter]:
@@ -103,17 +114,45 @@ def _record(cls: type) -> tuple[type, Converter]:
     # Every field required: a payload that leaves one to its default goes to the reference.
     wire = msgspec.defstruct(f"{cls.__name__}Wire", fields)
     _RECORDS[cls] = wire, _converter(cls, [n for n, _ in fields], converters)
+    _FIELDS[cls] = [n for n, _ in fields], converters
     return _RECORDS[cls]
 
 
-def _converter(cls: type, names: list[str], converters: dict[str, Converter]) -> Converter:
-    """The record from its msgspec value: `convert(wire, frames)`, generated."""
+def _converter(cls: type, names: list[str], converters: dict[str, Converter],
+               decode: Callable[[bytes], Any] | None = None) -> Callable:
+    """The record from its msgspec value, generated: `convert(wire, frames)`, or with `decode`
+    (a msgspec decode) `convert(payload, frames)`, which decodes first. Array and vector fields
+    call their spec's check directly: a converter in between is one more Python call (2-3 µs in
+    a node woken for one message); so is a nested record of plain fields (every header), built
+    inline."""
     from .base import Struct
 
-    items = ", ".join(f"{n!r}: c_{n}(w.{n}, frames)" if n in converters else f"{n!r}: w.{n}" for n in names)
+    from .base import StructSpec  # here: base imports this module
+
+    namespace = {"new": object.__new__, "cls": cls, "decode": decode, "prod": prod}
+    items, nested = [], []
+    for n in names:
+        spec = cls.specs()[n]
+        if isinstance(spec, StructSpec) and not _FIELDS[spec.cls][1] and spec.cls.check is Struct.check:
+            namespace[f"k_{n}"] = spec.cls
+            fields = ", ".join(f"{m!r}: w.{n}.{m}" for m in _FIELDS[spec.cls][0])
+            nested.append(f"    r_{n} = new(k_{n})\n    r_{n}.__dict__ = {{{fields}}}\n")
+            items.append(f"{n!r}: r_{n}")
+        elif isinstance(spec, Array):
+            namespace[f"c_{n}"], namespace[f"d_{n}"] = spec.array_at, spec._dtype
+            items.append(f"{n!r}: c_{n}(frames, w.{n}.index, w.{n}.shape, d_{n}, prod(w.{n}.shape), '')")
+        elif isinstance(spec, Vec):
+            namespace[f"c_{n}"] = spec.finish  # finite, bounds, unit
+            items.append(f"{n!r}: c_{n}(w.{n}, '')")
+        elif n in converters:
+            namespace[f"c_{n}"] = converters[n]
+            items.append(f"{n!r}: c_{n}(w.{n}, frames)")
+        else:
+            items.append(f"{n!r}: w.{n}")
     check = "" if cls.check is Struct.check else "\n    obj.check()"
-    source = f"def convert(w, frames):\n    obj = new(cls)\n    obj.__dict__ = {{{items}}}{check}\n    return obj\n"
-    return _generated(source, {"new": object.__new__, "cls": cls, **{f"c_{n}": c for n, c in converters.items()}})
+    head = "def convert(payload, frames):\n    w = decode(payload)\n" if decode else "def convert(w, frames):\n"
+    source = f"{head}{''.join(nested)}    obj = new(cls)\n    obj.__dict__ = {{{', '.join(items)}}}{check}\n    return obj\n"
+    return _generated(source, namespace)
 
 
 _CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
@@ -151,12 +190,11 @@ def decoder(cls: type) -> Callable[[bytes, list], Any] | None:
     """`decode(payload, array_frames)` for a message class (None if it has no fast path)."""
     if cls not in _DECODERS:
         try:
-            wire, convert = _record(cls)
+            wire, _ = _record(cls)
         except TypeError:
             _DECODERS[cls] = None
         else:
-            decode = msgspec.msgpack.Decoder(wire).decode
-            _DECODERS[cls] = lambda payload, frames: convert(decode(payload), frames)
+            _DECODERS[cls] = _converter(cls, *_FIELDS[cls], decode=msgspec.msgpack.Decoder(wire).decode)
     return _DECODERS[cls]
 
 

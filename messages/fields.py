@@ -9,6 +9,7 @@ field path and the reason.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -224,9 +225,9 @@ class Array(Spec):
         object.__setattr__(self, "_checks_values", self.finite or self.lo is not None or self.hi is not None)
         object.__setattr__(self, "_hi_bits", _bits_limit(self._dtype, self.lo, self.hi))
         object.__setattr__(self, "_dtype_str", self._dtype.str)  # dtype.str builds a new string each use
-        # Finite-only float fields: a small array's finiteness is one Python sum (see _sum).
-        object.__setattr__(self, "_sum_char", self._dtype.char if self.finite and self.lo is None and
-                           self.hi is None and self._dtype.isnative and self._dtype.char in "fd" else None)
+        # Finite-only float fields: a small array is screened on its elements' top bytes (from_ref).
+        finite_only = self.finite and self.lo is None and self.hi is None and self._dtype.kind == "f"
+        object.__setattr__(self, "_top_byte", _top_byte(self._dtype) if finite_only else None)
 
     def decode(self, value, frames, path):
         if not isinstance(value, dict) or ND_KEY not in value:
@@ -235,7 +236,7 @@ class Array(Spec):
 
     def from_ref(self, index, shape, name, frames, path) -> np.ndarray:
         """The array a reference's frame index, shape and dtype name point at, checked."""
-        if type(index) is not int or not 0 <= index < len(frames):  # exact: a bool is no index
+        if type(index) is not int or index < 0:  # exact: a bool is no index
             _fail(path, "array frame missing")
         if not isinstance(shape, list) or len(shape) != len(self.shape):
             _fail(path, f"bad array shape {shape!r} where {self._shape_text()} is required")
@@ -245,17 +246,28 @@ class Array(Spec):
                 _fail(path, f"shape {tuple(shape)} where {self._shape_text()} is required")
             count *= got
         dtype = self._dtype if name == self._dtype_str else self._wire_dtype(name, path)
+        # The shape as a tuple: numpy converts a list through its generic sequence path, ~8 µs
+        # more when cold.
+        return self.array_at(frames, index, tuple(shape), dtype, count, path)
+
+    def array_at(self, frames, index: int, shape: tuple, dtype: np.dtype, count: int, path: str) -> np.ndarray:
+        """The array in ``frames[index]`` of a checked index (>= 0), shape, dtype and element
+        count, with its byte count and values checked (fastpath.py calls this directly)."""
+        if index >= len(frames):
+            _fail(path, "array frame missing")
         buf = memoryview(frames[index])
         if buf.nbytes != dtype.itemsize * count:
-            _fail(path, f"frame holds {buf.nbytes} bytes, shape {tuple(shape)} needs {dtype.itemsize * count}")
-        # One call (frombuffer + reshape cost twice as much cold), and the shape as a tuple: numpy
-        # converts a list through its generic sequence path, ~8 µs more when cold.
-        arr = np.ndarray(tuple(shape), dtype, buf)
+            _fail(path, f"frame holds {buf.nbytes} bytes, shape {shape} needs {dtype.itemsize * count}")
+        arr = np.ndarray(shape, dtype, buf)  # one call: frombuffer + reshape cost twice as much cold
         if count and self._checks_values and dtype.kind in "fiu":
-            # Inline, the common case of a small finite-only array: each Python call costs
-            # microseconds when a node wakes for one message.
-            if not (self._sum_char and count <= SMALL_ARRAY and dtype is self._dtype
-                    and math.isfinite(sum(buf.cast("B").cast(self._sum_char)))):
+            # The common case of a small finite-only array, inline (each Python call costs
+            # microseconds when a node wakes for one message): an element can only be inf or NaN
+            # if its top byte holds the exponent's top 7 bits all set, 0x7F or 0xFF, which no
+            # finite float32 under 2**127 (float64 under 2**1023) has. Two byte searches, a
+            # third of a Python sum's cost cold; an array that has such a byte is judged exactly.
+            top = self._top_byte
+            if not (top is not None and count <= SMALL_ARRAY and dtype is self._dtype
+                    and 0x7F not in (tops := bytes(buf)[top::dtype.itemsize]) and 0xFF not in tops):
                 self._check_values(arr, buf, path)
         return arr
 
@@ -310,7 +322,16 @@ class Array(Spec):
         return np.zeros([1 if n is None else n for n in self.shape], dtype=self.dtype)
 
 
-SMALL_ARRAY = 512  # elements; see _sum
+SMALL_ARRAY = 512  # elements; see _sum and Array.from_ref
+
+
+def _top_byte(dtype: np.dtype) -> int | None:
+    """Offset in an element of the byte with its sign and top exponent bits (None: not a plain
+    float of a known byte order)."""
+    if dtype.char not in "fd":
+        return None
+    little = dtype.byteorder == "<" or (dtype.byteorder == "=" and sys.byteorder == "little")
+    return dtype.itemsize - 1 if little else 0
 _UINT = {4: np.uint32, 8: np.uint64}
 
 

@@ -135,6 +135,7 @@ class Subscription(Generic[M]):
         self.pending: collections.deque = collections.deque(maxlen=maxlen)
         self.last_seq: dict[str, int] = {}
         self.counters = Counters()
+        self._known_types: dict = {}  # codec.decode_payload's cache of the types decoded here
         self._log = logging.getLogger(node.name)
         self._last_warning = 0.0
 
@@ -178,7 +179,7 @@ class Subscription(Generic[M]):
                 item = (envelope, frames)
             else:
                 try:
-                    item = codec.decode_payload(envelope, frames, self.type)
+                    item = codec.decode_payload(envelope, frames, self.type, self._known_types)
                 except DecodeError as exc:
                     self.reject(f"{envelope.topic}: {exc}")
                     continue

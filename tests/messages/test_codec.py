@@ -78,6 +78,39 @@ def test_wrong_type_on_a_subscription_is_rejected():
         codec.decode(frames_of(pose()), Particles)
 
 
+@pytest.mark.parametrize("expected", [Particles, None])
+def test_a_subscriptions_cache_of_known_types_keeps_every_check(expected):
+    """Once a type has been decoded through `known`, its messages skip the registry, but a newer
+    version, another type, a bad payload and a bad array are still refused, with their reasons."""
+    known: dict = {}
+    good = frames_of(Particles(positions=np.zeros((2, 3), np.float32), colours=np.ones((2, 4), np.float32)))
+    for _ in range(2):
+        env, _ = codec.decode(good)
+        assert codec.decode_payload(env, good, expected, known).colours.shape == (2, 4)
+    assert set(known) == {"Particles"}
+    newer = env._replace(version=env.version + 1)
+    with pytest.raises(DecodeError, match="newer than this reader"):
+        codec.decode_payload(newer, good, expected, known)
+    other = frames_of(pose())
+    other_env, _ = codec.decode(other)
+    if expected is Particles:
+        with pytest.raises(DecodeError, match="Pose on a Particles subscription"):
+            codec.decode_payload(other_env, other, expected, known)
+        assert set(known) == {"Particles"}
+    else:  # an untyped subscription (a pattern) learns each type it meets
+        assert codec.decode_payload(other_env, other, expected, known).target == pose().target
+        assert set(known) == {"Particles", "Pose"}
+    with pytest.raises(DecodeError, match="payload"):
+        codec.decode_payload(env, [*good[:2], b"\xc1", *good[3:]], expected, known)
+    nan_colours = [*good[:4], np.full((2, 4), np.nan, np.float32).tobytes()]
+    with pytest.raises(DecodeError, match="colours: not finite"):
+        codec.decode_payload(env, nan_colours, expected, known)
+    unknown = env._replace(type="NoSuchType")
+    with pytest.raises(DecodeError, match="type"):
+        codec.decode_payload(unknown, good, expected, known)
+    assert "NoSuchType" not in known
+
+
 @pytest.mark.parametrize("dtype, shape, reason", [
     ("<f8", [10, 3], "dtype float64 where float32"),
     ("<f4", [10, 2], "shape (10, 2) where (N, 3)"),
@@ -107,7 +140,10 @@ def test_non_finite_array_values_are_rejected():
         codec.decode(frames_of(Particles(positions=positions, colours=np.zeros((4, 4), np.float32))))
 
 
-SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.4e38, -3.4e38, 0.5]
+# 3.4e38 and 1.7e308: finite float32 and float64 whose top byte is 0x7F or 0xFF, as inf's and
+# NaN's is (the small-array screen passes them on to the exact check).
+SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.4e38, -3.4e38, 0.5,
+           1.7e308, -1.7e308]
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
@@ -123,8 +159,9 @@ def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
     for trial in range(60):
         with np.errstate(over="ignore"):   # 1e300 overflows float32 to inf: also a case
             a = (rng.random(size) * (1.0 if hi else rng.choice([1.0, 1e30, 1e300]))).astype(dtype)
-        for _ in range(int(rng.integers(0, 3))):
-            a[int(rng.integers(0, size))] = rng.choice(SPECIAL)
+        with np.errstate(over="ignore"):   # 1.7e308 is inf as a float32
+            for _ in range(int(rng.integers(0, 3))):
+                a[int(rng.integers(0, size))] = rng.choice(SPECIAL)
         with np.errstate(all="ignore"):
             ok = bool(np.isfinite(a).all() and (lo is None or (a >= lo).all()) and (hi is None or (a <= hi).all()))
         ref = {"__nd__": 0, "dtype": a.dtype.str, "shape": [size]}
@@ -133,6 +170,30 @@ def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
         else:
             with pytest.raises(DecodeError, match="x: (not finite|values outside)"):
                 spec.decode(ref, [a.tobytes()], "x")
+
+
+@pytest.mark.parametrize("dtype", ["<f4", "<f8"])
+def test_every_non_finite_bit_pattern_is_refused_and_the_largest_finite_floats_pass(dtype):
+    """inf, -inf and NaNs with payloads in every element position are refused; the finite floats
+    that share their top byte (the fast screen's false alarms) are accepted."""
+    from liquidlab.messages.fields import Array
+
+    spec = Array((None,), dtype)
+    info = np.finfo(dtype)
+    bits = np.dtype(f"<u{info.bits // 8}")
+    exponent_all_ones = np.array(np.inf, dtype).view(bits)[()]
+    nans = [exponent_all_ones | 1, exponent_all_ones | (exponent_all_ones >> 1), ~bits.type(0)]  # payloads
+    bad = [np.array(x, bits).view(dtype)[()] for x in nans] + [np.inf, -np.inf]
+    for n in (1, 5, 512):
+        for value in bad:
+            for where in {0, n // 2, n - 1}:
+                a = np.ones(n, dtype)
+                a[where] = value
+                with pytest.raises(DecodeError, match="x: not finite"):
+                    spec.decode({"__nd__": 0, "dtype": a.dtype.str, "shape": [n]}, [a.tobytes()], "x")
+        for big in (info.max, -info.max, info.max / 2, np.nextafter(info.max / 2, 0, dtype=dtype)):
+            a = np.full(n, big, dtype)
+            assert np.array_equal(spec.decode({"__nd__": 0, "dtype": a.dtype.str, "shape": [n]}, [a.tobytes()], "x"), a)
 
 
 @pytest.mark.parametrize("unit, lo, hi", [(False, None, None), (True, None, None), (False, 0.0, 1.0)])
