@@ -67,19 +67,34 @@ _pack = fastpath.ENCODER.encode
 _ENVELOPE_TYPES = [str, int, str, int, int, int]
 
 
-def parse_envelope(frames: Sequence) -> Envelope:
-    """Frames 0-1 of a message, checked; raises DecodeError on anything malformed."""
-    if len(frames) < 3:
-        raise DecodeError("", f"{len(frames)} frames, a message has at least 3")
-    head = frames[0]
+def topic_of(head: bytes) -> str | None:
+    """The topic name in frame 0, or None if it is not a valid topic frame."""
+    try:
+        return _topic(head)
+    except DecodeError:
+        return None
+
+
+def _topic(head) -> str:
     if type(head) is not bytes:
         head = bytes(head)
     if head[-1:] != TOPIC_END or len(head) > MAX_TOPIC:
         raise DecodeError("topic", "frame 0 is not a NUL-terminated topic name")
     try:
-        topic = head[:-1].decode()
+        return head[:-1].decode()
     except UnicodeDecodeError:
         raise DecodeError("topic", "frame 0 is not UTF-8") from None
+
+
+def parse_envelope(frames: Sequence, topic: str | None = None) -> Envelope:
+    """Frames 0-1 of a message, checked; raises DecodeError on anything malformed.
+
+    ``topic``: frame 0's name, where the caller has it from `topic_of` for the same bytes.
+    """
+    if len(frames) < 3:
+        raise DecodeError("", f"{len(frames)} frames, a message has at least 3")
+    if topic is None:
+        topic = _topic(frames[0])
     try:
         return _new_envelope(Envelope, (topic, *_decode_envelope(frames[1])))
     except fastpath.REFUSED:

@@ -41,6 +41,7 @@ HEARTBEAT_S = 0.5
 HUB_TIMEOUT_S = 2.0
 DRAIN_LIMIT = 2000  # messages read per poll round, so timers still run under a flood
 DELIVER_LIMIT = 100  # callbacks per subscription per round, for the same reason
+ROUTES_KEPT = 1000  # topic frames whose subscriptions are remembered (garbage must not grow it)
 UNSENT_LIMIT = 1000  # messages kept while the hub is not (yet) connected
 #: How long closed sockets may still send what is queued: none for the SUB; for the PUB and the
 #: control DEALER, long enough that a node's last messages reach the hub (over CURVE a 400 KB
@@ -81,6 +82,8 @@ class Node:
         self._poll_items = [(self._sub, zmq.POLLIN), (self._ctl, zmq.POLLIN), (self._pub, zmq.POLLIN)]
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
+        #: topic frame -> (topic name, subscriptions it matches), for the topics seen (_route)
+        self._routes: dict[bytes, tuple[str, list[Subscription]]] = {}
         self._timers: list[Timer] = []
         self._subscribed: tuple[list[str], set[str]] = ([], set())
         self._hub_id: str | None = None
@@ -120,6 +123,7 @@ class Node:
                            policy or (spec.policy if spec else "latest"), raw=raw)
         self._sub.setsockopt(zmq.SUBSCRIBE, sub.prefix)
         self._subscriptions.append(sub)
+        self._routes.clear()
         self._control([b"snapshot", codec.pack(sub.prefix.decode())])
         self._next_beat = 0.0
         return sub
@@ -184,15 +188,16 @@ class Node:
         if now >= self._next_beat:
             self._heartbeat(now)
         wait = min(timeout_s, self._next_beat - now)
+        idle = True
         for sub in self._subscriptions:  # plain loops on this path: a generator costs a call
             if sub.pending:
-                wait = 0.0
+                wait, idle = 0.0, False
                 break
         if self._timers:
             wait = min(wait, self._timers[0].due - now)
         events = dict(zmq.zmq_poll(self._poll_items, max(0, math.ceil(wait * 1000))))  # ceil: no busy loop under 1 ms
         if self._sub in events:
-            self._drain_sub()
+            self._drain_sub(idle)
         if self._ctl in events:
             self._drain_ctl()
         if self._pub in events:
@@ -288,30 +293,48 @@ class Node:
         while self._pub_ready and self._unsent:
             send_frames(self._pub, self._unsent.popleft())
 
-    def _drain_sub(self) -> None:
-        """Route what the SUB socket holds (zmq_poll said it holds something)."""
+    def _drain_sub(self, idle: bool = False) -> None:
+        """Route what the SUB socket holds (zmq_poll said it holds something).
+
+        In a round that found nothing pending (`idle`), the first message read goes to the
+        callbacks of its `all` subscriptions at once: nothing can be delivered before it, and
+        none of its messages is dropped for a newer one, so this is the order and the set that
+        `_deliver` would give. It spares a node woken for one message the socket's EVENTS query
+        and the queue before its callback.
+        """
         for i in range(DRAIN_LIMIT):
             frames = recv_ready(self._sub, polled=not i)
             if frames is None:
                 return
-            self._route(frames)
+            self._route(frames, idle and not i)
 
-    def _route(self, frames: list) -> None:
+    def _route(self, frames: list, at_once: bool = False) -> None:
         head = frames[0]  # bytes (recv_ready)
-        targets = []
-        for sub in self._subscriptions:
-            if head.startswith(sub.prefix):  # Subscription.matches, inline
-                targets.append(sub)
+        route = self._routes.get(head)
+        if route is None:
+            route = self._new_route(head)
         try:
-            envelope = codec.parse_envelope(frames)
+            envelope = codec.parse_envelope(frames, route[0])
         except DecodeError as exc:
             self.garbage += 1
-            for sub in targets:
+            for sub in route[1]:
                 sub.reject(str(exc))
             return
         self._arrivals += 1
-        for sub in targets:
+        for sub in route[1]:
             sub.offer(envelope, frames, self._arrivals)
+        if at_once:
+            for sub in route[1]:
+                if sub.pending.maxlen is None:  # policy 'all'
+                    sub.deliver(1)
+
+    def _new_route(self, head: bytes) -> tuple[str | None, list[Subscription]]:
+        """The subscriptions a topic frame matches, and its topic name (None if not a valid
+        topic frame: parse_envelope says why); kept for the next message of a valid topic."""
+        route = codec.topic_of(head), [sub for sub in self._subscriptions if head.startswith(sub.prefix)]
+        if route[0] is not None and len(self._routes) < ROUTES_KEPT:
+            self._routes[head] = route
+        return route
 
     def _drain_ctl(self) -> None:
         while (frames := recv_ready(self._ctl)) is not None:

@@ -109,6 +109,37 @@ def test_a_flood_past_the_drain_limit_is_delivered_whole_and_timers_still_run(pr
         receiver.close()
 
 
+@pytest.mark.parametrize("burst, delivered", [
+    # topic letters: a and b subscribed with policy 'all', l with 'latest'
+    ("a1 l1 b1 l2 a2 b2", "a1 b1 l2 a2 b2"),   # the first, an 'all' message, goes at once
+    ("l1 a1 l2 b1", "a1 l2 b1"),               # the first is replaced by a newer one
+    ("b1 b2 a1 l1 b3", "b1 b2 a1 l1 b3"),
+])
+def test_callbacks_run_in_arrival_order_across_subscriptions(procs, graph, burst, delivered):
+    """Messages queued together are delivered in the order they arrived, whatever subscription
+    they came on; a 'latest' subscription's older message is dropped, not delivered late."""
+    procs.start("run", "hub")
+    sender, receiver = Node(name="sender"), Node(name="ordered")
+    got = []
+    try:
+        pubs = {t: sender.publisher(f"/order/{t}", Pose) for t in "abl"}
+        for t in "abl":
+            receiver.subscribe(f"/order/{t}", lambda m, t=t: got.append(f"{t}{m.header.seq}"),
+                               policy="latest" if t == "l" else "all", msg_type=Pose)
+        assert receiver.spin_until(lambda: receiver._hub_id is not None)
+        sender.spin_once(0.3)
+        time.sleep(0.3)  # the subscriptions reach the sender's PUB through the hub
+        for item in burst.split():
+            pubs[item[0]].publish(pose())
+        time.sleep(1.0)  # all of them queued in the receiver's socket before it looks
+        assert receiver.spin_until(lambda: len(got) >= len(delivered.split()), timeout_s=10)
+        receiver.spin_once(0.2)
+        assert got == delivered.split()
+    finally:
+        sender.close()
+        receiver.close()
+
+
 def raw_publisher(graph_name):
     sock = zmq.Context.instance().socket(zmq.PUB)
     sock.connect(g.endpoints(graph_name).publish)
