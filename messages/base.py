@@ -153,7 +153,8 @@ class Header(Struct):
     frame: str = "world"
 
     def to_wire(self, frames: list) -> dict:
-        return {"stamp": int(self.stamp), "seq": int(self.seq), "frame": str(self.frame)}  # every message's
+        # Every message's; a generated to_wire (fastpath.py) writes the same casts inline.
+        return {"stamp": int(self.stamp), "seq": int(self.seq), "frame": str(self.frame)}
 
     @classmethod
     def from_wire(cls, value: Any, frames: list, path: str = "") -> "Header":

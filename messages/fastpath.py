@@ -160,13 +160,20 @@ _CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
 
 def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, list], dict]:
     """The record's wire map: `to_wire(record, frames)`, generated from its specs. Plain fields
-    are cast inline; the others call their spec's encode (arrays go to `frames`). A record of
-    a subclass, which inherits this function but may have more fields, goes to ``other``."""
+    are cast inline, and so are those of a nested record of plain fields (every header); the
+    others call their spec's encode (arrays go to `frames`). A record of a subclass, which
+    inherits this function but may have more fields, goes to ``other``."""
+    from .base import StructSpec  # here: base imports this module
+
     items, namespace = [], {"cls": cls, "other": other}
     for name, spec in cls.specs().items():
         cast = _CASTS.get(type(spec))
         if cast:
             items.append(f"{name!r}: {cast}(self.{name})")
+        elif isinstance(spec, StructSpec) and all(type(s) in _CASTS for s in spec.cls.specs().values()):
+            namespace[f"e_{name}"], namespace[f"k_{name}"] = spec.encode, spec.cls
+            plain = ", ".join(f"{m!r}: {_CASTS[type(s)]}(self.{name}.{m})" for m, s in spec.cls.specs().items())
+            items.append(f"{name!r}: {{{plain}}} if type(self.{name}) is k_{name} else e_{name}(self.{name}, frames)")
         else:
             namespace[f"e_{name}"] = spec.encode
             items.append(f"{name!r}: e_{name}(self.{name}, frames)")
