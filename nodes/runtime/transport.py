@@ -32,9 +32,9 @@ from .errors import TopicNameError
 
 M = TypeVar("M", bound=Message)
 # Plain ints: pyzmq's enum constants cost microseconds per use on the receive path.
-_EVENTS, _POLLIN, _RCVMORE, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.RCVMORE), int(zmq.SNDMORE)
+_EVENTS, _POLLIN, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.SNDMORE)
 _NOBLOCK = int(zmq.NOBLOCK)
-# Topic, envelope and payload: small, and cheaper received as bytes than as zmq.Frame objects.
+# Topic, envelope and payload: small, and handed on as bytes (cheaper to route and decode).
 HEAD_FRAMES = 3
 COPY_BELOW = zmq.COPY_THRESHOLD   # bytes: smaller arrays are sent copied (see send_frames)
 # pyzmq's Socket.send is a Python wrapper (for DRAFT routing ids) around the compiled send; the
@@ -244,22 +244,23 @@ def recv_ready(sock: zmq.Socket, polled: bool = False) -> list | None:
     """The next queued multipart message, or None when there is none.
 
     The first HEAD_FRAMES frames come as bytes, the rest (arrays) as zero-copy zmq.Frames.
-    Asking the socket first is cheaper than the zmq.Again exception that ends a NOBLOCK loop,
-    and this loop cheaper than recv_multipart's; together they halve a small message's cost.
-    ``polled``: zmq_poll has just said a message is ready, so the socket is not asked again
-    (3 µs of a woken node's latency); the receive still does not block if it was wrong.
+    Every frame is received as a zmq.Frame for its `more` flag, which pyzmq reads from libzmq
+    in C: a RCVMORE query goes through Python's enum machinery, 15 µs on a woken node's first
+    call (paired in place, this read was 6-9 µs faster at the median). Asking the socket
+    first is cheaper than the zmq.Again exception that ends a NOBLOCK loop. ``polled``:
+    zmq_poll has just said a message is ready, so the socket is not asked; the receive still
+    does not block if it was wrong.
     """
-    if polled:
-        try:
-            parts = [sock.recv(_NOBLOCK, True)]
-        except zmq.Again:
-            return None
-    elif not sock.getsockopt(_EVENTS) & _POLLIN:
+    if not polled and not sock.getsockopt(_EVENTS) & _POLLIN:
         return None
-    else:
-        parts = [sock.recv(0, True)]
-    while sock.getsockopt(_RCVMORE):
-        parts.append(sock.recv(0, len(parts) < HEAD_FRAMES))
+    try:
+        frame = sock.recv(_NOBLOCK, False)
+    except zmq.Again:
+        return None
+    parts = [frame.bytes]
+    while frame.more:
+        frame = sock.recv(0, False)
+        parts.append(frame.bytes if len(parts) < HEAD_FRAMES else frame)
     return parts
 
 
