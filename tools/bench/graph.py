@@ -39,6 +39,11 @@ INTERVAL_S = 0.002
 N_THROUGHPUT = 1000  # a window of a few hundred ms: one VM stall of ~80 ms moves it less
 SMALL = 1024
 BIG_SHAPE = (160, 160, 4)  # 409,600 bytes of float32
+# Senders stay up until _run_case ends them, once the receiver has reported: one that exited
+# early lost what its I/O thread still held (the last 30-100 arrays of a burst over CURVE, which
+# takes seconds to encrypt; once, the raw sender's).
+HOLD_S = 30.0
+HWM = 100_000  # every raw socket's, as the raw sender's and receiver's: the proxy's too
 
 
 def _endpoints():
@@ -53,6 +58,8 @@ def _raw_proxy(front, back, ready, io_threads=1):
     from liquidlab.nodes.runtime import hub
     ctx = zmq.Context(io_threads=io_threads)
     xsub, xpub = ctx.socket(zmq.XSUB), ctx.socket(zmq.XPUB)
+    xsub.setsockopt(zmq.RCVHWM, HWM)
+    xpub.setsockopt(zmq.SNDHWM, HWM)
     if io_threads == 2:  # the hub's layout
         xsub.setsockopt(zmq.AFFINITY, hub.PUBLISHERS_SIDE)
         xpub.setsockopt(zmq.AFFINITY, hub.SUBSCRIBERS_SIDE)
@@ -68,7 +75,7 @@ def _raw_proxy(front, back, ready, io_threads=1):
 def _raw_sender(endpoint, bind, n, interval, nbytes, go):
     import zmq
     sock = zmq.Context.instance().socket(zmq.PUB)
-    sock.setsockopt(zmq.SNDHWM, 100000)
+    sock.setsockopt(zmq.SNDHWM, HWM)
     (sock.bind if bind else sock.connect)(endpoint)
     go.wait()
     time.sleep(0.5)
@@ -77,13 +84,13 @@ def _raw_sender(endpoint, bind, n, interval, nbytes, go):
         sock.send_multipart([b"t", time.monotonic_ns().to_bytes(8, "little"), payload], copy=False)
         if interval:
             time.sleep(interval)
-    time.sleep(0.5)
+    time.sleep(HOLD_S)
 
 
 def _raw_receiver(endpoint, bind, n, out, go):
     import zmq
     sock = zmq.Context.instance().socket(zmq.SUB)
-    sock.setsockopt(zmq.RCVHWM, 100000)
+    sock.setsockopt(zmq.RCVHWM, HWM)
     sock.setsockopt(zmq.SUBSCRIBE, b"t")
     (sock.bind if bind else sock.connect)(endpoint)
     go.set()
@@ -134,8 +141,8 @@ def _node_sender(graph, n, interval, big, go):
         pub.publish(msg)
         if interval:
             node.spin_once(interval)
-    node.spin(0.5)
-    close_process_node(node)  # what is still queued leaves before the process ends
+    node.spin(HOLD_S)
+    close_process_node(node)
 
 
 def _node_receiver(graph, n, out, go):
