@@ -125,9 +125,7 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
     call their spec's check directly: a converter in between is one more Python call (2-3 µs in
     a node woken for one message); so is a nested record of plain fields (every header), built
     inline."""
-    from .base import Struct
-
-    from .base import StructSpec  # here: base imports this module
+    from .base import Struct, StructSpec  # here: base imports this module
 
     namespace = {"new": object.__new__, "cls": cls, "decode": decode, "prod": prod}
     items, nested = [], []
