@@ -225,7 +225,7 @@ class Array(Spec):
         object.__setattr__(self, "_checks_values", self.finite or self.lo is not None or self.hi is not None)
         object.__setattr__(self, "_hi_bits", _bits_limit(self._dtype, self.lo, self.hi))
         object.__setattr__(self, "_dtype_str", self._dtype.str)  # dtype.str builds a new string each use
-        # Finite-only float fields: a small array is screened on its elements' top bytes (from_ref).
+        # Finite-only float fields: a small array is screened on its elements' top bytes (array_at).
         finite_only = self.finite and self.lo is None and self.hi is None and self._dtype.kind == "f"
         object.__setattr__(self, "_top_byte", _top_byte(self._dtype) if finite_only else None)
 
@@ -322,7 +322,8 @@ class Array(Spec):
         return np.zeros([1 if n is None else n for n in self.shape], dtype=self.dtype)
 
 
-SMALL_ARRAY = 512  # elements; see _sum and Array.from_ref
+SMALL_ARRAY = 512  # elements; see _sum and Array.array_at
+_UINT = {4: np.uint32, 8: np.uint64}
 
 
 def _top_byte(dtype: np.dtype) -> int | None:
@@ -332,7 +333,6 @@ def _top_byte(dtype: np.dtype) -> int | None:
         return None
     little = dtype.byteorder == "<" or (dtype.byteorder == "=" and sys.byteorder == "little")
     return dtype.itemsize - 1 if little else 0
-_UINT = {4: np.uint32, 8: np.uint64}
 
 
 def _bits_limit(dtype: np.dtype, lo: float | None, hi: float | None):
