@@ -331,7 +331,7 @@ class Node:
     def _new_route(self, head: bytes) -> tuple[str | None, list[Subscription]]:
         """The subscriptions a topic frame matches, and its topic name (None if not a valid
         topic frame: parse_envelope says why); kept for the next message of a valid topic."""
-        route = codec.topic_of(head), [sub for sub in self._subscriptions if head.startswith(sub.prefix)]
+        route = codec.topic_of(head), [sub for sub in self._subscriptions if sub.matches(head)]
         if route[0] is not None and len(self._routes) < ROUTES_KEPT:
             self._routes[head] = route
         return route

@@ -246,7 +246,7 @@ def recv_ready(sock: zmq.Socket, polled: bool = False) -> list | None:
     The first HEAD_FRAMES frames come as bytes, the rest (arrays) as zero-copy zmq.Frames.
     Every frame is received as a zmq.Frame for its `more` flag, which pyzmq reads from libzmq
     in C: a RCVMORE query goes through Python's enum machinery, 15 µs on a woken node's first
-    call (paired in place, this read was 6-9 µs faster at the median). Asking the socket
+    call (paired in place, this read was about 7 µs faster at the median). Asking the socket
     first is cheaper than the zmq.Again exception that ends a NOBLOCK loop. ``polled``:
     zmq_poll has just said a message is ready, so the socket is not asked; the receive still
     does not block if it was wrong.
