@@ -286,9 +286,11 @@ class Array(Spec):
     def _check_values(self, arr: np.ndarray, buf: memoryview, path: str) -> None:
         """Finiteness and bounds of every element, in as few passes as the spec needs."""
         if self.lo is None and self.hi is None:
-            # One pass: the sum is finite only if every element is (an overflowing sum of finite
-            # values is judged by min and max below).
-            if arr.dtype.kind != "f" or math.isfinite(_sum(arr, buf)):
+            # A small array: one pass of a sum, finite only if every element is (an overflowing
+            # sum of finite values is judged by min and max below). A large one goes straight to
+            # min and max: two SIMD passes take about half the time of numpy's pairwise sum (400 KB
+            # of float32: 11 against 20 µs, medians of 15 alternated timings).
+            if arr.dtype.kind != "f" or (arr.size <= SMALL_ARRAY and math.isfinite(_sum(arr, buf))):
                 return
         elif self._hi_bits is not None and arr.dtype == self._dtype:
             # One pass for [0, hi]: non-negative floats order as their bit patterns, and a sign
@@ -343,12 +345,12 @@ def _bits_limit(dtype: np.dtype, lo: float | None, hi: float | None):
 
 
 def _sum(arr: np.ndarray, buf: memoryview) -> float:
-    """The sum of a float array whose bytes are `buf`.
+    """The sum of a small float array whose bytes are `buf`.
 
     Numpy's reduction machinery costs about 20 µs when its code is cold (a node woken by one
     small message), where Python's own sum over a few hundred floats costs a few µs either way.
     """
-    if arr.size <= SMALL_ARRAY and arr.dtype.isnative and arr.dtype.char in "fd":
+    if arr.dtype.isnative and arr.dtype.char in "fd":
         return sum(buf.cast("B").cast(arr.dtype.char))
     with np.errstate(over="ignore", invalid="ignore"):  # an inf or NaN sum is the answer, not a fault
         return float(np.add.reduce(arr, axis=None))

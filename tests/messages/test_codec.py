@@ -184,7 +184,7 @@ def test_every_non_finite_bit_pattern_is_refused_and_the_largest_finite_floats_p
     exponent_all_ones = np.array(np.inf, dtype).view(bits)[()]
     nans = [exponent_all_ones | 1, exponent_all_ones | (exponent_all_ones >> 1), ~bits.type(0)]  # payloads
     bad = [np.array(x, bits).view(dtype)[()] for x in nans] + [np.inf, -np.inf]
-    for n in (1, 5, 512):
+    for n in (1, 5, 512, 40_000):  # small arrays screened and summed, large ones by min and max
         for value in bad:
             for where in {0, n // 2, n - 1}:
                 a = np.ones(n, dtype)
