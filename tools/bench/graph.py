@@ -4,13 +4,16 @@ Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
 
 - latency of 1 KB messages, one every 2 ms: raw PUB->SUB direct, raw through a `zmq.proxy`
   process, and the node API through the hub (encode, route, decode, validate, callback);
-- throughput of 400 KB arrays sent back to back: raw through a proxy against the node API (the
+- throughput of 400 KB arrays sent back to back (a SurfaceColour: its rgba, 400 KB, and its
+  mask, 25 KB; the raw senders send the same two arrays): raw through a proxy against the node API (the
   raw proxy also with two I/O threads, one per side, as the hub has: the ratio the issue asks
   for is against the plain one, the other shows what the I/O threads alone give);
 - `topic hz` (the real CLI process) against the publisher's own count, for 1 kHz small messages
   and 120 Hz 400 KB messages;
 - the node API's latency and throughput again with the hub on tcp loopback ($LIQUIDLAB_HUB),
-  plain and with CURVE keys ($LIQUIDLAB_KEYS), against the same over ipc.
+  plain and with CURVE keys ($LIQUIDLAB_KEYS), against the same over ipc;
+- the node API's steps for the 1 KB message timed warm and with caches swept (coldcache.py):
+  what a woken node pays for the steps that the raw cases do not take.
 
 Latency is one-way, from CLOCK_MONOTONIC (shared by all processes on the host) carried in the
 message to its arrival in the receiver's callback.
@@ -34,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import coldcache
+
 N_LATENCY = 400
 INTERVAL_S = 0.002
 N_THROUGHPUT = 1000  # a window of a few hundred ms: one VM stall of ~80 ms moves it less
@@ -43,7 +48,12 @@ BIG_SHAPE = (160, 160, 4)  # 409,600 bytes of float32
 # early lost what its I/O thread still held (the last 30-100 arrays of a burst over CURVE, which
 # takes seconds to encrypt; once, the raw sender's).
 HOLD_S = 30.0
-HWM = 100_000  # every raw socket's, as the raw sender's and receiver's: the proxy's too
+HWM = 100_000
+# Each case runs this many times, in fresh processes, cases interleaved. Where the VM puts a
+# case's threads decides much of its figure: 400 KB throughput ratios of single repeats ranged
+# 0.35-1.57 in one run beside a busy core, and medians of 5 repeats moved from 0.68 to 1.07
+# between two such runs of the same code. Nine repeats take about 4 minutes.
+REPEATS = 9  # every raw socket's, as the raw sender's and receiver's: the proxy's too
 
 
 def _endpoints():
@@ -72,16 +82,23 @@ def _raw_proxy(front, back, ready, io_threads=1):
         pass
 
 
-def _raw_sender(endpoint, bind, n, interval, nbytes, go):
+def _surface_arrays() -> tuple[np.ndarray, np.ndarray]:
+    """The throughput cases' arrays, raw and node API alike: a SurfaceColour's rgba (409,600
+    bytes of float32) and its mask (25,600 bytes)."""
+    return np.zeros(BIG_SHAPE, np.float32), np.ones(BIG_SHAPE[:2], bool)
+
+
+def _raw_sender(endpoint, bind, n, interval, big, go):
     import zmq
     sock = zmq.Context.instance().socket(zmq.PUB)
     sock.setsockopt(zmq.SNDHWM, HWM)
     (sock.bind if bind else sock.connect)(endpoint)
     go.wait()
     time.sleep(0.5)
-    payload = np.zeros(nbytes // 4, np.float32)
+    # The node API's 1 KB message holds 1,036 bytes of arrays; its 400 KB one both arrays.
+    payload = list(_surface_arrays()) if big else [np.zeros(SMALL // 4, np.float32)]
     for _ in range(n):
-        sock.send_multipart([b"t", time.monotonic_ns().to_bytes(8, "little"), payload], copy=False)
+        sock.send_multipart([b"t", time.monotonic_ns().to_bytes(8, "little"), *payload], copy=False)
         if interval:
             time.sleep(interval)
     time.sleep(HOLD_S)
@@ -131,8 +148,7 @@ def _node_sender(graph, n, interval, big, go):
     gc.freeze()  # as `liquidlab run` does for every node
     go.wait()
     node.spin(0.8)
-    rgba = np.zeros(BIG_SHAPE, np.float32)
-    mask = np.ones(BIG_SHAPE[:2], bool)
+    rgba, mask = _surface_arrays()
     pos, col = np.zeros((37, 3), np.float32), np.zeros((37, 4), np.float32)  # 1,036 bytes of arrays
     for _ in range(n):
         msg = (SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask) if big
@@ -170,7 +186,7 @@ def _node_receiver(graph, n, out, go):
     node.close()
 
 
-def _run_case(case: str, n: int, interval: float, nbytes: int) -> dict:
+def _run_case(case: str, n: int, interval: float, big: bool) -> dict:
     ctx = mp.get_context("spawn")
     out, go, ready = ctx.Queue(), ctx.Event(), ctx.Event()
     directory, a, b = _endpoints()
@@ -179,13 +195,13 @@ def _run_case(case: str, n: int, interval: float, nbytes: int) -> dict:
     with _transport(case, directory):  # spawned children copy os.environ when started
         if case == "direct":
             procs += [ctx.Process(target=_raw_receiver, args=(a, True, n, out, go)),
-                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
+                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, big, go))]
         elif case in ("proxy", "proxy2"):
             procs.append(ctx.Process(target=_raw_proxy, args=(a, b, ready, 2 if case == "proxy2" else 1)))
             procs[0].start()
             ready.wait(5)
             procs += [ctx.Process(target=_raw_receiver, args=(b, False, n, out, go)),
-                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, nbytes, go))]
+                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, big, go))]
         else:
             procs.append(ctx.Process(target=_hub, args=(graph,)))
             procs[0].start()
@@ -194,7 +210,7 @@ def _run_case(case: str, n: int, interval: float, nbytes: int) -> dict:
             while not g.hub_running(graph) and time.monotonic() < end:
                 time.sleep(0.02)
             procs += [ctx.Process(target=_node_receiver, args=(graph, n, out, go)),
-                      ctx.Process(target=_node_sender, args=(graph, n, interval, nbytes > 10000, go))]
+                      ctx.Process(target=_node_sender, args=(graph, n, interval, big, go))]
         for p in procs:
             if not p.is_alive() and p.exitcode is None:
                 p.start()
@@ -260,7 +276,7 @@ def _paced_sender(graph, rate, big, seconds, out):
     node = Node(name="bench_paced", graph_name=graph, auto_hub=False)
     pub = node.publisher("/bench/paced", SurfaceColour if big else Particles)
     node.spin(0.5)
-    rgba, mask = np.zeros(BIG_SHAPE, np.float32), np.ones(BIG_SHAPE[:2], bool)
+    rgba, mask = _surface_arrays()
     pos, col = np.zeros((8, 3), np.float32), np.zeros((8, 4), np.float32)
     start = time.monotonic()
     sent, t_first, t_last = 0, None, None
@@ -284,22 +300,22 @@ def _stats(values) -> dict:
 
 
 def run(out_dir: Path, quick: bool = False) -> dict:
-    runs = 2 if quick else 5
+    runs = 2 if quick else REPEATS
     n = 150 if quick else N_LATENCY
     lat = {c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve")}
     tput = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
     received = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
     for _ in range(runs):
         for case in lat:
-            r = _run_case(case, n, INTERVAL_S, SMALL)
+            r = _run_case(case, n, INTERVAL_S, big=False)
             a = np.array(r["lat_us"][10:])  # the first few include connection set-up
             lat[case].append({"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "count": r["count"]})
         for case in tput:
-            r = _run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, 409_600)
+            r = _run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, big=True)
             tput[case].append(r["rate"])
             received[case].append(r["count"])
     hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
-    results = summarise(lat, tput, received, hz, n)
+    results = summarise(lat, tput, received, hz, n) | {"cold_costs_us": coldcache.run(quick)}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "graph.json").write_text(json.dumps(results, indent=2))
     return results
@@ -366,4 +382,6 @@ def table(r: dict) -> str:
     for h in r["topic_hz"]:
         rows.append(f"| `topic hz` at {h['target_hz']:.0f} Hz | publisher {h['publisher_hz']:.2f} Hz | | "
                     f"topic hz {h['topic_hz']:.2f} Hz | error {100 * h['error']:.3f} % | ≤ 1 % |")
+    if "cold_costs_us" in r:
+        rows += ["", coldcache.table(r["cold_costs_us"])]
     return "\n".join(rows)
