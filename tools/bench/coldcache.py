@@ -5,11 +5,12 @@ cold: the other processes of the graph ran on its core meanwhile. Timed back to 
 and decoding the message take a few µs; in a woken node, several times that. This times each
 step both ways, in one process, so the factor between them is measured rather than assumed.
 
-"Swept": before each timed call, a pass over SWEEP_BYTES of memory (past the L2 cache of this
-VM's cores) and a little varied Python work (what another process's interpreter leaves in the
-instruction cache). At 512 KiB, the payload decode came out at the cost timed inside a woken
-receiver of `bench graph` beside a busy core (29-33 µs, README): the sweep is calibrated on
-that, and is not meant as a model of any other machine.
+"Swept": before each timed call, a pass over SWEEP_BYTES of memory (ten times the L1 data cache
+of this VM's cores, a quarter of their L2) and a little varied Python work (what another
+process's interpreter leaves in the instruction cache). At 512 KiB, on the otherwise idle VM,
+the payload decode came out at the cost timed inside a woken receiver of `bench graph` beside a
+busy core (28-38 against 29-33 µs, README): the sweep is calibrated on that, and is not meant as
+a model of any other machine.
 """
 
 from __future__ import annotations
