@@ -5,9 +5,9 @@ Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
 - latency of 1 KB messages, one every 2 ms: raw PUB->SUB direct, raw through a `zmq.proxy`
   process, and the node API through the hub (encode, route, decode, validate, callback);
 - throughput of 400 KB arrays sent back to back (a SurfaceColour: its rgba, 400 KB, and its
-  mask, 25 KB; the raw senders send the same two arrays): raw through a proxy against the node API (the
-  raw proxy also with two I/O threads, one per side, as the hub has: the ratio the issue asks
-  for is against the plain one, the other shows what the I/O threads alone give);
+  mask, 25 KB; the raw senders send the same two arrays): raw through a proxy against the node
+  API (the raw proxy also with two I/O threads, one per side, as the hub has: the ratio the
+  issue asks for is against the plain one, the other shows what the I/O threads alone give);
 - `topic hz` (the real CLI process) against the publisher's own count, for 1 kHz small messages
   and 120 Hz 400 KB messages;
 - the node API's latency and throughput again with the hub on tcp loopback ($LIQUIDLAB_HUB),
@@ -48,12 +48,12 @@ BIG_SHAPE = (160, 160, 4)  # 409,600 bytes of float32
 # early lost what its I/O thread still held (the last 30-100 arrays of a burst over CURVE, which
 # takes seconds to encrypt; once, the raw sender's).
 HOLD_S = 30.0
-HWM = 100_000
+HWM = 100_000  # every raw socket's, as the raw sender's and receiver's: the proxy's too
 # Each case runs this many times, in fresh processes, cases interleaved. Where the VM puts a
 # case's threads decides much of its figure: 400 KB throughput ratios of single repeats ranged
 # 0.35-1.57 in one run beside a busy core, and medians of 5 repeats moved from 0.68 to 1.07
 # between two such runs of the same code. Nine repeats take about 4 minutes.
-REPEATS = 9  # every raw socket's, as the raw sender's and receiver's: the proxy's too
+REPEATS = 9
 
 
 def _endpoints():
@@ -95,7 +95,8 @@ def _raw_sender(endpoint, bind, n, interval, big, go):
     (sock.bind if bind else sock.connect)(endpoint)
     go.wait()
     time.sleep(0.5)
-    # The node API's 1 KB message holds 1,036 bytes of arrays; its 400 KB one both arrays.
+    # Latency: one frame of 1,024 bytes (the node API's message holds 1,036 in two arrays).
+    # Throughput: the node API's own two arrays.
     payload = list(_surface_arrays()) if big else [np.zeros(SMALL // 4, np.float32)]
     for _ in range(n):
         sock.send_multipart([b"t", time.monotonic_ns().to_bytes(8, "little"), *payload], copy=False)
