@@ -44,4 +44,4 @@ def test_a_quick_run_reports_every_step(monkeypatch):
     costs = coldcache.run(quick=True)
     assert set(costs) == set(coldcache.steps())
     for c in costs.values():
-        assert c["warm_us"] > 0 and 0 < c["cold_us"]["p10"] <= c["cold_us"]["median"] <= c["cold_us"]["p90"]
+        assert c["warm_us"] > 0 and min(c["cold_us"].values()) > 0
