@@ -22,6 +22,7 @@ VERBS: dict[str, str] = {
     "topic echo": "topic_echo",
     "topic hz": "topic_hz",
     "topic bw": "topic_bw",
+    "topic delay": "topic_delay",
     "topic info": "topic_info",
     "topic pub": "topic_pub",
     "node list": "node_list",

@@ -1,9 +1,15 @@
-"""Windowed rate and bandwidth of a topic as its publishers saw them (pure; no sockets).
+"""Windowed rate, bandwidth and delay of a topic as its publishers saw them (pure; no sockets).
 
 The estimate uses each message's envelope: the publisher's sequence number and its publish time
 (t_pub, ns). Rate = (messages the publisher sent in the window) / (publisher time the window
 spans), so it describes the publisher, not this tool: a message this tool lost still counts as
 sent (its sequence number is skipped) and shows up as a gap.
+
+Delay = arrival here - t_pub, both wall-clock ns (`time.time_ns`): the age of a message when
+this tool got it, encoding, the hub and this tool's own wake-up included. On one host both
+clocks are the same; across hosts (a tcp graph) the figure is off by their difference. `play`
+sends recorded messages as they were, publish times included: their delay is their age since
+they were recorded.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ class _Sample:
     seq: int
     t_pub: int
     nbytes: int
+    arrived: int | None  # wall-clock ns when this tool got it (None: not timed)
 
 
 class TopicStats:
@@ -31,7 +38,7 @@ class TopicStats:
         self.received = 0
         self._last_seq: dict[str, int] = {}
 
-    def add(self, publisher: str, seq: int, t_pub: int, nbytes: int) -> None:
+    def add(self, publisher: str, seq: int, t_pub: int, nbytes: int, arrived: int | None = None) -> None:
         last = self._last_seq.get(publisher)
         if last is not None and seq <= last:
             return  # duplicate (a latched re-send)
@@ -40,7 +47,7 @@ class TopicStats:
         self._last_seq[publisher] = seq
         self.received += 1
         window = self.samples.setdefault(publisher, collections.deque())
-        window.append(_Sample(seq, t_pub, nbytes))
+        window.append(_Sample(seq, t_pub, nbytes, arrived))
         while window and t_pub - window[0].t_pub > self.window_ns:
             window.popleft()
 
@@ -70,14 +77,25 @@ class TopicStats:
     def sizes(self) -> np.ndarray:
         return np.array([s.nbytes for w in self.samples.values() for s in w], dtype=np.float64)
 
+    def delays_ms(self) -> np.ndarray:
+        """Arrival minus publish time of each timed message in the window (ms)."""
+        return np.array([(s.arrived - s.t_pub) / 1e6 for w in self.samples.values() for s in w
+                         if s.arrived is not None], dtype=np.float64)
+
     def summary(self) -> dict:
-        iv = self.intervals_ms()
-        sizes = self.sizes()
         return {
             "rate_hz": self.rate(), "bandwidth_Bps": self.bandwidth(), "received": self.received,
             "gaps": self.gaps, "publishers": len(self.samples),
-            "interval_ms": {k: float(f(iv)) if len(iv) else None
-                            for k, f in (("min", np.min), ("max", np.max), ("mean", np.mean), ("std", np.std))},
-            "size_B": {k: float(f(sizes)) if len(sizes) else None
-                       for k, f in (("min", np.min), ("max", np.max), ("mean", np.mean))},
+            "interval_ms": _describe(self.intervals_ms(), "min", "max", "mean", "std"),
+            "size_B": _describe(self.sizes(), "min", "max", "mean"),
+            "delay_ms": _describe(self.delays_ms(), "min", "max", "mean", "std", "p50", "p99"),
         }
+
+
+_FIGURES = {"min": np.min, "max": np.max, "mean": np.mean, "std": np.std,
+            "p50": np.median, "p99": lambda a: np.percentile(a, 99)}
+
+
+def _describe(values: np.ndarray, *figures: str) -> dict:
+    """The named figures of `values` (None for each when there are none)."""
+    return {k: float(_FIGURES[k](values)) if len(values) else None for k in figures}

@@ -93,17 +93,9 @@ def test_topic_hz_and_bw_count_without_decoding_payloads(procs, graph, wait):
     hz = procs.start("topic", "hz", "/x/raw", "--duration", "3", "--json")
     bw = procs.start("topic", "bw", "/x/raw", "--duration", "3", "--json")
     time.sleep(1.2)
-    sock = zmq.Context.instance().socket(zmq.PUB)
-    sock.connect(g.endpoints(graph).publish)
-    time.sleep(0.3)
     t0 = time.time_ns()
-    for seq in range(1, 101):
-        if seq == 50:
-            continue  # one lost message: a gap
-        envelope = msgpack.packb(["Pose", 1, "raw:1:z", seq, t0 + seq * 10_000_000, 0])  # 100 Hz in publisher time
-        sock.send_multipart([b"/x/raw\x00", envelope, b"\xc1not msgpack", b"x" * 1000])
-        time.sleep(0.002)
-    sock.close(0)
+    # 100 Hz in publisher time, one message lost (a gap)
+    _send_raw(graph, [(seq, t0 + seq * 10_000_000) for seq in range(1, 101) if seq != 50])
     hz_out, _ = hz.communicate(timeout=10)
     bw_out, _ = bw.communicate(timeout=10)
     hz_summary = json.loads(hz_out.splitlines()[-1])
@@ -112,6 +104,37 @@ def test_topic_hz_and_bw_count_without_decoding_payloads(procs, graph, wait):
     assert hz_summary["rate_hz"] == pytest.approx(100.0, rel=1e-6)
     frame_bytes = 7 + len(msgpack.packb(["Pose", 1, "raw:1:z", 10, t0, 0])) + 12 + 1000
     assert bw_summary["bandwidth_Bps"] == pytest.approx(100.0 * frame_bytes, rel=0.01)
+
+
+def _send_raw(graph: str, stamps: list[tuple[int, int]] | None = None, backdate_ns: int = 0) -> None:
+    """Messages on /x/raw from a raw PUB: valid envelopes of `stamps` (seq, t_pub ns), or of
+    100 messages stamped `backdate_ns` before they are sent, with a payload that is not msgpack."""
+    sock = zmq.Context.instance().socket(zmq.PUB)
+    sock.connect(g.endpoints(graph).publish)
+    time.sleep(0.3)
+    for i, (seq, t_pub) in enumerate(stamps or [(n, 0) for n in range(1, 101)]):
+        t_pub = t_pub if stamps else time.time_ns() - backdate_ns
+        envelope = msgpack.packb(["Pose", 1, "raw:1:z", seq, t_pub, 0])
+        sock.send_multipart([b"/x/raw\x00", envelope, b"\xc1not msgpack", b"x" * 1000])
+        time.sleep(0.002)
+    sock.close(0)
+
+
+def test_topic_delay_is_the_age_on_arrival_from_publish_times(procs, graph, wait):
+    """Messages stamped 250 ms before they are sent arrive at least 250 ms old, and not much
+    more (the path itself takes well under a second); the text report says the same."""
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    as_json = procs.start("topic", "delay", "/x/raw", "--duration", "3", "--json")
+    as_text = procs.start("topic", "delay", "/x/raw", "--duration", "3")
+    time.sleep(1.2)
+    _send_raw(graph, backdate_ns=250_000_000)
+    delay = json.loads(as_json.communicate(timeout=10)[0].splitlines()[-1])["delay_ms"]
+    assert 250.0 <= delay["min"] <= delay["p50"] < 1000.0, delay
+    assert delay["p50"] <= delay["p99"] <= delay["max"]
+    text = as_text.communicate(timeout=10)[0].splitlines()[-1]
+    assert text.startswith("average delay: ") and "100 received, 0 lost" in text, text
+    assert 250.0 <= float(text.split()[2]) < 1000.0
 
 
 def test_node_info_and_topic_list(procs, graph, wait):

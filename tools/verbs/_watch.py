@@ -1,4 +1,4 @@
-"""The loop `topic hz` and `topic bw` share: subscribe raw, count envelopes, report each second."""
+"""The loop `topic hz`, `bw` and `delay` share: subscribe raw, count envelopes, report each second."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from ..stats import TopicStats
 
 
 def add_watch_arguments(parser) -> None:
-    """The options `topic hz` and `topic bw` share."""
+    """The options `topic hz`, `bw` and `delay` share."""
     parser.add_argument("topic", help="topic name (a trailing '*' matches a prefix)")
     parser.add_argument("--window", type=float, default=10.0, help="window in seconds of publisher time")
     parser.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
@@ -27,8 +27,9 @@ def watch(verb: str, args, line) -> int:
     stats = TopicStats(args.window)
 
     def seen(item):
+        arrived = time.time_ns()  # first: the publisher stamped t_pub with the same clock
         envelope, frames = item
-        stats.add(envelope.publisher, envelope.seq, envelope.t_pub, sum(len(f) for f in frames))
+        stats.add(envelope.publisher, envelope.seq, envelope.t_pub, sum(len(f) for f in frames), arrived)
 
     node.subscribe(args.topic, seen, policy="all", raw=True)
     try:
