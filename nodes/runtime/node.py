@@ -301,12 +301,36 @@ class Node:
         none of its messages is dropped for a newer one, so this is the order and the set that
         `_deliver` would give. It spares a node woken for one message the socket's EVENTS query
         and the queue before its callback.
+
+        The usual such message, of a topic with one subscription, goes from the read to its
+        callback here, each step called from this function in turn rather than one inside
+        another (`_route`, `offer`, `deliver`): in a node woken for one message that is 4 µs
+        less (paired in place, README).
         """
-        for i in range(DRAIN_LIMIT):
+        start = 0
+        if idle:
+            start = 1
+            frames = recv_ready(self._sub, polled=True)
+            if frames is None:
+                return
+            route = self._routes.get(frames[0])
+            if route is None or len(route[1]) != 1 or route[1][0].pending.maxlen is not None:
+                self._route(frames, at_once=True)
+            else:
+                try:
+                    envelope = codec.parse_envelope(frames, route[0])
+                except DecodeError:
+                    self._route(frames)  # counted, and the subscription told why
+                else:
+                    self._arrivals += 1
+                    sub = route[1][0]
+                    if sub.accept(envelope) and (item := sub.decoded(envelope, frames)) is not None:
+                        sub.hand(item)
+        for i in range(start, DRAIN_LIMIT):
             frames = recv_ready(self._sub, polled=not i)
             if frames is None:
                 return
-            self._route(frames, idle and not i)
+            self._route(frames)
 
     def _route(self, frames: list, at_once: bool = False) -> None:
         head = frames[0]  # bytes (recv_ready)

@@ -146,19 +146,26 @@ class Subscription(Generic[M]):
     def matches(self, topic_frame: bytes) -> bool:
         return topic_frame.startswith(self.prefix)
 
-    def offer(self, envelope: codec.Envelope, frames: list, order: int = 0) -> None:
-        """A message arrived (the node's `order`-th): count gaps and duplicates, queue it."""
+    def accept(self, envelope: codec.Envelope) -> bool:
+        """Count a message's arrival: a gap in its publisher's sequence, or a duplicate (a
+        latched value we already had, re-sent by the hub), which goes no further (False)."""
         c = self.counters
         last = self.last_seq.get(envelope.publisher)
         if last is not None and envelope.seq <= last:
-            c.duplicates += 1  # a latched value we already had, re-sent by the hub
-            return
+            c.duplicates += 1
+            return False
         if last is not None and envelope.seq > last + 1:
             c.gaps += envelope.seq - last - 1
         self.last_seq[envelope.publisher] = envelope.seq
         c.received += 1
+        return True
+
+    def offer(self, envelope: codec.Envelope, frames: list, order: int = 0) -> None:
+        """A message arrived (the node's `order`-th): count it and queue it for `deliver`."""
+        if not self.accept(envelope):
+            return
         if self.pending.maxlen is not None and len(self.pending) == self.pending.maxlen:
-            c.dropped += 1
+            self.counters.dropped += 1
         self.pending.append((order, envelope, frames))
 
     def reject(self, reason: str) -> None:
@@ -170,26 +177,34 @@ class Subscription(Generic[M]):
             self._log.warning("rejected a message on %s: %s (%d rejected so far)",
                               self.topic, reason, self.counters.rejected)
 
+    def decoded(self, envelope: codec.Envelope, frames: list):
+        """What the callback gets: the message, checked (for a raw subscription, the envelope
+        and the frames); None if it is refused, which is counted and logged."""
+        if self.raw:
+            return envelope, frames
+        try:
+            return codec.decode_payload(envelope, frames, self.type, self._known_types)
+        except DecodeError as exc:
+            self.reject(f"{envelope.topic}: {exc}")
+            return None
+
+    def hand(self, item) -> None:
+        """Call the callback with one decoded item."""
+        self.counters.delivered += 1
+        try:
+            self.callback(item)
+        except Exception:  # a bug in one callback must not kill the node; it is counted and logged
+            self.counters.callback_errors += 1
+            self._log.exception("callback for %s failed", self.topic)
+
     def deliver(self, limit: int = 1_000_000) -> int:
         """Decode and hand up to `limit` pending messages to the callback; returns how many."""
         done = 0
         while self.pending and done < limit:
             _, envelope, frames = self.pending.popleft()
-            if self.raw:
-                item = (envelope, frames)
-            else:
-                try:
-                    item = codec.decode_payload(envelope, frames, self.type, self._known_types)
-                except DecodeError as exc:
-                    self.reject(f"{envelope.topic}: {exc}")
-                    continue
-            self.counters.delivered += 1
-            done += 1
-            try:
-                self.callback(item)
-            except Exception:  # a bug in one callback must not kill the node; it is counted and logged
-                self.counters.callback_errors += 1
-                self._log.exception("callback for %s failed", self.topic)
+            if (item := self.decoded(envelope, frames)) is not None:
+                done += 1
+                self.hand(item)
         return done
 
     def info(self) -> dict:

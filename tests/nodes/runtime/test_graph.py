@@ -146,10 +146,17 @@ def raw_publisher(graph_name):
     return sock
 
 
-def test_garbage_and_gaps_are_counted_and_reach_no_callback(procs, graph):
+@pytest.mark.parametrize("paced", [False, True])
+def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, graph, paced):
+    """Sent in one burst (read in one round, through the queue) or one at a time (each read by
+    an idle node, from the socket to the callback in `_drain_sub`), the same messages give the
+    same deliveries and the same counts."""
     procs.start("run", "hub")
     probe = Probe()
     raw = raw_publisher(graph)
+    routed = []
+    route = probe._route
+    probe._route = lambda frames, at_once=False: (routed.append(frames[0]), route(frames, at_once))
     try:
         assert probe.spin_until(lambda: probe._hub_id is not None)
         time.sleep(0.3)
@@ -162,13 +169,17 @@ def test_garbage_and_gaps_are_counted_and_reach_no_callback(procs, graph):
             [b"/input/pose\x00", msgpack.packb(["Pose", 1, "raw:1:x", 3, 0, 0]),
              msgpack.packb({"target": "cup", "position": [0, 0, float("nan")], "orientation": [1, 0, 0, 0]})],
         ]
-        for frames in (good[0], *garbage[:3], good[1], garbage[3], good[2]):
+        for frames in (good[0], *garbage[:3], good[1], good[1], garbage[3], good[2]):  # good[1] twice
             raw.send_multipart([bytes(memoryview(f)) for f in frames])
+            if paced:
+                probe.spin_once(0.5)  # a round that finds nothing pending reads it
         probe.spin_until(lambda: len(probe.got) == 3)
         probe.spin_once(0.3)
         c = probe.sub.counters
         assert [m.position[0] for m in probe.got] == [1, 2, 5], c
-        assert c.rejected == 4 and c.gaps == 1  # seq 3 came (rejected: NaN), seq 4 never did
+        assert c.rejected == 4 and c.gaps == 1 and c.duplicates == 1  # seq 3 came (rejected: NaN), seq 4 never did
+        if paced:  # through the queue only: the topic's first message and the two unreadable envelopes
+            assert len(routed) == 3, routed
         probe.spin(0.7)  # one heartbeat carries the counters to the registry
         info = procs.cli("topic", "info", "/input/pose", "-v")
     finally:
@@ -176,6 +187,34 @@ def test_garbage_and_gaps_are_counted_and_reach_no_callback(procs, graph):
     # the node keeps running and `topic info -v` shows the counters
     assert "rejected 4" in info.stdout, info.stdout + info.stderr
     probe.close()
+
+
+def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs, graph):
+    """Each message read by an idle node, straight to its callback: the first callback raises."""
+    procs.start("run", "hub")
+    got = []
+
+    def fragile(msg):
+        got.append(msg)
+        if len(got) == 1:
+            raise RuntimeError("the first callback fails")
+
+    probe = Node(name="fragile")
+    sub = probe.subscribe(topics.POSE, fragile)
+    raw = raw_publisher(graph)
+    try:
+        assert probe.spin_until(lambda: probe._hub_id is not None)
+        time.sleep(0.3)
+        for seq in (1, 2):
+            raw.send_multipart([bytes(memoryview(f)) for f in
+                                codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())])
+            probe.spin_once(0.5)
+        assert probe.spin_until(lambda: len(got) == 2)
+        assert [m.position[0] for m in got] == [1.0, 2.0]
+        assert sub.counters.callback_errors == 1 and sub.counters.delivered == 2
+    finally:
+        raw.close(0)
+        probe.close()
 
 
 def test_latched_value_reaches_late_subscribers_and_survives_a_hub_restart(procs, graph, wait):
