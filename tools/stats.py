@@ -6,7 +6,8 @@ spans), so it describes the publisher, not this tool: a message this tool lost s
 sent (its sequence number is skipped) and shows up as a gap.
 
 Delay = arrival here - t_pub, both wall-clock ns (`time.time_ns`): the age of a message when
-this tool got it, encoding, the hub and this tool's own wake-up included. On one host both
+this tool got it, encoding, the hub and this tool's own wake-up included (and, in a burst of
+more than a round's deliveries, its wait in this tool's queue). On one host both
 clocks are the same; across hosts (a tcp graph) the figure is off by their difference. `play`
 sends recorded messages as they were, publish times included: their delay is their age since
 they were recorded.

@@ -169,13 +169,15 @@ def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, gr
             [b"/input/pose\x00", msgpack.packb(["Pose", 1, "raw:1:x", 3, 0, 0]),
              msgpack.packb({"target": "cup", "position": [0, 0, float("nan")], "orientation": [1, 0, 0, 0]})],
         ]
+        c = probe.sub.counters
+        read = lambda: c.received + c.duplicates + probe.garbage  # one more for each message read
         for frames in (good[0], *garbage[:3], good[1], good[1], garbage[3], good[2]):  # good[1] twice
+            before = read()
             raw.send_multipart([bytes(memoryview(f)) for f in frames])
-            if paced:
-                probe.spin_once(0.5)  # a round that finds nothing pending reads it
+            if paced:  # read in a round of its own, which found nothing pending
+                assert probe.spin_until(lambda: read() > before, timeout_s=5)
         probe.spin_until(lambda: len(probe.got) == 3)
         probe.spin_once(0.3)
-        c = probe.sub.counters
         assert [m.position[0] for m in probe.got] == [1, 2, 5], c
         assert c.rejected == 4 and c.gaps == 1 and c.duplicates == 1  # seq 3 came (rejected: NaN), seq 4 never did
         if paced:  # through the queue only: the topic's first message and the two unreadable envelopes
@@ -190,28 +192,29 @@ def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, gr
 
 
 def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs, graph):
-    """Each message read by an idle node, straight to its callback: the first callback raises."""
+    """The second message's callback raises; it and the third are read by an idle node, each
+    from the socket to its callback in `_drain_sub` (the topic's first goes through `_route`)."""
     procs.start("run", "hub")
     got = []
 
     def fragile(msg):
         got.append(msg)
-        if len(got) == 1:
-            raise RuntimeError("the first callback fails")
+        if len(got) == 2:
+            raise RuntimeError("the second callback fails")
 
     probe = Node(name="fragile")
-    sub = probe.subscribe(topics.POSE, fragile)
+    sub = probe.subscribe(topics.POSE, fragile, policy="all")  # 'all': the idle node's own path
     raw = raw_publisher(graph)
     try:
         assert probe.spin_until(lambda: probe._hub_id is not None)
         time.sleep(0.3)
-        for seq in (1, 2):
+        for seq in (1, 2, 3):
+            before = sub.counters.received
             raw.send_multipart([bytes(memoryview(f)) for f in
                                 codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())])
-            probe.spin_once(0.5)
-        assert probe.spin_until(lambda: len(got) == 2)
-        assert [m.position[0] for m in got] == [1.0, 2.0]
-        assert sub.counters.callback_errors == 1 and sub.counters.delivered == 2
+            assert probe.spin_until(lambda: sub.counters.received > before, timeout_s=5)
+        assert [m.position[0] for m in got] == [1.0, 2.0, 3.0]
+        assert sub.counters.callback_errors == 1 and sub.counters.delivered == 3
     finally:
         raw.close(0)
         probe.close()
