@@ -95,7 +95,7 @@ def test_topic_hz_and_bw_count_without_decoding_payloads(procs, graph, wait):
     time.sleep(1.2)
     t0 = time.time_ns()
     # 100 Hz in publisher time, one message lost (a gap)
-    _send_raw(graph, [(seq, t0 + seq * 10_000_000) for seq in range(1, 101) if seq != 50])
+    _send_raw(graph, [seq for seq in range(1, 101) if seq != 50], lambda seq: t0 + seq * 10_000_000)
     hz_out, _ = hz.communicate(timeout=10)
     bw_out, _ = bw.communicate(timeout=10)
     hz_summary = json.loads(hz_out.splitlines()[-1])
@@ -106,15 +106,14 @@ def test_topic_hz_and_bw_count_without_decoding_payloads(procs, graph, wait):
     assert bw_summary["bandwidth_Bps"] == pytest.approx(100.0 * frame_bytes, rel=0.01)
 
 
-def _send_raw(graph: str, stamps: list[tuple[int, int]] | None = None, backdate_ns: int = 0) -> None:
-    """Messages on /x/raw from a raw PUB: valid envelopes of `stamps` (seq, t_pub ns), or of
-    100 messages stamped `backdate_ns` before they are sent, with a payload that is not msgpack."""
+def _send_raw(graph: str, seqs, t_pub_of) -> None:
+    """Messages on /x/raw from a raw PUB, one for each of `seqs`, stamped `t_pub_of(seq)` (ns)
+    as it is sent: valid envelopes, with a payload that is not msgpack."""
     sock = zmq.Context.instance().socket(zmq.PUB)
     sock.connect(g.endpoints(graph).publish)
     time.sleep(0.3)
-    for i, (seq, t_pub) in enumerate(stamps or [(n, 0) for n in range(1, 101)]):
-        t_pub = t_pub if stamps else time.time_ns() - backdate_ns
-        envelope = msgpack.packb(["Pose", 1, "raw:1:z", seq, t_pub, 0])
+    for seq in seqs:
+        envelope = msgpack.packb(["Pose", 1, "raw:1:z", seq, t_pub_of(seq), 0])
         sock.send_multipart([b"/x/raw\x00", envelope, b"\xc1not msgpack", b"x" * 1000])
         time.sleep(0.002)
     sock.close(0)
@@ -128,7 +127,7 @@ def test_topic_delay_is_the_age_on_arrival_from_publish_times(procs, graph, wait
     as_json = procs.start("topic", "delay", "/x/raw", "--duration", "3", "--json")
     as_text = procs.start("topic", "delay", "/x/raw", "--duration", "3")
     time.sleep(1.2)
-    _send_raw(graph, backdate_ns=250_000_000)
+    _send_raw(graph, range(1, 101), lambda seq: time.time_ns() - 250_000_000)
     delay = json.loads(as_json.communicate(timeout=10)[0].splitlines()[-1])["delay_ms"]
     assert 250.0 <= delay["min"] <= delay["p50"] < 1000.0, delay
     assert delay["p50"] <= delay["p99"] <= delay["max"]
