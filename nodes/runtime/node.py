@@ -37,6 +37,7 @@ from . import clock, graph, hubspawn, keys
 from .params import Param, resolve
 from .transport import Publisher, Subscription, Timer, recv_ready, send_frames, socket_options
 
+_RCVTIMEO = int(zmq.RCVTIMEO)  # a plain int: pyzmq's enum constants cost microseconds per use
 HEARTBEAT_S = 0.5
 HUB_TIMEOUT_S = 2.0
 DRAIN_LIMIT = 2000  # messages read per poll round, so timers still run under a flood
@@ -80,6 +81,12 @@ class Node:
         self._ctl = self._socket(zmq.DEALER, self.endpoints.control)
         # Polled with zmq_poll itself: zmq.Poller.poll is a Python layer over it, run every round.
         self._poll_items = [(self._sub, zmq.POLLIN), (self._ctl, zmq.POLLIN), (self._pub, zmq.POLLIN)]
+        self._hub_items = self._poll_items[1:]
+        self._sub_wait_ms = -1  # the SUB socket's RCVTIMEO, as last set (_wait_sub)
+        # A request sent to the hub (beat, snapshot, latch) since the last answered beat: until
+        # it is answered, a round waits on every socket, not on the SUB alone (spin_once).
+        self._hub_owes = False
+        self._beat_was_last = False
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
         #: topic frame -> (topic name, subscriptions it matches), for the topics seen (_route)
@@ -195,9 +202,17 @@ class Node:
                 break
         if self._timers:
             wait = min(wait, self._timers[0].due - now)
-        events = dict(zmq.zmq_poll(self._poll_items, max(0, math.ceil(wait * 1000))))  # ceil: no busy loop under 1 ms
-        if self._sub in events:
-            self._drain_sub(idle)
+        wait_ms = max(0, math.ceil(wait * 1000))  # ceil: no busy loop under 1 ms
+        if idle and wait_ms and self._pub_ready and not self._hub_owes:
+            # Nothing is due on the other two sockets (the hub has answered, its subscription is
+            # in): wait on the SUB alone, and look at the others once it is done. A blocking
+            # read wakes a node for a message 5 us sooner than zmq_poll and a read (README).
+            self._wait_sub(wait_ms)
+            events = dict(zmq.zmq_poll(self._hub_items, 0))
+        else:
+            events = dict(zmq.zmq_poll(self._poll_items, wait_ms))
+            if self._sub in events:
+                self._drain_sub(idle)
         if self._ctl in events:
             self._drain_ctl()
         if self._pub in events:
@@ -256,6 +271,8 @@ class Node:
         (a hub that refused this node's key) or a full one (a hub gone for an hour of
         heartbeats), and a node blocked there ignored even SIGTERM. What is dropped is counted
         and sent again when the hub answers (heartbeats are sent anyway)."""
+        self._hub_owes = True
+        self._beat_was_last = frames[0] == b"beat"
         try:
             self._ctl.send_multipart(frames, zmq.NOBLOCK)
         except zmq.Again:
@@ -293,8 +310,18 @@ class Node:
         while self._pub_ready and self._unsent:
             send_frames(self._pub, self._unsent.popleft())
 
-    def _drain_sub(self, idle: bool = False) -> None:
-        """Route what the SUB socket holds (zmq_poll said it holds something).
+    def _wait_sub(self, wait_ms: int) -> None:
+        """Wait up to `wait_ms` for a message on the SUB socket, then route what it holds."""
+        if wait_ms != self._sub_wait_ms:
+            self._sub.setsockopt(_RCVTIMEO, wait_ms)
+            self._sub_wait_ms = wait_ms
+        frames = recv_ready(self._sub, wait=True)
+        if frames is not None:
+            self._drain_sub(idle=True, first=frames)
+
+    def _drain_sub(self, idle: bool = False, first: list | None = None) -> None:
+        """Route what the SUB socket holds (zmq_poll said it holds something, or `first` has
+        been read from it).
 
         In a round that found nothing pending (`idle`), the first message read goes to the
         callbacks of its `all` subscriptions at once: nothing can be delivered before it, and
@@ -310,7 +337,7 @@ class Node:
         start = 0
         if idle:
             start = 1
-            frames = recv_ready(self._sub, polled=True)
+            frames = first if first is not None else recv_ready(self._sub, polled=True)
             if frames is None:
                 return
             route = self._routes.get(frames[0])
@@ -363,6 +390,8 @@ class Node:
     def _drain_ctl(self) -> None:
         while (frames := recv_ready(self._ctl)) is not None:
             if frames[0] == b"beat-ok":
+                # The hub answers in order: no reply to an earlier request is still to come.
+                self._hub_owes = self._hub_owes and not self._beat_was_last
                 self._on_beat_reply(codec.unpack(frames[1]))
             elif frames[0] == b"cached":
                 self._route(frames[1:])

@@ -255,7 +255,7 @@ def send_frames(sock: zmq.Socket, frames: list) -> None:
         _send(sock, frame, _SNDMORE if i < last else 0, i < HEAD_FRAMES or frame.nbytes < COPY_BELOW)
 
 
-def recv_ready(sock: zmq.Socket, polled: bool = False) -> list | None:
+def recv_ready(sock: zmq.Socket, polled: bool = False, wait: bool = False) -> list | None:
     """The next queued multipart message, or None when there is none.
 
     The first HEAD_FRAMES frames come as bytes, the rest (arrays) as zero-copy zmq.Frames.
@@ -264,12 +264,12 @@ def recv_ready(sock: zmq.Socket, polled: bool = False) -> list | None:
     call (paired in place, this read was about 7 µs faster at the median). Asking the socket
     first is cheaper than the zmq.Again exception that ends a NOBLOCK loop. ``polled``:
     zmq_poll has just said a message is ready, so the socket is not asked; the receive still
-    does not block if it was wrong.
+    does not block if it was wrong. ``wait``: wait for one, as long as the socket's RCVTIMEO.
     """
-    if not polled and not sock.getsockopt(_EVENTS) & _POLLIN:
+    if not (polled or wait) and not sock.getsockopt(_EVENTS) & _POLLIN:
         return None
     try:
-        frame = sock.recv(_NOBLOCK, False)
+        frame = sock.recv(0 if wait else _NOBLOCK, False)
     except zmq.Again:
         return None
     parts = [frame.bytes]

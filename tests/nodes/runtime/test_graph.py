@@ -220,6 +220,45 @@ def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs,
         probe.close()
 
 
+def test_a_node_the_hub_owes_nothing_waits_on_its_sub_socket_alone(procs, graph):
+    """Once the hub has answered a node's last request, the node's rounds wait on its SUB socket
+    alone, and messages still arrive; a request sent after a beat (a latched value) has it wait
+    on every socket again, through that beat's answer, until a later beat is answered."""
+    procs.start("run", "hub")
+    probe = Probe()
+    waits = []
+    wait_sub = probe._wait_sub
+    probe._wait_sub = lambda ms: (waits.append(ms), wait_sub(ms))
+    raw = raw_publisher(graph)
+    try:
+        assert probe._hub_owes  # the subscription's snapshot request
+        assert probe.spin_until(lambda: probe._hub_id is not None)
+        probe.spin(0.3)  # the raw publisher's connection is up
+        # Just after a beat is answered: the next is due in HEARTBEAT_S, and each beat makes the
+        # hub owe the node its reply, so that round waits on every socket.
+        beat = probe._next_beat
+        assert probe.spin_until(lambda: probe._next_beat != beat and not probe._hub_owes)
+        for seq in (1, 2, 3):
+            before, rounds = probe.sub.counters.received, len(waits)
+            raw.send_multipart([bytes(memoryview(f)) for f in
+                                codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())])
+            assert probe.spin_until(lambda: probe.sub.counters.received > before, timeout_s=5)
+            assert len(waits) > rounds  # read by a round that waited on the SUB socket alone
+        assert [m.position[0] for m in probe.got] == [1.0, 2.0, 3.0]
+        pub = probe.publisher(topics.SCENE)  # asks for a beat at once
+        assert probe.spin_until(lambda: probe._next_beat > 0 and not probe._hub_owes)
+        probe._heartbeat(time.monotonic())
+        pub.publish(Scene(world={}, colour={}, containers=[]))  # a latch request after the beat
+        replied, rounds = probe._last_hub_reply, len(waits)
+        assert probe.spin_until(lambda: probe._last_hub_reply != replied)  # the beat is answered,
+        assert probe._hub_owes and len(waits) == rounds  # the request after it is not: all polled
+        assert probe.spin_until(lambda: not probe._hub_owes, timeout_s=2)  # the next beat's answer
+        assert probe.spin_until(lambda: len(waits) > rounds, timeout_s=2)
+    finally:
+        raw.close(0)
+        probe.close()
+
+
 def test_latched_value_reaches_late_subscribers_and_survives_a_hub_restart(procs, graph, wait):
     procs.start("run", "hub")
     wait(lambda: g.hub_running(graph))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 import uuid
 
 import numpy as np
@@ -87,3 +89,21 @@ def test_recv_ready_after_a_poll_takes_the_message_and_never_blocks_when_the_pol
     frames = recv_ready(pull, polled=True)
     assert codec.decode(frames)[0].seq == 1 and len(frames) == HEAD_FRAMES + 2
     assert recv_ready(pull, polled=True) is None
+
+
+def test_recv_ready_waiting_takes_a_message_sent_during_the_wait_and_gives_up_after_rcvtimeo(pair):
+    push, pull = pair
+    pull.setsockopt(zmq.RCVTIMEO, 150)
+    start = time.monotonic()
+    assert recv_ready(pull, wait=True) is None               # nothing sent: None once RCVTIMEO is up
+    assert time.monotonic() - start >= 0.14
+    msg = Particles(positions=np.zeros((2, 3), np.float32), colours=np.ones((2, 4), np.float32))
+    pull.setsockopt(zmq.RCVTIMEO, 10_000)
+    sender = threading.Timer(0.2, lambda: send_frames(push, codec.encode("/t", msg, "p", 7, 0)))
+    sender.start()
+    try:
+        frames = recv_ready(pull, wait=True)                  # blocks until the timer's message comes
+    finally:
+        sender.join()
+    assert codec.decode(frames)[0].seq == 7 and len(frames) == HEAD_FRAMES + 2
+    assert all(isinstance(f, bytes) for f in frames[:HEAD_FRAMES])
