@@ -3,7 +3,8 @@
 The estimate uses each message's envelope: the publisher's sequence number and its publish time
 (t_pub, ns). Rate = (messages the publisher sent in the window) / (publisher time the window
 spans), so it describes the publisher, not this tool: a message this tool lost still counts as
-sent (its sequence number is skipped) and shows up as a gap.
+sent (its sequence number is skipped) and shows up as a gap. A publisher silent for a whole
+window leaves the figures (`expire`).
 
 Delay = arrival here - t_pub, both wall-clock ns (`time.time_ns`): the age of a message when
 this tool got it, encoding, the hub and this tool's own wake-up included (and, in a burst of
@@ -51,6 +52,15 @@ class TopicStats:
         window.append(_Sample(seq, t_pub, nbytes, arrived))
         while window and t_pub - window[0].t_pub > self.window_ns:
             window.popleft()
+
+    def expire(self, now_ns: int) -> None:
+        """Forget each publisher last heard from more than a window ago (by arrival, this tool's
+        clock; by publish time where untimed): one that stopped, or came back under a new id
+        (a respawned node), no longer adds its old rate, bandwidth and delays to the report."""
+        for publisher, window in list(self.samples.items()):
+            last = window[-1]
+            if now_ns - (last.arrived if last.arrived is not None else last.t_pub) > self.window_ns:
+                del self.samples[publisher]
 
     def rate(self) -> float:
         """Messages per second summed over publishers (0 until two samples)."""

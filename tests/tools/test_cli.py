@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 
@@ -106,14 +107,34 @@ def test_topic_hz_and_bw_count_without_decoding_payloads(procs, graph, wait):
     assert bw_summary["bandwidth_Bps"] == pytest.approx(100.0 * frame_bytes, rel=0.01)
 
 
-def _send_raw(graph: str, seqs, t_pub_of) -> None:
+def test_topic_hz_forgets_a_publisher_that_went_silent(procs, graph, wait):
+    """A publisher that stops (a node killed, then respawned under a new id) leaves the report
+    once it has been silent for a window: the rate is the live publisher's, not the sum."""
+    procs.start("run", "hub")
+    wait(lambda: g.hub_running(graph))
+    hz = procs.start("topic", "hz", "/x/raw", "--duration", "6", "--window", "2", "--json")
+    time.sleep(1.2)
+    t0 = time.time_ns()
+    _send_raw(graph, range(1, 101), lambda seq: t0 + seq * 10_000_000, publisher="old:1:a")
+    # the new publisher sends until `hz` has made its last report, 100 Hz in publisher time
+    _send_raw(graph, itertools.takewhile(lambda _: hz.poll() is None, itertools.count(1)),
+              lambda seq: t0 + 10**10 + seq * 10_000_000, publisher="new:2:b")
+    reports = [json.loads(line) for line in hz.stdout.read().splitlines()]
+    # both are counted while both are heard from (a report comes every second, and "old" stays
+    # in the window for 2 s after its last message, "new" starting 0.3 s after that)
+    assert any(r["publishers"] == 2 and r["rate_hz"] == pytest.approx(200.0, rel=1e-6) for r in reports), reports
+    assert reports[-1]["publishers"] == 1, reports[-1]  # "old" last heard over 3 s before
+    assert reports[-1]["rate_hz"] == pytest.approx(100.0, rel=1e-6)
+
+
+def _send_raw(graph: str, seqs, t_pub_of, publisher: str = "raw:1:z") -> None:
     """Messages on /x/raw from a raw PUB, one for each of `seqs`, stamped `t_pub_of(seq)` (ns)
     as it is sent: valid envelopes, with a payload that is not msgpack."""
     sock = zmq.Context.instance().socket(zmq.PUB)
     sock.connect(g.endpoints(graph).publish)
     time.sleep(0.3)
     for seq in seqs:
-        envelope = msgpack.packb(["Pose", 1, "raw:1:z", seq, t_pub_of(seq), 0])
+        envelope = msgpack.packb(["Pose", 1, publisher, seq, t_pub_of(seq), 0])
         sock.send_multipart([b"/x/raw\x00", envelope, b"\xc1not msgpack", b"x" * 1000])
         time.sleep(0.002)
     sock.close(0)

@@ -34,3 +34,22 @@ def test_delay_keeps_only_the_window_of_publisher_time():
 
 def test_no_samples_gives_no_figures():
     assert TopicStats().summary()["delay_ms"] == {k: None for k in ("min", "max", "mean", "std", "p50", "p99")}
+
+
+def test_a_publisher_silent_for_a_window_leaves_the_figures():
+    """A node killed and respawned publishes under a new id: the old id's samples must not
+    double the rate. 100 Hz from "old" for 1 s, then 100 Hz from "new", window 1 s."""
+    stats = TopicStats(window_s=1.0)
+    for seq in range(1, 101):
+        stats.add("old", seq, seq * 10 * MS, 100, seq * 10 * MS)
+    for seq in range(1, 101):
+        t = 1500 * MS + seq * 10 * MS
+        stats.add("new", seq, t, 200, t)
+    stats.expire(2000 * MS)                     # "old" last arrived at 1.0 s: 1.0 s ago, kept
+    assert stats.rate() == pytest.approx(200.0) and stats.summary()["publishers"] == 2
+    stats.expire(2500 * MS + 1)                 # more than a window: gone
+    summary = stats.summary()
+    assert summary["rate_hz"] == pytest.approx(100.0) and summary["publishers"] == 1
+    assert summary["size_B"]["mean"] == 200 and summary["received"] == 200
+    stats.expire(10_000 * MS)                   # both silent: nothing left to report a rate of
+    assert stats.rate() == 0.0 and stats.summary()["delay_ms"]["mean"] is None

@@ -18,6 +18,7 @@ def add_watch_arguments(parser) -> None:
 
 def _report(args, stats: TopicStats, line) -> None:
     if stats.received:
+        stats.expire(time.time_ns())
         out(to_json({"topic": args.topic, **stats.summary()}) if args.json else line(stats.summary()))
 
 
