@@ -52,10 +52,14 @@ def topic_frame(topic: str) -> bytes:
 
 def encode(topic: str, msg: Message, publisher: str, seq: int, t_pub: int, flags: int = 0) -> list:
     """Frames for one message. Array fields go out as their own buffers (not copied here)."""
+    return encode_with_head(topic_frame(topic), msg, publisher, seq, t_pub, flags)
+
+
+def encode_with_head(head: bytes, msg: Message, publisher: str, seq: int, t_pub: int, flags: int = 0) -> list:
+    """`encode` with frame 0 made already (`topic_frame`): a publisher makes its topic's once."""
     buffers: list = []
     payload = _pack(msg.to_wire(buffers))
-    envelope = _pack([msg.TYPE, msg.VERSION, publisher, seq, t_pub, flags])
-    return [topic_frame(topic), envelope, payload, *buffers]
+    return [head, _pack([msg.TYPE, msg.VERSION, publisher, seq, t_pub, flags]), payload, *buffers]
 
 
 # msgspec's encoder writes the same bytes as msgpack.packb for these plain values (tested) in

@@ -23,8 +23,9 @@ from math import prod
 from typing import Annotated, Any, Callable, Literal
 
 import msgspec
+import numpy as np
 
-from .fields import Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
+from .fields import ND_KEY, Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
 
 #: What the fast path raises on a payload it does not take (the reference decoder then judges it).
 REFUSED = (msgspec.DecodeError, ValueError, TypeError)
@@ -158,16 +159,22 @@ _CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
 
 def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, list], dict]:
     """The record's wire map: `to_wire(record, frames)`, generated from its specs. Plain fields
-    are cast inline, and so are those of a nested record of plain fields (every header); the
-    others call their spec's encode (arrays go to `frames`). A record of a subclass, which
+    are cast inline, and so are those of a nested record of plain fields (every header) and
+    array fields (their buffers go to `frames`); the others call their spec's encode. A record of a subclass, which
     inherits this function but may have more fields, goes to ``other``."""
     from .base import StructSpec  # here: base imports this module
 
-    items, namespace = [], {"cls": cls, "other": other}
+    items, namespace = [], {"cls": cls, "other": other, "contiguous": np.ascontiguousarray}
     for name, spec in cls.specs().items():
         cast = _CASTS.get(type(spec))
         if cast:
             items.append(f"{name!r}: {cast}(self.{name})")
+        elif isinstance(spec, Array):
+            # Array.encode, inline: the buffer appended to `frames`, its reference in the payload
+            # (`append` gives None, so `or` gives the index).
+            namespace[f"d_{name}"], namespace[f"s_{name}"] = spec._dtype, spec._dtype_str
+            items.append(f"{name!r}: {{{ND_KEY!r}: frames.append(a_{name} := contiguous(self.{name}, dtype=d_{name})) "
+                         f"or len(frames) - 1, 'dtype': s_{name}, 'shape': list(a_{name}.shape)}}")
         elif isinstance(spec, StructSpec) and all(type(s) in _CASTS for s in spec.cls.specs().values()):
             namespace[f"e_{name}"], namespace[f"k_{name}"] = spec.encode, spec.cls
             plain = ", ".join(f"{m!r}: {_CASTS[type(s)]}(self.{name}.{m})" for m, s in spec.cls.specs().items())

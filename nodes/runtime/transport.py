@@ -72,6 +72,7 @@ class Publisher(Generic[M]):
 
     def __init__(self, node, topic: str, msg_type: type[M], latched: bool, heavy: bool):
         self.node, self.topic, self.type = node, check_topic(topic), msg_type
+        self.head = codec.topic_frame(self.topic)
         self.latched, self.heavy = latched, heavy
         self.publisher_id = node.publisher_id
         self.seq = 0
@@ -86,8 +87,8 @@ class Publisher(Generic[M]):
         msg.header.seq = self.seq
         if not msg.header.stamp:
             msg.header.stamp = self.node.now()
-        frames = codec.encode(self.topic, msg, self.publisher_id, self.seq, time.time_ns(),
-                              codec.FLAG_LATCHED if self.latched else 0)
+        frames = codec.encode_with_head(self.head, msg, self.publisher_id, self.seq, time.time_ns(),
+                                        codec.FLAG_LATCHED if self.latched else 0)
         self.node._send(frames)
         self.count += 1
         self.bytes += wire_size(frames)

@@ -223,6 +223,20 @@ def test_the_generated_encoder_writes_what_the_specs_write():
         assert_same(codec.decode([bytes(memoryview(f)) for f in frames])[1], record)
 
 
+def test_the_generated_encoder_converts_arrays_as_the_specs_do():
+    """An array of another dtype, or not C-ordered, goes out as the field's dtype, contiguous."""
+    from liquidlab.messages import Particles
+
+    positions = np.arange(12, dtype=np.float64).reshape(3, 4).T      # (4, 3), Fortran-ordered float64
+    msg = Particles(positions=positions, colours=np.ones((4, 4), np.float32)[:, ::-1])
+    generated, by_specs = [], []
+    assert msg.to_wire(generated) == msg.wire_by_specs(by_specs)
+    assert [a.dtype for a in generated] == [np.float32, np.float32]
+    assert all(a.flags.c_contiguous for a in generated)
+    assert [a.tobytes() for a in generated] == [a.tobytes() for a in by_specs]
+    assert np.array_equal(codec.decode(codec.encode("/t", msg, "p", 1, 0))[1].positions, positions)
+
+
 def test_a_subclass_of_an_encoded_record_encodes_its_own_fields():
     from dataclasses import dataclass
 
