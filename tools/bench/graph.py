@@ -4,6 +4,9 @@ Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
 
 - latency of 1 KB messages, one every 2 ms: raw PUB->SUB direct, raw through a `zmq.proxy`
   process, and the node API through the hub (encode, route, decode, validate, callback);
+- the same three at once, interleaved: every process of the three up together, each case
+  sending in its own third of the 2 ms period (the busier machine of a running graph, where
+  the hops are paired message by message rather than repeat by repeat);
 - throughput of 400 KB arrays sent back to back (a SurfaceColour: its rgba, 400 KB, and its
   mask, 25 KB; the raw senders send the same two arrays): raw through a proxy against the node
   API (the raw proxy also with two I/O threads, one per side, as the hub has: the ratio the
@@ -52,13 +55,8 @@ HWM = 100_000  # every raw socket's, as the raw sender's and receiver's: the pro
 # Each case runs this many times, in fresh processes, cases interleaved. Where the VM puts a
 # case's threads decides much of its figure: 400 KB throughput ratios of single repeats ranged
 # 0.35-1.57 in one run beside a busy core, and medians of 5 repeats moved from 0.68 to 1.07
-# between two such runs of the same code. Nine repeats take about 4 minutes.
+# between two such runs of the same code. Nine repeats take about 5 minutes.
 REPEATS = 9
-
-
-def _endpoints():
-    d = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
-    return d, f"ipc://{d}/a", f"ipc://{d}/b"
 
 
 # -- raw pyzmq ---------------------------------------------------------------------------------
@@ -88,7 +86,7 @@ def _surface_arrays() -> tuple[np.ndarray, np.ndarray]:
     return np.zeros(BIG_SHAPE, np.float32), np.ones(BIG_SHAPE[:2], bool)
 
 
-def _raw_sender(endpoint, bind, n, interval, big, go):
+def _raw_sender(endpoint, bind, n, interval, big, go, slot=None):
     import zmq
     sock = zmq.Context.instance().socket(zmq.PUB)
     sock.setsockopt(zmq.SNDHWM, HWM)
@@ -98,11 +96,25 @@ def _raw_sender(endpoint, bind, n, interval, big, go):
     # Latency: one frame of 1,024 bytes (the node API's message holds 1,036 in two arrays).
     # Throughput: the node API's own two arrays.
     payload = list(_surface_arrays()) if big else [np.zeros(SMALL // 4, np.float32)]
-    for _ in range(n):
+    for k in range(n):
+        if slot:
+            _wait_turn(slot, k, interval, time.sleep)
         sock.send_multipart([b"t", time.monotonic_ns().to_bytes(8, "little"), *payload], copy=False)
-        if interval:
+        if interval and not slot:
             time.sleep(interval)
     time.sleep(HOLD_S)
+
+
+def _wait_turn(slot, k: int, interval: float, wait) -> None:
+    """Wait for message k's turn in an interleaved run: `slot` is (the start, a shared
+    multiprocessing Value of monotonic ns that is 0 until every case is connected, and this
+    case's offset in ns), the turn start + offset + k * interval; `wait(s)` waits (sleep or spin)."""
+    start, offset = slot
+    while not start.value:
+        wait(0.01)
+    due = start.value + offset + k * round(interval * 1e9)
+    while (left := due - time.monotonic_ns()) > 0:
+        wait(left / 1e9)
 
 
 def _raw_receiver(endpoint, bind, n, out, go):
@@ -140,7 +152,7 @@ def _hub(graph):
     hub.main(graph_name=graph)
 
 
-def _node_sender(graph, n, interval, big, go):
+def _node_sender(graph, n, interval, big, go, slot=None):
     from liquidlab.messages import Particles, SurfaceColour
     from liquidlab.nodes.runtime.node import Node
     from liquidlab.nodes.runtime.run import close_process_node
@@ -151,12 +163,14 @@ def _node_sender(graph, n, interval, big, go):
     node.spin(0.8)
     rgba, mask = _surface_arrays()
     pos, col = np.zeros((37, 3), np.float32), np.zeros((37, 4), np.float32)  # 1,036 bytes of arrays
-    for _ in range(n):
+    for k in range(n):
+        if slot:
+            _wait_turn(slot, k, interval, node.spin_once)
         msg = (SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask) if big
                else Particles(positions=pos, colours=col))
         msg.header.stamp = time.monotonic_ns()  # the bench's clock, for one-way latency
         pub.publish(msg)
-        if interval:
+        if interval and not slot:
             node.spin_once(interval)
     node.spin(HOLD_S)
     close_process_node(node)
@@ -189,40 +203,89 @@ def _node_receiver(graph, n, out, go):
 
 def _run_case(case: str, n: int, interval: float, big: bool) -> dict:
     ctx = mp.get_context("spawn")
-    out, go, ready = ctx.Queue(), ctx.Event(), ctx.Event()
-    directory, a, b = _endpoints()
-    procs = []
-    graph = f"bench{uuid.uuid4().hex[:8]}"
-    with _transport(case, directory):  # spawned children copy os.environ when started
-        if case == "direct":
-            procs += [ctx.Process(target=_raw_receiver, args=(a, True, n, out, go)),
-                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, big, go))]
-        elif case in ("proxy", "proxy2"):
-            procs.append(ctx.Process(target=_raw_proxy, args=(a, b, ready, 2 if case == "proxy2" else 1)))
-            procs[0].start()
-            ready.wait(5)
-            procs += [ctx.Process(target=_raw_receiver, args=(b, False, n, out, go)),
-                      ctx.Process(target=_raw_sender, args=(a, False, n, interval, big, go))]
-        else:
-            procs.append(ctx.Process(target=_hub, args=(graph,)))
-            procs[0].start()
-            from liquidlab.nodes.runtime import graph as g
-            end = time.monotonic() + 5
-            while not g.hub_running(graph) and time.monotonic() < end:
-                time.sleep(0.02)
-            procs += [ctx.Process(target=_node_receiver, args=(graph, n, out, go)),
-                      ctx.Process(target=_node_sender, args=(graph, n, interval, big, go))]
-        for p in procs:
-            if not p.is_alive() and p.exitcode is None:
-                p.start()
+    out, procs = ctx.Queue(), []
+    directory = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
     try:
-        result = out.get(timeout=60)
+        with _transport(case, directory):  # spawned children copy os.environ when started
+            # Held to the end: a spawned child rebuilds the event from its name when it starts,
+            # which fails once the parent has let it go.
+            receiver_up = _start_case(ctx, case, directory, n, interval, big, out, procs)
+        receiver_up.wait(10)
+        return out.get(timeout=60)
     finally:
         for p in procs:
             p.terminate()
             p.join(5)
         shutil.rmtree(directory)
-    return result
+
+
+def _run_interleaved(n: int) -> dict:
+    """The three latency cases at once (ipc), each sending in its own third of INTERVAL_S:
+    {case: the receiver's report}."""
+    ctx = mp.get_context("spawn")
+    start = ctx.Value("q", 0)
+    outs = {case: ctx.Queue() for case in INTERLEAVED}
+    directory = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
+    procs, period_ns = [], round(INTERVAL_S * 1e9)
+    try:
+        with _transport("node", directory):
+            ready = [_start_case(ctx, case, directory, n, INTERVAL_S, False, outs[case], procs,
+                                 slot=(start, i * period_ns // len(INTERLEAVED)))
+                     for i, case in enumerate(INTERLEAVED)]
+        for go in ready:
+            go.wait(10)
+        # The senders wait 0.5 s (raw) and 0.8 s (node API) once their receiver is up.
+        start.value = time.monotonic_ns() + 1_500_000_000
+        return {case: q.get(timeout=60) for case, q in outs.items()}
+    finally:
+        for p in procs:
+            p.terminate()
+            p.join(5)
+        shutil.rmtree(directory)
+
+
+INTERLEAVED = ("direct", "proxy", "node")
+
+
+def _together(case: str) -> str:
+    """A latency case's name in the interleaved run."""
+    return f"{case}_interleaved"
+
+
+_TOGETHER = set(map(_together, INTERLEAVED))
+
+
+def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: bool, out, procs: list,
+                slot=None):
+    """Start one case's processes (its proxy or hub first, then receiver and sender), with
+    endpoints in `directory`, each added to `procs` as it starts; the receiver reports on `out`.
+    Returns the event its receiver sets once it is up."""
+    go, ready = ctx.Event(), ctx.Event()
+    a, b = f"ipc://{directory}/a", f"ipc://{directory}/b"
+    def start(target, *args):
+        process = ctx.Process(target=target, args=args)
+        process.start()
+        procs.append(process)
+
+    if case == "direct":
+        a = f"ipc://{directory}/direct"
+        start(_raw_receiver, a, True, n, out, go)
+        start(_raw_sender, a, False, n, interval, big, go, slot)
+    elif case in ("proxy", "proxy2"):
+        start(_raw_proxy, a, b, ready, 2 if case == "proxy2" else 1)
+        ready.wait(5)
+        start(_raw_receiver, b, False, n, out, go)
+        start(_raw_sender, a, False, n, interval, big, go, slot)
+    else:
+        graph = f"bench{uuid.uuid4().hex[:8]}"
+        start(_hub, graph)
+        from liquidlab.nodes.runtime import graph as g
+        end = time.monotonic() + 5
+        while not g.hub_running(graph) and time.monotonic() < end:
+            time.sleep(0.02)
+        start(_node_receiver, graph, n, out, go)
+        start(_node_sender, graph, n, interval, big, go, slot)
+    return go
 
 
 @contextlib.contextmanager
@@ -303,12 +366,13 @@ def _stats(values) -> dict:
 def run(out_dir: Path, quick: bool = False) -> dict:
     runs = 2 if quick else REPEATS
     n = 150 if quick else N_LATENCY
-    lat = {c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve")}
+    lat = {c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))}
     tput = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
     received = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
     for _ in range(runs):
-        for case in lat:
-            r = _run_case(case, n, INTERVAL_S, big=False)
+        reports = {case: _run_case(case, n, INTERVAL_S, big=False) for case in lat if case not in _TOGETHER}
+        reports |= {_together(case): r for case, r in _run_interleaved(n).items()}
+        for case, r in reports.items():
             a = np.array(r["lat_us"][10:])  # the first few include connection set-up
             lat[case].append({"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "count": r["count"]})
         for case in tput:
@@ -342,6 +406,11 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
         "node_tput_over_proxy_tput": paired(tput["node"], tput["proxy"], operator.truediv),
         "node_tput_over_proxy2_tput": paired(tput["node"], tput["proxy2"], operator.truediv),
         **{f"{c}_p50_over_node_p50": paired(p50[c], p50["node"], operator.truediv) for c in ("node_tcp", "node_curve")},
+        # The interleaved run (absent from results of older runs): its cases paired message by message.
+        **({"interleaved_node_p50_over_proxy_p50": paired(p50[_together("node")], p50[_together("proxy")], operator.truediv),
+            "interleaved_node_p50_over_direct_p50": paired(p50[_together("node")], p50[_together("direct")], operator.truediv),
+            "interleaved_node_p50_minus_proxy_p50_us": paired(p50[_together("node")], p50[_together("proxy")], operator.sub)}
+           if p50.get(_together("node")) else {}),
         **{f"{c}_tput_over_node_tput": paired(tput[c], tput["node"], operator.truediv)
            for c in ("node_tcp", "node_curve")},
     }
@@ -358,7 +427,7 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
 
 
 def table(r: dict) -> str:
-    lat, tp, ra = r["latency_us"], r["throughput_msg_per_s_400KB"], r["ratios"]
+    lat, tp, ra, t = r["latency_us"], r["throughput_msg_per_s_400KB"], r["ratios"], _together
 
     def f(s, unit=""):
         return f"{s['median']:.0f}{unit} ({s['min']:.0f}–{s['max']:.0f})"
@@ -370,6 +439,10 @@ def table(r: dict) -> str:
         f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, ×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
         f"| 1 KB latency p50, node API minus raw proxy (µs, paired) | | | {f(ra['node_p50_minus_proxy_p50_us'])} | | |",
         f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | {f(lat['node']['p99'])} | | ≤ 2000 µs |",
+        *([f"| the three at once, interleaved: 1 KB p50 (µs) | {f(lat[t('direct')]['p50'])} | {f(lat[t('proxy')]['p50'])} | "
+           f"{f(lat[t('node')]['p50'])} | ×{ra['interleaved_node_p50_over_proxy_p50']['median']:.2f} of proxy, "
+           f"×{ra['interleaved_node_p50_over_direct_p50']['median']:.2f} of direct; node API minus raw proxy "
+           f"{f(ra['interleaved_node_p50_minus_proxy_p50_us'])} µs | |"] if "interleaved_node_p50_over_proxy_p50" in ra else []),
         f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | ×{ra['node_tput_over_proxy_tput']['median']:.2f} "
         f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.7 |",
         f"| the same, raw proxy with two I/O threads as the hub (msg/s) | | {f(tp['proxy2'])} | {f(tp['node'])} | "

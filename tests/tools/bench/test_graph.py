@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import time
+
 import pytest
 
-from liquidlab.tools.bench.graph import summarise, table
+from liquidlab.tools.bench.graph import _wait_turn, summarise, table
 
 CASES = ("direct", "proxy", "node", "node_tcp", "node_curve")
 
@@ -19,7 +22,10 @@ def results():
     # added 200, 30 and 20 µs: repeat-by-repeat ratios 3.0, 1.1, 1.1, but medians 300 / 200 = 1.5.
     lat = _repeats({"direct": [50.0, 150.0, 100.0], "proxy": [100.0, 300.0, 200.0],
                     "node": [300.0, 330.0, 220.0], "node_tcp": [330.0, 330.0, 330.0],
-                    "node_curve": [600.0, 660.0, 440.0]})
+                    "node_curve": [600.0, 660.0, 440.0],
+                    # the interleaved run: the node API 1.5, 1.2, 1.4 times the proxy
+                    "direct_interleaved": [80.0, 90.0, 100.0], "proxy_interleaved": [100.0, 100.0, 100.0],
+                    "node_interleaved": [150.0, 120.0, 140.0]})
     tput = {"proxy": [1000.0, 2000.0, 4000.0], "proxy2": [2000.0, 2000.0, 2000.0],
             "node": [900.0, 1000.0, 3000.0], "node_tcp": [900.0, 1000.0, 3000.0],
             "node_curve": [300.0, 250.0, 1500.0]}
@@ -40,7 +46,7 @@ def test_ratios_are_taken_repeat_by_repeat_not_between_medians(results):
 
 def test_what_the_node_api_adds_to_the_hop_is_reported_in_microseconds(results):
     assert results["ratios"]["node_p50_minus_proxy_p50_us"] == pytest.approx({"median": 30.0, "min": 20.0, "max": 200.0})
-    rows = [r for r in table(results).splitlines() if "minus raw proxy" in r]
+    rows = [r for r in table(results).splitlines() if "minus raw proxy (µs, paired)" in r]
     assert len(rows) == 1 and "| 30 (20–200) |" in rows[0]
 
 
@@ -49,3 +55,37 @@ def test_the_table_shows_the_targets_beside_the_measured_ratios(results):
     assert "×1.10 of proxy, ×2.20 of direct | ≤ ×1.3, ≤ ×2 |" in text
     assert "×0.75 (0.50–0.90) | ≥ ×0.7 |" in text
     assert "error 0.100 % | ≤ 1 % |" in text
+
+
+def test_the_interleaved_run_is_paired_repeat_by_repeat_and_shown_in_its_own_row(results):
+    ratios = results["ratios"]
+    assert ratios["interleaved_node_p50_over_proxy_p50"] == pytest.approx({"median": 1.4, "min": 1.2, "max": 1.5})
+    assert ratios["interleaved_node_p50_minus_proxy_p50_us"]["median"] == pytest.approx(40.0)
+    assert ratios["interleaved_node_p50_over_direct_p50"]["median"] == pytest.approx(1.4)
+    rows = [r for r in table(results).splitlines() if "interleaved" in r]
+    assert len(rows) == 1 and "| 140 (120–150) | ×1.40 of proxy, ×1.40 of direct" in rows[0], rows
+    assert "node API minus raw proxy 40 (20–50) µs" in rows[0]
+
+
+def test_results_without_an_interleaved_run_still_summarise(results):
+    lat = {c: [{"p50": 100.0, "p99": 200.0, "count": 400}] for c in CASES}
+    tput = {c: [1000.0] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
+    older = summarise(lat, tput, {c: [1000] for c in tput}, [], 400)
+    assert not any("interleaved" in k for k in older["ratios"])
+    assert "interleaved" not in table(older)
+
+
+def test_a_sender_waits_for_the_start_then_for_its_turn():
+    """Message k of a case with offset o goes at start + o + k * interval, not before."""
+    start = multiprocessing.Value("q", 0)
+    waits = []
+
+    def wait(seconds):
+        waits.append(seconds)
+        if not start.value:
+            start.value = time.monotonic_ns() + 30_000_000  # set while the sender waits
+        time.sleep(seconds)
+
+    _wait_turn((start, 5_000_000), 2, 0.01, wait)
+    assert time.monotonic_ns() >= start.value + 5_000_000 + 2 * 10_000_000
+    assert waits[0] == 0.01 and len(waits) >= 2  # polled for the start, then slept to its turn
