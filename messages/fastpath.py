@@ -25,7 +25,7 @@ from typing import Annotated, Any, Callable, Literal
 import msgspec
 import numpy as np
 
-from .fields import ND_KEY, Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
+from .fields import ND_KEY, SMALL_ARRAY, Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
 
 #: What the fast path raises on a payload it does not take (the reference decoder then judges it).
 REFUSED = (msgspec.DecodeError, ValueError, TypeError)
@@ -122,13 +122,14 @@ def _record(cls: type) -> tuple[type, Converter]:
 def _converter(cls: type, names: list[str], converters: dict[str, Converter],
                decode: Callable[[bytes], Any] | None = None) -> Callable:
     """The record from its msgspec value, generated: `convert(wire, frames)`, or with `decode`
-    (a msgspec decode) `convert(payload, frames)`, which decodes first. Array and vector fields
-    call their spec's check directly: a converter in between is one more Python call (2-3 µs in
-    a node woken for one message); so is a nested record of plain fields (every header), built
-    inline."""
+    (a msgspec decode) `convert(payload, frames)`, which decodes first. A small finite-only
+    float array is screened inline (_SCREENED); other array and vector fields call their spec's
+    check directly: a converter in between is one more Python call (2-3 µs in a node woken for
+    one message); so is a nested record of plain fields (every header), built inline."""
     from .base import Struct, StructSpec  # here: base imports this module
 
-    namespace = {"new": object.__new__, "cls": cls, "decode": decode, "prod": prod}
+    namespace = {"new": object.__new__, "cls": cls, "decode": decode, "prod": prod, "ndarray": np.ndarray,
+                 "SMALL": SMALL_ARRAY}
     items, nested = [], []
     for n in names:
         spec = cls.specs()[n]
@@ -139,7 +140,12 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
             items.append(f"{n!r}: r_{n}")
         elif isinstance(spec, Array):
             namespace[f"c_{n}"], namespace[f"d_{n}"] = spec.array_at, spec._dtype
-            items.append(f"{n!r}: c_{n}(frames, w.{n}.index, w.{n}.shape, d_{n}, prod(w.{n}.shape), '')")
+            if spec._top_byte is None:
+                items.append(f"{n!r}: c_{n}(frames, w.{n}.index, w.{n}.shape, d_{n}, prod(w.{n}.shape), '')")
+            else:
+                count = " * ".join(f"shape[{i}]" if axis is None else str(axis) for i, axis in enumerate(spec.shape))
+                nested.append(_SCREENED.format(n=n, size=spec._dtype.itemsize, top=spec._top_byte, count=count or "1"))
+                items.append(f"{n!r}: a_{n}")
         elif isinstance(spec, Vec):
             namespace[f"c_{n}"] = spec.finish  # finite, bounds, unit
             items.append(f"{n!r}: c_{n}(w.{n}, '')")
@@ -153,6 +159,22 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
     source = f"{head}{''.join(nested)}    obj = new(cls)\n    obj.__dict__ = {{{', '.join(items)}}}{check}\n    return obj\n"
     return _generated(source, namespace)
 
+
+# A small finite-only float array, screened inline (each Python call costs microseconds when a
+# node wakes for one message): an element can only be inf or NaN if its top byte holds the
+# exponent's top 7 bits all set, 0x7F or 0xFF, which no finite float32 under 2**127 (float64
+# under 2**1023) has. Two byte searches, a third of a Python sum's cost cold. An array that is
+# missing, of the wrong byte count, large, or has such a byte goes to `Array.array_at`, which
+# judges it exactly; msgspec has checked the index, dtype and shape.
+_SCREENED = """\
+    index, shape = w.{n}.index, w.{n}.shape
+    count = {count}
+    if (index < len(frames) and count <= SMALL and (b := memoryview(frames[index])).nbytes == {size} * count
+            and 0x7F not in (t := bytes(b)[{top}::{size}]) and 0xFF not in t):
+        a_{n} = ndarray(shape, d_{n}, b)
+    else:
+        a_{n} = c_{n}(frames, index, shape, d_{n}, count, '')
+"""
 
 _CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
 

@@ -252,7 +252,8 @@ class Array(Spec):
 
     def array_at(self, frames, index: int, shape: tuple, dtype: np.dtype, count: int, path: str) -> np.ndarray:
         """The array in ``frames[index]`` of a checked index (>= 0), shape, dtype and element
-        count, with its byte count and values checked (fastpath.py calls this directly)."""
+        count, with its byte count and values checked (fastpath.py calls this directly, for
+        the arrays its screen does not pass)."""
         if index >= len(frames):
             _fail(path, "array frame missing")
         buf = memoryview(frames[index])
@@ -260,15 +261,7 @@ class Array(Spec):
             _fail(path, f"frame holds {buf.nbytes} bytes, shape {shape} needs {dtype.itemsize * count}")
         arr = np.ndarray(shape, dtype, buf)  # one call: frombuffer + reshape cost twice as much cold
         if count and self._checks_values and dtype.kind in "fiu":
-            # The common case of a small finite-only array, inline (each Python call costs
-            # microseconds when a node wakes for one message): an element can only be inf or NaN
-            # if its top byte holds the exponent's top 7 bits all set, 0x7F or 0xFF, which no
-            # finite float32 under 2**127 (float64 under 2**1023) has. Two byte searches, a
-            # third of a Python sum's cost cold; an array that has such a byte is judged exactly.
-            top = self._top_byte
-            if not (top is not None and count <= SMALL_ARRAY and dtype is self._dtype
-                    and 0x7F not in (tops := bytes(buf)[top::dtype.itemsize]) and 0xFF not in tops):
-                self._check_values(arr, buf, path)
+            self._check_values(arr, buf, path)
         return arr
 
     def _wire_dtype(self, name, path) -> np.dtype:
@@ -324,7 +317,7 @@ class Array(Spec):
         return np.zeros([1 if n is None else n for n in self.shape], dtype=self.dtype)
 
 
-SMALL_ARRAY = 512  # elements; see _sum and Array.array_at
+SMALL_ARRAY = 512  # elements; see _sum and fastpath.py's screen of small arrays
 _UINT = {4: np.uint32, 8: np.uint64}
 
 

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+from typing import Annotated
+
+import msgpack
 import numpy as np
 import pytest
 
-from liquidlab.messages import REGISTRY, codec, lookup, topics
-from liquidlab.messages.base import Message
-from liquidlab.messages.fields import DecodeError
+from liquidlab.messages import REGISTRY, codec, fastpath, lookup, topics
+from liquidlab.messages.base import Message, Struct
+from liquidlab.messages.fields import Array, DecodeError
 from liquidlab.messages.input import Pose
 from liquidlab.messages.liquid import Particles
 
@@ -146,13 +150,28 @@ SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.
            1.7e308, -1.7e308]
 
 
+def decoders_of(spec: Array):
+    """An array field's two decoders, each array -> the array decoded from its bytes: the spec's
+    (the reference) and the generated converter of a record holding the field (the fast path,
+    which screens a small finite-only array inline and hands the others to the spec)."""
+    holder = dataclasses.make_dataclass("Holder", [("x", Annotated[np.ndarray, spec])], bases=(Struct,), kw_only=True)
+    fast = fastpath.decoder(holder)
+
+    def reference(a: np.ndarray) -> np.ndarray:
+        return spec.decode({"__nd__": 0, "dtype": a.dtype.str, "shape": list(a.shape)}, [a.tobytes()], "x")
+
+    def fast_path(a: np.ndarray) -> np.ndarray:
+        return fast(msgpack.packb({"x": {"__nd__": 0, "dtype": a.dtype.str, "shape": list(a.shape)}}), [a.tobytes()]).x
+
+    return reference, fast_path
+
+
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("size", [1, 7, 512, 513, 40_000])   # either side of the small-array sum
 @pytest.mark.parametrize("bounds", [(None, None), (0.0, 1.0), (-1.0, None)])
 def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
-    """Whatever shortcut a check takes (a sum, bit patterns), its verdict is numpy's elementwise one."""
-    from liquidlab.messages.fields import Array
-
+    """Whatever shortcut a check takes (a sum, bit patterns), its verdict is numpy's elementwise
+    one, by the spec and by the fast path."""
     lo, hi = bounds
     spec = Array((None,), dtype, lo=lo, hi=hi)
     rng = np.random.default_rng(size)
@@ -164,36 +183,36 @@ def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
                 a[int(rng.integers(0, size))] = rng.choice(SPECIAL)
         with np.errstate(all="ignore"):
             ok = bool(np.isfinite(a).all() and (lo is None or (a >= lo).all()) and (hi is None or (a <= hi).all()))
-        ref = {"__nd__": 0, "dtype": a.dtype.str, "shape": [size]}
-        if ok:
-            assert np.array_equal(spec.decode(ref, [a.tobytes()], "x"), a), (trial, a)
-        else:
-            with pytest.raises(DecodeError, match="x: (not finite|values outside)"):
-                spec.decode(ref, [a.tobytes()], "x")
+        for decode in decoders_of(spec):
+            if ok:
+                assert np.array_equal(decode(a), a), (decode.__name__, trial, a)
+            else:
+                with pytest.raises(DecodeError, match="not finite|values outside"):
+                    decode(a)
 
 
 @pytest.mark.parametrize("dtype", ["<f4", "<f8"])
 def test_every_non_finite_bit_pattern_is_refused_and_the_largest_finite_floats_pass(dtype):
     """inf, -inf and NaNs with payloads in every element position are refused; the finite floats
-    that share their top byte (the fast screen's false alarms) are accepted."""
-    from liquidlab.messages.fields import Array
-
+    that share their top byte (the fast screen's false alarms) are accepted, by the spec and by
+    the fast path."""
     spec = Array((None,), dtype)
     info = np.finfo(dtype)
     bits = np.dtype(f"<u{info.bits // 8}")
     exponent_all_ones = np.array(np.inf, dtype).view(bits)[()]
     nans = [exponent_all_ones | 1, exponent_all_ones | (exponent_all_ones >> 1), ~bits.type(0)]  # payloads
     bad = [np.array(x, bits).view(dtype)[()] for x in nans] + [np.inf, -np.inf]
-    for n in (1, 5, 512, 40_000):  # small arrays screened and summed, large ones by min and max
-        for value in bad:
-            for where in {0, n // 2, n - 1}:
-                a = np.ones(n, dtype)
-                a[where] = value
-                with pytest.raises(DecodeError, match="x: not finite"):
-                    spec.decode({"__nd__": 0, "dtype": a.dtype.str, "shape": [n]}, [a.tobytes()], "x")
-        for big in (info.max, -info.max, info.max / 2, np.nextafter(info.max / 2, 0, dtype=dtype)):
-            a = np.full(n, big, dtype)
-            assert np.array_equal(spec.decode({"__nd__": 0, "dtype": a.dtype.str, "shape": [n]}, [a.tobytes()], "x"), a)
+    for decode in decoders_of(spec):
+        for n in (1, 5, 512, 40_000):  # small arrays screened and summed, large ones by min and max
+            for value in bad:
+                for where in {0, n // 2, n - 1}:
+                    a = np.ones(n, dtype)
+                    a[where] = value
+                    with pytest.raises(DecodeError, match="not finite"):
+                        decode(a)
+            for big in (info.max, -info.max, info.max / 2, np.nextafter(info.max / 2, 0, dtype=dtype)):
+                a = np.full(n, big, dtype)
+                assert np.array_equal(decode(a), a)
 
 
 @pytest.mark.parametrize("unit, lo, hi", [(False, None, None), (True, None, None), (False, 0.0, 1.0)])
