@@ -182,8 +182,8 @@ _CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
 def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, list], dict]:
     """The record's wire map: `to_wire(record, frames)`, generated from its specs. Plain fields
     are cast inline, and so are those of a nested record of plain fields (every header) and
-    array fields (their buffers go to `frames`); the others call their spec's encode. A record of a subclass, which
-    inherits this function but may have more fields, goes to ``other``."""
+    array fields (their buffers go to `frames`); the others call their spec's encode. A record
+    of a subclass, which inherits this function but may have more fields, goes to ``other``."""
     from .base import StructSpec  # here: base imports this module
 
     items, namespace = [], {"cls": cls, "other": other, "contiguous": np.ascontiguousarray}

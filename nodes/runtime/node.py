@@ -206,7 +206,8 @@ class Node:
         if idle and wait_ms and self._pub_ready and not self._hub_owes:
             # Nothing is due on the other two sockets (the hub has answered, its subscription is
             # in): wait on the SUB alone, and look at the others once it is done. A blocking
-            # read wakes a node for a message 5 us sooner than zmq_poll and a read (README).
+            # read hands a woken node its message 2.2 µs sooner than zmq_poll and a read
+            # (paired in place beside a busy core, README).
             self._wait_sub(wait_ms)
             events = dict(zmq.zmq_poll(self._hub_items, 0))
         else:

@@ -262,6 +262,7 @@ def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: b
     Returns the event its receiver sets once it is up."""
     go, ready = ctx.Event(), ctx.Event()
     a, b = f"ipc://{directory}/a", f"ipc://{directory}/b"
+
     def start(target, *args):
         process = ctx.Process(target=target, args=args)
         process.start()
