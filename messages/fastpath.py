@@ -25,7 +25,7 @@ from typing import Annotated, Any, Callable, Literal
 import msgspec
 import numpy as np
 
-from .fields import ND_KEY, SMALL_ARRAY, Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
+from .fields import DATA_KEY, INLINE_BYTES, ND_KEY, SMALL_ARRAY, Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
 
 #: What the fast path raises on a payload it does not take (the reference decoder then judges it).
 REFUSED = (msgspec.DecodeError, ValueError, TypeError)
@@ -43,16 +43,24 @@ _ARRAY_REFS: dict[tuple, type] = {}
 
 
 def _array_ref(spec: Array) -> type:
-    """The msgspec Struct of an array field's reference on the wire (messages/README.md): a
-    frame index, the field's own dtype string and a shape of its rank with its fixed axes, all
-    checked in C. Another spelling of the dtype goes to the reference decoder."""
+    """The msgspec Struct of an array field on the wire (messages/README.md): the field's own
+    dtype string, a shape of its rank with its fixed axes, and a frame index or the bytes
+    themselves (a view of the payload, not a copy), all checked in C but the choice of one of
+    the last two (`buffer`). Another spelling of the dtype goes to the reference decoder."""
     key = (spec._dtype_str, spec.shape)
     if key not in _ARRAY_REFS:
         axes = tuple(Annotated[int, msgspec.Meta(ge=0)] if n is None else Literal[n] for n in spec.shape)
         _ARRAY_REFS[key] = msgspec.defstruct(
-            "ArrayRef", [("index", Annotated[int, msgspec.Meta(ge=0)]), ("dtype", Literal[spec._dtype_str]),
-                         ("shape", tuple[axes] if axes else tuple[()])], rename={"index": "__nd__"})
+            "ArrayRef", [("dtype", Literal[spec._dtype_str]), ("shape", tuple[axes] if axes else tuple[()]),
+                         ("index", Annotated[int, msgspec.Meta(ge=0)], -1), ("data", memoryview | None, None)],
+            rename={"index": ND_KEY})
     return _ARRAY_REFS[key]
+
+
+def buffer(ref, frames: list) -> memoryview | None:
+    """An array's bytes: its frame or its data, whichever the reference has (None: neither or
+    both, which `Array.array_in` refuses). The generated decoders inline this (_BUFFER)."""
+    return ref.data if ref.index < 0 else memoryview(frames[ref.index]) if ref.data is None and ref.index < len(frames) else None
 
 
 def _float(spec: Float) -> Any:
@@ -76,7 +84,7 @@ def _wire(spec: Spec) -> tuple[Any, Converter | None]:
         items = Annotated[list[float], msgspec.Meta(min_length=spec.n, max_length=spec.n)]
         return items, lambda value, frames: spec.finish(value, "")  # finite, bounds, unit
     if isinstance(spec, Array):
-        return _array_ref(spec), lambda ref, frames: spec.array_at(frames, ref.index, ref.shape, spec._dtype,
+        return _array_ref(spec), lambda ref, frames: spec.array_in(buffer(ref, frames), ref.shape, spec._dtype,
                                                                   prod(ref.shape), "")
     if isinstance(spec, Optional):
         inner, convert = _wire(spec.inner)
@@ -139,9 +147,10 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
             nested.append(f"    r_{n} = new(k_{n})\n    r_{n}.__dict__ = {{{fields}}}\n")
             items.append(f"{n!r}: r_{n}")
         elif isinstance(spec, Array):
-            namespace[f"c_{n}"], namespace[f"d_{n}"] = spec.array_at, spec._dtype
+            namespace[f"c_{n}"], namespace[f"d_{n}"] = spec.array_in, spec._dtype
+            nested.append(_BUFFER.format(n=n))
             if spec._top_byte is None:
-                items.append(f"{n!r}: c_{n}(frames, w.{n}.index, w.{n}.shape, d_{n}, prod(w.{n}.shape), '')")
+                items.append(f"{n!r}: c_{n}(b_{n}, ref_{n}.shape, d_{n}, prod(ref_{n}.shape), '')")
             else:
                 count = " * ".join(f"shape[{i}]" if axis is None else str(axis) for i, axis in enumerate(spec.shape))
                 nested.append(_SCREENED.format(n=n, size=spec._dtype.itemsize, top=spec._top_byte, count=count or "1"))
@@ -160,20 +169,27 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
     return _generated(source, namespace)
 
 
+# An array field's bytes, as `buffer` finds them, inline: its frame or its data.
+_BUFFER = """\
+    ref_{n} = w.{n}
+    b_{n} = (ref_{n}.data if ref_{n}.index < 0 else memoryview(frames[ref_{n}.index])
+             if ref_{n}.data is None and ref_{n}.index < len(frames) else None)
+"""
+
 # A small finite-only float array, screened inline (each Python call costs microseconds when a
 # node wakes for one message): an element can only be inf or NaN if its top byte holds the
 # exponent's top 7 bits all set, 0x7F or 0xFF, which no finite float32 under 2**127 (float64
 # under 2**1023) has. Two byte searches, a third of a Python sum's cost cold. An array that is
-# missing, of the wrong byte count, large, or has such a byte goes to `Array.array_at`, which
-# judges it exactly; msgspec has checked the index, dtype and shape.
+# missing, of the wrong byte count, large, or has such a byte goes to `Array.array_in`, which
+# judges it exactly; msgspec has checked the dtype and shape.
 _SCREENED = """\
-    index, shape = w.{n}.index, w.{n}.shape
+    shape = ref_{n}.shape
     count = {count}
-    if (index < len(frames) and count <= SMALL and (b := memoryview(frames[index])).nbytes == {size} * count
-            and 0x7F not in (t := bytes(b)[{top}::{size}]) and 0xFF not in t):
-        a_{n} = ndarray(shape, d_{n}, b)
+    if (b_{n} is not None and count <= SMALL and b_{n}.nbytes == {size} * count
+            and 0x7F not in (t := bytes(b_{n})[{top}::{size}]) and 0xFF not in t):
+        a_{n} = ndarray(shape, d_{n}, b_{n})
     else:
-        a_{n} = c_{n}(frames, index, shape, d_{n}, count, '')
+        a_{n} = c_{n}(b_{n}, shape, d_{n}, count, '')
 """
 
 _CASTS = {Float: "float", Int: "int", Str: "str", Bool: "bool"}
@@ -186,17 +202,20 @@ def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, lis
     of a subclass, which inherits this function but may have more fields, goes to ``other``."""
     from .base import StructSpec  # here: base imports this module
 
-    items, namespace = [], {"cls": cls, "other": other, "contiguous": np.ascontiguousarray}
+    items, namespace = [], {"cls": cls, "other": other, "contiguous": np.ascontiguousarray, "INLINE": INLINE_BYTES}
     for name, spec in cls.specs().items():
         cast = _CASTS.get(type(spec))
         if cast:
             items.append(f"{name!r}: {cast}(self.{name})")
         elif isinstance(spec, Array):
-            # Array.encode, inline: the buffer appended to `frames`, its reference in the payload
-            # (`append` gives None, so `or` gives the index).
+            # Array.encode, inline: a small array's bytes in the payload, a larger one's buffer
+            # appended to `frames` and its reference in the payload (`append` gives None, so
+            # `or` gives the index).
             namespace[f"d_{name}"], namespace[f"s_{name}"] = spec._dtype, spec._dtype_str
-            items.append(f"{name!r}: {{{ND_KEY!r}: frames.append(a_{name} := contiguous(self.{name}, dtype=d_{name})) "
-                         f"or len(frames) - 1, 'dtype': s_{name}, 'shape': list(a_{name}.shape)}}")
+            a = f"a_{name}"
+            items.append(f"{name!r}: {{'dtype': s_{name}, 'shape': list({a}.shape), {DATA_KEY!r}: {a}.data}} "
+                         f"if ({a} := contiguous(self.{name}, dtype=d_{name})).nbytes <= INLINE else "
+                         f"{{{ND_KEY!r}: frames.append({a}) or len(frames) - 1, 'dtype': s_{name}, 'shape': list({a}.shape)}}")
         elif isinstance(spec, StructSpec) and all(type(s) in _CASTS for s in spec.cls.specs().values()):
             namespace[f"e_{name}"], namespace[f"k_{name}"] = spec.encode, spec.cls
             plain = ", ".join(f"{m!r}: {_CASTS[type(s)]}(self.{name}.{m})" for m, s in spec.cls.specs().items())

@@ -1,9 +1,9 @@
 """Field specifications: how each message field is checked, encoded and described.
 
-A spec turns a Python value into a msgpack-ready value on encode (arrays become a reference to an
-out-of-band frame), checks and normalises a wire value on decode, and describes itself as JSON
-Schema. Decoding never trusts the wire: every failure raises :class:`DecodeError` naming the
-field path and the reason.
+A spec turns a Python value into a msgpack-ready value on encode (a small array becomes msgpack
+bin, a larger one a reference to an out-of-band frame), checks and normalises a wire value on
+decode, and describes itself as JSON Schema. Decoding never trusts the wire: every failure raises
+:class:`DecodeError` naming the field path and the reason.
 """
 
 from __future__ import annotations
@@ -17,6 +17,14 @@ import numpy as np
 
 #: Key that marks an array stored in an out-of-band frame (see messages/README.md).
 ND_KEY = "__nd__"
+#: Key of an array's bytes carried in the payload itself, as msgpack bin.
+DATA_KEY = "data"
+#: Arrays of at most this many bytes travel in the payload: each frame of a multipart message
+#: costs every hop (sender, hub, capture, receiver) a few microseconds, and a few KB copied cost
+#: less. Paired through the hub, two arrays in the payload against two frames: -3.8 µs for 1 KB
+#: of arrays, -7.2 for 4 KB, +0.2 for 8 KB, 0.0 for 28 KB (README, graph section). Larger ones
+#: keep their own zero-copy frame.
+INLINE_BYTES = 4096
 
 
 class DecodeError(ValueError):
@@ -200,12 +208,13 @@ class Vec(Spec):
 
 @dataclass(frozen=True)
 class Array(Spec):
-    """A numpy array sent as its own zero-copy ZeroMQ frame.
+    """A numpy array: in the payload when small, else its own zero-copy ZeroMQ frame.
 
     ``shape`` has one entry per axis: an int fixes the axis length, None lets it vary;
     ``same_as`` names axes that must equal another array field's (checked by the message).
-    The payload holds ``{"__nd__": frame_index, "dtype": str, "shape": [...]}``; the bytes are
-    C-ordered in frame ``3 + frame_index`` of the multipart message.
+    The payload holds ``{"dtype": str, "shape": [...], "data": bin}`` for an array of at most
+    INLINE_BYTES, else ``{"__nd__": frame_index, "dtype": str, "shape": [...]}`` with the bytes
+    in frame ``3 + frame_index`` of the multipart message; C order either way. Both decode.
     """
 
     shape: tuple[int | None, ...]
@@ -216,6 +225,8 @@ class Array(Spec):
 
     def encode(self, value, frames):
         arr = np.ascontiguousarray(value, dtype=self._dtype)
+        if arr.nbytes <= INLINE_BYTES:
+            return {"dtype": self._dtype_str, "shape": list(arr.shape), DATA_KEY: arr.data}
         frames.append(arr)
         return {ND_KEY: len(frames) - 1, "dtype": self._dtype_str, "shape": list(arr.shape)}
 
@@ -230,14 +241,26 @@ class Array(Spec):
         object.__setattr__(self, "_top_byte", _top_byte(self._dtype) if finite_only else None)
 
     def decode(self, value, frames, path):
-        if not isinstance(value, dict) or ND_KEY not in value:
-            _fail(path, "expected an array reference")
-        return self.from_ref(value.get(ND_KEY), value.get("shape"), value.get("dtype"), frames, path)
+        if not isinstance(value, dict) or (ND_KEY in value) == (DATA_KEY in value):
+            _fail(path, f"expected an array: {ND_KEY!r} (a frame) or {DATA_KEY!r} (its bytes), one of them")
+        if DATA_KEY in value:
+            data = value[DATA_KEY]
+            if not isinstance(data, (bytes, memoryview)):
+                _fail(path, f"array {DATA_KEY!r} must be msgpack bin")
+            buf = memoryview(data)
+        else:
+            buf = self.frame_at(frames, value[ND_KEY], path)
+        return self.from_ref(buf, value.get("shape"), value.get("dtype"), path)
 
-    def from_ref(self, index, shape, name, frames, path) -> np.ndarray:
-        """The array a reference's frame index, shape and dtype name point at, checked."""
-        if type(index) is not int or index < 0:  # exact: a bool is no index
+    @staticmethod
+    def frame_at(frames, index, path) -> memoryview:
+        """The frame of a reference's index, checked (an int >= 0 of a frame that exists)."""
+        if type(index) is not int or not 0 <= index < len(frames):  # exact: a bool is no index
             _fail(path, "array frame missing")
+        return memoryview(frames[index])
+
+    def from_ref(self, buf: memoryview, shape, name, path) -> np.ndarray:
+        """The array of a reference's bytes, shape and dtype name, checked."""
         if not isinstance(shape, list) or len(shape) != len(self.shape):
             _fail(path, f"bad array shape {shape!r} where {self._shape_text()} is required")
         count = 1
@@ -248,17 +271,16 @@ class Array(Spec):
         dtype = self._dtype if name == self._dtype_str else self._wire_dtype(name, path)
         # The shape as a tuple: numpy converts a list through its generic sequence path, ~8 µs
         # more when cold.
-        return self.array_at(frames, index, tuple(shape), dtype, count, path)
+        return self.array_in(buf, tuple(shape), dtype, count, path)
 
-    def array_at(self, frames, index: int, shape: tuple, dtype: np.dtype, count: int, path: str) -> np.ndarray:
-        """The array in ``frames[index]`` of a checked index (>= 0), shape, dtype and element
-        count, with its byte count and values checked (fastpath.py calls this directly, for
-        the arrays its screen does not pass)."""
-        if index >= len(frames):
+    def array_in(self, buf: memoryview | None, shape: tuple, dtype: np.dtype, count: int, path: str) -> np.ndarray:
+        """The array in ``buf`` (a frame or a payload's bin; None: neither was there) of a
+        checked shape, dtype and element count, with its byte count and values checked
+        (fastpath.py calls this directly, for the arrays its screen does not pass)."""
+        if buf is None:
             _fail(path, "array frame missing")
-        buf = memoryview(frames[index])
         if buf.nbytes != dtype.itemsize * count:
-            _fail(path, f"frame holds {buf.nbytes} bytes, shape {shape} needs {dtype.itemsize * count}")
+            _fail(path, f"array holds {buf.nbytes} bytes, shape {shape} needs {dtype.itemsize * count}")
         arr = np.ndarray(shape, dtype, buf)  # one call: frombuffer + reshape cost twice as much cold
         if count and self._checks_values and dtype.kind in "fiu":
             self._check_values(arr, buf, path)
@@ -268,9 +290,11 @@ class Array(Spec):
         """The wire's dtype string, which must name this field's dtype (any spelling numpy reads)."""
         if name == self._dtype_str:  # what every encoder here writes: no parsing
             return self._dtype
+        if not isinstance(name, str):  # numpy reads lists and dicts as record dtypes, or raises ValueError
+            _fail(path, f"bad dtype {name!r}")
         try:
             wire = np.dtype(name)
-        except TypeError:
+        except (TypeError, ValueError, SyntaxError):
             _fail(path, f"bad dtype {name!r}")
         if wire != self._dtype:
             _fail(path, f"dtype {wire} where {self._dtype} is required")
@@ -300,17 +324,20 @@ class Array(Spec):
         return "(" + ", ".join("N" if n is None else str(n) for n in self.shape) + ")"
 
     def schema(self):
+        dtype = {"const": np.dtype(self.dtype).str}
+        shape = {"type": "array", "items": {"type": "integer"}, "minItems": len(self.shape), "maxItems": len(self.shape)}
         return {
             "type": "object",
-            "description": f"numpy array {self._shape_text()} {np.dtype(self.dtype).str}, bytes in "
-                           "frame 3 + __nd__ (messages/README.md)",
-            "properties": {
-                ND_KEY: {"type": "integer", "minimum": 0},
-                "dtype": {"const": np.dtype(self.dtype).str},
-                "shape": {"type": "array", "items": {"type": "integer"},
-                          "minItems": len(self.shape), "maxItems": len(self.shape)},
-            },
-            "required": [ND_KEY, "dtype", "shape"],
+            "description": f"numpy array {self._shape_text()} {np.dtype(self.dtype).str}: its bytes as msgpack bin "
+                           f"in {DATA_KEY!r}, or in frame 3 + {ND_KEY} (messages/README.md)",
+            "oneOf": [
+                {"properties": {ND_KEY: {"type": "integer", "minimum": 0}, "dtype": dtype, "shape": shape},
+                 "required": [ND_KEY, "dtype", "shape"], "not": {"required": [DATA_KEY]}},
+                # msgpack bin has no JSON type: "contentMediaType" says what the value holds.
+                {"properties": {DATA_KEY: {"contentMediaType": "application/octet-stream"}, "dtype": dtype,
+                                "shape": shape},
+                 "required": [DATA_KEY, "dtype", "shape"], "not": {"required": [ND_KEY]}},
+            ],
         }
 
     def example(self):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Annotated
 
 import msgpack
@@ -11,7 +12,7 @@ import pytest
 
 from liquidlab.messages import REGISTRY, codec, fastpath, lookup, topics
 from liquidlab.messages.base import Message, Struct
-from liquidlab.messages.fields import Array, DecodeError
+from liquidlab.messages.fields import INLINE_BYTES, Array, DecodeError
 from liquidlab.messages.input import Pose
 from liquidlab.messages.liquid import Particles
 
@@ -35,14 +36,34 @@ def test_every_type_round_trips_its_example(type_name):
     assert back.to_plain() == msg.to_plain()
 
 
-def test_arrays_keep_dtype_and_shape_and_travel_as_frames():
+def test_small_arrays_travel_in_the_payload_and_keep_dtype_and_shape():
     positions = np.arange(30, dtype=np.float32).reshape(10, 3)
     colours = np.linspace(0, 1, 40, dtype=np.float32).reshape(10, 4)
     frames = frames_of(Particles(positions=positions, colours=colours))
-    assert len(frames) == 5  # topic, envelope, payload, one frame per array
-    assert frames[3] == positions.tobytes()
+    assert len(frames) == 3  # topic, envelope, payload: no frame of their own
+    assert msgpack.unpackb(frames[2])["positions"] == {"dtype": "<f4", "shape": [10, 3], "data": positions.tobytes()}
     _, back = codec.decode(frames)
     assert back.positions.dtype == np.float32 and back.positions.shape == (10, 3)
+    np.testing.assert_array_equal(back.colours, colours)
+
+
+@pytest.mark.parametrize("rows, inline", [(INLINE_BYTES // 16, (True, True)), (INLINE_BYTES // 16 + 1, (True, False)),
+                                          (INLINE_BYTES // 12 + 1, (False, False))])
+def test_an_array_over_inline_bytes_travels_as_its_own_frame(rows, inline):
+    """Up to INLINE_BYTES an array is in the payload, past it in frame 3 + its index (positions
+    take 12 bytes a row, colours 16)."""
+    positions = np.arange(rows * 3, dtype=np.float32).reshape(rows, 3)
+    colours = np.full((rows, 4), 0.25, np.float32)
+    frames = frames_of(Particles(positions=positions, colours=colours))
+    payload = msgpack.unpackb(frames[2])
+    framed = [a for a, small in zip((positions, colours), inline) if not small]
+    assert len(frames) == 3 + len(framed)
+    for name, array, small in zip(("positions", "colours"), (positions, colours), inline):
+        ref = payload[name]
+        assert (ref["data"] if small else frames[3 + ref["__nd__"]]) == array.tobytes()
+        assert ("data" in ref, "__nd__" in ref) == (small, not small)
+    _, back = codec.decode(frames)
+    np.testing.assert_array_equal(back.positions, positions)
     np.testing.assert_array_equal(back.colours, colours)
 
 
@@ -55,6 +76,20 @@ def test_a_plain_msgpack_reader_gets_the_message_back():
     assert msgpack.unpackb(frames[1]) == ["Pose", 1, "pub:1:x", 7, 123, 0]
     payload = msgpack.unpackb(frames[2])
     assert payload["target"] == "cup" and payload["position"] == [0.1, 0.2, 0.3]
+
+
+@pytest.mark.parametrize("rows", [10, 2000])
+def test_a_plain_msgpack_reader_gets_arrays_back_either_way(rows):
+    """The README's recipe, an array in the payload (`data`) or in its own frame (`__nd__`)."""
+    positions = np.arange(rows * 3, dtype=np.float32).reshape(rows, 3)
+    frames = frames_of(Particles(positions=positions, colours=np.zeros((rows, 4), np.float32)))
+    fields = msgpack.unpackb(frames[2])
+
+    def array(ref):
+        data = ref["data"] if "data" in ref else frames[3 + ref["__nd__"]]
+        return np.frombuffer(data, dtype=ref["dtype"]).reshape(ref["shape"])
+
+    np.testing.assert_array_equal(array(fields["positions"]), positions)
 
 
 @pytest.mark.parametrize("mutate, field, reason", [
@@ -106,7 +141,8 @@ def test_a_subscriptions_cache_of_known_types_keeps_every_check(expected):
         assert set(known) == {"Particles", "Pose"}
     with pytest.raises(DecodeError, match="payload"):
         codec.decode_payload(env, [*good[:2], b"\xc1", *good[3:]], expected, known)
-    nan_colours = [*good[:4], np.full((2, 4), np.nan, np.float32).tobytes()]
+    nan_colours = frames_of(Particles(positions=np.zeros((2, 3), np.float32),
+                                      colours=np.full((2, 4), np.nan, np.float32)), topic="/t")
     with pytest.raises(DecodeError, match="colours: not finite"):
         codec.decode_payload(env, nan_colours, expected, known)
     unknown = env._replace(type="NoSuchType")
@@ -115,20 +151,38 @@ def test_a_subscriptions_cache_of_known_types_keeps_every_check(expected):
     assert "NoSuchType" not in known
 
 
-@pytest.mark.parametrize("dtype, shape, reason", [
-    ("<f8", [10, 3], "dtype float64 where float32"),
-    ("<f4", [10, 2], "shape (10, 2) where (N, 3)"),
-    ("<f4", [11, 3], "frame holds"),
+@pytest.mark.parametrize("rows", [10, 2000])  # arrays in the payload, arrays in frames
+@pytest.mark.parametrize("dtype, more_rows, columns, reason", [
+    ("<f8", 0, 3, r"dtype float64 where float32"),
+    ("<f4", 0, 2, r"shape \({rows}, 2\) where \(N, 3\)"),
+    ("<f4", 1, 3, r"array holds"),
 ])
-def test_wrong_array_dtype_or_shape_is_rejected(dtype, shape, reason):
-    import msgpack
-
-    frames = frames_of(Particles(positions=np.zeros((10, 3), np.float32), colours=np.zeros((10, 4), np.float32)))
+def test_wrong_array_dtype_or_shape_is_rejected(rows, dtype, more_rows, columns, reason):
+    frames = frames_of(Particles(positions=np.zeros((rows, 3), np.float32), colours=np.zeros((rows, 4), np.float32)))
     payload = msgpack.unpackb(frames[2])
-    payload["positions"].update(dtype=dtype, shape=shape)
+    payload["positions"].update(dtype=dtype, shape=[rows + more_rows, columns])
     frames[2] = msgpack.packb(payload)
-    with pytest.raises(DecodeError, match=reason.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(DecodeError, match=reason.format(rows=rows)):
         codec.decode(frames)
+
+
+@pytest.mark.parametrize("ref, reason", [
+    ({"dtype": "<f4", "shape": [1, 3]}, "expected an array"),
+    ({"__nd__": 0, "data": bytes(12), "dtype": "<f4", "shape": [1, 3]}, "expected an array"),
+    ({"data": "twelve chars", "dtype": "<f4", "shape": [1, 3]}, "array .data. must be msgpack bin"),
+    ({"data": bytes(11), "dtype": "<f4", "shape": [1, 3]}, "array holds 11 bytes"),
+    ({"__nd__": 1, "dtype": "<f4", "shape": [1, 3]}, "array frame missing"),
+    ({"__nd__": True, "dtype": "<f4", "shape": [1, 3]}, "array frame missing"),
+])
+def test_an_array_with_neither_or_both_forms_or_bad_bytes_is_rejected_with_its_reason(ref, reason):
+    """One frame is there (index 0): the reason comes from the reference decoder, whichever
+    decoder met the payload first."""
+    frames = frames_of(Particles(positions=np.zeros((1, 3), np.float32), colours=np.zeros((1, 4), np.float32)))
+    payload = msgpack.unpackb(frames[2])
+    payload["positions"] = ref
+    bad = [*frames[:2], msgpack.packb(payload), bytes(12)]
+    with pytest.raises(DecodeError, match=f"positions: {reason}"):
+        codec.decode(bad)
 
 
 def test_mismatched_particle_arrays_are_rejected():
@@ -151,19 +205,27 @@ SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.
 
 
 def decoders_of(spec: Array):
-    """An array field's two decoders, each array -> the array decoded from its bytes: the spec's
+    """An array field's decoders, each array -> the array decoded from its bytes: the spec's
     (the reference) and the generated converter of a record holding the field (the fast path,
-    which screens a small finite-only array inline and hands the others to the spec)."""
+    which screens a small finite-only array inline and hands the others to the spec), each
+    with the bytes in a frame and in the payload."""
     holder = dataclasses.make_dataclass("Holder", [("x", Annotated[np.ndarray, spec])], bases=(Struct,), kw_only=True)
     fast = fastpath.decoder(holder)
 
-    def reference(a: np.ndarray) -> np.ndarray:
-        return spec.decode({"__nd__": 0, "dtype": a.dtype.str, "shape": list(a.shape)}, [a.tobytes()], "x")
+    def framed(a: np.ndarray) -> tuple[dict, list]:
+        return {"__nd__": 0, "dtype": a.dtype.str, "shape": list(a.shape)}, [a.tobytes()]
 
-    def fast_path(a: np.ndarray) -> np.ndarray:
-        return fast(msgpack.packb({"x": {"__nd__": 0, "dtype": a.dtype.str, "shape": list(a.shape)}}), [a.tobytes()]).x
+    def inline(a: np.ndarray) -> tuple[dict, list]:
+        return {"dtype": a.dtype.str, "shape": list(a.shape), "data": a.tobytes()}, []
 
-    return reference, fast_path
+    def reference(a: np.ndarray, form=framed) -> np.ndarray:
+        return spec.decode(*form(a), "x")
+
+    def fast_path(a: np.ndarray, form=framed) -> np.ndarray:
+        ref, frames = form(a)
+        return fast(msgpack.packb({"x": ref}), frames).x
+
+    return [functools.partial(decode, form=form) for decode in (reference, fast_path) for form in (framed, inline)]
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
@@ -185,7 +247,7 @@ def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
             ok = bool(np.isfinite(a).all() and (lo is None or (a >= lo).all()) and (hi is None or (a <= hi).all()))
         for decode in decoders_of(spec):
             if ok:
-                assert np.array_equal(decode(a), a), (decode.__name__, trial, a)
+                assert np.array_equal(decode(a), a), (decode, trial, a)
             else:
                 with pytest.raises(DecodeError, match="not finite|values outside"):
                     decode(a)

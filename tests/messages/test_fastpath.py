@@ -15,13 +15,16 @@ import pytest
 
 from liquidlab.messages import REGISTRY, codec, fastpath
 from liquidlab.messages.base import Struct
-from liquidlab.messages.fields import DecodeError
+from liquidlab.messages.fields import INLINE_BYTES, DecodeError
 
 DEMO = Path(__file__).parents[2] / "recordings" / "demo.mcap"
 ODD_VALUES = [None, True, False, 0, -1, 3, 2**64 - 1, -2**63, 0.5, -0.0, 1e300, float("nan"), float("inf"),
               -float("inf"), "", "cup", b"\x00", [], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [True, 0, 0],
               [0.5, float("nan"), 0.0], {}, {"__nd__": 0, "dtype": "<f4", "shape": [0, 3]},
-              {"__nd__": 7, "dtype": "<f4", "shape": [1, 3]}, {"__nd__": 0, "dtype": "<f8", "shape": [1, 3]}]
+              {"__nd__": 7, "dtype": "<f4", "shape": [1, 3]}, {"__nd__": 0, "dtype": "<f8", "shape": [1, 3]},
+              {"dtype": "<f4", "shape": [0, 3], "data": b""}, {"dtype": "<f4", "shape": [1, 3], "data": bytes(12)},
+              {"dtype": "<f4", "shape": [1, 3], "data": bytes(8)}, {"dtype": "<f4", "shape": [1, 3], "data": "x"},
+              {"__nd__": 0, "dtype": "<f4", "shape": [1, 3], "data": bytes(12)}]
 
 
 def assert_same(got, want, path="$"):
@@ -146,18 +149,25 @@ def test_mutated_payloads_are_refused_by_the_fast_path_wherever_the_reference_re
     assert refused > 0 or not tree
 
 
-def test_array_values_outside_bounds_or_not_finite_go_to_the_reference():
+@pytest.mark.parametrize("side", [4, 40])  # rgba in the payload, rgba in its own frame
+def test_array_values_outside_bounds_or_not_finite_go_to_the_reference(side):
     from liquidlab.messages import SurfaceColour
 
-    rgba = np.zeros((4, 4, 4), np.float32)
-    msg = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=np.ones((4, 4), bool))
+    rgba = np.zeros((side, side, 4), np.float32)
+    msg = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=np.ones((side, side), bool))
     payload, arrays = encoded(msg)
+    tree = msgpack.unpackb(payload)
+    assert ("data" in tree["rgba"]) == (rgba.nbytes <= INLINE_BYTES)
     for bad in (np.nan, np.inf, -0.5, 1.5):
         values = rgba.copy()
         values[2, 1, 3] = bad
-        index = next(i for i, a in enumerate(arrays) if len(a) == values.nbytes)
-        swapped = [values.tobytes() if i == index else a for i, a in enumerate(arrays)]
-        assert not check_agreement(SurfaceColour, payload, swapped)
+        if "data" in tree["rgba"]:
+            assert not check_agreement(SurfaceColour, msgpack.packb(_replaced(tree, ("rgba", "data"), values.tobytes())),
+                                       arrays)
+        else:
+            index = tree["rgba"]["__nd__"]
+            swapped = [values.tobytes() if i == index else a for i, a in enumerate(arrays)]
+            assert not check_agreement(SurfaceColour, payload, swapped)
 
 
 def test_encoding_writes_the_bytes_msgpack_writes():
@@ -223,16 +233,20 @@ def test_the_generated_encoder_writes_what_the_specs_write():
         assert_same(codec.decode([bytes(memoryview(f)) for f in frames])[1], record)
 
 
-def test_the_generated_encoder_converts_arrays_as_the_specs_do():
+@pytest.mark.parametrize("rows", [4, 400])  # in the payload, in frames
+def test_the_generated_encoder_converts_arrays_as_the_specs_do(rows):
     """An array of another dtype, or not C-ordered, goes out as the field's dtype, contiguous."""
     from liquidlab.messages import Particles
 
-    positions = np.arange(12, dtype=np.float64).reshape(3, 4).T      # (4, 3), Fortran-ordered float64
-    msg = Particles(positions=positions, colours=np.ones((4, 4), np.float32)[:, ::-1])
+    positions = np.arange(rows * 3, dtype=np.float64).reshape(3, rows).T      # (rows, 3), Fortran-ordered float64
+    msg = Particles(positions=positions, colours=np.ones((rows, 4), np.float32)[:, ::-1])
     generated, by_specs = [], []
-    assert msg.to_wire(generated) == msg.wire_by_specs(by_specs)
-    assert [a.dtype for a in generated] == [np.float32, np.float32]
-    assert all(a.flags.c_contiguous for a in generated)
+    wire = msg.to_wire(generated)
+    assert wire == msg.wire_by_specs(by_specs)
+    sent = [memoryview(a) for a in generated] or [wire[name]["data"] for name in ("positions", "colours")]
+    assert len(sent) == 2 and len(generated) == (0 if rows * 16 <= INLINE_BYTES else 2)
+    assert [np.asarray(a).dtype for a in sent] == [np.float32, np.float32]
+    assert all(a.c_contiguous for a in sent)
     assert [a.tobytes() for a in generated] == [a.tobytes() for a in by_specs]
     assert np.array_equal(codec.decode(codec.encode("/t", msg, "p", 1, 0))[1].positions, positions)
 

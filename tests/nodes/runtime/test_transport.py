@@ -11,6 +11,7 @@ import pytest
 import zmq
 
 from liquidlab.messages import Particles, codec
+from liquidlab.messages.fields import INLINE_BYTES
 from liquidlab.nodes.runtime.transport import HEAD_FRAMES, Timer, recv_ready, send_frames
 
 
@@ -80,10 +81,16 @@ def test_messages_sent_as_frames_arrive_whole_then_recv_ready_says_none(pair):
     assert recv_ready(pull) is None
 
 
+def framed_particles() -> Particles:
+    """A message whose two arrays are too large for the payload: each has its own frame."""
+    rows = INLINE_BYTES // 12 + 1
+    return Particles(positions=np.zeros((rows, 3), np.float32), colours=np.ones((rows, 4), np.float32))
+
+
 def test_recv_ready_after_a_poll_takes_the_message_and_never_blocks_when_the_poll_was_wrong(pair):
     push, pull = pair
     assert recv_ready(pull, polled=True) is None        # nothing there: None, not a blocked node
-    msg = Particles(positions=np.zeros((2, 3), np.float32), colours=np.ones((2, 4), np.float32))
+    msg = framed_particles()
     send_frames(push, codec.encode("/t", msg, "p", 1, 0))
     assert zmq.zmq_poll([(pull, zmq.POLLIN)], 2000)
     frames = recv_ready(pull, polled=True)
@@ -97,7 +104,7 @@ def test_recv_ready_waiting_takes_a_message_sent_during_the_wait_and_gives_up_af
     start = time.monotonic()
     assert recv_ready(pull, wait=True) is None               # nothing sent: None once RCVTIMEO is up
     assert time.monotonic() - start >= 0.14
-    msg = Particles(positions=np.zeros((2, 3), np.float32), colours=np.ones((2, 4), np.float32))
+    msg = framed_particles()
     pull.setsockopt(zmq.RCVTIMEO, 10_000)
     sender = threading.Timer(0.2, lambda: send_frames(push, codec.encode("/t", msg, "p", 7, 0)))
     sender.start()
