@@ -5,7 +5,11 @@ Two threads of its own (and two ZeroMQ I/O threads, one per side of the proxy):
 - the proxy thread runs `zmq.proxy_steerable` (in C): publishers' messages from the XSUB go to
   subscribers on the XPUB, and a copy of everything to the capture PUB, which the recorder reads.
   The XSUB subscribes to everything itself, so every message reaches the capture even when no
-  node subscribes to it (what lets `record` start from the hub's first message);
+  node subscribes to it (what lets `record` start from the hub's first message). The copy is
+  made only while a recorder is there (a peer connected to the capture socket, or one in the
+  hub's process): a copy of every frame is work no graph needs while nothing records. The
+  service thread restarts the proxy, with or without the capture, when that changes; whole
+  messages wait in the sockets' queues meanwhile, so none is lost;
 - the service thread (this one) answers the ROUTER control socket: node heartbeats (the
   registry, expired after HUB_EXPIRY_S without a beat, so `node list` is never stale), latched
   values sent by their publishers, snapshots of those values for new subscribers (dedup by
@@ -23,6 +27,7 @@ import uuid
 
 import zmq
 from zmq.auth.thread import ThreadAuthenticator
+from zmq.utils.monitor import recv_monitor_message
 
 from liquidlab.messages import codec
 from liquidlab.messages.fields import DecodeError
@@ -76,6 +81,14 @@ class Hub:
         self.stopped = threading.Event()
         #: The ZAP check of a tcp graph with keys (None otherwise): `refused` counts strangers.
         self.gate: keys.Gate | None = None
+        #: Recorders in this process (`hold_capture`) and peers connected to the capture socket.
+        self.capture_holds = 0
+        self.capture_peers = 0
+        self._capturing = False  # what the proxy runs with (read by the proxy thread at each start)
+        self._proxy_go = threading.Event()  # the on_bound hooks have run (or the hub is stopping)
+        self._stopping = False
+        self._control: zmq.Socket | None = None  # the proxy's steering socket, used by this thread
+        self._capture_events: zmq.Socket | None = None  # the capture socket's monitor
 
     def run(self) -> int:
         lock_fd = graph.take_hub_lock(self.endpoints)
@@ -103,14 +116,21 @@ class Hub:
                 if isinstance(self._proxy_error, graph.GraphError):
                     raise self._proxy_error  # it names the endpoint
                 raise graph.GraphError(f"hub could not bind: {self._proxy_error}")
+            self._control = self._ctx.socket(zmq.PAIR)
+            self._control.connect(f"inproc://hub-control-{self.hub_id}")
             for hook in self.on_bound:
                 hook(self)
+            self._capturing = self.capture_holds > 0
+            self._proxy_go.set()
             self._serve()
             return 0
         finally:
             self._stop_proxy()
             if proxy is not None:
                 proxy.join(2.0)  # its sockets closed before ZAP stops: none is left open without it
+            for sock in (self._control, self._capture_events):
+                if sock is not None:
+                    sock.close(linger=0)
             self.stopped.set()
             for hook in self.on_stop:
                 hook()
@@ -159,12 +179,16 @@ class Hub:
             capture.bind(self.capture_inproc)  # an in-hub recorder connects here before any traffic
             control.bind(f"inproc://hub-control-{self.hub_id}")
             xsub.send(b"\x01")  # subscribe to everything: every message reaches the capture
+            self._capture_events = capture.get_monitor_socket(zmq.EVENT_ACCEPTED | zmq.EVENT_DISCONNECTED)
         except (zmq.ZMQError, graph.GraphError) as exc:
             self._proxy_error = exc
         self._bound.set()
         try:
-            if self._proxy_error is None:
-                zmq.proxy_steerable(xsub, xpub, capture, control)
+            self._proxy_go.wait()
+            # Each TERMINATE from `_steer` ends a run between two whole messages; the next one
+            # starts with the capture as `_capturing` says by then.
+            while self._proxy_error is None and not self._stopping:
+                zmq.proxy_steerable(xsub, xpub, capture if self._capturing else None, control)
         except zmq.ContextTerminated:
             pass
         finally:
@@ -174,13 +198,29 @@ class Hub:
                 sock.close(linger=0)
 
     def _stop_proxy(self) -> None:
-        ctl = self._ctx.socket(zmq.PAIR)
-        try:
-            ctl.connect(f"inproc://hub-control-{self.hub_id}")
-            ctl.send(b"TERMINATE")
-            time.sleep(0.05)
-        finally:
-            ctl.close(linger=0)
+        self._stopping = True
+        self._proxy_go.set()  # a proxy thread still waiting for the hooks ends at once
+        if self._control is not None:
+            self._control.send(b"TERMINATE")
+
+    def hold_capture(self) -> None:
+        """Keep the capture copy on for good: a recorder in this process, from an `on_bound` hook
+        (before the proxy starts, so it gets the first message)."""
+        self.capture_holds += 1
+
+    def _steer(self) -> None:
+        """Restart the proxy if whether it should capture has changed."""
+        wanted = self.capture_holds > 0 or self.capture_peers > 0
+        if wanted != self._capturing:
+            self._capturing = wanted
+            self._control.send(b"TERMINATE")
+            log.info("capture %s (%d recorder connections)", "on" if wanted else "off", self.capture_peers)
+
+    def _capture_event(self) -> None:
+        event = recv_monitor_message(self._capture_events)["event"]
+        step = {zmq.EVENT_ACCEPTED: 1, zmq.EVENT_DISCONNECTED: -1}.get(event, 0)  # (MONITOR_STOPPED: 0)
+        self.capture_peers = max(0, self.capture_peers + step)
+        self._steer()
 
     # -- service thread ----------------------------------------------------------------------
 
@@ -194,11 +234,15 @@ class Hub:
                      self.endpoints.publish if self.endpoints.tcp else self.endpoints.directory)
             poller = zmq.Poller()
             poller.register(router, zmq.POLLIN)
+            poller.register(self._capture_events, zmq.POLLIN)
             self._running = True
             idle_since = time.monotonic()
             while self._running:
-                if poller.poll(200):
+                ready = dict(poller.poll(200))
+                if router in ready:
                     self._drain(router)
+                if self._capture_events in ready:
+                    self._capture_event()
                 self._expire()
                 if self.nodes:
                     idle_since = time.monotonic()
@@ -274,7 +318,8 @@ class Hub:
                     "latched": sorted(self.latched), "directory": str(self.endpoints.directory),
                     "endpoints": [self.endpoints.publish, self.endpoints.subscribe, self.endpoints.control,
                                   self.endpoints.capture],
-                    "refused_clients": None if self.gate is None else self.gate.refused}
+                    "refused_clients": None if self.gate is None else self.gate.refused,
+                    "capturing": self._capturing, "capture_connections": self.capture_peers}
         raise ValueError(f"unknown query {what!r}")
 
 

@@ -29,6 +29,7 @@ def hub_recorder(out: Path, select: TopicFilter | None = None, **options) -> Cal
     serves anyone; its thread ends when the hub terminates its context, after finishing the file.
     """
     def hook(hub: Hub) -> None:
+        hub.hold_capture()  # before the proxy starts: its first run makes the copy
         recorder = Recorder(Path(out), hub.capture_inproc, select, context=hub.context,
                             info={"graph": hub.graph, "hub": hub.hub_id}, **options)
         thread = threading.Thread(target=_loop, args=(recorder, hub), name="record", daemon=False)

@@ -42,7 +42,8 @@ def main(args) -> int:
 
 
 def _hub(args) -> int:
-    """The hub is no registered node: its own answer (pid, endpoints, latched topics, refusals)."""
+    """The hub is no registered node: its own answer (pid, endpoints, latched topics, refusals,
+    whether it copies traffic to the capture socket)."""
     hub = client.query("hub")
     if args.json:
         out(to_json(hub))
@@ -52,4 +53,7 @@ def _hub(args) -> int:
     out("  latched: " + (", ".join(hub["latched"]) or "none"))
     if hub.get("refused_clients") is not None:
         out(f"  clients refused for an unauthorized key: {hub['refused_clients']}")
+    if "capturing" in hub:  # an older hub does not say
+        out(f"  capture copy: {'on' if hub['capturing'] else 'off'} "
+            f"({hub['capture_connections']} connected to the capture socket)")
     return 0
