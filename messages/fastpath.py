@@ -25,7 +25,8 @@ from typing import Annotated, Any, Callable, Literal
 import msgspec
 import numpy as np
 
-from .fields import DATA_KEY, INLINE_BYTES, ND_KEY, SMALL_ARRAY, Array, Bool, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec
+from .fields import (DATA_KEY, INLINE_BYTES, ND_KEY, SMALL_ARRAY, Array, Bool, Float, Int, ListOf, Optional, Plain,
+                     Spec, Str, Vec)
 
 #: What the fast path raises on a payload it does not take (the reference decoder then judges it).
 REFUSED = (msgspec.DecodeError, ValueError, TypeError)
@@ -57,10 +58,11 @@ def _array_ref(spec: Array) -> type:
     return _ARRAY_REFS[key]
 
 
-def buffer(ref, frames: list) -> memoryview | None:
-    """An array's bytes: its frame or its data, whichever the reference has (None: neither or
-    both, which `Array.array_in` refuses). The generated decoders inline this (_BUFFER)."""
-    return ref.data if ref.index < 0 else memoryview(frames[ref.index]) if ref.data is None and ref.index < len(frames) else None
+# An array's bytes from its reference `{r}`: its frame or its data, whichever it has (None:
+# neither or both, which `Array.array_in` refuses). `buffer` below, and inline in the generated
+# decoders (_BUFFER).
+_BUFFER_OF = ("{r}.data if {r}.index < 0 else memoryview(frames[{r}.index])"
+              " if {r}.data is None and {r}.index < len(frames) else None")
 
 
 def _float(spec: Float) -> Any:
@@ -169,12 +171,8 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
     return _generated(source, namespace)
 
 
-# An array field's bytes, as `buffer` finds them, inline: its frame or its data.
-_BUFFER = """\
-    ref_{n} = w.{n}
-    b_{n} = (ref_{n}.data if ref_{n}.index < 0 else memoryview(frames[ref_{n}.index])
-             if ref_{n}.data is None and ref_{n}.index < len(frames) else None)
-"""
+# An array field's bytes, inline (_BUFFER_OF).
+_BUFFER = "    ref_{n} = w.{n}\n    b_{n} = " + _BUFFER_OF.format(r="ref_{n}") + "\n"
 
 # A small finite-only float array, screened inline (each Python call costs microseconds when a
 # node wakes for one message): an element can only be inf or NaN if its top byte holds the
@@ -215,7 +213,8 @@ def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, lis
             a = f"a_{name}"
             items.append(f"{name!r}: {{'dtype': s_{name}, 'shape': list({a}.shape), {DATA_KEY!r}: {a}.data}} "
                          f"if ({a} := contiguous(self.{name}, dtype=d_{name})).nbytes <= INLINE else "
-                         f"{{{ND_KEY!r}: frames.append({a}) or len(frames) - 1, 'dtype': s_{name}, 'shape': list({a}.shape)}}")
+                         f"{{{ND_KEY!r}: frames.append({a}) or len(frames) - 1, 'dtype': s_{name}, "
+                         f"'shape': list({a}.shape)}}")
         elif isinstance(spec, StructSpec) and all(type(s) in _CASTS for s in spec.cls.specs().values()):
             namespace[f"e_{name}"], namespace[f"k_{name}"] = spec.encode, spec.cls
             plain = ", ".join(f"{m!r}: {_CASTS[type(s)]}(self.{name}.{m})" for m, s in spec.cls.specs().items())
@@ -235,6 +234,10 @@ def _generated(source: str, namespace: dict) -> Callable:
     exec(source, namespace)  # noqa: S102
     return namespace[source[4:source.index("(")]]
 
+
+#: `buffer(ref, frames)`: an array's bytes from its reference (_BUFFER_OF), for the converters
+#: of arrays in lists and optional fields.
+buffer = _generated(f"def buffer(ref, frames):\n    return {_BUFFER_OF.format(r='ref')}\n", {})
 
 _DECODERS: dict[type, Callable[[bytes, list], Any] | None] = {}
 

@@ -12,7 +12,7 @@ import pytest
 
 from liquidlab.messages import REGISTRY, codec, fastpath, lookup, topics
 from liquidlab.messages.base import Message, Struct
-from liquidlab.messages.fields import INLINE_BYTES, Array, DecodeError
+from liquidlab.messages.fields import INLINE_BYTES, Array, DecodeError, ListOf
 from liquidlab.messages.input import Pose
 from liquidlab.messages.liquid import Particles
 
@@ -360,3 +360,20 @@ def test_decoded_records_are_what_their_constructor_makes():
         assert type(back) is cls
         rebuilt = cls(**{name: getattr(back, name) for name in cls.specs()})
         assert set(vars(back)) == set(vars(rebuilt)) and back.to_plain() == rebuilt.to_plain()
+
+
+def test_arrays_in_a_list_decode_in_either_form_by_the_fast_path_as_by_the_spec():
+    """A list of arrays goes through the fast path's per-item converter (`fastpath.buffer`),
+    not the inline one of a record's own array field."""
+    spec = ListOf(Array((None,), "float32"))
+    holder = dataclasses.make_dataclass("Holder", [("x", Annotated[object, spec])], bases=(Struct,), kw_only=True)
+    fast = fastpath.decoder(holder)
+    a, b = np.arange(3, dtype=np.float32), np.full(2, 0.5, np.float32)
+    refs = [{"dtype": "<f4", "shape": [3], "data": a.tobytes()}, {"__nd__": 0, "dtype": "<f4", "shape": [2]}]
+    for decoded in (fast(msgpack.packb({"x": refs}), [b.tobytes()]).x, spec.decode(refs, [b.tobytes()], "x")):
+        assert [x.tolist() for x in decoded] == [a.tolist(), b.tolist()]
+    both = [{**refs[0], "__nd__": 0}]
+    with pytest.raises(fastpath.REFUSED):
+        fast(msgpack.packb({"x": both}), [b.tobytes()])
+    with pytest.raises(DecodeError, match="expected an array"):
+        spec.decode(both, [b.tobytes()], "x")
