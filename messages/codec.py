@@ -51,7 +51,8 @@ def topic_frame(topic: str) -> bytes:
 
 
 def encode(topic: str, msg: Message, publisher: str, seq: int, t_pub: int, flags: int = 0) -> list:
-    """Frames for one message. Array fields go out as their own buffers (not copied here)."""
+    """Frames for one message. An array field over INLINE_BYTES goes out as its own buffer (not
+    copied here); a smaller one is in the payload (messages/README.md)."""
     return encode_with_head(topic_frame(topic), msg, publisher, seq, t_pub, flags)
 
 

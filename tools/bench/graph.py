@@ -93,7 +93,8 @@ def _raw_sender(endpoint, bind, n, interval, big, go, slot=None):
     (sock.bind if bind else sock.connect)(endpoint)
     go.wait()
     time.sleep(0.5)
-    # Latency: one frame of 1,024 bytes (the node API's message holds 1,036 in two arrays).
+    # Latency: one frame of 1,024 bytes (the node API's message holds 1,036 in two arrays, in its
+    # payload frame).
     # Throughput: the node API's own two arrays.
     payload = list(_surface_arrays()) if big else [np.zeros(SMALL // 4, np.float32)]
     for k in range(n):
