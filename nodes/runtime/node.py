@@ -49,6 +49,9 @@ UNSENT_LIMIT = 1000  # messages kept while the hub is not (yet) connected
 #: array takes ~1.5 ms to encrypt, so a burst queues up: with no linger `bench graph` lost its
 #: last 80-170 of 500), short enough that a node whose hub is gone still exits.
 CLOSE_LINGER_MS = {False: 0, True: 1000}
+#: A topic frame's way in: its topic name, the subscriptions it matches, and the one of them that
+#: takes its messages alone, if any (Node._new_route).
+Route = tuple[str | None, list[Subscription], Subscription | None]
 
 
 class Node:
@@ -82,15 +85,15 @@ class Node:
         # Polled with zmq_poll itself: zmq.Poller.poll is a Python layer over it, run every round.
         self._poll_items = [(self._sub, zmq.POLLIN), (self._ctl, zmq.POLLIN), (self._pub, zmq.POLLIN)]
         self._hub_items = self._poll_items[1:]
-        self._sub_wait_ms = -1  # the SUB socket's RCVTIMEO, as last set (_wait_sub)
+        self._sub_wait_ms = -1  # the SUB socket's RCVTIMEO, as last set (_drain_sub)
         # A request sent to the hub (beat, snapshot, latch) since the last answered beat: until
         # it is answered, a round waits on every socket, not on the SUB alone (spin_once).
         self._hub_owes = False
         self._beat_was_last = False
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
-        #: topic frame -> (topic name, subscriptions it matches), for the topics seen (_route)
-        self._routes: dict[bytes, tuple[str, list[Subscription]]] = {}
+        #: topic frame -> its route (_new_route), for the topics seen
+        self._routes: dict[bytes, Route] = {}
         self._timers: list[Timer] = []
         self._subscribed: tuple[list[str], set[str]] = ([], set())
         self._hub_id: str | None = None
@@ -208,7 +211,7 @@ class Node:
             # in): wait on the SUB alone, and look at the others once it is done. A blocking
             # read hands a woken node its message 2.2 µs sooner than zmq_poll and a read
             # (paired in place beside a busy core, README).
-            self._wait_sub(wait_ms)
+            self._drain_sub(idle=True, wait_ms=wait_ms)
             events = dict(zmq.zmq_poll(self._hub_items, 0))
         else:
             events = dict(zmq.zmq_poll(self._poll_items, wait_ms))
@@ -311,49 +314,33 @@ class Node:
         while self._pub_ready and self._unsent:
             send_frames(self._pub, self._unsent.popleft())
 
-    def _wait_sub(self, wait_ms: int) -> None:
-        """Wait up to `wait_ms` for a message on the SUB socket, then route what it holds."""
-        if wait_ms != self._sub_wait_ms:
-            self._sub.setsockopt(_RCVTIMEO, wait_ms)
-            self._sub_wait_ms = wait_ms
-        frames = recv_ready(self._sub, wait=True)
-        if frames is not None:
-            self._drain_sub(idle=True, first=frames)
-
-    def _drain_sub(self, idle: bool = False, first: list | None = None) -> None:
-        """Route what the SUB socket holds (zmq_poll said it holds something, or `first` has
-        been read from it).
+    def _drain_sub(self, idle: bool = False, wait_ms: int = 0) -> None:
+        """Route what the SUB socket holds: zmq_poll has said it holds something, or (`wait_ms`)
+        wait up to that many ms on this socket alone for a message first.
 
         In a round that found nothing pending (`idle`), the first message read goes to the
         callbacks of its `all` subscriptions at once: nothing can be delivered before it, and
         none of its messages is dropped for a newer one, so this is the order and the set that
         `_deliver` would give. It spares a node woken for one message the socket's EVENTS query
-        and the queue before its callback.
-
-        The usual such message, of a topic with one subscription, goes from the read to its
-        callback here, each step called from this function in turn rather than one inside
-        another (`_route`, `offer`, `deliver`): in a node woken for one message that is 4 µs
-        less (paired in place, README).
+        and the queue before its callback. The usual such message, of a topic with one
+        subscription, goes its whole way in one call (`Subscription.take`). The wait is here,
+        not in a function of its own, for the same reason: a call less between the wake and the
+        callback.
         """
         start = 0
         if idle:
             start = 1
-            frames = first if first is not None else recv_ready(self._sub, polled=True)
+            if wait_ms and wait_ms != self._sub_wait_ms:
+                self._sub.setsockopt(_RCVTIMEO, wait_ms)
+                self._sub_wait_ms = wait_ms
+            frames = recv_ready(self._sub, polled=True, wait=wait_ms > 0)
             if frames is None:
                 return
             route = self._routes.get(frames[0])
-            if route is None or len(route[1]) != 1 or route[1][0].pending.maxlen is not None:
-                self._route(frames, at_once=True)
+            if route is not None and route[2] is not None and route[2].take(frames):
+                self._arrivals += 1
             else:
-                try:
-                    envelope = codec.parse_envelope(frames, route[0])
-                except DecodeError:
-                    self._route(frames)  # counted, and the subscription told why
-                else:
-                    self._arrivals += 1
-                    sub = route[1][0]
-                    if sub.accept(envelope) and (item := sub.decoded(envelope, frames)) is not None:
-                        sub.hand(item)
+                self._route(frames, at_once=True)
         for i in range(start, DRAIN_LIMIT):
             frames = recv_ready(self._sub, polled=not i)
             if frames is None:
@@ -380,10 +367,14 @@ class Node:
                 if sub.pending.maxlen is None:  # policy 'all'
                     sub.deliver(1)
 
-    def _new_route(self, head: bytes) -> tuple[str | None, list[Subscription]]:
-        """The subscriptions a topic frame matches, and its topic name (None if not a valid
-        topic frame: parse_envelope says why); kept for the next message of a valid topic."""
-        route = codec.topic_of(head), [sub for sub in self._subscriptions if sub.matches(head)]
+    def _new_route(self, head: bytes) -> Route:
+        """The subscriptions a topic frame matches, its topic name (None if not a valid topic
+        frame: parse_envelope says why) and the one that can `take` its messages alone (the only
+        subscription of its topic, policy `all`, decoding); kept for the next message of a valid
+        topic."""
+        subs = [sub for sub in self._subscriptions if sub.matches(head)]
+        alone = subs[0] if len(subs) == 1 and subs[0].pending.maxlen is None and not subs[0].raw else None
+        route = codec.topic_of(head), subs, alone
         if route[0] is not None and len(self._routes) < ROUTES_KEPT:
             self._routes[head] = route
         return route

@@ -24,7 +24,7 @@ from typing import Callable, Generic, TypeVar
 
 import zmq
 
-from liquidlab.messages import codec
+from liquidlab.messages import codec, fastpath
 from liquidlab.messages.base import Message
 from liquidlab.messages.fields import DecodeError
 
@@ -40,6 +40,10 @@ COPY_BELOW = zmq.COPY_THRESHOLD   # bytes: smaller arrays are sent copied (see s
 # pyzmq's Socket.send is a Python wrapper (for DRAFT routing ids) around the compiled send; the
 # hot path calls the compiled one directly, with the same arguments.
 _send = zmq.backend.Socket.send
+_decode_envelope = fastpath.ENVELOPE.decode
+_pack = fastpath.ENCODER.encode  # codec's
+# IndexError: fewer frames than a message has; KeyError: a type not decoded here before.
+_NOT_FAST = (*fastpath.REFUSED, IndexError, KeyError)
 _TOPIC = re.compile(r"/[A-Za-z0-9_/]*")
 _POLICY = re.compile(r"latest|all|queue (\d+)")
 
@@ -74,6 +78,7 @@ class Publisher(Generic[M]):
         self.node, self.topic, self.type = node, check_topic(topic), msg_type
         self.head = codec.topic_frame(self.topic)
         self.latched, self.heavy = latched, heavy
+        self.flags = codec.FLAG_LATCHED if latched else 0  # the envelope's
         self.publisher_id = node.publisher_id
         self.seq = 0
         self.count = 0
@@ -81,20 +86,39 @@ class Publisher(Generic[M]):
         self.last_frames: list | None = None
 
     def publish(self, msg: M) -> None:
+        """Stamp, number, encode and send `msg` (kept, while the hub is not there, by the node).
+
+        `codec.encode_with_head` and `send_frames` are written out here for a message of no
+        array frames, the usual one: in a node woken to publish, each Python call on the way
+        costs about a microsecond, and these three sent it 4.2 µs later (paired in place beside
+        a busy core, README). tests/nodes/runtime/test_transport.py checks that the frames are
+        the codec's.
+        """
         if not isinstance(msg, self.type):
             raise TypeError(f"{self.topic} carries {self.type.TYPE}, not {type(msg).__name__}")
-        self.seq += 1
-        msg.header.seq = self.seq
-        if not msg.header.stamp:
-            msg.header.stamp = self.node.now()
-        frames = codec.encode_with_head(self.head, msg, self.publisher_id, self.seq, time.time_ns(),
-                                        codec.FLAG_LATCHED if self.latched else 0)
-        self.node._send(frames)
+        self.seq = seq = self.seq + 1
+        header = msg.header
+        header.seq = seq
+        if not header.stamp:
+            header.stamp = self.node.now()
+        arrays: list = []
+        payload = _pack(msg.to_wire(arrays))
+        envelope = _pack([msg.TYPE, msg.VERSION, self.publisher_id, seq, time.time_ns(), self.flags])
+        node = self.node
+        if arrays or not node._pub_ready or self.latched:
+            frames = [self.head, envelope, payload, *arrays]
+            node._send(frames)
+            self.bytes += wire_size(frames)
+            if self.latched:
+                self.last_frames = frames
+                node._latch(frames)
+        else:
+            sock = node._pub
+            _send(sock, self.head, _SNDMORE, True)
+            _send(sock, envelope, _SNDMORE, True)
+            _send(sock, payload, 0, True)
+            self.bytes += len(self.head) + len(envelope) + len(payload)
         self.count += 1
-        self.bytes += wire_size(frames)
-        if self.latched:
-            self.last_frames = frames
-            self.node._latch(frames)
 
     def has_subscribers(self) -> bool:
         """Whether anyone in the graph subscribes to this topic (from the hub's registry)."""
@@ -136,7 +160,8 @@ class Subscription(Generic[M]):
         self.pending: collections.deque = collections.deque(maxlen=maxlen)
         self.last_seq: dict[str, int] = {}
         self.counters = Counters()
-        self._known_types: dict = {}  # codec.decode_payload's cache of the types decoded here
+        #: codec.decode_payload's cache of the types decoded here, {name: (class, compiled decoder)}
+        self._known_types: dict = {}
         self._log = logging.getLogger(node.name)
         self._last_warning = 0.0
 
@@ -159,6 +184,45 @@ class Subscription(Generic[M]):
             c.gaps += envelope.seq - last - 1
         self.last_seq[envelope.publisher] = envelope.seq
         c.received += 1
+        return True
+
+    def take(self, frames: list) -> bool:
+        """A message's whole way to the callback, for the one message a woken node reads first
+        (Node._drain_sub): envelope and payload through the compiled decoders, counted, handed.
+        False, with nothing counted, for a type this subscription has not decoded before, a
+        newer version, or anything the compiled decoders refuse: the caller then routes it the
+        general way, which accepts it (and knows its type next time) or says why not.
+
+        Why one call: the general way is parse_envelope, accept, decoded, decode_payload and
+        hand, each a Python call, and in a node woken for one message each costs microseconds.
+        So the counting of `accept` and `hand` is written out here again (the same counters
+        either way: tests/nodes/runtime/test_transport.py). Paired in place beside a busy core,
+        this way was 4.1 µs faster calling them and 6.7 µs written out (README).
+        """
+        try:
+            type_name, version, publisher, seq, _, _ = _decode_envelope(frames[1])
+            cls, fast = self._known_types[type_name]
+            if version > cls.VERSION or fast is None:
+                return False
+            msg = fast(frames[2], frames[3:])
+        except _NOT_FAST:
+            return False
+        c = self.counters  # accept's counting
+        last = self.last_seq.get(publisher)
+        if last is not None:
+            if seq <= last:
+                c.duplicates += 1
+                return True
+            if seq > last + 1:
+                c.gaps += seq - last - 1
+        self.last_seq[publisher] = seq
+        c.received += 1
+        c.delivered += 1  # hand's
+        try:
+            self.callback(msg)
+        except Exception:  # a bug in one callback must not kill the node; it is counted and logged
+            c.callback_errors += 1
+            self._log.exception("callback for %s failed", self.topic)
         return True
 
     def offer(self, envelope: codec.Envelope, frames: list, order: int = 0) -> None:

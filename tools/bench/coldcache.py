@@ -60,7 +60,7 @@ def steps() -> dict:
     head = codec.topic_frame("/bench/data")
     stamp = time.monotonic_ns().to_bytes(8, "little")
     return {
-        "encode": lambda: codec.encode_with_head(head, msg, "bench_tx", 1, 0),  # as a Publisher does
+        "encode": lambda: codec.encode_with_head(head, msg, "bench_tx", 1, 0),  # a Publisher writes it out
         "envelope": lambda: codec.parse_envelope(frames, "/bench/data"),
         "payload": lambda: codec.decode_payload(envelope, frames, Particles, known),
         "raw stamp": lambda: int.from_bytes(stamp, "little"),

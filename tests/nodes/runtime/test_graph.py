@@ -180,8 +180,8 @@ def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, gr
         probe.spin_once(0.3)
         assert [m.position[0] for m in probe.got] == [1, 2, 5], c
         assert c.rejected == 4 and c.gaps == 1 and c.duplicates == 1  # seq 3 came (rejected: NaN), seq 4 never did
-        if paced:  # through the queue only: the topic's first message and the two unreadable envelopes
-            assert len(routed) == 3, routed
+        if paced:  # the general way only for the topic's first message and the four refused
+            assert len(routed) == 5, routed
         probe.spin(0.7)  # one heartbeat carries the counters to the registry
         info = procs.cli("topic", "info", "/input/pose", "-v")
     finally:
@@ -227,8 +227,8 @@ def test_a_node_the_hub_owes_nothing_waits_on_its_sub_socket_alone(procs, graph)
     procs.start("run", "hub")
     probe = Probe()
     waits = []
-    wait_sub = probe._wait_sub
-    probe._wait_sub = lambda ms: (waits.append(ms), wait_sub(ms))
+    drain_sub = probe._drain_sub
+    probe._drain_sub = lambda idle=False, wait_ms=0: (wait_ms and waits.append(wait_ms), drain_sub(idle, wait_ms))
     raw = raw_publisher(graph)
     try:
         assert probe._hub_owes  # the subscription's snapshot request
