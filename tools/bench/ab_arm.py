@@ -4,7 +4,8 @@ Run as a script, `python ab_arm.py CASE N OFFSET_NS`, with the tree under test o
 (graph_ab.py starts it): it starts the case's processes through that tree's own
 `tools/bench/graph.py` (`_start_case`, `_transport`), says `ready` on stdout once its receiver
 is up, reads the run's start (CLOCK_MONOTONIC ns) on stdin, and prints the receiver's report
-as one JSON line, with the file its bench module came from (which tree really ran).
+as one JSON line, with the file its bench module came from (which tree really ran). Ended
+early (SIGTERM, or stdin closed), it ends the case's processes first.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import shutil
+import signal
 import sys
 import tempfile
 from pathlib import Path
@@ -58,4 +60,7 @@ if __name__ == "__main__":  # spawned children import this file again as __mp_ma
     # Python put this file's folder first on sys.path: its modules (graph.py, input.py, ...)
     # must not stand in for anything the tree under test imports, here or in the children.
     del sys.path[0]
+    # SIGTERM (graph_ab's Arm.close) ends the arm through its `finally`, which ends the case's
+    # processes: the default action would leave them running (a hub runs until told to stop).
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     sys.exit(main(sys.argv[1], int(sys.argv[2]), int(sys.argv[3])))

@@ -96,8 +96,13 @@ class Arm:
         return text.strip()
 
     def close(self) -> None:
+        """End the driver if it has not ended: SIGTERM, so that it ends its case's processes."""
         if self.process.poll() is None:
-            self.process.kill()
+            self.process.terminate()
+            try:
+                self.process.wait(15)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
         self.process.wait(10)
         for stream in (self.process.stdin, self.process.stdout, self.process.stderr):
             stream.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -79,3 +80,40 @@ def test_a_revision_from_before_the_graph_bench_is_refused_with_the_reason(tmp_p
     done = _cli("graph", "--against", f"{added[-1]}^", tmp_path=tmp_path)
     assert done.returncode == 2, done.stderr
     assert "the revision has no tools/bench/graph.py to run" in done.stderr
+
+
+def _children(pid: int) -> set[int]:
+    """The processes whose parent is `pid` (from /proc)."""
+    found = set()
+    for stat in graph_ab.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.add(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = graph_ab.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not graph_ab.Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_an_arm_closed_before_its_round_leaves_no_process_behind():
+    arm = graph_ab.Arm("this", "node", None, 60, 0)
+    try:
+        assert arm.line() == "ready"
+        case = _children(arm.process.pid)
+        assert len(case) >= 3  # its hub, receiver and sender (and multiprocessing's own helpers)
+    finally:
+        arm.close()
+    assert arm.process.returncode != 0
+    deadline = time.monotonic() + 10
+    while any(map(_alive, case)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(map(_alive, case)), [p for p in case if _alive(p)]
