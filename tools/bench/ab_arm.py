@@ -4,8 +4,8 @@ Run as a script, `python ab_arm.py CASE N OFFSET_NS`, with the tree under test o
 (graph_ab.py starts it): it starts the case's processes through that tree's own
 `tools/bench/graph.py` (`_start_case`, `_transport`), says `ready` on stdout once its receiver
 is up, reads the run's start (CLOCK_MONOTONIC ns) on stdin, and prints the receiver's report
-as one JSON line, with the file its bench module came from (which tree really ran). Ended
-early (SIGTERM, or stdin closed), it ends the case's processes first.
+as one JSON line, with the file its bench module came from (which tree really ran) and the
+case's process ids. Ended early (SIGTERM, or stdin closed), it ends the case's processes first.
 """
 
 from __future__ import annotations
@@ -47,9 +47,12 @@ def main(case: str, n: int, offset_ns: int) -> int:
         print("ready", flush=True)
         start.value = int(sys.stdin.readline())
         report = out.get(timeout=60)
-        print(json.dumps(report | {"bench_module": graph.__file__}), flush=True)
+        print(json.dumps(report | {"bench_module": graph.__file__, "pids": [p.pid for p in procs]}), flush=True)
         return 0
     finally:
+        # A SIGTERM now (the round is over, and graph_ab closes its arms) must not cut this short:
+        # a process left out would run on (a hub until told, a sender for its HOLD_S).
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         for p in procs:
             p.terminate()
             p.join(5)

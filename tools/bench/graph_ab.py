@@ -96,11 +96,12 @@ class Arm:
         return text.strip()
 
     def close(self) -> None:
-        """End the driver if it has not ended: SIGTERM, so that it ends its case's processes."""
+        """End the driver if it has not ended: SIGTERM, which has it end its case's processes
+        (each given 5 s to go) before it goes."""
         if self.process.poll() is None:
             self.process.terminate()
             try:
-                self.process.wait(15)
+                self.process.wait(30)
             except subprocess.TimeoutExpired:
                 self.process.kill()
         self.process.wait(10)

@@ -58,6 +58,10 @@ def test_a_round_runs_the_revision_s_code_beside_this_tree_s(tmp_path):
         assert report[arm]["count"] == 60 and min(report[arm]["lat_us"]) > 0
     assert graph_ab.Path(report["rev"]["bench_module"]).is_relative_to(tmp_path.resolve())
     assert graph_ab.Path(report["this"]["bench_module"]).is_relative_to(graph_ab.REPO)
+    # the round leaves none of its processes running (a hub, or a sender in its hold)
+    case = [pid for arm in graph_ab.ARMS for pid in report[arm]["pids"]]
+    assert len(case) == 9  # each arm's hub or proxy, receiver and sender
+    assert not [pid for pid in case if _alive(pid)]
 
 
 def test_a_name_that_is_no_commit_exits_2_and_names_it(tmp_path):
