@@ -47,11 +47,14 @@ def main(case: str, n: int, offset_ns: int) -> int:
         print("ready", flush=True)
         start.value = int(sys.stdin.readline())
         report = out.get(timeout=60)
+        # From here on only the ending is left: graph_ab sends SIGTERM as soon as it has read the
+        # report, and that must not cut the `finally` below short (a handler's SystemExit would).
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         print(json.dumps(report | {"bench_module": graph.__file__, "pids": [p.pid for p in procs]}), flush=True)
         return 0
     finally:
-        # A SIGTERM now (the round is over, and graph_ab closes its arms) must not cut this short:
-        # a process left out would run on (a hub until told, a sender for its HOLD_S).
+        # Nor a second SIGTERM, after one has ended the arm early: a process left out would run
+        # on (a hub until told, a sender for its HOLD_S).
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         for p in procs:
             p.terminate()
