@@ -35,7 +35,7 @@ from . import ab_arm
 from .graph import INTERVAL_S, N_LATENCY, _stats
 
 ORDERS = tuple(itertools.permutations(range(3)))  # arm k sends in third ORDERS[round][k]
-ROUNDS = 4 * len(ORDERS)  # 24, about 90 s: one round reads +-15-25 µs of A/A (README)
+ROUNDS = 4 * len(ORDERS)  # 24, about 90 s: one round reads ±15-40 µs of A/A (README)
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("messages", "nodes", "launch", "tools")  # the folders installed as liquidlab.* (pyproject.toml)
 ARMS = ("this", "rev", "proxy")  # this tree's node API, the revision's, and a raw proxy (this tree's)
