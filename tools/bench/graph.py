@@ -3,7 +3,8 @@
 Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
 
 - latency of 1 KB messages, one every 2 ms: raw PUB->SUB direct, raw through a `zmq.proxy`
-  process, and the node API through the hub (encode, route, decode, validate, callback);
+  process, raw through the hub (what the hub's hop costs apart from the node API), and the
+  node API through the hub (encode, route, decode, validate, callback);
 - the same three at once, interleaved: every process of the three up together, each case
   sending in its own third of the 2 ms period (the busier machine of a running graph, where
   the hops are paired message by message rather than repeat by repeat);
@@ -285,8 +286,13 @@ def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: b
         end = time.monotonic() + 5
         while not g.hub_running(graph) and time.monotonic() < end:
             time.sleep(0.02)
-        start(_node_receiver, graph, n, out, go)
-        start(_node_sender, graph, n, interval, big, go, slot)
+        if case == "hub":  # raw pyzmq at both ends: the hub's own hop, without the node API
+            hub_ends = g.endpoints(graph)
+            start(_raw_receiver, hub_ends.subscribe, False, n, out, go)
+            start(_raw_sender, hub_ends.publish, False, n, interval, big, go, slot)
+        else:
+            start(_node_receiver, graph, n, out, go)
+            start(_node_sender, graph, n, interval, big, go, slot)
     return go
 
 
@@ -368,7 +374,7 @@ def _stats(values) -> dict:
 def run(out_dir: Path, quick: bool = False) -> dict:
     runs = 2 if quick else REPEATS
     n = 150 if quick else N_LATENCY
-    lat = {c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))}
+    lat = {c: [] for c in ("direct", "proxy", "hub", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))}
     tput = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
     received = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
     for _ in range(runs):
@@ -405,6 +411,10 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
         # What the node API adds to the hop, in µs: the ratios move with the day's hop cost (this
         # VM's wake-ups are slower when it is otherwise idle), this much less.
         "node_p50_minus_proxy_p50_us": paired(p50["node"], p50["proxy"], operator.sub),
+        # That difference in two (absent from results of older runs): the hub's hop against the
+        # raw proxy's, both with raw pyzmq ends, and the node API's own cost through the hub.
+        **({"hub_p50_minus_proxy_p50_us": paired(p50["hub"], p50["proxy"], operator.sub),
+            "node_p50_minus_hub_p50_us": paired(p50["node"], p50["hub"], operator.sub)} if p50.get("hub") else {}),
         "node_tput_over_proxy_tput": paired(tput["node"], tput["proxy"], operator.truediv),
         "node_tput_over_proxy2_tput": paired(tput["node"], tput["proxy2"], operator.truediv),
         **{f"{c}_p50_over_node_p50": paired(p50[c], p50["node"], operator.truediv) for c in ("node_tcp", "node_curve")},
@@ -440,6 +450,9 @@ def table(r: dict) -> str:
         f"| 1 KB latency p50 (µs) | {f(lat['direct']['p50'])} | {f(lat['proxy']['p50'])} | {f(lat['node']['p50'])} | "
         f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, ×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
         f"| 1 KB latency p50, node API minus raw proxy (µs, paired) | | | {f(ra['node_p50_minus_proxy_p50_us'])} | | |",
+        *([f"| 1 KB latency p50 through the hub, raw pyzmq ends (µs) | | {f(lat['hub']['p50'])} | | the hub minus raw proxy "
+           f"{f(ra['hub_p50_minus_proxy_p50_us'])} µs, node API minus this {f(ra['node_p50_minus_hub_p50_us'])} µs (paired) | |"]
+          if "hub_p50_minus_proxy_p50_us" in ra else []),
         f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | {f(lat['node']['p99'])} | | ≤ 2000 µs |",
         *([f"| the three at once, interleaved: 1 KB p50 (µs) | {f(lat[t('direct')]['p50'])} | {f(lat[t('proxy')]['p50'])} | "
            f"{f(lat[t('node')]['p50'])} | ×{ra['interleaved_node_p50_over_proxy_p50']['median']:.2f} of proxy, "
