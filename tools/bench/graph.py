@@ -3,10 +3,10 @@
 Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
 
 - latency of 1 KB messages, one every 2 ms: raw PUB->SUB direct, raw through a `zmq.proxy`
-  process, raw through the hub (what the hub's hop costs apart from the node API), and the
-  node API through the hub (encode, route, decode, validate, callback);
-- the same three at once, interleaved: every process of the three up together, each case
-  sending in its own third of the 2 ms period (the busier machine of a running graph, where
+  process, and the node API through the hub (encode, route, decode, validate, callback);
+- the same three at once, interleaved, with a fourth: raw pyzmq ends through the hub (what the
+  hub's hop costs apart from the node API). Every process of the four up together, each case
+  sending in its own quarter of the 2 ms period (the busier machine of a running graph, where
   the hops are paired message by message rather than repeat by repeat);
 - throughput of 400 KB arrays sent back to back (a SurfaceColour: its rgba, 400 KB, and its
   mask, 25 KB; the raw senders send the same two arrays): raw through a proxy against the node
@@ -222,7 +222,7 @@ def _run_case(case: str, n: int, interval: float, big: bool) -> dict:
 
 
 def _run_interleaved(n: int) -> dict:
-    """The three latency cases at once (ipc), each sending in its own third of INTERVAL_S:
+    """The INTERLEAVED latency cases at once (ipc), each sending in its own share of INTERVAL_S:
     {case: the receiver's report}."""
     ctx = mp.get_context("spawn")
     start = ctx.Value("q", 0)
@@ -246,7 +246,7 @@ def _run_interleaved(n: int) -> dict:
         shutil.rmtree(directory)
 
 
-INTERLEAVED = ("direct", "proxy", "node")
+INTERLEAVED = ("direct", "proxy", "hub", "node")
 
 
 def _together(case: str) -> str:
@@ -374,7 +374,7 @@ def _stats(values) -> dict:
 def run(out_dir: Path, quick: bool = False) -> dict:
     runs = 2 if quick else REPEATS
     n = 150 if quick else N_LATENCY
-    lat = {c: [] for c in ("direct", "proxy", "hub", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))}
+    lat = {c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))}
     tput = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
     received = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
     for _ in range(runs):
@@ -411,10 +411,6 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
         # What the node API adds to the hop, in µs: the ratios move with the day's hop cost (this
         # VM's wake-ups are slower when it is otherwise idle), this much less.
         "node_p50_minus_proxy_p50_us": paired(p50["node"], p50["proxy"], operator.sub),
-        # That difference in two (absent from results of older runs): the hub's hop against the
-        # raw proxy's, both with raw pyzmq ends, and the node API's own cost through the hub.
-        **({"hub_p50_minus_proxy_p50_us": paired(p50["hub"], p50["proxy"], operator.sub),
-            "node_p50_minus_hub_p50_us": paired(p50["node"], p50["hub"], operator.sub)} if p50.get("hub") else {}),
         "node_tput_over_proxy_tput": paired(tput["node"], tput["proxy"], operator.truediv),
         "node_tput_over_proxy2_tput": paired(tput["node"], tput["proxy2"], operator.truediv),
         **{f"{c}_p50_over_node_p50": paired(p50[c], p50["node"], operator.truediv) for c in ("node_tcp", "node_curve")},
@@ -423,6 +419,12 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
             "interleaved_node_p50_over_direct_p50": paired(p50[_together("node")], p50[_together("direct")], operator.truediv),
             "interleaved_node_p50_minus_proxy_p50_us": paired(p50[_together("node")], p50[_together("proxy")], operator.sub)}
            if p50.get(_together("node")) else {}),
+        # That difference in two, message by message (absent from results of older runs): the
+        # hub's hop against the raw proxy's, both with raw pyzmq ends, and the node API's own
+        # cost through the hub.
+        **({"interleaved_hub_p50_minus_proxy_p50_us": paired(p50[_together("hub")], p50[_together("proxy")], operator.sub),
+            "interleaved_node_p50_minus_hub_p50_us": paired(p50[_together("node")], p50[_together("hub")], operator.sub)}
+           if p50.get(_together("hub")) else {}),
         **{f"{c}_tput_over_node_tput": paired(tput[c], tput["node"], operator.truediv)
            for c in ("node_tcp", "node_curve")},
     }
@@ -450,14 +452,14 @@ def table(r: dict) -> str:
         f"| 1 KB latency p50 (µs) | {f(lat['direct']['p50'])} | {f(lat['proxy']['p50'])} | {f(lat['node']['p50'])} | "
         f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, ×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
         f"| 1 KB latency p50, node API minus raw proxy (µs, paired) | | | {f(ra['node_p50_minus_proxy_p50_us'])} | | |",
-        *([f"| 1 KB latency p50 through the hub, raw pyzmq ends (µs) | | {f(lat['hub']['p50'])} | | the hub minus raw proxy "
-           f"{f(ra['hub_p50_minus_proxy_p50_us'])} µs, node API minus this {f(ra['node_p50_minus_hub_p50_us'])} µs (paired) | |"]
-          if "hub_p50_minus_proxy_p50_us" in ra else []),
         f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | {f(lat['node']['p99'])} | | ≤ 2000 µs |",
-        *([f"| the three at once, interleaved: 1 KB p50 (µs) | {f(lat[t('direct')]['p50'])} | {f(lat[t('proxy')]['p50'])} | "
+        *([f"| the cases at once, interleaved: 1 KB p50 (µs) | {f(lat[t('direct')]['p50'])} | {f(lat[t('proxy')]['p50'])} | "
            f"{f(lat[t('node')]['p50'])} | ×{ra['interleaved_node_p50_over_proxy_p50']['median']:.2f} of proxy, "
            f"×{ra['interleaved_node_p50_over_direct_p50']['median']:.2f} of direct; node API minus raw proxy "
            f"{f(ra['interleaved_node_p50_minus_proxy_p50_us'])} µs | |"] if "interleaved_node_p50_over_proxy_p50" in ra else []),
+        *([f"| the same run, through the hub with raw pyzmq ends: 1 KB p50 (µs) | | {f(lat[t('hub')]['p50'])} | | the hub "
+           f"minus raw proxy {f(ra['interleaved_hub_p50_minus_proxy_p50_us'])} µs, node API minus this "
+           f"{f(ra['interleaved_node_p50_minus_hub_p50_us'])} µs | |"] if "interleaved_hub_p50_minus_proxy_p50_us" in ra else []),
         f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | ×{ra['node_tput_over_proxy_tput']['median']:.2f} "
         f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.7 |",
         f"| the same, raw proxy with two I/O threads as the hub (msg/s) | | {f(tp['proxy2'])} | {f(tp['node'])} | "

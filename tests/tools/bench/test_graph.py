@@ -21,12 +21,13 @@ def results():
     # Three repeats in which the hop cost moved (the proxy 100, 300, 200 µs) and the node API
     # added 200, 30 and 20 µs: repeat-by-repeat ratios 3.0, 1.1, 1.1, but medians 300 / 200 = 1.5.
     lat = _repeats({"direct": [50.0, 150.0, 100.0], "proxy": [100.0, 300.0, 200.0],
-                    "hub": [110.0, 320.0, 190.0],  # the hub's hop: +10, +20, -10 µs on the proxy's
                     "node": [300.0, 330.0, 220.0], "node_tcp": [330.0, 330.0, 330.0],
                     "node_curve": [600.0, 660.0, 440.0],
                     # the interleaved run: the node API 1.5, 1.2, 1.4 times the proxy
                     "direct_interleaved": [80.0, 90.0, 100.0], "proxy_interleaved": [100.0, 100.0, 100.0],
-                    "node_interleaved": [150.0, 120.0, 140.0]})
+                    "node_interleaved": [150.0, 120.0, 140.0],
+                    # the hub's hop with raw ends: +10, +20, -10 µs on the proxy's
+                    "hub_interleaved": [110.0, 120.0, 90.0]})
     tput = {"proxy": [1000.0, 2000.0, 4000.0], "proxy2": [2000.0, 2000.0, 2000.0],
             "node": [900.0, 1000.0, 3000.0], "node_tcp": [900.0, 1000.0, 3000.0],
             "node_curve": [300.0, 250.0, 1500.0]}
@@ -69,21 +70,21 @@ def test_the_interleaved_run_is_paired_repeat_by_repeat_and_shown_in_its_own_row
 
 
 def test_the_hub_hop_and_the_node_api_split_what_the_node_api_adds(results):
-    """node - proxy in two, repeat by repeat: the hub's hop with raw ends against the raw proxy
-    (10, 20, -10 µs) and the node API against that hop (190, 10, 30 µs)."""
+    """node - proxy of the interleaved run in two, repeat by repeat: the hub's hop with raw ends
+    against the raw proxy (10, 20, -10 µs) and the node API against that hop (40, 0, 50 µs)."""
     ratios = results["ratios"]
-    assert ratios["hub_p50_minus_proxy_p50_us"] == pytest.approx({"median": 10.0, "min": -10.0, "max": 20.0})
-    assert ratios["node_p50_minus_hub_p50_us"] == pytest.approx({"median": 30.0, "min": 10.0, "max": 190.0})
-    rows = [r for r in table(results).splitlines() if "through the hub, raw pyzmq ends" in r]
-    assert len(rows) == 1 and "| | 190 (110–320) | |" in rows[0], rows
-    assert "the hub minus raw proxy 10 (-10–20) µs, node API minus this 30 (10–190) µs" in rows[0]
+    assert ratios["interleaved_hub_p50_minus_proxy_p50_us"] == pytest.approx({"median": 10.0, "min": -10.0, "max": 20.0})
+    assert ratios["interleaved_node_p50_minus_hub_p50_us"] == pytest.approx({"median": 40.0, "min": 0.0, "max": 50.0})
+    rows = [r for r in table(results).splitlines() if "through the hub with raw pyzmq ends" in r]
+    assert len(rows) == 1 and "| | 110 (90–120) | |" in rows[0], rows
+    assert "the hub minus raw proxy 10 (-10–20) µs, node API minus this 40 (0–50) µs" in rows[0]
 
 
 def test_results_without_an_interleaved_run_or_a_hub_case_still_summarise(results):
     lat = {c: [{"p50": 100.0, "p99": 200.0, "count": 400}] for c in CASES}
     tput = {c: [1000.0] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
     older = summarise(lat, tput, {c: [1000] for c in tput}, [], 400)
-    assert not any("interleaved" in k or "hub_p50" in k for k in older["ratios"])
+    assert not any("interleaved" in k for k in older["ratios"])
     assert "interleaved" not in table(older) and "raw pyzmq ends" not in table(older)
 
 
