@@ -4,8 +4,8 @@ Run as a script, `python ab_arm.py CASE N OFFSET_NS`, with the tree under test o
 (graph_ab.py starts it): it starts the case's processes through that tree's own
 `tools/bench/graph.py` (`_start_case`, `_transport`), says `ready` on stdout once its receiver
 is up, reads the run's start (CLOCK_MONOTONIC ns) on stdin, and prints the receiver's report
-as one JSON line, with the file its bench module came from (which tree really ran) and the
-case's process ids. Ended early (SIGTERM, or stdin closed), it ends the case's processes first.
+as one JSON line, with the file its bench module came from (which tree really ran), the
+case's process ids, and whether its node sender keeps to its turn (`graph._turn_wait`). Ended early (SIGTERM, or stdin closed), it ends the case's processes first.
 """
 
 from __future__ import annotations
@@ -50,7 +50,8 @@ def main(case: str, n: int, offset_ns: int) -> int:
         # From here on only the ending is left: graph_ab sends SIGTERM as soon as it has read the
         # report, and that must not cut the `finally` below short (a handler's SystemExit would).
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        print(json.dumps(report | {"bench_module": graph.__file__, "pids": [p.pid for p in procs]}), flush=True)
+        print(json.dumps(report | {"bench_module": graph.__file__, "pids": [p.pid for p in procs],
+                                   "turns_on_time": hasattr(graph, "_turn_wait")}), flush=True)
         return 0
     finally:
         # Nor a second SIGTERM, after one has ended the arm early: a process left out would run

@@ -167,7 +167,7 @@ def _node_sender(graph, n, interval, big, go, slot=None):
     pos, col = np.zeros((37, 3), np.float32), np.zeros((37, 4), np.float32)  # 1,036 bytes of arrays
     for k in range(n):
         if slot:
-            _wait_turn(slot, k, interval, node.spin_once)
+            _wait_turn(slot, k, interval, _turn_wait(node))
         msg = (SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask) if big
                else Particles(positions=pos, colours=col))
         msg.header.stamp = time.monotonic_ns()  # the bench's clock, for one-way latency
@@ -176,6 +176,19 @@ def _node_sender(graph, n, interval, big, go, slot=None):
             node.spin_once(interval)
     node.spin(HOLD_S)
     close_process_node(node)
+
+
+def _turn_wait(node):
+    """A node sender's wait for its turn (`_wait_turn`): the node spins for all but the last ms
+    and sleeps the rest. `spin_once` rounds a wait up to whole ms (no busy loop under 1 ms), so
+    spinning to the turn sent up to 1 ms late, into another case's share of the period: beside a
+    busy core, with four cases interleaved, that put the node API 150 µs behind the hub's hop."""
+    def wait(seconds: float) -> None:
+        if seconds > 0.002:
+            node.spin_once(seconds - 0.001)  # ceil(ms - 1) < ms: it returns before the turn
+        else:
+            time.sleep(seconds)
+    return wait
 
 
 def _node_receiver(graph, n, out, go):

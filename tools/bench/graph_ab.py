@@ -142,7 +142,8 @@ def run(out_dir: Path, rev: str, quick: bool = False) -> dict:
             if not Path(report["rev"]["bench_module"]).is_relative_to(Path(tree).resolve()):
                 raise RuntimeError(f"the revision's arm ran {report['rev']['bench_module']}, not the revision")
     results = summarise([{name: r["lat_us"] for name, r in report.items()} for report in reports], n)
-    results |= {"against": rev, "commit": commit}
+    results |= {"against": rev, "commit": commit,
+                "rev_turns_on_time": all(report["rev"].get("turns_on_time", False) for report in reports)}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "graph-ab.json").write_text(json.dumps(results, indent=2))
     return results
@@ -177,4 +178,7 @@ def table(r: dict) -> str:
     d = r["this_minus_rev_us"]
     rows += ["", f"this tree minus {label['rev']}: {d['median']:+.1f} µs ({d['min']:+.1f} to {d['max']:+.1f}), "
                  f"lower in {d['lower_in']} of {r['rounds']} rounds"]
+    if r.get("rev_turns_on_time") is False:
+        rows.append(f"(not like for like: {label['rev']}'s node sender, before `graph._turn_wait`, sends up to "
+                    "1 ms after its turn, into another arm's third, which this tree's does not)")
     return "\n".join(rows)

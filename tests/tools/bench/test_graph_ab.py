@@ -38,6 +38,9 @@ def test_differences_and_ratios_are_taken_round_by_round():
     text = graph_ab.table(r)
     assert "| `HEAD~1` (abc1234) | 240 (120 to 360) | ×1.20 (1.20 to 1.20) |" in text
     assert "this tree minus `HEAD~1` (abc1234): +10.0 µs (-10.0 to +30.0), lower in 1 of 2 rounds" in text
+    assert "not like for like" not in text and "not like for like" not in graph_ab.table(r | {"rev_turns_on_time": True})
+    late = graph_ab.table(r | {"rev_turns_on_time": False})  # a revision from before `_turn_wait`
+    assert "(not like for like: `HEAD~1` (abc1234)'s node sender, before `graph._turn_wait`, sends up to 1 ms" in late
 
 
 def test_every_order_of_the_arms_in_the_period_comes_equally_often():
@@ -58,6 +61,8 @@ def test_a_round_runs_the_revision_s_code_beside_this_tree_s(tmp_path):
         assert report[arm]["count"] == 60 and min(report[arm]["lat_us"]) > 0
     assert graph_ab.Path(report["rev"]["bench_module"]).is_relative_to(tmp_path.resolve())
     assert graph_ab.Path(report["this"]["bench_module"]).is_relative_to(graph_ab.REPO)
+    assert report["this"]["turns_on_time"] and report["rev"]["turns_on_time"] == (
+        "def _turn_wait" in (tmp_path / "liquidlab" / "tools" / "bench" / "graph.py").read_text())
     # the round leaves none of its processes running (a hub, or a sender in its hold)
     case = [pid for arm in graph_ab.ARMS for pid in report[arm]["pids"]]
     assert len(case) == 9  # each arm's hub or proxy, receiver and sender
