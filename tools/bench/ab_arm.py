@@ -5,7 +5,8 @@ Run as a script, `python ab_arm.py CASE N OFFSET_NS`, with the tree under test o
 `tools/bench/graph.py` (`_start_case`, `_transport`), says `ready` on stdout once its receiver
 is up, reads the run's start (CLOCK_MONOTONIC ns) on stdin, and prints the receiver's report
 as one JSON line, with the file its bench module came from (which tree really ran), the
-case's process ids, and whether its node sender keeps to its turn (`graph._turn_wait`). Ended early (SIGTERM, or stdin closed), it ends the case's processes first.
+case's process ids, and whether its node sender keeps to its turn (`graph._turn_wait`). Ended
+early (SIGTERM, or stdin closed), it ends the case's processes first.
 """
 
 from __future__ import annotations

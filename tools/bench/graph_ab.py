@@ -5,7 +5,7 @@ Why: a change on the message path moves a node's latency by a few µs, while thi
 by tens between repeats of `bench graph` (README): two versions run one after the other differ
 by the moment more than by their code. Here both stacks run at once, each sending its 1 KB
 messages in its own third of the 2 ms period and a raw proxy (what the hop costs that moment)
-in the last, the layout of `bench graph`'s interleaved run. Each round is fresh processes for
+in the last, the layout `bench graph`'s interleaved run had before its hub case. Each round is fresh processes for
 the three arms, and the rounds go through every order of the arms in the period: each arm
 sends after a node API's message as often as after the proxy's. (With one order turned round,
 the arm that followed the other node arm read 9-12 µs slower when both ran the same code.)
