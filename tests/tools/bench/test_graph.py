@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import time
 
 import pytest
 
-from liquidlab.tools.bench.graph import INTERVAL_S, _run_case, _wait_turn, summarise, table
+from liquidlab.tools.bench.graph import INTERVAL_S, _run_case, _turn_wait, _wait_turn, summarise, table
 
 CASES = ("direct", "proxy", "node", "node_tcp", "node_curve")
 
@@ -112,3 +113,35 @@ def test_a_sender_waits_for_the_start_then_for_its_turn():
     _wait_turn((start, 5_000_000), 2, 0.01, wait)
     assert time.monotonic_ns() >= start.value + 5_000_000 + 2 * 10_000_000
     assert waits[0] == 0.01 and len(waits) >= 2  # polled for the start, then slept to its turn
+
+
+def test_a_node_sender_spins_only_for_waits_that_end_before_its_turn(graph):
+    """`_turn_wait` with a real node (no hub in its graph): every wait it hands `spin_once`,
+    rounded up to whole ms as `spin_once` rounds it, ends within the time left to the turn;
+    the rest is slept. (Spinning the whole way sent up to 1 ms after the turn.)"""
+    from liquidlab.nodes.runtime.node import Node
+
+    node = Node(name="turns", graph_name=graph, auto_hub=False)
+    spin_once, spun = node.spin_once, []  # (time left to the turn, the wait spin_once was given), s
+    left = [0.0]
+
+    def recorded(seconds):
+        spun.append((left[0], seconds))
+        spin_once(seconds)
+
+    node.spin_once = recorded
+    turn_wait = _turn_wait(node)
+
+    def wait(seconds):  # what _wait_turn asks: the time left to the turn
+        left[0] = seconds
+        turn_wait(seconds)
+
+    start = multiprocessing.Value("q", time.monotonic_ns())
+    try:
+        for k in range(1, 4):  # turns 7.5, 15 and 22.5 ms after the start
+            _wait_turn((start, 0), k, 0.0075, wait)
+    finally:
+        node.close()
+    assert spun, "spin_once was never used: the node did not serve its sockets while it waited"
+    for to_turn, seconds in spun:
+        assert math.ceil(seconds * 1000) / 1000 < to_turn + 1e-9
