@@ -694,11 +694,27 @@ def _tolerance(poly: Polyhedron) -> float:
     return tol
 
 
+def _top_face(poly: Polyhedron, n: np.ndarray) -> int | None:
+    """The face that bounds poly along n (3,): its mouth, or else its face whose outward normal
+    is n, if it has one (kept per direction with the vertices)."""
+    if poly.mouth is not None:
+        return poly.mouth
+    key = ("top face", n.tobytes())
+    if key not in poly.memo:
+        normals = planes(poly)[0] if len(poly.faces) else np.zeros((0, 3))
+        along = np.flatnonzero(normals @ (n / np.linalg.norm(n)) > 1.0 - 1e-9)
+        poly.memo[key] = int(along[0]) if len(along) else None
+    return poly.memo[key]
+
+
 def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> Polyhedron:
     """The closed solid poly ∩ {normal . x <= offset}; its last face is the cap when cut.
 
-    ``cap`` is set to the cap's index when the plane cuts the solid; the mouth index follows the
-    mouth face when it survives. An empty result has no vertices. ``normal`` (3,) need not be
+    ``cap`` is the index of the liquid's surface: the cap face when the plane cuts the solid;
+    when the plane lies at or beyond the whole solid, the solid's face that bounds it along
+    the normal (a cavity's mouth: a brim-full container's surface), if it has one. The mouth
+    index follows the mouth face when it survives. An empty result (the plane at or below the
+    solid's bottom) has no vertices. ``normal`` (3,) need not be
     a unit vector; ``offset`` is in metres times its length. The bookkeeping (which faces
     survive, which edges are cut) is kept per vertex pattern (``clip_recipe``); each call
     computes the cut points, the cap's counter-clockwise order and the result.
@@ -706,7 +722,11 @@ def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> 
     n = np.asarray(normal, dtype=np.float64)
     recipe, verts = _clipped(poly, n, offset)
     if recipe.kind == "whole":
-        return poly
+        top = _top_face(poly, n)
+        if top == poly.cap:
+            return poly
+        return Polyhedron(poly.vertices, poly.faces, poly.mouth, top, poly.tris, poly.edges,
+                          shared=poly.shared)
     if recipe.kind == "empty":
         return Polyhedron(np.zeros((0, 3)), (), None)
     cap = recipe.cap
@@ -727,7 +747,8 @@ def side_faces_below(poly: Polyhedron, y: float) -> list[np.ndarray] | None:
     if recipe.kind == "empty":
         return None
     if recipe.kind == "whole":
-        verts, faces, skip, count = poly.vertices, poly.faces, (poly.cap, poly.mouth), len(poly.faces)
+        verts, faces, count = poly.vertices, poly.faces, len(poly.faces)
+        skip = (_top_face(poly, _UP), poly.mouth)
     else:
         faces, skip, count = recipe.faces, (recipe.mouth,), len(recipe.faces) + (len(recipe.cap) >= 3)
     if count < 2:

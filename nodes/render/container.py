@@ -118,7 +118,7 @@ class ContainerModel:
             return None
         if self._liquid_key != self.level_y:
             body = geometry.clip_below(self.world()[0], self.level_y)
-            self._liquid = body if body.cap is not None else None
+            self._liquid = body if len(body.faces) else None   # its cap is the surface
             self._liquid_key = self.level_y
             self._liquid_frame = _frames(body) if self._liquid is not None else None
         return self._liquid

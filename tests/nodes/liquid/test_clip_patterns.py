@@ -37,8 +37,8 @@ def clip_halfspace_loop(poly, normal, offset):
     V = poly.vertices
     s = V @ n - offset
     tol = geo.PLANE_EPS * max(np.ptp(V, axis=0).max() if len(V) else 0.0, 1e-300)
-    if (s <= tol).all():
-        return poly
+    if (s <= tol).all():    # the whole solid, with its top face along n as the cap: a
+        return _whole(poly, n)  # brim-full cavity's liquid surface is its mouth
     if (s >= -tol).all():
         return geo.Polyhedron(np.zeros((0, 3)), (), None)
     new_verts = [V[i] for i in range(len(V))]
@@ -87,6 +87,20 @@ def clip_halfspace_loop(poly, normal, offset):
         faces.append(_sort_ccw_loop(verts, remap[on_plane], n))
         cap = len(faces) - 1
     return geo.Polyhedron(verts, tuple(faces), mouth, cap)
+
+
+def _whole(poly, n):
+    """The solid as it is, its cap the mouth or else the face whose outward normal is n."""
+    cap = poly.mouth
+    if cap is None:
+        for k, f in enumerate(poly.faces):
+            p = poly.vertices[f]
+            area = np.cross(p[1] - p[0], p[2] - p[0])
+            if area @ n / (np.linalg.norm(area) * np.linalg.norm(n)) > 1 - 1e-9:
+                cap = k
+    if cap == poly.cap:
+        return poly
+    return geo.Polyhedron(poly.vertices, poly.faces, poly.mouth, cap)
 
 
 def intersect_loop(a, b):
@@ -224,10 +238,12 @@ def test_intersect_matches_the_loop(seed):
 
 
 def test_the_trivial_clips():
-    """Nothing above: the solid itself; nothing below: no vertices, no faces."""
+    """Nothing above: the solid itself, its mouth the cap; nothing below: no vertices, no faces."""
     world = posed(solids()[0], np.random.default_rng(3))
     y = world.vertices[:, 1]
-    assert geo.clip_below(world, float(y.max()) + 1e-3) is world
+    whole = geo.clip_below(world, float(y.max()) + 1e-3)
+    assert_same(whole, clip_halfspace_loop(world, (0, 1, 0), float(y.max()) + 1e-3))
+    assert whole.cap == world.mouth
     empty = geo.clip_below(world, float(y.min()) - 1e-3)
     assert_same(empty, clip_halfspace_loop(world, (0, 1, 0), float(y.min()) - 1e-3))
     assert len(empty.vertices) == 0 and empty.faces == ()

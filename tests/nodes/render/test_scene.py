@@ -253,3 +253,23 @@ def test_a_glass_in_front_of_the_tank_is_drawn_after_the_tanks_liquid(make_scene
     # Both show the red liquid; through the cup its two glass walls add their colour.
     assert through_cup[0] > 200 and beside[0] > 200
     assert through_cup[1] > beside[1] + 10, (through_cup, beside)
+
+
+@pytest.mark.parametrize("preset", ["glass", "full"])
+def test_a_brim_full_container_shows_its_liquid(make_scene, h, preset):
+    """Level exactly at the mouth (what the liquid model reports for a full container): the
+    liquid is drawn, from above and through the front glass, as it is a hair below the brim."""
+    for eye in ((0.0, 0.1, 0.8), (0.0, 0.6, 0.6)):
+        scene = make_scene(preset, eye=eye)
+        brim = scene.containers["tank"].world()[0].vertices[:, 1].max()
+        seen = {}
+        for level in (brim, brim - 1e-6, None):
+            scene.update_containers([h.state("tank", level) if level is not None else
+                                     {**h.state("tank", 0.1), "volume": 0.0}])
+            h.uniform_surface(scene, "tank", h.RED)
+            scene.render()
+            seen[level] = h.pixel(scene, [0.0, brim if eye[1] > 0.5 else 0.1, 0.06 if eye[1] > 0.5 else 0.104])
+        full, below, empty = seen[brim], seen[brim - 1e-6], seen[None]
+        assert full[0] > full[1] + 100, (eye, full, empty)
+        assert np.abs(full - below).max() < 8, (eye, full, below)
+        assert np.abs(full - empty).max() > 100, (eye, full, empty)
