@@ -9,7 +9,9 @@ The format (``launch/lab.toml`` is the full example)::
     choices = ["a", "b"]             # optional
     description = "..."              # optional
     auto = { display = "a", headless = "b" }  # optional: what the value "auto" becomes
-                                     # when $DISPLAY is set, and when it is not
+                                     # when $DISPLAY is set, and when it is not; or, by the
+                                     # value of an argument declared before this one:
+    # auto = { render = { headless = "true", window = "false", none = "false" } }
     [[node]]                         # run as `liquidlab run KIND --name NAME ...`
     kind = "liquid"                  # one of NODE_KINDS
     name = "liquid"                  # optional, defaults to kind
@@ -95,6 +97,8 @@ class Arg:
     choices: tuple[str, ...]
     #: (value with a display, value without): what the value "auto" becomes ($DISPLAY set or not)
     auto: tuple[str, str] | None = None
+    #: or (an earlier argument, its value -> this one's): what "auto" becomes by that argument
+    auto_by: tuple[str, Mapping[str, str]] | None = None
 
 
 @dataclass(frozen=True)
@@ -360,6 +364,20 @@ def _kind(value: Any) -> str:
             list: "array"}.get(type(value), type(value).__name__)
 
 
+def _read_auto(path: Path, where: str, auto: dict | None, earlier: Mapping[str, Arg]):
+    """An argument's ``auto`` table as (auto, auto_by) of `Arg`."""
+    if auto is None:
+        return None, None
+    if set(auto) == {"display", "headless"} and all(isinstance(v, str) for v in auto.values()):
+        return (auto["display"], auto["headless"]), None
+    if len(auto) == 1:
+        (other, values), = auto.items()
+        if other in earlier and isinstance(values, dict) and all(isinstance(v, str) for v in values.values()):
+            return None, (other, dict(values))
+    raise LaunchError(path, f"{where}.auto", 'expected { display = "VALUE", headless = "VALUE" }, '
+                      'or { ARG = { ITS_VALUE = "VALUE", ... } } for an argument declared before')
+
+
 def _read_args(path: Path, table: dict[str, Any]) -> dict[str, Arg]:
     args = {}
     for name, body in table.items():
@@ -373,14 +391,9 @@ def _read_args(path: Path, table: dict[str, Any]) -> dict[str, Arg]:
         if not all(_is(c, (str, float)) for c in raw_choices):
             raise LaunchError(path, f"{where}.choices", "expected an array of strings or numbers")
         choices = tuple(format_value(c) for c in raw_choices)
-        auto = fields.get("auto", (dict,), None)
-        if auto is not None:
-            if set(auto) != {"display", "headless"} or not all(isinstance(v, str) for v in auto.values()):
-                raise LaunchError(path, f"{where}.auto",
-                                  'expected { display = "VALUE", headless = "VALUE" }')
-            auto = (auto["display"], auto["headless"])
+        auto, auto_by = _read_auto(path, where, fields.get("auto", (dict,), None), args)
         arg = Arg(name, None if default is None else format_value(default),
-                  fields.get("description", (str,), ""), choices, auto)
+                  fields.get("description", (str,), ""), choices, auto, auto_by)
         fields.finish()
         if choices and arg.default is not None and arg.default not in choices:
             raise LaunchError(path, f"{where}.default",
@@ -547,6 +560,12 @@ def _arg_values(desc: Description, overrides: Mapping[str, str]) -> dict[str, st
                               f"{value!r} is not one of {', '.join(arg.choices)}")
         if value == "auto" and arg.auto is not None:
             value = arg.auto[0] if os.environ.get("DISPLAY") else arg.auto[1]
+        elif value == "auto" and arg.auto_by is not None:
+            other, by = arg.auto_by
+            if values[other] not in by:
+                raise LaunchError(desc.path, f"arg.{name}.auto",
+                                  f"says nothing for {other} = {values[other]!r} (set {name}:=VALUE)")
+            value = by[values[other]]
         values[name] = value
     return values
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 from liquidlab.launch.description import Entry, Plan
+from liquidlab.nodes.runtime.lockstep import FOLLOWERS_ENV
 
 KILL_WAIT_S = 5.0        # how long to wait for a process to die of SIGKILL (D state)
 MAX_LINE = 65536         # a longer run of output without a newline is relayed in pieces
@@ -148,8 +149,11 @@ class Runner:
         self.sigterm_timeout, self.sigkill_timeout = sigterm_timeout, sigkill_timeout
         self.hub_timeout, self.stable_s = hub_timeout, stable_s
         self.out = out if out is not None else sys.stdout.buffer
-        # LIQUIDLAB_LAUNCHED: nodes leave restarting a dead hub to this launcher (it respawns it).
-        self.env = {**os.environ, "LIQUIDLAB_GRAPH": graph, "PYTHONUNBUFFERED": "1", "LIQUIDLAB_LAUNCHED": "1"}
+        # LIQUIDLAB_LAUNCHED: nodes leave restarting a dead hub to this launcher (it respawns it);
+        # the lockstep nodes are named for the one that paces them (nodes/runtime/lockstep.py).
+        lockstep = ",".join(e.name for e in plan.entries if str(e.params.get("lockstep")).lower() == "true")
+        self.env = {**os.environ, "LIQUIDLAB_GRAPH": graph, "PYTHONUNBUFFERED": "1", "LIQUIDLAB_LAUNCHED": "1",
+                    FOLLOWERS_ENV: lockstep}
         self.children: list[_Child] = []
         self.pending: list[Entry] = list(plan.entries)
         self.hub_wait: float | None = None    # deadline while waiting for a new hub

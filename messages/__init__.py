@@ -11,11 +11,11 @@ from .input import Pose, TrackerSample
 from .liquid import ContainerState, ContainerStates, HeightField, Inflow, InflowEvent, Ledger, Particles
 from .render import Pointer, RenderFrame, RenderStats, View
 from .scene import Scene
-from .std import Clock, Command
+from .std import Clock, ClockDone, Command
 from .topics import Topic
 
 __all__ = [
-    "REGISTRY", "Clock", "ColourSummary", "Command", "ContainerColour", "ContainerState",
+    "REGISTRY", "Clock", "ClockDone", "ColourSummary", "Command", "ContainerColour", "ContainerState",
     "ContainerStates", "DecodeError", "Envelope", "Header", "HeightField", "Inflow", "InflowEvent",
     "Ledger", "Message", "Particles", "Pointer", "Pose", "RenderFrame", "RenderStats", "Scene", "SideColour",
     "Struct", "SurfaceColour", "Topic", "TrackerSample", "View", "decode", "encode", "lookup",

@@ -18,6 +18,17 @@ class Clock(Message):
 
 @register
 @dataclass(kw_only=True)
+class ClockDone(Message):
+    """A lockstep node's answer to `/clock`: it has done, and published, all its work for
+    every tick up to ``stamp`` (ns of simulated time; 0: its outputs before the first tick)."""
+
+    TYPE = "ClockDone"
+    node: str
+    stamp: Stamp
+
+
+@register
+@dataclass(kw_only=True)
 class Command(Message):
     """A command to a node (e.g. `/tracker/zero`, `/play/control`): a verb and plain arguments."""
 

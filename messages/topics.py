@@ -11,7 +11,7 @@ from .input import Pose, TrackerSample
 from .liquid import ContainerStates, HeightField, Inflow, Ledger, Particles
 from .render import Pointer, RenderFrame, RenderStats, View
 from .scene import Scene
-from .std import Clock, Command
+from .std import Clock, ClockDone, Command
 
 M = TypeVar("M", bound=Message)
 
@@ -55,11 +55,12 @@ POINTER = Topic("/render/pointer", Pointer)
 STATS = Topic("/render/stats", RenderStats)
 FRAME = Topic("/render/frame", RenderFrame)
 CLOCK = Topic("/clock", Clock, policy="all")
+CLOCK_DONE = Topic("/clock/done", ClockDone, policy="all")
 PLAY_CONTROL = Topic("/play/control", Command, policy="all")
 
 ALL: tuple[Topic, ...] = (SCENE, POSE, TRACKER_SAMPLES, TRACKER_ZERO, CONTAINERS, LEDGER, PARTICLES,
                           INFLOW, RIPPLES, SURFACE, SIDE, SUMMARY, VIEW, POINTER, STATS, FRAME, CLOCK,
-                          PLAY_CONTROL)
+                          CLOCK_DONE, PLAY_CONTROL)
 
 
 def known(name: str) -> Topic | None:

@@ -2,8 +2,9 @@
 
 A thin wrapper: `stepper.ColourStepper` steps the colour model on each `/liquid/containers`
 (applying that tick's `/liquid/inflow`), `scenes.SceneChoice` decides which `/scene` to use
-(F5: a stray one is refused and kept aside). This node subscribes, counts and logs what they
-refuse, and publishes at most `heavy_hz` surface and side images, with a keep-alive.
+(a stray one is refused and kept aside). This node subscribes, counts and logs what they
+refuse, and publishes at most `heavy_hz` surface and side images, with a keep-alive (in
+lockstep: what changed on every tick, then its answer).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from liquidlab.messages import ColourSummary, ContainerColour, SideColour, Surfa
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.scenes import SceneChoice
 from liquidlab.nodes.colour.stepper import ColourStepper
+from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 from liquidlab.nodes.runtime.ticks import TickTimes
@@ -30,6 +32,8 @@ class ColourNode(Node):
         Param("method", str, "auto", "surface diffusion method (auto, ftcs, lod, seed)"),
         Param("side_method", str, "auto", "side buffer diffusion method (auto, dct, ftcs, seed_side)"),
         Param("heavy_hz", float, 60.0, "most surface and side colour messages per second", minimum=0.1),
+        Param("lockstep", bool, False, "step on every container state, publish what changed at once "
+              "and answer on /clock/done (runtime.lockstep)"),
     )
 
     def __init__(self, **kw):
@@ -46,8 +50,10 @@ class ColourNode(Node):
         self.subscribe(topics.SCENE, self.on_scene)
         self.subscribe(topics.INFLOW, self.on_inflow)
         # latest: if this node falls behind it steps once over the ticks it missed (stable for
-        # any D'), applying their inflow, instead of queueing states it cannot catch up with
-        self.subscribe(topics.CONTAINERS, self.on_containers, policy="latest")
+        # any D'), applying their inflow, instead of queueing states it cannot catch up with;
+        # in lockstep every tick is stepped, as in every run
+        self.follower = Follower(self) if self.params.lockstep else None
+        self.subscribe(topics.CONTAINERS, self.on_containers, policy="all" if self.params.lockstep else "latest")
         self.subscribe(topics.VIEW, self.on_view)
 
     def on_scene(self, msg) -> None:
@@ -114,7 +120,10 @@ class ColourNode(Node):
             self.count("rejected_inflow", reason)
         self.substeps += done.substeps
         self._changed |= done.changed
-        self._publish(time.monotonic())
+        if self.follower is None:
+            self._publish(time.monotonic())
+        else:
+            self._publish_tick(msg.header.stamp)
 
     def _publish(self, now: float) -> None:
         """Send the summary if anything changed, the heavy images at most `heavy_hz`, and
@@ -128,6 +137,16 @@ class ColourNode(Node):
             self._next_keepalive = now + KEEPALIVE_S
             self._changed = False
             self.publish_heavy()
+
+    def _publish_tick(self, stamp: int) -> None:
+        """Lockstep: what changed at once, and the answer for ``stamp`` (ns) once a renderer
+        takes the images (before the first tick its subscription may not have reached us)."""
+        if self._changed or stamp == 0:
+            self._changed = False
+            self.publish_heavy()
+        self.publish_summary()
+        if all(pub.wants() for pub in self.surface_pubs.values()):
+            self.follower.answer(stamp)
 
     def publish_summary(self) -> None:
         self.summary_pub.publish(ColourSummary(containers=[

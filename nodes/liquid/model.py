@@ -264,13 +264,15 @@ class LiquidModel:
             v = [(a - b) / self.dt for a, b in zip(c.t.tolist(), c.t_prev.tolist())]
             accel = [(a - b) / self.dt for a, b in zip(v, self._velocity[c.name])]
             self._velocity[c.name] = v
-            shaken = any(a != 0 for a in accel)
-            if r.still and not shaken:
+            if c.volume <= 0.0:     # no liquid, no surface: nothing to ripple (nor to restore it)
+                r.calm()
+                continue
+            if r.still and not any(a != 0 for a in accel) and not r.tilted:
                 continue
             self._place_ripples(c)
-            if shaken:
-                r.excite_acceleration(np.array(accel), self.gravity)
-            subs += r.step(c.level_y - c.bounds_y()[0], self.gravity)
+            depth = c.level_y - c.bounds_y()[0]
+            r.set_acceleration(np.array(accel), self.gravity, depth)
+            subs += r.step(depth, self.gravity)
         return subs
 
     # --- outputs --------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from liquidlab.messages import (ContainerState, ContainerStates, Inflow, InflowE
                                 Particles, Scene, topics)
 from liquidlab.messages.liquid import HeightField
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
+from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 from liquidlab.nodes.runtime.ticks import TickTimes
@@ -26,7 +27,8 @@ class LiquidNode(Node):
     kind = "liquid"
     parameters = (
         Param("scene", str, "launch/scenes/lab.toml", "scene file (TOML)"),
-        Param("lockstep", bool, False, "step once per /clock message instead of on the wall clock"),
+        Param("lockstep", bool, False, "step once per /clock message instead of on the wall clock, "
+              "and answer it on /clock/done (runtime.lockstep)"),
         Param("max_catch_up", int, 30, "most ticks run at once after a stall", minimum=1),
         Param("heavy_hz", float, 60.0, "most particle and ripple messages per second", minimum=0.1),
         Param("idle_hz", float, 2.0, "state messages per second while nothing changes", minimum=0.1),
@@ -50,8 +52,9 @@ class LiquidNode(Node):
         self.subscribe(topics.SCENE, self.on_scene, raw=True, policy="all")
         self._scene_published_at, self._scene_owed = time.monotonic(), False
         self.timer(SCENE_RESTORE_S, self._restore_scene)
+        self.follower = None
         if self.params.lockstep:
-            self.subscribe(topics.CLOCK, lambda msg: self.advance(1))
+            self.follower = Follower(self, on_tick=lambda stamp: self.advance(1), on_ready=self.publish_start)
         else:
             self._timer = self.timer(1.0 / self.spec.world.rate_hz, self.on_timer)
         self.ticks = TickTimes()
@@ -121,10 +124,16 @@ class LiquidNode(Node):
                 events = self.model.step()
             active = self.publish_tick(events) or active
         now = time.monotonic()
-        if ticks and now >= self._next_heavy:  # the renderer draws at most 60 fps
+        # the renderer draws at most 60 fps; in lockstep each tick's are out before its answer
+        if ticks and (now >= self._next_heavy or self.follower is not None):
             self._next_heavy = now + 1.0 / self.params.heavy_hz
             self.publish_heavy()
         return active
+
+    def publish_start(self) -> None:
+        """The state before the first tick (lockstep: what frame 0 shows)."""
+        self.publish_tick([])
+        self.publish_heavy()
 
     def idle(self, events: list[dict]) -> bool:
         """Nothing moved, flowed or rippled this tick (the state is the last one published)."""

@@ -4,6 +4,11 @@ The damped wave equation in the stable v-form (v += C^2 L u; v *= 1 - gamma; u +
 the no-flux Laplacian L over the cells inside the liquid's cross-section and substeps keeping
 C = c dt / d <= 0.7 (the CFL limit is 1/sqrt(2)). The field is kept at zero mean, so waves
 never change the volume. A still surface is not stepped at all until something excites it.
+
+A container accelerating at a (horizontal) tilts its surface towards the equilibrium slope
+-a / g: the waves restore u towards that tilt instead of towards flat (L acts on u - tilt), so
+the surface sloshes about it and settles on it, and a surface with no wave speed (no depth)
+does not move at all.
 """
 
 from __future__ import annotations
@@ -18,7 +23,6 @@ COURANT = 0.7            # per substep, just below the v-form limit 1/sqrt(2) (n
 MAX_SPEED = 0.25
 DECAY_PER_TICK = 0.985   # amplitude kept per tick (e-folding about 0.55 s at 120 Hz)
 DROP_GAIN = 0.05         # impulse height per (drop volume / cell area)
-ACCEL_GAIN = 0.1         # fraction of the equilibrium tilt -a/g added per tick
 STILL_U, STILL_V = 1e-7, 1e-8   # m: below these everywhere the surface is still
 CHECK_EVERY = 8          # ticks between recentring / stillness checks
 
@@ -38,6 +42,8 @@ class Ripples:
         self.u = np.zeros((self.n, self.n))
         self.v = np.zeros((self.n, self.n))
         self.mask = np.zeros((self.n, self.n), bool)
+        self.tilt = np.zeros((self.n, self.n))   # the equilibrium surface -a.x / g, zero mean
+        self._accel = (0.0, 0.0, 0.0, 0.0)        # (a_x, a_z, g, depth) it was made from
         self.origin = np.zeros(3)
         self.still = True
         self._poly_key: tuple | None = None
@@ -103,6 +109,7 @@ class Ripples:
         self._set_box(mask)
         self.u *= self._maskf
         self.v *= self._maskf
+        self.tilt = self._tilt(*self._accel)
         self._recentre()
 
     def _set_box(self, mask: np.ndarray) -> None:
@@ -162,18 +169,40 @@ class Ripples:
         self.v += (amp.sum() / self._count) * self._maskf
         self.still = False
 
-    def excite_acceleration(self, accel: np.ndarray, gravity: float) -> None:
-        """Tilt the surface towards the equilibrium slope -a_h / g of an accelerating container."""
+    def set_acceleration(self, accel: np.ndarray, gravity: float, depth: float) -> None:
+        """The container's acceleration (3,) m/s^2 now, and the liquid's depth (m): the surface
+        tends to the slope -a_h / g, or a gentler one that keeps it within half the depth (the
+        waves about it within the depth: a surface cannot dip below the bottom)."""
         a = np.asarray(accel, dtype=np.float64)[[0, 2]]
         norm = np.hypot(*a)
-        if norm < 1e-3 or gravity <= 0 or not self._count:
+        if norm < 1e-3 or gravity <= 0 or depth <= 0 or not self._count:
+            a, gravity, depth = np.zeros(2), 0.0, 0.0
+        key = (float(a[0]), float(a[1]), float(gravity), float(depth))
+        if key == self._accel:
             return
-        a = a * min(1.0, 2 * gravity / norm)          # a teleport must not launch a tsunami
-        c = (np.arange(self.n) - 0.5 * (self.n - 1)) * self.d
-        ramp = -(a[0] * c[None, :] + a[1] * c[:, None]) / gravity
-        self.v += ACCEL_GAIN * ramp * self._maskf
-        self._recentre()
+        self._accel = key
+        self.tilt = self._tilt(*key)
         self.still = False
+
+    def _tilt(self, ax: float, az: float, gravity: float, depth: float) -> np.ndarray:
+        """The zero-mean equilibrium surface (n, n) of a horizontal acceleration (m/s^2) over the
+        mask, at most half the depth (m) high."""
+        if not gravity or not self._count:
+            return np.zeros((self.n, self.n))
+        c = (np.arange(self.n) - 0.5 * (self.n - 1)) * self.d
+        tilt = -(ax * c[None, :] + az * c[:, None]) / gravity * self._maskf
+        tilt -= (tilt.sum() / self._count) * self._maskf
+        peak = np.abs(tilt).max()
+        return tilt * (0.5 * depth / peak) if peak > 0.5 * depth else tilt
+
+    def calm(self) -> None:
+        """A still, flat surface: no waves, no tilt."""
+        if not self.still or self._accel[2]:
+            self.u[:] = 0.0
+            self.v[:] = 0.0
+            self.tilt[:] = 0.0
+            self._accel = (0.0, 0.0, 0.0, 0.0)
+            self.still = True
 
     # --- time stepping ------------------------------------------------------------------------
 
@@ -187,10 +216,11 @@ class Ripples:
         gamma = 1.0 - DECAY_PER_TICK ** (1.0 / subs)
         fx, fz = self._faces
         u, v, lap = self.u[self._box], self.v[self._box], self._lap
+        tilt = self.tilt[self._box]
         uw, vw = self._cells                # (h, W): the box's cells and a pad column
         w = u.shape[1]
         W = w + 1
-        uw[:, :w], vw[:, :w] = u, v
+        uw[:, :w], vw[:, :w] = u - tilt, v  # the waves about the tilt
         uf, vf = uw.reshape(-1), vw.reshape(-1)     # views: the cells laid end to end
         px, pz = self._flux
         gx, gz = px[1:-1], pz[W:-W]         # the faces between cells (and beside the pads)
@@ -210,21 +240,26 @@ class Ripples:
             vf += lap
             vf *= 1.0 - gamma
             uf += vf
-        u[...], v[...] = uw[:, :w], vw[:, :w]
+        u[...], v[...] = uw[:, :w] + tilt, vw[:, :w]
         # The flux form and the damping keep the mean exactly in exact arithmetic: recentring
         # and the stillness test only every few ticks remove round-off and save the work.
         self._ticks += 1
         if self._ticks % CHECK_EVERY == 0:
             self._recentre()
-            if np.abs(u).max() < STILL_U and np.abs(v).max() < STILL_V:
-                u[:] = 0.0
+            if np.abs(u - tilt).max() < STILL_U and np.abs(v).max() < STILL_V:
+                u[:] = tilt
                 v[:] = 0.0
                 self.still = True
         return subs
 
+    @property
+    def tilted(self) -> bool:
+        """Whether the surface tends to a tilt (its container accelerates)."""
+        return bool(self._accel[2])
+
     def field(self) -> dict | None:
-        """The ``/liquid/ripples/NAME`` payload, or None while the surface is still."""
-        if self.still:
+        """The ``/liquid/ripples/NAME`` payload, or None while the surface is still and flat."""
+        if self.still and not self.tilted:
             return None
         return {"origin": self.origin.tolist(), "spacing": self.d,
                 "heights": self.u.copy(), "mask": self.mask.copy()}

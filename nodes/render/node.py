@@ -4,6 +4,12 @@ Only the latest message of each topic is kept (policy `latest`), so a slow frame
 instead of queueing them. Window mode shows the frame and publishes `/render/pointer`; headless
 mode writes frames to a video or a PNG sequence. Both publish `/render/view` (latched: the
 colour node places its side buffers by it) and `/render/stats`.
+
+Nothing is drawn before the first `/liquid/containers`: a container is never shown as empty
+glass because its level has not come yet (a window says what it waits for in its title).
+Headless with ``lockstep``, the renderer paces the simulation (`runtime.lockstep`): frame k is
+the state at simulated time k / fps, however long the machine takes to make it, and frame 0
+waits until every lockstep node of the launch has published its starting state.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from liquidlab.nodes.render.controls import Controls, attach
 from liquidlab.nodes.render.output import FrameLimit, open_sink
 from liquidlab.nodes.render.scene import Scene, config
 from liquidlab.nodes.render.stats import FrameStats
+from liquidlab.nodes.runtime.lockstep import Pacer, followers_from_env, ticks_by_frame
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 
@@ -29,6 +36,8 @@ from liquidlab.nodes.runtime.params import Param
 IDLE_FPS = 10.0  # frames per second of a still scene in a window (it still answers its events)
 HEADLESS_IDLE_FPS = 2.0  # ... and headless with no video to feed (only the frame limit to watch)
 FRAME_CATCH_UP = 6  # late frames made up back to back (100 ms at 60 fps: this VM stalls up to ~60 ms)
+LOCKSTEP_CHECK_S = 0.2  # how often a lockstep renderer looks for late answers and says who it waits for
+WAITING_LOG_S = 5.0     # ... and at most this often it logs them
 
 
 def _vector(text: str, name: str) -> np.ndarray | None:
@@ -82,6 +91,8 @@ class RenderNode(Node):
         Param("stills", str, "", "also save a still every `still_every` s to this PNG pattern (still_%02d.png)"),
         Param("still_every", float, 5.0, "seconds between stills", minimum=0.1),
         Param("progress", bool, False, "log simulated time, fps and volumes every second"),
+        Param("lockstep", bool, False, "headless: pace the simulation, each frame 1/fps of simulated "
+              "time (publishes /clock; waits for the launch's lockstep nodes)"),
     )
 
     def __init__(self, **kw):
@@ -90,6 +101,10 @@ class RenderNode(Node):
         camera = Camera(**{k: v for k, v in (("eye", _vector(p.eye, "eye")), ("target", _vector(p.target, "target")))
                            if v is not None}, fov_deg=p.fov_deg)
         self.surface = gl.create(p.mode, p.width, p.height)
+        if p.lockstep and self.surface.mode != "headless":
+            self.surface.close()
+            raise ValueError("render: parameter 'lockstep': a window runs in real time; lockstep "
+                             "needs mode=headless")
         self.scene = Scene(self.surface.ctx, p.width, p.height, config(p.config), camera)
         self.controls = Controls(camera)
         if self.surface.window is not None:
@@ -98,7 +113,12 @@ class RenderNode(Node):
             if pattern:
                 Path(pattern).parent.mkdir(parents=True, exist_ok=True)
         self.sink = open_sink(p.out, p.fps) if p.out and self.surface.mode == "headless" else None
-        self.limit = FrameLimit(p.frames or None, p.seconds or None)
+        self.pacer = Pacer(self, followers_from_env(self.name)) if p.lockstep else None
+        if self.pacer is None:
+            self.limit = FrameLimit(p.frames or None, p.seconds or None)
+        else:  # simulated seconds: a number of frames
+            frames = [n for n in (p.frames, round(p.seconds * p.fps)) if n]
+            self.limit = FrameLimit(min(frames) if frames else None)
         self.frame_stats = FrameStats()
         self.view_pub = self.publisher(topics.VIEW)
         self.stats_pub = self.publisher(topics.STATS)
@@ -118,10 +138,16 @@ class RenderNode(Node):
         self._drawn_states = None
         self._drawn_camera = None
         self._image = None
+        self._first_frame = time.monotonic()
         self.subscribe(topics.CONTAINERS, self._keep_containers, policy="latest")
-        # A slow frame (the cores are shared) is made up, so the rate and a video's timing hold.
-        self._frame_timer = self.timer(1.0 / p.fps, self.frame, catch_up=FRAME_CATCH_UP)
         self._still_since = time.monotonic()
+        self._waiting_logged = 0.0
+        if self.pacer is None:
+            # A slow frame (the cores are shared) is made up, so the rate and a video's timing hold.
+            self._frame_timer = self.timer(1.0 / p.fps, self.frame, catch_up=FRAME_CATCH_UP)
+        else:
+            self.pacer.on_answer = self.advance
+            self._frame_timer = self.timer(LOCKSTEP_CHECK_S, self._check_lockstep)
         self.timer(1.0, self.publish_stats)
 
     def on_scene(self, msg) -> None:
@@ -132,6 +158,9 @@ class RenderNode(Node):
             return
         self._update(self.scene.update_scene, spec)
         self._scene_rate = spec.world.rate_hz
+        if self.pacer is not None and self.pacer.rate_hz is None:
+            self.pacer.rate_hz = spec.world.rate_hz
+            self.publish_view()   # the colour node places its side buffers by it, before frame 0
         for c in spec.containers:  # one subscription per container: `latest` keeps each one's newest
             if c.name in self._named:
                 continue
@@ -145,10 +174,43 @@ class RenderNode(Node):
                 self.subscribe(topics.SIDE.of(name), lambda m, n=name: self._update(
                     self.scene.update_side, n, m.axis, m.origin, m.width, m.top_y, m.spacing, m.rgba))
 
+    def ready(self) -> bool:
+        """Whether there is a state to draw: the scene and the containers' levels (in lockstep,
+        also every follower's starting outputs)."""
+        if self._containers is None or self._scene_rate is None:
+            return False
+        return self.pacer is None or (self.pacer.rate_hz is not None and not self.pacer.waiting_for())
+
+    def advance(self) -> None:
+        """Lockstep: the next tick, or the frame once its last tick is answered, as far as the
+        answers in hand allow (called on each answer and by a timer)."""
+        while self._running and self.ready():
+            if self.pacer.tick < ticks_by_frame(self.limit.count, self.pacer.rate_hz, self.params.fps):
+                self.pacer.send_tick()
+                return
+            self.frame()
+
+    def _check_lockstep(self) -> None:
+        self.pacer.resend_if_late()
+        now = time.monotonic()
+        if self.pacer.late_s() > WAITING_LOG_S and now - self._waiting_logged > WAITING_LOG_S:
+            self._waiting_logged = now
+            self.log.info("lockstep: waiting for %s (tick %d) for %.0f s", ", ".join(self.pacer.waiting_for()),
+                          self.pacer.tick, self.pacer.late_s())
+        self.advance()
+
     def frame(self) -> None:
-        if self.surface.should_close() or not self.limit.take():
+        if self.surface.should_close():
             self.stop()
             return
+        if not self.ready():
+            self.surface.poll()
+            return
+        if not self.limit.take():
+            self.stop()
+            return
+        if self.limit.count == 1:
+            self._first_frame = time.monotonic()
         start = time.perf_counter()
         window = self.surface.window is not None
         camera = self._camera_key()
@@ -163,7 +225,8 @@ class RenderNode(Node):
             self._image = None
         elif window:
             self.surface.poll()
-        self._pace(redraw)
+        if self.pacer is None:
+            self._pace(redraw)
         if self.sink is not None or self.params.stills:
             if self._image is None:
                 self._image = self.scene.read()
@@ -185,8 +248,14 @@ class RenderNode(Node):
             self._drawn_states = key
             self._update(self.scene.update_containers, msg.containers)
 
+    def _seconds(self) -> float:
+        """Seconds since the first frame: of simulated time in lockstep, else of wall time."""
+        if self.pacer is not None:
+            return (self.limit.count - 1) / self.params.fps
+        return time.monotonic() - self._first_frame
+
     def _still(self, image) -> None:
-        now = time.monotonic()
+        now = self._seconds()
         if not self.params.stills or now < self._next_still:
             return
         self._next_still = now + self.params.still_every
@@ -226,7 +295,8 @@ class RenderNode(Node):
             return
         self._given[key] = args
         self._dirty = True
-        self.retime(self._frame_timer, 1.0 / self.params.fps)
+        if self.pacer is None:
+            self.retime(self._frame_timer, 1.0 / self.params.fps)
 
     def publish_view(self) -> None:
         cam = self.scene.camera

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from liquidlab.messages import Pose, topics
+from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 
@@ -18,8 +19,8 @@ class ScriptNode(Node):
 
     Script time starts at the first tick at which something subscribes to `/input/pose` (so
     a liquid node that starts later sees the whole demo; `wait=false`: at the first tick), and
-    with `use_sim_time` not before the first `/clock`. Each pose is stamped with the graph
-    time it was computed for.
+    with `use_sim_time` not before the first `/clock`; in lockstep it is simulated time, one
+    pose per tick. Each pose is stamped with the graph time it was computed for.
     """
 
     kind = "script"
@@ -29,6 +30,8 @@ class ScriptNode(Node):
         Param("rate", float, 60.0, "poses per second", minimum=1e-3),
         Param("target", str, "", "container to move (empty: the script's own target)"),
         Param("wait", bool, True, "start when something subscribes to /input/pose (else at once)"),
+        Param("lockstep", bool, False, "one pose per /clock, for its simulated time, answered on "
+              "/clock/done (runtime.lockstep)"),
     )
 
     def __init__(self, **kw):
@@ -37,7 +40,11 @@ class ScriptNode(Node):
         self.target = self.params.target or self.script.target
         self.start_ns: int | None = None
         self.pose = self.publisher(topics.POSE)
-        self.timer(1.0 / self.params.rate, self.tick)
+        if self.params.lockstep:   # script time is simulated time: one pose per tick, from 0
+            self.start_ns = 0
+            Follower(self, on_tick=self.publish_at, on_ready=lambda: self.publish_at(0))
+        else:
+            self.timer(1.0 / self.params.rate, self.tick)
 
     def tick(self) -> None:
         now = self.now()
@@ -47,6 +54,10 @@ class ScriptNode(Node):
             if self.params.wait and not self.pose.has_subscribers():
                 return
             self.start_ns = now
+        self.publish_at(now)
+
+    def publish_at(self, now: int) -> None:
+        """The pose for graph time ``now`` (ns), stamped with it."""
         position, orientation = self.script.at((now - self.start_ns) * 1e-9, self.params.loop)
         msg = Pose(target=self.target, position=position, orientation=orientation)
         msg.header.stamp = now

@@ -313,7 +313,7 @@ def test_lab_declares_the_contract_arguments_and_render_params() -> None:
     render = next(e for e in resolve(desc, args).entries if e.name == "render")
     params = [render.cmd[i + 1] for i, w in enumerate(render.cmd) if w == "--param"]
     assert params == ["mode=headless", "width=64", "height=48", "out=o.mp4", "frames=5", "seconds=0",
-                      "progress=true"]
+                      "progress=true", "lockstep=true"]
 
 
 def test_auto_argument_follows_the_display(tmp_path: Path, monkeypatch) -> None:
@@ -333,3 +333,34 @@ def test_auto_table_must_name_both_cases(tmp_path: Path) -> None:
     path.write_text('[arg.input]\ndefault = "auto"\nauto = { display = "mouse" }\n')
     with pytest.raises(LaunchError, match=r"arg\.input\.auto"):
         load(path)
+
+
+def test_auto_argument_can_follow_an_earlier_argument(tmp_path: Path, monkeypatch) -> None:
+    path = tmp_path / "by.toml"
+    path.write_text('[arg.render]\ndefault = "auto"\nauto = { display = "window", headless = "headless" }\n'
+                    '[arg.lockstep]\ndefault = "auto"\n'
+                    'auto = { render = { headless = "true", window = "false" } }\n'
+                    '[[process]]\nname = "p"\ncmd = ["$(arg lockstep)"]\n')
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert resolve(load(path), {}).args["lockstep"] == "true"
+    assert resolve(load(path), {"render": "window"}).args["lockstep"] == "false"
+    assert resolve(load(path), {"render": "window", "lockstep": "true"}).args["lockstep"] == "true"
+    with pytest.raises(LaunchError, match=r"arg\.lockstep\.auto: says nothing for render = 'none'"):
+        resolve(load(path), {"render": "none"})
+
+
+def test_auto_by_an_argument_must_name_an_earlier_one(tmp_path: Path) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text('[arg.lockstep]\ndefault = "auto"\nauto = { render = { headless = "true" } }\n'
+                    '[arg.render]\ndefault = "headless"\n')
+    with pytest.raises(LaunchError, match=r"arg\.lockstep\.auto: .*declared before"):
+        load(path)
+
+
+def test_the_lab_runs_in_lockstep_exactly_when_headless(monkeypatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    desc = load(find("lab"))
+    for render, want in (("headless", "true"), ("window", "false"), ("none", "false")):
+        plan = resolve(desc, {"render": render})
+        assert plan.args["lockstep"] == want
+        assert all(e.params.get("lockstep") == want for e in plan.entries if e.name in ("liquid", "colour", "script"))

@@ -108,7 +108,9 @@ class Lab:
             ({input} if input != "none" else set())
         self.logs = tempfile.TemporaryDirectory(prefix="liquidlab-benchlab-")
         env = dict(os.environ, LIQUIDLAB_GRAPH=self.graph, LIQUIDLAB_LOG_DIR=self.logs.name, PYTHONUNBUFFERED="1")
-        args = [f"scene:={scene}", f"input:={input}", f"render:={render}", "seconds:=0", "out:=", "stills:="]
+        # in real time, as a window runs: lockstep would pace the ticks by the frames
+        args = [f"scene:={scene}", f"input:={input}", f"render:={render}", "seconds:=0", "out:=", "stills:=",
+                "lockstep:=false"]
         self.proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "launch", "lab", *args],
                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                      start_new_session=True)

@@ -79,19 +79,37 @@ def test_a_still_surface_costs_nothing_and_waves_die_out():
     assert ripples.still and ripples.field() is None
 
 
-def test_acceleration_tilts_the_surface_against_it_and_a_teleport_is_capped():
+def test_acceleration_tilts_the_surface_against_it_and_a_teleport_is_capped_by_the_depth():
     ripples = tank_ripples()
-    ripples.excite_acceleration(np.array([5.0, 0.0, 0.0]), 9.81)
+    ripples.set_acceleration(np.array([5.0, 0.0, 0.0]), 9.81, 0.1)
     ripples.step(0.1, 9.81)
     u, m = ripples.u, ripples.mask
     mid = ripples.n // 2
     row = u[mid][m[mid]]
     assert row[0] > 0 > row[-1]               # the liquid piles up at the back (-x side)
     capped, at_limit = tank_ripples(), tank_ripples()
-    capped.excite_acceleration(np.array([1e6, 0.0, 0.0]), 9.81)
-    at_limit.excite_acceleration(np.array([2 * 9.81, 0.0, 0.0]), 9.81)
-    assert np.abs(capped.v).max() > 0
-    assert np.allclose(capped.v, at_limit.v, rtol=1e-12, atol=0)
+    capped.set_acceleration(np.array([1e6, 0.0, 0.0]), 9.81, 0.1)
+    at_limit.set_acceleration(np.array([2 * 9.81, 0.0, 0.0]), 9.81, 0.1)
+    assert np.abs(capped.tilt).max() == pytest.approx(0.05, rel=1e-12)     # half the depth
+    assert np.allclose(capped.tilt, at_limit.tilt, rtol=1e-9, atol=1e-15)
+
+
+def test_a_steady_acceleration_settles_on_the_equilibrium_slope():
+    """Held at a = 2 m/s^2 along x, the surface sloshes and settles on -a x / g (zero mean)."""
+    ripples = tank_ripples()
+    a, g_ = 2.0, 9.81
+    ripples.set_acceleration(np.array([a, 0.0, 0.0]), g_, 0.1)
+    for _ in range(3000):
+        ripples.step(0.1, g_)
+    x = (np.arange(ripples.n) - 0.5 * (ripples.n - 1)) * ripples.d
+    want = -a * np.broadcast_to(x[None, :], ripples.u.shape)[ripples.mask] / g_
+    got = ripples.u[ripples.mask]
+    assert np.abs(got - (want - want.mean())).max() < 1e-4 * np.abs(want).max()
+    ripples.set_acceleration(np.zeros(3), g_, 0.1)          # stopped: it sloshes back to flat
+    for _ in range(3000):
+        if not ripples.step(0.1, g_):
+            break
+    assert ripples.field() is None
 
 
 def test_stepping_only_the_mask_box_matches_stepping_the_whole_grid():
@@ -105,3 +123,31 @@ def test_stepping_only_the_mask_box_matches_stepping_the_whole_grid():
         run(r, 300, np.random.default_rng(5))
     assert np.array_equal(boxed.u, full.u) and np.array_equal(boxed.v, full.v)
     assert np.abs(boxed.u).max() > 1e-6
+
+
+def _carry(model, ticks, quat):
+    """Move the cup as the demo does (1 s from x = 0.05 to 0.16, smoothstep); per tick its
+    state and ripple field."""
+    out = []
+    for k in range(ticks):
+        s = min(k / 120, 1.0)
+        x = 0.05 + 0.11 * s * s * (3 - 2 * s)
+        model.set_pose("cup", [x, 0.30, 0.0], quat())
+        model.step()
+        out.append(({c["name"]: c for c in model.containers()}["cup"], model.ripples("cup")))
+    return out
+
+
+def test_an_empty_container_has_no_ripples_however_it_moves(lab_with, quat):
+    """No liquid, no surface: carried and shaken, it has nothing to show (an empty cup once
+    gathered a 0.2 m "wave" with no restoring force, drawn as spikes when liquid came)."""
+    for state, field in _carry(lab_with(0.0), 200, quat):
+        assert state["volume"] == 0.0 and field is None
+
+
+@pytest.mark.parametrize("cup_ml", [1.0, 50.0])
+def test_ripples_of_a_carried_cup_stay_within_its_depth(lab_with, quat, cup_ml):
+    for state, field in _carry(lab_with(cup_ml), 240, quat):
+        if field is not None:
+            depth = state["level_y"] - state["base"][1]     # upright: the base is its bottom
+            assert np.abs(field["heights"]).max() < depth, state

@@ -67,13 +67,13 @@ def _step_terms(r: rp.Ripples, depth: float, gravity: float) -> tuple:
     return subs, c2, gamma, fx, fz, u, v
 
 
-def _end_tick(r: rp.Ripples, u: np.ndarray, v: np.ndarray) -> None:
+def _end_tick(r: rp.Ripples, u: np.ndarray, v: np.ndarray, tilt) -> None:
     """The end of a ripple tick, as the model does it: count, recentre, go still when quiet."""
     r._ticks += 1
     if r._ticks % rp.CHECK_EVERY == 0:
         r._recentre()
-        if np.abs(u).max() < rp.STILL_U and np.abs(v).max() < rp.STILL_V:
-            u[:] = 0.0
+        if np.abs(u - tilt).max() < rp.STILL_U and np.abs(v).max() < rp.STILL_V:
+            u[:] = tilt
             v[:] = 0.0
             r.still = True
 
@@ -83,6 +83,8 @@ def _reference_step(r: rp.Ripples, depth: float, gravity: float) -> None:
     if r.still:
         return
     subs, c2, gamma, fx, fz, u, v = _step_terms(r, depth, gravity)
+    tilt = r.tilt[r._box]
+    u -= tilt
     for _ in range(subs):
         gx = (u[:, 1:] - u[:, :-1]) * fx
         gz = (u[1:, :] - u[:-1, :]) * fz
@@ -95,7 +97,8 @@ def _reference_step(r: rp.Ripples, depth: float, gravity: float) -> None:
         v += lap
         v *= 1.0 - gamma
         u += v
-    _end_tick(r, u, v)
+    u += tilt
+    _end_tick(r, u, v, tilt)
 
 
 @pytest.mark.parametrize("shape", ["prism", "frustum"])
@@ -108,14 +111,14 @@ def test_the_padded_flux_laplacian_steps_as_the_four_update_form(shape, shape_sp
     plain = copy.deepcopy(fast)
     rng = np.random.default_rng(8)
     for n in range(400):
+        depth = 0.1 if n < 200 else 0.4     # 0.4: two substeps at this spacing
         if n % 40 == 0:
             k = 15
             pts = np.column_stack([rng.uniform(-0.04, 0.04, k), np.zeros(k), rng.uniform(-0.04, 0.04, k)])
             accel = np.array([rng.normal(), 0.0, rng.normal()])
             for r in (fast, plain):
                 r.excite_drops(pts, np.full(k, 1e-7))
-                r.excite_acceleration(accel, 9.81)
-        depth = 0.1 if n < 200 else 0.4     # 0.4: two substeps at this spacing
+                r.set_acceleration(accel, 9.81, depth)
         fast.step(depth, 9.81)
         _reference_step(plain, depth, 9.81)
         assert np.array_equal(fast.u, plain.u) and np.array_equal(fast.v, plain.v)
@@ -256,6 +259,8 @@ def _strided_step(r: rp.Ripples, depth: float, gravity: float) -> None:
     """Ripples.step as it was before the flat copies: the padded-flux form on the box's
     strided 2-D views (u, v and the fluxes); recentring and the stillness test as it does."""
     subs, c2, gamma, fx, fz, u, v = _step_terms(r, depth, gravity)
+    tilt = r.tilt[r._box]
+    u -= tilt
     h, w = u.shape
     px, pz = np.zeros((h, w + 1)), np.zeros((h + 1, w))
     gx, gz, lap = px[:, 1:-1], pz[1:-1, :], np.zeros((h, w))
@@ -271,7 +276,8 @@ def _strided_step(r: rp.Ripples, depth: float, gravity: float) -> None:
         v += lap
         v *= 1.0 - gamma
         u += v
-    _end_tick(r, u, v)
+    u += tilt
+    _end_tick(r, u, v, tilt)
 
 
 def _masks(n, rng):
