@@ -18,6 +18,8 @@ from liquidlab.messages.base import Struct
 from liquidlab.messages.fields import INLINE_BYTES, DecodeError
 
 DEMO = Path(__file__).parents[2] / "recordings" / "demo.mcap"
+# an older demo, recorded when every array went in a frame of its own
+FRAMES_ONLY = Path(__file__).parent / "data" / "frames-only.mcap"
 ODD_VALUES = [None, True, False, 0, -1, 3, 2**64 - 1, -2**63, 0.5, -0.0, 1e300, float("nan"), float("inf"),
               -float("inf"), "", "cup", b"\x00", [], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [True, 0, 0],
               [0.5, float("nan"), 0.0], {}, {"__nd__": 0, "dtype": "<f4", "shape": [0, 3]},
@@ -94,11 +96,12 @@ def test_every_type_has_a_fast_path_that_decodes_its_example_as_the_reference(ty
     assert check_agreement(cls, payload, arrays)
 
 
-def test_every_message_of_the_demo_recording_decodes_as_the_reference():
+@pytest.mark.parametrize("recording", [DEMO, FRAMES_ONLY], ids=["demo", "frames-only"])
+def test_every_message_of_the_demo_recording_decodes_as_the_reference(recording):
     from liquidlab.tools.recording.reader import Recording
 
     taken = 0
-    with Recording(DEMO) as rec:
+    with Recording(recording) as rec:
         for i, msg in enumerate(rec.messages()):
             if i % 7 and msg.type not in ("Scene", "View"):  # a sample of the frequent types
                 continue
@@ -170,10 +173,11 @@ def test_array_values_outside_bounds_or_not_finite_go_to_the_reference(side):
             assert not check_agreement(SurfaceColour, payload, swapped)
 
 
-def test_encoding_writes_the_bytes_msgpack_writes():
+@pytest.mark.parametrize("recording", [DEMO, FRAMES_ONLY], ids=["demo", "frames-only"])
+def test_encoding_writes_the_bytes_msgpack_writes(recording):
     from liquidlab.tools.recording.reader import Recording
 
-    with Recording(DEMO) as rec:
+    with Recording(recording) as rec:
         for i, recorded in enumerate(rec.messages()):
             if i % 5:
                 continue

@@ -2,15 +2,19 @@
 
     with open_run("lab.mcap") as run:
         c = run.series("/liquid/containers")
-        c.t                              # seconds from the recording's start (log time)
+        c.t                              # seconds from the start, of the graph's time (below)
         c["containers.tank.volume"]      # (N,) float64, NaN where a message lacked it
         c["containers.cup.base"]         # (N, 3)
+
+Times are the graph's: simulated time where the recording has `/clock` (a lockstep run,
+whose wall time says only how fast the machine was, or a graph following a played `/clock`),
+else the log time. Either way 0 is the recording's start.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -62,27 +66,53 @@ class Run:
 
     @property
     def duration_s(self) -> float:
-        return self.rec.duration_s
+        return self.time_of(self.rec.start_ns + int(self.rec.duration_s * 1e9))
+
+    @cached_property
+    def _clock(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(log times, stamps) in ns of the recording's `/clock`, or None without one."""
+        pairs = [(r.log_time, r.decode().stamp) for r in self.rec.messages(["/clock"])]
+        if not pairs:
+            return None
+        log, stamp = np.array(pairs, dtype=np.float64).T
+        return log, np.maximum.accumulate(stamp)    # never backwards (a restarted player)
+
+    def time_of(self, log_ns):
+        """Seconds (the graph's time, module docstring) of log times in ns (a scalar or array)."""
+        if self._clock is None:
+            return (np.asarray(log_ns, dtype=np.float64) - self.rec.start_ns) / 1e9
+        log, stamp = self._clock
+        return (np.interp(log_ns, log, stamp) - stamp[0]) / 1e9
+
+    def _log_ns(self, t: float) -> int:
+        """The log time (ns) at which the graph's time reached `t` seconds."""
+        if self._clock is None:
+            return self.rec.start_ns + int(round(t * 1e9))
+        log, stamp = self._clock
+        return int(np.interp(stamp[0] + t * 1e9, stamp, log, right=float(self.rec.end_ns)))
 
     @lru_cache(maxsize=None)
     def series(self, topic: str) -> Series:
         """Every message of `topic` decoded into columns (empty Series if the topic is absent)."""
-        times, rows = [], []
+        log, rows = [], []
         for rec in self.rec.messages([topic]):
-            times.append((rec.log_time - self.rec.start_ns) / 1e9)
+            log.append(rec.log_time)
             rows.append(flatten(rec.decode().to_plain()))
-        return Series(topic, np.array(times, dtype=float), columns(rows))
+        return Series(topic, np.asarray(self.time_of(np.array(log, dtype=np.float64)), dtype=float), columns(rows))
 
     def messages(self, topic: str) -> list[tuple[float, Message]]:
         """(t, decoded message) for every message of `topic`."""
-        return [((r.log_time - self.rec.start_ns) / 1e9, r.decode()) for r in self.rec.messages([topic])]
+        return [(float(self.time_of(r.log_time)), r.decode()) for r in self.rec.messages([topic])]
 
     def at(self, topic: str, t: float) -> Message | None:
-        """The last message of `topic` at or before `t` seconds (None if there is none)."""
+        """The last message of `topic` at or before `t` seconds, or, when none came by then, the
+        first after it (a run's first state comes a few ms after its start); None if the topic
+        has no message."""
         last = None
-        end = self.rec.start_ns + int(t * 1e9) + 1
-        for rec in self.rec.messages([topic], end_ns=end):
+        for rec in self.rec.messages([topic], end_ns=self._log_ns(t) + 1):
             last = rec
+        if last is None:
+            last = next(iter(self.rec.messages([topic])), None)
         return None if last is None else last.decode()
 
     @lru_cache(maxsize=None)

@@ -2,7 +2,8 @@
 
 Containers come from `/scene` and their poses from `/liquid/containers`; the liquid body is the
 cavity clipped at the level plane, coloured with the container's average colour from
-`/colour/summary` (the scene's colour before the first summary).
+`/colour/summary` (the scene's colour before the first summary). A render frames the whole
+scene at its time, every container and faucet, from the front and above.
 """
 
 from __future__ import annotations
@@ -17,6 +18,11 @@ from liquidlab.nodes.liquid import geometry as geo
 from .load import Run
 
 GLASS = (0.8, 0.9, 1.0)
+FAUCET = (0.6, 0.6, 0.65)
+FAUCET_HALF = 0.012                  # m: a faucet is a box this far each side, twice as high
+VIEW_FROM = np.array([0.0, 0.35, 0.9])   # the direction the camera looks from (front, above)
+VIEW_ANGLE_DEG = 30.0                # vertical field of view
+MARGIN = 1.15                        # the scene's bounding sphere fills 1 / MARGIN of the view
 
 
 def _pyvista():
@@ -28,15 +34,16 @@ def _pyvista():
     return pv
 
 
-def polydata(poly: geo.Polyhedron, skip_mouth: bool = False):
-    """A pyvista PolyData of a polyhedron's faces (without the open mouth if asked)."""
+def polydata(poly: geo.Polyhedron, skip: int | None = None):
+    """A pyvista PolyData of a polyhedron's faces (but face ``skip``)."""
     pv = _pyvista()
-    faces = [f for i, f in enumerate(poly.faces) if not (skip_mouth and i == poly.mouth)]
+    faces = [f for i, f in enumerate(poly.faces) if i != skip]
     return pv.PolyData(poly.vertices.copy(), np.hstack([[len(f), *f] for f in faces]).astype(np.int64))
 
 
 def bodies(run: Run, t: float) -> list[dict]:
-    """Per container at time t: name, glass (cavity in the world), liquid solid (or None), colour."""
+    """Per container at time t: name, glass (its outer solid in the world, and the index of the
+    face over its mouth, not drawn), liquid solid (or None), volume (m^3), colour."""
     scene, state = run.scene(), run.at("/liquid/containers", t)
     if scene is None or state is None:
         return []
@@ -48,24 +55,53 @@ def bodies(run: Run, t: float) -> list[dict]:
         spec = specs.get(c.name)
         if spec is None:
             continue
-        cav = geo.transformed(geo.cavity(spec), geo.quat_to_matrix(c.orientation), c.base)
+        pose = geo.quat_to_matrix(c.orientation), c.base
+        cav = geo.transformed(geo.cavity(spec), *pose)
+        shell = geo.outer(spec)
+        rim = int(np.argmax(geo.planes(shell)[0][:, 1]))      # the face over the mouth: body +y
         liquid = geo.clip_below(cav, c.level_y) if c.volume > 0 else None
-        out.append({"name": c.name, "glass": cav, "liquid": liquid, "volume": c.volume,
-                    "colour": colours.get(c.name, np.asarray(spec.colour))})
+        out.append({"name": c.name, "glass": (geo.transformed(shell, *pose), rim), "liquid": liquid,
+                    "volume": c.volume, "colour": colours.get(c.name, np.asarray(spec.colour))})
     return out
 
 
+def faucet_bounds(run: Run) -> list[tuple[float, ...]]:
+    """Each faucet's box (xmin, xmax, ymin, ymax, zmin, zmax), m, hanging at its position."""
+    scene = run.scene()
+    return [(x - FAUCET_HALF, x + FAUCET_HALF, y, y + 2 * FAUCET_HALF, z - FAUCET_HALF, z + FAUCET_HALF)
+            for x, y, z in (f.position for f in (scene.faucets if scene else ()))]
+
+
+def camera(points: np.ndarray, size: tuple[int, int]) -> list[tuple]:
+    """pyvista's camera position (eye, focus, up) that has every point (N, 3) in view."""
+    lo, hi = points.min(0), points.max(0)
+    focus = 0.5 * (lo + hi)
+    radius = max(float(np.linalg.norm(points - focus, axis=1).max()), 1e-3)
+    half = np.radians(VIEW_ANGLE_DEG) / 2
+    half = min(half, np.arctan(np.tan(half) * size[0] / size[1]))   # the narrower way
+    eye = focus + VIEW_FROM / np.linalg.norm(VIEW_FROM) * MARGIN * radius / np.sin(half)
+    return [tuple(eye), tuple(focus), (0.0, 1.0, 0.0)]
+
+
 def render(run: Run, t: float, path: Path, size: tuple[int, int] = (480, 360)) -> Path:
-    """An off-screen PNG of the scene at t: translucent glass, opaque coloured liquid, a floor."""
+    """An off-screen PNG of the scene at t: translucent glass, opaque coloured liquid, faucets."""
     pv = _pyvista()
     plotter = pv.Plotter(off_screen=True, window_size=size)
     plotter.set_background("white")
+    corners = []
     for b in bodies(run, t):
-        plotter.add_mesh(polydata(b["glass"], skip_mouth=True), color=GLASS, opacity=0.25)
+        shell, rim = b["glass"]
+        plotter.add_mesh(polydata(shell, skip=rim), color=GLASS, opacity=0.25)
+        corners.append(shell.vertices)
         if b["liquid"] is not None and len(b["liquid"].faces) >= 4:
             plotter.add_mesh(polydata(b["liquid"]), color=tuple(b["colour"][:3]), lighting=False)
+    for box in faucet_bounds(run):
+        plotter.add_mesh(pv.Box(bounds=box), color=FAUCET)
+        corners.append(np.array(box).reshape(3, 2).T)
     plotter.add_text(f"t = {t:.2f} s", font_size=10, color="black")
-    plotter.camera_position = [(0.0, 0.45, 0.9), (0.0, 0.1, 0.0), (0.0, 1.0, 0.0)]
+    if corners:
+        plotter.camera.view_angle = VIEW_ANGLE_DEG
+        plotter.camera_position = camera(np.concatenate(corners), size)
     plotter.screenshot(str(path))
     plotter.close()
     return path

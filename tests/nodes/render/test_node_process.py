@@ -56,3 +56,29 @@ def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(pr
         assert not errors, f"render callbacks raised: {errors}"
     finally:
         probe.close()
+
+
+def test_nothing_is_drawn_before_the_containers_levels_and_the_first_frame_shows_the_liquid(procs, graph, tmp_path):
+    """A renderer started before the liquid node (or while it restarts) writes no frame of empty
+    glass: its first frame already holds the tank's liquid."""
+    from liquidlab.launch.scene import load_scene, scene_to_dict
+    from liquidlab.messages import Scene
+
+    procs.node("render", mode="headless", width=160, height=120, out=str(tmp_path / "f_%04d.png"))
+    probe = Node(name="probe")
+    frames = []
+    probe.subscribe(topics.FRAME, frames.append, policy="all")
+    scene = probe.publisher(topics.SCENE)
+    try:
+        scene.publish(Scene(**scene_to_dict(load_scene("launch/scenes/lab.toml"))))
+        probe.spin(3.0)
+        assert not frames and not list(tmp_path.glob("f_*.png")), "frames drawn before any level came"
+        procs.node("liquid")
+        assert probe.spin_until(lambda: frames, 30.0), "no frame once the levels came"
+        import imageio.v3 as iio
+
+        first = iio.imread(tmp_path / "f_0000.png")[..., :3].astype(int)
+        blue = (first[..., 2] > 200) & (first[..., 0] > 150) & (first[..., 0] < 230)   # the tank's liquid
+        assert blue.sum() > 200, "the first frame shows no liquid"
+    finally:
+        probe.close()

@@ -33,3 +33,28 @@ def test_importing_the_analysis_api_imports_no_plotting_or_gl():
     code = ("import sys, liquidlab.tools.analysis as a; "
             "print([m for m in ('matplotlib', 'pyvista', 'vtk', 'moderngl') if m in sys.modules])")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "[]"
+
+
+def test_a_recording_with_a_clock_is_read_in_simulated_time(tmp_path):
+    """A lockstep run's wall time says how fast the machine was: with /clock, times are the
+    clock's. Here the machine ran at half speed (the clock's 10 ms ticks came 20 ms apart),
+    and the first state came before the first tick."""
+    from liquidlab.messages import Clock, Ledger, codec
+    from liquidlab.tools.recording import RecordingWriter
+
+    t0 = 1_700_000_000_000_000_000
+    w = RecordingWriter(tmp_path / "lockstep.mcap")
+    for k in range(0, 11):
+        log = t0 + 5_000_000 + k * 20_000_000
+        if k:
+            w.add(codec.encode("/clock", Clock(stamp=k * 10_000_000), "render:1:a", k, log), log)
+        ledger = Ledger(initial=1.0, poured=0.0, in_containers=1.0, in_flight=0.0, removed=0.0, imbalance=0.0, tick=k)
+        w.add(codec.encode("/liquid/ledger", ledger, "liquid:1:a", k + 1, log + 1_000_000), log + 1_000_000)
+    w.close()
+    with open_run(tmp_path / "lockstep.mcap") as run:
+        s = run.series("/liquid/ledger")
+        # between two ticks, linearly; after the last tick, no more simulated time
+        want = [0.0] + [k * 0.01 - 0.01 + 0.0005 for k in range(1, 10)] + [0.09]
+        np.testing.assert_allclose(s.t, want, atol=1e-6)      # log times in float64: ~0.3 us
+        assert run.at("/liquid/ledger", 0.0).tick == 0 and run.at("/liquid/ledger", 0.05).tick == 5
+        assert run.duration_s == pytest.approx(0.09, abs=1e-6)
