@@ -22,7 +22,7 @@ One tick advances by D' = D dt / d^2 (dimensionless). Methods:
     The exact step exp(D' L) through the DCT-II, which diagonalises the Neumann
     Laplacian of a rectangle. Only for masks that fill their bounding box. Computed in
     float64 for any field dtype (in float32 its rounding, relative to the largest value,
-    pushed the colour of light cells out of the input range: F7).
+    pushed the colour of light cells out of the input range).
 ``seed``
     The seed's scheme: one explicit step per tick whatever D' (unstable above about 0.18,
     negative colour above 1/6). For comparison only.
@@ -239,7 +239,7 @@ class Diffuser:
             # what leaves one cell enters its neighbour, so the total is unchanged. Each is
             # r (u[i + k] - u[i]), not r u[i + k] - r u[i] (one product less per axis): the
             # rounding of r u is relative to the larger cell, which took the colour of a
-            # light cell next to a heavy one out of the input range (tests/stress, F7).
+            # light cell next to a heavy one out of the input range (tests/stress).
             fluxes = [_face_flux(flat, k, weight, edges, s)
                       for (k, weight, edges), s in zip(faces, scratch)]
             for (k, _, _), g in zip(faces, fluxes):
@@ -300,7 +300,7 @@ class Diffuser:
         c = self._dct_layers
         # In float64 whatever the field's dtype: the transform's rounding is relative to the
         # largest value, not to each cell's, so in float32 the colour Q/P of a cell holding
-        # much less weight than the peak left the input range by 1e-5 (F7, numerics.md 7
+        # much less weight than the peak left the input range by 1e-5 (numerics.md 7
         # target 3 asks for 1e-6). In float64 that error is ~1e-9 times smaller, and the one
         # rounding to float32 at the end is relative to each cell's own P and Q.
         spec = sfft.dctn(block.astype(np.float64), type=2, norm="ortho", axes=(2, 3))

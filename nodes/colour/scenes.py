@@ -1,8 +1,8 @@
-"""Which scene the colour node uses, among the `/scene` messages it was sent (fault F5).
+"""Which scene the colour node uses, among the `/scene` messages it was sent.
 
 Any node may publish `/scene`. Once the colour node has a scene, a `/scene` that names other
-containers does not replace it (F5: a stray scene made it refuse every container state of the
-real one): it is refused with a reason and kept aside, and the colour node switches to it only
+containers does not replace it (a stray scene would make it refuse every container state of
+the real one): it is refused with a reason and kept aside, and the colour node switches to it only
 when `/liquid/containers` has reported exactly its containers, and not the current scene's, for
 `SCENE_SWITCH_S` (the liquid node restarted with another scene). A `/scene` equal to the one in
 use (the liquid node latching it again) changes nothing: the colours are kept.

@@ -215,7 +215,7 @@ class LiquidModel:
                     continue
                 out = dip(a, b, self._dip_cache.setdefault((a.name, b.name), {}))
                 if out is not None:
-                    for event in out[0]:  # where the liquid joins its receiver's body (F8)
+                    for event in out[0]:  # where the liquid joins its receiver's body
                         into = self._by_name[event["container"]]
                         event["position"] = self._on_surface(into, np.array([event["position"]]))[0].tolist()
                     events.extend(out[0])

@@ -19,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-#: What a revision's bench must have for an arm to run it (stop 17 on).
+#: What a revision's bench must have for an arm to run it.
 NEEDS = ("_start_case", "_transport", "INTERVAL_S")
 #: Exit status of an arm whose revision lacks them.
 TOO_OLD = 3
@@ -33,7 +33,7 @@ def main(case: str, n: int, offset_ns: int) -> int:
         return TOO_OLD
     missing = [name for name in NEEDS if not hasattr(graph, name)]
     if missing:
-        print(f"its tools/bench/graph.py has no {', '.join(missing)} (a revision from stop 17 on has)", file=sys.stderr)
+        print(f"its tools/bench/graph.py has no {', '.join(missing)} (an older revision's bench cannot run as an arm)", file=sys.stderr)
         return TOO_OLD
     ctx = mp.get_context("spawn")
     start, out, procs = ctx.Value("q", 0), ctx.Queue(), []
