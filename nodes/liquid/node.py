@@ -54,7 +54,7 @@ class LiquidNode(Node):
         self.timer(SCENE_RESTORE_S, self._restore_scene)
         self.follower = None
         if self.params.lockstep:
-            self.follower = Follower(self, on_tick=lambda stamp: self.advance(1), on_ready=self.publish_start)
+            self.follower = Follower(self, on_tick=lambda stamp: self.advance(1), republish=self.publish_state)
         else:
             self._timer = self.timer(1.0 / self.spec.world.rate_hz, self.on_timer)
         self.ticks = TickTimes()
@@ -130,8 +130,8 @@ class LiquidNode(Node):
             self.publish_heavy()
         return active
 
-    def publish_start(self) -> None:
-        """The state before the first tick (lockstep: what frame 0 shows)."""
+    def publish_state(self) -> None:
+        """The state as it is, again (lockstep: before the first tick, what frame 0 shows)."""
         self.publish_tick([])
         self.publish_heavy()
 

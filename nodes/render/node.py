@@ -36,8 +36,8 @@ from liquidlab.nodes.runtime.params import Param
 IDLE_FPS = 10.0  # frames per second of a still scene in a window (it still answers its events)
 HEADLESS_IDLE_FPS = 2.0  # ... and headless with no video to feed (only the frame limit to watch)
 FRAME_CATCH_UP = 6  # late frames made up back to back (100 ms at 60 fps: this VM stalls up to ~60 ms)
-LOCKSTEP_CHECK_S = 0.2  # how often a lockstep renderer looks for late answers and says who it waits for
-WAITING_LOG_S = 5.0     # ... and at most this often it logs them
+LOCKSTEP_CHECK_S = 0.2  # how often a lockstep renderer looks whether it can go on
+WAITING_LOG_S = 5.0     # answers this late are logged (who is awaited), at most this often
 
 
 def _vector(text: str, name: str) -> np.ndarray | None:
@@ -191,7 +191,6 @@ class RenderNode(Node):
             self.frame()
 
     def _check_lockstep(self) -> None:
-        self.pacer.resend_if_late()
         now = time.monotonic()
         if self.pacer.late_s() > WAITING_LOG_S and now - self._waiting_logged > WAITING_LOG_S:
             self._waiting_logged = now

@@ -9,10 +9,11 @@ and then answers. A node's messages keep their order through the hub, so once ev
 is in, everything the followers made for that tick has arrived too, and what each of them
 reads for the next tick (a pose, a colour) is the same in every run.
 
-Before the first tick a follower answers stamp 0 twice a second, after publishing its
-starting outputs again (`on_ready`): a pacer that starts later, or subscribes later, still
-gets them, and the first frame shows them. The pacer sends a tick again if its answers are
-late (a follower that was restarting); a follower answers it again without redoing the work.
+The pacer starts with a `/clock` of stamp 0, the start: each follower publishes its starting
+outputs and answers, so the first frame shows them. The pacer sends a tick (the start
+included) again while its answers are late (a follower that had not subscribed yet, or was
+restarting); a follower publishes its outputs of that tick again and answers, without redoing
+the work, so a node downstream that missed them gets what it waits for.
 
 The followers are named by the launcher, which knows which of its nodes run in lockstep
 (``LIQUIDLAB_LOCKSTEP_NODES``); without it, a pacer waits for nobody.
@@ -29,7 +30,6 @@ from liquidlab.messages import Clock, ClockDone, topics
 from .clock import GraphClock
 
 FOLLOWERS_ENV = "LIQUIDLAB_LOCKSTEP_NODES"
-READY_EVERY_S = 0.5     # a follower's answer before the first tick is repeated this often
 RESEND_AFTER_S = 1.0    # a tick whose answers are this late is sent again
 
 
@@ -58,23 +58,21 @@ class Follower:
     node : Node
         The node; its graph clock follows `/clock` from now on.
     on_tick : callable(stamp_ns) or None
-        The work for one tick, run once per new `/clock` (a tick no later than the last one
-        worked is answered again, not worked again), then answered. None: the node answers
-        by itself (``answer``), from work triggered by other topics.
-    on_ready : callable() or None
-        Publishes the node's outputs before the first tick; called, then answered with stamp
-        0, every READY_EVERY_S until the first tick.
+        The work for one tick, run once per new `/clock`, then answered. None: the node
+        answers by itself (``answer``), from work triggered by other topics.
+    republish : callable() or None
+        Publishes the node's outputs of the last tick worked again (before the first tick:
+        its starting outputs), before it answers the start or a tick sent again.
     """
 
     def __init__(self, node, on_tick: Callable[[int], None] | None = None,
-                 on_ready: Callable[[], None] | None = None) -> None:
-        self.node, self.on_tick, self.on_ready = node, on_tick, on_ready
+                 republish: Callable[[], None] | None = None) -> None:
+        self.node, self.on_tick, self.republish = node, on_tick, republish
         node.clock = GraphClock(sim=True)
         self.worked: int | None = None     # stamp of the last tick worked
         self._answers = node.publisher(topics.CLOCK_DONE)
         if on_tick is not None:
             node.subscribe(topics.CLOCK, self._on_clock, policy="all")
-        self._ready_timer = node.timer(READY_EVERY_S, self._ready) if on_ready is not None else None
 
     @property
     def started(self) -> bool:
@@ -86,19 +84,13 @@ class Follower:
         self._answers.publish(ClockDone(node=self.node.name, stamp=int(stamp)))
 
     def _on_clock(self, msg) -> None:
-        if self.worked is None or msg.stamp > self.worked:
+        if msg.stamp and (self.worked is None or msg.stamp > self.worked):
             self.node.clock.set(msg.stamp)
-            if self._ready_timer is not None:
-                self._ready_timer.cancel()
-                self._ready_timer = None
             self.on_tick(msg.stamp)
             self.worked = msg.stamp
+        elif self.republish is not None:   # the start, or a tick sent again
+            self.republish()
         self.answer(msg.stamp)
-
-    def _ready(self) -> None:
-        if self.worked is None:
-            self.on_ready()
-            self.answer(0)
 
 
 class Pacer:
@@ -120,10 +112,11 @@ class Pacer:
         node.clock = GraphClock(sim=True)
         self.tick = 0                      # ticks sent
         self.answered: dict[str, int] = {}  # follower -> newest stamp answered
-        self._sent_at = time.monotonic()
         self._clock = node.publisher(topics.CLOCK)
         node.subscribe(topics.CLOCK_DONE, self._on_answer, policy="all")
         self.on_answer: Callable[[], None] | None = None   # called after each answer
+        self._send()                       # the start
+        node.timer(RESEND_AFTER_S / 4, self.resend_if_late)
 
     @property
     def stamp(self) -> int:
@@ -131,7 +124,7 @@ class Pacer:
         return tick_stamp(self.tick, self.rate_hz) if self.tick else 0
 
     def waiting_for(self) -> list[str]:
-        """The followers that have not answered the last tick (before the first: not yet ready)."""
+        """The followers that have not answered the last tick (before the first: the start)."""
         return sorted(f for f in self.followers if self.answered.get(f, -1) < self.stamp)
 
     def send_tick(self) -> None:
@@ -141,17 +134,19 @@ class Pacer:
 
     def late_s(self) -> float:
         """How long (s) the answers to the last tick have been awaited; 0 when none are."""
-        return time.monotonic() - self._sent_at if self.waiting_for() else 0.0
+        return time.monotonic() - self._first_sent if self.waiting_for() else 0.0
 
     def resend_if_late(self) -> bool:
         """Send the last tick again if its answers are RESEND_AFTER_S late; whether it did."""
-        if self.tick and self.late_s() > RESEND_AFTER_S:
-            self._send()
+        if self.waiting_for() and time.monotonic() - self._sent_at > RESEND_AFTER_S:
+            self._send(again=True)
             return True
         return False
 
-    def _send(self) -> None:
+    def _send(self, again: bool = False) -> None:
         self._sent_at = time.monotonic()
+        if not again:
+            self._first_sent = self._sent_at
         self.node.clock.set(self.stamp)
         self._clock.publish(Clock(stamp=self.stamp))
 

@@ -42,7 +42,8 @@ class ScriptNode(Node):
         self.pose = self.publisher(topics.POSE)
         if self.params.lockstep:   # script time is simulated time: one pose per tick, from 0
             self.start_ns = 0
-            Follower(self, on_tick=self.publish_at, on_ready=lambda: self.publish_at(0))
+            follower = Follower(self, on_tick=self.publish_at,
+                                republish=lambda: self.publish_at(follower.worked or 0))
         else:
             self.timer(1.0 / self.params.rate, self.tick)
 

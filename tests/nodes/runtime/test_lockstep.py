@@ -28,12 +28,15 @@ class Worker(Node):
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        self.worked, self.hold, self.owed = [], False, []
-        self.follower = lockstep.Follower(self, on_tick=self.work, on_ready=lambda: None)
+        self.worked, self.hold, self.owed, self.republished = [], False, [], 0
+        self.follower = lockstep.Follower(self, on_tick=self.work, republish=self.again)
         self.follower.answer = self._answer_later(self.follower.answer)
 
     def work(self, stamp):
         self.worked.append(stamp)
+
+    def again(self):
+        self.republished += 1
 
     def _answer_later(self, answer):
         def maybe(stamp):
@@ -70,8 +73,9 @@ def test_the_pacer_waits_for_every_follower_and_a_resent_tick_is_not_worked_twic
     pacing = Pacing({"fast", "slow"})
     nodes = (pacing, fast, slow)
     try:
-        # before the first tick each follower answers stamp 0 by itself
+        # the start: each follower publishes its starting outputs and answers stamp 0
         assert spin_all(nodes, lambda: not pacing.pacer.waiting_for())
+        assert fast.republished >= 1 and not fast.worked
         for _ in range(3):
             pacing.pacer.send_tick()
             assert spin_all(nodes, lambda: not pacing.pacer.waiting_for())
@@ -82,13 +86,15 @@ def test_the_pacer_waits_for_every_follower_and_a_resent_tick_is_not_worked_twic
         assert spin_all(nodes, lambda: fast.worked[-1] == 40_000_000 and slow.worked[-1] == 40_000_000)
         assert not spin_all(nodes, lambda: not pacing.pacer.waiting_for(), timeout=0.5)
         assert pacing.pacer.waiting_for() == ["slow"]
-        # sent again (late answers): answered again, not worked again
+        # sent again (late answers): published and answered again, not worked again
+        republished = fast.republished
         pacing.pacer._sent_at -= lockstep.RESEND_AFTER_S
         assert pacing.pacer.resend_if_late()
         slow.hold = False
         assert spin_all(nodes, lambda: not pacing.pacer.waiting_for())
         assert spin_all(nodes, lambda: pacing.heard.count(("fast", 40_000_000)) == 2)
         assert fast.worked == slow.worked == [10_000_000, 20_000_000, 30_000_000, 40_000_000]
+        assert fast.republished == republished + 1
         assert fast.now() == 40_000_000     # a follower's graph clock is simulated time
     finally:
         for n in nodes:
