@@ -57,8 +57,9 @@ from liquidlab.nodes import NODES
 LAUNCH_DIR = Path(__file__).resolve().parent
 CLI_MODULE = "liquidlab.tools.cli"
 # The kinds of DESIGN.md 2.1, some not written yet, and whatever else the node table has.
-NODE_KINDS = tuple(dict.fromkeys(("hub", "liquid", "colour", "render", "tracker", "mouse",
-                                  "script", "replay", "record", *NODES)))
+NODE_KINDS = tuple(
+    dict.fromkeys(("hub", "liquid", "colour", "render", "tracker", "mouse", "script", "replay", "record", *NODES))
+)
 
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 _PARAM_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
@@ -228,10 +229,10 @@ def load(path: str | Path) -> Description:
     hub = top.get("hub", (bool,), None)
     args = _read_args(path, top.get("arg", (dict,), {}))
     # Plain commands (device emulators, helpers) start before the nodes that may use them.
-    entries = [_read_entry(path, f"process[{i}]", t, args, False)
-               for i, t in enumerate(top.get("process", (list,), []))]
-    entries += [_read_entry(path, f"node[{i}]", t, args, True)
-                for i, t in enumerate(top.get("node", (list,), []))]
+    entries = [
+        _read_entry(path, f"process[{i}]", t, args, False) for i, t in enumerate(top.get("process", (list,), []))
+    ]
+    entries += [_read_entry(path, f"node[{i}]", t, args, True) for i, t in enumerate(top.get("node", (list,), []))]
     top.finish()
     return Description(path, text, args, tuple(entries), hub)
 
@@ -267,28 +268,37 @@ def resolve(desc: Description, overrides: Mapping[str, str]) -> Plan:
     names: dict[str, str] = {}
     for spec in chosen:
         if spec.name in names:
-            raise LaunchError(desc.path, f"{spec.field}.name",
-                              f"{spec.name!r} is also the name of {names[spec.name]}")
+            raise LaunchError(desc.path, f"{spec.field}.name", f"{spec.name!r} is also the name of {names[spec.name]}")
         names[spec.name] = spec.field
     entries = [_build(spec, args) for spec in chosen]
     entries.sort(key=lambda e: e.kind != "hub")  # stable: the hub first, the rest in order
     wants_hub = desc.hub if desc.hub is not None else any(e.kind for e in entries)
     if wants_hub and not any(e.kind == "hub" for e in entries):
         if "hub" in names:
-            raise LaunchError(desc.path, f"{names['hub']}.name",
-                              "'hub' is kept for the hub that the launch starts")
+            raise LaunchError(desc.path, f"{names['hub']}.name", "'hub' is kept for the hub that the launch starts")
         # The hub is respawned at once if it dies (nodes reconnect by themselves); the launch
         # stops only if it cannot be kept running.
-        hub = _build(EntrySpec("hub", "hub", "hub", (), {}, {}, {},
-                               Supervision(required=True, respawn=True, respawn_delay=0.1,
-                                           respawn_max_delay=2.0, respawn_max_retries=20),
-                               None), args)
+        hub = _build(
+            EntrySpec(
+                "hub",
+                "hub",
+                "hub",
+                (),
+                {},
+                {},
+                {},
+                Supervision(
+                    required=True, respawn=True, respawn_delay=0.1, respawn_max_delay=2.0, respawn_max_retries=20
+                ),
+                None,
+            ),
+            args,
+        )
         entries.insert(0, hub)
     return Plan(desc.path, desc.description, args, tuple(entries))
 
 
-def node_command(kind: str, name: str, params: Mapping[str, str],
-                 remap: Mapping[str, str]) -> tuple[str, ...]:
+def node_command(kind: str, name: str, params: Mapping[str, str], remap: Mapping[str, str]) -> tuple[str, ...]:
     """The command line that starts one node (the ``liquidlab run`` contract)."""
     cmd = [sys.executable, "-m", CLI_MODULE, "run", kind, "--name", name]
     for key, value in params.items():
@@ -335,8 +345,7 @@ class _Fields:
         value = self.table[key]
         if not _is(value, kinds):
             wanted = " or ".join(_TYPE_NAMES[k] for k in kinds)
-            raise LaunchError(self.path, self.field(key),
-                              f"expected {wanted}, got {_kind(value)} {value!r}")
+            raise LaunchError(self.path, self.field(key), f"expected {wanted}, got {_kind(value)} {value!r}")
         return value
 
     def finish(self) -> None:
@@ -347,8 +356,14 @@ class _Fields:
             raise LaunchError(self.path, self.field(unknown[0]), f"unknown key (known: {known})")
 
 
-_TYPE_NAMES = {str: "a string", bool: "a boolean", int: "an integer", float: "a number",
-               dict: "a table", list: "an array"}
+_TYPE_NAMES = {
+    str: "a string",
+    bool: "a boolean",
+    int: "an integer",
+    float: "a number",
+    dict: "a table",
+    list: "an array",
+}
 
 
 def _is(value: Any, kinds: tuple[type, ...]) -> bool:
@@ -360,8 +375,9 @@ def _is(value: Any, kinds: tuple[type, ...]) -> bool:
 
 
 def _kind(value: Any) -> str:
-    return {bool: "boolean", int: "integer", float: "number", str: "string", dict: "table",
-            list: "array"}.get(type(value), type(value).__name__)
+    return {bool: "boolean", int: "integer", float: "number", str: "string", dict: "table", list: "array"}.get(
+        type(value), type(value).__name__
+    )
 
 
 def _read_auto(path: Path, where: str, auto: dict | None, earlier: Mapping[str, Arg]):
@@ -371,11 +387,15 @@ def _read_auto(path: Path, where: str, auto: dict | None, earlier: Mapping[str, 
     if set(auto) == {"display", "headless"} and all(isinstance(v, str) for v in auto.values()):
         return (auto["display"], auto["headless"]), None
     if len(auto) == 1:
-        (other, values), = auto.items()
+        ((other, values),) = auto.items()
         if other in earlier and isinstance(values, dict) and all(isinstance(v, str) for v in values.values()):
             return None, (other, dict(values))
-    raise LaunchError(path, f"{where}.auto", 'expected { display = "VALUE", headless = "VALUE" }, '
-                      'or { ARG = { ITS_VALUE = "VALUE", ... } } for an argument declared before')
+    raise LaunchError(
+        path,
+        f"{where}.auto",
+        'expected { display = "VALUE", headless = "VALUE" }, '
+        'or { ARG = { ITS_VALUE = "VALUE", ... } } for an argument declared before',
+    )
 
 
 def _read_args(path: Path, table: dict[str, Any]) -> dict[str, Arg]:
@@ -383,8 +403,7 @@ def _read_args(path: Path, table: dict[str, Any]) -> dict[str, Arg]:
     for name, body in table.items():
         where = f"arg.{name}"
         if not _NAME.match(name):
-            raise LaunchError(path, where,
-                              "an argument name is a letter then letters, digits, - or _")
+            raise LaunchError(path, where, "an argument name is a letter then letters, digits, - or _")
         fields = _Fields(path, where, body)
         default = fields.get("default", (str, int, float, bool), None)
         raw_choices = fields.get("choices", (list,), [])
@@ -392,40 +411,47 @@ def _read_args(path: Path, table: dict[str, Any]) -> dict[str, Arg]:
             raise LaunchError(path, f"{where}.choices", "expected an array of strings or numbers")
         choices = tuple(format_value(c) for c in raw_choices)
         auto, auto_by = _read_auto(path, where, fields.get("auto", (dict,), None), args)
-        arg = Arg(name, None if default is None else format_value(default),
-                  fields.get("description", (str,), ""), choices, auto, auto_by)
+        arg = Arg(
+            name,
+            None if default is None else format_value(default),
+            fields.get("description", (str,), ""),
+            choices,
+            auto,
+            auto_by,
+        )
         fields.finish()
         if choices and arg.default is not None and arg.default not in choices:
-            raise LaunchError(path, f"{where}.default",
-                              f"{arg.default!r} is not one of {', '.join(choices)}")
+            raise LaunchError(path, f"{where}.default", f"{arg.default!r} is not one of {', '.join(choices)}")
         args[name] = arg
     return args
 
 
-def _read_entry(path: Path, where: str, table: Any, args: Mapping[str, Arg],
-                is_node: bool) -> EntrySpec:
+def _read_entry(path: Path, where: str, table: Any, args: Mapping[str, Arg], is_node: bool) -> EntrySpec:
     fields = _Fields(path, where, table)
     kind, cmd, params, remap = None, (), {}, {}
     if is_node:
         kind = fields.get("kind", (str,))
         if kind not in NODE_KINDS:
-            raise LaunchError(path, f"{where}.kind",
-                              f"unknown node kind {kind!r} (known: {', '.join(NODE_KINDS)})")
+            raise LaunchError(path, f"{where}.kind", f"unknown node kind {kind!r} (known: {', '.join(NODE_KINDS)})")
         name = fields.get("name", (str,), kind)
         params = _read_params(fields, fields.get("params", (dict,), {}))
         remap = _read_strings(fields, "remap")
         for src, dst in remap.items():
             if not (src.startswith(("/", "$(")) and dst.startswith(("/", "$("))):
-                raise LaunchError(path, f"{where}.remap.{src}",
-                                  f"a remap is a topic name to a topic name (/a = /b), got {dst!r}")
+                raise LaunchError(
+                    path, f"{where}.remap.{src}", f"a remap is a topic name to a topic name (/a = /b), got {dst!r}"
+                )
     else:
         name = fields.get("name", (str,))
         cmd = tuple(fields.get("cmd", (list,)))
         if not cmd or not all(isinstance(c, str) for c in cmd):
             raise LaunchError(path, f"{where}.cmd", "expected a non-empty array of strings")
     if not _NAME.match(name) or name == "launch":
-        raise LaunchError(path, f"{where}.name", f"{name!r} is not a usable name (a letter then "
-                          "letters, digits, - or _; 'launch' is taken by the launcher)")
+        raise LaunchError(
+            path,
+            f"{where}.name",
+            f"{name!r} is not a usable name (a letter then letters, digits, - or _; 'launch' is taken by the launcher)",
+        )
     env = _read_strings(fields, "env")
     supervision = _read_supervision(fields)
     condition = _read_condition(fields, args)
@@ -442,8 +468,9 @@ def _read_params(fields: _Fields, table: dict[str, Any]) -> dict[str, Any]:
             raise LaunchError(fields.path, where, "a parameter name is letters, digits, _ or .")
         items = value if isinstance(value, list) else [value]
         if not all(_is(v, (str, int, float, bool)) for v in items):
-            raise LaunchError(fields.path, where, "expected a string, number, boolean or an "
-                              f"array of them, got {value!r}")
+            raise LaunchError(
+                fields.path, where, f"expected a string, number, boolean or an array of them, got {value!r}"
+            )
     return dict(table)
 
 
@@ -451,8 +478,9 @@ def _read_strings(fields: _Fields, key: str) -> dict[str, str]:
     table = fields.get(key, (dict,), {})
     for name, value in table.items():
         if not isinstance(value, str):
-            raise LaunchError(fields.path, fields.field(f"{key}.{name}"),
-                              f"expected a string, got {_kind(value)} {value!r}")
+            raise LaunchError(
+                fields.path, fields.field(f"{key}.{name}"), f"expected a string, got {_kind(value)} {value!r}"
+            )
     return dict(table)
 
 
@@ -463,21 +491,22 @@ def _read_supervision(fields: _Fields) -> Supervision:
         required=fields.get("required", (bool,), base.required),
         respawn=fields.get("respawn", (bool,), base.respawn),
         respawn_delay=delay,
-        respawn_max_delay=float(fields.get("respawn_max_delay", (float,),
-                                           max(base.respawn_max_delay, delay))),
+        respawn_max_delay=float(fields.get("respawn_max_delay", (float,), max(base.respawn_max_delay, delay))),
         respawn_max_retries=fields.get("respawn_max_retries", (int,), base.respawn_max_retries),
-        nice=fields.get("nice", (int,), base.nice))
+        nice=fields.get("nice", (int,), base.nice),
+    )
     if sup.respawn_delay < 0:
         raise LaunchError(fields.path, fields.field("respawn_delay"), "must be >= 0 seconds")
     if sup.respawn_max_delay < sup.respawn_delay:
-        raise LaunchError(fields.path, fields.field("respawn_max_delay"),
-                          f"must be >= respawn_delay ({sup.respawn_delay})")
+        raise LaunchError(
+            fields.path, fields.field("respawn_max_delay"), f"must be >= respawn_delay ({sup.respawn_delay})"
+        )
     if sup.respawn_max_retries < -1:
-        raise LaunchError(fields.path, fields.field("respawn_max_retries"),
-                          "must be -1 (no limit) or a count >= 0")
+        raise LaunchError(fields.path, fields.field("respawn_max_retries"), "must be -1 (no limit) or a count >= 0")
     if not 0 <= sup.nice <= 19:
-        raise LaunchError(fields.path, fields.field("nice"),
-                          "must be 0 to 19 (how much lower than the launcher's its priority is)")
+        raise LaunchError(
+            fields.path, fields.field("nice"), "must be 0 to 19 (how much lower than the launcher's its priority is)"
+        )
     return sup
 
 
@@ -495,14 +524,18 @@ def _read_condition(fields: _Fields, args: Mapping[str, Arg]) -> Condition | Non
             raise LaunchError(fields.path, where, f"bad list in {text!r}: [x, y, ...] of words")
         values = tuple(_unquote(s) for s in items)
     else:
-        raise LaunchError(fields.path, where, f"cannot read {text!r}: expected `ARG == VALUE`, "
-                          "`ARG != VALUE`, `ARG in [X, Y]` or `ARG not in [X, Y]`")
+        raise LaunchError(
+            fields.path,
+            where,
+            f"cannot read {text!r}: expected `ARG == VALUE`, `ARG != VALUE`, `ARG in [X, Y]` or `ARG not in [X, Y]`",
+        )
     if name not in args:
         raise LaunchError(fields.path, where, f"{name!r} is not a declared argument")
     wrong = [v for v in values if args[name].choices and v not in args[name].choices]
     if wrong:
-        raise LaunchError(fields.path, where, f"{wrong[0]!r} is not one of the choices of "
-                          f"{name}: {', '.join(args[name].choices)}")
+        raise LaunchError(
+            fields.path, where, f"{wrong[0]!r} is not one of the choices of {name}: {', '.join(args[name].choices)}"
+        )
     return Condition(name, op, values, text)
 
 
@@ -530,9 +563,11 @@ def _check_substitutions(path: Path, spec: EntrySpec, args: Mapping[str, Arg]) -
             words = match[1].split()
             if words == ["python"] or (len(words) == 2 and words[0] == "arg" and words[1] in args):
                 continue
-            reason = (f"$(arg {words[1]}): {words[1]!r} is not a declared argument"
-                      if len(words) == 2 and words[0] == "arg" else
-                      f"unknown substitution {match[0]!r} (known: $(arg NAME), $(python))")
+            reason = (
+                f"$(arg {words[1]}): {words[1]!r} is not a declared argument"
+                if len(words) == 2 and words[0] == "arg"
+                else f"unknown substitution {match[0]!r} (known: $(arg NAME), $(python))"
+            )
             raise LaunchError(path, f"{spec.field}.{where}", reason)
 
 
@@ -540,6 +575,7 @@ def _substitute(text: str, args: Mapping[str, str]) -> str:
     def one(match: re.Match[str]) -> str:
         words = match[1].split()
         return sys.executable if words == ["python"] else args[words[1]]
+
     return _SUBST.sub(one, text)
 
 
@@ -547,24 +583,24 @@ def _arg_values(desc: Description, overrides: Mapping[str, str]) -> dict[str, st
     for name in overrides:
         if name not in desc.args:
             declared = ", ".join(desc.args) or "none"
-            raise LaunchError(desc.path, f"arg.{name}",
-                              f"set on the command line but not declared (declared: {declared})")
+            raise LaunchError(
+                desc.path, f"arg.{name}", f"set on the command line but not declared (declared: {declared})"
+            )
     values = {}
     for name, arg in desc.args.items():
         value = overrides.get(name, arg.default)
         if value is None:
-            raise LaunchError(desc.path, f"arg.{name}",
-                              f"has no default: set it with {name}:=VALUE")
+            raise LaunchError(desc.path, f"arg.{name}", f"has no default: set it with {name}:=VALUE")
         if arg.choices and value not in arg.choices:
-            raise LaunchError(desc.path, f"arg.{name}",
-                              f"{value!r} is not one of {', '.join(arg.choices)}")
+            raise LaunchError(desc.path, f"arg.{name}", f"{value!r} is not one of {', '.join(arg.choices)}")
         if value == "auto" and arg.auto is not None:
             value = arg.auto[0] if os.environ.get("DISPLAY") else arg.auto[1]
         elif value == "auto" and arg.auto_by is not None:
             other, by = arg.auto_by
             if values[other] not in by:
-                raise LaunchError(desc.path, f"arg.{name}.auto",
-                                  f"says nothing for {other} = {values[other]!r} (set {name}:=VALUE)")
+                raise LaunchError(
+                    desc.path, f"arg.{name}.auto", f"says nothing for {other} = {values[other]!r} (set {name}:=VALUE)"
+                )
             value = by[values[other]]
         values[name] = value
     return values
@@ -585,5 +621,4 @@ def _build(spec: EntrySpec, args: Mapping[str, str]) -> Entry:
                 continue  # an empty argument leaves the parameter at the node's default
         params[key] = format_value(value)
     remap = {_substitute(k, args): _substitute(v, args) for k, v in spec.remap.items()}
-    return Entry(spec.name, spec.kind, node_command(spec.kind, spec.name, params, remap), env,
-                 spec.supervision, params)
+    return Entry(spec.name, spec.kind, node_command(spec.kind, spec.name, params, remap), env, spec.supervision, params)

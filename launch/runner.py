@@ -28,8 +28,8 @@ from typing import BinaryIO
 from liquidlab.launch.description import Entry, Plan
 from liquidlab.nodes.runtime.lockstep import FOLLOWERS_ENV
 
-KILL_WAIT_S = 5.0        # how long to wait for a process to die of SIGKILL (D state)
-MAX_LINE = 65536         # a longer run of output without a newline is relayed in pieces
+KILL_WAIT_S = 5.0  # how long to wait for a process to die of SIGKILL (D state)
+MAX_LINE = 65536  # a longer run of output without a newline is relayed in pieces
 PR_SET_PDEATHSIG = 1
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -65,8 +65,7 @@ def default_log_dir(env: Mapping[str, str] = os.environ) -> Path:
     ``$LIQUIDLAB_LOG_DIR/<timestamp>/``, or ``~/.liquidlab/log/<timestamp>/`` when that
     variable is unset; a ``-N`` suffix keeps two launches in the same second apart.
     """
-    root = Path(env["LIQUIDLAB_LOG_DIR"]) if env.get("LIQUIDLAB_LOG_DIR") else \
-        Path.home() / ".liquidlab" / "log"
+    root = Path(env["LIQUIDLAB_LOG_DIR"]) if env.get("LIQUIDLAB_LOG_DIR") else Path.home() / ".liquidlab" / "log"
     stamp = time.strftime("%Y%m%d-%H%M%S")
     for n in count():
         folder = root / (stamp if n == 0 else f"{stamp}-{n}")
@@ -94,6 +93,7 @@ def child_setup(parent: int, nice: int = 0) -> Callable[[], None] | None:
             libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
             if os.getppid() != parent:  # the launcher died before prctl took effect
                 os.kill(os.getpid(), signal.SIGKILL)
+
     return preexec
 
 
@@ -110,8 +110,8 @@ class _Child:
     delay: float = 0.0
     respawn_at: float | None = None
     last_code: int | None = None
-    log_newline: bool = True   # whether the log file ends with a newline
-    stop_phase: int = 0        # 0 running, then 1 SIGINT, 2 SIGTERM, 3 SIGKILL sent
+    log_newline: bool = True  # whether the log file ends with a newline
+    stop_phase: int = 0  # 0 running, then 1 SIGINT, 2 SIGTERM, 3 SIGKILL sent
     stop_deadline: float = 0.0
 
 
@@ -139,11 +139,19 @@ class Runner:
         Where prefixed output goes; the launcher's stdout by default.
     """
 
-    def __init__(self, plan: Plan, graph: str, log_dir: Path, *,
-                 hub_running: Callable[[str], bool] | None = None,
-                 sigterm_timeout: float = 3.0, sigkill_timeout: float = 2.0,
-                 hub_timeout: float = 10.0, stable_s: float = 10.0,
-                 out: BinaryIO | None = None) -> None:
+    def __init__(
+        self,
+        plan: Plan,
+        graph: str,
+        log_dir: Path,
+        *,
+        hub_running: Callable[[str], bool] | None = None,
+        sigterm_timeout: float = 3.0,
+        sigkill_timeout: float = 2.0,
+        hub_timeout: float = 10.0,
+        stable_s: float = 10.0,
+        out: BinaryIO | None = None,
+    ) -> None:
         self.plan, self.graph, self.log_dir = plan, graph, log_dir
         self.hub_running = hub_running
         self.sigterm_timeout, self.sigkill_timeout = sigterm_timeout, sigkill_timeout
@@ -152,11 +160,16 @@ class Runner:
         # LIQUIDLAB_LAUNCHED: nodes leave restarting a dead hub to this launcher (it respawns it);
         # the lockstep nodes are named for the one that paces them (nodes/runtime/lockstep.py).
         lockstep = ",".join(e.name for e in plan.entries if str(e.params.get("lockstep")).lower() == "true")
-        self.env = {**os.environ, "LIQUIDLAB_GRAPH": graph, "PYTHONUNBUFFERED": "1", "LIQUIDLAB_LAUNCHED": "1",
-                    FOLLOWERS_ENV: lockstep}
+        self.env = {
+            **os.environ,
+            "LIQUIDLAB_GRAPH": graph,
+            "PYTHONUNBUFFERED": "1",
+            "LIQUIDLAB_LAUNCHED": "1",
+            FOLLOWERS_ENV: lockstep,
+        }
         self.children: list[_Child] = []
         self.pending: list[Entry] = list(plan.entries)
-        self.hub_wait: float | None = None    # deadline while waiting for a new hub
+        self.hub_wait: float | None = None  # deadline while waiting for a new hub
         self.signals: list[int] = []
         self.stopping = False
         self.stop_queue: list[_Child] = []
@@ -196,7 +209,7 @@ class Runner:
                 written = self.out.write(view)
                 if written is None:
                     select.select([], [self.out], [], 1.0)
-                view = view[written or 0:]
+                view = view[written or 0 :]
             self.out.flush()
         except (BrokenPipeError, ValueError):
             pass  # nobody reads the launcher's output any more; the log files still do
@@ -262,9 +275,15 @@ class Runner:
         child.stop_phase, child.partial = 0, b""
         try:
             proc = subprocess.Popen(
-                entry.cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT, env={**self.env, **entry.env}, bufsize=0,
-                process_group=0, preexec_fn=child_setup(os.getpid(), entry.supervision.nice))
+                entry.cmd,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                env={**self.env, **entry.env},
+                bufsize=0,
+                process_group=0,
+                preexec_fn=child_setup(os.getpid(), entry.supervision.nice),
+            )
         except OSError as exc:
             how = f"cannot start {entry.cmd[0]!r}: {exc.strerror or exc}"
             child.log.write(f"--- {how}\n".encode())
@@ -332,8 +351,11 @@ class Runner:
             pass
         self._tell_reaper(f"-{proc.pid}")
         child.proc = None
-        how = (f"killed by {signal.Signals(-proc.returncode).name}" if proc.returncode < 0
-               else f"exited with code {proc.returncode}")
+        how = (
+            f"killed by {signal.Signals(-proc.returncode).name}"
+            if proc.returncode < 0
+            else f"exited with code {proc.returncode}"
+        )
         child.log.write((b"" if child.log_newline else b"\n") + f"--- {how}\n".encode())
         child.log_newline = True
         child.log.flush()
@@ -346,8 +368,7 @@ class Runner:
         sup = child.entry.supervision
         if self.stopping:
             return
-        if sup.respawn and (sup.respawn_max_retries < 0
-                            or child.respawns < sup.respawn_max_retries):
+        if sup.respawn and (sup.respawn_max_retries < 0 or child.respawns < sup.respawn_max_retries):
             if ran_for >= self.stable_s:
                 child.delay = 0.0
             child.delay = min(sup.respawn_max_delay, child.delay * 2 or sup.respawn_delay)
@@ -382,8 +403,11 @@ class Runner:
 
     def _advance_stop(self) -> None:
         """Stop children one at a time, last started first: SIGINT, SIGTERM, then SIGKILL."""
-        steps = ((signal.SIGINT, self.sigterm_timeout), (signal.SIGTERM, self.sigkill_timeout),
-                 (signal.SIGKILL, KILL_WAIT_S))
+        steps = (
+            (signal.SIGINT, self.sigterm_timeout),
+            (signal.SIGTERM, self.sigkill_timeout),
+            (signal.SIGKILL, KILL_WAIT_S),
+        )
         now = time.monotonic()
         while self.stop_queue and self.stop_queue[0].proc is None:
             self.stop_queue.pop(0)
@@ -439,6 +463,7 @@ class Runner:
             self.selector.unregister(wake_r)
             wake_r.close()
             wake_w.close()
+
         return restore
 
     def _on_signal(self, signum: int, _frame: object) -> None:
@@ -456,8 +481,11 @@ class Runner:
 
     def _start_reaper(self) -> None:
         self.reaper = subprocess.Popen(
-            [sys.executable, "-c", _REAPER, str(self.sigkill_timeout)], stdin=subprocess.PIPE,
-            stdout=subprocess.DEVNULL, start_new_session=True)
+            [sys.executable, "-c", _REAPER, str(self.sigkill_timeout)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            start_new_session=True,
+        )
 
     def _tell_reaper(self, line: str) -> None:
         if self.reaper is None or self.reaper.stdin is None:

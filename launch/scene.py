@@ -117,14 +117,16 @@ def scene_from_dict(d: Any, source: str = "<message>") -> SceneSpec:
         raise SceneError(source, "<root>", f"expected a table, got {type(d).__name__}")
     # A file spells the arrays of tables [[container]] and [[faucet]]; the /scene message
     # (scene_to_dict) spells them "containers" and "faucets" (DESIGN 2.3). Either is accepted.
-    p.no_unknown(d, ("world", "colour", "container", "faucet", "containers", "faucets", "path"),
-                 "<root>")
+    p.no_unknown(d, ("world", "colour", "container", "faucet", "containers", "faucets", "path"), "<root>")
     world = p.section(WorldSpec, d.get("world", {}), "world", _WORLD_RULES)
     colour = p.section(ColourSpec, d.get("colour", {}), "colour", _COLOUR_RULES)
-    containers = tuple(p.container(c, f"container[{i}]")
-                       for i, c in enumerate(p.table_list(d, "container", "containers")))
-    faucets = tuple(p.section(FaucetSpec, f, f"faucet[{i}]", _FAUCET_RULES)
-                    for i, f in enumerate(p.table_list(d, "faucet", "faucets")))
+    containers = tuple(
+        p.container(c, f"container[{i}]") for i, c in enumerate(p.table_list(d, "container", "containers"))
+    )
+    faucets = tuple(
+        p.section(FaucetSpec, f, f"faucet[{i}]", _FAUCET_RULES)
+        for i, f in enumerate(p.table_list(d, "faucet", "faucets"))
+    )
     p.unique_names(containers, "container")
     p.unique_names(faucets, "faucet")
     path = p.value(d.get("path", source), "path", "str", None)
@@ -144,12 +146,14 @@ def scene_to_dict(s: SceneSpec) -> dict:
 
     Keys: ``world``, ``colour``, ``containers``, ``faucets`` (DESIGN 2.3) and ``path``.
     """
+
     def plain(obj: Any) -> Any:
         if isinstance(obj, (tuple, list)):
             return [plain(x) for x in obj]
         if isinstance(obj, dict):
             return {k: plain(v) for k, v in obj.items()}
         return obj
+
     return {
         "world": plain(asdict(s.world)),
         "colour": plain(asdict(s.colour)),
@@ -160,6 +164,7 @@ def scene_to_dict(s: SceneSpec) -> dict:
 
 
 # --- validation rules: field -> (kind, check) -------------------------------------------------
+
 
 def _positive(x: float) -> str | None:
     return None if x > 0 else "must be > 0"
@@ -174,31 +179,42 @@ def _unit_interval(v: tuple) -> str | None:
 
 
 _WORLD_RULES = {
-    "rate_hz": ("float", _positive), "gravity": ("float", _non_negative),
-    "floor_y": ("float", None), "particles_per_ml": ("float", _positive), "seed": ("int", None),
+    "rate_hz": ("float", _positive),
+    "gravity": ("float", _non_negative),
+    "floor_y": ("float", None),
+    "particles_per_ml": ("float", _positive),
+    "seed": ("int", None),
 }
 _COLOUR_RULES = {
     "grid_spacing": ("float", _positive),
     "layers": ("int", lambda n: None if n >= 1 else "must be >= 1"),
-    "diffusion": ("float", _non_negative), "sides": ("bool", None),
+    "diffusion": ("float", _non_negative),
+    "sides": ("bool", None),
 }
 _CONTAINER_RULES = {
     "name": ("str", lambda s: None if s else "must not be empty"),
     "role": ("str", lambda s: None if s in ROLES else f"must be one of {', '.join(ROLES)}"),
     "shape": ("str", lambda s: None if s in SHAPES else f"must be one of {', '.join(SHAPES)}"),
     "sides": ("int", lambda n: None if n >= 3 else "must be >= 3"),
-    "radius": ("float", _positive), "top_radius": ("float", _positive),
+    "radius": ("float", _positive),
+    "top_radius": ("float", _positive),
     "size": ("vec2", lambda v: None if min(v) > 0 else "width and depth must be > 0"),
     "vertices": ("points", None),
-    "height": ("float", _positive), "thickness": ("float", _non_negative),
-    "base": ("vec3", None), "tilt_deg": ("vec3", None),
-    "volume_ml": ("float", _non_negative), "colour": ("vec4", _unit_interval),
+    "height": ("float", _positive),
+    "thickness": ("float", _non_negative),
+    "base": ("vec3", None),
+    "tilt_deg": ("vec3", None),
+    "volume_ml": ("float", _non_negative),
+    "colour": ("vec4", _unit_interval),
     "transparent": ("bool", None),
 }
 _FAUCET_RULES = {
     "name": ("str", lambda s: None if s else "must not be empty"),
-    "position": ("vec3", None), "rate_ml_per_s": ("float", _non_negative),
-    "colour": ("vec4", _unit_interval), "velocity": ("vec3", None), "spread": ("float", _non_negative),
+    "position": ("vec3", None),
+    "rate_ml_per_s": ("float", _non_negative),
+    "colour": ("vec4", _unit_interval),
+    "velocity": ("vec3", None),
+    "spread": ("float", _non_negative),
 }
 
 
@@ -214,15 +230,16 @@ class _Parser:
     def no_unknown(self, d: dict, allowed: tuple, where: str) -> None:
         for key in d:
             if key not in allowed:
-                raise self.error(f"{where}.{key}" if where != "<root>" else key,
-                                 f"unknown key (allowed: {', '.join(allowed)})")
+                raise self.error(
+                    f"{where}.{key}" if where != "<root>" else key, f"unknown key (allowed: {', '.join(allowed)})"
+                )
 
     def table_list(self, d: dict, key: str, alias: str) -> list:
         if key in d and alias in d:
             raise self.error(alias, f"give either {key!r} or {alias!r}, not both")
         items = d.get(key, d.get(alias, []))
         if not isinstance(items, list) or not all(isinstance(x, dict) for x in items):
-            raise self.error(key, "must be an array of tables ([[%s]])" % key)
+            raise self.error(key, f"must be an array of tables ([[{key}]])")
         return items
 
     def section(self, cls: type, d: Any, where: str, rules: dict) -> Any:
@@ -283,15 +300,14 @@ class _Parser:
         if spec.shape == "hull":
             _check_hull(self, spec, where)
         elif "vertices" in d and spec.vertices:
-            raise self.error(f"{where}.vertices", f"only for shape = \"hull\" (shape is {spec.shape!r})")
+            raise self.error(f"{where}.vertices", f'only for shape = "hull" (shape is {spec.shape!r})')
         return spec
 
     def unique_names(self, items: tuple, kind: str) -> None:
         seen: dict[str, int] = {}
         for i, item in enumerate(items):
             if item.name in seen:
-                raise self.error(f"{kind}[{i}].name",
-                                 f"duplicate name {item.name!r} (also {kind}[{seen[item.name]}])")
+                raise self.error(f"{kind}[{i}].name", f"duplicate name {item.name!r} (also {kind}[{seen[item.name]}])")
             seen[item.name] = i
 
 
@@ -312,6 +328,8 @@ def _check_capacity(source: str, where: str, spec: ContainerSpec) -> None:
 
     cap_ml = capacity_of(spec) * 1e6
     if spec.volume_ml > cap_ml * (1 + 1e-9):
-        raise SceneError(source, f"{where}.volume_ml",
-                         f"{spec.volume_ml:g} mL exceeds the capacity {cap_ml:.6g} mL at tilt "
-                         f"{list(spec.tilt_deg)} deg")
+        raise SceneError(
+            source,
+            f"{where}.volume_ml",
+            f"{spec.volume_ml:g} mL exceeds the capacity {cap_ml:.6g} mL at tilt {list(spec.tilt_deg)} deg",
+        )

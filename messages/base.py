@@ -26,7 +26,17 @@ import numpy as np
 
 from . import fastpath
 from .fields import (
-    Array, Bool, DecodeError, Float, Int, ListOf, Optional, Plain, Spec, Str, Vec,
+    Array,
+    Bool,
+    DecodeError,
+    Float,
+    Int,
+    ListOf,
+    Optional,
+    Plain,
+    Spec,
+    Str,
+    Vec,
 )
 
 Vec3 = Annotated[np.ndarray, Vec(3)]
@@ -74,16 +84,20 @@ class Struct:
         table = tables.get(path)
         if table is None:
             table = tables[path] = tuple(
-                (f.name, cls.specs()[f.name],
-                 f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
-                 f"{path}.{f.name}" if path else f.name)
-                for f in dataclasses.fields(cls))
+                (
+                    f.name,
+                    cls.specs()[f.name],
+                    f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
+                    f"{path}.{f.name}" if path else f.name,
+                )
+                for f in dataclasses.fields(cls)
+            )
             if len(tables) > 4096:  # paths with list indices: keep the cache bounded
                 tables.clear()
         return table
 
     @classmethod
-    def from_wire(cls, value: Any, frames: list, path: str = "") -> "Struct":
+    def from_wire(cls, value: Any, frames: list, path: str = "") -> Struct:
         if not isinstance(value, dict):
             raise DecodeError(path, f"expected a map, got {type(value).__name__}")
         kwargs = {}
@@ -104,7 +118,7 @@ class Struct:
         return {name: _plain(getattr(self, name)) for name in self.specs()}
 
     @classmethod
-    def from_plain(cls, data: dict) -> "Struct":
+    def from_plain(cls, data: dict) -> Struct:
         """A message from plain values (JSON), with the same checks as on the wire."""
         frames: list = []
         return cls.from_wire(StructSpec(cls=cls).encode(data, frames), frames)
@@ -112,10 +126,12 @@ class Struct:
     @classmethod
     def json_schema(cls) -> dict:
         specs = cls.specs()
-        required = [f.name for f in dataclasses.fields(cls)
-                    if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
-        return {"type": "object", "properties": {n: s.schema() for n, s in specs.items()},
-                "required": required}
+        required = [
+            f.name
+            for f in dataclasses.fields(cls)
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        ]
+        return {"type": "object", "properties": {n: s.schema() for n, s in specs.items()}, "required": required}
 
     @classmethod
     def example(cls) -> dict:
@@ -157,7 +173,7 @@ class Header(Struct):
         return {"stamp": int(self.stamp), "seq": int(self.seq), "frame": str(self.frame)}
 
     @classmethod
-    def from_wire(cls, value: Any, frames: list, path: str = "") -> "Header":
+    def from_wire(cls, value: Any, frames: list, path: str = "") -> Header:
         # Every message has one: accept a well-formed header in a few checks, and leave the
         # reasons for anything else to the general path.
         if type(value) is dict and len(value) == 3:
@@ -178,9 +194,12 @@ class Message(Struct):
     @classmethod
     def json_schema(cls) -> dict:
         schema = super().json_schema()
-        return {"$schema": "https://json-schema.org/draft/2020-12/schema",
-                "title": cls.TYPE, "description": (cls.__doc__ or "").strip().splitlines()[0],
-                "x-liquidlab-version": cls.VERSION} | schema
+        return {
+            "$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": cls.TYPE,
+            "description": (cls.__doc__ or "").strip().splitlines()[0],
+            "x-liquidlab-version": cls.VERSION,
+        } | schema
 
 
 def _with_fields(cls: type, values: dict) -> Struct:
@@ -244,7 +263,25 @@ def _plain(value: Any) -> Any:
 
 
 __all__ = [
-    "Array", "Bool", "DecodeError", "Float", "Header", "Int", "Message", "NonNegative", "Optional",
-    "Quat", "REGISTRY", "Rgba", "Stamp", "Str", "Struct", "Vec", "Vec3", "Vec4", "lookup",
-    "register", "spec_of",
+    "Array",
+    "Bool",
+    "DecodeError",
+    "Float",
+    "Header",
+    "Int",
+    "Message",
+    "NonNegative",
+    "Optional",
+    "Quat",
+    "REGISTRY",
+    "Rgba",
+    "Stamp",
+    "Str",
+    "Struct",
+    "Vec",
+    "Vec3",
+    "Vec4",
+    "lookup",
+    "register",
+    "spec_of",
 ]

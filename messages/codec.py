@@ -14,7 +14,8 @@ and never decode the payload.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple, Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import msgpack
 
@@ -118,8 +119,9 @@ _new_envelope = tuple.__new__
 _decode_envelope = fastpath.ENVELOPE.decode
 
 
-def decode_payload(envelope: Envelope, frames: Sequence, expected: type[Message] | None = None,
-                   known: dict | None = None) -> Message:
+def decode_payload(
+    envelope: Envelope, frames: Sequence, expected: type[Message] | None = None, known: dict | None = None
+) -> Message:
     """The message in frames 2.., validated against its type (or `expected`, which must match).
 
     ``known``: a dict the caller keeps for the types it has decoded before (a subscription's),

@@ -39,8 +39,7 @@ class SideColour(Message):
     spacing: Annotated[float, Float(lo=1e-6)]
     rgba: Annotated[np.ndarray, Array((None, None, 4), "float32", lo=0.0, hi=1.0)]
     #: One row per front face: face index, its WS extent w0, w1 (m) and buffer columns u0, u1 (m).
-    fragments: Annotated[np.ndarray, Array((None, 5), "float64")] = field(
-        default_factory=lambda: np.zeros((0, 5)))
+    fragments: Annotated[np.ndarray, Array((None, 5), "float64")] = field(default_factory=lambda: np.zeros((0, 5)))
 
 
 @dataclass(kw_only=True)

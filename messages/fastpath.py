@@ -19,14 +19,29 @@ instead of 123, Inflow 84 instead of 149, Pose 32 instead of 47; encoding 20-25 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from math import prod
-from typing import Annotated, Any, Callable, Literal
+from typing import Annotated, Any, Literal
 
 import msgspec
 import numpy as np
 
-from .fields import (DATA_KEY, INLINE_BYTES, ND_KEY, SMALL_ARRAY, Array, Bool, Float, Int, ListOf, Optional, Plain,
-                     Spec, Str, Vec)
+from .fields import (
+    DATA_KEY,
+    INLINE_BYTES,
+    ND_KEY,
+    SMALL_ARRAY,
+    Array,
+    Bool,
+    Float,
+    Int,
+    ListOf,
+    Optional,
+    Plain,
+    Spec,
+    Str,
+    Vec,
+)
 
 #: What the fast path raises on a payload it does not take (the reference decoder then judges it).
 REFUSED = (msgspec.DecodeError, ValueError, TypeError)
@@ -52,17 +67,25 @@ def _array_ref(spec: Array) -> type:
     if key not in _ARRAY_REFS:
         axes = tuple(Annotated[int, msgspec.Meta(ge=0)] if n is None else Literal[n] for n in spec.shape)
         _ARRAY_REFS[key] = msgspec.defstruct(
-            "ArrayRef", [("dtype", Literal[spec._dtype_str]), ("shape", tuple[axes] if axes else tuple[()]),
-                         ("index", Annotated[int, msgspec.Meta(ge=0)], -1), ("data", memoryview | None, None)],
-            rename={"index": ND_KEY})
+            "ArrayRef",
+            [
+                ("dtype", Literal[spec._dtype_str]),
+                ("shape", tuple[axes] if axes else tuple[()]),
+                ("index", Annotated[int, msgspec.Meta(ge=0)], -1),
+                ("data", memoryview | None, None),
+            ],
+            rename={"index": ND_KEY},
+        )
     return _ARRAY_REFS[key]
 
 
 # An array's bytes from its reference `{r}`: its frame or its data, whichever it has (None:
 # neither or both, which `Array.array_in` refuses). `buffer` below, and inline in the generated
 # decoders (_BUFFER).
-_BUFFER_OF = ("{r}.data if {r}.index < 0 else memoryview(frames[{r}.index])"
-              " if {r}.data is None and {r}.index < len(frames) else None")
+_BUFFER_OF = (
+    "{r}.data if {r}.index < 0 else memoryview(frames[{r}.index])"
+    " if {r}.data is None and {r}.index < len(frames) else None"
+)
 
 
 def _float(spec: Float) -> Any:
@@ -86,8 +109,9 @@ def _wire(spec: Spec) -> tuple[Any, Converter | None]:
         items = Annotated[list[float], msgspec.Meta(min_length=spec.n, max_length=spec.n)]
         return items, lambda value, frames: spec.finish(value, "")  # finite, bounds, unit
     if isinstance(spec, Array):
-        return _array_ref(spec), lambda ref, frames: spec.array_in(buffer(ref, frames), ref.shape, spec._dtype,
-                                                                  prod(ref.shape), "")
+        return _array_ref(spec), lambda ref, frames: spec.array_in(
+            buffer(ref, frames), ref.shape, spec._dtype, prod(ref.shape), ""
+        )
     if isinstance(spec, Optional):
         inner, convert = _wire(spec.inner)
         if convert is None:
@@ -129,8 +153,9 @@ def _record(cls: type) -> tuple[type, Converter]:
     return _RECORDS[cls]
 
 
-def _converter(cls: type, names: list[str], converters: dict[str, Converter],
-               decode: Callable[[bytes], Any] | None = None) -> Callable:
+def _converter(
+    cls: type, names: list[str], converters: dict[str, Converter], decode: Callable[[bytes], Any] | None = None
+) -> Callable:
     """The record from its msgspec value, generated: `convert(wire, frames)`, or with `decode`
     (a msgspec decode) `convert(payload, frames)`, which decodes first. A small finite-only
     float array is screened inline (_SCREENED); other array and vector fields call their spec's
@@ -138,8 +163,14 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
     one message); so is a nested record of plain fields (every header), built inline."""
     from .base import Struct, StructSpec  # here: base imports this module
 
-    namespace = {"new": object.__new__, "cls": cls, "decode": decode, "prod": prod, "ndarray": np.ndarray,
-                 "SMALL": SMALL_ARRAY}
+    namespace = {
+        "new": object.__new__,
+        "cls": cls,
+        "decode": decode,
+        "prod": prod,
+        "ndarray": np.ndarray,
+        "SMALL": SMALL_ARRAY,
+    }
     items, nested = [], []
     for n in names:
         spec = cls.specs()[n]
@@ -167,7 +198,9 @@ def _converter(cls: type, names: list[str], converters: dict[str, Converter],
             items.append(f"{n!r}: w.{n}")
     check = "" if cls.check is Struct.check else "\n    obj.check()"
     head = "def convert(payload, frames):\n    w = decode(payload)\n" if decode else "def convert(w, frames):\n"
-    source = f"{head}{''.join(nested)}    obj = new(cls)\n    obj.__dict__ = {{{', '.join(items)}}}{check}\n    return obj\n"
+    source = (
+        f"{head}{''.join(nested)}    obj = new(cls)\n    obj.__dict__ = {{{', '.join(items)}}}{check}\n    return obj\n"
+    )
     return _generated(source, namespace)
 
 
@@ -211,10 +244,12 @@ def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, lis
             # `or` gives the index).
             namespace[f"d_{name}"], namespace[f"s_{name}"] = spec._dtype, spec._dtype_str
             a = f"a_{name}"
-            items.append(f"{name!r}: {{'dtype': s_{name}, 'shape': list({a}.shape), {DATA_KEY!r}: {a}.data}} "
-                         f"if ({a} := contiguous(self.{name}, dtype=d_{name})).nbytes <= INLINE else "
-                         f"{{{ND_KEY!r}: frames.append({a}) or len(frames) - 1, 'dtype': s_{name}, "
-                         f"'shape': list({a}.shape)}}")
+            items.append(
+                f"{name!r}: {{'dtype': s_{name}, 'shape': list({a}.shape), {DATA_KEY!r}: {a}.data}} "
+                f"if ({a} := contiguous(self.{name}, dtype=d_{name})).nbytes <= INLINE else "
+                f"{{{ND_KEY!r}: frames.append({a}) or len(frames) - 1, 'dtype': s_{name}, "
+                f"'shape': list({a}.shape)}}"
+            )
         elif isinstance(spec, StructSpec) and all(type(s) in _CASTS for s in spec.cls.specs().values()):
             namespace[f"e_{name}"], namespace[f"k_{name}"] = spec.encode, spec.cls
             plain = ", ".join(f"{m!r}: {_CASTS[type(s)]}(self.{name}.{m})" for m, s in spec.cls.specs().items())
@@ -222,8 +257,10 @@ def to_wire(cls: type, other: Callable[[Any, list], dict]) -> Callable[[Any, lis
         else:
             namespace[f"e_{name}"] = spec.encode
             items.append(f"{name!r}: e_{name}(self.{name}, frames)")
-    source = ("def to_wire(self, frames):\n    if type(self) is not cls:\n        return other(self, frames)\n"
-              f"    return {{{', '.join(items)}}}\n")
+    source = (
+        "def to_wire(self, frames):\n    if type(self) is not cls:\n        return other(self, frames)\n"
+        f"    return {{{', '.join(items)}}}\n"
+    )
     return _generated(source, namespace)
 
 
@@ -232,7 +269,7 @@ def _generated(source: str, namespace: dict) -> Callable:
     no loop, because each Python call and loop turn costs microseconds in a node woken for one
     message. The source is built from field names only."""
     exec(source, namespace)  # noqa: S102
-    return namespace[source[4:source.index("(")]]
+    return namespace[source[4 : source.index("(")]]
 
 
 #: `buffer(ref, frames)`: an array's bytes from its reference (_BUFFER_OF), for the converters

@@ -325,18 +325,32 @@ class Array(Spec):
 
     def schema(self):
         dtype = {"const": np.dtype(self.dtype).str}
-        shape = {"type": "array", "items": {"type": "integer"}, "minItems": len(self.shape), "maxItems": len(self.shape)}
+        shape = {
+            "type": "array",
+            "items": {"type": "integer"},
+            "minItems": len(self.shape),
+            "maxItems": len(self.shape),
+        }
         return {
             "type": "object",
             "description": f"numpy array {self._shape_text()} {np.dtype(self.dtype).str}: its bytes as msgpack bin "
-                           f"in {DATA_KEY!r}, or in frame 3 + {ND_KEY} (messages/README.md)",
+            f"in {DATA_KEY!r}, or in frame 3 + {ND_KEY} (messages/README.md)",
             "oneOf": [
-                {"properties": {ND_KEY: {"type": "integer", "minimum": 0}, "dtype": dtype, "shape": shape},
-                 "required": [ND_KEY, "dtype", "shape"], "not": {"required": [DATA_KEY]}},
+                {
+                    "properties": {ND_KEY: {"type": "integer", "minimum": 0}, "dtype": dtype, "shape": shape},
+                    "required": [ND_KEY, "dtype", "shape"],
+                    "not": {"required": [DATA_KEY]},
+                },
                 # msgpack bin has no JSON type: "contentMediaType" says what the value holds.
-                {"properties": {DATA_KEY: {"contentMediaType": "application/octet-stream"}, "dtype": dtype,
-                                "shape": shape},
-                 "required": [DATA_KEY, "dtype", "shape"], "not": {"required": [ND_KEY]}},
+                {
+                    "properties": {
+                        DATA_KEY: {"contentMediaType": "application/octet-stream"},
+                        "dtype": dtype,
+                        "shape": shape,
+                    },
+                    "required": [DATA_KEY, "dtype", "shape"],
+                    "not": {"required": [ND_KEY]},
+                },
             ],
         }
 

@@ -8,7 +8,17 @@ from typing import Annotated
 import numpy as np
 
 from .base import (
-    Array, DecodeError, Float, Int, Message, NonNegative, Quat, Struct, Vec3, Vec4, register,
+    Array,
+    DecodeError,
+    Float,
+    Int,
+    Message,
+    NonNegative,
+    Quat,
+    Struct,
+    Vec3,
+    Vec4,
+    register,
 )
 
 
@@ -111,5 +121,4 @@ class HeightField(Message):
         _grid_check(self, "heights")
 
 
-__all__ = ["ContainerState", "ContainerStates", "HeightField", "Inflow", "InflowEvent", "Ledger",
-           "Particles"]
+__all__ = ["ContainerState", "ContainerStates", "HeightField", "Inflow", "InflowEvent", "Ledger", "Particles"]

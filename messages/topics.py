@@ -31,7 +31,7 @@ class Topic(Generic[M]):
     policy: str = "latest"
     heavy: bool = False
 
-    def of(self, suffix: str) -> "Topic[M]":
+    def of(self, suffix: str) -> Topic[M]:
         """A member of a topic family: ``RIPPLES.of("tank")`` is `/liquid/ripples/tank`."""
         if not self.name.endswith("/"):
             raise ValueError(f"{self.name} is not a topic family")
@@ -58,15 +58,34 @@ CLOCK = Topic("/clock", Clock, policy="all")
 CLOCK_DONE = Topic("/clock/done", ClockDone, policy="all")
 PLAY_CONTROL = Topic("/play/control", Command, policy="all")
 
-ALL: tuple[Topic, ...] = (SCENE, POSE, TRACKER_SAMPLES, TRACKER_ZERO, CONTAINERS, LEDGER, PARTICLES,
-                          INFLOW, RIPPLES, SURFACE, SIDE, SUMMARY, VIEW, POINTER, STATS, FRAME, CLOCK,
-                          CLOCK_DONE, PLAY_CONTROL)
+ALL: tuple[Topic, ...] = (
+    SCENE,
+    POSE,
+    TRACKER_SAMPLES,
+    TRACKER_ZERO,
+    CONTAINERS,
+    LEDGER,
+    PARTICLES,
+    INFLOW,
+    RIPPLES,
+    SURFACE,
+    SIDE,
+    SUMMARY,
+    VIEW,
+    POINTER,
+    STATS,
+    FRAME,
+    CLOCK,
+    CLOCK_DONE,
+    PLAY_CONTROL,
+)
 
 
 def known(name: str) -> Topic | None:
     """The declared topic (or family member) of that name, if any."""
     for topic in ALL:
-        if name == topic.name or (topic.name.endswith("/") and name.startswith(topic.name)
-                                  and len(name) > len(topic.name)):
-            return topic if name == topic.name else topic.of(name[len(topic.name):])
+        if name == topic.name or (
+            topic.name.endswith("/") and name.startswith(topic.name) and len(name) > len(topic.name)
+        ):
+            return topic if name == topic.name else topic.of(name[len(topic.name) :])
     return None

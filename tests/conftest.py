@@ -53,8 +53,14 @@ class Processes:
 
     def start(self, *args: str, env: dict | None = None, **kw) -> subprocess.Popen:
         environment = {**os.environ, "LIQUIDLAB_GRAPH": self.graph, "PYTHONUNBUFFERED": "1", **(env or {})}
-        return self.popen([sys.executable, "-m", "liquidlab.tools.cli", *args], env=environment,
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
+        return self.popen(
+            [sys.executable, "-m", "liquidlab.tools.cli", *args],
+            env=environment,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            **kw,
+        )
 
     def node(self, kind: str, **params) -> subprocess.Popen:
         """`liquidlab run KIND --param KEY=VALUE ...` in the test's graph."""
@@ -62,8 +68,13 @@ class Processes:
 
     def cli(self, *args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
         environment = dict(os.environ, LIQUIDLAB_GRAPH=self.graph, PYTHONUNBUFFERED="1")
-        return subprocess.run([sys.executable, "-m", "liquidlab.tools.cli", *args], env=environment,
-                              capture_output=True, text=True, timeout=timeout)
+        return subprocess.run(
+            [sys.executable, "-m", "liquidlab.tools.cli", *args],
+            env=environment,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
 
     def kill_all(self) -> None:
         for proc in self.procs:

@@ -69,8 +69,12 @@ def start_child(procs, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
     test.write_text(CHILD_TEST.format(conftest=str(Path(__file__).with_name("conftest.py")), report=str(report)))
     (tmp_path / "pytest.ini").write_text("[pytest]\n")  # the child's rootdir: not the project's settings
     with (tmp_path / "child.log").open("w") as log:
-        child = procs.popen([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)],
-                            cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT)
+        child = procs.popen(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)],
+            cwd=tmp_path,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
     return child, report
 
 

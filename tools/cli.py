@@ -89,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if "zmq" in sys.modules:  # a verb that used the graph: what it queued leaves first
             from liquidlab.nodes.runtime.run import release_context
+
             release_context()
 
 

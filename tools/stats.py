@@ -90,21 +90,32 @@ class TopicStats:
 
     def delays_ms(self) -> np.ndarray:
         """Arrival minus publish time of each timed message in the window (ms)."""
-        return np.array([(s.arrived - s.t_pub) / 1e6 for w in self.samples.values() for s in w
-                         if s.arrived is not None], dtype=np.float64)
+        return np.array(
+            [(s.arrived - s.t_pub) / 1e6 for w in self.samples.values() for s in w if s.arrived is not None],
+            dtype=np.float64,
+        )
 
     def summary(self) -> dict:
         return {
-            "rate_hz": self.rate(), "bandwidth_Bps": self.bandwidth(), "received": self.received,
-            "gaps": self.gaps, "publishers": len(self.samples),
+            "rate_hz": self.rate(),
+            "bandwidth_Bps": self.bandwidth(),
+            "received": self.received,
+            "gaps": self.gaps,
+            "publishers": len(self.samples),
             "interval_ms": _describe(self.intervals_ms(), "min", "max", "mean", "std"),
             "size_B": _describe(self.sizes(), "min", "max", "mean"),
             "delay_ms": _describe(self.delays_ms(), "min", "max", "mean", "std", "p50", "p99"),
         }
 
 
-_FIGURES = {"min": np.min, "max": np.max, "mean": np.mean, "std": np.std,
-            "p50": np.median, "p99": lambda a: np.percentile(a, 99)}
+_FIGURES = {
+    "min": np.min,
+    "max": np.max,
+    "mean": np.mean,
+    "std": np.std,
+    "p50": np.median,
+    "p99": lambda a: np.percentile(a, 99),
+}
 
 
 def _describe(values: np.ndarray, *figures: str) -> dict:

@@ -24,7 +24,7 @@ class Outline:
         self.ab = np.roll(polygon, -1, axis=0) - polygon
         self.ab2 = np.maximum(np.einsum("ij,ij->i", self.ab, self.ab), 1e-300)
         self.centre = polygon.mean(axis=0) if len(polygon) else np.zeros(2)
-        self._cx, self._cz = (float(c) for c in self.centre)   # Python floats: see distance()
+        self._cx, self._cz = (float(c) for c in self.centre)  # Python floats: see distance()
         # A disc about an inside point that touches no edge is inside: a quick accept.
         self.safe2 = 0.0
         if len(polygon) >= 3 and self._inside(self.centre):
@@ -102,6 +102,6 @@ def convex_hull(xz: np.ndarray) -> np.ndarray:
     """
     pts = np.asarray(xz, dtype=np.float64).reshape(-1, 2)
     try:
-        return pts[ConvexHull(pts).vertices]   # in 2-D, Qhull lists them counter-clockwise
+        return pts[ConvexHull(pts).vertices]  # in 2-D, Qhull lists them counter-clockwise
     except (QhullError, ValueError):
         return np.zeros((0, 2))

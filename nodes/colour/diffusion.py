@@ -216,7 +216,7 @@ class Diffuser:
         """
         per = max(1, FTCS_GROUP_CELLS // max(1, u[0].size))
         for f in range(0, u.shape[0], per):
-            self._ftcs_group(u[f:f + per], r, n)
+            self._ftcs_group(u[f : f + per], r, n)
 
     def _ftcs_group(self, u: np.ndarray, r: float, n: int) -> None:
         """:meth:`_ftcs` on one group of quantities ``u`` (F, L, by, bx).
@@ -228,20 +228,19 @@ class Diffuser:
         out once per tick, not per substep.
         """
         work = u if u.flags.c_contiguous else np.ascontiguousarray(u)
-        flat = work.reshape(work.shape[0], -1)                          # (F, M)
+        flat = work.reshape(work.shape[0], -1)  # (F, M)
         faces = self._ftcs_faces(work.shape[1:], r)
         if self._scratch is None or self._scratch.shape[1] < flat.size:
             self._scratch = np.empty((3, flat.size), self.dtype)
         # Views of one buffer: the quiet box of a DCS buffer changes shape every tick.
-        scratch = [s[:flat.size].reshape(flat.shape) for s in self._scratch]
+        scratch = [s[: flat.size].reshape(flat.shape) for s in self._scratch]
         for _ in range(n):
             # All three fluxes from the old field first (Jacobi), then applied in pairs:
             # what leaves one cell enters its neighbour, so the total is unchanged. Each is
             # r (u[i + k] - u[i]), not r u[i + k] - r u[i] (one product less per axis): the
             # rounding of r u is relative to the larger cell, which took the colour of a
             # light cell next to a heavy one out of the input range (tests/stress).
-            fluxes = [_face_flux(flat, k, weight, edges, s)
-                      for (k, weight, edges), s in zip(faces, scratch)]
+            fluxes = [_face_flux(flat, k, weight, edges, s) for (k, weight, edges), s in zip(faces, scratch)]
             for (k, _, _), g in zip(faces, fluxes):
                 flat[:, :-k] += g
                 flat[:, k:] -= g
@@ -263,9 +262,11 @@ class Diffuser:
         m = self.mask[self.ftcs_region]
         if m.all():
             r32 = self.dtype.type(r)
-            faces = [(1, r32, lambda s: s.reshape(-1, bx)[:, -1]),
-                     (bx, r32, lambda s: s.reshape(-1, by, bx)[:, -1]),
-                     (by * bx, r32, None)]
+            faces = [
+                (1, r32, lambda s: s.reshape(-1, bx)[:, -1]),
+                (bx, r32, lambda s: s.reshape(-1, by, bx)[:, -1]),
+                (by * bx, r32, None),
+            ]
         else:
             fx = np.zeros((by, bx), self.dtype)
             fx[:, :-1] = m[:, 1:] & m[:, :-1]
@@ -273,8 +274,10 @@ class Diffuser:
             fy[:-1] = m[1:, :] & m[:-1, :]
             fz = np.broadcast_to(m, shape).astype(self.dtype)
             size = fz.size
-            faces = [(k, (np.broadcast_to(w, shape).reshape(-1)[:size - k] * r).astype(self.dtype), None)
-                     for k, w in ((1, fx), (bx, fy), (by * bx, fz))]
+            faces = [
+                (k, (np.broadcast_to(w, shape).reshape(-1)[: size - k] * r).astype(self.dtype), None)
+                for k, w in ((1, fx), (bx, fy), (by * bx, fz))
+            ]
         self._faces, self._ftcs_key = faces, (shape, r)
         return faces
 
@@ -286,7 +289,7 @@ class Diffuser:
         # Solved in float64: a float32 tridiagonal solve drifts the total by ~1e-7 a step.
         v = u.astype(np.float64)
         (ox, dx), (oy, dy), (oz, dz) = self._lod_systems
-        v = _solve_lines(v, ox, dx)                               # along x (last axis)
+        v = _solve_lines(v, ox, dx)  # along x (last axis)
         v = _solve_lines(v.swapaxes(2, 3), oy, dy).swapaxes(2, 3)  # along y
         return _solve_lines(v.transpose(0, 2, 3, 1), oz, dz).transpose(0, 3, 1, 2)  # layers
 
@@ -336,7 +339,7 @@ def seed_side_step(u: np.ndarray, dprime: float) -> None:
 def _face_flux(flat: np.ndarray, k: int, weight, edges, scratch: np.ndarray) -> np.ndarray:
     """weight * (flat[:, k:] - flat[:, :-k]) into ``scratch`` (F, M) (see
     ``Diffuser._ftcs_faces``); returns that view, shape (F, M - k)."""
-    g = scratch[:, :flat.shape[1] - k]
+    g = scratch[:, : flat.shape[1] - k]
     np.subtract(flat[:, k:], flat[:, :-k], out=g)
     g *= weight
     if edges is not None:
@@ -368,8 +371,11 @@ def _dct_operators(shape, r: float):
     """Spectral gain exp(-r (lam_l + lam_y + lam_x)), shape (L, ny, nx), and the (L, L)
     orthonormal DCT-II matrix of the layer axis (a matrix product beats an FFT of 3), float64."""
     layers, ny, nx = shape
-    lam = (neumann_eigenvalues(layers)[:, None, None] + neumann_eigenvalues(ny)[None, :, None]
-           + neumann_eigenvalues(nx)[None, None, :])
+    lam = (
+        neumann_eigenvalues(layers)[:, None, None]
+        + neumann_eigenvalues(ny)[None, :, None]
+        + neumann_eigenvalues(nx)[None, None, :]
+    )
     layer_dct = sfft.dct(np.eye(layers), type=2, norm="ortho", axis=0)
     return np.exp(-r * lam), layer_dct
 
@@ -403,7 +409,7 @@ def _tridiagonal(link: np.ndarray, r: float):
 def _solve_lines(v: np.ndarray, off: np.ndarray, diag: np.ndarray) -> np.ndarray:
     """Solve the tridiagonal system along the last axis of (F, ...) for all F at once."""
     f = v.shape[0]
-    rhs = np.ascontiguousarray(v).reshape(f, -1).T   # (N, F) in Fortran order: no copy
+    rhs = np.ascontiguousarray(v).reshape(f, -1).T  # (N, F) in Fortran order: no copy
     x, info = lapack.dgtsv(off, diag, off, rhs)[3:]
     if info != 0:
         raise FloatingPointError(f"diffusion: tridiagonal solve failed (info={info})")

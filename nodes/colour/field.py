@@ -14,7 +14,7 @@ from scipy import ndimage
 
 from liquidlab.nodes.colour.diffusion import METHODS, Diffuser, choose_method, substeps_for
 
-FIELDS = 5   # P, then Q for R, G, B, A
+FIELDS = 5  # P, then Q for R, G, B, A
 
 
 class ColourField:
@@ -50,9 +50,17 @@ class ColourField:
         comes, a little quicker (a DCS buffer, whose weight follows its surface's).
     """
 
-    def __init__(self, shape, layers: int, dtype=np.float32, method: str = "auto",
-                 flat_tol: float = 1e-4, check_every: int = 8, quiet_box: bool = True,
-                 books: bool = True):
+    def __init__(
+        self,
+        shape,
+        layers: int,
+        dtype=np.float32,
+        method: str = "auto",
+        flat_tol: float = 1e-4,
+        check_every: int = 8,
+        quiet_box: bool = True,
+        books: bool = True,
+    ):
         if method not in METHODS:
             raise ValueError(f"colour field: unknown method {method!r}; expected one of {METHODS}")
         self.u = np.zeros((FIELDS, layers) + tuple(shape), dtype=dtype)
@@ -65,19 +73,19 @@ class ColourField:
         # less. Every operation here does the same to both (the same operations on the same
         # numbers) except a deposit, which checks the cells it wrote (see deposit_many).
         self.opaque = True
-        self.substeps = 0          # diffusion substeps done (work counter)
+        self.substeps = 0  # diffusion substeps done (work counter)
         # Bumped by every method here that changes ``u`` or the mask, so that a reader (the
         # model's summary and images) can reuse what it computed from an unchanged field; a
         # write to ``u`` from outside these methods must bump it too.
         self.version = 0
-        self.ticks_diffused = 0    # ticks on which diffusion ran
+        self.ticks_diffused = 0  # ticks on which diffusion ran
         self._since_check = 0
         self._since_shrink = 0
         self.quiet_box = bool(quiet_box)
         self.books = bool(books)
         self._set_mask_state(self.mask)
         self._live = (0, 0, 0, 0)  # rows r0:r1, columns c0:c1 that may differ; None: any
-        self._probe = (0, 0)       # the last deposit's cell (row, column)
+        self._probe = (0, 0)  # the last deposit's cell (row, column)
         # What the stored numbers lack of P and Q put in minus taken out (5,), float64: the
         # round-off of the stored dtype, carried to the next deposit instead of piling up.
         self._unstored = np.zeros(FIELDS)
@@ -104,7 +112,7 @@ class ColourField:
         self.opaque = self._alpha_is_weight(np.s_[...])
         self.resting = True
         self.version += 1
-        self._live = (0, 0, 0, 0)     # uniform: no cell differs
+        self._live = (0, 0, 0, 0)  # uniform: no cell differs
 
     def totals(self) -> tuple[float, np.ndarray]:
         """(total weight, total pigment (4,)), summed in float64.
@@ -139,8 +147,7 @@ class ColourField:
         # Divided straight into the (ny, nx, 4) output (a view of it as (4, ny, nx)): no
         # float64 temporaries, no transposed copy. The average (a sum over the whole
         # field) only when some active cell is dry.
-        np.divide(self.u[1:, layer], p, out=out.transpose(2, 0, 1),
-                  where=True if everywhere else live)
+        np.divide(self.u[1:, layer], p, out=out.transpose(2, 0, 1), where=True if everywhere else live)
         np.clip(out, 0.0, 1.0, out=out)
         if not everywhere:
             dry = self.mask & ~live
@@ -206,11 +213,11 @@ class ColourField:
         P += weight and Q += weight * colour in that cell of ``layer``. A grid with no
         active cell activates ``cell`` first.
         """
-        self.deposit_many(np.asarray([cell]), np.asarray([weight], dtype=np.float64),
-                          np.asarray([colour], dtype=np.float64), layer)
+        self.deposit_many(
+            np.asarray([cell]), np.asarray([weight], dtype=np.float64), np.asarray([colour], dtype=np.float64), layer
+        )
 
-    def deposit_many(self, cells: np.ndarray, weights: np.ndarray, colours: np.ndarray,
-                     layer: int = 0) -> None:
+    def deposit_many(self, cells: np.ndarray, weights: np.ndarray, colours: np.ndarray, layer: int = 0) -> None:
         """:meth:`deposit` of n inflows at once (a tick's): cells (n, 2), weights (n,),
         colours (n, 4).
 
@@ -230,11 +237,11 @@ class ColourField:
             self.set_mask(single)
         rows, cols = self.nearest_active_cells(cells)
         self._disturb(rows, cols)
-        self._probe = (int(rows[-1]), int(cols[-1]))     # a cell that differs, for _surely_mixing
-        values = np.concatenate([weights[None], weights * colours.T])         # (5, n)
+        self._probe = (int(rows[-1]), int(cols[-1]))  # a cell that differs, for _surely_mixing
+        values = np.concatenate([weights[None], weights * colours.T])  # (5, n)
         if self.books:
             self._store(layer, rows, cols, values)
-        else:   # one np.add.at (it sums repeated cells), each inflow rounded as it comes
+        else:  # one np.add.at (it sums repeated cells), each inflow rounded as it comes
             np.add.at(self.u[:, layer], (slice(None), rows, cols), values)
         # Opaque is a property of the stored numbers, not of the colours that came in: an A a
         # rounding below 1 (the model takes the liquid node's 1 - 3e-16 as 1, ALPHA_ROUNDING)
@@ -243,8 +250,7 @@ class ColourField:
         self.opaque = self.opaque and self._alpha_is_weight((layer, rows, cols))
         self._wake()
 
-    def remove(self, weight: float, near=None,
-               report: bool = True) -> tuple[float, np.ndarray] | None:
+    def remove(self, weight: float, near=None, report: bool = True) -> tuple[float, np.ndarray] | None:
         """Take out ``weight`` of P with the matching Q; return (weight, pigment (4,)) taken.
 
         With ``near`` = None every cell gives the same fraction (the liquid leaves at the
@@ -258,13 +264,13 @@ class ColourField:
         total, pigment = self.totals()
         if weight <= 0:
             return 0.0, np.zeros(4)
-        if total <= 0:                 # nothing stored: what was owed was the round-off of what left
+        if total <= 0:  # nothing stored: what was owed was the round-off of what left
             self._unstored = np.zeros(FIELDS)
             return 0.0, np.zeros(4)
         if weight >= total:
             self.u[...] = 0
             self._live = (0, 0, 0, 0)
-            self.resting = self.opaque = True   # zeros: nothing to diffuse, Q_A = P
+            self.resting = self.opaque = True  # zeros: nothing to diffuse, Q_A = P
             # All of it, with the round-off owed to it (never below zero: that is round-off too).
             taken = np.maximum(np.append(total, pigment) + self._unstored, 0.0)
             self._unstored = np.zeros(FIELDS)
@@ -272,7 +278,7 @@ class ColourField:
             # Subtract the fraction rather than scale by (1 - f): in float32 the rounding of
             # 1 - f is a fixed relative error of the removed amount, the same every time.
             self.u -= self.u * np.float64(weight / total)
-            taken = np.append(total, pigment) * (weight / total)    # exactly: at the average
+            taken = np.append(total, pigment) * (weight / total)  # exactly: at the average
             if report:
                 after, after_pigment = self.totals()
                 self._owe(np.append(total - after, pigment - after_pigment), taken)
@@ -305,8 +311,8 @@ class ColourField:
         else:
             n = self._diffuser.step_box(u, dprime, region)
         if method == "seed_side":
-            u *= self.mask        # the literal stencil also writes into inactive cells
-        if self.opaque:   # where P may have changed: the quiet box, else the active cells' box
+            u *= self.mask  # the literal stencil also writes into inactive cells
+        if self.opaque:  # where P may have changed: the quiet box, else the active cells' box
             box = (slice(None),) + (self._diffuser.crop if region is None else region)
             self.u[4][box] = self.u[0][box]
         self.substeps += n
@@ -320,7 +326,7 @@ class ColourField:
         self._since_shrink += 1
         if self._since_shrink >= self.check_every and self.quiet_box and self._diffuser.full:
             self._since_shrink = 0
-            self._live = self._loud_box()     # shrunk to what differs now
+            self._live = self._loud_box()  # shrunk to what differs now
         return n
 
     def touch(self) -> None:
@@ -345,11 +351,11 @@ class ColourField:
         crop = (slice(None),) + self._diffuser.crop
         labels = self._labels[crop[1:]].ravel()
         count = int(self._labels.max()) + 1
-        u = self.u[(slice(None),) + crop]                             # (5, L, by, bx)
+        u = self.u[(slice(None),) + crop]  # (5, L, by, bx)
         region_p = np.bincount(labels, u[0].sum(axis=0, dtype=np.float64).ravel(), count)
-        region_p[region_p <= 0] = np.inf                              # empty region: colour 0
+        region_p[region_p <= 0] = np.inf  # empty region: colour 0
         limit = self.flat_tol * u[0]
-        for q in u[1:4] if self.opaque else u[1:]:                    # opaque: Q_A is P
+        for q in u[1:4] if self.opaque else u[1:]:  # opaque: Q_A is P
             region_q = np.bincount(labels, q.sum(axis=0, dtype=np.float64).ravel(), count)
             colour = (region_q / region_p)[labels].reshape(u.shape[2:]).astype(u.dtype)
             if not np.all(np.abs(q - colour * u[0]) <= limit):
@@ -375,12 +381,12 @@ class ColourField:
         same = labels == labels[0]
         rows, cols = rows[same], cols[same]
         layers = np.array([[0], [self.u.shape[1] - 1]])
-        p = self.u[0][layers, rows, cols].astype(np.float64)              # (2, s)
-        q = self.u[1:][:, layers, rows, cols]                             # (4, 2, s)
+        p = self.u[0][layers, rows, cols].astype(np.float64)  # (2, s)
+        q = self.u[1:][:, layers, rows, cols]  # (4, 2, s)
         wet = p > 0
         if np.count_nonzero(wet) < 2:
             return False
-        colour = q[:, wet] / p[wet]                                       # (4, w)
+        colour = q[:, wet] / p[wet]  # (4, w)
         return bool(np.max(colour.max(axis=1) - colour.min(axis=1)) > 2 * self.flat_tol + 1e-5)
 
     def _alpha_is_weight(self, where) -> bool:
@@ -390,7 +396,7 @@ class ColourField:
     def _set_mask_state(self, mask: np.ndarray) -> None:
         self.mask = mask.copy()
         self._active = np.argwhere(mask)
-        self._near_key = None          # the order of _nearest_columns is the old mask's
+        self._near_key = None  # the order of _nearest_columns is the old mask's
         self._labels = ndimage.label(mask)[0]
         self._diffuser = Diffuser(mask, FIELDS, self.u.shape[1], self.u.dtype)
 
@@ -412,7 +418,7 @@ class ColourField:
         n = substeps_for(dprime)
         ny, nx = self.mask.shape
         r0, r1, c0, c1 = self._live
-        if r0 >= r1:                   # nothing differs: nothing moves
+        if r0 >= r1:  # nothing differs: nothing moves
             return slice(0, 0), slice(0, 0)
         r0, r1, c0, c1 = max(r0 - n, 0), min(r1 + n, ny), max(c0 - n, 0), min(c1 + n, nx)
         self._live = (r0, r1, c0, c1)
@@ -433,7 +439,7 @@ class ColourField:
     def _loud_box(self) -> tuple[int, int, int, int]:
         """The bounding box of the cells that differ, in any quantity or layer, from the last
         cell's layer 0 (outside it every cell holds those values): ~ a tenth of a substep."""
-        loud = (self.u != self.u[:, :1, -1:, -1:]).any(axis=(0, 1))     # (ny, nx)
+        loud = (self.u != self.u[:, :1, -1:, -1:]).any(axis=(0, 1))  # (ny, nx)
         rows, cols = np.flatnonzero(loud.any(axis=1)), np.flatnonzero(loud.any(axis=0))
         if not rows.size:
             return (0, 0, 0, 0)
@@ -468,10 +474,10 @@ class ColourField:
         none of its Python-level ones (np.unique): a tick's deposit runs with cold caches,
         where each costs several microseconds; a tick's inflows land in a few cells.
         """
-        plane = self.u[:, layer]                                        # (5, ny, nx), a view
+        plane = self.u[:, layer]  # (5, ny, nx), a view
         nx = plane.shape[2]
         flat = (rows * nx + cols).tolist()
-        index = dict.fromkeys(flat)                                     # the cells, once each
+        index = dict.fromkeys(flat)  # the cells, once each
         if len(index) == 1:
             cells = (slice(None), int(rows[0]), slice(int(cols[0]), int(cols[0]) + 1))  # (5, 1) view
             sums = values.sum(axis=1, keepdims=True)
@@ -481,7 +487,7 @@ class ColourField:
             sums = np.zeros((FIELDS, len(index)))
             np.add.at(sums, (slice(None), [index[cell] for cell in flat]), values)
             cells = (slice(None),) + np.divmod(list(index), nx)
-        wanted = plane[cells] + sums                                    # (5, k) float64
+        wanted = plane[cells] + sums  # (5, k) float64
         owed = np.where(wanted[:, 0] + self._unstored >= 0, self._unstored, 0.0)
         wanted[:, 0] += owed
         plane[cells] = wanted
@@ -493,19 +499,19 @@ class ColourField:
         in order of distance from ``near`` = (row, column), the last one in part. Returns what
         was taken, exactly (5,), and what the stored numbers lost (5,), both float64 sums over
         the cells touched."""
-        cells, columns = self._nearest_columns(weight, near)     # (m, 2), (m,)
+        cells, columns = self._nearest_columns(weight, near)  # (m, 2), (m,)
         cumulative = np.cumsum(columns)
-        k = int(np.searchsorted(cumulative, weight))      # columns cells[:k] go whole
+        k = int(np.searchsorted(cumulative, weight))  # columns cells[:k] go whole
         whole = self.u[:, :, cells[:k, 0], cells[:k, 1]]
         taken = whole.sum(axis=(1, 2), dtype=np.float64)
         lost = taken.copy()
         self.u[:, :, cells[:k, 0], cells[:k, 1]] = 0
-        touched = cells[:k + 1]                           # the last one in part
+        touched = cells[: k + 1]  # the last one in part
         self._disturb(touched[:, 0], touched[:, 1])
         if k < len(cells):
             j, i = cells[k]
             left = weight - (cumulative[k - 1] if k else 0.0)
-            before = self.u[:, :, j, i].astype(np.float64)                      # (5, layers)
+            before = self.u[:, :, j, i].astype(np.float64)  # (5, layers)
             self.u[:, :, j, i] -= self.u[:, :, j, i] * np.float64(left / columns[k])
             taken += before.sum(axis=1) * (left / columns[k])
             lost += (before - self.u[:, :, j, i]).sum(axis=1)

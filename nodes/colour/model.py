@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from liquidlab.nodes.colour.checks import (GeometryError, InflowError, Outline, convex_hull,
-                                           number, points, vector)
+from liquidlab.nodes.colour.checks import GeometryError, InflowError, Outline, convex_hull, number, points, vector
 from liquidlab.nodes.colour.field import ColourField
 from liquidlab.nodes.colour.side import SideBuffer
 from liquidlab.nodes.colour.surface import SurfaceGrid
@@ -32,24 +31,24 @@ ALPHA_ROUNDING = 8 * float(np.finfo(np.float64).eps)
 
 @dataclass
 class _Container:
-    spec: object                       # a ContainerSpec
+    spec: object  # a ContainerSpec
     surface: SurfaceGrid | None = None
     side: SideBuffer | None = None
-    side_ready: bool = False           # the side buffer's geometry is up to date
-    side_valid: bool = False           # some front face has a width
+    side_ready: bool = False  # the side buffer's geometry is up to date
+    side_valid: bool = False  # some front face has a width
     centre: np.ndarray | None = None
     level_y: float = 0.0
     section: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    outline: object = None             # an Outline of the section, for inflow checks (made
-                                       # at the first check: a moving cup's changes each tick)
-    cavity: np.ndarray | None = None   # the cavity's world vertices (V, 3), or None
-    footprint: object = None           # an Outline of the cavity seen from above (made at the
-                                       # first point outside the section)
+    outline: object = None  # an Outline of the section, for inflow checks (made
+    # at the first check: a moving cup's changes each tick)
+    cavity: np.ndarray | None = None  # the cavity's world vertices (V, 3), or None
+    footprint: object = None  # an Outline of the cavity seen from above (made at the
+    # first point outside the section)
     faces: list | None = None
-    faces_flat: np.ndarray | None = None   # faces and normals stacked, to spot a change
+    faces_flat: np.ndarray | None = None  # faces and normals stacked, to spot a change
     normals: np.ndarray | None = None
-    pending: list = field(default_factory=list)   # inflows that came before any geometry
-    dry_version: int = -1              # the surface field's version when last found empty
+    pending: list = field(default_factory=list)  # inflows that came before any geometry
+    dry_version: int = -1  # the surface field's version when last found empty
 
 
 class ColourModel:
@@ -71,8 +70,9 @@ class ColourModel:
         Colour tolerance of the rest (equilibrium) test.
     """
 
-    def __init__(self, scene, method: str = "auto", side_method: str = "auto",
-                 dtype=np.float32, flat_tol: float = 1e-4):
+    def __init__(
+        self, scene, method: str = "auto", side_method: str = "auto", dtype=np.float32, flat_tol: float = 1e-4
+    ):
         self.scene = scene
         self.per_m3 = float(scene.world.particles_per_ml) * ML_PER_M3
         self.spacing = float(scene.colour.grid_spacing)
@@ -83,12 +83,21 @@ class ColourModel:
         self._side_options = dict(dtype=dtype, method=side_method, flat_tol=flat_tol)
         self._containers = {c.name: _Container(c) for c in scene.containers}
         self.eye: np.ndarray | None = None
-        self._queued: list = []           # checked inflows (container, position, weight, colour)
-        self._reused: dict = {}           # (what, name) -> (field, field.version, value)
+        self._queued: list = []  # checked inflows (container, position, weight, colour)
+        self._reused: dict = {}  # (what, name) -> (field, field.version, value)
 
     # -- inputs -------------------------------------------------------------------------
-    def update_container(self, name: str, section_polygon, level_y: float, centre, radius: float,
-                         holes=(), volume: float | None = None, cavity=None) -> None:
+    def update_container(
+        self,
+        name: str,
+        section_polygon,
+        level_y: float,
+        centre,
+        radius: float,
+        holes=(),
+        volume: float | None = None,
+        cavity=None,
+    ) -> None:
         """Set a container's surface geometry for this tick (re-masks, conserving colour).
 
         Parameters
@@ -136,14 +145,14 @@ class ColourModel:
         if volume is not None:
             volume = number(volume, f"{where}: volume", GeometryError)
         if c.centre is None or not np.array_equal(centre, c.centre):
-            c.side_ready = False          # the buffer's plane moved
+            c.side_ready = False  # the buffer's plane moved
         if c.side is not None:
             c.side.top_y = level_y
         if not np.array_equal(section, c.section):
             c.section, c.outline = section, None
         if cavity is not None:
             cavity = points(cavity, f"{where}: cavity", GeometryError)
-        c.cavity, c.footprint = cavity, None      # the footprint is made again if needed
+        c.cavity, c.footprint = cavity, None  # the footprint is made again if needed
         c.centre, c.level_y = centre, level_y
         if c.surface is None:
             self._create_surface(c, radius, volume, holes)
@@ -169,7 +178,7 @@ class ColourModel:
         self.flush()
         c = self._container(name, GeometryError)
         where = f"container {name!r}: side faces"
-        if faces is None:                 # no liquid body: no side buffer
+        if faces is None:  # no liquid body: no side buffer
             c.faces, c.normals, c.side_ready = None, None, False
             return
         if not isinstance(faces, (list, tuple)):
@@ -216,7 +225,7 @@ class ColourModel:
             c.pending.append((position, weight, colour, donor))
         elif donor is None:
             self._queued.append((c, position, weight, colour))
-        else:                                   # a transfer reads the fields
+        else:  # a transfer reads the fields
             self.flush()
             self._deposit(c, position, weight, colour, donor)
 
@@ -230,10 +239,10 @@ class ColourModel:
             batches.setdefault(c.spec.name, (c, []))[1].append((position, weight, colour))
         self._queued = []
         for c, rows in batches.values():
-            positions = np.array([r[0] for r in rows])                     # (n, 3)
-            weights = np.array([r[1] for r in rows])                       # (n,)
-            colours = np.array([r[2] for r in rows])                       # (n, 4)
-            side = self._side(c)   # before the deposit: a new buffer starts from the totals
+            positions = np.array([r[0] for r in rows])  # (n, 3)
+            weights = np.array([r[1] for r in rows])  # (n,)
+            colours = np.array([r[2] for r in rows])  # (n, 4)
+            side = self._side(c)  # before the deposit: a new buffer starts from the totals
             c.surface.field.deposit_many(c.surface.cells_of(positions), weights, colours)
             if side is not None:
                 side.deposit_many(positions, weights, colours)
@@ -261,16 +270,16 @@ class ColourModel:
         self.flush()
         c = self._container(name, InflowError)
         if c.surface is None or c.surface.field.version == c.dry_version:
-            return False                # (an empty cup's field is not summed again every tick)
+            return False  # (an empty cup's field is not summed again every tick)
         held = c.surface.field.totals()[0] > 0 or (c.side is not None and c.side.field.totals()[0] > 0)
-        self._take(c, math.inf, None)   # the round-off owed to the field goes too
+        self._take(c, math.inf, None)  # the round-off owed to the field goes too
         c.dry_version = c.surface.field.version
         return held
 
     # -- tick ---------------------------------------------------------------------------
     def dprime(self, dt: float) -> float:
         """D' = D dt / d^2 for a tick of ``dt`` seconds."""
-        return self.diffusion * dt / self.spacing ** 2
+        return self.diffusion * dt / self.spacing**2
 
     def step(self, dt: float) -> int:
         """Diffuse every surface grid and DCS buffer by one tick; return the substeps done
@@ -299,8 +308,7 @@ class ColourModel:
         s = self._container(name, KeyError).surface
         if s is None:
             return None
-        rgba, mask = self._reuse(("surface", name), s.field,
-                                 lambda f: (_frozen(f.rgba(0)), _frozen(f.mask.copy())))
+        rgba, mask = self._reuse(("surface", name), s.field, lambda f: (_frozen(f.rgba(0)), _frozen(f.mask.copy())))
         return dict(origin=s.origin.copy(), spacing=s.spacing, rgba=rgba, mask=mask)
 
     def side(self, name: str) -> dict | None:
@@ -324,8 +332,9 @@ class ColourModel:
             else:
                 weight, pigment = self._reuse(("totals", name), c.surface.field, ColourField.totals)
             average = pigment / weight if weight > 0 else np.zeros(4)
-            out.append(dict(name=name, average=np.clip(average, 0, 1).tolist(), weight=weight,
-                            pigment=pigment.tolist()))
+            out.append(
+                dict(name=name, average=np.clip(average, 0, 1).tolist(), weight=weight, pigment=pigment.tolist())
+            )
         return out
 
     def fields(self, name: str) -> dict:
@@ -334,8 +343,7 @@ class ColourModel:
         self.flush()
         c = self._container(name, KeyError)
         side = self._side(c)
-        return dict(surface=None if c.surface is None else c.surface.field,
-                    side=None if side is None else side.field)
+        return dict(surface=None if c.surface is None else c.surface.field, side=None if side is None else side.field)
 
     # -- internals ----------------------------------------------------------------------
     def _reuse(self, key: tuple, field: ColourField, compute):
@@ -363,7 +371,7 @@ class ColourModel:
         c.surface = SurfaceGrid(radius, self.spacing, self.layers, **self._options)
         c.surface.place(c.centre, c.level_y)
         mask = c.surface.mask_for(c.section, holes)
-        if mask is None:   # nothing to show yet: hold the liquid in the cell under C
+        if mask is None:  # nothing to show yet: hold the liquid in the cell under C
             mask = np.zeros((c.surface.n,) * 2, dtype=bool)
             mask[c.surface.cell_of(c.centre)] = True
         if volume is None:
@@ -382,7 +390,7 @@ class ColourModel:
             if weight <= 0:
                 return
             colour = pigment / weight
-        side = self._side(c)   # before the deposit: a new buffer starts from the totals
+        side = self._side(c)  # before the deposit: a new buffer starts from the totals
         c.surface.field.deposit(c.surface.cell_of(position), weight, colour)
         if side is not None:
             side.deposit(position, weight, colour)
@@ -392,7 +400,7 @@ class ColourModel:
         if c.surface is None:
             return 0.0, np.zeros(4)
         near = None if position is None else c.surface.cell_of(position)
-        side = self._side(c)   # before the removal: a new buffer starts from the totals
+        side = self._side(c)  # before the removal: a new buffer starts from the totals
         taken = c.surface.field.remove(weight, near)
         if side is not None:
             side.remove(weight, position, report=False)
@@ -400,8 +408,13 @@ class ColourModel:
 
     def _side(self, c: _Container) -> SideBuffer | None:
         """The container's DCS buffer if one is wanted: created, filled and configured."""
-        wanted = (self.sides and bool(c.spec.transparent) and self.eye is not None
-                  and c.faces is not None and c.surface is not None)
+        wanted = (
+            self.sides
+            and bool(c.spec.transparent)
+            and self.eye is not None
+            and c.faces is not None
+            and c.surface is not None
+        )
         if not wanted:
             c.side = None
             return None
@@ -429,7 +442,7 @@ class ColourModel:
         if volume < 0:
             raise InflowError(f"{where}: volume: must be >= 0 (got {volume})")
         colour = vector(event["colour"], 4, f"{where}: colour", InflowError)
-        channels = colour.tolist()           # four numbers: Python's min/max beat numpy's
+        channels = colour.tolist()  # four numbers: Python's min/max beat numpy's
         if min(channels) < 0 or max(channels) > 1:
             raise InflowError(f"{where}: colour: components must lie in [0, 1] (got {colour.tolist()})")
         colour = _opaque_if_rounded(colour)
@@ -454,11 +467,13 @@ class ColourModel:
         active cell nearest to it (:meth:`ColourField.deposit`), so no pigment is lost.
         """
         slack = 2.0 * self.spacing
-        x, y, z = p.tolist()                 # Python floats: cheaper than numpy scalars here
+        x, y, z = p.tolist()  # Python floats: cheaper than numpy scalars here
         distance = math.dist((x, y, z), c.centre.tolist())
         if distance > c.surface.radius + slack:
-            raise InflowError(f"{where}: position: {p.tolist()} is outside the container "
-                              f"({distance:.4g} m from its centre, radius {c.surface.radius:.4g} m)")
+            raise InflowError(
+                f"{where}: position: {p.tolist()} is outside the container "
+                f"({distance:.4g} m from its centre, radius {c.surface.radius:.4g} m)"
+            )
         if c.outline is None and len(c.section):
             c.outline = Outline(c.section[:, [0, 2]])
         if c.outline is None or (gap := c.outline.distance(x, z)) <= slack:
@@ -468,8 +483,7 @@ class ColourModel:
             c.footprint = Outline(hull) if len(hull) >= 3 else None  # an Outline of less is everywhere
         if c.footprint is not None and c.footprint.distance(x, z) <= slack:
             return
-        raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside "
-                          "the liquid surface")
+        raise InflowError(f"{where}: position: {p.tolist()} is {gap:.4g} m outside the liquid surface")
 
 
 def _opaque_if_rounded(colour: np.ndarray) -> np.ndarray:

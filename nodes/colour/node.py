@@ -23,7 +23,7 @@ from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 from liquidlab.nodes.runtime.ticks import TickTimes
 
-KEEPALIVE_S = 1.0   # an unchanged colour field is re-sent this often (late subscribers)
+KEEPALIVE_S = 1.0  # an unchanged colour field is re-sent this often (late subscribers)
 
 
 class ColourNode(Node):
@@ -32,21 +32,25 @@ class ColourNode(Node):
         Param("method", str, "auto", "surface diffusion method (auto, ftcs, lod, seed)"),
         Param("side_method", str, "auto", "side buffer diffusion method (auto, dct, ftcs, seed_side)"),
         Param("heavy_hz", float, 60.0, "most surface and side colour messages per second", minimum=0.1),
-        Param("lockstep", bool, False, "step on every container state, publish what changed at once "
-              "and answer on /clock/done (runtime.lockstep)"),
+        Param(
+            "lockstep",
+            bool,
+            False,
+            "step on every container state, publish what changed at once and answer on /clock/done (runtime.lockstep)",
+        ),
     )
 
     def __init__(self, **kw):
         super().__init__(**kw)
         self.model: ColourModel | None = None
-        self.stepper: ColourStepper | None = None   # the model's, None before the first scene
+        self.stepper: ColourStepper | None = None  # the model's, None before the first scene
         self.scenes = SceneChoice()
-        self.substeps = 0                           # diffusion substeps, over every scene
+        self.substeps = 0  # diffusion substeps, over every scene
         self._next_heavy = self._next_keepalive = 0.0
         self._changed = True
         self.ticks = TickTimes()
         self.summary_pub = self.publisher(topics.SUMMARY)
-        self.surface_pubs, self.side_pubs = {}, {}   # container name -> its publisher
+        self.surface_pubs, self.side_pubs = {}, {}  # container name -> its publisher
         self.subscribe(topics.SCENE, self.on_scene)
         self.subscribe(topics.INFLOW, self.on_inflow)
         # latest: if this node falls behind it steps once over the ticks it missed (stable for
@@ -61,7 +65,7 @@ class ColourNode(Node):
         try:
             spec = scene_from_message(msg.to_plain())
             use = self.scenes.offer(spec)
-        except ValueError as exc:   # invalid, or SceneRefused
+        except ValueError as exc:  # invalid, or SceneRefused
             self.count("rejected_scenes", str(exc))
             return
         if use:
@@ -73,8 +77,11 @@ class ColourNode(Node):
         self.stepper = ColourStepper(self.model)
         self.scenes.use(spec, time.monotonic())
         self.surface_pubs = {c.name: self.publisher(topics.SURFACE.of(c.name)) for c in spec.containers}
-        self.side_pubs = {c.name: self.publisher(topics.SIDE.of(c.name)) for c in spec.containers
-                          if c.transparent and spec.colour.sides}
+        self.side_pubs = {
+            c.name: self.publisher(topics.SIDE.of(c.name))
+            for c in spec.containers
+            if c.transparent and spec.colour.sides
+        }
 
     def on_inflow(self, msg) -> None:
         """Keep a tick's inflow events for its container states (none before a scene: its
@@ -105,8 +112,11 @@ class ColourNode(Node):
         info = super().info()
         if (ticks := self.ticks.summary()) is not None:
             info["tick_ms"] = ticks
-        sides = 0 if self.model is None else sum(
-            self.model.fields(c.name)["side"] is not None for c in self.model.scene.containers)
+        sides = (
+            0
+            if self.model is None
+            else sum(self.model.fields(c.name)["side"] is not None for c in self.model.scene.containers)
+        )
         info["work"] = {"substeps": self.substeps, "side_buffers": sides}
         return info
 
@@ -149,18 +159,37 @@ class ColourNode(Node):
             self.follower.answer(stamp)
 
     def publish_summary(self) -> None:
-        self.summary_pub.publish(ColourSummary(containers=[
-            ContainerColour(name=s["name"], average=np.asarray(s["average"]), weight=s["weight"],
-                            pigment=np.asarray(s["pigment"])) for s in self.model.summary()],
-            tick=self.stepper.tick))
+        self.summary_pub.publish(
+            ColourSummary(
+                containers=[
+                    ContainerColour(
+                        name=s["name"],
+                        average=np.asarray(s["average"]),
+                        weight=s["weight"],
+                        pigment=np.asarray(s["pigment"]),
+                    )
+                    for s in self.model.summary()
+                ],
+                tick=self.stepper.tick,
+            )
+        )
 
     def publish_heavy(self) -> None:
         for name, pub in self.surface_pubs.items():
             if pub.wants() and (grid := self.model.surface(name)) is not None:
-                pub.publish(SurfaceColour(origin=grid["origin"], spacing=grid["spacing"],
-                                          rgba=grid["rgba"], mask=grid["mask"]))   # in [0, 1]
+                pub.publish(
+                    SurfaceColour(origin=grid["origin"], spacing=grid["spacing"], rgba=grid["rgba"], mask=grid["mask"])
+                )  # in [0, 1]
         for name, pub in self.side_pubs.items():
             if pub.wants() and (side := self.model.side(name)) is not None:
-                pub.publish(SideColour(axis=side["axis"], origin=side["origin"], width=side["width"],
-                                       top_y=side["top_y"], spacing=side["spacing"],
-                                       rgba=side["rgba"], fragments=side["fragments"]))
+                pub.publish(
+                    SideColour(
+                        axis=side["axis"],
+                        origin=side["origin"],
+                        width=side["width"],
+                        top_y=side["top_y"],
+                        spacing=side["spacing"],
+                        rgba=side["rgba"],
+                        fragments=side["fragments"],
+                    )
+                )

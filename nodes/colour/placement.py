@@ -26,7 +26,7 @@ class ContainerGeometry:
         self.outers = {n: geo.outer(s) for n, s in self.specs.items()}
         self.radius = {n: geo.enclosing_sphere(s)[1] for n, s in self.specs.items()}
         self._last: dict[str, tuple] = {}
-        self._world: dict[tuple, tuple] = {}   # (solid, name) -> (pose, it in the world frame)
+        self._world: dict[tuple, tuple] = {}  # (solid, name) -> (pose, it in the world frame)
 
     def update(self, model: ColourModel, states: dict) -> bool:
         """Feed this tick's states (name -> ContainerState) to the model; ValueError if malformed.
@@ -38,8 +38,12 @@ class ContainerGeometry:
             if name not in self.specs:
                 raise ValueError(f"/liquid/containers: unknown container {name!r}")
             holes = self._holes(name, state, states)
-            key = (tuple(state.base), tuple(state.orientation), state.level_y,
-                   tuple(map(tuple, (h.ravel() for h in holes))))
+            key = (
+                tuple(state.base),
+                tuple(state.orientation),
+                state.level_y,
+                tuple(map(tuple, (h.ravel() for h in holes))),
+            )
             if self._last.get(name) == key:
                 continue
             self._last[name] = key
@@ -48,8 +52,16 @@ class ContainerGeometry:
             level = state.level_y if state.volume > 0 else float(world.vertices[:, 1].min())
             # volume: a colour node that starts (or restarts) mid-run begins from what the
             # container holds now, not from the scene's initial volume
-            model.update_container(name, geo.section(world, level), level, state.centre, self.radius[name],
-                                   holes=holes, volume=state.volume, cavity=world.vertices)
+            model.update_container(
+                name,
+                geo.section(world, level),
+                level,
+                state.centre,
+                self.radius[name],
+                holes=holes,
+                volume=state.volume,
+                cavity=world.vertices,
+            )
             model.set_side_faces(name, *self._side_faces(world, level, state.volume))
         return changed
 
@@ -57,7 +69,7 @@ class ContainerGeometry:
     def _side_faces(world: geo.Polyhedron, level: float, volume: float) -> tuple:
         """The liquid body's side faces (k, 3) (world, m) and their unit normals (F, 3); (None,
         None) when the container is empty or the body has fewer than two faces."""
-        if not volume > 0:                      # (NaN too, as before)
+        if not volume > 0:  # (NaN too, as before)
             return None, None
         faces = geo.side_faces_below(world, level)
         return (None, None) if faces is None else (faces, face_normals(faces))

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from liquidlab.launch.scene import SceneSpec
 
 SCENE_SWITCH_S = 1.0  # s: states of another scene's containers for this long switch to that scene
-MAX_SCENES = 8        # scenes kept aside (the latest per set of container names)
+MAX_SCENES = 8  # scenes kept aside (the latest per set of container names)
 
 
 class SceneRefused(ValueError):
@@ -30,10 +30,10 @@ class SceneChoice:
     """The scene in use and the scenes kept aside, keyed by their sets of container names."""
 
     def __init__(self) -> None:
-        self.kept: dict[frozenset, SceneSpec] = {}   # container names -> the latest such SceneSpec
-        self.spec: SceneSpec | None = None        # the scene in use, None before the first
-        self.key: frozenset | None = None         # the container names of the scene in use
-        self._matched_at = 0.0                    # s: the last states with those names
+        self.kept: dict[frozenset, SceneSpec] = {}  # container names -> the latest such SceneSpec
+        self.spec: SceneSpec | None = None  # the scene in use, None before the first
+        self.key: frozenset | None = None  # the container names of the scene in use
+        self._matched_at = 0.0  # s: the last states with those names
 
     def offer(self, spec: SceneSpec) -> bool:
         """Keep ``spec`` aside; whether to use it now: the first scene, or another of the same
@@ -42,13 +42,15 @@ class SceneChoice:
         self.kept.pop(key, None)
         self.kept[key] = spec
         while len(self.kept) > MAX_SCENES:
-            self.kept.pop(next(iter(self.kept)))          # the oldest kept
+            self.kept.pop(next(iter(self.kept)))  # the oldest kept
         if self.spec is not None and spec == self.spec:
             return False
         if self.spec is not None and key != self.key:
-            raise SceneRefused(f"/scene {spec.path!r}: refused: its containers {sorted(key)} are not the "
-                               f"{sorted(self.key)} of the scene in use; kept aside until "
-                               f"/liquid/containers reports them for {SCENE_SWITCH_S:g} s")
+            raise SceneRefused(
+                f"/scene {spec.path!r}: refused: its containers {sorted(key)} are not the "
+                f"{sorted(self.key)} of the scene in use; kept aside until "
+                f"/liquid/containers reports them for {SCENE_SWITCH_S:g} s"
+            )
         return True
 
     def use(self, spec: SceneSpec, now: float) -> None:
@@ -63,8 +65,10 @@ class SceneChoice:
             self._matched_at = now
         elif names in self.kept and now - self._matched_at >= SCENE_SWITCH_S:
             spec = self.kept[names]
-            return spec, (f"/liquid/containers has reported {sorted(names)} for {now - self._matched_at:.1f} s: "
-                          f"switching to the /scene {spec.path!r} that describes them")
+            return spec, (
+                f"/liquid/containers has reported {sorted(names)} for {now - self._matched_at:.1f} s: "
+                f"switching to the /scene {spec.path!r} that describes them"
+            )
         return None
 
     def foreign(self, names: frozenset) -> str | None:
@@ -73,8 +77,10 @@ class SceneChoice:
         extra = names - self.key
         if not extra:
             return None
-        return (f"/liquid/containers: containers {sorted(extra)} are not in the /scene in use "
-                f"({self.spec.path!r}: {sorted(self.key)})")
+        return (
+            f"/liquid/containers: containers {sorted(extra)} are not in the /scene in use "
+            f"({self.spec.path!r}: {sorted(self.key)})"
+        )
 
 
 def names_of(spec: SceneSpec) -> frozenset:

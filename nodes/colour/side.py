@@ -47,12 +47,16 @@ def face_normals(faces) -> np.ndarray:
     if not len(faces) or not all(len(f) for f in faces):
         return np.array([_newell(f) for f in faces]).reshape(-1, 3)
     v, starts, sizes = _stacked(faces)
-    following = np.arange(1, len(v) + 1)           # each vertex's successor in its polygon
+    following = np.arange(1, len(v) + 1)  # each vertex's successor in its polygon
     following[starts + sizes - 1] = starts
     w = v[following]
-    terms = np.column_stack([(v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2]),
-                             (v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0]),
-                             (v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1])])
+    terms = np.column_stack(
+        [
+            (v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2]),
+            (v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0]),
+            (v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]),
+        ]
+    )
     n = np.add.reduceat(terms, starts, axis=0)
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
@@ -62,9 +66,13 @@ def _newell(face) -> np.ndarray:
     """Newell's normal (3,) of one polygon (k, 3), unit or zero (the reference form)."""
     v = np.asarray(face, dtype=np.float64).reshape(-1, 3)
     w = np.roll(v, -1, axis=0)
-    n = np.array([np.sum((v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2])),
-                  np.sum((v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0])),
-                  np.sum((v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]))])
+    n = np.array(
+        [
+            np.sum((v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2])),
+            np.sum((v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0])),
+            np.sum((v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1])),
+        ]
+    )
     length = np.linalg.norm(n)
     return n / length if length > 0 else n
 
@@ -76,8 +84,7 @@ def front_facing(faces, normals: np.ndarray, eye: np.ndarray) -> np.ndarray:
     return _front(*_stacked(faces), np.asarray(normals, dtype=np.float64), eye)
 
 
-def _front(v: np.ndarray, starts: np.ndarray, sizes: np.ndarray, normals: np.ndarray,
-           eye) -> np.ndarray:
+def _front(v: np.ndarray, starts: np.ndarray, sizes: np.ndarray, normals: np.ndarray, eye) -> np.ndarray:
     """:func:`front_facing` of stacked faces (see :func:`_stacked`); normals (F, 3)."""
     centroids = np.add.reduceat(v, starts, axis=0) / sizes[:, None]
     facing = np.einsum("ij,ij->i", normals, centroids - eye)
@@ -119,7 +126,7 @@ def fragments(faces, normals: np.ndarray, eye: np.ndarray, axis: np.ndarray, len
         return 0.0, 0.0, np.zeros((0, 5))
     w = v @ axis
     w0, w1 = np.minimum.reduceat(w, starts)[front], np.maximum.reduceat(w, starts)[front]
-    order = np.lexsort((w1, w0))                   # by w0, then w1; stable like sorted()
+    order = np.lexsort((w1, w0))  # by w0, then w1; stable like sorted()
     table = np.column_stack([front[order], w0[order], w1[order]]).astype(np.float64)
     widths = table[:, 2] - table[:, 1]
     total = float(widths.sum())
@@ -149,7 +156,7 @@ class SideBuffer:
         self.length = math.pi * float(radius)
         self.spacing = float(spacing)
         self.n = max(1, math.ceil(self.length / self.spacing - 1e-9))
-        self.field = ColourField((self.n, self.n), layers, books=False, **field_options)   # follows its surface
+        self.field = ColourField((self.n, self.n), layers, books=False, **field_options)  # follows its surface
         self.axis = np.array([1.0, 0.0, 0.0])
         self.origin = 0.0
         self.width = 0.0
@@ -165,8 +172,7 @@ class SideBuffer:
         eye = np.asarray(eye, dtype=np.float64)
         self.axis = ws_axis(centre, eye)
         self.top_y = float(level_y)
-        self.origin, self.width, self.table = fragments(faces, normals, eye, self.axis,
-                                                        self.length)
+        self.origin, self.width, self.table = fragments(faces, normals, eye, self.axis, self.length)
         return self.width > 0
 
     def column_of(self, point) -> int:
@@ -180,10 +186,10 @@ class SideBuffer:
         """:meth:`column_of` of many points (n, 3) at once, shape (n,) int."""
         if not len(self.table):
             return np.zeros(len(points), dtype=int)
-        w = points[:, 0] * self.axis[0] + points[:, 2] * self.axis[2]      # the axis is horizontal
+        w = points[:, 0] * self.axis[0] + points[:, 2] * self.axis[2]  # the axis is horizontal
         _, w0, w1, u0, u1 = self.table.T
         # The first fragment whose face contains w, else the nearest.
-        gap = np.maximum(w0 - w[:, None], 0.0) + np.maximum(w[:, None] - w1, 0.0)   # (n, m)
+        gap = np.maximum(w0 - w[:, None], 0.0) + np.maximum(w[:, None] - w1, 0.0)  # (n, m)
         k = np.argmin(gap, axis=1)
         w0, w1, u0, u1 = w0[k], w1[k], u0[k], u1[k]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -210,9 +216,15 @@ class SideBuffer:
         rgba (n, n, 4) float32 (row 0 at the level, column 0 at u = 0), fragments (m, 5).
 
         ``rgba``, if given, is this field's ``rgba(0)`` computed already (by the model)."""
-        return dict(axis=self.axis.copy(), origin=self.origin, width=self.width,
-                    top_y=self.top_y, spacing=self.spacing,
-                    rgba=self.field.rgba(0) if rgba is None else rgba, fragments=self.table.copy())
+        return dict(
+            axis=self.axis.copy(),
+            origin=self.origin,
+            width=self.width,
+            top_y=self.top_y,
+            spacing=self.spacing,
+            rgba=self.field.rgba(0) if rgba is None else rgba,
+            fragments=self.table.copy(),
+        )
 
 
 def liquid_side_faces(body) -> tuple[list, np.ndarray]:

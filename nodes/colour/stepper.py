@@ -24,11 +24,11 @@ VOLUME_EPS = 1e-12  # m^3: volume changes below this are round-off, not outflow
 class Stepped:
     """What one tick did to the colour model."""
 
-    moved: bool = False                                   # a container's geometry changed
+    moved: bool = False  # a container's geometry changed
     inflow: dict[str, float] = field(default_factory=dict)  # m^3 gained (or given) by events
-    poured: bool = False                                  # some liquid left without an event
-    substeps: int = 0                                     # diffusion substeps taken
-    refused: list[str] = field(default_factory=list)      # why inflow events were rejected
+    poured: bool = False  # some liquid left without an event
+    substeps: int = 0  # diffusion substeps taken
+    refused: list[str] = field(default_factory=list)  # why inflow events were rejected
 
     @property
     def changed(self) -> bool:
@@ -42,10 +42,10 @@ class ColourStepper:
     def __init__(self, model: ColourModel):
         self.model = model
         self.geometry = ContainerGeometry(model.scene)
-        self.rate_hz = model.scene.world.rate_hz   # ticks per simulated second
-        self.tick: int | None = None               # the last tick stepped to, None before the first
-        self.volumes: dict[str, float] = {}        # m^3 per container at that tick
-        self.pending: list = []                    # (tick, InflowEvent) not applied yet
+        self.rate_hz = model.scene.world.rate_hz  # ticks per simulated second
+        self.tick: int | None = None  # the last tick stepped to, None before the first
+        self.volumes: dict[str, float] = {}  # m^3 per container at that tick
+        self.pending: list = []  # (tick, InflowEvent) not applied yet
 
     def step(self, states: dict, tick: int) -> Stepped:
         """Step to ``tick`` given its states (name -> ContainerState): place the containers,

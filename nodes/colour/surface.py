@@ -38,18 +38,20 @@ def inside_polygon(points_x: np.ndarray, points_z: np.ndarray, polygon: np.ndarr
     b = np.roll(polygon, -1, axis=0)
     z = points_z[:, None]
     # Half-open rule in z, so a vertex on a row is counted once.
-    crosses = (a[:, 1] <= z) != (b[:, 1] <= z)                       # (ny, K)
-    with np.errstate(divide="ignore", invalid="ignore"):   # level edges: never crossed
+    crosses = (a[:, 1] <= z) != (b[:, 1] <= z)  # (ny, K)
+    with np.errstate(divide="ignore", invalid="ignore"):  # level edges: never crossed
         t = (z - a[:, 1]) / (b[:, 1] - a[:, 1])
-        x_cross = np.where(crosses, a[:, 0] + t * (b[:, 0] - a[:, 0]), -np.inf)   # (ny, K)
+        x_cross = np.where(crosses, a[:, 0] + t * (b[:, 0] - a[:, 0]), -np.inf)  # (ny, K)
     count = (x_cross[:, None, :] > points_x[None, :, None]).sum(axis=2)
     return count % 2 == 1
 
 
 def _span(centres: np.ndarray, coords: np.ndarray) -> slice:
     """The cells (a slice of the sorted ``centres``) whose centre lies in [min, max] of ``coords``."""
-    return slice(int(np.searchsorted(centres, coords.min(), side="left")),
-                 int(np.searchsorted(centres, coords.max(), side="right")))
+    return slice(
+        int(np.searchsorted(centres, coords.min(), side="left")),
+        int(np.searchsorted(centres, coords.max(), side="right")),
+    )
 
 
 class SurfaceGrid:
@@ -140,8 +142,12 @@ class SurfaceGrid:
         holes in x, z) changed since the last call; an empty section keeps the old mask.
         """
         self.place(centre, level_y)
-        key = (np.asarray(section)[:, [0, 2]].tobytes(), float(centre[0]), float(centre[2]),
-               tuple(np.asarray(h)[:, [0, 2]].tobytes() for h in holes))
+        key = (
+            np.asarray(section)[:, [0, 2]].tobytes(),
+            float(centre[0]),
+            float(centre[2]),
+            tuple(np.asarray(h)[:, [0, 2]].tobytes() for h in holes),
+        )
         if key == self._key:
             return False
         self._key = key

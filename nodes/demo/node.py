@@ -30,9 +30,13 @@ class Talker(Node):
     def tick(self) -> None:
         angle = 2 * math.pi * self.count / 100
         r = self.params.radius
-        self.pose.publish(Pose(target=self.params.target,
-                               position=np.array([r * math.cos(angle), 0.3, r * math.sin(angle)]),
-                               orientation=np.array([1.0, 0.0, 0.0, 0.0])))
+        self.pose.publish(
+            Pose(
+                target=self.params.target,
+                position=np.array([r * math.cos(angle), 0.3, r * math.sin(angle)]),
+                orientation=np.array([1.0, 0.0, 0.0, 0.0]),
+            )
+        )
         self.count += 1
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-INSIDE_EPS = 1e-9      # m: on-the-plane tolerance for "inside the cavity"
+INSIDE_EPS = 1e-9  # m: on-the-plane tolerance for "inside the cavity"
 NONE, CAPTURE, DEFLECT = 0, 1, 2
 
 
@@ -48,7 +48,7 @@ class BodyPose:
     t: np.ndarray
     R_prev: np.ndarray
     t_prev: np.ndarray
-    level_y: float          # world height of the liquid surface (the bottom when empty)
+    level_y: float  # world height of the liquid surface (the bottom when empty)
     axis_point: np.ndarray  # world C, for the outward spill push
 
 
@@ -83,15 +83,20 @@ def stack(bodies: list[Body]) -> dict:
         n[:k, i], dc[:k, i], do[:k, i] = b.normals, b.d_cavity, b.d_outer
     mouth = np.array([b.mouth for b in bodies])
     thick = (do - dc)[:, :, None]
-    return {"n": n, "d_cavity": dc, "d_outer": do, "mouth": mouth[:, None], "thick": thick,
-            # the outer solid's planes and the cavity's as one stack: offsets from the
-            # cavity's, and the "inside" tolerance of each
-            "offsets": np.stack([thick, np.zeros_like(thick)]),
-            "inside_tol": np.array([0.0, INSIDE_EPS])[:, None, None, None],
-            "others": ~np.eye(B, dtype=bool)[:, :, None],
-            # the rim test's bound per cavity plane (F, B, 1): none (inf) on the mouth's
-            "rim_tol": np.where((np.arange(F)[:, None] == mouth[None, :])[:, :, None],
-                                np.inf, INSIDE_EPS)}
+    return {
+        "n": n,
+        "d_cavity": dc,
+        "d_outer": do,
+        "mouth": mouth[:, None],
+        "thick": thick,
+        # the outer solid's planes and the cavity's as one stack: offsets from the
+        # cavity's, and the "inside" tolerance of each
+        "offsets": np.stack([thick, np.zeros_like(thick)]),
+        "inside_tol": np.array([0.0, INSIDE_EPS])[:, None, None, None],
+        "others": ~np.eye(B, dtype=bool)[:, :, None],
+        # the rim test's bound per cavity plane (F, B, 1): none (inf) on the mouth's
+        "rim_tol": np.where((np.arange(F)[:, None] == mouth[None, :])[:, :, None], np.inf, INSIDE_EPS),
+    }
 
 
 def _distances(p: np.ndarray, n_b: np.ndarray, d_b: np.ndarray, R: np.ndarray, t: np.ndarray):
@@ -103,7 +108,7 @@ def _distances(p: np.ndarray, n_b: np.ndarray, d_b: np.ndarray, R: np.ndarray, t
 def _world_planes(n_b: np.ndarray, d_b: np.ndarray, R: np.ndarray, t: np.ndarray):
     """The planes n_b (F, B, 3), d_b (F, B) of bodies at poses R (B, 3, 3), t (B, 3) in the
     world frame: normals (F * B, 3) and offsets (F, B, 1), laid out for ``_signed``."""
-    nw = np.einsum("bij,fbj->fbi", R, n_b)                  # world normals (F, B, 3)
+    nw = np.einsum("bij,fbj->fbi", R, n_b)  # world normals (F, B, 3)
     dw = d_b + np.einsum("fbi,bi->fb", nw, t)
     F, B = d_b.shape
     return nw.reshape(F * B, 3), dw[:, :, None]
@@ -113,7 +118,7 @@ def _signed(world: tuple, p: np.ndarray) -> np.ndarray:
     """Signed distances (F, B, m) of world points p (m, 3) to the world planes ``world``."""
     nw, dw = world
     out = (nw @ p.T).reshape(dw.shape[0], dw.shape[1], len(p))
-    out -= dw                       # in place: the same difference, one array fewer
+    out -= dw  # in place: the same difference, one array fewer
     return out
 
 
@@ -130,7 +135,7 @@ def _posed_planes(planes: dict, poses: list[BodyPose], prev: bool) -> tuple:
     cache = planes.setdefault("posed", {})
     if key not in cache:
         if len(cache) >= 2:
-            del cache[next(iter(cache))]                    # the oldest pose set
+            del cache[next(iter(cache))]  # the oldest pose set
         cache[key] = _world_planes(planes["n"], planes["d_cavity"], np.stack(Rs), np.stack(ts))
     return cache[key]
 
@@ -146,12 +151,12 @@ def _clip(s0: np.ndarray, s1: np.ndarray):
     and the segment outside it (s0 > 0): a nonzero den is at least half of s0's ulp (or
     |s0| / 2), so |t| <= 2^54 never overflows. ``_liquid`` finds a level miss the same way.
     """
-    den = s0 - s1                       # -(s1 - s0) exactly, so t = -s0 / (s1 - s0) exactly
+    den = s0 - s1  # -(s1 - s0) exactly, so t = -s0 / (s1 - s0) exactly
     t = s0 / den
     t_in = np.where(den > 0, t, -np.inf)
     t_out = np.where(den < 0, t, np.inf)
     te = t_in.max(-3)
-    te[(t == np.inf).any(-3)] = np.inf                      # parallel and outside: a miss
+    te[(t == np.inf).any(-3)] = np.inf  # parallel and outside: a miss
     return te, t_out.min(-3), t_in, t_out
 
 
@@ -195,7 +200,7 @@ def _quiet(c0, c1, y0, y1, level, thick) -> np.ndarray:
     """
     clear = (np.minimum(c0, c1) > thick).any(0)
     inner = np.maximum(c0, c1).max(0) < 0
-    return clear | (inner & (np.minimum(y0, y1) > level))    # both ends above the level
+    return clear | (inner & (np.minimum(y0, y1) > level))  # both ends above the level
 
 
 def _events(planes, level, c0, c1, y0, y1):
@@ -222,14 +227,15 @@ def _events(planes, level, c0, c1, y0, y1):
         cx = leave[1]
         li, lo = _liquid(enter[1], cx, y0 - level, y1 - level)
     t_liq = np.maximum(li, start)
-    cap = (t_liq <= lo) & (t_liq <= 1)                      # NaN start compares False
+    cap = (t_liq <= lo) & (t_liq <= 1)  # NaN start compares False
     if len(level) > 1 and cap.any():
         cap &= ~_in_other(planes, o0, o1, np.where(cap, t_liq, 0.0))
     wall = ~cap & np.isfinite(start) & (cx <= 1) & (t_out[1].argmin(0) != planes["mouth"])
     # The cases are disjoint: a capture, a wall from inside, a bounce, or caught inside a wall
     # (the wall moved onto it: out through the nearest face, at once).
-    t = np.where(cap, t_liq, np.where(wall, np.maximum(cx, start),
-                                      np.where(bounce, te, np.where(in_wall, 0.0, np.inf))))
+    t = np.where(
+        cap, t_liq, np.where(wall, np.maximum(cx, start), np.where(bounce, te, np.where(in_wall, 0.0, np.inf)))
+    )
     kind = np.where(cap | wall, CAPTURE, np.where(bounce | in_wall, DEFLECT, NONE))
     face = np.where(bounce, f_in, np.where(in_wall, o0.argmax(0), 0))
     best = t.argmin(0)
@@ -244,12 +250,12 @@ def _liquid(ce, cx, l0, l1):
     dl = l0 - l1
     t = l0 / dl
     li = np.maximum(ce, np.where(dl > 0, t, -np.inf))
-    li[t == np.inf] = np.inf            # level with it (dl = 0), above (l0 > 0): a miss
+    li[t == np.inf] = np.inf  # level with it (dl = 0), above (l0 > 0): a miss
     return li, np.minimum(cx, np.where(dl < 0, t, np.inf))
 
 
 def _in_other(planes, o0, o1, at):
     """(B, m): the point at ``at`` (B, m) along the segment, seen as a capture in host body b,
     lies inside another body's outer solid; that spot is the other's inside, not b's liquid."""
-    o_at = o0[:, None] + at[None, :, None] * (o1 - o0)[:, None]     # (F, B host, B other, m)
+    o_at = o0[:, None] + at[None, :, None] * (o1 - o0)[:, None]  # (F, B host, B other, m)
     return ((o_at <= 0).all(0) & planes["others"]).any(1)

@@ -6,13 +6,12 @@ import numpy as np
 
 from liquidlab.launch.scene import ContainerSpec
 from liquidlab.nodes.liquid import geometry as geo
-from liquidlab.nodes.liquid.level import (LevelResult, extrapolated_start, level_for_volume,
-                                          solve_level)
 from liquidlab.nodes.liquid.collide import Body, BodyPose
+from liquidlab.nodes.liquid.level import LevelResult, extrapolated_start, level_for_volume, solve_level
 from liquidlab.nodes.liquid.particles import MAX_SPEED
 
-POUR_OUTWARD_SPEED = 0.05   # m/s: the small outward push of liquid leaving over the rim
-LIP_CLEARANCE = 1e-3        # m: pour particles start this far outside the outer wall
+POUR_OUTWARD_SPEED = 0.05  # m/s: the small outward push of liquid leaving over the rim
+LIP_CLEARANCE = 1e-3  # m: pour particles start this far outside the outer wall
 # m: a point this far inside every cavity plane is inside the computed section polygon too
 # (whose edges are off those planes by round-off only, ~1e-17 m)
 SURELY_INSIDE_M = 1e-9
@@ -42,8 +41,7 @@ class Container:
         self.body = Body(n, d, d + spec.thickness * (np.arange(len(d)) != mouth), mouth)
         self.lips_b = self._lips()
         # prisms and boxes: the bottom face's area, for the closed-form level
-        self.prism_base_area = (geo.area_at(self.cavity_b, 0.0) if spec.shape in ("prism", "box")
-                                else None)
+        self.prism_base_area = geo.area_at(self.cavity_b, 0.0) if spec.shape in ("prism", "box") else None
         self.R = geo.rotation_from_tilt(*np.radians(spec.tilt_deg))
         self.t = np.asarray(spec.base, dtype=np.float64)
         self.R_prev, self.t_prev = self.R.copy(), self.t.copy()
@@ -58,10 +56,10 @@ class Container:
         self.pose_version = 0
         self._cache: dict = {}
         self._turn_cache: dict = {}  # what only the rotation sets: kept through pure moves
-        self._basis: tuple | None = None   # (R, base y, volume) of the last own level solve
+        self._basis: tuple | None = None  # (R, base y, volume) of the last own level solve
         self._solved: tuple | None = None
         self._last: LevelResult | None = None
-        self._trail: tuple = ()      # (pose_version, level) of the last two solves
+        self._trail: tuple = ()  # (pose_version, level) of the last two solves
         self.level_y = 0.0
         self.update_level()
 
@@ -110,9 +108,11 @@ class Container:
 
     def cavity_planes(self) -> tuple[np.ndarray, np.ndarray]:
         """The cavity's face planes in the world frame: normals (F, 3), offsets (F,) m."""
+
         def make():
             n = self.body.normals @ self.R.T
             return n, self.body.d_cavity + n @ self.t
+
         return self._cached("planes", make)
 
     def landing_planes(self) -> tuple:
@@ -124,10 +124,12 @@ class Container:
         is full) bounds no section edge: with the level on its inner side (s <= 0) the section
         is the side faces' polygon, so a point surely inside those is inside the section.
         """
+
         def make():
             n, d = self.cavity_planes()
             flat = (np.abs(n[:, [0, 2]]) <= FLAT_NORMAL).all(1)
             return n[:, [0, 2]].T, n[:, 1], d, np.where(flat, 0.0, -SURELY_INSIDE_M)
+
         return self._cached("landing", make)
 
     def centre(self) -> np.ndarray:
@@ -136,9 +138,11 @@ class Container:
 
     def outflow_index(self) -> int:
         """Index (into the cavity's vertices) of the outflow point F."""
+
         def make():
             m = self.cavity_b.faces[self.cavity_b.mouth]
             return int(m[np.argmin(self.cavity().vertices[m, 1])])
+
         # which mouth vertex is lowest depends on the rotation only
         return self._cached("outflow", make, self._turn_cache)
 
@@ -149,8 +153,9 @@ class Container:
         """V_m = v(F_y) at the current pose (m^3)."""
         # max(0, .): at a plane through the lowest vertex round-off can give -1e-20. A move
         # without a turn keeps it (v is translation invariant): not clipped again.
-        return self._cached("capacity", lambda: max(
-            0.0, geo.volume_below(self.cavity(), self.outflow_point()[1])), self._turn_cache)
+        return self._cached(
+            "capacity", lambda: max(0.0, geo.volume_below(self.cavity(), self.outflow_point()[1])), self._turn_cache
+        )
 
     def volume_area_below(self, y: float) -> tuple[float, float]:
         """v(y) (m^3) and the section area A(y) (m^2) of the cavity below the world plane Y = y.
@@ -163,22 +168,23 @@ class Container:
             bottom_top, top_bottom = self._cached("ring_span", self._ring_span)
             if bottom_top < y < top_bottom:
                 axis_y = self.R[1, 1]
-                return (self.prism_base_area * (y - self.t[1]) / axis_y,
-                        self.prism_base_area / axis_y)
+                return (self.prism_base_area * (y - self.t[1]) / axis_y, self.prism_base_area / axis_y)
         return geo.volume_area_below(self.cavity(), y)
 
     def _ring_span(self) -> tuple[float, float]:
         """The highest bottom vertex and the lowest top vertex in world y (m), prisms and boxes."""
         ys = self.cavity().vertices[:, 1]
-        k = len(ys) // 2                             # bottom ring first, then the top ring
+        k = len(ys) // 2  # bottom ring first, then the top ring
         return float(ys[:k].max()), float(ys[k:].min())
 
     def bounds_y(self) -> tuple[float, float]:
         """The cavity's lowest and highest world y (m), kept for the pose (asked every tick by
         the ripples' depth)."""
+
         def make():
             ys = self.cavity().vertices[:, 1]
             return float(ys.min()), float(ys.max())
+
         return self._cached("bounds_y", make)
 
     # --- level -----------------------------------------------------------------------------
@@ -193,8 +199,7 @@ class Container:
         # from heights only (the last one, or the last two extrapolated).
         same_pose = self._solved and self._solved[0] == self.pose_version
         warm = self._last if same_pose else self._moved_start()
-        res = (self._prism_level() or self._translated_level()
-               or level_for_volume(self.cavity(), self.volume, warm))
+        res = self._prism_level() or self._translated_level() or level_for_volume(self.cavity(), self.volume, warm)
         self.set_level(res)
         self._last = res
         self._solved = key
@@ -205,8 +210,11 @@ class Container:
         """A start for the first solve at a new pose (m): in a smooth move, solved on each of the
         last two poses, the level extrapolated from those two (one Newton step fewer); else
         the last level."""
-        if len(self._trail) == 2 and self._trail[0][0] == self.pose_version - 2 \
-                and self._trail[1][0] == self.pose_version - 1:
+        if (
+            len(self._trail) == 2
+            and self._trail[0][0] == self.pose_version - 2
+            and self._trail[1][0] == self.pose_version - 1
+        ):
             return extrapolated_start(self._trail[0][1], self._trail[1][1])
         return self.level_y
 
@@ -217,8 +225,7 @@ class Container:
         basis, last = self._basis, self._last
         if basis is None or basis[2] != self.volume or not np.array_equal(basis[0], self.R):
             return None
-        return LevelResult(last.y + (float(self.t[1]) - basis[1]), 0, last.residual,
-                           last.value, last.slope)
+        return LevelResult(last.y + (float(self.t[1]) - basis[1]), 0, last.residual, last.value, last.slope)
 
     def _prism_level(self) -> LevelResult | None:
         """Closed form for prisms and boxes (numerics 2.2): while the surface cuts only the side
@@ -231,7 +238,7 @@ class Container:
             return None
         y = self.t[1] + axis[1] * self.volume / self.prism_base_area
         ring = self.cavity().vertices[:, 1]
-        k = len(ring) // 2                           # bottom ring first, then the top ring
+        k = len(ring) // 2  # bottom ring first, then the top ring
         if not ring[:k].max() < y < ring[k:].min():
             return None
         return LevelResult(float(y), 0, 0.0, self.volume, self.prism_base_area / axis[1])
@@ -241,10 +248,18 @@ class Container:
         self.level_y = res.y
         self.last_steps = res.steps
         self._solved = None
-        self._basis = None          # set by update_level after its own solve
+        self._basis = None  # set by update_level after its own solve
 
-    def solve(self, fun, target: float, lo: float, hi: float, y0: float | None = None,
-              f_lo: float | None = None, f_hi: float | None = None) -> LevelResult:
+    def solve(
+        self,
+        fun,
+        target: float,
+        lo: float,
+        hi: float,
+        y0: float | None = None,
+        f_lo: float | None = None,
+        f_hi: float | None = None,
+    ) -> LevelResult:
         """Set the level from a level function other than v (dipping, DESIGN 3.6); returns it.
 
         ``y0`` is the warm start (m; the current level when None); ``f_lo``, ``f_hi`` are
@@ -308,7 +323,7 @@ class Container:
         out_w = self.R @ (out_b / np.linalg.norm(out_b))
         out = (self.R @ lip_b + self.t, self.point_velocity(lip_b) + POUR_OUTWARD_SPEED * out_w)
         for a in out:
-            a.flags.writeable = False       # it may be kept
+            a.flags.writeable = False  # it may be kept
         return out
 
     def pose(self) -> BodyPose:

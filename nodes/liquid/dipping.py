@@ -18,14 +18,18 @@ from liquidlab.nodes.liquid.level import LevelResult
 
 def _overlap(a: geo.Polyhedron, b: geo.Polyhedron) -> bool:
     """Bounding boxes overlap (a cheap reject before the exact intersection)."""
-    return bool((a.vertices.min(0) <= b.vertices.max(0)).all()
-                and (b.vertices.min(0) <= a.vertices.max(0)).all())
+    return bool((a.vertices.min(0) <= b.vertices.max(0)).all() and (b.vertices.min(0) <= a.vertices.max(0)).all())
 
 
 def transfer_event(into: Container, point: np.ndarray, volume: float, colour) -> dict:
     """A ``transfer`` inflow event."""
-    return {"container": into.name, "position": np.asarray(point).tolist(), "volume": volume,
-            "colour": np.asarray(colour, dtype=np.float64).tolist(), "source": "transfer"}
+    return {
+        "container": into.name,
+        "position": np.asarray(point).tolist(),
+        "volume": volume,
+        "colour": np.asarray(colour, dtype=np.float64).tolist(),
+        "source": "transfer",
+    }
 
 
 def move(src: Container, dst: Container, volume: float, point: np.ndarray) -> dict:
@@ -49,7 +53,7 @@ def dip(a: Container, b: Container, cache: dict) -> tuple[list[dict], float] | N
     b.update_level()
     oa = a.outer()
     if oa.vertices[:, 1].min() >= b.level_y or not _overlap(oa, b.cavity()):
-        cache.pop("last", None)         # out of the liquid: the next dip starts afresh
+        cache.pop("last", None)  # out of the liquid: the next dip starts afresh
         return None
     key = (a.name, b.name, a.pose_version, b.pose_version)
     if cache.get("key") != key:
@@ -73,13 +77,14 @@ def _level_functions(a: Container, b: Container, inter: geo.Polyhedron):
     cap_a = a.capacity()
 
     def g(y: float) -> tuple[float, float]:
-        vb, ab = b.volume_area_below(y)         # (closed form for a prism host: no clipping)
+        vb, ab = b.volume_area_below(y)  # (closed form for a prism host: no clipping)
         vi, ai = geo.volume_area_below(inter, y)
         return vb - vi, ab - ai
 
     def h(y: float) -> tuple[float, float]:
         (gv, gs), (va, aa) = g(y), a.volume_area_below(y)
         return gv + va - cap_a, gs + aa
+
     return g, h
 
 
@@ -101,9 +106,9 @@ def _exchange(a: Container, b: Container, g, h, cache: dict) -> tuple[list[dict]
     reachable = F[1] < brim
     g_F = _at(cache, g, F[1])[0] if reachable else np.inf
     events = []
-    tiny = 1e-12 * cap_a       # round-off of capacities between poses: not worth an event
+    tiny = 1e-12 * cap_a  # round-off of capacities between poses: not worth an event
     if a.volume - cap_a > tiny and b.volume >= g_F:
-        events.append(move(a, b, a.volume - cap_a, F))          # a's excess runs into b
+        events.append(move(a, b, a.volume - cap_a, F))  # a's excess runs into b
     submerged = False
     if b.volume > g_F:
         fill = min(b.volume - g_F, max(cap_a - a.volume, 0.0))

@@ -8,8 +8,8 @@ shared by the liquid, colour and render nodes: do not copy them elsewhere.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
@@ -73,12 +73,16 @@ class Polyhedron:
             tris = [(f[0], f[i], f[i + 1]) for f in self.faces for i in range(1, len(f) - 1)]
             object.__setattr__(self, "tris", np.array(tris, dtype=np.intp).reshape(-1, 3))
         if self.edges is None:
-            e = np.concatenate([np.stack([f, np.roll(f, -1)], 1) for f in self.faces]) \
-                if self.faces else np.zeros((0, 2), np.intp)
+            e = (
+                np.concatenate([np.stack([f, np.roll(f, -1)], 1) for f in self.faces])
+                if self.faces
+                else np.zeros((0, 2), np.intp)
+            )
             object.__setattr__(self, "edges", np.unique(np.sort(e, axis=1), axis=0))
 
 
 # --- rotations -----------------------------------------------------------------------------
+
 
 def _rx(a: float) -> np.ndarray:
     c, s = np.cos(a), np.sin(a)
@@ -115,11 +119,13 @@ def tilt_from_rotation(R: np.ndarray) -> np.ndarray:
 def quat_to_matrix(q_wxyz: Sequence[float]) -> np.ndarray:
     """Rotation matrix (3, 3) of a unit quaternion [w, x, y, z] (normalised here)."""
     w, x, y, z = np.asarray(q_wxyz, dtype=np.float64) / np.linalg.norm(q_wxyz)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
@@ -146,6 +152,7 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
 
 
 # --- building shapes -----------------------------------------------------------------------
+
 
 def _ring(spec: ContainerSpec, radius: float, y: float) -> np.ndarray:
     """Polygon (sides, 3) at height y: angles 2 pi k / sides from body +X towards +Z."""
@@ -235,8 +242,10 @@ def hull_faces(points: Sequence[Sequence[float]]) -> tuple[np.ndarray, list, int
     n, _ = planes(Polyhedron(verts, tuple(faces)))
     mouth = [i for i, f in enumerate(faces) if n[i, 1] > 1 - 1e-9 and set(f) == set(top)]
     if not mouth:
-        raise HullError(f"the {len(top)} vertices of greatest y do not form a horizontal top "
-                        "face (the mouth): need at least 3 at the same greatest y")
+        raise HullError(
+            f"the {len(top)} vertices of greatest y do not form a horizontal top "
+            "face (the mouth): need at least 3 at the same greatest y"
+        )
     return verts, faces, mouth[0]
 
 
@@ -250,8 +259,10 @@ def _faces_of_points(pts: np.ndarray, check: bool = False):
     if check:
         inner = sorted(set(range(len(pts))) - set(hull.vertices))
         if inner:
-            raise HullError(f"vertex {inner[0]} {pts[inner[0]].tolist()} is not on the convex "
-                            "hull: the cavity must be convex (no dents, no points inside)")
+            raise HullError(
+                f"vertex {inner[0]} {pts[inner[0]].tolist()} is not on the convex "
+                "hull: the cavity must be convex (no dents, no points inside)"
+            )
     keep = np.asarray(hull.vertices)
     remap = -np.ones(len(pts), dtype=np.intp)
     remap[keep] = np.arange(len(keep))
@@ -310,11 +321,11 @@ def enclosing_sphere(spec: ContainerSpec) -> tuple[np.ndarray, float]:
 def transformed(poly: Polyhedron, rotation: np.ndarray, translation: np.ndarray) -> Polyhedron:
     """The polyhedron moved to the world frame: x_world = rotation @ x + translation."""
     v = poly.vertices @ np.asarray(rotation, dtype=np.float64).T + np.asarray(translation, np.float64)
-    return Polyhedron(v, poly.faces, poly.mouth, poly.cap, poly.tris, poly.edges,
-                      shared=poly.shared)
+    return Polyhedron(v, poly.faces, poly.mouth, poly.cap, poly.tris, poly.edges, shared=poly.shared)
 
 
 # --- volume, area and sections below a horizontal plane -----------------------------------
+
 
 def volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
     """Volume of poly ∩ {Y <= y} (m^3) and the cross-section area at Y = y (m^2), exactly.
@@ -345,7 +356,7 @@ def _volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
     V = poly.vertices
     # r must lie on the plane only when the plane cuts the solid (then the cap adds nothing);
     # keeping it within the solid's height range avoids cancellation for far-away planes.
-    if "centre_xz_range_y" not in poly.memo:      # once per pose, not once per evaluation
+    if "centre_xz_range_y" not in poly.memo:  # once per pose, not once per evaluation
         ys = V[:, 1]
         poly.memo["centre_xz_range_y"] = (V[:, 0].mean(), V[:, 2].mean(), ys.min(), ys.max())
     x, z, lo, hi = poly.memo["centre_xz_range_y"]
@@ -382,8 +393,9 @@ _ROT = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]])
 CLIP_MEMO_LIMIT = 512
 
 
-def _clipped_triangles(tris: np.ndarray, V: np.ndarray, y: float,
-                       memo: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _clipped_triangles(
+    tris: np.ndarray, V: np.ndarray, y: float, memo: dict | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The triangles (T, 3) of a surface with vertices V (N, 3) clipped to Y <= y.
 
     Returns ``idx`` (K, 3), the pieces' vertex indices into the rows of V stacked on ``cuts``
@@ -418,10 +430,10 @@ def _clip_pattern(tris: np.ndarray, below: np.ndarray, n: int):
     code = below[tris] @ _BITS
     order = np.argsort(_GROUP[code], kind="stable")
     counts = np.bincount(_COUNT[code], minlength=4)
-    keep = order[:len(order) - counts[0]]
+    keep = order[: len(order) - counts[0]]
     rolled = tris[keep[:, None], _ROT[_START[code[keep]]]]
     full, one, two = counts[3], counts[1], counts[2]
-    part = rolled[full:]                                    # one below first, then two below
+    part = rolled[full:]  # one below first, then two below
     # the first cut: ab for one below, bc for two below; the second: ac for both
     p = np.concatenate([part[:one, 0], part[one:, 1], part[:, 0]])
     q = np.concatenate([part[:one, 1], part[one:, 2], part[:, 2]])
@@ -467,8 +479,8 @@ def clamp_into(polygon: np.ndarray, points: np.ndarray, inset: float = 5e-4) -> 
     if len(polygon) < 3 or not len(pts):
         return pts
     a, b = polygon, np.roll(polygon, -1, axis=0)
-    ab = b - a                                                        # (K, 2)
-    rel = pts[:, None, :] - a[None, :, :]                             # (N, K, 2)
+    ab = b - a  # (K, 2)
+    rel = pts[:, None, :] - a[None, :, :]  # (N, K, 2)
     # a point is inside when it lies on the inner side of every edge (which side that is
     # depends on which way the polygon turns)
     cross = ab[None, :, 0] * rel[..., 1] - ab[None, :, 1] * rel[..., 0]
@@ -476,7 +488,7 @@ def clamp_into(polygon: np.ndarray, points: np.ndarray, inset: float = 5e-4) -> 
     if not outside.any():
         return pts
     t = np.clip(np.einsum("nkj,kj->nk", rel, ab) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
-    near = a[None] + t[..., None] * ab[None]                          # (N, K, 2)
+    near = a[None] + t[..., None] * ab[None]  # (N, K, 2)
     k = np.argmin(((near - pts[:, None, :]) ** 2).sum(-1), axis=1)
     best = near[np.arange(len(pts)), k]
     towards = polygon.mean(axis=0) - best
@@ -503,7 +515,7 @@ def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
     if len(V) == 0:
         return np.zeros((0, 3))
     s = V @ n - d
-    if "tol" not in poly.memo:                  # once per pose, not once per section
+    if "tol" not in poly.memo:  # once per pose, not once per section
         poly.memo["tol"] = PLANE_EPS * max(np.ptp(V, axis=0).max(), 1e-300)
     tol = poly.memo["tol"]
     # a vertex's side (below, on, above): the vertices on the plane and the edges whose ends
@@ -526,11 +538,11 @@ def _cap_polygon(poly: Polyhedron, n: np.ndarray, d: float) -> np.ndarray:
     pts = np.concatenate([on, p + t * (q - p)])
     if len(pts) < 3:
         return np.zeros((0, 3))
-    if len(on):     # crossings of distinct edges are distinct; vertices on the plane may repeat
+    if len(on):  # crossings of distinct edges are distinct; vertices on the plane may repeat
         pts = _unique_rows(pts, tol)
         if len(pts) < 3:
             return np.zeros((0, 3))
-    c = pts.sum(0) / len(pts)                   # what pts.mean(0) computes, without its overhead
+    c = pts.sum(0) / len(pts)  # what pts.mean(0) computes, without its overhead
     w = pts - c
     # (norms and the cross product written out, the latter in Python floats: the same
     # arithmetic as np.linalg.norm and np.cross, without their overhead, which is most of the
@@ -547,7 +559,7 @@ def _crossing(e: np.ndarray, above: np.ndarray, under: np.ndarray):
     """For vertices above / under a plane (bool (V,) each; neither: on it) and edges e (E, 2):
     the indices of the vertices on the plane and the ends i, j (C,) of the edges crossing it
     (read-only: they are kept)."""
-    side = above.view(np.int8) - under.view(np.int8)       # -1 below, 0 on, 1 above
+    side = above.view(np.int8) - under.view(np.int8)  # -1 below, 0 on, 1 above
     cross = np.flatnonzero(side[e[:, 0]] * side[e[:, 1]] < 0)
     out = (np.flatnonzero(side == 0), e[cross, 0], e[cross, 1])
     for a in out:
@@ -669,9 +681,13 @@ def _renumbered(kept: list, mouth: int | None, cuts: list, under: list) -> ClipR
     remap[used] = np.arange(len(used))
     cut_ij = [c[1] for c in cuts] + [c[2] for c in cuts]
     return ClipRecipe(
-        "cut", _frozen(np.array(cut_ij, dtype=np.intp)), _frozen(np.array(used, dtype=np.intp)),
-        tuple(_frozen(remap[np.array(f, dtype=np.intp)]) for f in kept), mouth,
-        _frozen(remap[on_plane]))
+        "cut",
+        _frozen(np.array(cut_ij, dtype=np.intp)),
+        _frozen(np.array(used, dtype=np.intp)),
+        tuple(_frozen(remap[np.array(f, dtype=np.intp)]) for f in kept),
+        mouth,
+        _frozen(remap[on_plane]),
+    )
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -725,15 +741,13 @@ def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> 
         top = _top_face(poly, n)
         if top == poly.cap:
             return poly
-        return Polyhedron(poly.vertices, poly.faces, poly.mouth, top, poly.tris, poly.edges,
-                          shared=poly.shared)
+        return Polyhedron(poly.vertices, poly.faces, poly.mouth, top, poly.tris, poly.edges, shared=poly.shared)
     if recipe.kind == "empty":
         return Polyhedron(np.zeros((0, 3)), (), None)
     cap = recipe.cap
     order = _sort_ccw(verts, cap, n) if len(cap) >= 3 else None
     faces, tris, edges = _body(recipe, order)
-    return Polyhedron(verts, faces, recipe.mouth, None if order is None else len(faces) - 1,
-                      tris, edges)
+    return Polyhedron(verts, faces, recipe.mouth, None if order is None else len(faces) - 1, tris, edges)
 
 
 def side_faces_below(poly: Polyhedron, y: float) -> list[np.ndarray] | None:
@@ -801,8 +815,7 @@ def clip_below(poly: Polyhedron, y: float) -> Polyhedron:
     return clip_halfspace(poly, _UP, y)
 
 
-def intersect(a: Polyhedron, b: Polyhedron,
-              b_planes: tuple[np.ndarray, np.ndarray] | None = None) -> Polyhedron:
+def intersect(a: Polyhedron, b: Polyhedron, b_planes: tuple[np.ndarray, np.ndarray] | None = None) -> Polyhedron:
     """The convex solid a ∩ b (every face plane of b clips a).
 
     ``b_planes`` is ``planes(b)`` (normals (F, 3), offsets (F,) m) where the caller keeps them
@@ -819,6 +832,7 @@ def intersect(a: Polyhedron, b: Polyhedron,
 
 
 # --- outflow and capacity ------------------------------------------------------------------
+
 
 def outflow_point(poly: Polyhedron) -> np.ndarray:
     """F (3,): the lowest vertex of the mouth polygon in world y (the first one on a tie)."""

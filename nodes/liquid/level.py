@@ -7,16 +7,16 @@ last tick it takes 1-3 steps. Plain bisection is kept for the benchmark comparis
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from liquidlab.nodes.liquid.geometry import Polyhedron, volume_area_below
 
 # f(y) -> (value, slope): volume (m^3) below the plane Y = y and the free surface area (m^2).
 LevelFunction = Callable[[float], tuple[float, float]]
 
-RTOL = 1e-9          # relative volume residual (DESIGN 3.3)
-ATOL = 1e-15         # m^3 (1e-9 mL): the floor of the tolerance for nearly empty containers
+RTOL = 1e-9  # relative volume residual (DESIGN 3.3)
+ATOL = 1e-15  # m^3 (1e-9 mL): the floor of the tolerance for nearly empty containers
 MAX_STEPS = 200
 
 
@@ -45,8 +45,15 @@ def extrapolated_start(y_before: float, y_last: float) -> float:
     return 2.0 * y_last - y_before
 
 
-def solve_level(fun: LevelFunction, target: float, lo: float, hi: float,
-                y0: float | None = None, rtol: float = RTOL, atol: float = ATOL) -> LevelResult:
+def solve_level(
+    fun: LevelFunction,
+    target: float,
+    lo: float,
+    hi: float,
+    y0: float | None = None,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+) -> LevelResult:
     """Safeguarded Newton for fun(y) = target on [lo, hi].
 
     Parameters
@@ -81,8 +88,9 @@ def solve_level(fun: LevelFunction, target: float, lo: float, hi: float,
         steps += 1
 
 
-def bisect_level(fun: LevelFunction, target: float, lo: float, hi: float,
-                 rtol: float = RTOL, atol: float = ATOL) -> LevelResult:
+def bisect_level(
+    fun: LevelFunction, target: float, lo: float, hi: float, rtol: float = RTOL, atol: float = ATOL
+) -> LevelResult:
     """Plain bisection for fun(y) = target (the benchmark's baseline; slope unused)."""
     tol = rtol * abs(target) + atol
     steps = 0
@@ -95,8 +103,7 @@ def bisect_level(fun: LevelFunction, target: float, lo: float, hi: float,
         steps += 1
 
 
-def level_for_volume(poly: Polyhedron, volume: float,
-                     warm: float | LevelResult | None = None) -> LevelResult:
+def level_for_volume(poly: Polyhedron, volume: float, warm: float | LevelResult | None = None) -> LevelResult:
     """The world height of the liquid surface when ``poly`` (world frame) holds ``volume``.
 
     ``warm`` is a start height, or the last result (its value and slope give a predicted start,

@@ -16,13 +16,12 @@ from liquidlab.nodes.liquid.collide import stack
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.dipping import dip
 from liquidlab.nodes.liquid.ledger import Ledger
-from liquidlab.nodes.liquid.particles import (SOURCE_POUR, SOURCES, Faucet, ParticleSet,
-                                              advance)
+from liquidlab.nodes.liquid.particles import SOURCE_POUR, SOURCES, Faucet, ParticleSet, advance
 from liquidlab.nodes.liquid.ripples import Ripples
 
-QUAT_TOLERANCE = 1e-3   # |q| may differ from 1 by this much (then it is normalised)
-WORLD_LIMIT_M = 1e3     # a pose farther out than this is an error, not a lab position
-POUR_SCATTER = 3e-4     # m: the spread of pour particles about the lip point
+QUAT_TOLERANCE = 1e-3  # |q| may differ from 1 by this much (then it is normalised)
+WORLD_LIMIT_M = 1e3  # a pose farther out than this is an error, not a lab position
+POUR_SCATTER = 3e-4  # m: the spread of pour particles about the lip point
 
 
 class InputError(ValueError):
@@ -86,10 +85,9 @@ class LiquidModel:
         self._faucets = [Faucet(f, w.particles_per_ml, self.dt) for f in scene.faucets]
         self._particles = ParticleSet.empty()
         self._planes = stack([c.body for c in self._list]) if self._list else None
-        self._ripples = {c.name: Ripples(scene.colour.grid_spacing, c.radius, self.dt)
-                         for c in self._list}
-        self._velocity = {c.name: [0.0, 0.0, 0.0] for c in self._list}   # m/s, last tick's
-        self._sections: dict = {}       # (name, outer) -> ((pose_version, y), section)
+        self._ripples = {c.name: Ripples(scene.colour.grid_spacing, c.radius, self.dt) for c in self._list}
+        self._velocity = {c.name: [0.0, 0.0, 0.0] for c in self._list}  # m/s, last tick's
+        self._sections: dict = {}  # (name, outer) -> ((pose_version, y), section)
         self._dip_cache: dict = {}
         total = sum(c.volume for c in self._list)
         self._ledger = Ledger(initial=total, in_containers=total)
@@ -129,8 +127,7 @@ class LiquidModel:
             raise InputError("/colour/summary.average", f"components must lie in [0, 1], got {v.tolist()}")
         c.colour = v
 
-    def add_particles(self, positions, velocities, colour=(1.0, 1.0, 1.0, 1.0),
-                      volume: float | None = None) -> None:
+    def add_particles(self, positions, velocities, colour=(1.0, 1.0, 1.0, 1.0), volume: float | None = None) -> None:
         """Throw in particles (tests, scripts): they count as poured into the scene."""
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         vol = self.particle_volume if volume is None else float(volume)
@@ -150,14 +147,16 @@ class LiquidModel:
         events = self._advance_particles()
         capacities = self._dip(events)
         for c in self._list:
-            if c.name in capacities:        # a host's level was solved with what it holds
+            if c.name in capacities:  # a host's level was solved with what it holds
                 self._pour(c, capacities[c.name])
             else:
                 self._pour(c, c.capacity())
                 c.update_level()
-        self.stats = {"level_solves": sum(c.solves for c in self._list),
-                      "particles": len(self._particles),
-                      "ripple_substeps": self._step_ripples()}
+        self.stats = {
+            "level_solves": sum(c.solves for c in self._list),
+            "particles": len(self._particles),
+            "ripple_substeps": self._step_ripples(),
+        }
         self._ledger.in_containers = sum(c.volume for c in self._list)
         self._ledger.in_flight = float(self._particles.volume.sum())
         return events
@@ -167,8 +166,7 @@ class LiquidModel:
             return []
         bodies = [c.body for c in self._list]
         poses = [c.pose() for c in self._list]
-        captures, removed = advance(self._particles, bodies, poses, self.floor_y, self.dt,
-                                    self.gravity, self._planes)
+        captures, removed = advance(self._particles, bodies, poses, self.floor_y, self.dt, self.gravity, self._planes)
         self._ledger.removed += removed
         events = []
         for cap in captures:
@@ -176,11 +174,11 @@ class LiquidModel:
             total = float(cap.volume.sum())
             c.receive(total, cap.volume @ cap.colour / total)
             landed = self._on_surface(c, cap.positions)
-            events += [{"container": c.name, "position": p, "volume": v, "colour": col,
-                        "source": SOURCES[s]}
-                       for p, v, col, s in zip(landed.tolist(), cap.volume.tolist(),
-                                               cap.colour.tolist(), cap.source.tolist())]
-            self._place_ripples(c)         # at last tick's level: it is solved after pouring
+            events += [
+                {"container": c.name, "position": p, "volume": v, "colour": col, "source": SOURCES[s]}
+                for p, v, col, s in zip(landed.tolist(), cap.volume.tolist(), cap.colour.tolist(), cap.source.tolist())
+            ]
+            self._place_ripples(c)  # at last tick's level: it is solved after pouring
             self._ripples[c.name].excite_drops(cap.positions, cap.volume)
         return events
 
@@ -239,8 +237,12 @@ class LiquidModel:
         guests = [a for a in self._list if a.dipped_in == c.name]
         key = (c.pose_version, *((a.name, a.pose_version) for a in guests))
         self._ripples[c.name].set_surface(
-            c.centre(), c.level_y, key, lambda: self._section(c, c.level_y),
-            lambda: [self._section(a, c.level_y, outer=True) for a in guests])
+            c.centre(),
+            c.level_y,
+            key,
+            lambda: self._section(c, c.level_y),
+            lambda: [self._section(a, c.level_y, outer=True) for a in guests],
+        )
 
     def _section(self, c: Container, y: float, outer: bool = False) -> np.ndarray:
         """``geo.section`` (K, 3) of c's cavity (or outer solid) at Y = y (m); do not modify it.
@@ -264,7 +266,7 @@ class LiquidModel:
             v = [(a - b) / self.dt for a, b in zip(c.t.tolist(), c.t_prev.tolist())]
             accel = [(a - b) / self.dt for a, b in zip(v, self._velocity[c.name])]
             self._velocity[c.name] = v
-            if c.volume <= 0.0:     # no liquid, no surface: nothing to ripple (nor to restore it)
+            if c.volume <= 0.0:  # no liquid, no surface: nothing to ripple (nor to restore it)
                 r.calm()
                 continue
             if r.still and not any(a != 0 for a in accel) and not r.tilted:

@@ -8,15 +8,13 @@ import numpy as np
 
 from liquidlab.launch.description import package_path
 from liquidlab.launch.scene import load_scene, scene_to_dict
-from liquidlab.messages import (ContainerState, ContainerStates, Inflow, InflowEvent, Ledger,
-                                Particles, Scene, topics)
+from liquidlab.messages import ContainerState, ContainerStates, Inflow, InflowEvent, Ledger, Particles, Scene, topics
 from liquidlab.messages.liquid import HeightField
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 from liquidlab.nodes.runtime.ticks import TickTimes
-
 
 SCENE_RESTORE_S = 1.0  # the latched /scene is put right at most this often
 
@@ -27,8 +25,13 @@ class LiquidNode(Node):
     kind = "liquid"
     parameters = (
         Param("scene", str, "launch/scenes/lab.toml", "scene file (TOML)"),
-        Param("lockstep", bool, False, "step once per /clock message instead of on the wall clock, "
-              "and answer it on /clock/done (runtime.lockstep)"),
+        Param(
+            "lockstep",
+            bool,
+            False,
+            "step once per /clock message instead of on the wall clock, "
+            "and answer it on /clock/done (runtime.lockstep)",
+        ),
         Param("max_catch_up", int, 30, "most ticks run at once after a stall", minimum=1),
         Param("heavy_hz", float, 60.0, "most particle and ripple messages per second", minimum=0.1),
         Param("idle_hz", float, 2.0, "state messages per second while nothing changes", minimum=0.1),
@@ -70,8 +73,10 @@ class LiquidNode(Node):
         envelope, _ = item
         if envelope.publisher == self.publisher_id:
             return
-        self.count("foreign_scenes", f"/scene from {envelope.publisher!r}: latching this liquid node's "
-                   f"scene {self.params.scene!r} again")
+        self.count(
+            "foreign_scenes",
+            f"/scene from {envelope.publisher!r}: latching this liquid node's scene {self.params.scene!r} again",
+        )
         self._scene_owed = True
         self._restore_scene()
 
@@ -151,8 +156,9 @@ class LiquidNode(Node):
         tick = self.model.tick
         if events:  # before the tick's states: the colour node applies them with that geometry
             self.inflow_pub.publish(Inflow(events=[InflowEvent(**e) for e in events], tick=tick))
-        self.containers_pub.publish(ContainerStates(
-            containers=[ContainerState(**c) for c in self.model.containers()], tick=tick))
+        self.containers_pub.publish(
+            ContainerStates(containers=[ContainerState(**c) for c in self.model.containers()], tick=tick)
+        )
         self.ledger_pub.publish(Ledger(**self.model.ledger(), tick=tick))
         return not idle
 
@@ -166,8 +172,14 @@ class LiquidNode(Node):
             if pub.wants():
                 field = self.model.ripples(name)
                 if field is not None:
-                    pub.publish(HeightField(origin=np.asarray(field["origin"]), spacing=field["spacing"],
-                                            heights=field["heights"], mask=field["mask"]))
+                    pub.publish(
+                        HeightField(
+                            origin=np.asarray(field["origin"]),
+                            spacing=field["spacing"],
+                            heights=field["heights"],
+                            mask=field["mask"],
+                        )
+                    )
 
     def info(self) -> dict:
         info = super().info()

@@ -13,19 +13,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidlab.nodes.liquid.collide import (CAPTURE, DEFLECT, NONE, Body, BodyPose,
-                                            near_hits, stack)
+from liquidlab.nodes.liquid.collide import CAPTURE, DEFLECT, NONE, Body, BodyPose, near_hits, stack
 
 __all__ = ["Body", "BodyPose", "ParticleSet", "Faucet", "Capture", "advance"]
 
 SOURCE_FAUCET, SOURCE_POUR = 0, 1
 SOURCES = ("faucet", "pour")
 
-RESTITUTION = 0.2      # normal speed kept after hitting a wall (glass sheds liquid)
-FRICTION = 0.3         # tangential speed lost at a hit
-SPILL_SPEED = 0.1      # m/s: push off a rim or lid top, outwards, so nothing rests on a wall
-MAX_SPEED = 10.0       # m/s: a teleporting container must not fling particles to infinity
-SKIN = 1e-4            # m: a deflected particle is put this far outside the wall
+RESTITUTION = 0.2  # normal speed kept after hitting a wall (glass sheds liquid)
+FRICTION = 0.3  # tangential speed lost at a hit
+SPILL_SPEED = 0.1  # m/s: push off a rim or lid top, outwards, so nothing rests on a wall
+MAX_SPEED = 10.0  # m/s: a teleporting container must not fling particles to infinity
+SKIN = 1e-4  # m: a deflected particle is put this far outside the wall
 
 
 @dataclass
@@ -51,9 +50,8 @@ class ParticleSet:
     source: np.ndarray
 
     @classmethod
-    def empty(cls) -> "ParticleSet":
-        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0),
-                   np.zeros(0, np.int8))
+    def empty(cls) -> ParticleSet:
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int8))
 
     def __len__(self) -> int:
         return len(self.volume)
@@ -78,7 +76,7 @@ class ParticleSet:
 
     def keep(self, mask: np.ndarray) -> None:
         """Drop every particle where ``mask`` is False."""
-        if mask.all():          # most ticks drop none: five array copies saved
+        if mask.all():  # most ticks drop none: five array copies saved
             return
         # take() with the indices found once: a boolean mask is searched again per array
         idx = mask.nonzero()[0]
@@ -104,8 +102,8 @@ def _frozen(values) -> np.ndarray:
 def _grown(a: np.ndarray, k: int, value) -> np.ndarray:
     """A copy of ``a`` (n, ...) with k more rows, each set to ``value`` (broadcast)."""
     out = np.empty((len(a) + k,) + a.shape[1:], a.dtype)
-    out[:len(a)] = a
-    out[len(a):] = value
+    out[: len(a)] = a
+    out[len(a) :] = value
     return out
 
 
@@ -118,8 +116,7 @@ class Faucet:
         self.particle_volume = 1e-6 / particles_per_ml
         self.remainder = 0.0
         # the spec's tuples as arrays once, not at every emission (read-only: shared)
-        self._position, self._velocity, self._colour = (
-            _frozen(v) for v in (spec.position, spec.velocity, spec.colour))
+        self._position, self._velocity, self._colour = (_frozen(v) for v in (spec.position, spec.velocity, spec.colour))
 
     def count(self) -> int:
         """Particles to emit this tick (the remainder carries to the next)."""
@@ -128,16 +125,14 @@ class Faucet:
         self.remainder = total - k
         return k
 
-    def emit(self, particles: ParticleSet, rng: np.random.Generator, dt: float,
-             gravity: float) -> float:
+    def emit(self, particles: ParticleSet, rng: np.random.Generator, dt: float, gravity: float) -> float:
         """Add this tick's particles; returns the volume poured (m^3)."""
         k = self.count()
         if k == 0:
             return 0.0
         jitter = rng.normal(0.0, self.spec.spread, (k, 3)) if self.spec.spread > 0 else 0.0
         pos = self._position + jitter
-        particles.add(pos, self._velocity, self._colour, self.particle_volume,
-                      SOURCE_FAUCET, dt, gravity)
+        particles.add(pos, self._velocity, self._colour, self.particle_volume, SOURCE_FAUCET, dt, gravity)
         return k * self.particle_volume
 
 
@@ -169,9 +164,9 @@ def _bounce(p0, p1, t, body: Body, face, pose: BodyPose, dt: float):
     rel = (p1 - start) / dt
     vn = np.einsum("ij,ij->i", rel, n_w)[:, None]
     vel = (1 - FRICTION) * (rel - vn * n_w) + (np.maximum(vn, 0) - RESTITUTION * np.minimum(vn, 0)) * n_w
-    vel += (pos - ((pos - pose.t) @ pose.R @ pose.R_prev.T + pose.t_prev)) / dt   # the wall's own
+    vel += (pos - ((pos - pose.t) @ pose.R @ pose.R_prev.T + pose.t_prev)) / dt  # the wall's own
     top = n_w[:, 1] > 0.7
-    if top.any():       # drops landing on a rim or a top face slide off, away from the axis
+    if top.any():  # drops landing on a rim or a top face slide off, away from the axis
         away = pos[top] - pose.axis_point
         away[:, 1] = 0.0
         norm = np.linalg.norm(away, axis=1, keepdims=True)
@@ -181,8 +176,15 @@ def _bounce(p0, p1, t, body: Body, face, pose: BodyPose, dt: float):
     return pos, vel
 
 
-def advance(ps: ParticleSet, bodies: list[Body], poses: list[BodyPose], floor_y: float,
-            dt: float, gravity: float, planes: dict | None = None) -> tuple[list[Capture], float]:
+def advance(
+    ps: ParticleSet,
+    bodies: list[Body],
+    poses: list[BodyPose],
+    floor_y: float,
+    dt: float,
+    gravity: float,
+    planes: dict | None = None,
+) -> tuple[list[Capture], float]:
     """One Verlet tick with captures, bounces and floor removal.
 
     ``planes`` is ``collide.stack(bodies)``, cached by the caller. Returns the captures (to
@@ -192,11 +194,11 @@ def advance(ps: ParticleSet, bodies: list[Body], poses: list[BodyPose], floor_y:
         return [], 0.0
     gdd = np.array([0.0, -gravity, 0.0]) * dt * dt
     p0 = ps.pos
-    p1 = 2.0 * p0                   # 2 p0 - prev + g dt^2, in place: the same sums
+    p1 = 2.0 * p0  # 2 p0 - prev + g dt^2, in place: the same sums
     p1 -= ps.prev
     p1 += gdd
     new_prev = p0
-    captures, gone = [], None       # gone: indices of the captured particles
+    captures, gone = [], None  # gone: indices of the captured particles
     if bodies:
         near, h = near_hits(planes if planes is not None else stack(bodies), poses, p0, p1)
         if h is not None:
@@ -204,7 +206,7 @@ def advance(ps: ParticleSet, bodies: list[Body], poses: list[BodyPose], floor_y:
     ps.pos, ps.prev = p1, new_prev
     below = p1[:, 1] < floor_y
     if gone is not None:
-        below[gone] = False         # captured first: a capture is never also removed
+        below[gone] = False  # captured first: a capture is never also removed
     removed = float(ps.volume[below].sum()) if below.any() else 0.0
     keep = ~below
     if gone is not None:

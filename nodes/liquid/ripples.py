@@ -17,14 +17,14 @@ import math
 
 import numpy as np
 
-COURANT = 0.7            # per substep, just below the v-form limit 1/sqrt(2) (numerics 4.1)
+COURANT = 0.7  # per substep, just below the v-form limit 1/sqrt(2) (numerics 4.1)
 # m/s: ripples are short waves, slowed by dispersion to about 0.25 m/s at a 1 cm wavelength
 # (numerics 4.3), far below the long-wave sqrt(g h); at 120 Hz and d = 3 mm: one substep.
 MAX_SPEED = 0.25
-DECAY_PER_TICK = 0.985   # amplitude kept per tick (e-folding about 0.55 s at 120 Hz)
-DROP_GAIN = 0.05         # impulse height per (drop volume / cell area)
-STILL_U, STILL_V = 1e-7, 1e-8   # m: below these everywhere the surface is still
-CHECK_EVERY = 8          # ticks between recentring / stillness checks
+DECAY_PER_TICK = 0.985  # amplitude kept per tick (e-folding about 0.55 s at 120 Hz)
+DROP_GAIN = 0.05  # impulse height per (drop volume / cell area)
+STILL_U, STILL_V = 1e-7, 1e-8  # m: below these everywhere the surface is still
+CHECK_EVERY = 8  # ticks between recentring / stillness checks
 
 
 class Ripples:
@@ -42,24 +42,23 @@ class Ripples:
         self.u = np.zeros((self.n, self.n))
         self.v = np.zeros((self.n, self.n))
         self.mask = np.zeros((self.n, self.n), bool)
-        self.tilt = np.zeros((self.n, self.n))   # the equilibrium surface -a.x / g, zero mean
-        self._accel = (0.0, 0.0, 0.0, 0.0)        # (a_x, a_z, g, depth) it was made from
+        self.tilt = np.zeros((self.n, self.n))  # the equilibrium surface -a.x / g, zero mean
+        self._accel = (0.0, 0.0, 0.0, 0.0)  # (a_x, a_z, g, depth) it was made from
         self.origin = np.zeros(3)
         self.still = True
         self._poly_key: tuple | None = None
-        self._outline: tuple | None = None      # what the mask was rasterised from
-        self._section: tuple = (None, None)     # (grid and section outline, its raster)
+        self._outline: tuple | None = None  # what the mask was rasterised from
+        self._section: tuple = (None, None)  # (grid and section outline, its raster)
         self._maskf = np.zeros((self.n, self.n))
-        self._lap = np.zeros((0, 0))      # the work arrays of the box (set by _use_box)
+        self._lap = np.zeros((0, 0))  # the work arrays of the box (set by _use_box)
         self._cells = (self._lap, self._lap)
         self._ticks = 0
-        self._count = 0.0           # cells in the mask
+        self._count = 0.0  # cells in the mask
         self._set_box(np.zeros((self.n, self.n), bool))
 
     # --- the surface under the grid -------------------------------------------------------
 
-    def set_surface(self, centre: np.ndarray, level_y: float, pose_key, polygon_fn,
-                    holes_fn=None) -> None:
+    def set_surface(self, centre: np.ndarray, level_y: float, pose_key, polygon_fn, holes_fn=None) -> None:
         """Place the grid under C at the level; mask = cells inside the cross-section.
 
         ``polygon_fn()`` gives the section (K, 3), ccw from above, and ``holes_fn()`` a list of
@@ -76,8 +75,7 @@ class Ripples:
         # The same outlines in (x, z) over the same grid give the same mask: on vertical walls
         # (an upright prism) the section does not change with the level, so rasterising it
         # again (the costly part) is skipped; only the mean is reset, as a new mask would.
-        outline = (self.origin[[0, 2]].tobytes(),
-                   *(p[:, [0, 2]].tobytes() for p in [polygon, *holes]))
+        outline = (self.origin[[0, 2]].tobytes(), *(p[:, [0, 2]].tobytes() for p in [polygon, *holes]))
         if outline == self._outline:
             self._recentre()
             return
@@ -135,12 +133,12 @@ class Ripples:
         h, w = m.shape
         W = w + 1
         fx, fz = np.zeros((h, W)), np.zeros((h - 1, W))
-        fx[:, :w - 1] = m[:, 1:] * m[:, :-1]
+        fx[:, : w - 1] = m[:, 1:] * m[:, :-1]
         fz[:, :w] = m[1:, :] * m[:-1, :]
         # faces between flat cells k and k + 1 (h W - 1,) and k and k + W ((h - 1) W,)
         self._faces = (fx.ravel()[:-1].copy(), fz.ravel())
         if self._cells[0].shape != (h, W):  # else the arrays are kept: each step overwrites
-            self._lap = np.zeros(h * W)     # the Laplacian, the cells and the inner faces
+            self._lap = np.zeros(h * W)  # the Laplacian, the cells and the inner faces
             self._cells = (np.zeros((h, W)), np.zeros((h, W)))
             # padded fluxes: a zero face before the first cell and after the last (x), a
             # zero row of faces before the first row and after the last (z)
@@ -217,19 +215,19 @@ class Ripples:
         fx, fz = self._faces
         u, v, lap = self.u[self._box], self.v[self._box], self._lap
         tilt = self.tilt[self._box]
-        uw, vw = self._cells                # (h, W): the box's cells and a pad column
+        uw, vw = self._cells  # (h, W): the box's cells and a pad column
         w = u.shape[1]
         W = w + 1
         uw[:, :w], vw[:, :w] = u - tilt, v  # the waves about the tilt
-        uf, vf = uw.reshape(-1), vw.reshape(-1)     # views: the cells laid end to end
+        uf, vf = uw.reshape(-1), vw.reshape(-1)  # views: the cells laid end to end
         px, pz = self._flux
-        gx, gz = px[1:-1], pz[W:-W]         # the faces between cells (and beside the pads)
+        gx, gz = px[1:-1], pz[W:-W]  # the faces between cells (and beside the pads)
         for _ in range(subs):
             # flux form of the no-flux Laplacian: faces at the liquid's edge carry nothing
             np.subtract(uf[1:], uf[:-1], out=gx)
             gx *= fx
-            gx[w - 1::W] = 0.0              # into and out of the pads: +0 exactly, as the
-            gx[w::W] = 0.0                  # 2-D form's end faces (a difference x 0 may be -0)
+            gx[w - 1 :: W] = 0.0  # into and out of the pads: +0 exactly, as the
+            gx[w::W] = 0.0  # 2-D form's end faces (a difference x 0 may be -0)
             np.subtract(uf[W:], uf[:-W], out=gz)
             gz *= fz
             # (in flux out of each cell, the order of the four terms as it always was)
@@ -261,8 +259,7 @@ class Ripples:
         """The ``/liquid/ripples/NAME`` payload, or None while the surface is still and flat."""
         if self.still and not self.tilted:
             return None
-        return {"origin": self.origin.tolist(), "spacing": self.d,
-                "heights": self.u.copy(), "mask": self.mask.copy()}
+        return {"origin": self.origin.tolist(), "spacing": self.d, "heights": self.u.copy(), "mask": self.mask.copy()}
 
 
 # m: cells farther than this outside a polygon's bounding box are outside it; far above the
@@ -282,12 +279,12 @@ def _inside(polygon: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
     if not len(cols) or not len(rows):
         return inside
     box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-    xb, zb = x[:, box[1]], z[box[0], :]                     # (1, w), (h, 1)
+    xb, zb = x[:, box[1]], z[box[0], :]  # (1, w), (h, 1)
     # every edge a -> b at once (K, h, w), the same arithmetic as one edge at a time; ccw from
     # above, inside is where cross_y(b - a, p - a) >= 0 for all edges
     # (p >= q rather than p - q >= 0: for finite p, q the same test, as p - q rounds to 0 only
     # when p == q, and one (K, h, w) operation fewer)
-    a = polygon[:, :, None, None]                           # (K, 3, 1, 1)
+    a = polygon[:, :, None, None]  # (K, 3, 1, 1)
     ab = polygon[(np.arange(len(polygon)) + 1) % len(polygon)][:, :, None, None] - a
     inside[box] = (ab[:, 2] * (xb - a[:, 0]) >= ab[:, 0] * (zb - a[:, 2])).all(0)
     return inside

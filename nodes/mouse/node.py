@@ -33,13 +33,22 @@ class MouseNode(Node):
         held = [c for c in load_scene(path).containers if c.role == "held"]
         chosen = [c for c in held if c.name == self.params.target] if self.params.target else held[:1]
         if not chosen:
-            raise ValueError(f"{path}: no held container {self.params.target!r} "
-                             f"(held: {', '.join(c.name for c in held) or 'none'})")
+            raise ValueError(
+                f"{path}: no held container {self.params.target!r} (held: {', '.join(c.name for c in held) or 'none'})"
+            )
         self.target = chosen[0].name
         lo, hi = parse_box(self.params.box)
         p = self.params
-        self.mapping = PointerMapping(chosen[0].base, chosen[0].tilt_deg, lo, hi, p.metres_per_px,
-                                      p.wheel_step, p.tilt_deg_per_px, max_tilt_deg=p.max_tilt_deg)
+        self.mapping = PointerMapping(
+            chosen[0].base,
+            chosen[0].tilt_deg,
+            lo,
+            hi,
+            p.metres_per_px,
+            p.wheel_step,
+            p.tilt_deg_per_px,
+            max_tilt_deg=p.max_tilt_deg,
+        )
         self.pose = self.publisher(topics.POSE)
         # Every pointer message: wheel steps are per message, and drags are deltas between them.
         self.subscribe(topics.POINTER, self.on_pointer, policy="all")

@@ -44,20 +44,32 @@ class RecordNode(Node):
         try:
             attachments = {name: Path(path).read_bytes() for name, path in files.items() if path}
         except OSError as exc:
-            raise ParamError(self.name, "scene" if exc.filename == p.scene else "launch",
-                             f"{exc.filename}: {exc.strerror}") from None
-        self.recorder = Recorder(Path(p.out), self.endpoints.capture, TopicFilter.parse(p.topics, p.exclude),
-                                 p.split_mb * 1e6, p.split_s, p.flush_s, p.fsync, attachments, {"graph": self.graph})
+            raise ParamError(
+                self.name, "scene" if exc.filename == p.scene else "launch", f"{exc.filename}: {exc.strerror}"
+            ) from None
+        self.recorder = Recorder(
+            Path(p.out),
+            self.endpoints.capture,
+            TopicFilter.parse(p.topics, p.exclude),
+            p.split_mb * 1e6,
+            p.split_s,
+            p.flush_s,
+            p.fsync,
+            attachments,
+            {"graph": self.graph},
+        )
         self.timer(POLL_S, lambda: self.recorder.poll(0))
         self.log.info("recording %s to %s", self.recorder.select.describe(), p.out)
 
     def on_shutdown(self) -> None:
         self.recorder.close()
-        self.log.info("recorded %d messages in %s", self.recorder.messages,
-                      ", ".join(map(str, self.recorder.files)))
+        self.log.info("recorded %d messages in %s", self.recorder.messages, ", ".join(map(str, self.recorder.files)))
 
     def info(self) -> dict:
         info = super().info()
-        info["counters"] = {**info["counters"], "recorded": self.recorder.messages,
-                            "lost": self.recorder.writer.drops()["total"]}
+        info["counters"] = {
+            **info["counters"],
+            "recorded": self.recorder.messages,
+            "lost": self.recorder.writer.drops()["total"],
+        }
         return info

@@ -77,8 +77,14 @@ class Camera:
 
     def view_fields(self, width: int, height: int) -> dict:
         """The fields of a `/render/view` message for a viewport of width x height pixels."""
-        return {"eye": self.eye.tolist(), "target": self.target.tolist(), "up": self.up.tolist(),
-                "fov_deg": float(self.fov_deg), "width": int(width), "height": int(height)}
+        return {
+            "eye": self.eye.tolist(),
+            "target": self.target.tolist(),
+            "up": self.up.tolist(),
+            "fov_deg": float(self.fov_deg),
+            "width": int(width),
+            "height": int(height),
+        }
 
     def project(self, points, width: int, height: int) -> np.ndarray:
         """Pixel positions of world points, shape (N, 2): x right, y down from the top-left."""

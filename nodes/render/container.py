@@ -51,13 +51,19 @@ class ContainerModel:
         the buffer is taken to be as wide as its columns times its spacing.
     """
 
-    def __init__(self, name: str, cavity: Polyhedron, shell: Polyhedron, transparent: bool = True,
-                 colour=(0.75, 0.85, 1.0, 1.0), radius: float | None = None) -> None:
+    def __init__(
+        self,
+        name: str,
+        cavity: Polyhedron,
+        shell: Polyhedron,
+        transparent: bool = True,
+        colour=(0.75, 0.85, 1.0, 1.0),
+        radius: float | None = None,
+    ) -> None:
         self.name, self.cavity, self.transparent, self.radius = name, cavity, bool(transparent), radius
         self.colour = tuple(float(c) for c in colour)
         normals = geometry.planes(shell)[0]
-        self.shell = Polyhedron(shell.vertices,
-                                tuple(f for f, n in zip(shell.faces, normals) if n[1] < 1.0 - 1e-9))
+        self.shell = Polyhedron(shell.vertices, tuple(f for f, n in zip(shell.faces, normals) if n[1] < 1.0 - 1e-9))
         self.rotation, self.translation = np.identity(3), np.zeros(3)
         self.level_y: float | None = None
         self.dipped_in: str | None = None
@@ -66,10 +72,16 @@ class ContainerModel:
         self._liquid_key: float | None = None
 
     @classmethod
-    def from_spec(cls, spec) -> "ContainerModel":
+    def from_spec(cls, spec) -> ContainerModel:
         """From a `launch.scene.ContainerSpec`, posed as the scene file places it."""
-        model = cls(spec.name, geometry.cavity(spec), geometry.outer(spec), spec.transparent, spec.colour,
-                    geometry.enclosing_sphere(spec)[1])
+        model = cls(
+            spec.name,
+            geometry.cavity(spec),
+            geometry.outer(spec),
+            spec.transparent,
+            spec.colour,
+            geometry.enclosing_sphere(spec)[1],
+        )
         model.set_pose(geometry.rotation_from_tilt(*np.radians(spec.tilt_deg)), spec.base)
         return model
 
@@ -84,8 +96,7 @@ class ContainerModel:
 
     def set_state(self, state: Any) -> None:
         """Take one entry of `/liquid/containers`: base, orientation, level_y, volume, dipped_in."""
-        q = _finite(field(state, "orientation", (1.0, 0.0, 0.0, 0.0)), (4,),
-                    f"container {self.name} orientation")
+        q = _finite(field(state, "orientation", (1.0, 0.0, 0.0, 0.0)), (4,), f"container {self.name} orientation")
         if not abs(np.linalg.norm(q) - 1.0) < 1e-3:
             raise ValueError(f"container {self.name} orientation: not a unit quaternion: {q.tolist()}")
         self.set_pose(geometry.quat_to_matrix(q), field(state, "base", self.translation))
@@ -118,7 +129,7 @@ class ContainerModel:
             return None
         if self._liquid_key != self.level_y:
             body = geometry.clip_below(self.world()[0], self.level_y)
-            self._liquid = body if len(body.faces) else None   # its cap is the surface
+            self._liquid = body if len(body.faces) else None  # its cap is the surface
             self._liquid_key = self.level_y
             self._liquid_frame = _frames(body) if self._liquid is not None else None
         return self._liquid

@@ -31,8 +31,7 @@ class Pointer:
 
     def fields(self) -> dict:
         """The `/render/pointer` message fields (`wheel` as accumulated so far)."""
-        return {"x": self.x, "y": self.y, "buttons": self.buttons, "wheel": self.wheel,
-                "keys": sorted(self.keys)}
+        return {"x": self.x, "y": self.y, "buttons": self.buttons, "wheel": self.wheel, "keys": sorted(self.keys)}
 
     def take_wheel(self) -> float:
         """The wheel steps since the last call, reset to 0."""
@@ -54,8 +53,9 @@ class Controls:
         Camera turn per arrow-key press.
     """
 
-    def __init__(self, camera: Camera, orbit_rad_per_px: float = 0.01, zoom_step: float = 0.9,
-                 key_step_rad: float = 0.05) -> None:
+    def __init__(
+        self, camera: Camera, orbit_rad_per_px: float = 0.01, zoom_step: float = 0.9, key_step_rad: float = 0.05
+    ) -> None:
         self.camera, self.pointer = camera, Pointer()
         self.orbit_rad_per_px, self.zoom_step, self.key_step_rad = orbit_rad_per_px, zoom_step, key_step_rad
         self.events = 0
@@ -78,7 +78,7 @@ class Controls:
         """The wheel turned by `steps` (positive away from the user)."""
         self.pointer.wheel += float(steps)
         if self.pointer.keys & {"left_control", "right_control"}:
-            self.camera.zoom(self.zoom_step ** steps)
+            self.camera.zoom(self.zoom_step**steps)
         self.events += 1
 
     def key(self, name: str, pressed: bool) -> None:
@@ -112,8 +112,6 @@ def attach(window, controls: Controls) -> None:
     import glfw
 
     glfw.set_cursor_pos_callback(window, lambda _w, x, y: controls.cursor(x, y))
-    glfw.set_mouse_button_callback(
-        window, lambda _w, b, action, _mods: controls.button(b, action == glfw.PRESS))
+    glfw.set_mouse_button_callback(window, lambda _w, b, action, _mods: controls.button(b, action == glfw.PRESS))
     glfw.set_scroll_callback(window, lambda _w, _dx, dy: controls.scroll(dy))
-    glfw.set_key_callback(
-        window, lambda _w, k, _sc, action, _mods: controls.key(key_name(k), action != glfw.RELEASE))
+    glfw.set_key_callback(window, lambda _w, k, _sc, action, _mods: controls.key(key_name(k), action != glfw.RELEASE))

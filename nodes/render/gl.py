@@ -128,8 +128,9 @@ def _window(width: int, height: int, title: str) -> Surface:
             window = None
     if not window:
         why = "; ".join(str(w.message) for w in said) or "no reason given"
-        raise GLUnavailable(f"window: glfw cannot open a {width}x{height} GL 3.3 window "
-                            f"on DISPLAY={os.environ.get('DISPLAY')!r}: {why}")
+        raise GLUnavailable(
+            f"window: glfw cannot open a {width}x{height} GL 3.3 window on DISPLAY={os.environ.get('DISPLAY')!r}: {why}"
+        )
     glfw.make_context_current(window)
     glfw.swap_interval(0)  # the node paces frames itself; vsync under Xvfb only adds jitter
     return Surface(moderngl.create_context(require=GL_VERSION), "window", window)

@@ -57,8 +57,9 @@ def fan(poly: Polyhedron, order: Sequence[int]) -> tuple[np.ndarray, np.ndarray]
     return poly.vertices[poly.tris[rows].ravel()], np.repeat(order, 3 * counts[order])
 
 
-def fragment_uv(points: np.ndarray, rows: np.ndarray, axis: np.ndarray, top_y: float,
-                buffer_width: float, buffer_height: float) -> np.ndarray:
+def fragment_uv(
+    points: np.ndarray, rows: np.ndarray, axis: np.ndarray, top_y: float, buffer_width: float, buffer_height: float
+) -> np.ndarray:
     """DCS buffer coordinates of points on the liquid's front side faces, shape (N, 2).
 
     Parameters

@@ -32,12 +32,11 @@ from liquidlab.nodes.runtime.lockstep import Pacer, followers_from_env, ticks_by
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 
-
 IDLE_FPS = 10.0  # frames per second of a still scene in a window (it still answers its events)
 HEADLESS_IDLE_FPS = 2.0  # ... and headless with no video to feed (only the frame limit to watch)
 FRAME_CATCH_UP = 6  # late frames made up back to back (100 ms at 60 fps: this VM stalls up to ~60 ms)
 LOCKSTEP_CHECK_S = 0.2  # how often a lockstep renderer looks whether it can go on
-WAITING_LOG_S = 5.0     # answers this late are logged (who is awaited), at most this often
+WAITING_LOG_S = 5.0  # answers this late are logged (who is awaited), at most this often
 
 
 def _vector(text: str, name: str) -> np.ndarray | None:
@@ -63,27 +62,37 @@ def _equal(x, y) -> bool:
     if x is y:
         return True
     if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
-        return (isinstance(x, np.ndarray) and isinstance(y, np.ndarray) and x.shape == y.shape
-                and x.dtype == y.dtype and np.array_equal(x, y))
+        return (
+            isinstance(x, np.ndarray)
+            and isinstance(y, np.ndarray)
+            and x.shape == y.shape
+            and x.dtype == y.dtype
+            and np.array_equal(x, y)
+        )
     if isinstance(x, (list, tuple)):
         return type(x) is type(y) and len(x) == len(y) and all(map(_equal, x, y))
     if dataclasses.is_dataclass(x):
-        return type(x) is type(y) and all(_equal(getattr(x, f.name), getattr(y, f.name))
-                                          for f in dataclasses.fields(x))
+        return type(x) is type(y) and all(_equal(getattr(x, f.name), getattr(y, f.name)) for f in dataclasses.fields(x))
     return x == y
 
 
 class RenderNode(Node):
     kind = "render"
     parameters = (
-        Param("mode", str, "auto", "window, headless, or auto (a window when there is a display)",
-              choices=("window", "headless", "auto")),
+        Param(
+            "mode",
+            str,
+            "auto",
+            "window, headless, or auto (a window when there is a display)",
+            choices=("window", "headless", "auto"),
+        ),
         Param("width", int, 1280, "frame width (pixels)", minimum=16),
         Param("height", int, 720, "frame height (pixels)", minimum=16),
         Param("out", str, "", "headless output: a video (.mp4) or a PNG pattern (frame_%04d.png)"),
         Param("frames", int, 0, "stop after this many frames (0: no limit)", minimum=0),
-        Param("seconds", float, 0.0, "stop after this many seconds, simulated ones in lockstep (0: no limit)",
-              minimum=0.0),
+        Param(
+            "seconds", float, 0.0, "stop after this many seconds, simulated ones in lockstep (0: no limit)", minimum=0.0
+        ),
         Param("fps", float, 60.0, "frame rate cap", minimum=1.0),
         Param("config", str, "full", "wire | glass | full (the seed's table 4.1)", choices=("wire", "glass", "full")),
         Param("eye", str, "", "camera eye x,y,z (m)"),
@@ -92,20 +101,30 @@ class RenderNode(Node):
         Param("stills", str, "", "also save a still every `still_every` s to this PNG pattern (still_%02d.png)"),
         Param("still_every", float, 5.0, "seconds between stills", minimum=0.1),
         Param("progress", bool, False, "log simulated time, fps and volumes every second"),
-        Param("lockstep", bool, False, "headless: pace the simulation, each frame 1/fps of simulated "
-              "time (publishes /clock; waits for the launch's lockstep nodes)"),
+        Param(
+            "lockstep",
+            bool,
+            False,
+            "headless: pace the simulation, each frame 1/fps of simulated "
+            "time (publishes /clock; waits for the launch's lockstep nodes)",
+        ),
     )
 
     def __init__(self, **kw):
         super().__init__(**kw)
         p = self.params
-        camera = Camera(**{k: v for k, v in (("eye", _vector(p.eye, "eye")), ("target", _vector(p.target, "target")))
-                           if v is not None}, fov_deg=p.fov_deg)
+        camera = Camera(
+            **{
+                k: v
+                for k, v in (("eye", _vector(p.eye, "eye")), ("target", _vector(p.target, "target")))
+                if v is not None
+            },
+            fov_deg=p.fov_deg,
+        )
         self.surface = gl.create(p.mode, p.width, p.height)
         if p.lockstep and self.surface.mode != "headless":
             self.surface.close()
-            raise ValueError("render: parameter 'lockstep': a window runs in real time; lockstep "
-                             "needs mode=headless")
+            raise ValueError("render: parameter 'lockstep': a window runs in real time; lockstep needs mode=headless")
         self.scene = Scene(self.surface.ctx, p.width, p.height, config(p.config), camera)
         self.controls = Controls(camera)
         if self.surface.window is not None:
@@ -161,19 +180,27 @@ class RenderNode(Node):
         self._scene_rate = spec.world.rate_hz
         if self.pacer is not None and self.pacer.rate_hz is None:
             self.pacer.rate_hz = spec.world.rate_hz
-            self.publish_view()   # the colour node places its side buffers by it, before frame 0
+            self.publish_view()  # the colour node places its side buffers by it, before frame 0
         for c in spec.containers:  # one subscription per container: `latest` keeps each one's newest
             if c.name in self._named:
                 continue
             self._named.add(c.name)
             name = c.name
-            self.subscribe(topics.SURFACE.of(name), lambda m, n=name: self._update(
-                self.scene.update_surface, n, m.rgba, m.mask, m.origin, m.spacing))
-            self.subscribe(topics.RIPPLES.of(name), lambda m, n=name: self._update(
-                self.scene.update_ripples, n, m.heights, m.origin, m.spacing))
+            self.subscribe(
+                topics.SURFACE.of(name),
+                lambda m, n=name: self._update(self.scene.update_surface, n, m.rgba, m.mask, m.origin, m.spacing),
+            )
+            self.subscribe(
+                topics.RIPPLES.of(name),
+                lambda m, n=name: self._update(self.scene.update_ripples, n, m.heights, m.origin, m.spacing),
+            )
             if self.params.config == "full":
-                self.subscribe(topics.SIDE.of(name), lambda m, n=name: self._update(
-                    self.scene.update_side, n, m.axis, m.origin, m.width, m.top_y, m.spacing, m.rgba))
+                self.subscribe(
+                    topics.SIDE.of(name),
+                    lambda m, n=name: self._update(
+                        self.scene.update_side, n, m.axis, m.origin, m.width, m.top_y, m.spacing, m.rgba
+                    ),
+                )
 
     def ready(self) -> bool:
         """Whether there is a state to draw: the scene and the containers' levels (in lockstep,
@@ -195,8 +222,12 @@ class RenderNode(Node):
         now = time.monotonic()
         if self.pacer.late_s() > WAITING_LOG_S and now - self._waiting_logged > WAITING_LOG_S:
             self._waiting_logged = now
-            self.log.info("lockstep: waiting for %s (tick %d) for %.0f s", ", ".join(self.pacer.waiting_for()),
-                          self.pacer.tick, self.pacer.late_s())
+            self.log.info(
+                "lockstep: waiting for %s (tick %d) for %.0f s",
+                ", ".join(self.pacer.waiting_for()),
+                self.pacer.tick,
+                self.pacer.late_s(),
+            )
         self.advance()
 
     def frame(self) -> None:
@@ -235,8 +266,9 @@ class RenderNode(Node):
             self._still(self._image)
         self.frame_stats.add(start, time.perf_counter())
         if redraw:  # which simulation tick a new frame shows: what the lab benchmark's latency uses
-            self.frame_pub.publish(RenderFrame(frame=self.limit.count,
-                                               containers_tick=self._containers.tick if self._containers else 0))
+            self.frame_pub.publish(
+                RenderFrame(frame=self.limit.count, containers_tick=self._containers.tick if self._containers else 0)
+            )
         self.publish_view()
         if window:
             self.publish_pointer()
@@ -300,13 +332,24 @@ class RenderNode(Node):
 
     def publish_view(self) -> None:
         cam = self.scene.camera
-        w, h = (self.surface.ctx.screen.viewport[2:] if self.surface.window is not None
-                else (self.params.width, self.params.height))
+        w, h = (
+            self.surface.ctx.screen.viewport[2:]
+            if self.surface.window is not None
+            else (self.params.width, self.params.height)
+        )
         key = (tuple(cam.eye), tuple(cam.target), tuple(cam.up), cam.fov_deg, w, h)
         if key != self._last_view:
             self._last_view = key
-            self.view_pub.publish(View(eye=cam.eye.copy(), target=cam.target.copy(), up=cam.up.copy(),
-                                       fov_deg=cam.fov_deg, width=int(w), height=int(h)))
+            self.view_pub.publish(
+                View(
+                    eye=cam.eye.copy(),
+                    target=cam.target.copy(),
+                    up=cam.up.copy(),
+                    fov_deg=cam.fov_deg,
+                    width=int(w),
+                    height=int(h),
+                )
+            )
 
     def publish_pointer(self) -> None:
         fields = self.controls.pointer.fields()
@@ -317,13 +360,21 @@ class RenderNode(Node):
 
     def publish_stats(self) -> None:
         s = self.frame_stats.summary()
-        self.stats_pub.publish(RenderStats(fps=s["fps"], frame_ms_p50=s["frame_ms_p50"],
-                                           frame_ms_p99=s["frame_ms_p99"], frames=self.limit.count))
+        self.stats_pub.publish(
+            RenderStats(
+                fps=s["fps"], frame_ms_p50=s["frame_ms_p50"], frame_ms_p99=s["frame_ms_p99"], frames=self.limit.count
+            )
+        )
         if self.params.progress and self._containers is not None:
             rate = self._scene_rate or 1.0
             volumes = ", ".join(f"{c.name} {c.volume * 1e6:.0f} mL" for c in self._containers.containers)
-            self.log.info("t = %.1f s simulated, %.0f fps (frame %.1f ms p50), %s",
-                          self._containers.tick / rate, s["fps"], s["frame_ms_p50"], volumes)
+            self.log.info(
+                "t = %.1f s simulated, %.0f fps (frame %.1f ms p50), %s",
+                self._containers.tick / rate,
+                s["fps"],
+                s["frame_ms_p50"],
+                volumes,
+            )
 
     def on_shutdown(self) -> None:
         if self.sink is not None:

@@ -9,8 +9,9 @@ is drawn nested inside that one's passes.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Callable
+from typing import Any
 
 import moderngl
 import numpy as np
@@ -60,14 +61,13 @@ class RenderConfig:
         if self.sides not in ("none", "plain", "texture"):
             raise ValueError(f"render sides: expected 'none', 'plain' or 'texture', got {self.sides!r}")
         if not 0.0 <= self.opacity_min <= self.opacity_max <= 1.0:
-            raise ValueError(f"render opacity: need 0 <= min <= max <= 1, got "
-                             f"{self.opacity_min}, {self.opacity_max}")
+            raise ValueError(f"render opacity: need 0 <= min <= max <= 1, got {self.opacity_min}, {self.opacity_max}")
 
 
 CONFIGS = {
-    "wire": RenderConfig(containers="wire", sides="none"),   # the seed's conventional model
-    "glass": RenderConfig(sides="plain"),                    # proposed model 1
-    "full": RenderConfig(),                                  # proposed model 2: side colour
+    "wire": RenderConfig(containers="wire", sides="none"),  # the seed's conventional model
+    "glass": RenderConfig(sides="plain"),  # proposed model 1
+    "full": RenderConfig(),  # proposed model 2: side colour
 }
 
 
@@ -130,8 +130,14 @@ class Scene:
     camera : Camera, optional
     """
 
-    def __init__(self, ctx: moderngl.Context, width: int, height: int,
-                 config: str | RenderConfig = "full", camera: Camera | None = None) -> None:
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        width: int,
+        height: int,
+        config: str | RenderConfig = "full",
+        camera: Camera | None = None,
+    ) -> None:
         self.ctx, self.width, self.height = ctx, int(width), int(height)
         self.config = CONFIGS[config] if isinstance(config, str) else config
         self.camera = camera or Camera()
@@ -270,11 +276,13 @@ class Scene:
         roots = {m.name: root(m) for m in order}
         # Inside a cycle no root is its own root: then each container stands alone.
         roots = {n: r if roots[r] == r else n for n, r in roots.items()}
-        return [[h] + [m for m in order if roots[m.name] == h.name and m is not h]
-                for h in order if roots[h.name] == h.name]
+        return [
+            [h] + [m for m in order if roots[m.name] == h.name and m is not h] for h in order if roots[h.name] == h.name
+        ]
 
-    def _faces_op(self, data: np.ndarray, mode: int = moderngl.TRIANGLES, depth_write: bool = True,
-                  offset: bool = False) -> Callable[[], None]:
+    def _faces_op(
+        self, data: np.ndarray, mode: int = moderngl.TRIANGLES, depth_write: bool = True, offset: bool = False
+    ) -> Callable[[], None]:
         first, count = self._faces.add(data)
 
         def op() -> None:
@@ -282,6 +290,7 @@ class Scene:
             # Front glass may lie in the plane of the liquid's sides (thickness 0): pull it forward.
             self.ctx.polygon_offset = (-1.0, -1.0) if offset else (0.0, 0.0)
             self._faces.draw(mode, first, count)
+
         return op
 
     def _background(self, target: moderngl.Framebuffer) -> None:
@@ -290,8 +299,16 @@ class Scene:
         it costs about four times as much as copying it."""
         size = tuple(target.viewport[2:])
         cam = self.camera
-        key = (size, cam.eye.tobytes(), cam.target.tobytes(), cam.up.tobytes(), cam.fov_deg,
-               self.floor_y, self.config.floor, self.config.background)
+        key = (
+            size,
+            cam.eye.tobytes(),
+            cam.target.tobytes(),
+            cam.up.tobytes(),
+            cam.fov_deg,
+            self.floor_y,
+            self.config.floor,
+            self.config.background,
+        )
         if key != self._background_key:
             if self._background_fbo is None or self._background_fbo.size != size:
                 if self._background_fbo is not None:
@@ -320,8 +337,7 @@ class Scene:
             if back:
                 return []
             lines = shell.vertices[shell.edges.ravel()]
-            return [self._faces_op(np.hstack([lines, np.tile(self.config.wire_rgba, (len(lines), 1))]),
-                                   moderngl.LINES)]
+            return [self._faces_op(np.hstack([lines, np.tile(self.config.wire_rgba, (len(lines), 1))]), moderngl.LINES)]
         back_faces, front_faces, cos = split
         tris, owner = mesh.fan(shell, back_faces if back else front_faces)
         if not len(tris):
@@ -363,10 +379,10 @@ class Scene:
             side.texture.use(0)
             self.prog["side"]["side"].value = 0
             self._sides.draw(moderngl.TRIANGLES, first, count)
+
         return ops + [draw_sides]
 
-    def _side_vertices(self, model: ContainerModel, side: SideLayer, eye: np.ndarray,
-                       cos: np.ndarray) -> np.ndarray:
+    def _side_vertices(self, model: ContainerModel, side: SideLayer, eye: np.ndarray, cos: np.ndarray) -> np.ndarray:
         """Front side faces with their DCS fragments: (3T, 6) corners as x, y, z, u, v, shade.
 
         The fragments come from the colour node's own `fragments` (seed eq. 3.7), so the
@@ -390,7 +406,7 @@ class Scene:
         layer.update_holes(cap, body)
         planes = np.zeros((MAX_PLANES, 3), np.float32)
         hp = mesh.half_planes(cap)[:MAX_PLANES]  # a hull with more edges is clipped less tightly
-        planes[:len(hp)] = hp
+        planes[: len(hp)] = hp
         prog = self.prog["surface"]
         if layer.rippling:
             vao, first, count = self._grid(layer.shape, self.config.ripple_stride), 0, None
@@ -401,8 +417,9 @@ class Scene:
         def op() -> None:
             self._target.depth_mask = True
             self.ctx.polygon_offset = 0.0, 0.0
-            for unit, (tex, name) in enumerate(((layer.colour, "colour"), (layer.mask, "mask"),
-                                                (layer.heights, "heights"))):
+            for unit, (tex, name) in enumerate(
+                ((layer.colour, "colour"), (layer.mask, "mask"), (layer.heights, "heights"))
+            ):
                 tex.use(unit)
                 prog[name].value = unit
             prog["origin"].value = (layer.origin[0], model.level_y, layer.origin[2])
@@ -417,6 +434,7 @@ class Scene:
                 vao.render(moderngl.TRIANGLES)
             else:
                 self._caps.draw(moderngl.TRIANGLES, first, count)
+
         return op
 
     def _grid(self, shape: tuple, stride: int) -> moderngl.VertexArray:
@@ -430,8 +448,7 @@ class Scene:
             j, i = np.meshgrid(*ji, indexing="ij")
             nodes = self.ctx.buffer(np.stack([i, j], -1).astype("f4").tobytes())
             index = self.ctx.buffer(mesh.grid_triangles(*j.shape).astype("i4").tobytes())
-            self._grids[shape, stride] = self.ctx.vertex_array(
-                self.prog["surface"], [(nodes, "2f", "in_ij")], index)
+            self._grids[shape, stride] = self.ctx.vertex_array(self.prog["surface"], [(nodes, "2f", "in_ij")], index)
         return self._grids[shape, stride]
 
     def _floor_vao(self) -> moderngl.VertexArray:

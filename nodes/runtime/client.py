@@ -15,8 +15,7 @@ def query(what: str, graph_name: str | None = None, timeout_s: float = 2.0):
     """The hub's answer to a query ("nodes", "hub"); GraphError if no hub answers in time."""
     name = graph.graph_name(graph_name)
     if not graph.hub_running(name):
-        raise GraphError(f"no hub is running in graph {name!r} (start one with `liquidlab run hub` "
-                         "or any node)")
+        raise GraphError(f"no hub is running in graph {name!r} (start one with `liquidlab run hub` or any node)")
     ctx = zmq.Context.instance()
     sock = ctx.socket(zmq.DEALER)
     socket_options(sock)

@@ -31,8 +31,18 @@ import zmq
 from . import keys
 from .errors import GraphConfigError, GraphError
 
-__all__ = ["Endpoints", "GraphError", "bind", "connect", "endpoints", "free_tcp_port", "graph_name", "hub_pid",
-           "hub_running", "take_hub_lock"]
+__all__ = [
+    "Endpoints",
+    "GraphError",
+    "bind",
+    "connect",
+    "endpoints",
+    "free_tcp_port",
+    "graph_name",
+    "hub_pid",
+    "hub_running",
+    "take_hub_lock",
+]
 
 GRAPH_ENV = "LIQUIDLAB_GRAPH"
 HUB_ENV = "LIQUIDLAB_HUB"
@@ -54,7 +64,11 @@ def graph_name(name: str | None = None) -> str:
 def runtime_root() -> Path:
     """The per-user directory holding every graph (created with mode 0700, checked if it exists)."""
     base = os.environ.get("XDG_RUNTIME_DIR")
-    root = Path(base) / "liquidlab" if base and os.path.isdir(base) else Path(tempfile.gettempdir()) / f"liquidlab-{os.getuid()}"
+    root = (
+        Path(base) / "liquidlab"
+        if base and os.path.isdir(base)
+        else Path(tempfile.gettempdir()) / f"liquidlab-{os.getuid()}"
+    )
     root.mkdir(mode=0o700, parents=True, exist_ok=True)
     info = root.stat()
     if info.st_uid != os.getuid() or stat.S_IMODE(info.st_mode) & 0o077:
@@ -150,15 +164,19 @@ def _hub_address() -> tuple[str, int] | None:
     match = _TCP.fullmatch(text)
     last = 65536 - len(SOCKETS)
     if not match or not 1 <= int(match["port"]) <= last:
-        raise GraphConfigError(f"bad ${HUB_ENV} {text!r}: expected tcp://HOST:PORT, PORT the first of "
-                               f"{len(SOCKETS)} ports (1-{last}); unset it for ipc")
+        raise GraphConfigError(
+            f"bad ${HUB_ENV} {text!r}: expected tcp://HOST:PORT, PORT the first of "
+            f"{len(SOCKETS)} ports (1-{last}); unset it for ipc"
+        )
     host = match["host"].strip("[]")
     graph_keys = keys.from_env()
     if graph_keys:
         graph_keys.check()  # a bad key is named here, before anything starts
     elif not _is_loopback(host):
-        raise GraphConfigError(f"${HUB_ENV} {text!r} is beyond loopback: a graph listens there only with CURVE "
-                               f"authentication (make keys with `liquidlab keys DIR`, then set ${keys.KEYS_ENV}=DIR)")
+        raise GraphConfigError(
+            f"${HUB_ENV} {text!r} is beyond loopback: a graph listens there only with CURVE "
+            f"authentication (make keys with `liquidlab keys DIR`, then set ${keys.KEYS_ENV}=DIR)"
+        )
     return host, int(match["port"])
 
 

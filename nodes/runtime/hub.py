@@ -53,8 +53,7 @@ log = logging.getLogger("hub")
 class Hub:
     """One graph's hub. `run()` blocks until `stop()` or a signal; returns an exit status."""
 
-    def __init__(self, graph_name: str | None = None, idle_exit_s: float = 0.0,
-                 on_bound: list | None = None):
+    def __init__(self, graph_name: str | None = None, idle_exit_s: float = 0.0, on_bound: list | None = None):
         self.graph = graph.graph_name(graph_name)
         self.endpoints = graph.endpoints(self.graph)
         self.idle_exit_s = idle_exit_s
@@ -148,8 +147,10 @@ class Hub:
         if graph_keys is None:
             return None
         if not graph_keys.authorized.is_dir():
-            raise GraphConfigError(f"{graph_keys.authorized}: no such folder of authorized keys "
-                                   f"(make it with `liquidlab keys {graph_keys.folder}`)")
+            raise GraphConfigError(
+                f"{graph_keys.authorized}: no such folder of authorized keys "
+                f"(make it with `liquidlab keys {graph_keys.folder}`)"
+            )
         self.gate = keys.Gate(graph_keys.authorized, logging.getLogger("hub.auth"))
         authenticator = ThreadAuthenticator(self._ctx, log=logging.getLogger("hub.auth"))
         authenticator.start()
@@ -164,8 +165,9 @@ class Hub:
     def _proxy(self) -> None:
         sockets: list[zmq.Socket] = []
         try:
-            xsub, xpub, capture, control = sockets[:] = [self._ctx.socket(kind) for kind in
-                                                         (zmq.XSUB, zmq.XPUB, zmq.PUB, zmq.PAIR)]
+            xsub, xpub, capture, control = sockets[:] = [
+                self._ctx.socket(kind) for kind in (zmq.XSUB, zmq.XPUB, zmq.PUB, zmq.PAIR)
+            ]
             for sock in (xsub, xpub, capture):
                 socket_options(sock)
             capture.setsockopt(zmq.SNDHWM, CAPTURE_HWM)
@@ -230,8 +232,12 @@ class Hub:
             socket_options(router)
             router.setsockopt(zmq.ROUTER_MANDATORY, 0)
             graph.bind(router, self.endpoints.control)
-            log.info("hub %s serving graph %r at %s", self.hub_id[:8], self.graph,
-                     self.endpoints.publish if self.endpoints.tcp else self.endpoints.directory)
+            log.info(
+                "hub %s serving graph %r at %s",
+                self.hub_id[:8],
+                self.graph,
+                self.endpoints.publish if self.endpoints.tcp else self.endpoints.directory,
+            )
             poller = zmq.Poller()
             poller.register(router, zmq.POLLIN)
             poller.register(self._capture_events, zmq.POLLIN)
@@ -281,13 +287,19 @@ class Hub:
             # Everyone who asked for this topic gets the new value over the reliable control
             # channel, even if their SUB socket was not yet connected when it was published.
             head = codec.topic_frame(envelope.topic)
-            return [(who, [b"cached", *body]) for who, prefixes in self.interest.items()
-                    if any(head.startswith(p) for p in prefixes)]
+            return [
+                (who, [b"cached", *body])
+                for who, prefixes in self.interest.items()
+                if any(head.startswith(p) for p in prefixes)
+            ]
         if kind == b"snapshot":
             prefix = codec.unpack(body[0]).encode()
             self.interest.setdefault(identity, set()).add(prefix)
-            return [(identity, [b"cached", *frames]) for topic, frames in sorted(self.latched.items())
-                    if codec.topic_frame(topic).startswith(prefix)]
+            return [
+                (identity, [b"cached", *frames])
+                for topic, frames in sorted(self.latched.items())
+                if codec.topic_frame(topic).startswith(prefix)
+            ]
         if kind == b"bye":
             node = self.nodes.pop(str(codec.unpack(body[0])), None)
             if node is not None:
@@ -311,15 +323,28 @@ class Hub:
         what = query.get("what")
         now = time.monotonic()
         if what == "nodes":
-            return [{k: v for k, v in n.items() if k != "identity"} | {"age": now - n["last_seen"]}
-                    for n in self.nodes.values()]
+            return [
+                {k: v for k, v in n.items() if k != "identity"} | {"age": now - n["last_seen"]}
+                for n in self.nodes.values()
+            ]
         if what == "hub":
-            return {"id": self.hub_id, "pid": os.getpid(), "graph": self.graph, "started": self.started,
-                    "latched": sorted(self.latched), "directory": str(self.endpoints.directory),
-                    "endpoints": [self.endpoints.publish, self.endpoints.subscribe, self.endpoints.control,
-                                  self.endpoints.capture],
-                    "refused_clients": None if self.gate is None else self.gate.refused,
-                    "capturing": self._capturing, "capture_connections": self.capture_peers}
+            return {
+                "id": self.hub_id,
+                "pid": os.getpid(),
+                "graph": self.graph,
+                "started": self.started,
+                "latched": sorted(self.latched),
+                "directory": str(self.endpoints.directory),
+                "endpoints": [
+                    self.endpoints.publish,
+                    self.endpoints.subscribe,
+                    self.endpoints.control,
+                    self.endpoints.capture,
+                ],
+                "refused_clients": None if self.gate is None else self.gate.refused,
+                "capturing": self._capturing,
+                "capture_connections": self.capture_peers,
+            }
         raise ValueError(f"unknown query {what!r}")
 
 

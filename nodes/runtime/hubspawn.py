@@ -20,7 +20,12 @@ def spawn_hub(graph_name: str) -> subprocess.Popen:
     with open(ep.directory / "hub.log", "ab") as log:
         return subprocess.Popen(
             [sys.executable, "-m", "liquidlab.tools.cli", "run", "hub", "--param", f"idle_exit={IDLE_EXIT_S}"],
-            stdin=subprocess.DEVNULL, stdout=log, stderr=log, env=env, start_new_session=True)
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=log,
+            env=env,
+            start_new_session=True,
+        )
 
 
 def ensure_hub(graph_name: str, timeout_s: float = 5.0) -> bool:
@@ -37,5 +42,6 @@ def ensure_hub(graph_name: str, timeout_s: float = 5.0) -> bool:
         time.sleep(0.02)
     log = graph.endpoints(graph_name).directory / "hub.log"
     lines = log.read_text(errors="replace").strip().splitlines() if log.exists() else []
-    raise graph.GraphError(f"could not start a hub for graph {graph_name!r}"
-                           + (f": {lines[-1]}" if lines else "") + f" (see {log})")
+    raise graph.GraphError(
+        f"could not start a hub for graph {graph_name!r}" + (f": {lines[-1]}" if lines else "") + f" (see {log})"
+    )

@@ -81,8 +81,11 @@ class Gate:
         now = time.monotonic()
         if now - self._last_warning > 1.0:  # rate-limited: a stranger retrying must not flood the log
             self._last_warning = now
-            self._log.warning("refused a client whose key is not authorized: %s (%d refused so far)",
-                              client_key.decode(errors="replace"), self.refused)
+            self._log.warning(
+                "refused a client whose key is not authorized: %s (%d refused so far)",
+                client_key.decode(errors="replace"),
+                self.refused,
+            )
         return False
 
 
@@ -101,8 +104,10 @@ def from_env() -> Keys | None:
 def _private_folder(folder: Path) -> None:
     info = folder.stat()
     if info.st_uid != os.getuid() or stat.S_IMODE(info.st_mode) & 0o022:
-        raise GraphConfigError(f"{folder}: a key folder must be yours and writable by you only "
-                               f"(it has mode {stat.S_IMODE(info.st_mode):o}; chmod 700 it)")
+        raise GraphConfigError(
+            f"{folder}: a key folder must be yours and writable by you only "
+            f"(it has mode {stat.S_IMODE(info.st_mode):o}; chmod 700 it)"
+        )
 
 
 def create(folder: Path, client: str | None = None) -> list[Path]:
@@ -121,8 +126,9 @@ def create(folder: Path, client: str | None = None) -> list[Path]:
     made += _authorize(folder / f"{NODE}.key", authorized / f"{NODE}.key", folder / f"{NODE}.key" in made)
     if client is not None:
         if not _CLIENT.fullmatch(client) or client in (HUB, NODE):
-            raise GraphConfigError(f"--client {client!r}: use 1-40 letters, digits, '_', '.', '-' "
-                                   f"(not {HUB!r} or {NODE!r})")
+            raise GraphConfigError(
+                f"--client {client!r}: use 1-40 letters, digits, '_', '.', '-' (not {HUB!r} or {NODE!r})"
+            )
         (folder / "clients").mkdir(mode=0o700, exist_ok=True)
         home = folder / "clients" / client
         home.mkdir(mode=0o700, exist_ok=True)

@@ -23,14 +23,14 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from liquidlab.messages import Clock, ClockDone, topics
 
 from .clock import GraphClock
 
 FOLLOWERS_ENV = "LIQUIDLAB_LOCKSTEP_NODES"
-RESEND_AFTER_S = 1.0    # a tick whose answers are this late is sent again
+RESEND_AFTER_S = 1.0  # a tick whose answers are this late is sent again
 
 
 def tick_stamp(tick: int, rate_hz: float) -> int:
@@ -65,11 +65,12 @@ class Follower:
         its starting outputs), before it answers the start or a tick sent again.
     """
 
-    def __init__(self, node, on_tick: Callable[[int], None] | None = None,
-                 republish: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self, node, on_tick: Callable[[int], None] | None = None, republish: Callable[[], None] | None = None
+    ) -> None:
         self.node, self.on_tick, self.republish = node, on_tick, republish
         node.clock = GraphClock(sim=True)
-        self.worked: int | None = None     # stamp of the last tick worked
+        self.worked: int | None = None  # stamp of the last tick worked
         self._answers = node.publisher(topics.CLOCK_DONE)
         if on_tick is not None:
             node.subscribe(topics.CLOCK, self._on_clock, policy="all")
@@ -88,7 +89,7 @@ class Follower:
             self.node.clock.set(msg.stamp)
             self.on_tick(msg.stamp)
             self.worked = msg.stamp
-        elif self.republish is not None:   # the start, or a tick sent again
+        elif self.republish is not None:  # the start, or a tick sent again
             self.republish()
         self.answer(msg.stamp)
 
@@ -110,12 +111,12 @@ class Pacer:
         self.node, self.followers = node, set(followers)
         self.rate_hz: float | None = None
         node.clock = GraphClock(sim=True)
-        self.tick = 0                      # ticks sent
+        self.tick = 0  # ticks sent
         self.answered: dict[str, int] = {}  # follower -> newest stamp answered
         self._clock = node.publisher(topics.CLOCK)
         node.subscribe(topics.CLOCK_DONE, self._on_answer, policy="all")
-        self.on_answer: Callable[[], None] | None = None   # called after each answer
-        self._send()                       # the start
+        self.on_answer: Callable[[], None] | None = None  # called after each answer
+        self._send()  # the start
         node.timer(RESEND_AFTER_S / 4, self.resend_if_late)
 
     @property

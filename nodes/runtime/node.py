@@ -25,7 +25,8 @@ import os
 import socket
 import time
 import uuid
-from typing import Any, Callable, ClassVar
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 import zmq
 
@@ -61,9 +62,15 @@ class Node:
     parameters: ClassVar[tuple[Param, ...]] = ()
     hidden: ClassVar[bool] = False
 
-    def __init__(self, *, name: str | None = None, params: dict[str, Any] | None = None,
-                 remap: dict[str, str] | None = None, graph_name: str | None = None,
-                 auto_hub: bool | None = None):
+    def __init__(
+        self,
+        *,
+        name: str | None = None,
+        params: dict[str, Any] | None = None,
+        remap: dict[str, str] | None = None,
+        graph_name: str | None = None,
+        auto_hub: bool | None = None,
+    ):
         self.name = name or self.kind
         self.params = resolve(self.name, self.parameters, params or {})
         self.log = logging.getLogger(self.name)
@@ -112,25 +119,40 @@ class Node:
 
     # -- declaring ---------------------------------------------------------------------------
 
-    def publisher(self, topic: topics.Topic | str, msg_type: type[Message] | None = None,
-                  latched: bool | None = None, heavy: bool | None = None) -> Publisher:
+    def publisher(
+        self,
+        topic: topics.Topic | str,
+        msg_type: type[Message] | None = None,
+        latched: bool | None = None,
+        heavy: bool | None = None,
+    ) -> Publisher:
         """A publisher for a declared Topic (or a name plus a message type)."""
         name, msg_type, spec = self._topic(topic, msg_type)
-        pub = Publisher(self, name, msg_type, spec.latched if latched is None and spec else bool(latched),
-                        spec.heavy if heavy is None and spec else bool(heavy))
+        pub = Publisher(
+            self,
+            name,
+            msg_type,
+            spec.latched if latched is None and spec else bool(latched),
+            spec.heavy if heavy is None and spec else bool(heavy),
+        )
         self._publishers.append(pub)
         self._next_beat = 0.0  # register at once
         return pub
 
-    def subscribe(self, topic: topics.Topic | str, callback: Callable, policy: str | None = None,
-                  msg_type: type[Message] | None = None, raw: bool = False) -> Subscription:
+    def subscribe(
+        self,
+        topic: topics.Topic | str,
+        callback: Callable,
+        policy: str | None = None,
+        msg_type: type[Message] | None = None,
+        raw: bool = False,
+    ) -> Subscription:
         """Call `callback(msg)` for messages on `topic` (a name ending in '*' matches a prefix).
 
         ``raw=True`` delivers ``(envelope, frames)`` undecoded (tools that count or record).
         """
         name, msg_type, spec = self._topic(topic, msg_type)
-        sub = Subscription(self, name, msg_type, callback,
-                           policy or (spec.policy if spec else "latest"), raw=raw)
+        sub = Subscription(self, name, msg_type, callback, policy or (spec.policy if spec else "latest"), raw=raw)
         self._sub.setsockopt(zmq.SUBSCRIBE, sub.prefix)
         self._subscriptions.append(sub)
         self._routes.clear()
@@ -394,8 +416,7 @@ class Node:
             self._hub_silent = False
             self.log.info("the hub answers again")
         patterns = reply.get("subscribed", [])
-        self._subscribed = ([p[:-1] for p in patterns if p.endswith("*")],
-                            {p for p in patterns if not p.endswith("*")})
+        self._subscribed = ([p[:-1] for p in patterns if p.endswith("*")], {p for p in patterns if not p.endswith("*")})
         restarted = self._hub_id is not None and reply.get("hub") != self._hub_id
         self._hub_id = reply.get("hub")
         if restarted or self._resend_to_hub:
@@ -423,8 +444,12 @@ class Node:
             elif not self._hub_silent:
                 # Wrong keys, a firewall and a hub that is down all look alike to ZeroMQ: silence.
                 self._hub_silent = True
-                self.log.warning("no answer from the hub at %s for %.0f s (is it running? with the same $%s?)",
-                                 self.endpoints.control, HUB_TIMEOUT_S, keys.KEYS_ENV)
+                self.log.warning(
+                    "no answer from the hub at %s for %.0f s (is it running? with the same $%s?)",
+                    self.endpoints.control,
+                    HUB_TIMEOUT_S,
+                    keys.KEYS_ENV,
+                )
 
     def _run_timers(self) -> None:
         now = time.monotonic()
@@ -439,9 +464,16 @@ class Node:
     def info(self) -> dict:
         """What the registry shows for this node (`node info`)."""
         return {
-            "id": self.publisher_id, "name": self.name, "kind": self.kind, "hidden": self.hidden,
-            "pid": os.getpid(), "host": socket.gethostname(), "started": self.started,
-            "graph": self.graph, "garbage": self.garbage, "counters": dict(self.counters),
+            "id": self.publisher_id,
+            "name": self.name,
+            "kind": self.kind,
+            "hidden": self.hidden,
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": self.started,
+            "graph": self.graph,
+            "garbage": self.garbage,
+            "counters": dict(self.counters),
             "params": {k: v for k, v in vars(self.params).items()},
             "publishes": [p.info() for p in self._publishers],
             "subscribes": [s.info() for s in self._subscriptions],

@@ -27,13 +27,22 @@ def node_class(kind: str) -> type[Node]:
 
 
 def setup_logging(level: str = "info") -> None:
-    logging.basicConfig(level=level.upper(), stream=sys.stderr, force=True,
-                        format="%(asctime)s.%(msecs)03d %(levelname)s %(name)s: %(message)s",
-                        datefmt="%H:%M:%S")
+    logging.basicConfig(
+        level=level.upper(),
+        stream=sys.stderr,
+        force=True,
+        format="%(asctime)s.%(msecs)03d %(levelname)s %(name)s: %(message)s",
+        datefmt="%H:%M:%S",
+    )
 
 
-def run_node(cls: type[Node], name: str | None = None, params: dict[str, Any] | None = None,
-             remap: dict[str, str] | None = None, duration_s: float | None = None) -> int:
+def run_node(
+    cls: type[Node],
+    name: str | None = None,
+    params: dict[str, Any] | None = None,
+    remap: dict[str, str] | None = None,
+    duration_s: float | None = None,
+) -> int:
     """Create the node (bad parameters exit 2), make sure the graph has a hub, spin until a signal."""
     setup_logging(str((params or {}).get("log_level", "info")))
     try:

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import collections
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator
 
 import numpy as np
 
@@ -37,5 +37,10 @@ class TickTimes:
         if not self.wall_ms:
             return None
         wall, cpu = np.array(self.wall_ms), np.array(self.cpu_ms)
-        return {"p50": float(np.median(wall)), "p99": float(np.percentile(wall, 99)),
-                "cpu_p50": float(np.median(cpu)), "cpu_p99": float(np.percentile(cpu, 99)), "n": len(wall)}
+        return {
+            "p50": float(np.median(wall)),
+            "p99": float(np.percentile(wall, 99)),
+            "cpu_p50": float(np.median(cpu)),
+            "cpu_p99": float(np.percentile(cpu, 99)),
+            "n": len(wall),
+        }

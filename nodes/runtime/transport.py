@@ -19,8 +19,9 @@ import collections
 import logging
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Generic, TypeVar
+from typing import Generic, TypeVar
 
 import zmq
 
@@ -36,7 +37,7 @@ _EVENTS, _POLLIN, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.SNDMORE)
 _NOBLOCK = int(zmq.NOBLOCK)
 # Topic, envelope and payload: small, and handed on as bytes (cheaper to route and decode).
 HEAD_FRAMES = 3
-COPY_BELOW = zmq.COPY_THRESHOLD   # bytes: smaller arrays are sent copied (see send_frames)
+COPY_BELOW = zmq.COPY_THRESHOLD  # bytes: smaller arrays are sent copied (see send_frames)
 # pyzmq's Socket.send is a Python wrapper (for DRAFT routing ids) around the compiled send; the
 # hot path calls the compiled one directly, with the same arguments.
 _send = zmq.backend.Socket.send
@@ -129,8 +130,14 @@ class Publisher(Generic[M]):
         return not self.heavy or self.has_subscribers()
 
     def info(self) -> dict:
-        return {"topic": self.topic, "type": self.type.TYPE, "latched": self.latched,
-                "count": self.count, "bytes": self.bytes, "seq": self.seq}
+        return {
+            "topic": self.topic,
+            "type": self.type.TYPE,
+            "latched": self.latched,
+            "count": self.count,
+            "bytes": self.bytes,
+            "seq": self.seq,
+        }
 
 
 @dataclass
@@ -150,8 +157,9 @@ class Counters:
 class Subscription(Generic[M]):
     """A topic (or a prefix pattern ending in '*') with a callback and a delivery policy."""
 
-    def __init__(self, node, topic: str, msg_type: type[M] | None, callback: Callable[[M], None],
-                 policy: str, raw: bool = False):
+    def __init__(
+        self, node, topic: str, msg_type: type[M] | None, callback: Callable[[M], None], policy: str, raw: bool = False
+    ):
         self.node, self.topic, self.type = node, check_topic(topic, pattern=True), msg_type
         self.callback, self.policy, self.raw = callback, check_policy(policy), raw
         self.pattern = topic.endswith("*")
@@ -239,8 +247,9 @@ class Subscription(Generic[M]):
         now = time.monotonic()
         if now - self._last_warning > 1.0:  # rate-limited: garbage must not flood the log
             self._last_warning = now
-            self._log.warning("rejected a message on %s: %s (%d rejected so far)",
-                              self.topic, reason, self.counters.rejected)
+            self._log.warning(
+                "rejected a message on %s: %s (%d rejected so far)", self.topic, reason, self.counters.rejected
+            )
 
     def decoded(self, envelope: codec.Envelope, frames: list):
         """What the callback gets: the message, checked (for a raw subscription, the envelope
@@ -273,8 +282,13 @@ class Subscription(Generic[M]):
         return done
 
     def info(self) -> dict:
-        return {"topic": self.topic, "type": self.type.TYPE if self.type else "*", "policy": self.policy,
-                "publishers": len(self.last_seq), **self.counters.__dict__}
+        return {
+            "topic": self.topic,
+            "type": self.type.TYPE if self.type else "*",
+            "policy": self.policy,
+            "publishers": len(self.last_seq),
+            **self.counters.__dict__,
+        }
 
 
 @dataclass(order=True)

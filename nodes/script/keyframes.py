@@ -129,8 +129,7 @@ def script_from_dict(data: dict, source: str = "<script>") -> Script:
         raise ScriptError(source, "target", f"expected a container name, got {target!r}")
     interpolation = data.get("interpolation", "smoothstep")
     if interpolation not in INTERPOLATIONS:
-        raise ScriptError(source, "interpolation",
-                          f"{interpolation!r} is not one of {', '.join(INTERPOLATIONS)}")
+        raise ScriptError(source, "interpolation", f"{interpolation!r} is not one of {', '.join(INTERPOLATIONS)}")
     frames = data.get("keyframe")
     if not isinstance(frames, list) or not frames or not all(isinstance(f, dict) for f in frames):
         raise ScriptError(source, "keyframe", "expected one or more [[keyframe]] tables")
@@ -143,13 +142,16 @@ def script_from_dict(data: dict, source: str = "<script>") -> Script:
             raise ScriptError(source, f"{where}.{missing}", "missing")
         t = _number(source, f"{where}.time", frame["time"])
         if (times and t <= times[-1]) or t < 0:
-            raise ScriptError(source, f"{where}.time", f"{t} s does not come after "
-                              f"{times[-1] if times else 'the start (0 s)'}: times must increase strictly from >= 0")
+            raise ScriptError(
+                source,
+                f"{where}.time",
+                f"{t} s does not come after "
+                f"{times[-1] if times else 'the start (0 s)'}: times must increase strictly from >= 0",
+            )
         times.append(t)
         positions.append(_vec3(source, f"{where}.position", frame["position"]))
         orientations.append(tilt_quaternion(_vec3(source, f"{where}.tilt_deg", frame.get("tilt_deg", [0, 0, 0]))))
-    return Script(np.array(times), np.array(positions), np.array(orientations), target,
-                  interpolation == "smoothstep")
+    return Script(np.array(times), np.array(positions), np.array(orientations), target, interpolation == "smoothstep")
 
 
 def _no_unknown(source: str, table: dict, known: tuple[str, ...], prefix: str) -> None:

@@ -30,8 +30,12 @@ class ScriptNode(Node):
         Param("rate", float, 60.0, "poses per second", minimum=1e-3),
         Param("target", str, "", "container to move (empty: the script's own target)"),
         Param("wait", bool, True, "start when something subscribes to /input/pose (else at once)"),
-        Param("lockstep", bool, False, "one pose per /clock, for its simulated time, answered on "
-              "/clock/done (runtime.lockstep)"),
+        Param(
+            "lockstep",
+            bool,
+            False,
+            "one pose per /clock, for its simulated time, answered on /clock/done (runtime.lockstep)",
+        ),
     )
 
     def __init__(self, **kw):
@@ -40,10 +44,9 @@ class ScriptNode(Node):
         self.target = self.params.target or self.script.target
         self.start_ns: int | None = None
         self.pose = self.publisher(topics.POSE)
-        if self.params.lockstep:   # script time is simulated time: one pose per tick, from 0
+        if self.params.lockstep:  # script time is simulated time: one pose per tick, from 0
             self.start_ns = 0
-            follower = Follower(self, on_tick=self.publish_at,
-                                republish=lambda: self.publish_at(follower.worked or 0))
+            follower = Follower(self, on_tick=self.publish_at, republish=lambda: self.publish_at(follower.worked or 0))
         else:
             self.timer(1.0 / self.params.rate, self.tick)
 

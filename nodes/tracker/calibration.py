@@ -14,8 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .rotation import (euler_quat_tuple, euler_to_quat, matrix_to_quat, quat_conjugate,
-                       quat_multiply, quat_product_tuple)
+from .rotation import euler_quat_tuple, euler_to_quat, matrix_to_quat, quat_conjugate, quat_multiply, quat_product_tuple
 
 #: World vectors of the device axes, as columns: X forward -> -z, Y right -> +x, Z down -> -y.
 DEVICE_TO_WORLD = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
@@ -30,13 +29,15 @@ def _checked_axes(axes: ArrayLike) -> NDArray[np.float64]:
     if a.shape != (3, 3) or not np.all(np.isfinite(a)):
         raise CalibrationError(f"calibration axes: need a finite 3x3 matrix, got shape {a.shape}")
     if not np.allclose(a @ a.T, np.eye(3), atol=1e-9) or np.linalg.det(a) < 0:
-        raise CalibrationError("calibration axes: not a rotation (columns must be orthonormal "
-                               "and right-handed, det +1)")
+        raise CalibrationError(
+            "calibration axes: not a rotation (columns must be orthonormal and right-handed, det +1)"
+        )
     return a
 
 
-def _finite_pose(position_cm: ArrayLike, euler_deg: ArrayLike
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+def _finite_pose(
+    position_cm: ArrayLike, euler_deg: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """(position, euler) as float arrays of shape (3,), or None if misshapen or not finite."""
     p, e = np.asarray(position_cm, dtype=float), np.asarray(euler_deg, dtype=float)
     if p.shape != (3,) or e.shape != (3,) or not all(map(math.isfinite, p.tolist() + e.tolist())):
@@ -97,13 +98,15 @@ class Calibration:
         """
         pose = _finite_pose(position_cm, euler_deg)
         if pose is None:
-            raise CalibrationError(f"zero here: need a finite pose of 3 + 3 numbers, got "
-                                   f"{position_cm} cm, {euler_deg} deg")
+            raise CalibrationError(
+                f"zero here: need a finite pose of 3 + 3 numbers, got {position_cm} cm, {euler_deg} deg"
+            )
         self.p0 = pose[0].copy()
         self._set_zero_turn(euler_to_quat(pose[1]))
 
-    def pose(self, position_cm: ArrayLike, euler_deg: ArrayLike
-             ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    def pose(
+        self, position_cm: ArrayLike, euler_deg: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
         """World pose of a device sample.
 
         Parameters

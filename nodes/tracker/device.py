@@ -213,8 +213,9 @@ class IsotrakDevice:
             return [(_error(command, -3), None)]
         return self._station_command(letter, station, nums[1:], command, t)
 
-    def _station_command(self, letter: bytes, station: int, args: list, command: bytes,
-                         t: float) -> list[tuple[bytes, Truth | None]]:
+    def _station_command(
+        self, letter: bytes, station: int, args: list, command: bytes, t: float
+    ) -> list[tuple[bytes, Truth | None]]:
         s = self.settings
         if letter == b"l":
             if args and args[0] is not None:
@@ -234,8 +235,7 @@ class IsotrakDevice:
             return self._alignment_command(station, args, command)
         return []
 
-    def _alignment_command(self, station: int, args: list, command: bytes
-                           ) -> list[tuple[bytes, Truth | None]]:
+    def _alignment_command(self, station: int, args: list, command: bytes) -> list[tuple[bytes, Truth | None]]:
         s = self.settings
         origin, axes = s.alignment.get(station, (np.zeros(3), np.eye(3)))
         if not args:
@@ -243,7 +243,7 @@ class IsotrakDevice:
             return [(b"2%dA" % station + b"".join(b"%7.2f" % v for v in pts) + b"\r\n", None)]
         if len(args) != 9 or None in args:
             return [(_error(command, -1), None)]
-        o, px, py = (np.array(args[k:k + 3]) for k in (0, 3, 6))
+        o, px, py = (np.array(args[k : k + 3]) for k in (0, 3, 6))
         x = px - o
         y = (py - o) - ((py - o) @ x) / (x @ x) * x
         if np.linalg.norm(x) < 1e-6 or np.linalg.norm(y) < 1e-6:
@@ -275,8 +275,9 @@ class IsotrakDevice:
         if bore is not None:
             rotation = bore.T @ rotation
         _, _, button = self.path.at(t)
-        return Truth(station, position, matrix_to_euler(rotation), matrix_to_quat(rotation),
-                     button if station == 1 else 0)
+        return Truth(
+            station, position, matrix_to_euler(rotation), matrix_to_quat(rotation), button if station == 1 else 0
+        )
 
     def record(self, station: int, t: float, truth: Truth | None = None) -> tuple[bytes, Truth]:
         """Encode station's record at time t (or for a given truth) with the current settings."""
@@ -285,8 +286,15 @@ class IsotrakDevice:
         last = self._last_position.get(station, truth.position_cm)
         if np.all(np.isfinite(truth.position_cm)):  # a NaN fault must not spoil item 3 later
             self._last_position[station] = truth.position_cm
-        values = {2: truth.position_cm, 3: truth.position_cm - last, 4: truth.euler_deg,
-                  5: rotation[0], 6: rotation[1], 7: rotation[2], 11: truth.quaternion}
+        values = {
+            2: truth.position_cm,
+            3: truth.position_cm - last,
+            4: truth.euler_deg,
+            5: rotation[0],
+            6: rotation[1],
+            7: rotation[2],
+            11: truth.quaternion,
+        }
         s = self.settings
         status = (b"@" if truth.button else b"*") if station == 1 and self.config.stylus else b" "
         layout = Layout(s.items, s.binary, self.config.euler_full_scale_deg)

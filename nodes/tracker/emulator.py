@@ -28,9 +28,11 @@ from pathlib import Path
 from .device import DeviceConfig, IsotrakDevice, Truth
 from .motion import MotionPath, load_path
 
-_SPEEDS = {getattr(termios, f"B{b}"): b for b in (
-    1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
-    if hasattr(termios, f"B{b}")}
+_SPEEDS = {
+    getattr(termios, f"B{b}"): b
+    for b in (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
+    if hasattr(termios, f"B{b}")
+}
 _BITS = {termios.CS5: 5, termios.CS6: 6, termios.CS7: 7, termios.CS8: 8}
 
 
@@ -74,9 +76,15 @@ class Emulator:
         Seed of the garbage generator.
     """
 
-    def __init__(self, path: MotionPath | str = "sweep", config: DeviceConfig = DeviceConfig(),
-                 baud: int = 115200, link: str | Path | None = None, seed: int = 0) -> None:
-        self.device = IsotrakDevice(load_path(path) if isinstance(path, str) else path, config)
+    def __init__(
+        self,
+        path: MotionPath | str = "sweep",
+        config: DeviceConfig | None = None,
+        baud: int = 115200,
+        link: str | Path | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.device = IsotrakDevice(load_path(path) if isinstance(path, str) else path, config or DeviceConfig())
         self.baud = baud
         self._own_dir = None if link else tempfile.mkdtemp(prefix="isotrak-")
         self.device_path = str(link) if link else os.path.join(self._own_dir, "ttyISOTRAK")
@@ -98,7 +106,7 @@ class Emulator:
         self._plug()
 
     # -- lifecycle ---------------------------------------------------------------------------
-    def start(self) -> "Emulator":
+    def start(self) -> Emulator:
         """Start the device thread; returns self."""
         self._thread = threading.Thread(target=self._run, name="isotrak-emulator", daemon=True)
         self._thread.start()
@@ -118,7 +126,7 @@ class Emulator:
         if self._own_dir:
             shutil.rmtree(self._own_dir, ignore_errors=True)
 
-    def __enter__(self) -> "Emulator":
+    def __enter__(self) -> Emulator:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
@@ -168,16 +176,24 @@ class Emulator:
         if self._slave < 0:
             return None
         cflag, ispeed, ospeed = (termios.tcgetattr(self._slave)[k] for k in (2, 4, 5))
-        return {"baud": _SPEEDS.get(ospeed) if ispeed == ospeed else None,
-                "bits": _BITS[cflag & termios.CSIZE],
-                "parity": bool(cflag & termios.PARENB), "two_stop": bool(cflag & termios.CSTOPB),
-                "rtscts": bool(cflag & getattr(termios, "CRTSCTS", 0))}
+        return {
+            "baud": _SPEEDS.get(ospeed) if ispeed == ospeed else None,
+            "bits": _BITS[cflag & termios.CSIZE],
+            "parity": bool(cflag & termios.PARENB),
+            "two_stop": bool(cflag & termios.CSTOPB),
+            "rtscts": bool(cflag & getattr(termios, "CRTSCTS", 0)),
+        }
 
     def line_matches(self) -> bool:
         """True when the host's line settings are those of the device (baud, 8N1)."""
         line = self.host_line()
-        return bool(line) and line["baud"] == self.baud and line["bits"] == 8 \
-            and not line["parity"] and not line["two_stop"]
+        return (
+            bool(line)
+            and line["baud"] == self.baud
+            and line["bits"] == 8
+            and not line["parity"]
+            and not line["two_stop"]
+        )
 
     # -- pty ---------------------------------------------------------------------------------
     def _plug(self) -> None:
@@ -238,8 +254,14 @@ class Emulator:
 
     def _streaming(self, t: float) -> bool:
         dev = self.device
-        return (self._master >= 0 and dev.settings.continuous and not dev.settings.suspended
-                and not dev.busy(t) and t >= self._stall_until and bool(dev.stations))
+        return (
+            self._master >= 0
+            and dev.settings.continuous
+            and not dev.settings.suspended
+            and not dev.busy(t)
+            and t >= self._stall_until
+            and bool(dev.stations)
+        )
 
     def _on_input(self) -> None:
         try:
@@ -302,8 +324,8 @@ class Emulator:
         if kind == "cut":
             return prefix, body[:arg]
         if kind == "drop":
-            return prefix, body[:k] + body[k + arg:]
-        return prefix, body[:k] + bytes([body[k] | 0x80]) + body[k + 1:]  # "high-bit"
+            return prefix, body[:k] + body[k + arg :]
+        return prefix, body[:k] + bytes([body[k] | 0x80]) + body[k + 1 :]  # "high-bit"
 
     def _nan_truth(self, truth: Truth) -> Truth:
         nan = truth.position_cm * float("nan")
@@ -326,6 +348,6 @@ class Emulator:
         view = memoryview(data)
         while view and self._master >= 0:
             try:
-                view = view[os.write(self._master, view):]
+                view = view[os.write(self._master, view) :]
             except (BlockingIOError, OSError):
                 return  # nobody reading, or the pty is full: a serial line drops it too

@@ -45,10 +45,8 @@ class Sweep:
     """
 
     def at(self, t: float) -> Pose:
-        position = np.array([30 + 20 * math.sin(0.7 * t), 15 * math.sin(1.1 * t),
-                             10 + 5 * math.sin(0.5 * t)])
-        euler = np.array([_wrap_deg(100.0 * t - 170.0), 89.5 * math.sin(0.9 * t),
-                          170.0 * math.sin(0.6 * t)])
+        position = np.array([30 + 20 * math.sin(0.7 * t), 15 * math.sin(1.1 * t), 10 + 5 * math.sin(0.5 * t)])
+        euler = np.array([_wrap_deg(100.0 * t - 170.0), 89.5 * math.sin(0.9 * t), 170.0 * math.sin(0.6 * t)])
         return position, euler, int(t % 3.0 >= 1.5)
 
 
@@ -120,8 +118,14 @@ def _rows_from_toml(path: Path) -> list[dict]:
         if extra:
             raise MotionPathError(f"{path}: keyframe {i}: unknown key(s) {sorted(extra)}")
         try:
-            rows.append({"t": kf["t"], "position_cm": kf["position_cm"],
-                         "euler_deg": kf["euler_deg"], "button": kf.get("button", 0)})
+            rows.append(
+                {
+                    "t": kf["t"],
+                    "position_cm": kf["position_cm"],
+                    "euler_deg": kf["euler_deg"],
+                    "button": kf.get("button", 0),
+                }
+            )
         except KeyError as e:
             raise MotionPathError(f"{path}: keyframe {i}: missing key {e.args[0]}") from None
     return rows
@@ -137,9 +141,15 @@ def _rows_from_csv(path: Path) -> list[dict]:
         if missing:
             raise MotionPathError(f"{path}: missing column(s) {missing}; need {list(_CSV_COLUMNS)}")
         try:
-            return [{"t": float(r["t"]), "position_cm": [float(r[c]) for c in "xyz"],
-                     "euler_deg": [float(r[c]) for c in ("azimuth", "elevation", "roll")],
-                     "button": int(r.get("button") or 0)} for r in reader]
+            return [
+                {
+                    "t": float(r["t"]),
+                    "position_cm": [float(r[c]) for c in "xyz"],
+                    "euler_deg": [float(r[c]) for c in ("azimuth", "elevation", "roll")],
+                    "button": int(r.get("button") or 0),
+                }
+                for r in reader
+            ]
         except ValueError as e:
             raise MotionPathError(f"{path}: line {reader.line_num}: {e}") from None
 

@@ -61,8 +61,13 @@ class TrackerNode(Node):
 
     def read(self) -> None:
         for s in self.port.poll(READ_S):
-            sample = TrackerSample(station=s.station, position_cm=s.position_cm, euler_deg=s.euler_deg,
-                                   button=s.button, status=self.port.status)
+            sample = TrackerSample(
+                station=s.station,
+                position_cm=s.position_cm,
+                euler_deg=s.euler_deg,
+                button=s.button,
+                status=self.port.status,
+            )
             if s.station == self.params.station:
                 self.send_pose(sample)  # first: the first send after a quiet spell costs most
             self.samples.publish(sample)
@@ -73,8 +78,10 @@ class TrackerNode(Node):
     def send_pose(self, sample: TrackerSample) -> None:
         pose = self.calibration.pose(sample.position_cm, sample.euler_deg)
         if pose is None:  # not finite: never becomes a pose
-            self.count("rejected_samples", f"station {sample.station}: sample "
-                       f"{sample.position_cm} cm, {sample.euler_deg} deg is not finite")
+            self.count(
+                "rejected_samples",
+                f"station {sample.station}: sample {sample.position_cm} cm, {sample.euler_deg} deg is not finite",
+            )
             return
         self.pose.publish(Pose(target=self.params.target, position=pose[0], orientation=pose[1]))
 
@@ -88,16 +95,23 @@ class TrackerNode(Node):
         if time.monotonic() - self._status_sent >= STATUS_EVERY_S:
             self._status_sent = time.monotonic()
             last = self.last.get(self.params.station)
-            self.samples.publish(TrackerSample(
-                station=self.params.station, status=status,
-                position_cm=last.position_cm if last else np.zeros(3),
-                euler_deg=last.euler_deg if last else np.zeros(3)))
+            self.samples.publish(
+                TrackerSample(
+                    station=self.params.station,
+                    status=status,
+                    position_cm=last.position_cm if last else np.zeros(3),
+                    euler_deg=last.euler_deg if last else np.zeros(3),
+                )
+            )
 
     def on_zero(self, msg) -> None:
         last = self.last.get(self.params.station)
         if msg.command != "zero" or last is None:
-            self.count("rejected_commands", f"{topics.TRACKER_ZERO.name}: {msg.command!r} "
-                       + ("is not 'zero'" if msg.command != "zero" else "before any sample"))
+            self.count(
+                "rejected_commands",
+                f"{topics.TRACKER_ZERO.name}: {msg.command!r} "
+                + ("is not 'zero'" if msg.command != "zero" else "before any sample"),
+            )
             return
         self.calibration.zero_here(last.position_cm, last.euler_deg)
         self.log.info("zeroed at %s cm, %s deg", last.position_cm, last.euler_deg)

@@ -98,7 +98,7 @@ class PortConfig:
     status_letters: bool = False
 
     @classmethod
-    def from_params(cls, port: str, baud: int = 115200, fmt: str = "ascii", **kw) -> "PortConfig":
+    def from_params(cls, port: str, baud: int = 115200, fmt: str = "ascii", **kw) -> PortConfig:
         """From the node parameters ``port``, ``baud`` and ``format`` (``fmt``: ascii | binary).
 
         Raises
@@ -116,11 +116,15 @@ class PortConfig:
         """The record layout this configuration asks the device for."""
         items = self.items or ((2, 4, 11) if self.binary else (2, 4, 1))
         if self.binary and self.xonxoff:
-            raise TrackerError(f"{self.path}: xonxoff with binary output would swallow data "
-                               "bytes 0x11/0x13; use rtscts or no flow control")
+            raise TrackerError(
+                f"{self.path}: xonxoff with binary output would swallow data "
+                "bytes 0x11/0x13; use rtscts or no flow control"
+            )
         if self.binary and (0 in items or 1 in items):
-            raise TrackerError(f"{self.path}: output list {list(items)}: items 0 and 1 are "
-                               "not known to be sent in binary; leave them out")
+            raise TrackerError(
+                f"{self.path}: output list {list(items)}: items 0 and 1 are "
+                "not known to be sent in binary; leave them out"
+            )
         return Layout(tuple(items), self.binary, self.euler_full_scale_deg, self.status_letters)
 
 
@@ -180,8 +184,13 @@ class TrackerPort:
     def counters(self) -> dict[str, int]:
         """Records, resyncs, bad bytes, replies (over every connection) and reconnects."""
         c = self.parser.counters
-        return {"records": c.records, "resyncs": c.resyncs, "bad_bytes": c.bad_bytes,
-                "replies": c.replies, "reconnects": self.reconnects}
+        return {
+            "records": c.records,
+            "resyncs": c.resyncs,
+            "bad_bytes": c.bad_bytes,
+            "replies": c.replies,
+            "reconnects": self.reconnects,
+        }
 
     def fileno(self) -> int | None:
         """The open port's file descriptor (for a node's poller, e.g. ``zmq.Poller``), or None.
@@ -203,9 +212,17 @@ class TrackerPort:
         cfg = self.config
         self.close()
         try:
-            self._serial = serial.Serial(cfg.path, cfg.baud, bytesize=8, parity="N", stopbits=1,
-                                         timeout=0, rtscts=cfg.rtscts, dsrdtr=cfg.dsrdtr,
-                                         xonxoff=cfg.xonxoff)
+            self._serial = serial.Serial(
+                cfg.path,
+                cfg.baud,
+                bytesize=8,
+                parity="N",
+                stopbits=1,
+                timeout=0,
+                rtscts=cfg.rtscts,
+                dsrdtr=cfg.dsrdtr,
+                xonxoff=cfg.xonxoff,
+            )
             self._write(protocol.CONTINUOUS_OFF)
             self._read_until_quiet()
             if cfg.reset:
@@ -213,8 +230,12 @@ class TrackerPort:
                 time.sleep(cfg.reset_wait_s)
                 self._read_until_quiet()
             self._serial.reset_input_buffer()
-            self._write(protocol.data_format(cfg.binary) + protocol.units(cfg.centimetres)
-                        + protocol.output_list(self.layout.items) + protocol.STATUS)
+            self._write(
+                protocol.data_format(cfg.binary)
+                + protocol.units(cfg.centimetres)
+                + protocol.output_list(self.layout.items)
+                + protocol.STATUS
+            )
             self._check_reply()
             self.parser.reset()
             self._write(protocol.CONTINUOUS_ON)
@@ -239,7 +260,7 @@ class TrackerPort:
                 pass
         self._serial, self._link = None, None
 
-    def __enter__(self) -> "TrackerPort":
+    def __enter__(self) -> TrackerPort:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -270,8 +291,9 @@ class TrackerPort:
             for line in bytes(got).split(b"\n")[:-1]:
                 line += b"\n"
                 if b"ERROR" in line:
-                    raise DeviceError(f"{cfg.path}: the device rejected the configuration: "
-                                      f"{line.strip().decode('ascii', 'replace')}")
+                    raise DeviceError(
+                        f"{cfg.path}: the device rejected the configuration: {line.strip().decode('ascii', 'replace')}"
+                    )
                 try:
                     protocol.parse_status_reply(line)
                     return
@@ -281,16 +303,19 @@ class TrackerPort:
             raise BaudMismatchError(
                 f"{cfg.path}: {len(got)} bytes came back but no valid status reply at "
                 f"{cfg.baud} baud 8N1: the device runs at another baud rate or framing "
-                "(check its I/O select switches); no poses until it matches")
-        raise NoReplyError(f"{cfg.path}: no answer to the status command within "
-                           f"{cfg.reply_timeout_s} s: is the tracker on and connected?")
+                "(check its I/O select switches); no poses until it matches"
+            )
+        raise NoReplyError(
+            f"{cfg.path}: no answer to the status command within "
+            f"{cfg.reply_timeout_s} s: is the tracker on and connected?"
+        )
 
     def _give_up(self, status: str, reason: str) -> None:
         """Close after a failure; try again after the back-off."""
         self.close()
         self._down, self.error = status, reason
         first, largest = self.config.backoff_s
-        self._retry_at = self.clock() + min(largest, first * 2 ** self._failures)
+        self._retry_at = self.clock() + min(largest, first * 2**self._failures)
         self._failures += 1
 
     # -- reading -----------------------------------------------------------------------------
@@ -323,8 +348,7 @@ class TrackerPort:
         link, now = self._link, self.clock()
         if not data:
             if now - link.last_data > self.config.reconnect_after_s:
-                self._give_up("stale", f"{self.config.path}: no data for "
-                                       f"{now - link.last_data:.1f} s; reconnecting")
+                self._give_up("stale", f"{self.config.path}: no data for {now - link.last_data:.1f} s; reconnecting")
             return []
         link.last_data = now
         bad_before, resyncs_before = self.parser.counters.bad_bytes, self.parser.counters.resyncs
@@ -336,6 +360,7 @@ class TrackerPort:
         else:
             link.junk += self.parser.counters.bad_bytes - bad_before
             if link.junk > self.config.junk_limit:
-                self._give_up("resyncing", f"{self.config.path}: {link.junk} bytes without a "
-                                           "valid record; reconnecting")
+                self._give_up(
+                    "resyncing", f"{self.config.path}: {link.junk} bytes without a valid record; reconnecting"
+                )
         return samples

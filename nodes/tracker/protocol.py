@@ -35,7 +35,7 @@ RESUME = b"\x11"  # Ctrl-Q
 
 
 def _number(x: float) -> bytes:
-    return (b"%.6g" % float(x))
+    return b"%.6g" % float(x)
 
 
 def _command(letter: bytes, *args: float) -> bytes:
@@ -163,8 +163,9 @@ class Parser:
     def __post_init__(self) -> None:
         items = self.layout.items
         if 2 not in items or not (4 in items or 11 in items):
-            raise RecordFormatError(f"output list {list(items)}: a sample needs item 2 "
-                                    "(position) and item 4 (Euler) or 11 (quaternion)")
+            raise RecordFormatError(
+                f"output list {list(items)}: a sample needs item 2 (position) and item 4 (Euler) or 11 (quaternion)"
+            )
         self._buf = bytearray()
         self._synced = True  # so that junk before the first record counts as one resync
 
@@ -228,7 +229,7 @@ class Parser:
         if head == 0x30:  # '0': a record can start here
             if len(buf) - pos < n:
                 return pos, None, True
-            sample = self._accept(buf[pos:pos + n], t)
+            sample = self._accept(buf[pos : pos + n], t)
             if sample is not None:
                 return pos + n, sample, False
         elif head == 0x32:  # '2': perhaps a text reply to a command, mixed into the stream
@@ -242,8 +243,7 @@ class Parser:
                 self.counters.replies += 1
                 return pos + len(reply), None, False
         # Not a record start: skip to the next byte that could begin one.
-        nxt = min((i for i in (buf.find(b"0", pos + 1), buf.find(b"2", pos + 1)) if i >= 0),
-                  default=len(buf))
+        nxt = min((i for i in (buf.find(b"0", pos + 1), buf.find(b"2", pos + 1)) if i >= 0), default=len(buf))
         self._discard(nxt - pos)
         return nxt, None, False
 
@@ -260,11 +260,14 @@ class Parser:
         end = buf.find(b"\n", pos, pos + _MAX_REPLY)
         if end < 0:
             return None, len(buf) - pos < _MAX_REPLY
-        reply = bytes(buf[pos:end + 1])
+        reply = bytes(buf[pos : end + 1])
         n = self.layout.wire_length
         starts = (i for i in range(len(reply)) if reply[i] == 0x30)
-        if not reply.endswith(b"\r\n") or not reply.isascii() or any(
-                decode_record(self.layout, buf[pos + i:pos + i + n]) for i in starts):
+        if (
+            not reply.endswith(b"\r\n")
+            or not reply.isascii()
+            or any(decode_record(self.layout, buf[pos + i : pos + i + n]) for i in starts)
+        ):
             return None, False
         return reply, False
 
@@ -283,7 +286,7 @@ class Parser:
             return nxt.start(), None, False
         if len(buf) - start < n:
             return start, None, True
-        sample = self._accept(buf[start:start + n], t)
+        sample = self._accept(buf[start : start + n], t)
         if sample is None:
             self._discard(1)
             return start + 1, None, False
@@ -323,12 +326,10 @@ def parse_status_reply(reply: bytes) -> dict[str, object]:
     """
     text = reply.rstrip(b"\r\n")
     if len(reply) < 21 or not reply.startswith(b"2") or not text.isascii():
-        raise ValueError(f"status reply {reply[:40]!r}: not a status record "
-                         "(needs >= 21 bytes starting with '2')")
+        raise ValueError(f"status reply {reply[:40]!r}: not a status record (needs >= 21 bytes starting with '2')")
     m = re.match(rb"2.S([0-9A-Fa-f]{3})", text)
     flags = int(m.group(1), 16) if m else None
     info: dict[str, object] = {"text": text.decode("ascii"), "flags": flags}
     if flags is not None:
-        info.update(binary=bool(flags & 1), centimetres=bool(flags & 2),
-                    continuous=bool(flags & 8))
+        info.update(binary=bool(flags & 1), centimetres=bool(flags & 2), continuous=bool(flags & 8))
     return info

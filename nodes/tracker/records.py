@@ -94,8 +94,11 @@ class Layout:
     @cached_property
     def binary_scale(self) -> dict[str, float]:
         """Physical units per binary count, per kind of item."""
-        return {"length": BINARY_CM_PER_COUNT, "angle": self.euler_full_scale_deg / 32768,
-                "unit": BINARY_UNIT_PER_COUNT}
+        return {
+            "length": BINARY_CM_PER_COUNT,
+            "angle": self.euler_full_scale_deg / 32768,
+            "unit": BINARY_UNIT_PER_COUNT,
+        }
 
     @cached_property
     def raw_length(self) -> int:
@@ -110,8 +113,9 @@ class Layout:
         return n + (n + 6) // 7 if self.binary else n
 
 
-def encode_record(layout: Layout, station: int, status: bytes, values: dict[int, ArrayLike],
-                  inches: bool = False) -> bytes:
+def encode_record(
+    layout: Layout, station: int, status: bytes, values: dict[int, ArrayLike], inches: bool = False
+) -> bytes:
     """Encode one data record as the device sends it.
 
     Parameters
@@ -154,7 +158,7 @@ def encode_record(layout: Layout, station: int, status: bytes, values: dict[int,
                 counts = (counts + 32768) % 65536 - 32768
             else:
                 counts = np.clip(counts, -32768, 32767)
-            parts.append(struct.pack("<%dh" % count, *counts.tolist()))
+            parts.append(struct.pack(f"<{count}h", *counts.tolist()))
         else:
             # + 0.0 turns -0.0 into 0.0; a tiny negative still prints "-0.00", as C does.
             parts.extend(_FORMAT[kind] % (x + 0.0) for x in v.tolist())
@@ -162,8 +166,9 @@ def encode_record(layout: Layout, station: int, status: bytes, values: dict[int,
     return pack7(raw) if layout.binary else raw
 
 
-def decode_record(layout: Layout, record: bytes | bytearray | memoryview,
-                  inches: bool = False) -> tuple[int, int, dict[int, NDArray[np.float64]]] | None:
+def decode_record(
+    layout: Layout, record: bytes | bytearray | memoryview, inches: bool = False
+) -> tuple[int, int, dict[int, NDArray[np.float64]]] | None:
     """Decode one complete record, or None if it is not a valid record of this layout.
 
     Parameters
@@ -181,8 +186,13 @@ def decode_record(layout: Layout, record: bytes | bytearray | memoryview,
         dimensionless units.
     """
     raw = unpack7(record) if layout.binary else bytes(record)
-    if raw is None or len(raw) != layout.raw_length or raw[0] != 0x30 or raw[1] not in b"12" \
-            or raw[2] not in layout.status_bytes:
+    if (
+        raw is None
+        or len(raw) != layout.raw_length
+        or raw[0] != 0x30
+        or raw[1] not in b"12"
+        or raw[2] not in layout.status_bytes
+    ):
         return None
     values: dict[int, NDArray[np.float64]] = {}
     pos = 3
@@ -190,15 +200,15 @@ def decode_record(layout: Layout, record: bytes | bytearray | memoryview,
         _, count, kind = ITEMS[item]
         if kind == "sep":
             sep = _SEPARATOR[item]
-            if raw[pos:pos + len(sep)] != sep:
+            if raw[pos : pos + len(sep)] != sep:
                 return None
             pos += len(sep)
         elif layout.binary:
-            counts = struct.unpack_from("<%dh" % count, raw, pos)
+            counts = struct.unpack_from(f"<{count}h", raw, pos)
             values[item] = np.array(counts, dtype=float) * layout.binary_scale[kind]
             pos += 2 * count
         else:
-            fields = [raw[pos + 7 * k: pos + 7 * k + 7] for k in range(count)]
+            fields = [raw[pos + 7 * k : pos + 7 * k + 7] for k in range(count)]
             if not all(_FIELD[kind].fullmatch(f) for f in fields):
                 return None
             v = np.array([float(f) for f in fields])
@@ -215,7 +225,7 @@ def pack7(raw: bytes) -> bytes:
     """
     out = bytearray()
     for g in range(0, len(raw), 7):
-        group = raw[g:g + 7]
+        group = raw[g : g + 7]
         out.extend(b & 0x7F for b in group)
         out.append(sum(((b >> 7) & 1) << j for j, b in enumerate(group)))
     out[0] |= 0x80
@@ -233,7 +243,7 @@ def unpack7(wire: bytes | bytearray | memoryview) -> bytes | None:
         return None
     out = bytearray()
     for g in range(0, len(wire), 8):
-        chunk = wire[g:g + 8]
+        chunk = wire[g : g + 8]
         data, high = chunk[:-1], chunk[-1]
         if high >> len(data):  # high bits for bytes that a short last group does not have
             return None

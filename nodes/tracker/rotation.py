@@ -29,11 +29,13 @@ def euler_to_matrix(euler_deg: ArrayLike) -> NDArray[np.float64]:
     """
     a, e, r = np.radians(np.asarray(euler_deg, dtype=float))
     ca, sa, ce, se, cr, sr = np.cos(a), np.sin(a), np.cos(e), np.sin(e), np.cos(r), np.sin(r)
-    return np.array([
-        [ca * ce, ca * se * sr - sa * cr, ca * se * cr + sa * sr],
-        [sa * ce, ca * cr + sa * se * sr, sa * se * cr - ca * sr],
-        [-se, ce * sr, ce * cr],
-    ])
+    return np.array(
+        [
+            [ca * ce, ca * se * sr - sa * cr, ca * se * cr + sa * sr],
+            [sa * ce, ca * cr + sa * se * sr, sa * se * cr - ca * sr],
+            [-se, ce * sr, ce * cr],
+        ]
+    )
 
 
 def matrix_to_euler(matrix: ArrayLike) -> NDArray[np.float64]:
@@ -72,11 +74,13 @@ def quat_to_matrix(quat: ArrayLike) -> NDArray[np.float64]:
     ndarray, shape (3, 3)
     """
     w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_to_quat(matrix: ArrayLike) -> NDArray[np.float64]:
@@ -146,16 +150,24 @@ def euler_quat_tuple(azimuth: float, elevation: float, roll: float) -> tuple[flo
     """``euler_to_quat`` on floats (degrees), as a tuple (w, x, y, z), sign not normalised."""
     a, e, r = math.radians(azimuth) / 2, math.radians(elevation) / 2, math.radians(roll) / 2
     ca, sa, ce, se, cr, sr = math.cos(a), math.sin(a), math.cos(e), math.sin(e), math.cos(r), math.sin(r)
-    return (ca * ce * cr + sa * se * sr, ca * ce * sr - sa * se * cr,
-            ca * se * cr + sa * ce * sr, sa * ce * cr - ca * se * sr)
+    return (
+        ca * ce * cr + sa * se * sr,
+        ca * ce * sr - sa * se * cr,
+        ca * se * cr + sa * ce * sr,
+        sa * ce * cr - ca * se * sr,
+    )
 
 
 def quat_product_tuple(p: tuple[float, ...], q: tuple[float, ...]) -> tuple[float, ...]:
     """``quat_multiply`` on tuples of floats."""
     pw, px, py, pz = p
     qw, qx, qy, qz = q
-    return (pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw)
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    )
 
 
 def slerp(q0: ArrayLike, q1: ArrayLike, s: float) -> NDArray[np.float64]:

@@ -61,10 +61,15 @@ class Launch:
 
     def __init__(self, cmd: list[str], env: dict[str, str], tag: str) -> None:
         self.tag, self.graph = tag, env["LIQUIDLAB_GRAPH"]
-        self.proc = subprocess.Popen(cmd, env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     start_new_session=True, text=True,
-                                     preexec_fn=child_setup(os.getpid()))  # dies with pytest
+        self.proc = subprocess.Popen(
+            cmd,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+            text=True,
+            preexec_fn=child_setup(os.getpid()),
+        )  # dies with pytest
         self.lines: queue.Queue[str | None] = queue.Queue()
         self.seen: list[str] = []
         threading.Thread(target=self._pump, daemon=True).start()
@@ -84,8 +89,7 @@ class Launch:
             except queue.Empty:
                 line = None
             if line is None:
-                raise AssertionError(f"no line matching {pattern!r}; output:\n" +
-                                     "\n".join(self.seen))
+                raise AssertionError(f"no line matching {pattern!r}; output:\n" + "\n".join(self.seen))
             self.seen.append(line)
             if match := re.search(pattern, line):
                 return match
@@ -95,8 +99,7 @@ class Launch:
         deadline = time.monotonic() + timeout
         left = [p for p in patterns if not any(re.search(p, line) for line in self.seen)]
         while left:
-            line = self.expect("|".join(f"(?:{p})" for p in left),
-                               max(0.0, deadline - time.monotonic()))
+            line = self.expect("|".join(f"(?:{p})" for p in left), max(0.0, deadline - time.monotonic()))
             left = [p for p in left if not re.search(p, line[0])]
 
     def finish(self, timeout: float = 10.0) -> tuple[int, str]:
@@ -128,12 +131,16 @@ def launch(tmp_path: Path) -> Iterator:
     started: list[Launch] = []
     tag = uuid.uuid4().hex
 
-    def start(text: str, *args: str, env: dict[str, str] | None = None,
-              cli: bool = False) -> Launch:
+    def start(text: str, *args: str, env: dict[str, str] | None = None, cli: bool = False) -> Launch:
         path = tmp_path / f"launch{len(started)}.toml"
         path.write_text(text)
-        full_env = {**os.environ, TAG: tag, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs"),
-                    "LIQUIDLAB_GRAPH": f"test-{tag[:8]}", **(env or {})}
+        full_env = {
+            **os.environ,
+            TAG: tag,
+            "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs"),
+            "LIQUIDLAB_GRAPH": f"test-{tag[:8]}",
+            **(env or {}),
+        }
         head = ["-m", "liquidlab.tools.cli", "launch"] if cli else ["-c", VERB]
         started.append(Launch([sys.executable, *head, str(path), *args], full_env, tag))
         return started[-1]

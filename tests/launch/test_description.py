@@ -9,8 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from liquidlab.launch.description import (LAUNCH_DIR, LaunchError, find, load, package_path,
-                                          parse_assignments, resolve)
+from liquidlab.launch.description import LAUNCH_DIR, LaunchError, find, load, package_path, parse_assignments, resolve
 
 EXAMPLE = """
 description = "The whole lab"
@@ -58,8 +57,14 @@ def test_example_parses_into_the_documented_fields(tmp_path: Path) -> None:
     process, node = desc.entries  # plain commands first: they may serve the nodes
     assert (node.name, node.kind, node.field) == ("sim", "liquid", "node[0]")
     sup = node.supervision
-    assert (sup.required, sup.respawn, sup.respawn_delay, sup.respawn_max_delay,
-            sup.respawn_max_retries, sup.nice) == (True, True, 0.25, 2.0, 3, 4)
+    assert (sup.required, sup.respawn, sup.respawn_delay, sup.respawn_max_delay, sup.respawn_max_retries, sup.nice) == (
+        True,
+        True,
+        0.25,
+        2.0,
+        3,
+        4,
+    )
     assert node.condition is not None and node.condition.text == "input == script"
     assert (process.name, process.kind, process.field) == ("emulator", None, "process[0]")
 
@@ -70,81 +75,107 @@ def test_node_command_follows_the_run_contract(tmp_path: Path) -> None:
     assert hub.cmd == (sys.executable, "-m", "liquidlab.tools.cli", "run", "hub", "--name", "hub")
     assert hub.supervision.required
     assert sim.cmd == (
-        sys.executable, "-m", "liquidlab.tools.cli", "run", "liquid", "--name", "sim",
-        "--param", "scene=my scene.toml", "--param", "lockstep=false", "--param", "rate=0.5",
-        "--param", 'topics=["/a", "script"]', "--remap", "/input/pose:=/input/pose2")
-    assert emulator.cmd == (sys.executable, "-m", "liquidlab.tools.cli", "tracker", "emulate",
-                            "--mode=script")
+        sys.executable,
+        "-m",
+        "liquidlab.tools.cli",
+        "run",
+        "liquid",
+        "--name",
+        "sim",
+        "--param",
+        "scene=my scene.toml",
+        "--param",
+        "lockstep=false",
+        "--param",
+        "rate=0.5",
+        "--param",
+        'topics=["/a", "script"]',
+        "--remap",
+        "/input/pose:=/input/pose2",
+    )
+    assert emulator.cmd == (sys.executable, "-m", "liquidlab.tools.cli", "tracker", "emulate", "--mode=script")
     assert emulator.env == {"MODE": "script"}
 
 
-def test_name_defaults_to_kind_and_an_empty_argument_leaves_the_param_unset(
-        tmp_path: Path) -> None:
-    plan = plan_of(tmp_path, '[arg.path]\ndefault = ""\n'
-                   '[[node]]\nkind = "script"\nparams = { path = "$(arg path)", x = "" }\n')
+def test_name_defaults_to_kind_and_an_empty_argument_leaves_the_param_unset(tmp_path: Path) -> None:
+    plan = plan_of(
+        tmp_path, '[arg.path]\ndefault = ""\n[[node]]\nkind = "script"\nparams = { path = "$(arg path)", x = "" }\n'
+    )
     assert plan.entries[1].name == "script"
     assert "--param" not in plan.entries[1].cmd
-    plan = plan_of(tmp_path, '[arg.path]\ndefault = ""\n'
-                   '[[node]]\nkind = "script"\nparams = { path = "$(arg path)" }\n', path="p.toml")
+    plan = plan_of(
+        tmp_path,
+        '[arg.path]\ndefault = ""\n[[node]]\nkind = "script"\nparams = { path = "$(arg path)" }\n',
+        path="p.toml",
+    )
     assert plan.entries[1].cmd[-2:] == ("--param", "path=p.toml")
 
 
-@pytest.mark.parametrize("text, field, reason", [
-    ("foo = 1\n", "foo", "unknown key"),
-    ("description = 3\n", "description", "expected a string"),
-    ("node = 3\n", "node", "expected an array"),
-    ("[[node]]\nname = 'x'\n", "node[0].kind", "missing"),
-    ("[[node]]\nkind = 'liqiud'\n", "node[0].kind", "unknown node kind 'liqiud'"),
-    ("[[node]]\nkind = 'liquid'\nrespawn = 'yes'\n", "node[0].respawn", "expected a boolean"),
-    ("[[node]]\nkind = 'liquid'\nrequired = 1\n", "node[0].required", "expected a boolean"),
-    ("[[node]]\nkind = 'liquid'\nrespawn_delay = true\n", "node[0].respawn_delay",
-     "expected a number"),
-    ("[[node]]\nkind = 'liquid'\nrespawn_delay = -1\n", "node[0].respawn_delay", ">= 0"),
-    ("[[node]]\nkind = 'liquid'\nrespawn_delay = 2\nrespawn_max_delay = 1\n",
-     "node[0].respawn_max_delay", ">= respawn_delay"),
-    ("[[node]]\nkind = 'liquid'\nrespawn_max_retries = -2\n", "node[0].respawn_max_retries",
-     "-1 (no limit)"),
-    ("[[node]]\nkind = 'liquid'\nrespawn_max_retries = 1.5\n", "node[0].respawn_max_retries",
-     "expected an integer"),
-    ("[[node]]\nkind = 'liquid'\nnice = -1\n", "node[0].nice", "must be 0 to 19"),
-    ("[[node]]\nkind = 'liquid'\nnice = 20\n", "node[0].nice", "must be 0 to 19"),
-    ("[[node]]\nkind = 'liquid'\nnice = 2.5\n", "node[0].nice", "expected an integer"),
-    ("[[node]]\nkind = 'liquid'\nrestart = true\n", "node[0].restart", "unknown key"),
-    ("[[node]]\nkind = 'liquid'\nname = 'a b'\n", "node[0].name", "not a usable name"),
-    ("[[node]]\nkind = 'liquid'\nname = 'launch'\n", "node[0].name", "taken by the launcher"),
-    ("[[node]]\nkind = 'liquid'\nparams = { a = { b = 1 } }\n", "node[0].params.a",
-     "expected a string, number, boolean"),
-    ("[[node]]\nkind = 'liquid'\nparams = 'x'\n", "node[0].params", "expected a table"),
-    ("[[node]]\nkind = 'liquid'\nremap = { '/a' = 'b' }\n", "node[0].remap./a",
-     "topic name to a topic name"),
-    ("[[node]]\nkind = 'liquid'\nenv = { A = 1 }\n", "node[0].env.A", "expected a string"),
-    ("[[process]]\nname = 'p'\n", "process[0].cmd", "missing"),
-    ("[[process]]\nname = 'p'\ncmd = []\n", "process[0].cmd", "non-empty array of strings"),
-    ("[[process]]\nname = 'p'\ncmd = ['a', 1]\n", "process[0].cmd", "array of strings"),
-    ("[[process]]\ncmd = ['a']\n", "process[0].name", "missing"),
-    ("[[process]]\nname = 'p'\ncmd = ['a']\nkind = 'liquid'\n", "process[0].kind",
-     "unknown key"),
-    ("[arg]\nx = 1\n", "arg.x", "expected a table"),
-    ("[arg.x]\ndflt = 1\n", "arg.x.dflt", "unknown key"),
-    ("[arg.x]\ndefault = 'c'\nchoices = ['a', 'b']\n", "arg.x.default", "'c' is not one of a, b"),
-    ("[arg.x]\nchoices = [['a']]\n", "arg.x.choices", "array of strings or numbers"),
-    ("[arg.'9x']\n", "arg.9x", "an argument name"),
-    ("[arg.x]\n[[process]]\nname = 'p'\ncmd = ['a']\nif = 'x = 1'\n", "process[0].if",
-     "cannot read 'x = 1'"),
-    ("[[process]]\nname = 'p'\ncmd = ['a']\nif = 'y == 1'\n", "process[0].if",
-     "'y' is not a declared argument"),
-    ("[arg.x]\nchoices = ['a', 'b']\n[[process]]\nname = 'p'\ncmd = ['a']\nif = 'x in [a, c]'\n",
-     "process[0].if", "'c' is not one of the choices of x"),
-    ("[arg.x]\n[[process]]\nname = 'p'\ncmd = ['a']\nif = 'x in [a b]'\n", "process[0].if",
-     "bad list"),
-    ("[[process]]\nname = 'p'\ncmd = ['$(arg nope)']\n", "process[0].cmd[0]",
-     "'nope' is not a declared argument"),
-    ("[[node]]\nkind = 'liquid'\nparams = { a = '$(env HOME)' }\n", "node[0].params.a",
-     "unknown substitution '$(env HOME)'"),
-    ("[[node]]\nkind = 'liquid'\nparams = { a = 1\n", "toml", "line"),
-])
-def test_bad_description_names_file_field_and_reason(tmp_path: Path, text: str, field: str,
-                                                     reason: str) -> None:
+@pytest.mark.parametrize(
+    "text, field, reason",
+    [
+        ("foo = 1\n", "foo", "unknown key"),
+        ("description = 3\n", "description", "expected a string"),
+        ("node = 3\n", "node", "expected an array"),
+        ("[[node]]\nname = 'x'\n", "node[0].kind", "missing"),
+        ("[[node]]\nkind = 'liqiud'\n", "node[0].kind", "unknown node kind 'liqiud'"),
+        ("[[node]]\nkind = 'liquid'\nrespawn = 'yes'\n", "node[0].respawn", "expected a boolean"),
+        ("[[node]]\nkind = 'liquid'\nrequired = 1\n", "node[0].required", "expected a boolean"),
+        ("[[node]]\nkind = 'liquid'\nrespawn_delay = true\n", "node[0].respawn_delay", "expected a number"),
+        ("[[node]]\nkind = 'liquid'\nrespawn_delay = -1\n", "node[0].respawn_delay", ">= 0"),
+        (
+            "[[node]]\nkind = 'liquid'\nrespawn_delay = 2\nrespawn_max_delay = 1\n",
+            "node[0].respawn_max_delay",
+            ">= respawn_delay",
+        ),
+        ("[[node]]\nkind = 'liquid'\nrespawn_max_retries = -2\n", "node[0].respawn_max_retries", "-1 (no limit)"),
+        (
+            "[[node]]\nkind = 'liquid'\nrespawn_max_retries = 1.5\n",
+            "node[0].respawn_max_retries",
+            "expected an integer",
+        ),
+        ("[[node]]\nkind = 'liquid'\nnice = -1\n", "node[0].nice", "must be 0 to 19"),
+        ("[[node]]\nkind = 'liquid'\nnice = 20\n", "node[0].nice", "must be 0 to 19"),
+        ("[[node]]\nkind = 'liquid'\nnice = 2.5\n", "node[0].nice", "expected an integer"),
+        ("[[node]]\nkind = 'liquid'\nrestart = true\n", "node[0].restart", "unknown key"),
+        ("[[node]]\nkind = 'liquid'\nname = 'a b'\n", "node[0].name", "not a usable name"),
+        ("[[node]]\nkind = 'liquid'\nname = 'launch'\n", "node[0].name", "taken by the launcher"),
+        (
+            "[[node]]\nkind = 'liquid'\nparams = { a = { b = 1 } }\n",
+            "node[0].params.a",
+            "expected a string, number, boolean",
+        ),
+        ("[[node]]\nkind = 'liquid'\nparams = 'x'\n", "node[0].params", "expected a table"),
+        ("[[node]]\nkind = 'liquid'\nremap = { '/a' = 'b' }\n", "node[0].remap./a", "topic name to a topic name"),
+        ("[[node]]\nkind = 'liquid'\nenv = { A = 1 }\n", "node[0].env.A", "expected a string"),
+        ("[[process]]\nname = 'p'\n", "process[0].cmd", "missing"),
+        ("[[process]]\nname = 'p'\ncmd = []\n", "process[0].cmd", "non-empty array of strings"),
+        ("[[process]]\nname = 'p'\ncmd = ['a', 1]\n", "process[0].cmd", "array of strings"),
+        ("[[process]]\ncmd = ['a']\n", "process[0].name", "missing"),
+        ("[[process]]\nname = 'p'\ncmd = ['a']\nkind = 'liquid'\n", "process[0].kind", "unknown key"),
+        ("[arg]\nx = 1\n", "arg.x", "expected a table"),
+        ("[arg.x]\ndflt = 1\n", "arg.x.dflt", "unknown key"),
+        ("[arg.x]\ndefault = 'c'\nchoices = ['a', 'b']\n", "arg.x.default", "'c' is not one of a, b"),
+        ("[arg.x]\nchoices = [['a']]\n", "arg.x.choices", "array of strings or numbers"),
+        ("[arg.'9x']\n", "arg.9x", "an argument name"),
+        ("[arg.x]\n[[process]]\nname = 'p'\ncmd = ['a']\nif = 'x = 1'\n", "process[0].if", "cannot read 'x = 1'"),
+        ("[[process]]\nname = 'p'\ncmd = ['a']\nif = 'y == 1'\n", "process[0].if", "'y' is not a declared argument"),
+        (
+            "[arg.x]\nchoices = ['a', 'b']\n[[process]]\nname = 'p'\ncmd = ['a']\nif = 'x in [a, c]'\n",
+            "process[0].if",
+            "'c' is not one of the choices of x",
+        ),
+        ("[arg.x]\n[[process]]\nname = 'p'\ncmd = ['a']\nif = 'x in [a b]'\n", "process[0].if", "bad list"),
+        ("[[process]]\nname = 'p'\ncmd = ['$(arg nope)']\n", "process[0].cmd[0]", "'nope' is not a declared argument"),
+        (
+            "[[node]]\nkind = 'liquid'\nparams = { a = '$(env HOME)' }\n",
+            "node[0].params.a",
+            "unknown substitution '$(env HOME)'",
+        ),
+        ("[[node]]\nkind = 'liquid'\nparams = { a = 1\n", "toml", "line"),
+    ],
+)
+def test_bad_description_names_file_field_and_reason(tmp_path: Path, text: str, field: str, reason: str) -> None:
     path = write(tmp_path, text)
     with pytest.raises(LaunchError) as info:
         load(path)
@@ -171,11 +202,14 @@ cmd = ["x", "$(arg level)"]
 """
 
 
-@pytest.mark.parametrize("args, field, reason", [
-    ({"level": "1", "inptu": "mouse"}, "arg.inptu", "not declared (declared: input, level)"),
-    ({"level": "1", "input": "tracker"}, "arg.input", "'tracker' is not one of mouse, script"),
-    ({}, "arg.level", "has no default: set it with level:=VALUE"),
-])
+@pytest.mark.parametrize(
+    "args, field, reason",
+    [
+        ({"level": "1", "inptu": "mouse"}, "arg.inptu", "not declared (declared: input, level)"),
+        ({"level": "1", "input": "tracker"}, "arg.input", "'tracker' is not one of mouse, script"),
+        ({}, "arg.level", "has no default: set it with level:=VALUE"),
+    ],
+)
 def test_bad_command_line_argument(tmp_path: Path, args: dict, field: str, reason: str) -> None:
     with pytest.raises(LaunchError) as info:
         plan_of(tmp_path, TWO_ARGS, **args)
@@ -184,8 +218,7 @@ def test_bad_command_line_argument(tmp_path: Path, args: dict, field: str, reaso
 
 
 def test_assignments_last_wins_and_malformed_ones_fail() -> None:
-    assert parse_assignments(["a:=1", "b:=x:=y", "a:=2", "c:="], "f") == {
-        "a": "2", "b": "x:=y", "c": ""}
+    assert parse_assignments(["a:=1", "b:=x:=y", "a:=2", "c:="], "f") == {"a": "2", "b": "x:=y", "c": ""}
     for bad in ("a=1", ":=1", "a"):
         with pytest.raises(LaunchError, match="expected ARG:=VALUE"):
             parse_assignments([bad], "f")
@@ -220,20 +253,25 @@ if = "out != ''"
 """
 
 
-@pytest.mark.parametrize("args, names", [
-    ({}, ["eq", "ne", "notin"]),
-    ({"input": "mouse"}, ["ne", "in"]),
-    ({"input": "tracker", "out": "f.mcap"}, ["ne", "in", "quoted"]),
-    ({"input": "none"}, ["notin"]),
-])
+@pytest.mark.parametrize(
+    "args, names",
+    [
+        ({}, ["eq", "ne", "notin"]),
+        ({"input": "mouse"}, ["ne", "in"]),
+        ({"input": "tracker", "out": "f.mcap"}, ["ne", "in", "quoted"]),
+        ({"input": "none"}, ["notin"]),
+    ],
+)
 def test_conditions_choose_entries(tmp_path: Path, args: dict, names: list[str]) -> None:
     assert [e.name for e in plan_of(tmp_path, CONDITIONS, **args).entries] == names
 
 
 def test_same_name_allowed_only_when_conditions_exclude_each_other(tmp_path: Path) -> None:
-    text = ('[arg.a]\ndefault = "x"\n'
-            '[[process]]\nname = "p"\ncmd = ["1"]\nif = "a == x"\n'
-            '[[process]]\nname = "p"\ncmd = ["2"]\nif = "a != y"\n')
+    text = (
+        '[arg.a]\ndefault = "x"\n'
+        '[[process]]\nname = "p"\ncmd = ["1"]\nif = "a == x"\n'
+        '[[process]]\nname = "p"\ncmd = ["2"]\nif = "a != y"\n'
+    )
     with pytest.raises(LaunchError) as info:
         plan_of(tmp_path, text)
     assert info.value.field == "process[1].name"
@@ -241,12 +279,15 @@ def test_same_name_allowed_only_when_conditions_exclude_each_other(tmp_path: Pat
     assert [e.cmd for e in plan_of(tmp_path, text, a="z").entries] == [("2",)]
 
 
-@pytest.mark.parametrize("text, names", [
-    ('[[process]]\nname = "p"\ncmd = ["x"]\n', ["p"]),
-    ('hub = true\n[[process]]\nname = "p"\ncmd = ["x"]\n', ["hub", "p"]),
-    ('hub = false\n[[node]]\nkind = "liquid"\n', ["liquid"]),
-    ('[[node]]\nkind = "liquid"\n[[node]]\nkind = "hub"\nname = "h"\n', ["h", "liquid"]),
-])
+@pytest.mark.parametrize(
+    "text, names",
+    [
+        ('[[process]]\nname = "p"\ncmd = ["x"]\n', ["p"]),
+        ('hub = true\n[[process]]\nname = "p"\ncmd = ["x"]\n', ["hub", "p"]),
+        ('hub = false\n[[node]]\nkind = "liquid"\n', ["liquid"]),
+        ('[[node]]\nkind = "liquid"\n[[node]]\nkind = "hub"\nname = "h"\n', ["h", "liquid"]),
+    ],
+)
 def test_hub_comes_first_once(tmp_path: Path, text: str, names: list[str]) -> None:
     assert [e.name for e in plan_of(tmp_path, text).entries] == names
 
@@ -256,8 +297,7 @@ def test_a_node_named_hub_clashes_with_the_started_hub(tmp_path: Path) -> None:
         plan_of(tmp_path, '[[node]]\nkind = "liquid"\nname = "hub"\n')
 
 
-def test_launch_paths_fall_back_to_the_package(tmp_path: Path,
-                                               monkeypatch: pytest.MonkeyPatch) -> None:
+def test_launch_paths_fall_back_to_the_package(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     assert package_path("launch/scenes/lab.toml") == str(LAUNCH_DIR / "scenes" / "lab.toml")
     assert package_path("launch/none.toml") == "launch/none.toml"
@@ -293,11 +333,14 @@ def test_every_shipped_description_resolves_for_every_choice(name: str) -> None:
         json.dumps([e.cmd for e in plan.entries])
 
 
-@pytest.mark.parametrize("args, present, absent", [
-    ({}, {"hub", "liquid", "colour", "render", "script"}, {"mouse", "tracker", "replay", "record"}),
-    ({"input": "mouse", "render": "none"}, {"mouse"}, {"render", "script"}),
-    ({"input": "none", "record": "x.mcap"}, {"record"}, {"mouse", "tracker", "replay", "script"}),
-])
+@pytest.mark.parametrize(
+    "args, present, absent",
+    [
+        ({}, {"hub", "liquid", "colour", "render", "script"}, {"mouse", "tracker", "replay", "record"}),
+        ({"input": "mouse", "render": "none"}, {"mouse"}, {"render", "script"}),
+        ({"input": "none", "record": "x.mcap"}, {"record"}, {"mouse", "tracker", "replay", "script"}),
+    ],
+)
 def test_lab_starts_only_the_chosen_nodes(args: dict, present: set, absent: set) -> None:
     names = {e.name for e in resolve(load(find("lab")), args).entries}
     assert present <= names and not absent & names
@@ -308,19 +351,36 @@ def test_lab_declares_the_contract_arguments_and_render_params() -> None:
     assert desc.args["input"].choices == ("auto", "mouse", "tracker", "replay", "script", "none")
     assert desc.args["render"].choices == ("auto", "window", "headless", "none")
     assert "scene" in desc.args
-    args = {"render": "headless", "width": "64", "height": "48", "out": "o.mp4", "frames": "5",
-            "seconds": "0", "stills": ""}
+    args = {
+        "render": "headless",
+        "width": "64",
+        "height": "48",
+        "out": "o.mp4",
+        "frames": "5",
+        "seconds": "0",
+        "stills": "",
+    }
     render = next(e for e in resolve(desc, args).entries if e.name == "render")
     params = [render.cmd[i + 1] for i, w in enumerate(render.cmd) if w == "--param"]
-    assert params == ["mode=headless", "width=64", "height=48", "out=o.mp4", "frames=5", "seconds=0",
-                      "progress=true", "lockstep=true"]
+    assert params == [
+        "mode=headless",
+        "width=64",
+        "height=48",
+        "out=o.mp4",
+        "frames=5",
+        "seconds=0",
+        "progress=true",
+        "lockstep=true",
+    ]
 
 
 def test_auto_argument_follows_the_display(tmp_path: Path, monkeypatch) -> None:
     path = tmp_path / "auto.toml"
-    path.write_text('[arg.input]\ndefault = "auto"\nchoices = ["auto", "mouse", "script"]\n'
-                    'auto = { display = "mouse", headless = "script" }\n'
-                    '[[process]]\nname = "p"\ncmd = ["$(arg input)"]\n')
+    path.write_text(
+        '[arg.input]\ndefault = "auto"\nchoices = ["auto", "mouse", "script"]\n'
+        'auto = { display = "mouse", headless = "script" }\n'
+        '[[process]]\nname = "p"\ncmd = ["$(arg input)"]\n'
+    )
     monkeypatch.setenv("DISPLAY", ":9")
     assert resolve(load(path), {}).args["input"] == "mouse"
     monkeypatch.delenv("DISPLAY")
@@ -337,10 +397,12 @@ def test_auto_table_must_name_both_cases(tmp_path: Path) -> None:
 
 def test_auto_argument_can_follow_an_earlier_argument(tmp_path: Path, monkeypatch) -> None:
     path = tmp_path / "by.toml"
-    path.write_text('[arg.render]\ndefault = "auto"\nauto = { display = "window", headless = "headless" }\n'
-                    '[arg.lockstep]\ndefault = "auto"\n'
-                    'auto = { render = { headless = "true", window = "false" } }\n'
-                    '[[process]]\nname = "p"\ncmd = ["$(arg lockstep)"]\n')
+    path.write_text(
+        '[arg.render]\ndefault = "auto"\nauto = { display = "window", headless = "headless" }\n'
+        '[arg.lockstep]\ndefault = "auto"\n'
+        'auto = { render = { headless = "true", window = "false" } }\n'
+        '[[process]]\nname = "p"\ncmd = ["$(arg lockstep)"]\n'
+    )
     monkeypatch.delenv("DISPLAY", raising=False)
     assert resolve(load(path), {}).args["lockstep"] == "true"
     assert resolve(load(path), {"render": "window"}).args["lockstep"] == "false"
@@ -351,8 +413,10 @@ def test_auto_argument_can_follow_an_earlier_argument(tmp_path: Path, monkeypatc
 
 def test_auto_by_an_argument_must_name_an_earlier_one(tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
-    path.write_text('[arg.lockstep]\ndefault = "auto"\nauto = { render = { headless = "true" } }\n'
-                    '[arg.render]\ndefault = "headless"\n')
+    path.write_text(
+        '[arg.lockstep]\ndefault = "auto"\nauto = { render = { headless = "true" } }\n'
+        '[arg.render]\ndefault = "headless"\n'
+    )
     with pytest.raises(LaunchError, match=r"arg\.lockstep\.auto: .*declared before"):
         load(path)
 

@@ -48,9 +48,14 @@ def launched(tmp_path, graph):
     path = tmp_path / "faults.toml"
     path.write_text(DESCRIPTION)
     env = {**os.environ, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
-    proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-                            preexec_fn=child_setup(os.getpid()))  # dies with pytest
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+        preexec_fn=child_setup(os.getpid()),
+    )  # dies with pytest
     yield proc
     proc.send_signal(signal.SIGINT)
     try:

@@ -35,12 +35,12 @@ from liquidlab.tools.recording import Recording
 pytestmark = [pytest.mark.timeout(600), pytest.mark.gl]
 
 W, H = 480, 270
-HOLDS_M3 = 5e-6         # a container above 5 mL must show its liquid
-SHOWN = 18              # a liquid shown changes some channel of its patch by more than this (of 255)
-NOT_SHOWN = 15          # ... an empty container changes none by more than this
-HUE_DEG = 30            # the pixel's hue lies this close to the hue of some mix of its colours
-STRAY = 60              # a pixel off the empty-glass frame by more than this is liquid drawn ...
-MARGIN_PX = 3           # ... and not within this of a liquid body's or a particle's projection
+HOLDS_M3 = 5e-6  # a container above 5 mL must show its liquid
+SHOWN = 18  # a liquid shown changes some channel of its patch by more than this (of 255)
+NOT_SHOWN = 15  # ... an empty container changes none by more than this
+HUE_DEG = 30  # the pixel's hue lies this close to the hue of some mix of its colours
+STRAY = 60  # a pixel off the empty-glass frame by more than this is liquid drawn ...
+MARGIN_PX = 3  # ... and not within this of a liquid body's or a particle's projection
 LIGHT_TOPICS_ONLY = "/colour/surface/*,/colour/side/*"
 
 
@@ -50,9 +50,24 @@ def run_lab(tmp_path):
     env.pop("DISPLAY", None)
     video, mcap = tmp_path / "lab.mp4", tmp_path / "lab.mcap"
     result = subprocess.run(
-        [sys.executable, "-m", "liquidlab.tools.cli", "launch", "lab", f"width:={W}", f"height:={H}",
-         f"out:={video}", "stills:=", f"record:={mcap}", f"record_exclude:={LIGHT_TOPICS_ONLY}"],
-        env=env, capture_output=True, text=True, timeout=540)
+        [
+            sys.executable,
+            "-m",
+            "liquidlab.tools.cli",
+            "launch",
+            "lab",
+            f"width:={W}",
+            f"height:={H}",
+            f"out:={video}",
+            "stills:=",
+            f"record:={mcap}",
+            f"record_exclude:={LIGHT_TOPICS_ONLY}",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=540,
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
     return np.stack(list(iio.imiter(video))), mcap
 
@@ -63,13 +78,22 @@ def read_run(mcap):
     the tick each frame shows."""
     states, particles, waves, poured, shown, tick, latched = {}, {}, {}, {}, {}, 0, {}
     with Recording(mcap) as rec:
-        for r in rec.messages(["/scene", "/render/view", "/liquid/containers", "/liquid/particles",
-                               "/liquid/ripples/*", "/render/frame", "/liquid/inflow"]):
+        for r in rec.messages(
+            [
+                "/scene",
+                "/render/view",
+                "/liquid/containers",
+                "/liquid/particles",
+                "/liquid/ripples/*",
+                "/render/frame",
+                "/liquid/inflow",
+            ]
+        ):
             m = r.decode()
             if r.topic == "/liquid/containers":
                 tick = m.tick
                 states[tick] = {c.name: c for c in m.containers}
-            elif r.topic == "/liquid/particles":     # published after its tick's states
+            elif r.topic == "/liquid/particles":  # published after its tick's states
                 particles[tick] = (m.positions, m.colours)
             elif r.topic.startswith("/liquid/ripples/"):
                 waves.setdefault(tick, {})[r.topic.rsplit("/", 1)[1]] = float(np.abs(m.heights).max())
@@ -160,7 +184,7 @@ class Colours:
 def patch(image, xy, r=2):
     """The median colour (3,) of a (2r+1)^2 patch around pixel xy."""
     x, y = np.round(xy).astype(int)
-    return np.median(image[max(y - r, 0):y + r + 1, max(x - r, 0):x + r + 1, :3].reshape(-1, 3), 0)
+    return np.median(image[max(y - r, 0) : y + r + 1, max(x - r, 0) : x + r + 1, :3].reshape(-1, 3), 0)
 
 
 class Reference:
@@ -212,17 +236,18 @@ def check_frames(video, scene, view, states, particles, waves, poured, shown, ct
     failures, checks, tick, given = [], 0, 0, 0
     nothing = (np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32))
     for i, image in enumerate(video.astype(float)):
-        tick = shown.get(i + 1, tick)            # an unchanged frame shows the last tick drawn
-        for given in range(given, tick + 1):
-            for name, rgb in poured.get(given, ()):
+        tick = shown.get(i + 1, tick)  # an unchanged frame shows the last tick drawn
+        for k in range(given, tick + 1):
+            for name, rgb in poured.get(k, ()):
                 colours.add(name, rgb)
+        given = tick + 1
         at, flying = states[tick], particles.get(tick, nothing)
         empty = reference.empty(at, flying)
-        bodies, outlines = {}, []   # container -> (centre, projected corners); every liquid's outline
+        bodies, outlines = {}, []  # container -> (centre, projected corners); every liquid's outline
         for name, state in at.items():
             vertices, edges = world_cavity(specs[name], state)
             corners = liquid_points(vertices, edges, state.level_y) if state.volume > 0 else None
-            if corners is not None:   # its surface may rise and fall by its highest wave
+            if corners is not None:  # its surface may rise and fall by its highest wave
                 wave = np.array([0.0, waves.get(tick, {}).get(name, 0.0), 0.0])
                 outlines.append(project(view, np.concatenate([corners - wave, corners + wave])))
             held = state.volume > HOLDS_M3
@@ -231,7 +256,7 @@ def check_frames(video, scene, view, states, particles, waves, poured, shown, ct
         if stray:
             failures.append(f"frame {i} (tick {tick}): liquid drawn in {stray} pixels where there is none")
         for name, state in at.items():
-            if state.dipped_in is not None:       # inside another's liquid: not seen on its own
+            if state.dipped_in is not None:  # inside another's liquid: not seen on its own
                 continue
             centre, outline = bodies[name]
             xy = project(view, centre[None])[0]
@@ -240,7 +265,7 @@ def check_frames(video, scene, view, states, particles, waves, poured, shown, ct
             change = np.abs(seen - glass).max()
             where = f"frame {i} (tick {tick}) {name} {state.volume * 1e6:.0f} mL at {xy.round()}"
             if outline is None:
-                if not over:                      # not behind or before another's liquid
+                if not over:  # not behind or before another's liquid
                     checks += 1
                     if change > NOT_SHOWN:
                         failures.append(f"{where}: empty, yet {seen} against the glass {glass}")
@@ -269,7 +294,8 @@ def test_every_frame_shows_the_liquid_the_model_holds(tmp_path, graph):
     finally:
         surface.close()
     assert checks > 1.8 * len(video), "nearly every frame checks both containers"
-    held = sum(s["cup"].volume > HOLDS_M3 for s in (states[shown.get(i + 1, 0)] for i in range(len(video)))
-               if "cup" in s)
+    held = sum(
+        s["cup"].volume > HOLDS_M3 for s in (states[shown.get(i + 1, 0)] for i in range(len(video))) if "cup" in s
+    )
     assert held > 500, "the demo fills the cup"
     assert not failures, f"{len(failures)} failures, the first: " + "\n".join(failures[:12])

@@ -40,43 +40,60 @@ def test_show_args_lists_defaults_and_choices(capsys: pytest.CaptureFixture[str]
 
 
 def test_print_shows_the_resolved_plan_without_running(
-        capsys: pytest.CaptureFixture[str], tmp_path: Path,
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv("LIQUIDLAB_LOG_DIR", str(tmp_path / "logs"))
-    assert run_verb("--print", "--json", "--graph", "g1", "lab", "input:=mouse",
-                    "render:=none") == 0
+    assert run_verb("--print", "--json", "--graph", "g1", "lab", "input:=mouse", "render:=none") == 0
     plan = json.loads(capsys.readouterr().out)
     assert plan["graph"] == "g1" and plan["args"]["input"] == "mouse"
     assert [e["name"] for e in plan["entries"]] == ["hub", "liquid", "colour", "mouse"]
     assert plan["entries"][1]["params"]["lockstep"] == "false"
-    assert plan["entries"][3]["cmd"][:7] == [sys.executable, "-m", "liquidlab.tools.cli", "run",
-                                             "mouse", "--name", "mouse"]
+    assert plan["entries"][3]["cmd"][:7] == [
+        sys.executable,
+        "-m",
+        "liquidlab.tools.cli",
+        "run",
+        "mouse",
+        "--name",
+        "mouse",
+    ]
     assert run_verb("-p", "demo") == 0
     text = capsys.readouterr().out
     assert "liquid [required]: " in text and "run script --name script" in text
     assert not (tmp_path / "logs").exists()
 
 
-@pytest.mark.parametrize("argv, expected", [
-    (["labb"], "labb.toml: file: no such launch description"),
-    (["lab", "input:=bogus"], "lab.toml: arg.input: 'bogus' is not one of auto, mouse"),
-    (["lab", "colour:=red"], "lab.toml: arg.colour: set on the command line but not declared"),
-    (["lab", "input=mouse"], "lab.toml: arguments: expected ARG:=VALUE, got 'input=mouse'"),
-    (["--graph", "no good", "lab"], "bad graph name 'no good'"),
-])
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["labb"], "labb.toml: file: no such launch description"),
+        (["lab", "input:=bogus"], "lab.toml: arg.input: 'bogus' is not one of auto, mouse"),
+        (["lab", "colour:=red"], "lab.toml: arg.colour: set on the command line but not declared"),
+        (["lab", "input=mouse"], "lab.toml: arguments: expected ARG:=VALUE, got 'input=mouse'"),
+        (["--graph", "no good", "lab"], "bad graph name 'no good'"),
+    ],
+)
 def test_bad_input_exits_2_with_file_field_and_reason(
-        capsys: pytest.CaptureFixture[str], argv: list[str], expected: str) -> None:
+    capsys: pytest.CaptureFixture[str], argv: list[str], expected: str
+) -> None:
     assert run_verb(*argv) == 2
     assert expected in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("scene, expected", [
-    ("[world]\nrate_hz = 120.0\nspeed = 1\n", "bad-scene.toml: world.speed: "),
-    (None, "bad-scene.toml: <file>: cannot read"),
-])
+@pytest.mark.parametrize(
+    "scene, expected",
+    [
+        ("[world]\nrate_hz = 120.0\nspeed = 1\n", "bad-scene.toml: world.speed: "),
+        (None, "bad-scene.toml: <file>: cannot read"),
+    ],
+)
 def test_a_bad_scene_stops_the_launch_before_it_starts(
-        capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-        scene: str | None, expected: str) -> None:
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    scene: str | None,
+    expected: str,
+) -> None:
     monkeypatch.setenv("LIQUIDLAB_LOG_DIR", str(tmp_path / "logs"))
     path = tmp_path / "bad-scene.toml"
     if scene is not None:
@@ -110,7 +127,6 @@ respawn = "often"
     assert not marker.exists() and not (tmp_path / "logs").exists()
 
 
-
 TALK = """
 [[node]]
 kind = "talker"
@@ -134,8 +150,7 @@ def test_real_hub_and_nodes_run_and_stop(launch) -> None:
 
 
 def test_a_running_hub_is_used(launch, tmp_path: Path) -> None:
-    hub = launch('[[process]]\nname = "own"\ncmd = ["$(python)", "-m", "liquidlab.tools.cli", '
-                 '"run", "hub"]\n')
+    hub = launch('[[process]]\nname = "own"\ncmd = ["$(python)", "-m", "liquidlab.tools.cli", "run", "hub"]\n')
     deadline = time.monotonic() + 10.0
     while not hub_running(hub.graph) and time.monotonic() < deadline:
         time.sleep(0.05)

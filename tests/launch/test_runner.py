@@ -59,8 +59,7 @@ cmd = ["$(python)", "-c", "import time; print('early'); time.sleep(60)"]
     run.signal(signal.SIGINT)
     code, out = run.finish()
     assert code == 0
-    for line in ("[talker] hello", "[talker] oops", "[talker] partial",
-                 f"[env] graph={run.graph} unbuffered=1"):
+    for line in ("[talker] hello", "[talker] oops", "[talker] partial", f"[env] graph={run.graph} unbuffered=1"):
         assert line in out.splitlines()
     assert log_dir.parent == tmp_path / "logs"
     talker = (log_dir / "talker.log").read_text()
@@ -71,8 +70,7 @@ cmd = ["$(python)", "-c", "import time; print('early'); time.sleep(60)"]
 def test_a_burst_of_output_arrives_whole(launch, tmp_path: Path) -> None:
     # Unbuffered, the launcher's stdout is raw, and a write cut short by SIGCHLD once lost
     # the rest of its chunk.
-    run = launch('[[process]]\nname = "counter"\ncmd = ["seq", "1", "50000"]\n',
-                 env={"PYTHONUNBUFFERED": "1"})
+    run = launch('[[process]]\nname = "counter"\ncmd = ["seq", "1", "50000"]\n', env={"PYTHONUNBUFFERED": "1"})
     code, out = run.finish()
     lines = [line for line in out.splitlines() if line.startswith("[counter] ")]
     assert code == 0
@@ -113,7 +111,8 @@ respawn_max_delay = 0.5
 
 @pytest.mark.parametrize("required", [False, True])
 def test_respawn_stops_after_max_retries(launch, required: bool) -> None:
-    run = launch(f"""
+    run = launch(
+        f"""
 [[process]]
 name = "flaky"
 cmd = ["sh", "-c", "echo try; exit 4"]
@@ -121,7 +120,9 @@ respawn = true
 respawn_delay = 0.2
 respawn_max_retries = 2
 required = {str(required).lower()}
-""" + ("" if not required else polite("bystander")))  # ready well before the 0.6 s of retries
+"""
+        + ("" if not required else polite("bystander"))
+    )  # ready well before the 0.6 s of retries
     code, out = run.finish()
     assert code == 1  # it ended by itself, and badly
     assert out.count("[flaky] try") == 3
@@ -132,12 +133,15 @@ required = {str(required).lower()}
 
 @pytest.mark.parametrize("exit_code, launch_code", [(0, 0), (3, 1)])
 def test_required_exit_stops_the_launch(launch, exit_code: int, launch_code: int) -> None:
-    run = launch(polite("bystander") + f"""
+    run = launch(
+        polite("bystander")
+        + f"""
 [[process]]
 name = "boss"
 cmd = ["sh", "-c", "sleep 0.5; exit {exit_code}"]
 required = true
-""")
+"""
+    )
     run.expect(r"^\[bystander\] ready$")
     code, out = run.finish()
     assert code == launch_code
@@ -153,15 +157,13 @@ def test_stop_in_reverse_start_order(launch, sig: int) -> None:
     run.signal(sig)
     code, out = run.finish()
     assert code == 0
-    exits = [line.split()[1].rstrip(":") for line in out.splitlines()
-             if "exited with code 0" in line]
+    exits = [line.split()[1].rstrip(":") for line in out.splitlines() if "exited with code 0" in line]
     assert exits == ["third", "second", "first"]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_stop_escalates_to_sigterm_then_sigkill(launch, sig: int) -> None:
-    run = launch(polite("polite") + STUBBORN, "--sigterm-timeout", "0.4",
-                 "--sigkill-timeout", "0.4")
+    run = launch(polite("polite") + STUBBORN, "--sigterm-timeout", "0.4", "--sigkill-timeout", "0.4")
     run.expect_all([r"^\[polite\] ready$", r"^\[stubborn\] ready$"])
     asked = time.monotonic()
     run.signal(sig)
@@ -187,7 +189,10 @@ def test_second_signal_kills_at_once(launch) -> None:
 
 
 def test_no_orphans_when_the_launcher_is_killed(launch) -> None:
-    run = launch(STUBBORN + polite("polite") + """
+    run = launch(
+        STUBBORN
+        + polite("polite")
+        + """
 [[process]]
 name = "parent"
 cmd = ["sh", "-c", "sleep 60 & sleep 60 & echo ready; wait"]
@@ -196,9 +201,11 @@ name = "phoenix"
 cmd = ["sh", "-c", "echo ready; exec sleep 60"]
 respawn = true
 respawn_delay = 0.1
-""", "--sigkill-timeout", "1")
-    run.expect_all([rf"^\[{name}\] ready$" for name in ("stubborn", "polite", "parent",
-                                                           "phoenix")])
+""",
+        "--sigkill-timeout",
+        "1",
+    )
+    run.expect_all([rf"^\[{name}\] ready$" for name in ("stubborn", "polite", "parent", "phoenix")])
     before = run.pids()
     # the launcher, four children, and the sleeps of parent (two) and polite (one)
     assert len(before) >= 8
@@ -229,16 +236,26 @@ def _run(tmp_path: Path, *entries: Entry, **options) -> tuple[int, str]:
     return runner.run(), out.getvalue().decode()
 
 
-@pytest.mark.parametrize("runs_for, stable_s, delays", [
-    # quick failures: the delay doubles (a run is an interpreter's start-up, 1 s leaves room for a
-    # loaded machine and this VM's stalls of ~100 ms)
-    (0.0, 1.0, ["0.1", "0.2", "0.4"]),
-    (0.4, 0.3, ["0.1", "0.1", "0.1"]),     # runs longer than stable_s: back to the first delay
-])
-def test_back_off_resets_after_a_stable_run(tmp_path: Path, runs_for: float, stable_s: float,
-                                            delays: list[str]) -> None:
-    child = _entry("child", None, f"import time, sys; time.sleep({runs_for}); sys.exit(1)",
-                   respawn=True, respawn_delay=0.1, respawn_max_retries=3)
+@pytest.mark.parametrize(
+    "runs_for, stable_s, delays",
+    [
+        # quick failures: the delay doubles (a run is an interpreter's start-up, 1 s leaves room for a
+        # loaded machine and this VM's stalls of ~100 ms)
+        (0.0, 1.0, ["0.1", "0.2", "0.4"]),
+        (0.4, 0.3, ["0.1", "0.1", "0.1"]),  # runs longer than stable_s: back to the first delay
+    ],
+)
+def test_back_off_resets_after_a_stable_run(
+    tmp_path: Path, runs_for: float, stable_s: float, delays: list[str]
+) -> None:
+    child = _entry(
+        "child",
+        None,
+        f"import time, sys; time.sleep({runs_for}); sys.exit(1)",
+        respawn=True,
+        respawn_delay=0.1,
+        respawn_max_retries=3,
+    )
     code, out = _run(tmp_path, child, stable_s=stable_s)
     assert code == 1
     assert re.findall(r"respawning in ([\d.]+) s", out) == delays
@@ -248,8 +265,7 @@ def test_a_hub_that_never_answers_stops_the_launch(tmp_path: Path) -> None:
     hub = _entry("hub", "hub", "import time; time.sleep(60)", required=True)
     node = _entry("node", "liquid", "print('should not run')")
     started = time.monotonic()
-    code, out = _run(tmp_path, hub, node, hub_running=lambda graph: False, hub_timeout=0.3,
-                     sigterm_timeout=0.5)
+    code, out = _run(tmp_path, hub, node, hub_running=lambda graph: False, hub_timeout=0.3, sigterm_timeout=0.5)
     assert code == 1 and time.monotonic() - started < 5.0
     assert "the hub did not answer within 0.3 s: stopping" in out
     assert "should not run" not in out and "node: started" not in out
@@ -258,10 +274,13 @@ def test_a_hub_that_never_answers_stops_the_launch(tmp_path: Path) -> None:
 
 def test_nodes_wait_for_a_new_hub(tmp_path: Path) -> None:
     marker = tmp_path / "hub-up"
-    hub = _entry("hub", "hub", "import pathlib, time; time.sleep(0.4); "
-                 f"pathlib.Path({str(marker)!r}).touch(); time.sleep(0.6)", required=True)
-    node = _entry("node", "liquid",
-                  f"import os; print('hub seen', os.path.exists({str(marker)!r}))")
+    hub = _entry(
+        "hub",
+        "hub",
+        f"import pathlib, time; time.sleep(0.4); pathlib.Path({str(marker)!r}).touch(); time.sleep(0.6)",
+        required=True,
+    )
+    node = _entry("node", "liquid", f"import os; print('hub seen', os.path.exists({str(marker)!r}))")
     code, out = _run(tmp_path, hub, node, hub_running=lambda graph: marker.exists())
     assert code == 0
     assert "[node] hub seen True" in out

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from liquidlab.launch.scene import (SceneError, load_scene, scene_from_dict, scene_to_dict)
+from liquidlab.launch.scene import SceneError, load_scene, scene_from_dict, scene_to_dict
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 
@@ -51,7 +51,7 @@ def test_lab_scene_is_the_seed_experiment():
     assert tank.transparent and cup.transparent
     assert cup.base[1] > tank.base[1] + tank.height
     (tap,) = scene.faucets
-    assert tap.rate_ml_per_s / scene.world.rate_hz == 1.0      # 1 mL per tick
+    assert tap.rate_ml_per_s / scene.world.rate_hz == 1.0  # 1 mL per tick
     assert tap.position[0] > 0 and tap.position[1] > cup.base[1]
     assert scene.world.particles_per_ml == 10.0
     assert scene.colour.grid_spacing == 0.003 and scene.colour.layers == 3
@@ -64,23 +64,26 @@ def test_defaults_fill_missing_sections(tmp_path):
     assert scene.path == str(tmp_path / "scene.toml")
 
 
-@pytest.mark.parametrize("edit, field, reason", [
-    (("[world]", "[world]\nspeed = 3"), "world.speed", "unknown key"),
-    (('name = "tank"', 'name = "tank"\ncolor = [1, 0, 0, 1]'), "container[0].color", "unknown key"),
-    (("rate_hz = 120.0", 'rate_hz = "fast"'), "world.rate_hz", "expected a number"),
-    (("rate_hz = 120.0", "rate_hz = -1.0"), "world.rate_hz", "must be > 0"),
-    (("radius = 0.03", "radius = 0.0"), "container[1].radius", "must be > 0"),
-    (("radius = 0.03", "radius = true"), "container[1].radius", "expected a number"),
-    (('shape = "prism"', 'shape = "sphere"'), "container[0].shape", "must be one of"),
-    (('role = "held"', 'role = "moving"'), "container[1].role", "must be one of"),
-    (("volume_ml = 1000.0", "volume_ml = -5.0"), "container[0].volume_ml", "must be >= 0"),
-    (("volume_ml = 1000.0", "volume_ml = 9000.0"), "container[0].volume_ml", "exceeds the capacity"),
-    (("height = 0.2", "height = 0.2\nbase = [0, 1]"), "container[0].base", "list of 3 numbers"),
-    (("height = 0.2", "height = 0.2\ncolour = [0, 2, 0, 1]"), "container[0].colour", "[0, 1]"),
-    (('name = "cup"', 'name = "tank"'), "container[1].name", "duplicate name"),
-    (('name = "tank"\n', ''), "container[0].name", "missing"),
-    (("[world]", "[world]\nseed = 1.5"), "world.seed", "expected an integer"),
-])
+@pytest.mark.parametrize(
+    "edit, field, reason",
+    [
+        (("[world]", "[world]\nspeed = 3"), "world.speed", "unknown key"),
+        (('name = "tank"', 'name = "tank"\ncolor = [1, 0, 0, 1]'), "container[0].color", "unknown key"),
+        (("rate_hz = 120.0", 'rate_hz = "fast"'), "world.rate_hz", "expected a number"),
+        (("rate_hz = 120.0", "rate_hz = -1.0"), "world.rate_hz", "must be > 0"),
+        (("radius = 0.03", "radius = 0.0"), "container[1].radius", "must be > 0"),
+        (("radius = 0.03", "radius = true"), "container[1].radius", "expected a number"),
+        (('shape = "prism"', 'shape = "sphere"'), "container[0].shape", "must be one of"),
+        (('role = "held"', 'role = "moving"'), "container[1].role", "must be one of"),
+        (("volume_ml = 1000.0", "volume_ml = -5.0"), "container[0].volume_ml", "must be >= 0"),
+        (("volume_ml = 1000.0", "volume_ml = 9000.0"), "container[0].volume_ml", "exceeds the capacity"),
+        (("height = 0.2", "height = 0.2\nbase = [0, 1]"), "container[0].base", "list of 3 numbers"),
+        (("height = 0.2", "height = 0.2\ncolour = [0, 2, 0, 1]"), "container[0].colour", "[0, 1]"),
+        (('name = "cup"', 'name = "tank"'), "container[1].name", "duplicate name"),
+        (('name = "tank"\n', ""), "container[0].name", "missing"),
+        (("[world]", "[world]\nseed = 1.5"), "world.seed", "expected an integer"),
+    ],
+)
 def test_bad_fields_name_the_file_the_field_and_the_reason(tmp_path, edit, field, reason):
     path = write(tmp_path, BASE.replace(*edit, 1))
     with pytest.raises(SceneError) as info:
@@ -106,10 +109,13 @@ vertices = [[0, 0, 0], [0.1, 0, 0], [0, 0, 0.1], [0, 0.1, 0], [0.1, 0.1, 0], [0,
 """
 
 
-@pytest.mark.parametrize("extra, reason", [
-    (", [0.02, 0.05, 0.02]", "not on the convex hull"),
-    (", [0.2, 0.1]", "list of 3 numbers"),
-])
+@pytest.mark.parametrize(
+    "extra, reason",
+    [
+        (", [0.02, 0.05, 0.02]", "not on the convex hull"),
+        (", [0.2, 0.1]", "list of 3 numbers"),
+    ],
+)
 def test_bad_hulls_name_the_vertices_field(tmp_path, extra, reason):
     with pytest.raises(SceneError, match=r"container\[0\]\.vertices.*" + reason.replace("[", r"\[")):
         load_scene(write(tmp_path, HULL % extra))

@@ -47,8 +47,14 @@ def test_small_arrays_travel_in_the_payload_and_keep_dtype_and_shape():
     np.testing.assert_array_equal(back.colours, colours)
 
 
-@pytest.mark.parametrize("rows, inline", [(INLINE_BYTES // 16, (True, True)), (INLINE_BYTES // 16 + 1, (True, False)),
-                                          (INLINE_BYTES // 12 + 1, (False, False))])
+@pytest.mark.parametrize(
+    "rows, inline",
+    [
+        (INLINE_BYTES // 16, (True, True)),
+        (INLINE_BYTES // 16 + 1, (True, False)),
+        (INLINE_BYTES // 12 + 1, (False, False)),
+    ],
+)
 def test_an_array_over_inline_bytes_travels_as_its_own_frame(rows, inline):
     """Up to INLINE_BYTES an array is in the payload, past it in frame 3 + its index (positions
     take 12 bytes a row, colours 16)."""
@@ -92,14 +98,17 @@ def test_a_plain_msgpack_reader_gets_arrays_back_either_way(rows):
     np.testing.assert_array_equal(array(fields["positions"]), positions)
 
 
-@pytest.mark.parametrize("mutate, field, reason", [
-    (lambda p: p.pop("target"), "target", "missing field"),
-    (lambda p: p.update(target=3), "target", "expected a string"),
-    (lambda p: p.update(position=[1.0, 2.0]), "position", "list of 3"),
-    (lambda p: p.update(position=[1.0, float("nan"), 2.0]), "position", "not finite"),
-    (lambda p: p.update(orientation=[1.0, 1.0, 0.0, 0.0]), "orientation", "not a unit quaternion"),
-    (lambda p: p.update(position=[1.0, True, 2.0]), "position", "list of 3"),
-])
+@pytest.mark.parametrize(
+    "mutate, field, reason",
+    [
+        (lambda p: p.pop("target"), "target", "missing field"),
+        (lambda p: p.update(target=3), "target", "expected a string"),
+        (lambda p: p.update(position=[1.0, 2.0]), "position", "list of 3"),
+        (lambda p: p.update(position=[1.0, float("nan"), 2.0]), "position", "not finite"),
+        (lambda p: p.update(orientation=[1.0, 1.0, 0.0, 0.0]), "orientation", "not a unit quaternion"),
+        (lambda p: p.update(position=[1.0, True, 2.0]), "position", "list of 3"),
+    ],
+)
 def test_bad_fields_are_rejected_with_the_field_and_reason(mutate, field, reason):
     import msgpack
 
@@ -141,8 +150,9 @@ def test_a_subscriptions_cache_of_known_types_keeps_every_check(expected):
         assert set(known) == {"Particles", "Pose"}
     with pytest.raises(DecodeError, match="payload"):
         codec.decode_payload(env, [*good[:2], b"\xc1", *good[3:]], expected, known)
-    nan_colours = frames_of(Particles(positions=np.zeros((2, 3), np.float32),
-                                      colours=np.full((2, 4), np.nan, np.float32)), topic="/t")
+    nan_colours = frames_of(
+        Particles(positions=np.zeros((2, 3), np.float32), colours=np.full((2, 4), np.nan, np.float32)), topic="/t"
+    )
     with pytest.raises(DecodeError, match="colours: not finite"):
         codec.decode_payload(env, nan_colours, expected, known)
     unknown = env._replace(type="NoSuchType")
@@ -152,11 +162,14 @@ def test_a_subscriptions_cache_of_known_types_keeps_every_check(expected):
 
 
 @pytest.mark.parametrize("rows", [10, 2000])  # arrays in the payload, arrays in frames
-@pytest.mark.parametrize("dtype, more_rows, columns, reason", [
-    ("<f8", 0, 3, r"dtype float64 where float32"),
-    ("<f4", 0, 2, r"shape \({rows}, 2\) where \(N, 3\)"),
-    ("<f4", 1, 3, r"array holds"),
-])
+@pytest.mark.parametrize(
+    "dtype, more_rows, columns, reason",
+    [
+        ("<f8", 0, 3, r"dtype float64 where float32"),
+        ("<f4", 0, 2, r"shape \({rows}, 2\) where \(N, 3\)"),
+        ("<f4", 1, 3, r"array holds"),
+    ],
+)
 def test_wrong_array_dtype_or_shape_is_rejected(rows, dtype, more_rows, columns, reason):
     frames = frames_of(Particles(positions=np.zeros((rows, 3), np.float32), colours=np.zeros((rows, 4), np.float32)))
     payload = msgpack.unpackb(frames[2])
@@ -166,14 +179,17 @@ def test_wrong_array_dtype_or_shape_is_rejected(rows, dtype, more_rows, columns,
         codec.decode(frames)
 
 
-@pytest.mark.parametrize("ref, reason", [
-    ({"dtype": "<f4", "shape": [1, 3]}, "expected an array"),
-    ({"__nd__": 0, "data": bytes(12), "dtype": "<f4", "shape": [1, 3]}, "expected an array"),
-    ({"data": "twelve chars", "dtype": "<f4", "shape": [1, 3]}, "array .data. must be msgpack bin"),
-    ({"data": bytes(11), "dtype": "<f4", "shape": [1, 3]}, "array holds 11 bytes"),
-    ({"__nd__": 1, "dtype": "<f4", "shape": [1, 3]}, "array frame missing"),
-    ({"__nd__": True, "dtype": "<f4", "shape": [1, 3]}, "array frame missing"),
-])
+@pytest.mark.parametrize(
+    "ref, reason",
+    [
+        ({"dtype": "<f4", "shape": [1, 3]}, "expected an array"),
+        ({"__nd__": 0, "data": bytes(12), "dtype": "<f4", "shape": [1, 3]}, "expected an array"),
+        ({"data": "twelve chars", "dtype": "<f4", "shape": [1, 3]}, "array .data. must be msgpack bin"),
+        ({"data": bytes(11), "dtype": "<f4", "shape": [1, 3]}, "array holds 11 bytes"),
+        ({"__nd__": 1, "dtype": "<f4", "shape": [1, 3]}, "array frame missing"),
+        ({"__nd__": True, "dtype": "<f4", "shape": [1, 3]}, "array frame missing"),
+    ],
+)
 def test_an_array_with_neither_or_both_forms_or_bad_bytes_is_rejected_with_its_reason(ref, reason):
     """One frame is there (index 0): the reason comes from the reference decoder, whichever
     decoder met the payload first."""
@@ -200,8 +216,7 @@ def test_non_finite_array_values_are_rejected():
 
 # 3.4e38 and 1.7e308: finite float32 and float64 whose top byte is 0x7F or 0xFF, as inf's and
 # NaN's is (the small-array screen passes them on to the exact check).
-SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.4e38, -3.4e38, 0.5,
-           1.7e308, -1.7e308]
+SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.4e38, -3.4e38, 0.5, 1.7e308, -1.7e308]
 
 
 def decoders_of(spec: Array):
@@ -229,7 +244,7 @@ def decoders_of(spec: Array):
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-@pytest.mark.parametrize("size", [1, 7, 512, 513, 40_000])   # either side of the small-array sum
+@pytest.mark.parametrize("size", [1, 7, 512, 513, 40_000])  # either side of the small-array sum
 @pytest.mark.parametrize("bounds", [(None, None), (0.0, 1.0), (-1.0, None)])
 def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
     """Whatever shortcut a check takes (a sum, bit patterns), its verdict is numpy's elementwise
@@ -238,9 +253,9 @@ def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
     spec = Array((None,), dtype, lo=lo, hi=hi)
     rng = np.random.default_rng(size)
     for trial in range(60):
-        with np.errstate(over="ignore"):   # 1e300 overflows float32 to inf: also a case
+        with np.errstate(over="ignore"):  # 1e300 overflows float32 to inf: also a case
             a = (rng.random(size) * (1.0 if hi else rng.choice([1.0, 1e30, 1e300]))).astype(dtype)
-        with np.errstate(over="ignore"):   # 1.7e308 is inf as a float32
+        with np.errstate(over="ignore"):  # 1.7e308 is inf as a float32
             for _ in range(int(rng.integers(0, 3))):
                 a[int(rng.integers(0, size))] = rng.choice(SPECIAL)
         with np.errstate(all="ignore"):
@@ -294,8 +309,12 @@ def test_vector_checks_agree_with_numpy(unit, lo, hi):
         with np.errstate(all="ignore"):
             a = np.array(value)
             norm = np.linalg.norm(a)
-            ok = (np.isfinite(a).all() and (lo is None or a.min() >= lo) and (hi is None or a.max() <= hi)
-                  and (not unit or abs(norm - 1.0) <= 1e-3))
+            ok = (
+                np.isfinite(a).all()
+                and (lo is None or a.min() >= lo)
+                and (hi is None or a.max() <= hi)
+                and (not unit or abs(norm - 1.0) <= 1e-3)
+            )
         if ok:
             np.testing.assert_allclose(spec.decode(value, [], "v"), a / norm if unit else a, rtol=1e-15)
         else:
@@ -342,6 +361,7 @@ def test_declared_topics_resolve_families():
 
 def _all_records(cls=None):
     from liquidlab.messages.base import Struct
+
     for sub in (cls or Struct).__subclasses__():
         yield sub
         yield from _all_records(sub)

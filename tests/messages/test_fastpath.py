@@ -20,13 +20,39 @@ from liquidlab.messages.fields import INLINE_BYTES, DecodeError
 DEMO = Path(__file__).parents[2] / "recordings" / "demo.mcap"
 # an older demo, recorded when every array went in a frame of its own
 FRAMES_ONLY = Path(__file__).parent / "data" / "frames-only.mcap"
-ODD_VALUES = [None, True, False, 0, -1, 3, 2**64 - 1, -2**63, 0.5, -0.0, 1e300, float("nan"), float("inf"),
-              -float("inf"), "", "cup", b"\x00", [], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [True, 0, 0],
-              [0.5, float("nan"), 0.0], {}, {"__nd__": 0, "dtype": "<f4", "shape": [0, 3]},
-              {"__nd__": 7, "dtype": "<f4", "shape": [1, 3]}, {"__nd__": 0, "dtype": "<f8", "shape": [1, 3]},
-              {"dtype": "<f4", "shape": [0, 3], "data": b""}, {"dtype": "<f4", "shape": [1, 3], "data": bytes(12)},
-              {"dtype": "<f4", "shape": [1, 3], "data": bytes(8)}, {"dtype": "<f4", "shape": [1, 3], "data": "x"},
-              {"__nd__": 0, "dtype": "<f4", "shape": [1, 3], "data": bytes(12)}]
+ODD_VALUES = [
+    None,
+    True,
+    False,
+    0,
+    -1,
+    3,
+    2**64 - 1,
+    -(2**63),
+    0.5,
+    -0.0,
+    1e300,
+    float("nan"),
+    float("inf"),
+    -float("inf"),
+    "",
+    "cup",
+    b"\x00",
+    [],
+    [1.0, 0.0, 0.0],
+    [1.0, 0.0, 0.0, 0.0],
+    [True, 0, 0],
+    [0.5, float("nan"), 0.0],
+    {},
+    {"__nd__": 0, "dtype": "<f4", "shape": [0, 3]},
+    {"__nd__": 7, "dtype": "<f4", "shape": [1, 3]},
+    {"__nd__": 0, "dtype": "<f8", "shape": [1, 3]},
+    {"dtype": "<f4", "shape": [0, 3], "data": b""},
+    {"dtype": "<f4", "shape": [1, 3], "data": bytes(12)},
+    {"dtype": "<f4", "shape": [1, 3], "data": bytes(8)},
+    {"dtype": "<f4", "shape": [1, 3], "data": "x"},
+    {"__nd__": 0, "dtype": "<f4", "shape": [1, 3], "data": bytes(12)},
+]
 
 
 def assert_same(got, want, path="$"):
@@ -48,7 +74,9 @@ def assert_same(got, want, path="$"):
         for k in want:
             assert_same(got[k], want[k], f"{path}.{k}")
     elif isinstance(want, float):
-        assert (math.isnan(got) and math.isnan(want)) or (got == want and math.copysign(1, got) == math.copysign(1, want)), path
+        assert (math.isnan(got) and math.isnan(want)) or (
+            got == want and math.copysign(1, got) == math.copysign(1, want)
+        ), path
     else:
         assert got == want, path
 
@@ -165,8 +193,9 @@ def test_array_values_outside_bounds_or_not_finite_go_to_the_reference(side):
         values = rgba.copy()
         values[2, 1, 3] = bad
         if "data" in tree["rgba"]:
-            assert not check_agreement(SurfaceColour, msgpack.packb(_replaced(tree, ("rgba", "data"), values.tobytes())),
-                                       arrays)
+            assert not check_agreement(
+                SurfaceColour, msgpack.packb(_replaced(tree, ("rgba", "data"), values.tobytes())), arrays
+            )
         else:
             index = tree["rgba"]["__nd__"]
             swapped = [values.tobytes() if i == index else a for i, a in enumerate(arrays)]
@@ -183,9 +212,12 @@ def test_encoding_writes_the_bytes_msgpack_writes(recording):
                 continue
             envelope, msg = codec.decode(recorded.frames)
             frames = codec.encode(envelope.topic, msg, envelope.publisher, envelope.seq, envelope.t_pub, envelope.flags)
-            assert frames[1] == msgpack.packb([msg.TYPE, msg.VERSION, envelope.publisher, envelope.seq,
-                                               envelope.t_pub, envelope.flags])
-            assert frames[2] == msgpack.packb(msg.to_wire([]))  # (not the recorded bytes: decoding normalises quaternions)
+            assert frames[1] == msgpack.packb(
+                [msg.TYPE, msg.VERSION, envelope.publisher, envelope.seq, envelope.t_pub, envelope.flags]
+            )
+            assert frames[2] == msgpack.packb(
+                msg.to_wire([])
+            )  # (not the recorded bytes: decoding normalises quaternions)
 
 
 ENVELOPE_VALUES = [None, True, 0, -5, 2**64 - 1, 1.0, "", "Pose", b"Pose", [], {}]
@@ -194,7 +226,7 @@ ENVELOPE_VALUES = [None, True, 0, -5, 2**64 - 1, 1.0, "", "Pose", b"Pose", [], {
 def test_envelopes_parse_as_a_plain_msgpack_oracle_says():
     good = ["Pose", 1, "talker:2:b", 7, 1_700_000_000_000_000_000, 0]
     cases = [good, good[:5], [*good, 0], {"type": "Pose"}, "Pose"]
-    cases += [[*good[:i], v, *good[i + 1:]] for i in range(len(good)) for v in ENVELOPE_VALUES]
+    cases += [[*good[:i], v, *good[i + 1 :]] for i in range(len(good)) for v in ENVELOPE_VALUES]
     accepted = 0
     for fields in cases:
         raw = msgpack.packb(fields)
@@ -242,7 +274,7 @@ def test_the_generated_encoder_converts_arrays_as_the_specs_do(rows):
     """An array of another dtype, or not C-ordered, goes out as the field's dtype, contiguous."""
     from liquidlab.messages import Particles
 
-    positions = np.arange(rows * 3, dtype=np.float64).reshape(3, rows).T      # (rows, 3), Fortran-ordered float64
+    positions = np.arange(rows * 3, dtype=np.float64).reshape(3, rows).T  # (rows, 3), Fortran-ordered float64
     msg = Particles(positions=positions, colours=np.ones((rows, 4), np.float32)[:, ::-1])
     generated, by_specs = [], []
     wire = msg.to_wire(generated)
@@ -265,7 +297,7 @@ def test_a_subclass_of_an_encoded_record_encodes_its_own_fields():
         tag: str = "x"
 
     pose = Pose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]))
-    assert "tag" not in pose.to_wire([])                  # Pose's generated encoder is installed
+    assert "tag" not in pose.to_wire([])  # Pose's generated encoder is installed
     tagged = TaggedPose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]), tag="t")
     assert tagged.to_wire([]) == tagged.wire_by_specs([]) and tagged.to_wire([])["tag"] == "t"
     assert "tag" not in pose.to_wire([])

@@ -20,13 +20,13 @@ from liquidlab.nodes.colour.node import ColourNode
 from liquidlab.nodes.liquid import geometry as geo
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 
-LEDGER_TOL = 1e-9      # |imbalance| / (initial + poured)
-WEIGHT_TOL = 1e-5      # |colour weight - N V| <= WEIGHT_TOL N V + SCENE_TOL N V_all, per container,
-SCENE_TOL = 1e-6       # V_all: all the liquid in containers; the second term is float32 storage:
-                       # a transfer out of a big float32 field takes its stored round-off with it
-COLOUR_TOL = 1e-4      # colours may leave [0, 1] by this much, relative (float32 storage); the
-                       # side buffers' own bound is 1e-6 (F7, fixed), pinned in test_models.py
-UPSIDE_DOWN = np.array([0.0, 1.0, 0.0, 0.0])   # 180 degrees about x
+LEDGER_TOL = 1e-9  # |imbalance| / (initial + poured)
+WEIGHT_TOL = 1e-5  # |colour weight - N V| <= WEIGHT_TOL N V + SCENE_TOL N V_all, per container,
+SCENE_TOL = 1e-6  # V_all: all the liquid in containers; the second term is float32 storage:
+# a transfer out of a big float32 field takes its stored round-off with it
+COLOUR_TOL = 1e-4  # colours may leave [0, 1] by this much, relative (float32 storage); the
+# side buffers' own bound is 1e-6 (F7, fixed), pinned in test_models.py
+UPSIDE_DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # 180 degrees about x
 
 
 def dprime_scene(scene: SceneSpec, dprime: float) -> SceneSpec:
@@ -37,15 +37,17 @@ def dprime_scene(scene: SceneSpec, dprime: float) -> SceneSpec:
 
 def brim_full(scene: SceneSpec, name: str) -> SceneSpec:
     """The scene with container ``name`` filled to its capacity at its initial tilt."""
-    containers = tuple(replace(c, volume_ml=geo.capacity_of(c) * 1e6 * (1 - 1e-12)) if c.name == name else c
-                       for c in scene.containers)
+    containers = tuple(
+        replace(c, volume_ml=geo.capacity_of(c) * 1e6 * (1 - 1e-12)) if c.name == name else c for c in scene.containers
+    )
     return replace(scene, containers=containers)
 
 
 def replace_volume(scene: SceneSpec, name: str, volume_ml: float) -> SceneSpec:
     """The scene with container ``name`` holding ``volume_ml`` millilitres at the start."""
-    return replace(scene, containers=tuple(replace(c, volume_ml=volume_ml) if c.name == name else c
-                                           for c in scene.containers))
+    return replace(
+        scene, containers=tuple(replace(c, volume_ml=volume_ml) if c.name == name else c for c in scene.containers)
+    )
 
 
 def emptied(scene: SceneSpec) -> SceneSpec:
@@ -55,9 +57,13 @@ def emptied(scene: SceneSpec) -> SceneSpec:
 
 def faster_faucets(scene: SceneSpec, factor: float, over: tuple | None = None) -> SceneSpec:
     """Every faucet ``factor`` times its rate, moved to ``over`` (a world point) if given."""
-    return replace(scene, faucets=tuple(
-        replace(f, rate_ml_per_s=f.rate_ml_per_s * factor, position=f.position if over is None else over)
-        for f in scene.faucets))
+    return replace(
+        scene,
+        faucets=tuple(
+            replace(f, rate_ml_per_s=f.rate_ml_per_s * factor, position=f.position if over is None else over)
+            for f in scene.faucets
+        ),
+    )
 
 
 @dataclass
@@ -86,7 +92,7 @@ class Schedule:
             kind = self.rng.choice(["move", "tilt", "upside_down", "teleport", "dip", "far"])
             self._from, self._to = (self._to, self._key(kind))
             if kind in ("teleport", "far"):
-                self._from = self._to          # a jump: no interpolation
+                self._from = self._to  # a jump: no interpolation
             self._start, self._end = tick, tick + int(self.rng.integers(10, 120))
         s = (tick - self._start) / max(1, self._end - self._start)
         p = (1 - s) * self._from[0] + s * self._to[0]
@@ -97,17 +103,17 @@ class Schedule:
         r = self.rng
         base = np.array(self.tank.base)
         rim = base[1] + self.tank.height
-        if kind == "dip":           # into the tank's liquid, mouth up or a little tilted
+        if kind == "dip":  # into the tank's liquid, mouth up or a little tilted
             p = base + [r.uniform(-0.04, 0.04), r.uniform(0.01, 0.12), r.uniform(-0.04, 0.04)]
             return p, _tilt(r.uniform(-20, 20), r.uniform(-20, 20), r.uniform(0, 360))
         if kind == "upside_down":
             return base + [r.uniform(-0.1, 0.1), rim + r.uniform(0.05, 0.2), 0.0], UPSIDE_DOWN
-        if kind == "far":           # valid but extreme: far away, below the floor
+        if kind == "far":  # valid but extreme: far away, below the floor
             return r.uniform(-50, 50, 3), _tilt(*r.uniform(-180, 180, 3))
         p = np.array([r.uniform(-0.2, 0.3), rim + r.uniform(0.02, 0.25), r.uniform(-0.15, 0.15)])
         if kind == "move":
             return p, _tilt(0.0, 0.0, r.uniform(0, 360))
-        return p, _tilt(*r.uniform(-180, 180, 3))      # tilt, teleport
+        return p, _tilt(*r.uniform(-180, 180, 3))  # tilt, teleport
 
 
 def _tilt(phi_deg: float, theta_deg: float, psi_deg: float) -> np.ndarray:
@@ -149,8 +155,9 @@ class Lab:
         gets them. ``clipped`` counts the events (with or without the workaround).
     """
 
-    def __init__(self, scene: SceneSpec, graph_name: str, eye=(0.0, 0.35, 0.9), recentre: bool = False,
-                 clip: bool = False):
+    def __init__(
+        self, scene: SceneSpec, graph_name: str, eye=(0.0, 0.35, 0.9), recentre: bool = False, clip: bool = False
+    ):
         self.scene = scene
         self.liquid = LiquidModel(scene)
         self.node = ColourNode(name="stress_colour", graph_name=graph_name, auto_hub=False)
@@ -172,9 +179,10 @@ class Lab:
             except ValueError as exc:
                 if "outside the liquid surface" not in str(exc):
                     raise
-                section = self.colour._containers[event["container"]].section   # F1 workaround only
+                section = self.colour._containers[event["container"]].section  # F1 workaround only
                 inflow({**event, "position": section.mean(axis=0).tolist()})
                 self.recentred += 1
+
         return recentre
 
     def close(self) -> None:
@@ -189,8 +197,7 @@ class Lab:
             events = self.liquid.step()
             tick = self.liquid.tick
             self.node.stepper.pending.extend((tick, InflowEvent(**self._clipped(e))) for e in events)
-            states = ContainerStates(containers=[ContainerState(**c) for c in self.liquid.containers()],
-                                     tick=tick)
+            states = ContainerStates(containers=[ContainerState(**c) for c in self.liquid.containers()], tick=tick)
             if not coalesce:
                 self._colour(states)
         if coalesce and states is not None:
@@ -205,7 +212,7 @@ class Lab:
 
     def _colour(self, states: ContainerStates) -> None:
         self.node.on_containers(states)
-        for entry in self.colour.summary():    # the liquid node's /colour/summary subscription
+        for entry in self.colour.summary():  # the liquid node's /colour/summary subscription
             self.liquid.set_colour(entry["name"], entry["average"])
 
     def pose(self, name: str, position, orientation) -> None:
@@ -257,8 +264,9 @@ def _container_problems(lab: Lab, name: str, state: dict, summary: dict, slack: 
     out += _finite(f"summary/{name}", [summary["weight"], summary["average"], summary["pigment"]])
     expected = state["volume"] * lab.per_m3
     if abs(summary["weight"] - expected) > WEIGHT_TOL * expected + slack:
-        out.append(f"{name}: colour weight {summary['weight']:.9g} for N V = {expected:.9g} "
-                   f"(volume {state['volume']:.6e} m^3)")
+        out.append(
+            f"{name}: colour weight {summary['weight']:.9g} for N V = {expected:.9g} (volume {state['volume']:.6e} m^3)"
+        )
     pigment = np.asarray(summary["pigment"])
     if pigment.min() < -COLOUR_TOL * max(summary["weight"], 1.0):
         out.append(f"{name}: negative pigment {pigment.tolist()}")
@@ -285,7 +293,7 @@ def colour_range(u: np.ndarray, floor: float = 1e-6) -> tuple[float, float]:
 
 def _field_problems(where: str, u: np.ndarray) -> list[str]:
     """P >= 0, Q >= 0 and Q <= P (every colour C = Q / P in [0, 1]), all finite."""
-    low, high = float(u.min()), float(u.max())     # NaN if any cell is NaN, inf if any is
+    low, high = float(u.min()), float(u.max())  # NaN if any cell is NaN, inf if any is
     if not (math.isfinite(low) and math.isfinite(high)):
         return [f"{where}: NaN or infinity"]
     slack = COLOUR_TOL * max(high, 1e-30)
@@ -299,8 +307,7 @@ def _field_problems(where: str, u: np.ndarray) -> list[str]:
 
 
 def _numbers(d: dict) -> list:
-    return [v for v in d.values() if isinstance(v, (int, float, list, tuple, np.ndarray))
-            and not isinstance(v, bool)]
+    return [v for v in d.values() if isinstance(v, (int, float, list, tuple, np.ndarray)) and not isinstance(v, bool)]
 
 
 def _finite(where: str, values: list) -> list[str]:

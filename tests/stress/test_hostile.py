@@ -40,8 +40,11 @@ LEDGER_TOL = 1e-9
 
 def topic_names() -> list[str]:
     """Every declared topic, families expanded with real and unknown members."""
-    return [t.name + m if t.name.endswith("/") else t.name for t in topics.ALL
-            for m in (FAMILY if t.name.endswith("/") else ("",))]
+    return [
+        t.name + m if t.name.endswith("/") else t.name
+        for t in topics.ALL
+        for m in (FAMILY if t.name.endswith("/") else ("",))
+    ]
 
 
 class Hostile:
@@ -62,19 +65,19 @@ class Hostile:
         head = codec.topic_frame(name)
         t = spec.type.TYPE
         out = [
-            [head, self.rng.bytes(40), self.rng.bytes(200)],                       # random bytes
-            [head],                                                                # truncated
+            [head, self.rng.bytes(40), self.rng.bytes(200)],  # random bytes
+            [head],  # truncated
             [head, self.envelope(t)],
-            [head, b"\xc1\xc1", b"\xc1"],                                          # not msgpack
+            [head, b"\xc1\xc1", b"\xc1"],  # not msgpack
             [head, self.envelope(t), b"\xc1\xff\x00"],
-            [head, self.envelope(t), msgpack.packb([1, 2, 3])],                    # wrong shape
+            [head, self.envelope(t), msgpack.packb([1, 2, 3])],  # wrong shape
             [head, self.envelope(t), msgpack.packb({"x": 1})],
-            [head, self.envelope("Pose" if t != "Pose" else "Clock"), msgpack.packb({})],   # wrong type
+            [head, self.envelope("Pose" if t != "Pose" else "Clock"), msgpack.packb({})],  # wrong type
             [head, self.envelope("NoSuchType"), msgpack.packb({})],
-            [head, self.envelope(t, version=99), msgpack.packb({})],               # future version
-            [head, msgpack.packb(["x", "y", 1, 2, 3, 4]), msgpack.packb({})],       # bad envelope
+            [head, self.envelope(t, version=99), msgpack.packb({})],  # future version
+            [head, msgpack.packb(["x", "y", 1, 2, 3, 4]), msgpack.packb({})],  # bad envelope
         ]
-        if name in (topics.POSE.name, topics.CONTAINERS.name):                 # a huge frame
+        if name in (topics.POSE.name, topics.CONTAINERS.name):  # a huge frame
             out.append([head, self.envelope(t), msgpack.packb({}), self.rng.bytes(HUGE_BYTES)])
         return out + [self.encoded(name, payload) for payload in self.mutations(spec.type)]
 
@@ -82,39 +85,54 @@ class Hostile:
         """A message of the payload's ``__type__`` (every array reference points at one buffer)."""
         payload = dict(payload)
         envelope = self.envelope(payload.pop("__type__"))
-        return [codec.topic_frame(name), envelope, msgpack.packb(payload, use_bin_type=True),
-                np.zeros(12, dtype=np.float32).tobytes()]
+        return [
+            codec.topic_frame(name),
+            envelope,
+            msgpack.packb(payload, use_bin_type=True),
+            np.zeros(12, dtype=np.float32).tobytes(),
+        ]
 
     def mutations(self, cls: type[Message]) -> list[dict]:
         """A valid example of ``cls`` with one field broken at a time (and one huge Inflow)."""
         base = _example(cls)
-        if cls.TYPE == "Scene":     # every decodable mutation must still be a bad scene (F5)
+        if cls.TYPE == "Scene":  # every decodable mutation must still be a bad scene (F5)
             base["world"] = {"rate_hz": -1.0}
         out = []
         for field in base:
             if cls.TYPE == "Scene" and field == "world":
                 continue
-            for bad in ("text", None, float("nan"), float("inf"), -HUGE, [HUGE] * 3, {"__nd__": 0},
-                        {"__nd__": 0, "dtype": "<f4", "shape": [10**9, 3]}, [[1, 2], [3]]):
+            for bad in (
+                "text",
+                None,
+                float("nan"),
+                float("inf"),
+                -HUGE,
+                [HUGE] * 3,
+                {"__nd__": 0},
+                {"__nd__": 0, "dtype": "<f4", "shape": [10**9, 3]},
+                [[1, 2], [3]],
+            ):
                 out.append({**base, field: bad, "__type__": cls.TYPE})
-        if cls.TYPE == "Inflow":      # a huge list of events, none of them for a real container
+        if cls.TYPE == "Inflow":  # a huge list of events, none of them for a real container
             event = dict(_hostile_inflow()[0], container="nosuch")
             out.append(dict(base, __type__="Inflow", events=[event] * HUGE_EVENTS))
         return out
 
     def targeted(self, name: str) -> list[list[bytes]]:
         """Well-formed messages with wrong or extreme values, for the topics the nodes read."""
-        payloads = {"Pose": [{"__type__": "Pose", **fields} for fields in _hostile_poses()],
-                    "Inflow": [{"__type__": "Inflow", "events": [e], "tick": 0} for e in _hostile_inflow()],
-                    "ColourSummary": [{"__type__": "ColourSummary", "containers": [e], "tick": 0}
-                                      for e in _hostile_summary()],
-                    "Scene": [{"__type__": "Scene", "world": {"rate_hz": -1.0}, "colour": {}, "containers": []},
-                              {"__type__": "Scene", "world": {}, "colour": {"bogus": 1}, "containers": []}]}
+        payloads = {
+            "Pose": [{"__type__": "Pose", **fields} for fields in _hostile_poses()],
+            "Inflow": [{"__type__": "Inflow", "events": [e], "tick": 0} for e in _hostile_inflow()],
+            "ColourSummary": [{"__type__": "ColourSummary", "containers": [e], "tick": 0} for e in _hostile_summary()],
+            "Scene": [
+                {"__type__": "Scene", "world": {"rate_hz": -1.0}, "colour": {}, "containers": []},
+                {"__type__": "Scene", "world": {}, "colour": {"bogus": 1}, "containers": []},
+            ],
+        }
         header = {"stamp": 0, "seq": 0, "frame": ""}
         spec = topics.known(name)
-        repeat = LATEST_REPEAT if spec.policy == "latest" else 1   # the next good message replaces it
-        return [self.encoded(name, {**p, "header": header})
-                for p in payloads.get(spec.type.TYPE, []) * repeat]
+        repeat = LATEST_REPEAT if spec.policy == "latest" else 1  # the next good message replaces it
+        return [self.encoded(name, {**p, "header": header}) for p in payloads.get(spec.type.TYPE, []) * repeat]
 
 
 def _example(cls: type[Message]) -> dict:
@@ -122,8 +140,11 @@ def _example(cls: type[Message]) -> dict:
     payload = {}
     for name, spec in cls.specs().items():
         value = spec.example()
-        payload[name] = value if not isinstance(value, np.ndarray) else {"__nd__": 0, "dtype": value.dtype.str,
-                                                                       "shape": list(value.shape)}
+        payload[name] = (
+            value
+            if not isinstance(value, np.ndarray)
+            else {"__nd__": 0, "dtype": value.dtype.str, "shape": list(value.shape)}
+        )
     payload["header"] = {"stamp": 0, "seq": 0, "frame": ""}
     return payload
 
@@ -131,23 +152,33 @@ def _example(cls: type[Message]) -> dict:
 def _hostile_poses() -> list[dict]:
     unit = [1.0, 0.0, 0.0, 0.0]
     return [
-        {"target": "nosuch", "position": [0.0, 0.3, 0.0], "orientation": unit},        # unknown target
-        {"target": "tank", "position": [0.0, 0.3, 0.0], "orientation": unit},          # a fixed one
+        {"target": "nosuch", "position": [0.0, 0.3, 0.0], "orientation": unit},  # unknown target
+        {"target": "tank", "position": [0.0, 0.3, 0.0], "orientation": unit},  # a fixed one
         {"target": "cup", "position": [0.0, 0.3, 0.0], "orientation": [2.0, 0, 0, 0]},  # non-unit
         {"target": "cup", "position": [0.0, 0.3, 0.0], "orientation": [0.0, 0, 0, 0]},
         {"target": "cup", "position": [0.0, 0.3, 0.0], "orientation": [1.0005, 0, 0, 0]},  # nearly unit
-        {"target": "cup", "position": [1e6, -1e6, 1e6], "orientation": unit},           # far, valid
+        {"target": "cup", "position": [1e6, -1e6, 1e6], "orientation": unit},  # far, valid
         {"target": "cup", "position": [0.05, 0.02, 0.0], "orientation": [0.0, 1.0, 0.0, 0.0]},  # upside down
-        {"target": "cup", "position": [0.05, 0.30, 0.0], "orientation": unit},          # back home
+        {"target": "cup", "position": [0.05, 0.30, 0.0], "orientation": unit},  # back home
     ]
 
 
 def _hostile_inflow() -> list[dict]:
-    event = {"container": "tank", "position": [0.0, 0.1, 0.0], "volume": 1e-7, "colour": [1.0, 0, 0, 1],
-             "source": "faucet"}
-    return [dict(event, container="nosuch"), dict(event, volume=-1.0), dict(event, colour=[5.0, -1, 0, 1]),
-            dict(event, position=[10.0, 10.0, 10.0]), dict(event, source="nonsense", volume=0.0),
-            dict(event, volume=1e30)]
+    event = {
+        "container": "tank",
+        "position": [0.0, 0.1, 0.0],
+        "volume": 1e-7,
+        "colour": [1.0, 0, 0, 1],
+        "source": "faucet",
+    }
+    return [
+        dict(event, container="nosuch"),
+        dict(event, volume=-1.0),
+        dict(event, colour=[5.0, -1, 0, 1]),
+        dict(event, position=[10.0, 10.0, 10.0]),
+        dict(event, source="nonsense", volume=0.0),
+        dict(event, volume=1e30),
+    ]
 
 
 def _hostile_summary() -> list[dict]:
@@ -162,8 +193,11 @@ def nodes_by_kind(graph_name: str) -> dict[str, dict]:
 
 def rejected(entry: dict) -> int:
     """Messages a node refused: at decode (per subscription), as garbage, or by its own checks."""
-    return (sum(s["rejected"] for s in entry["subscribes"]) + entry["garbage"]
-            + sum(v for k, v in entry["counters"].items() if k.startswith("rejected")))
+    return (
+        sum(s["rejected"] for s in entry["subscribes"])
+        + entry["garbage"]
+        + sum(v for k, v in entry["counters"].items() if k.startswith("rejected"))
+    )
 
 
 @pytest.fixture
@@ -193,13 +227,13 @@ def test_no_node_dies_of_hostile_messages_on_any_topic(lab_graph, procs, graph):
     raw.connect(g.endpoints(graph).publish)
     hostile, sent = Hostile(np.random.default_rng(8)), 0
     try:
-        probe.spin(0.5)                         # the raw socket's subscriptions arrive
+        probe.spin(0.5)  # the raw socket's subscriptions arrive
         for name in topic_names():
             for frames in hostile.frames(name):
                 raw.send_multipart(frames)
                 sent += 1
-                probe.spin_once(0.002)          # `latest` subscribers must see each one
-        for _ in range(TARGETED_ROUNDS):        # slowly, past `latest` policies and a full queue
+                probe.spin_once(0.002)  # `latest` subscribers must see each one
+        for _ in range(TARGETED_ROUNDS):  # slowly, past `latest` policies and a full queue
             for name in topic_names():
                 for frames in hostile.targeted(name):
                     raw.send_multipart(frames)
@@ -211,7 +245,7 @@ def test_no_node_dies_of_hostile_messages_on_any_topic(lab_graph, procs, graph):
     assert not dead, dead
     for key in got:
         got[key].clear()
-    probe.spin(1.5)                             # heartbeats carry the counters; the nodes go on
+    probe.spin(1.5)  # heartbeats carry the counters; the nodes go on
     after = nodes_by_kind(graph)
     listed = json.loads(procs.cli("node", "list", "--json").stdout)
     assert set(NODES) <= {n["kind"] for n in listed}
@@ -220,8 +254,10 @@ def test_no_node_dies_of_hostile_messages_on_any_topic(lab_graph, procs, graph):
         assert rejected(after[kind]) > rejected(before[kind]) + 10, (kind, after[kind]["counters"])
         errors = {s["topic"]: s["callback_errors"] for s in after[kind]["subscribes"] if s["callback_errors"]}
         assert not errors, f"{kind}: callbacks raised on messages that passed decoding: {errors}"
-    for kind, names in (("liquid", {"rejected_poses", "rejected_colours"}),
-                        ("colour", {"rejected_inflow", "rejected_scenes"})):
+    for kind, names in (
+        ("liquid", {"rejected_poses", "rejected_colours"}),
+        ("colour", {"rejected_inflow", "rejected_scenes"}),
+    ):
         assert names <= set(after[kind]["counters"]), (kind, after[kind]["counters"])
     assert len(got["containers"]) > 20 and got["summary"], f"stopped publishing: {after['colour']['counters']}"
     check_published(got)
@@ -252,7 +288,7 @@ def test_a_foreign_scene_does_not_stop_the_colour_node(lab_graph):
     probe.publisher(topics.SCENE).publish(Scene(world={}, colour={}, containers=[], path="impostor"))
     probe.spin(1.0)
     got["summary"].clear()
-    probe.spin(2.5)                  # a still field is re-sent once a second (KEEPALIVE_S)
+    probe.spin(2.5)  # a still field is re-sent once a second (KEEPALIVE_S)
     assert got["summary"], "the colour node stopped publishing"
 
 
@@ -262,7 +298,7 @@ def test_the_liquid_node_latches_its_scene_again_over_a_foreign_one(lab_graph, w
 
     probe, _ = lab_graph
     probe.publisher(topics.SCENE).publish(Scene(world={}, colour={}, containers=[], path="impostor"))
-    probe.spin(2.5)                                   # the liquid node answers within a second
+    probe.spin(2.5)  # the liquid node answers within a second
     late, scenes = Node(name="late"), []
     late.subscribe(topics.SCENE, scenes.append)
     try:
@@ -280,8 +316,9 @@ def test_the_same_scene_again_does_not_reset_the_colours(lab_graph):
     probe, got = lab_graph
     scenes = []
     probe.subscribe(topics.SCENE, scenes.append)
-    probe.publisher(topics.POSE).publish(Pose(target="cup", position=np.array([0.16, 0.30, 0.0]),
-                                              orientation=np.array([1.0, 0.0, 0.0, 0.0])))
+    probe.publisher(topics.POSE).publish(
+        Pose(target="cup", position=np.array([0.16, 0.30, 0.0]), orientation=np.array([1.0, 0.0, 0.0, 0.0]))
+    )
     probe.spin(2.5)
     assert cup(got["summary"][-1]).weight > 0, "the tap has not poured into the cup"
     fields = ("world", "colour", "containers", "faucets", "path")
@@ -289,7 +326,7 @@ def test_the_same_scene_again_does_not_reset_the_colours(lab_graph):
     got["summary"].clear()
     probe.spin(1.5)
     reds = [cup(m).average[0] for m in got["summary"]]
-    assert reds and min(reds) > 0.85, reds                  # the tap's red is 0.9, the cup's own 0.75
+    assert reds and min(reds) > 0.85, reds  # the tap's red is 0.9, the cup's own 0.75
 
 
 def cup(summary):

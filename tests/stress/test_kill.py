@@ -41,7 +41,7 @@ respawn_max_delay = 1.0
 """
 TOPIC_OF = {"liquid": topics.CONTAINERS, "colour": topics.SUMMARY}
 BACK_WITHIN_S = 15.0
-PER_M3 = 10.0 * 1e6      # particles_per_ml of the lab scene, per cubic metre
+PER_M3 = 10.0 * 1e6  # particles_per_ml of the lab scene, per cubic metre
 
 
 def tagged(tag: str) -> dict[int, list[bytes]]:
@@ -100,9 +100,14 @@ def launched(tmp_path, graph):
     path.write_text(DESCRIPTION)
     tag = uuid.uuid4().hex
     env = {**os.environ, TAG: tag, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
-    proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-                            preexec_fn=child_setup(os.getpid()))  # dies with pytest
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+        preexec_fn=child_setup(os.getpid()),
+    )  # dies with pytest
     yield proc, tag
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -117,12 +122,13 @@ def kill_and_respawn(watch: Watch, tag: str, victim: str, other: str) -> None:
     (other_pid,) = pids_of(other, tag)
     os.kill(pid, signal.SIGKILL)
     killed = time.monotonic()
-    back = watch.until(lambda: pids_of(victim, tag) not in ([], [pid]) and watch.heard[victim] > killed + 0.3,
-                       BACK_WITHIN_S)
+    back = watch.until(
+        lambda: pids_of(victim, tag) not in ([], [pid]) and watch.heard[victim] > killed + 0.3, BACK_WITHIN_S
+    )
     assert back, f"{victim} did not come back within {BACK_WITHIN_S} s (pids {pids_of(victim, tag)})"
     assert len(pids_of(victim, tag)) == 1
     assert pids_of(other, tag) == [other_pid], f"{other} stopped when {victim} was killed"
-    if other == "liquid":   # the liquid never waits for the colour node
+    if other == "liquid":  # the liquid never waits for the colour node
         assert watch.heard["liquid"] > killed + 0.2
 
 
@@ -149,7 +155,7 @@ def run_kills(launched, kills: int, seed: int) -> None:
         for _ in range(kills):
             victim = str(rng.choice(list(TOPIC_OF)))
             other = next(k for k in TOPIC_OF if k != victim)
-            watch.until(lambda: False, float(rng.uniform(0.1, 1.0)))     # a random moment
+            watch.until(lambda: False, float(rng.uniform(0.1, 1.0)))  # a random moment
             kill_and_respawn(watch, tag, victim, other)
             check_sound(watch)
             watch.ledger.clear()

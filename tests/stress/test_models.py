@@ -29,13 +29,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stress_lab import (
+    Lab,
+    Schedule,
+    brim_full,
+    colour_range,
+    dprime_scene,
+    emptied,
+    faster_faucets,
+    problems,
+    replace_volume,
+    stalls,
+)
 
 from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.liquid import geometry as geo
 from liquidlab.nodes.liquid.model import LiquidModel
-
-from stress_lab import (Lab, Schedule, brim_full, colour_range, dprime_scene, emptied, faster_faucets,
-                        problems, replace_volume, stalls)
 
 LAB = Path(__file__).resolve().parents[2] / "launch" / "scenes" / "lab.toml"
 SHORT_TICKS = 200
@@ -44,7 +53,7 @@ LONG_CHECK_EVERY = int(os.environ.get("LIQUIDLAB_STRESS_CHECK_EVERY", 120))
 DPRIMES = (0.0, 0.05, 1 / 6, 0.5, 1.0, 10.0, 100.0)
 OVER_TANK = (0.0, 0.55, 0.02)
 
-CHANGES = {      # stress case -> how it changes the lab scene
+CHANGES = {  # stress case -> how it changes the lab scene
     "default": lambda s: s,
     "faucet_10x_over_tank": lambda s: faster_faucets(s, 10.0, OVER_TANK),
     "empty_faucet_10x": lambda s: faster_faucets(emptied(s), 10.0, OVER_TANK),
@@ -77,7 +86,7 @@ def stress(lab: Lab, ticks: int, seed: int, check_every: int = 1) -> dict:
     start, next_check = time.perf_counter(), 0
     while lab.liquid.tick < ticks:
         owed = min(next(due), ticks - lab.liquid.tick)
-        if owed == 0:               # a frame faster than the tick rate
+        if owed == 0:  # a frame faster than the tick rate
             continue
         for name in lab.held:
             lab.pose(name, *schedule.pose(lab.liquid.tick))
@@ -89,8 +98,15 @@ def stress(lab: Lab, ticks: int, seed: int, check_every: int = 1) -> dict:
             checks += 1
             found = problems(lab)
             assert not found, f"tick {lab.liquid.tick} (seed {seed}): " + "; ".join(found)
-    return dict(frames=frames, stalls=stalled, coalesced=coalesced, checks=checks,
-                seconds=time.perf_counter() - start, recentred=lab.recentred, clipped=lab.clipped)
+    return dict(
+        frames=frames,
+        stalls=stalled,
+        coalesced=coalesced,
+        checks=checks,
+        seconds=time.perf_counter() - start,
+        recentred=lab.recentred,
+        clipped=lab.clipped,
+    )
 
 
 @pytest.fixture
@@ -121,12 +137,12 @@ def test_faucets_empty_and_brim_full_containers_keep_the_invariants(lab_of, vari
     stress(lab, SHORT_TICKS, seed=11)
     led = lab.liquid.ledger()
     if "10x" in variant:
-        assert led["poured"] == pytest.approx(SHORT_TICKS * 10e-6, rel=1e-9)   # 10 mL a tick
+        assert led["poured"] == pytest.approx(SHORT_TICKS * 10e-6, rel=1e-9)  # 10 mL a tick
 
 
 def test_a_brim_full_tank_overflows_and_a_full_cup_turned_upside_down_empties(lab_of):
     lab = lab_of(brim_full(brim_full(faster_faucets(load_scene(LAB), 10.0, OVER_TANK), "tank"), "cup"))
-    lab.run(1)                                          # the colour node's first state
+    lab.run(1)  # the colour node's first state
     lab.pose("cup", np.array([0.35, 0.4, 0.0]), np.array([0.0, 1.0, 0.0, 0.0]))
     for _ in range(60):
         lab.run(2, coalesce=True)
@@ -134,7 +150,7 @@ def test_a_brim_full_tank_overflows_and_a_full_cup_turned_upside_down_empties(la
     states = {c["name"]: c for c in lab.liquid.containers()}
     assert states["cup"]["volume"] == 0.0
     assert states["tank"]["volume"] == pytest.approx(states["tank"]["max_volume"], rel=1e-9)
-    assert lab.liquid.ledger()["removed"] > 0          # the overflow and the cup's load hit the floor
+    assert lab.liquid.ledger()["removed"] > 0  # the overflow and the cup's load hit the floor
 
 
 def test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall(lab_of):
@@ -145,7 +161,7 @@ def test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall(lab_of):
     lab.pose("cup", np.array([tap[0] - 0.04, 0.25, tap[2]]), np.array([1.0, 0.0, 0.0, 0.0]))
     lab.run(120)
     cup = {c["name"]: c for c in lab.liquid.containers()}["cup"]
-    assert cup["volume"] > 50e-6                        # it caught most of the stream
+    assert cup["volume"] > 50e-6  # it caught most of the stream
     assert lab.node.counters.get("rejected_inflow", 0) == 0
     assert not problems(lab)
 
@@ -153,8 +169,8 @@ def test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall(lab_of):
 def test_a_colour_node_whose_first_state_comes_after_a_pour_matches_the_liquid(lab_of):
     """F3 (fixed): a colour node starts from the volumes of the first state it sees."""
     lab = lab_of(brim_full(load_scene(LAB), "cup"))
-    lab.pose("cup", np.array([0.35, 0.4, 0.0]), np.array([0.0, 1.0, 0.0, 0.0]))   # upside down
-    lab.run(5, coalesce=True)        # the colour node's first state is that of tick 5
+    lab.pose("cup", np.array([0.35, 0.4, 0.0]), np.array([0.0, 1.0, 0.0, 0.0]))  # upside down
+    lab.run(5, coalesce=True)  # the colour node's first state is that of tick 5
     assert {c["name"]: c for c in lab.liquid.containers()}["cup"]["volume"] == 0.0
     assert not problems(lab)
 
@@ -162,9 +178,10 @@ def test_a_colour_node_whose_first_state_comes_after_a_pour_matches_the_liquid(l
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_teleport_from_absurdly_far_away_is_like_one_from_far_away():
     """F4 (fixed): a pose beyond the world's limit is rejected, so it cannot overflow the geometry."""
+
     def tank_after(far: float) -> float:
         model = LiquidModel(load_scene(LAB))
-        for position, ticks in (([far] * 3, 30), ([0.0, 0.1, 0.0], 30)):   # far, then into the tank
+        for position, ticks in (([far] * 3, 30), ([0.0, 0.1, 0.0], 30)):  # far, then into the tank
             try:
                 model.set_pose("cup", position, [1.0, 0.0, 0.0, 0.0])
             except ValueError as exc:
@@ -179,7 +196,7 @@ def test_a_teleport_from_absurdly_far_away_is_like_one_from_far_away():
 def test_inflow_colours_stay_within_0_and_1(lab_of):
     """F6 (fixed): mixed colours are clipped, so no inflow colour rounds past 1."""
     lab = lab_of(dprime_scene(scene_variant("faucet_10x_over_tank"), 0.05), clip=False)
-    stress(lab, 160, seed=55)               # the D'=0.05 long run's seed: fails at tick 151
+    stress(lab, 160, seed=55)  # the D'=0.05 long run's seed: fails at tick 151
     assert lab.clipped == 0
 
 
@@ -187,16 +204,16 @@ def test_side_colours_stay_within_the_input_range_to_1e_6(lab_of):
     """F7 (fixed): the side buffer's DCT step ran in float32, whose rounding is relative to
     the largest value; a cell of little weight got colours 1e-5 outside the input range."""
     lab = lab_of(dprime_scene(scene_variant("default"), 1.0))
-    stress(lab, 380, seed=3)                # the default long run's seed: 1.00001 at tick 379
+    stress(lab, 380, seed=3)  # the default long run's seed: 1.00001 at tick 379
     low, high = colour_range(lab.colour.fields("tank")["side"].u)
-    assert high <= 1 + 1e-6, (low, high)     # 1 is the greatest input (the tank's blue)
-    assert low >= 0.75 - 1e-6, (low, high)   # 0.75 the least (no faucet liquid reaches the tank here)
+    assert high <= 1 + 1e-6, (low, high)  # 1 is the greatest input (the tank's blue)
+    assert low >= 0.75 - 1e-6, (low, high)  # 0.75 the least (no faucet liquid reaches the tank here)
 
 
 def test_a_tilted_cup_draining_into_a_brim_full_tank_keeps_the_colour(lab_of):
     lab = lab_of(replace_volume(brim_full(faster_faucets(load_scene(LAB), 0.0), "tank"), "cup", 66.0))
     lab.run(1)
-    tilted = geo.matrix_to_quat(geo.rotation_from_tilt(0.67, 1.18, -2.27))   # from the long run's seed 3
+    tilted = geo.matrix_to_quat(geo.rotation_from_tilt(0.67, 1.18, -2.27))  # from the long run's seed 3
     lab.pose("cup", np.array([-0.044, 0.146, 0.016]), tilted)
     lab.run(1)
     assert {c["name"]: c for c in lab.liquid.containers()}["cup"]["dipped_in"] == "tank"
@@ -209,8 +226,9 @@ def test_a_tilted_cup_draining_into_a_brim_full_tank_keeps_the_colour(lab_of):
 def test_hours_of_simulated_time_keep_the_invariants(lab_of, variant):
     lab = lab_of(dprime_scene(scene_variant(variant), 1.0))
     out = stress(lab, LONG_TICKS, seed=3, check_every=LONG_CHECK_EVERY)
-    print(f"\n{variant}: {LONG_TICKS} ticks ({LONG_TICKS / 120 / 3600:.2f} h simulated) in "
-          f"{out['seconds']:.0f} s, {out}")
+    print(
+        f"\n{variant}: {LONG_TICKS} ticks ({LONG_TICKS / 120 / 3600:.2f} h simulated) in {out['seconds']:.0f} s, {out}"
+    )
 
 
 @pytest.mark.slow

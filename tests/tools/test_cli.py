@@ -38,24 +38,44 @@ def test_pub_then_echo_round_trip_with_json_and_field(procs, graph, wait):
     wait(lambda: g.hub_running(graph))
     echo = procs.start("topic", "echo", "/input/pose", "-n", "2", "--json")
     time.sleep(1.0)
-    pub = procs.cli("topic", "pub", "/input/pose", "Pose",
-                    '{"target": "cup", "position": [1, 2, 3], "orientation": [1, 0, 0, 0]}', "--times", "2", "--rate", "20")
+    pub = procs.cli(
+        "topic",
+        "pub",
+        "/input/pose",
+        "Pose",
+        '{"target": "cup", "position": [1, 2, 3], "orientation": [1, 0, 0, 0]}',
+        "--times",
+        "2",
+        "--rate",
+        "20",
+    )
     assert pub.returncode == 0, pub.stderr
     out, _ = echo.communicate(timeout=10)
     lines = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
     assert len(lines) == 2 and lines[0]["position"] == [1.0, 2.0, 3.0] and lines[1]["header"]["seq"] == 2
 
 
-@pytest.mark.parametrize("args, text", [
-    (("topic", "pub", "/input/pose", "Pose", '{"target": "cup", "position": [1, 2], "orientation": [1, 0, 0, 0]}'),
-     "position: expected a list of 3 numbers"),
-    (("topic", "pub", "/input/pose", "Nope", "{}"), "unknown message type 'Nope'"),
-    (("topic", "pub", "/input/pose", "Pose", "{not json"), "Expecting property name"),
-    (("run", "talker", "--param", "rate=fast"), "parameter 'rate': 'fast' is not a float"),
-    (("run", "talker", "--param", "speed=1"), "parameter 'speed': unknown parameter"),
-    (("run", "nosuchnode"), "unknown node 'nosuchnode'"),
-    (("run", "talker", "--remap", "nocolon"), "expected FROM:=TO"),
-])
+@pytest.mark.parametrize(
+    "args, text",
+    [
+        (
+            (
+                "topic",
+                "pub",
+                "/input/pose",
+                "Pose",
+                '{"target": "cup", "position": [1, 2], "orientation": [1, 0, 0, 0]}',
+            ),
+            "position: expected a list of 3 numbers",
+        ),
+        (("topic", "pub", "/input/pose", "Nope", "{}"), "unknown message type 'Nope'"),
+        (("topic", "pub", "/input/pose", "Pose", "{not json"), "Expecting property name"),
+        (("run", "talker", "--param", "rate=fast"), "parameter 'rate': 'fast' is not a float"),
+        (("run", "talker", "--param", "speed=1"), "parameter 'speed': unknown parameter"),
+        (("run", "nosuchnode"), "unknown node 'nosuchnode'"),
+        (("run", "talker", "--remap", "nocolon"), "expected FROM:=TO"),
+    ],
+)
 def test_bad_input_exits_2_naming_the_problem_and_starts_nothing(procs, graph, args, text):
     result = procs.cli(*args)
     assert result.returncode == 2, result
@@ -71,6 +91,7 @@ def test_topic_hz_matches_the_rate_seen_by_a_subscriber(procs, graph, wait):
     listener.kill()
     stamps = [int(s) for s in listener.stdout.read().split() if s.isdigit()]
     summary = json.loads(hz.stdout.splitlines()[-1])
+
     # independent figure: message count over 3 s of header stamps seen by another subscriber, the
     # window ending at whichever of its last second's stamps comes closest: `hz` stopped a moment
     # before the listener, and a stall of the talker (this VM's ~100 ms: 3 % of the window) in
@@ -117,8 +138,12 @@ def test_topic_hz_forgets_a_publisher_that_went_silent(procs, graph, wait):
     t0 = time.time_ns()
     _send_raw(graph, range(1, 101), lambda seq: t0 + seq * 10_000_000, publisher="old:1:a")
     # the new publisher sends until `hz` has made its last report, 100 Hz in publisher time
-    _send_raw(graph, itertools.takewhile(lambda _: hz.poll() is None, itertools.count(1)),
-              lambda seq: t0 + 10**10 + seq * 10_000_000, publisher="new:2:b")
+    _send_raw(
+        graph,
+        itertools.takewhile(lambda _: hz.poll() is None, itertools.count(1)),
+        lambda seq: t0 + 10**10 + seq * 10_000_000,
+        publisher="new:2:b",
+    )
     reports = [json.loads(line) for line in hz.stdout.read().splitlines()]
     # both are counted while both are heard from (a report comes every second, and "old" stays
     # in the window for 2 s after its last message, "new" starting 0.3 s after that)

@@ -14,7 +14,7 @@ else the log time. Either way 0 is the recording's start.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +47,7 @@ class Series:
 
     def names(self, prefix: str) -> list[str]:
         """The names under a list of named records: ``names("containers")`` -> ["tank", "cup"]."""
-        found = {p[len(prefix) + 1:].split(".")[0] for p in self.columns if p.startswith(prefix + ".")}
+        found = {p[len(prefix) + 1 :].split(".")[0] for p in self.columns if p.startswith(prefix + ".")}
         return sorted(found)
 
 
@@ -57,8 +57,9 @@ class Run:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.rec = Recording(self.path)
+        self._series: dict[str, Series] = {}
 
-    def __enter__(self) -> "Run":
+    def __enter__(self) -> Run:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -75,7 +76,7 @@ class Run:
         if not pairs:
             return None
         log, stamp = np.array(pairs, dtype=np.float64).T
-        return log, np.maximum.accumulate(stamp)    # never backwards (a restarted player)
+        return log, np.maximum.accumulate(stamp)  # never backwards (a restarted player)
 
     def time_of(self, log_ns):
         """Seconds (the graph's time, module docstring) of log times in ns (a scalar or array)."""
@@ -91,14 +92,17 @@ class Run:
         log, stamp = self._clock
         return int(np.interp(stamp[0] + t * 1e9, stamp, log, right=float(self.rec.end_ns)))
 
-    @lru_cache(maxsize=None)
     def series(self, topic: str) -> Series:
-        """Every message of `topic` decoded into columns (empty Series if the topic is absent)."""
-        log, rows = [], []
-        for rec in self.rec.messages([topic]):
-            log.append(rec.log_time)
-            rows.append(flatten(rec.decode().to_plain()))
-        return Series(topic, np.asarray(self.time_of(np.array(log, dtype=np.float64)), dtype=float), columns(rows))
+        """Every message of `topic` decoded into columns (empty Series if the topic is absent);
+        made once per topic."""
+        if topic not in self._series:
+            log, rows = [], []
+            for rec in self.rec.messages([topic]):
+                log.append(rec.log_time)
+                rows.append(flatten(rec.decode().to_plain()))
+            t = np.asarray(self.time_of(np.array(log, dtype=np.float64)), dtype=float)
+            self._series[topic] = Series(topic, t, columns(rows))
+        return self._series[topic]
 
     def messages(self, topic: str) -> list[tuple[float, Message]]:
         """(t, decoded message) for every message of `topic`."""
@@ -115,8 +119,8 @@ class Run:
             last = next(iter(self.rec.messages([topic])), None)
         return None if last is None else last.decode()
 
-    @lru_cache(maxsize=None)
-    def scene(self):
+    @cached_property
+    def _scene(self):
         """The scene (`SceneSpec`) from the first `/scene` message, or None."""
         from liquidlab.launch.scene import scene_from_dict
 
@@ -126,6 +130,10 @@ class Run:
         plain = msg.to_plain()
         plain.pop("header", None)
         return scene_from_dict(plain, source=f"{self.path}:/scene")
+
+    def scene(self):
+        """The scene (`SceneSpec`) from the first `/scene` message, or None."""
+        return self._scene
 
 
 def open_run(path: str | Path) -> Run:

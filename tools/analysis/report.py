@@ -15,8 +15,15 @@ def default_times(duration_s: float, n: int) -> list[float]:
     return [float(t) for t in np.linspace(0.0, duration_s, n)] if n > 1 else [duration_s]
 
 
-def analyze(path: Path, out: Path, render_times: list[float] | None = None, renders: int = 3,
-            vtk_frames: int = 20, size: tuple[int, int] = (480, 360), progress: bool = True) -> dict:
+def analyze(
+    path: Path,
+    out: Path,
+    render_times: list[float] | None = None,
+    renders: int = 3,
+    vtk_frames: int = 20,
+    size: tuple[int, int] = (480, 360),
+    progress: bool = True,
+) -> dict:
     """Write everything about the recording at `path` into `out`; returns what was written."""
     from tqdm import tqdm
 
@@ -26,11 +33,15 @@ def analyze(path: Path, out: Path, render_times: list[float] | None = None, rend
     with Run(path) as run:
         times = render_times if render_times is not None else default_times(run.duration_s, renders)
         vtk_times = default_times(run.duration_s, vtk_frames)
-        steps = [("containers", lambda: plots.containers(run, out / "containers.png")),
-                 ("ledger", lambda: plots.ledger(run, out / "ledger.png")),
-                 ("colour", lambda: plots.colour(run, out / "colour.png"))]
-        steps += [(f"render {t:.2f} s", lambda t=t: scene3d.render(run, t, out / f"scene_{t:08.3f}s.png", size))
-                  for t in times]
+        steps = [
+            ("containers", lambda: plots.containers(run, out / "containers.png")),
+            ("ledger", lambda: plots.ledger(run, out / "ledger.png")),
+            ("colour", lambda: plots.colour(run, out / "colour.png")),
+        ]
+        steps += [
+            (f"render {t:.2f} s", lambda t=t: scene3d.render(run, t, out / f"scene_{t:08.3f}s.png", size))
+            for t in times
+        ]
         steps.append(("vtk", lambda: scene3d.export_vtk(run, vtk_times, out / "vtk") if run.scene() else None))
         written = {}
         for name, step in tqdm(steps, desc="analyze", unit="step", disable=not progress):
@@ -52,16 +63,25 @@ def ledger_stats(run: Run) -> dict:
 def write_report(run: Run, out: Path, written: dict) -> Path:
     """report.md: the run in numbers and every file, linked relative to the report."""
     stats = written["stats"]
-    lines = [f"# Analysis of {run.path.name}", "",
-             f"- duration: {run.duration_s:.3f} s, {run.rec.message_count} messages, "
-             f"{len(run.rec.topics)} topics, {run.rec.drops.get('total', 0)} lost",
-             (f"- ledger imbalance: mean {stats['imbalance_mean']:.3e} m³, max {stats['imbalance_max']:.3e} m³ "
-              f"(|initial + poured − in containers − in flight − removed| over {stats['messages']} ticks)"
-              if stats["messages"] else "- ledger: no `/liquid/ledger` messages"), ""]
+    lines = [
+        f"# Analysis of {run.path.name}",
+        "",
+        f"- duration: {run.duration_s:.3f} s, {run.rec.message_count} messages, "
+        f"{len(run.rec.topics)} topics, {run.rec.drops.get('total', 0)} lost",
+        (
+            f"- ledger imbalance: mean {stats['imbalance_mean']:.3e} m³, max {stats['imbalance_max']:.3e} m³ "
+            f"(|initial + poured − in containers − in flight − removed| over {stats['messages']} ticks)"
+            if stats["messages"]
+            else "- ledger: no `/liquid/ledger` messages"
+        ),
+        "",
+    ]
     for name, path in written.items():
         if isinstance(path, Path):
             rel = path.relative_to(out)
-            lines.append(f"![{name}]({rel})" if path.suffix == ".png" else f"- {name}: [{rel}]({rel}) (open in ParaView)")
+            lines.append(
+                f"![{name}]({rel})" if path.suffix == ".png" else f"- {name}: [{rel}]({rel}) (open in ParaView)"
+            )
             lines.append("")
         elif name in ("containers", "ledger", "colour", "vtk") and path is None:
             lines.append(f"- {name}: no data in this recording")

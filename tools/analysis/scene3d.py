@@ -19,10 +19,10 @@ from .load import Run
 
 GLASS = (0.8, 0.9, 1.0)
 FAUCET = (0.6, 0.6, 0.65)
-FAUCET_HALF = 0.012                  # m: a faucet is a box this far each side, twice as high
-VIEW_FROM = np.array([0.0, 0.35, 0.9])   # the direction the camera looks from (front, above)
-VIEW_ANGLE_DEG = 30.0                # vertical field of view
-MARGIN = 1.15                        # the scene's bounding sphere fills 1 / MARGIN of the view
+FAUCET_HALF = 0.012  # m: a faucet is a box this far each side, twice as high
+VIEW_FROM = np.array([0.0, 0.35, 0.9])  # the direction the camera looks from (front, above)
+VIEW_ANGLE_DEG = 30.0  # vertical field of view
+MARGIN = 1.15  # the scene's bounding sphere fills 1 / MARGIN of the view
 
 
 def _pyvista():
@@ -58,18 +58,27 @@ def bodies(run: Run, t: float) -> list[dict]:
         pose = geo.quat_to_matrix(c.orientation), c.base
         cav = geo.transformed(geo.cavity(spec), *pose)
         shell = geo.outer(spec)
-        rim = int(np.argmax(geo.planes(shell)[0][:, 1]))      # the face over the mouth: body +y
+        rim = int(np.argmax(geo.planes(shell)[0][:, 1]))  # the face over the mouth: body +y
         liquid = geo.clip_below(cav, c.level_y) if c.volume > 0 else None
-        out.append({"name": c.name, "glass": (geo.transformed(shell, *pose), rim), "liquid": liquid,
-                    "volume": c.volume, "colour": colours.get(c.name, np.asarray(spec.colour))})
+        out.append(
+            {
+                "name": c.name,
+                "glass": (geo.transformed(shell, *pose), rim),
+                "liquid": liquid,
+                "volume": c.volume,
+                "colour": colours.get(c.name, np.asarray(spec.colour)),
+            }
+        )
     return out
 
 
 def faucet_bounds(run: Run) -> list[tuple[float, ...]]:
     """Each faucet's box (xmin, xmax, ymin, ymax, zmin, zmax), m, hanging at its position."""
     scene = run.scene()
-    return [(x - FAUCET_HALF, x + FAUCET_HALF, y, y + 2 * FAUCET_HALF, z - FAUCET_HALF, z + FAUCET_HALF)
-            for x, y, z in (f.position for f in (scene.faucets if scene else ()))]
+    return [
+        (x - FAUCET_HALF, x + FAUCET_HALF, y, y + 2 * FAUCET_HALF, z - FAUCET_HALF, z + FAUCET_HALF)
+        for x, y, z in (f.position for f in (scene.faucets if scene else ()))
+    ]
 
 
 def camera(points: np.ndarray, size: tuple[int, int]) -> list[tuple]:
@@ -78,7 +87,7 @@ def camera(points: np.ndarray, size: tuple[int, int]) -> list[tuple]:
     focus = 0.5 * (lo + hi)
     radius = max(float(np.linalg.norm(points - focus, axis=1).max()), 1e-3)
     half = np.radians(VIEW_ANGLE_DEG) / 2
-    half = min(half, np.arctan(np.tan(half) * size[0] / size[1]))   # the narrower way
+    half = min(half, np.arctan(np.tan(half) * size[0] / size[1]))  # the narrower way
     eye = focus + VIEW_FROM / np.linalg.norm(VIEW_FROM) * MARGIN * radius / np.sin(half)
     return [tuple(eye), tuple(focus), (0.0, 1.0, 0.0)]
 
@@ -117,8 +126,11 @@ def export_vtk(run: Run, times: list[float], directory: Path) -> Path:
         mesh.save(str(directory / name))
         entries.append(f'    <DataSet timestep="{t:.6f}" file="{name}"/>')
     pvd = directory / "liquid.pvd"
-    pvd.write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
-                   + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
+    pvd.write_text(
+        '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+        + "\n".join(entries)
+        + "\n  </Collection>\n</VTKFile>\n"
+    )
     return pvd
 
 

@@ -11,6 +11,7 @@ class Pacer:
 
     def __init__(self, rate_hz: float):
         import time
+
         self._period, self._clock, self._sleep = 1.0 / rate_hz, time.perf_counter, time.sleep
         self._due = self._clock()
 

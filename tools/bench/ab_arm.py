@@ -33,15 +33,19 @@ def main(case: str, n: int, offset_ns: int) -> int:
         return TOO_OLD
     missing = [name for name in NEEDS if not hasattr(graph, name)]
     if missing:
-        print(f"its tools/bench/graph.py has no {', '.join(missing)} (an older revision's bench cannot run as an arm)", file=sys.stderr)
+        print(
+            f"its tools/bench/graph.py has no {', '.join(missing)} (an older revision's bench cannot run as an arm)",
+            file=sys.stderr,
+        )
         return TOO_OLD
     ctx = mp.get_context("spawn")
     start, out, procs = ctx.Value("q", 0), ctx.Queue(), []
     directory = Path(tempfile.mkdtemp(prefix="liquidlab-ab-"))
     try:
         with graph._transport(case, directory):
-            receiver_up = graph._start_case(ctx, case, directory, n, graph.INTERVAL_S, False, out, procs,
-                                            slot=(start, offset_ns))
+            receiver_up = graph._start_case(
+                ctx, case, directory, n, graph.INTERVAL_S, False, out, procs, slot=(start, offset_ns)
+            )
         if not receiver_up.wait(10):
             print(f"the {case} case's receiver did not come up in 10 s", file=sys.stderr)
             return 1
@@ -51,8 +55,17 @@ def main(case: str, n: int, offset_ns: int) -> int:
         # From here on only the ending is left: graph_ab sends SIGTERM as soon as it has read the
         # report, and that must not cut the `finally` below short (a handler's SystemExit would).
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        print(json.dumps(report | {"bench_module": graph.__file__, "pids": [p.pid for p in procs],
-                                   "turns_on_time": hasattr(graph, "_turn_wait")}), flush=True)
+        print(
+            json.dumps(
+                report
+                | {
+                    "bench_module": graph.__file__,
+                    "pids": [p.pid for p in procs],
+                    "turns_on_time": hasattr(graph, "_turn_wait"),
+                }
+            ),
+            flush=True,
+        )
         return 0
     finally:
         # Nor a second SIGTERM, after one has ended the arm early: a process left out would run

@@ -34,8 +34,10 @@ class Sweep:
     def __init__(self, seed: int = 0):
         rng = random.Random(seed)
         self._memory = bytearray(SWEEP_BYTES)
-        self._records = [{"a": rng.random(), "b": [rng.randrange(100) for _ in range(20)], "c": "x" * rng.randrange(1, 30)}
-                         for _ in range(400)]
+        self._records = [
+            {"a": rng.random(), "b": [rng.randrange(100) for _ in range(20)], "c": "x" * rng.randrange(1, 30)}
+            for _ in range(400)
+        ]
         self._floats = np.random.default_rng(seed).random(2000)
 
     def __call__(self) -> None:
@@ -73,10 +75,17 @@ def run(quick: bool = False) -> dict:
     todo = steps()
     cold = _swept(todo, COLD_CALLS // 4 if quick else COLD_CALLS)
     number = WARM_CALLS // 10 if quick else WARM_CALLS
-    return {name: {"warm_us": float(np.median(timeit.repeat(call, number=number, repeat=WARM_REPEATS))) / number * 1e6,
-                   "cold_us": {"median": float(np.median(cold[name])), "p10": float(np.percentile(cold[name], 10)),
-                               "p90": float(np.percentile(cold[name], 90))}}
-            for name, call in todo.items()}
+    return {
+        name: {
+            "warm_us": float(np.median(timeit.repeat(call, number=number, repeat=WARM_REPEATS))) / number * 1e6,
+            "cold_us": {
+                "median": float(np.median(cold[name])),
+                "p10": float(np.percentile(cold[name], 10)),
+                "p90": float(np.percentile(cold[name], 90)),
+            },
+        }
+        for name, call in todo.items()
+    }
 
 
 def _swept(todo: dict, calls: int) -> dict[str, list[float]]:
@@ -95,10 +104,14 @@ def _swept(todo: dict, calls: int) -> dict[str, list[float]]:
 
 def table(costs: dict) -> str:
     """Markdown rows: each step warm and swept, and the factor between them."""
-    rows = ["| step (1 KB message) | warm (µs) | caches swept, median (p10–p90) (µs) | swept / warm |",
-            "|---|---|---|---|"]
+    rows = [
+        "| step (1 KB message) | warm (µs) | caches swept, median (p10–p90) (µs) | swept / warm |",
+        "|---|---|---|---|",
+    ]
     for name, c in costs.items():
         cold = c["cold_us"]
         factor = "" if name == TIMING else f"×{cold['median'] / c['warm_us']:.0f}"
-        rows.append(f"| {name} | {c['warm_us']:.2f} | {cold['median']:.1f} ({cold['p10']:.1f}–{cold['p90']:.1f}) | {factor} |")
+        rows.append(
+            f"| {name} | {c['warm_us']:.2f} | {cold['median']:.1f} ({cold['p10']:.1f}–{cold['p90']:.1f}) | {factor} |"
+        )
     return "\n".join(rows)

@@ -24,6 +24,7 @@ returns the results; ``table(results)`` renders them as Markdown. Run it with
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -41,7 +42,7 @@ from liquidlab.tools.bench import Pacer
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 SCRIPTS = Path(__file__).resolve().parents[2] / "nodes" / "script" / "scripts"
-EYE = (0.0, 0.35, 0.9)    # the moving-cup bench's viewer (the stress lab's), so side buffers run
+EYE = (0.0, 0.35, 0.9)  # the moving-cup bench's viewer (the stress lab's), so side buffers run
 
 TARGETS_MS = {"tick_p50": 2.0, "flat_tick_p50": 0.05, "moving_cpu_p50": 2.0}
 TICK = 1 / 120
@@ -61,19 +62,24 @@ def _timed(fn, n: int) -> np.ndarray:
 
 
 def _stats(ms: np.ndarray) -> dict:
-    return {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
-            "iqr": float(np.subtract(*np.percentile(ms, [75, 25]))), "n": int(len(ms))}
+    return {
+        "p50": float(np.median(ms)),
+        "p99": float(np.percentile(ms, 99)),
+        "iqr": float(np.subtract(*np.percentile(ms, [75, 25]))),
+        "n": int(len(ms)),
+    }
 
 
 def _scene():
-    return scene_from_dict({
-        "colour": {"grid_spacing": 0.003, "layers": 3, "diffusion": 1.0e-4, "sides": True},
-        "containers": [
-            {"name": "tank", "shape": "prism", "sides": 8, "radius": 0.1, "height": 0.13,
-             "volume_ml": 2000.0},
-            {"name": "cup", "shape": "prism", "sides": 8, "radius": 0.066, "height": 0.09,
-             "volume_ml": 500.0},
-        ]})
+    return scene_from_dict(
+        {
+            "colour": {"grid_spacing": 0.003, "layers": 3, "diffusion": 1.0e-4, "sides": True},
+            "containers": [
+                {"name": "tank", "shape": "prism", "sides": 8, "radius": 0.1, "height": 0.13, "volume_ml": 2000.0},
+                {"name": "cup", "shape": "prism", "sides": 8, "radius": 0.066, "height": 0.09, "volume_ml": 500.0},
+            ],
+        }
+    )
 
 
 def _octagon(centre, radius, y):
@@ -84,8 +90,7 @@ def _octagon(centre, radius, y):
 def _body(section, bottom_y):
     low = section * [1, 0, 1] + [0, bottom_y, 0]
     k = len(section)
-    faces = [np.array([low[i], low[(i + 1) % k], section[(i + 1) % k], section[i]])[::-1]
-             for i in range(k)] + [low]
+    faces = [np.array([low[i], low[(i + 1) % k], section[(i + 1) % k], section[i]])[::-1] for i in range(k)] + [low]
     return faces, face_normals(faces)
 
 
@@ -95,8 +100,15 @@ def default_scene(dtype=np.float32, method="auto", side_method="auto") -> Colour
     model.set_view([0.15, 0.45, -0.9])
     for name in RADII:
         _place(model, name)
-    model.inflow(dict(container="cup", position=(CENTRES["cup"] + [0.02, 0, 0]).tolist(),
-                      volume=2e-5, colour=[0.1, 0.2, 0.9, 1.0], source="pour"))
+    model.inflow(
+        dict(
+            container="cup",
+            position=(CENTRES["cup"] + [0.02, 0, 0]).tolist(),
+            volume=2e-5,
+            colour=[0.1, 0.2, 0.9, 1.0],
+            source="pour",
+        )
+    )
     return model
 
 
@@ -114,8 +126,9 @@ def _place(model, name):
 def _faucet_tick(model, rng):
     for _ in range(10):
         p = CENTRES["tank"] + [0.03 + 0.002 * rng.normal(), 0, 0.002 * rng.normal()]
-        model.inflow(dict(container="tank", position=p.tolist(), volume=1e-7,
-                          colour=[0.9, 0.1, 0.1, 1.0], source="faucet"))
+        model.inflow(
+            dict(container="tank", position=p.tolist(), volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet")
+        )
     for name in RADII:
         _place(model, name)
     return model.step(TICK)
@@ -137,15 +150,22 @@ def bench_parts(quick: bool) -> dict:
     side colour of both containers)."""
     model = default_scene()
     n = 100 if quick else 400
-    events = [dict(container="tank", position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
-                   volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet")] * 10
-    parts = {"10 inflows (checked, then deposited)": lambda: ([model.inflow(e) for e in events],
-                                                              model.flush()),
-             "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
-             "diffusion step": lambda: model.step(TICK),
-             "outputs (surface + side, 2 containers)": lambda: [_outputs(model, k, True) for k in RADII],
-             "outputs again, fields unchanged (reused)": lambda: [_outputs(model, k, False)
-                                                                 for k in RADII]}
+    events = [
+        dict(
+            container="tank",
+            position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
+            volume=1e-7,
+            colour=[0.9, 0.1, 0.1, 1.0],
+            source="faucet",
+        )
+    ] * 10
+    parts = {
+        "10 inflows (checked, then deposited)": lambda: ([model.inflow(e) for e in events], model.flush()),
+        "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
+        "diffusion step": lambda: model.step(TICK),
+        "outputs (surface + side, 2 containers)": lambda: [_outputs(model, k, True) for k in RADII],
+        "outputs again, fields unchanged (reused)": lambda: [_outputs(model, k, False) for k in RADII],
+    }
     return {k: _stats(_timed(fn, n)) for k, fn in parts.items()}
 
 
@@ -153,8 +173,11 @@ def bench_tick(quick: bool) -> dict:
     """Ticks of the three variants interleaved (one of each in turn), so that the load of
     a shared machine falls on all alike and the ratios to the seed's scheme hold."""
     n = 150 if quick else 600
-    variants = {"float32": {}, "float64": {"dtype": np.float64},
-                "seed one-step (float32)": {"method": "seed", "side_method": "seed"}}
+    variants = {
+        "float32": {},
+        "float64": {"dtype": np.float64},
+        "seed one-step (float32)": {"method": "seed", "side_method": "seed"},
+    }
     models = {k: default_scene(**kw) for k, kw in variants.items()}
     rngs = {k: np.random.default_rng(1) for k in variants}
     for k, model in models.items():
@@ -194,8 +217,7 @@ def _lab_geometry(ticks: int):
             volume = volumes[spec.name] + (t * 1e-6 if spec.name == "cup" else 0.0)
             level = level_for_volume(body, volume).y
             faces, normals = liquid_side_faces(g.clip_below(body, level))
-            frame.append((spec.name, g.section(body, level), level, centre + bases[spec.name],
-                          radius, faces, normals))
+            frame.append((spec.name, g.section(body, level), level, centre + bases[spec.name], radius, faces, normals))
         frames.append(frame)
     return scene, tap, frames
 
@@ -214,8 +236,15 @@ def bench_lab(quick: bool) -> dict:
             model.set_side_faces(name, faces, normals)
             if name == "cup":
                 for _ in range(10):
-                    model.inflow(dict(container="cup", position=[tap[0], level, tap[2]],
-                                      volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet"))
+                    model.inflow(
+                        dict(
+                            container="cup",
+                            position=[tap[0], level, tap[2]],
+                            volume=1e-7,
+                            colour=[0.9, 0.1, 0.1, 1.0],
+                            source="faucet",
+                        )
+                    )
         work.append(model.step(TICK))
 
     for frame in frames[:20]:
@@ -242,8 +271,7 @@ def _demo_frames(quick: bool):
     for i in range(ticks):
         liquid.set_pose(script.target, *script.at(i / scene.world.rate_hz))
         events = [InflowEvent(**e) for e in liquid.step()]
-        states = ContainerStates(containers=[ContainerState(**c) for c in liquid.containers()],
-                                 tick=liquid.tick)
+        states = ContainerStates(containers=[ContainerState(**c) for c in liquid.containers()], tick=liquid.tick)
         frames.append((events, states))
     return scene, frames
 
@@ -258,12 +286,11 @@ def bench_moving(quick: bool, warm: int = 120, paced: bool = False) -> dict:
 
     scene, frames = _demo_frames(quick)
     cpu, wall = np.empty(len(frames)), np.empty(len(frames))
-    node = ColourNode(name="bench_colour", graph_name=f"bench-colour-{uuid.uuid4().hex[:8]}",
-                      auto_hub=False)
+    node = ColourNode(name="bench_colour", graph_name=f"bench-colour-{uuid.uuid4().hex[:8]}", auto_hub=False)
     try:
         node.on_scene(Scene(**scene_to_dict(scene)))
         node.model.set_view(np.array(EYE))
-        node._subscribed = (["/colour/"], set())   # as the hub's registry says with a renderer
+        node._subscribed = (["/colour/"], set())  # as the hub's registry says with a renderer
         pacer = Pacer(scene.world.rate_hz) if paced else None
         for i, (events, states) in enumerate(frames):
             if pacer:
@@ -302,9 +329,9 @@ def _sharp(mask, layers=3):
     u = np.zeros((1, layers) + mask.shape)
     n = mask.shape[0]
     c = n // 2
-    u[:, 0, c - n // 8:c + n // 16, c - n // 5:c] = 1.0
+    u[:, 0, c - n // 8 : c + n // 16, c - n // 5 : c] = 1.0
     u[:, 0, c + n // 8, c + n // 6] = 1.0
-    u[:, 1:, c - 1:c + 1, :] = 0.6
+    u[:, 1:, c - 1 : c + 1, :] = 0.6
     return u * mask
 
 
@@ -347,10 +374,18 @@ def bench_pareto(quick: bool) -> list:
                     fields = np.repeat(u0, 5, axis=0).astype(np.float32)
                     d32 = Diffuser(mask, 5, 3, np.float32)
                     with np.errstate(all="ignore"):
-                        ms = _timed(lambda: d32.step(fields, dprime, method), 5 if quick else 15)
-                    group.append(dict(n=n, domain=kind, dprime=dprime, method=method,
-                                      ms=float(np.median(ms)), error=error,
-                                      default=method == choose_method(dprime, kind == "rect")))
+                        ms = _timed(functools.partial(d32.step, fields, dprime, method), 5 if quick else 15)
+                    group.append(
+                        dict(
+                            n=n,
+                            domain=kind,
+                            dprime=dprime,
+                            method=method,
+                            ms=float(np.median(ms)),
+                            error=error,
+                            default=method == choose_method(dprime, kind == "rect"),
+                        )
+                    )
                 # The front among the gamut-safe methods: the seed's scheme is shown for
                 # comparison (it is FTCS when D' <= 1/6 and blows up past 0.18).
                 safe = [g for g in group if g["method"] != "seed"]
@@ -363,6 +398,7 @@ def bench_pareto(quick: bool) -> list:
 
 def plot(rows: list, path: Path) -> None:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -374,16 +410,19 @@ def plot(rows: list, path: Path) -> None:
         for dprime in sorted({r["dprime"] for r in sel}):
             group = [r for r in sel if r["dprime"] == dprime]
             front = sorted((r for r in group if r["pareto"]), key=lambda r: r["ms"])
-            ax.plot([r["ms"] for r in front], [max(r["error"], 1e-16) for r in front], "k-",
-                    lw=0.8, alpha=0.5)
+            ax.plot([r["ms"] for r in front], [max(r["error"], 1e-16) for r in front], "k-", lw=0.8, alpha=0.5)
             for r in group:
                 e = min(max(r["error"], 1e-16), 1e3)
-                ax.scatter(r["ms"], e, c=colours[r["method"]], s=70 if r["default"] else 25,
-                           marker="*" if r["default"] else "o",
-                           edgecolors="k" if r["pareto"] else "none",
-                           zorder=3 if r["default"] else 2)
-                ax.annotate(f"{dprime:g}", (r["ms"], e), fontsize=7, xytext=(3, 2),
-                            textcoords="offset points")
+                ax.scatter(
+                    r["ms"],
+                    e,
+                    c=colours[r["method"]],
+                    s=70 if r["default"] else 25,
+                    marker="*" if r["default"] else "o",
+                    edgecolors="k" if r["pareto"] else "none",
+                    zorder=3 if r["default"] else 2,
+                )
+                ax.annotate(f"{dprime:g}", (r["ms"], e), fontsize=7, xytext=(3, 2), textcoords="offset points")
         ax.axhline(1 / 255, color="gray", ls="--", lw=0.8)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -402,11 +441,17 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Run every part; write colour.json and colour_pareto.png; return the results."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = {"targets_ms": TARGETS_MS, "tick": bench_tick(quick), "parts": bench_parts(quick),
-           "lab": bench_lab(quick), "moving": bench_moving(quick),
-           "moving_paced": bench_moving(quick, paced=True),
-           "flat_tick": bench_flat(quick),
-           "pareto": bench_pareto(quick), "quick": quick}
+    res = {
+        "targets_ms": TARGETS_MS,
+        "tick": bench_tick(quick),
+        "parts": bench_parts(quick),
+        "lab": bench_lab(quick),
+        "moving": bench_moving(quick),
+        "moving_paced": bench_moving(quick, paced=True),
+        "flat_tick": bench_flat(quick),
+        "pareto": bench_pareto(quick),
+        "quick": quick,
+    }
     (out_dir / "colour.json").write_text(json.dumps(res, indent=2))
     plot(res["pareto"], out_dir / "colour_pareto.png")
     return res
@@ -414,37 +459,55 @@ def run(out_dir: Path, quick: bool = False) -> dict:
 
 def table(results: dict) -> str:
     """The results as Markdown tables."""
-    lines = ["| colour tick (default scene) | p50 ms | p99 ms | IQR ms | substeps/tick | ÷ seed |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| colour tick (default scene) | p50 ms | p99 ms | IQR ms | substeps/tick | ÷ seed |",
+        "|---|---|---|---|---|---|",
+    ]
     for label, r in results["tick"].items():
-        lines.append(f"| {label} | {r['p50']:.3f} | {r['p99']:.3f} | {r['iqr']:.3f} | "
-                     f"{r['substeps_per_tick']:.1f} | {r['ratio_to_seed']:.2f} |")
+        lines.append(
+            f"| {label} | {r['p50']:.3f} | {r['p99']:.3f} | {r['iqr']:.3f} | "
+            f"{r['substeps_per_tick']:.1f} | {r['ratio_to_seed']:.2f} |"
+        )
     for label, r in results.get("parts", {}).items():
         lines.append(f"| part: {label} | {r['p50']:.3f} | {r['p99']:.3f} | {r['iqr']:.3f} | | |")
     r = results["lab"]
-    lines.append(f"| lab.toml: tap fills the cup, tank at rest | {r['p50']:.3f} | {r['p99']:.3f} | "
-                 f"{r['iqr']:.3f} | {r['substeps_per_tick']:.1f} | |")
+    lines.append(
+        f"| lab.toml: tap fills the cup, tank at rest | {r['p50']:.3f} | {r['p99']:.3f} | "
+        f"{r['iqr']:.3f} | {r['substeps_per_tick']:.1f} | |"
+    )
     if "moving" in results:
         c, w = results["moving"]["cpu"], results["moving"]["wall"]
-        lines.append(f"| moving cup (the lab's scripted demo), node tick CPU | {c['p50']:.3f} | "
-                     f"{c['p99']:.3f} | {c['iqr']:.3f} | | |")
-        lines.append(f"| moving cup (the lab's scripted demo), node tick wall | {w['p50']:.3f} | "
-                     f"{w['p99']:.3f} | {w['iqr']:.3f} | | |")
+        lines.append(
+            f"| moving cup (the lab's scripted demo), node tick CPU | {c['p50']:.3f} | "
+            f"{c['p99']:.3f} | {c['iqr']:.3f} | | |"
+        )
+        lines.append(
+            f"| moving cup (the lab's scripted demo), node tick wall | {w['p50']:.3f} | "
+            f"{w['p99']:.3f} | {w['iqr']:.3f} | | |"
+        )
     if "moving_paced" in results:
         c, w = results["moving_paced"]["cpu"], results["moving_paced"]["wall"]
-        lines.append(f"| moving cup in real time, sleeping between ticks as the node does: CPU / wall | "
-                     f"{c['p50']:.3f} / {w['p50']:.3f} | {c['p99']:.3f} / {w['p99']:.3f} | "
-                     f"{c['iqr']:.3f} / {w['iqr']:.3f} | | |")
+        lines.append(
+            f"| moving cup in real time, sleeping between ticks as the node does: CPU / wall | "
+            f"{c['p50']:.3f} / {w['p50']:.3f} | {c['p99']:.3f} / {w['p99']:.3f} | "
+            f"{c['iqr']:.3f} / {w['iqr']:.3f} | | |"
+        )
     f = results["flat_tick"]
-    lines.append(f"| flat scene (at rest): step | {f['p50']:.4f} | {f['p99']:.4f} | {f['iqr']:.4f} | "
-                 f"{f['substeps']} in {2 * f['n']} ticks | |")
+    lines.append(
+        f"| flat scene (at rest): step | {f['p50']:.4f} | {f['p99']:.4f} | {f['iqr']:.4f} | "
+        f"{f['substeps']} in {2 * f['n']} ticks | |"
+    )
     g = f["with_geometry"]
-    lines.append(f"| flat scene: geometry updates + step | {g['p50']:.4f} | {g['p99']:.4f} | "
-                 f"{g['iqr']:.4f} | | |")
-    lines += ["", "| n | domain | D' | method | ms/tick | max error 1 s | Pareto | default |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines.append(f"| flat scene: geometry updates + step | {g['p50']:.4f} | {g['p99']:.4f} | {g['iqr']:.4f} | | |")
+    lines += [
+        "",
+        "| n | domain | D' | method | ms/tick | max error 1 s | Pareto | default |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in results["pareto"]:
         error = "blown up" if not math.isfinite(r["error"]) or r["error"] > 1e3 else f"{r['error']:.2e}"
-        lines.append(f"| {r['n']} | {r['domain']} | {r['dprime']:g} | {r['method']} | {r['ms']:.3f} | "
-                     f"{error} | {'yes' if r['pareto'] else ''} | {'yes' if r['default'] else ''} |")
+        lines.append(
+            f"| {r['n']} | {r['domain']} | {r['dprime']:g} | {r['method']} | {r['ms']:.3f} | "
+            f"{error} | {'yes' if r['pareto'] else ''} | {'yes' if r['default'] else ''} |"
+        )
     return "\n".join(lines)

@@ -62,9 +62,12 @@ REPEATS = 9
 
 # -- raw pyzmq ---------------------------------------------------------------------------------
 
+
 def _raw_proxy(front, back, ready, io_threads=1):
     import zmq
+
     from liquidlab.nodes.runtime import hub
+
     ctx = zmq.Context(io_threads=io_threads)
     xsub, xpub = ctx.socket(zmq.XSUB), ctx.socket(zmq.XPUB)
     xsub.setsockopt(zmq.RCVHWM, HWM)
@@ -89,6 +92,7 @@ def _surface_arrays() -> tuple[np.ndarray, np.ndarray]:
 
 def _raw_sender(endpoint, bind, n, interval, big, go, slot=None):
     import zmq
+
     sock = zmq.Context.instance().socket(zmq.PUB)
     sock.setsockopt(zmq.SNDHWM, HWM)
     (sock.bind if bind else sock.connect)(endpoint)
@@ -121,6 +125,7 @@ def _wait_turn(slot, k: int, interval: float, wait) -> None:
 
 def _raw_receiver(endpoint, bind, n, out, go):
     import zmq
+
     sock = zmq.Context.instance().socket(zmq.SUB)
     sock.setsockopt(zmq.RCVHWM, HWM)
     sock.setsockopt(zmq.SUBSCRIBE, b"t")
@@ -143,14 +148,15 @@ def _received(lat: list[int], arrivals: list[int]) -> dict:
     """What a receiver reports: latencies (µs), the count, and the rate from the first arrival
     to the last (not to when it gave up waiting for messages that never came: count says so)."""
     span_s = (arrivals[-1] - arrivals[0]) / 1e9 if len(arrivals) > 1 else 0.0
-    return {"lat_us": [x / 1e3 for x in lat], "count": len(lat),
-            "rate": (len(lat) - 1) / span_s if span_s > 0 else 0.0}
+    return {"lat_us": [x / 1e3 for x in lat], "count": len(lat), "rate": (len(lat) - 1) / span_s if span_s > 0 else 0.0}
 
 
 # -- node API ----------------------------------------------------------------------------------
 
+
 def _hub(graph):
     from liquidlab.nodes.runtime import hub
+
     hub.main(graph_name=graph)
 
 
@@ -158,6 +164,7 @@ def _node_sender(graph, n, interval, big, go, slot=None):
     from liquidlab.messages import Particles, SurfaceColour
     from liquidlab.nodes.runtime.node import Node
     from liquidlab.nodes.runtime.run import close_process_node
+
     node = Node(name="bench_tx", graph_name=graph, auto_hub=False)
     pub = node.publisher("/bench/data", SurfaceColour if big else Particles)
     gc.freeze()  # as `liquidlab run` does for every node
@@ -168,8 +175,11 @@ def _node_sender(graph, n, interval, big, go, slot=None):
     for k in range(n):
         if slot:
             _wait_turn(slot, k, interval, _turn_wait(node))
-        msg = (SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask) if big
-               else Particles(positions=pos, colours=col))
+        msg = (
+            SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask)
+            if big
+            else Particles(positions=pos, colours=col)
+        )
         msg.header.stamp = time.monotonic_ns()  # the bench's clock, for one-way latency
         pub.publish(msg)
         if interval and not slot:
@@ -183,16 +193,19 @@ def _turn_wait(node):
     and sleeps the rest. `spin_once` rounds a wait up to whole ms (no busy loop under 1 ms), so
     spinning to the turn sent up to 1 ms late, into another case's share of the period: beside a
     busy core, with four cases interleaved, that put the node API 150 µs behind the hub's hop."""
+
     def wait(seconds: float) -> None:
         if seconds > 0.002:
             node.spin_once(seconds - 0.001)  # ceil(ms - 1) < ms: it returns before the turn
         else:
             time.sleep(seconds)
+
     return wait
 
 
 def _node_receiver(graph, n, out, go):
     from liquidlab.nodes.runtime.node import Node
+
     node = Node(name="bench_rx", graph_name=graph, auto_hub=False)
     lat, arrivals = [], []
 
@@ -244,9 +257,20 @@ def _run_interleaved(n: int) -> dict:
     procs, period_ns = [], round(INTERVAL_S * 1e9)
     try:
         with _transport("node", directory):
-            ready = [_start_case(ctx, case, directory, n, INTERVAL_S, False, outs[case], procs,
-                                 slot=(start, i * period_ns // len(INTERLEAVED)))
-                     for i, case in enumerate(INTERLEAVED)]
+            ready = [
+                _start_case(
+                    ctx,
+                    case,
+                    directory,
+                    n,
+                    INTERVAL_S,
+                    False,
+                    outs[case],
+                    procs,
+                    slot=(start, i * period_ns // len(INTERLEAVED)),
+                )
+                for i, case in enumerate(INTERLEAVED)
+            ]
         for go in ready:
             go.wait(10)
         # The senders wait 0.5 s (raw) and 0.8 s (node API) once their receiver is up.
@@ -270,8 +294,7 @@ def _together(case: str) -> str:
 _TOGETHER = set(map(_together, INTERLEAVED))
 
 
-def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: bool, out, procs: list,
-                slot=None):
+def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: bool, out, procs: list, slot=None):
     """Start one case's processes (its proxy or hub first, then receiver and sender), with
     endpoints in `directory`, each added to `procs` as it starts; the receiver reports on `out`.
     Returns the event its receiver sets once it is up."""
@@ -296,6 +319,7 @@ def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: b
         graph = f"bench{uuid.uuid4().hex[:8]}"
         start(_hub, graph)
         from liquidlab.nodes.runtime import graph as g
+
         end = time.monotonic() + 5
         while not g.hub_running(graph) and time.monotonic() < end:
             time.sleep(0.02)
@@ -316,6 +340,7 @@ def _transport(case: str, directory: Path):
     the shell has set)."""
     from liquidlab.nodes.runtime import graph as g
     from liquidlab.nodes.runtime import keys
+
     saved = {k: os.environ.pop(k, None) for k in (g.HUB_ENV, keys.KEYS_ENV)}  # ipc unless asked
     if case in ("node_tcp", "node_curve"):
         os.environ[g.HUB_ENV] = f"tcp://127.0.0.1:{g.free_tcp_port()}"
@@ -343,21 +368,43 @@ def _hz_case(rate: float, big: bool, seconds: float) -> dict:
     pub.start()
     env = dict(os.environ, LIQUIDLAB_GRAPH=graph)
     time.sleep(1.5)
-    hz = subprocess.run([sys.executable, "-m", "liquidlab.tools.cli", "topic", "hz", "/bench/paced",
-                         "--duration", str(seconds), "--window", str(seconds), "--json"],
-                        capture_output=True, text=True, env=env, timeout=seconds + 30)
+    hz = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "liquidlab.tools.cli",
+            "topic",
+            "hz",
+            "/bench/paced",
+            "--duration",
+            str(seconds),
+            "--window",
+            str(seconds),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=seconds + 30,
+    )
     truth = out.get(timeout=seconds + 30)
     pub.join(5)
     hub.terminate()
     hub.join(5)
     measured = json.loads(hz.stdout.splitlines()[-1])
-    return {"target_hz": rate, "publisher_hz": truth, "topic_hz": measured["rate_hz"],
-            "error": abs(measured["rate_hz"] - truth) / truth, "gaps": measured["gaps"]}
+    return {
+        "target_hz": rate,
+        "publisher_hz": truth,
+        "topic_hz": measured["rate_hz"],
+        "error": abs(measured["rate_hz"] - truth) / truth,
+        "gaps": measured["gaps"],
+    }
 
 
 def _paced_sender(graph, rate, big, seconds, out):
     from liquidlab.messages import Particles, SurfaceColour
     from liquidlab.nodes.runtime.node import Node
+
     node = Node(name="bench_paced", graph_name=graph, auto_hub=False)
     pub = node.publisher("/bench/paced", SurfaceColour if big else Particles)
     node.spin(0.5)
@@ -369,8 +416,11 @@ def _paced_sender(graph, rate, big, seconds, out):
         due = start + sent / rate
         while time.monotonic() < due:
             node.spin_once(max(0.0, due - time.monotonic()) if due - time.monotonic() > 0.002 else 0)
-        pub.publish(SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask) if big
-                    else Particles(positions=pos, colours=col))
+        pub.publish(
+            SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask)
+            if big
+            else Particles(positions=pos, colours=col)
+        )
         now = time.time_ns()
         t_first = t_first or now
         t_last = now
@@ -428,28 +478,59 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
         "node_tput_over_proxy2_tput": paired(tput["node"], tput["proxy2"], operator.truediv),
         **{f"{c}_p50_over_node_p50": paired(p50[c], p50["node"], operator.truediv) for c in ("node_tcp", "node_curve")},
         # The interleaved run (absent from results of older runs): its cases paired message by message.
-        **({"interleaved_node_p50_over_proxy_p50": paired(p50[_together("node")], p50[_together("proxy")], operator.truediv),
-            "interleaved_node_p50_over_direct_p50": paired(p50[_together("node")], p50[_together("direct")], operator.truediv),
-            "interleaved_node_p50_minus_proxy_p50_us": paired(p50[_together("node")], p50[_together("proxy")], operator.sub)}
-           if p50.get(_together("node")) else {}),
+        **(
+            {
+                "interleaved_node_p50_over_proxy_p50": paired(
+                    p50[_together("node")], p50[_together("proxy")], operator.truediv
+                ),
+                "interleaved_node_p50_over_direct_p50": paired(
+                    p50[_together("node")], p50[_together("direct")], operator.truediv
+                ),
+                "interleaved_node_p50_minus_proxy_p50_us": paired(
+                    p50[_together("node")], p50[_together("proxy")], operator.sub
+                ),
+            }
+            if p50.get(_together("node"))
+            else {}
+        ),
         # That difference in two, message by message (absent from results of older runs): the
         # hub's hop against the raw proxy's, both with raw pyzmq ends, and the node API's own
         # cost through the hub.
-        **({"interleaved_hub_p50_minus_proxy_p50_us": paired(p50[_together("hub")], p50[_together("proxy")], operator.sub),
-            "interleaved_node_p50_minus_hub_p50_us": paired(p50[_together("node")], p50[_together("hub")], operator.sub)}
-           if p50.get(_together("hub")) else {}),
-        **{f"{c}_tput_over_node_tput": paired(tput[c], tput["node"], operator.truediv)
-           for c in ("node_tcp", "node_curve")},
+        **(
+            {
+                "interleaved_hub_p50_minus_proxy_p50_us": paired(
+                    p50[_together("hub")], p50[_together("proxy")], operator.sub
+                ),
+                "interleaved_node_p50_minus_hub_p50_us": paired(
+                    p50[_together("node")], p50[_together("hub")], operator.sub
+                ),
+            }
+            if p50.get(_together("hub"))
+            else {}
+        ),
+        **{
+            f"{c}_tput_over_node_tput": paired(tput[c], tput["node"], operator.truediv)
+            for c in ("node_tcp", "node_curve")
+        },
     }
     return {
-        "suite": "graph", "runs": runs, "messages_per_run": n,
-        "latency_us": {c: {"p50": _stats([x["p50"] for x in v]), "p99": _stats([x["p99"] for x in v])}
-                       for c, v in lat.items()},
+        "suite": "graph",
+        "runs": runs,
+        "messages_per_run": n,
+        "latency_us": {
+            c: {"p50": _stats([x["p50"] for x in v]), "p99": _stats([x["p99"] for x in v])} for c, v in lat.items()
+        },
         "throughput_msg_per_s_400KB": {c: _stats(v) for c, v in tput.items()},
         "throughput_received": received,
-        "ratios": ratios, "topic_hz": hz,
-        "targets": {"node_p50_over_proxy_p50": 1.3, "node_p50_over_direct_p50": 2.0, "node_p99_us": 2000,
-                    "node_tput_over_proxy_tput": 0.7, "topic_hz_error": 0.01},
+        "ratios": ratios,
+        "topic_hz": hz,
+        "targets": {
+            "node_p50_over_proxy_p50": 1.3,
+            "node_p50_over_direct_p50": 2.0,
+            "node_p99_us": 2000,
+            "node_tput_over_proxy_tput": 0.7,
+            "topic_hz_error": 0.01,
+        },
     }
 
 
@@ -463,29 +544,50 @@ def table(r: dict) -> str:
         "| measure | raw direct | raw proxy | node API via hub | ratio (median, min–max) | target |",
         "|---|---|---|---|---|---|",
         f"| 1 KB latency p50 (µs) | {f(lat['direct']['p50'])} | {f(lat['proxy']['p50'])} | {f(lat['node']['p50'])} | "
-        f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, ×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
+        f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, "
+        f"×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
         f"| 1 KB latency p50, node API minus raw proxy (µs, paired) | | | {f(ra['node_p50_minus_proxy_p50_us'])} | | |",
-        f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | {f(lat['node']['p99'])} | | ≤ 2000 µs |",
-        *([f"| the cases at once, interleaved: 1 KB p50 (µs) | {f(lat[t('direct')]['p50'])} | {f(lat[t('proxy')]['p50'])} | "
-           f"{f(lat[t('node')]['p50'])} | ×{ra['interleaved_node_p50_over_proxy_p50']['median']:.2f} of proxy, "
-           f"×{ra['interleaved_node_p50_over_direct_p50']['median']:.2f} of direct; node API minus raw proxy "
-           f"{f(ra['interleaved_node_p50_minus_proxy_p50_us'])} µs | |"] if "interleaved_node_p50_over_proxy_p50" in ra else []),
-        *([f"| the same run, through the hub with raw pyzmq ends: 1 KB p50 (µs) | | {f(lat[t('hub')]['p50'])} | | the hub "
-           f"minus raw proxy {f(ra['interleaved_hub_p50_minus_proxy_p50_us'])} µs, node API minus this "
-           f"{f(ra['interleaved_node_p50_minus_hub_p50_us'])} µs | |"] if "interleaved_hub_p50_minus_proxy_p50_us" in ra else []),
-        f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | ×{ra['node_tput_over_proxy_tput']['median']:.2f} "
+        f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | "
+        f"{f(lat['node']['p99'])} | | ≤ 2000 µs |",
+        *(
+            [
+                f"| the cases at once, interleaved: 1 KB p50 (µs) | {f(lat[t('direct')]['p50'])} | "
+                f"{f(lat[t('proxy')]['p50'])} | "
+                f"{f(lat[t('node')]['p50'])} | ×{ra['interleaved_node_p50_over_proxy_p50']['median']:.2f} of proxy, "
+                f"×{ra['interleaved_node_p50_over_direct_p50']['median']:.2f} of direct; node API minus raw proxy "
+                f"{f(ra['interleaved_node_p50_minus_proxy_p50_us'])} µs | |"
+            ]
+            if "interleaved_node_p50_over_proxy_p50" in ra
+            else []
+        ),
+        *(
+            [
+                "| the same run, through the hub with raw pyzmq ends: 1 KB p50 (µs) | | "
+                f"{f(lat[t('hub')]['p50'])} | | the hub "
+                f"minus raw proxy {f(ra['interleaved_hub_p50_minus_proxy_p50_us'])} µs, node API minus this "
+                f"{f(ra['interleaved_node_p50_minus_hub_p50_us'])} µs | |"
+            ]
+            if "interleaved_hub_p50_minus_proxy_p50_us" in ra
+            else []
+        ),
+        f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | "
+        f"×{ra['node_tput_over_proxy_tput']['median']:.2f} "
         f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.7 |",
         f"| the same, raw proxy with two I/O threads as the hub (msg/s) | | {f(tp['proxy2'])} | {f(tp['node'])} | "
         f"×{ra['node_tput_over_proxy2_tput']['median']:.2f} ({ra['node_tput_over_proxy2_tput']['min']:.2f}–"
         f"{ra['node_tput_over_proxy2_tput']['max']:.2f}) | |",
     ]
     for c, name in (("node_tcp", "tcp loopback"), ("node_curve", "tcp loopback with CURVE")):
-        rows.append(f"| node API over {name}: 1 KB p50 (µs) / 400 KB msg/s | | | {f(lat[c]['p50'])} / {f(tp[c])} | "
-                    f"×{ra[c + '_p50_over_node_p50']['median']:.2f} / ×{ra[c + '_tput_over_node_tput']['median']:.2f} "
-                    "of the node API over ipc | |")
+        rows.append(
+            f"| node API over {name}: 1 KB p50 (µs) / 400 KB msg/s | | | {f(lat[c]['p50'])} / {f(tp[c])} | "
+            f"×{ra[c + '_p50_over_node_p50']['median']:.2f} / ×{ra[c + '_tput_over_node_tput']['median']:.2f} "
+            "of the node API over ipc | |"
+        )
     for h in r["topic_hz"]:
-        rows.append(f"| `topic hz` at {h['target_hz']:.0f} Hz | publisher {h['publisher_hz']:.2f} Hz | | "
-                    f"topic hz {h['topic_hz']:.2f} Hz | error {100 * h['error']:.3f} % | ≤ 1 % |")
+        rows.append(
+            f"| `topic hz` at {h['target_hz']:.0f} Hz | publisher {h['publisher_hz']:.2f} Hz | | "
+            f"topic hz {h['topic_hz']:.2f} Hz | error {100 * h['error']:.3f} % | ≤ 1 % |"
+        )
     if "cold_costs_us" in r:
         rows += ["", coldcache.table(r["cold_costs_us"])]
     return "\n".join(rows)

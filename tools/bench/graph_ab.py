@@ -57,8 +57,9 @@ def checkout(rev: str, into: Path) -> str:
     commit = found.stdout.decode().strip()
     archive = _git("archive", "--format=tar", "--prefix=liquidlab/", commit, *PACKAGES)
     if archive.returncode != 0:
-        raise AgainstError(f"{rev!r} ({commit}) has not the package folders {', '.join(PACKAGES)}: "
-                           f"{archive.stderr.decode().strip()}")
+        raise AgainstError(
+            f"{rev!r} ({commit}) has not the package folders {', '.join(PACKAGES)}: {archive.stderr.decode().strip()}"
+        )
     with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
         if hasattr(tarfile, "data_filter"):  # Python 3.11.4 on
             tar.extractall(into, filter="data")
@@ -79,9 +80,14 @@ class Arm:
         if tree is not None:
             env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(tree), env.get("PYTHONPATH")]))
         self.name = name
-        self.process = subprocess.Popen([sys.executable, ab_arm.__file__, case, str(n), str(offset_ns)],
-                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True, env=env)
+        self.process = subprocess.Popen(
+            [sys.executable, ab_arm.__file__, case, str(n), str(offset_ns)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
 
     def line(self) -> str:
         """Its next line on stdout; AgainstError with its stderr if it ended instead."""
@@ -91,8 +97,9 @@ class Arm:
             why = self.process.stderr.read().strip().splitlines()
             if self.process.returncode == ab_arm.TOO_OLD:
                 raise AgainstError(f"the revision {why[-1] if why else 'cannot be run'}")
-            raise RuntimeError(f"the {self.name} arm exited with {self.process.returncode}: "
-                               f"{why[-1] if why else 'no message'}")
+            raise RuntimeError(
+                f"the {self.name} arm exited with {self.process.returncode}: {why[-1] if why else 'no message'}"
+            )
         return text.strip()
 
     def close(self) -> None:
@@ -142,8 +149,11 @@ def run(out_dir: Path, rev: str, quick: bool = False) -> dict:
             if not Path(report["rev"]["bench_module"]).is_relative_to(Path(tree).resolve()):
                 raise RuntimeError(f"the revision's arm ran {report['rev']['bench_module']}, not the revision")
     results = summarise([{name: r["lat_us"] for name, r in report.items()} for report in reports], n)
-    results |= {"against": rev, "commit": commit,
-                "rev_turns_on_time": all(report["rev"].get("turns_on_time", False) for report in reports)}
+    results |= {
+        "against": rev,
+        "commit": commit,
+        "rev_turns_on_time": all(report["rev"].get("turns_on_time", False) for report in reports),
+    }
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "graph-ab.json").write_text(json.dumps(results, indent=2))
     return results
@@ -156,7 +166,9 @@ def summarise(rounds: list[dict[str, list[float]]], n: int) -> dict:
     p50 = {name: [float(np.median(r[name][SKIP:])) for r in rounds] for name in ARMS}
     diff = [a - b for a, b in zip(p50["this"], p50["rev"])]
     return {
-        "suite": "graph-ab", "rounds": len(rounds), "messages_per_round": n,
+        "suite": "graph-ab",
+        "rounds": len(rounds),
+        "messages_per_round": n,
         "received": {name: [len(r[name]) for r in rounds] for name in ARMS},
         "p50_us_by_round": p50,
         "p50_us": {name: _stats(v) for name, v in p50.items()},
@@ -170,15 +182,22 @@ def table(r: dict) -> str:
         return f"{s['median']:.{digits}f} ({s['min']:.{digits}f} to {s['max']:.{digits}f})"
 
     label = {"this": "this tree", "rev": f"`{r['against']}` ({r['commit']})", "proxy": "raw proxy"}
-    rows = [f"| arm | 1 KB p50 (µs), median (min to max) of {r['rounds']} rounds | ÷ raw proxy, paired |",
-            "|---|---|---|"]
+    rows = [
+        f"| arm | 1 KB p50 (µs), median (min to max) of {r['rounds']} rounds | ÷ raw proxy, paired |",
+        "|---|---|---|",
+    ]
     for name in ARMS:
         ratio = f"×{f(r['over_proxy'][name], 2)}" if name in r["over_proxy"] else ""
         rows.append(f"| {label[name]} | {f(r['p50_us'][name])} | {ratio} |")
     d = r["this_minus_rev_us"]
-    rows += ["", f"this tree minus {label['rev']}: {d['median']:+.1f} µs ({d['min']:+.1f} to {d['max']:+.1f}), "
-                 f"lower in {d['lower_in']} of {r['rounds']} rounds"]
+    rows += [
+        "",
+        f"this tree minus {label['rev']}: {d['median']:+.1f} µs ({d['min']:+.1f} to {d['max']:+.1f}), "
+        f"lower in {d['lower_in']} of {r['rounds']} rounds",
+    ]
     if r.get("rev_turns_on_time") is False:
-        rows.append(f"(not like for like: {label['rev']}'s node sender, before `graph._turn_wait`, sends up to "
-                    "1 ms after its turn, into another arm's third, which this tree's does not)")
+        rows.append(
+            f"(not like for like: {label['rev']}'s node sender, before `graph._turn_wait`, sends up to "
+            "1 ms after its turn, into another arm's third, which this tree's does not)"
+        )
     return "\n".join(rows)

@@ -42,8 +42,10 @@ def _with_emulator(rate: float, seconds: float, read):
     """Run ``read(link, seconds)`` against an emulator process; returns (its result, sent)."""
     tmp = Path(tempfile.mkdtemp(prefix="liquidlab-bench-input-"))
     link, out = tmp / "tty", tmp / "sent.json"
-    code = (f"from liquidlab.tools.bench.input import _emulate; "
-            f"_emulate({str(link)!r}, {rate!r}, {seconds + 0.6!r}, {str(out)!r})")
+    code = (
+        f"from liquidlab.tools.bench.input import _emulate; "
+        f"_emulate({str(link)!r}, {rate!r}, {seconds + 0.6!r}, {str(out)!r})"
+    )
     child = subprocess.Popen([sys.executable, "-c", code])
     try:
         end = time.monotonic() + 10
@@ -91,6 +93,7 @@ def _driver(binary: bool):
             marks.append((time.monotonic(), time.process_time()))
         port.close()
         return {"rows": rows, "marks": marks, "status": port.status}
+
     return read
 
 
@@ -126,28 +129,34 @@ def _case(name: str, rate: float, seconds: float) -> dict:
     mismatched = 0
     if name != "raw":  # the samples must be the records sent, in order
         tol = 0.006 if name == "ascii" else 0.003
-        mismatched = int(sum(np.max(np.abs(np.array(r[2:]) - s[1:])) > tol
-                             for r, s in zip(rows, sent)))
+        mismatched = int(sum(np.max(np.abs(np.array(r[2:]) - s[1:])) > tol for r, s in zip(rows, sent)))
     cpu = _cpu_windows(result["marks"])
     wall = result["marks"][-1][0] - result["marks"][0][0]
     rate_done = k / wall
-    return {"records_per_s": rate_done, "mismatched": mismatched,
-            "latency_us": _percentiles((ready - writes) / 1e3),
-            "driver_share_us": _percentiles((ready - arrived) / 1e3),
-            "cpu_percent": cpu,
-            # CPU time per record, so cases that ran at different record rates compare.
-            "cpu_us_per_record": [c * 1e4 / rate_done for c in cpu]}
+    return {
+        "records_per_s": rate_done,
+        "mismatched": mismatched,
+        "latency_us": _percentiles((ready - writes) / 1e3),
+        "driver_share_us": _percentiles((ready - arrived) / 1e3),
+        "cpu_percent": cpu,
+        # CPU time per record, so cases that ran at different record rates compare.
+        "cpu_us_per_record": [c * 1e4 / rate_done for c in cpu],
+    }
 
 
 def _combine(name: str, rate: float, rounds: list[dict]) -> dict:
     """Medians and spread over rounds (CPU: over every 0.5 s window of every round)."""
-    return {"case": name, "rate_hz_asked": rate, "rounds": len(rounds),
-            "records_per_s": _spread([r["records_per_s"] for r in rounds]),
-            "mismatched": sum(r["mismatched"] for r in rounds),
-            "latency_us": {q: _spread([r["latency_us"][q] for r in rounds]) for q in ("p50", "p99")},
-            "driver_share_us": {"p50": _spread([r["driver_share_us"]["p50"] for r in rounds])},
-            "cpu_percent": _spread([c for r in rounds for c in r["cpu_percent"]]),
-            "cpu_us_per_record": _spread([c for r in rounds for c in r["cpu_us_per_record"]])}
+    return {
+        "case": name,
+        "rate_hz_asked": rate,
+        "rounds": len(rounds),
+        "records_per_s": _spread([r["records_per_s"] for r in rounds]),
+        "mismatched": sum(r["mismatched"] for r in rounds),
+        "latency_us": {q: _spread([r["latency_us"][q] for r in rounds]) for q in ("p50", "p99")},
+        "driver_share_us": {"p50": _spread([r["driver_share_us"]["p50"] for r in rounds])},
+        "cpu_percent": _spread([c for r in rounds for c in r["cpu_percent"]]),
+        "cpu_us_per_record": _spread([c for r in rounds for c in r["cpu_us_per_record"]]),
+    }
 
 
 def _compute_case(n: int = 2000, repeats: int = 5) -> dict:
@@ -193,8 +202,14 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     ``input.json`` into out_dir and returns the results.
     """
     seconds, n_rounds = (1.2, 1) if quick else (3.0, 3)
-    plan = [("raw", 60.0), ("ascii", 60.0), ("binary", 60.0), ("raw", LINE_RATE_HZ),
-            ("ascii", LINE_RATE_HZ), ("binary", LINE_RATE_HZ)]
+    plan = [
+        ("raw", 60.0),
+        ("ascii", 60.0),
+        ("binary", 60.0),
+        ("raw", LINE_RATE_HZ),
+        ("ascii", LINE_RATE_HZ),
+        ("binary", LINE_RATE_HZ),
+    ]
     rounds = [{key: _case(*key, seconds) for key in plan} for _ in range(n_rounds)]
     cases = [_combine(*key, [r[key] for r in rounds]) for key in plan]
     ratios = {}
@@ -202,14 +217,21 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         for fmt in ("ascii", "binary"):
             pairs = [(r[(fmt, rate)], r[("raw", rate)]) for r in rounds]
             ratios[f"{fmt}_{label}_latency_p50_over_raw"] = _spread(
-                [_ratio(c["latency_us"]["p50"], b["latency_us"]["p50"]) for c, b in pairs])
+                [_ratio(c["latency_us"]["p50"], b["latency_us"]["p50"]) for c, b in pairs]
+            )
             ratios[f"{fmt}_{label}_cpu_per_record_over_raw"] = _spread(
-                [_ratio(np.median(c["cpu_us_per_record"]), np.median(b["cpu_us_per_record"]))
-                 for c, b in pairs])
-    results = {"suite": "input", "quick": quick, "seconds_per_case": seconds,
-               "rounds": n_rounds, "cases": cases,
-               "warm_compute_us_per_record": _compute_case(), "ratios": ratios,
-               "targets": {"latency_p50_us": 1000.0, "cpu_percent": 5.0}}
+                [_ratio(np.median(c["cpu_us_per_record"]), np.median(b["cpu_us_per_record"])) for c, b in pairs]
+            )
+    results = {
+        "suite": "input",
+        "quick": quick,
+        "seconds_per_case": seconds,
+        "rounds": n_rounds,
+        "cases": cases,
+        "warm_compute_us_per_record": _compute_case(),
+        "ratios": ratios,
+        "targets": {"latency_p50_us": 1000.0, "cpu_percent": 5.0},
+    }
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "input.json").write_text(json.dumps(results, indent=2))
     return results
@@ -221,25 +243,33 @@ def _ratio(a: float | None, b: float | None) -> float | None:
 
 def table(results: dict) -> str:
     """Markdown table of ``run``'s results: medians, with (min–max) over rounds or windows."""
+
     def f(s: dict, digits: int = 0) -> str:
         return f"{s['median']:.{digits}f} ({s['min']:.{digits}f}–{s['max']:.{digits}f})"
 
-    rows = ["| case | rate | records/s | latency p50 (µs) | latency p99 (µs) | driver share p50 "
-            "(µs) | CPU % of a core | CPU µs/record | mismatched |",
-            "|---|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| case | rate | records/s | latency p50 (µs) | latency p99 (µs) | driver share p50 "
+        "(µs) | CPU % of a core | CPU µs/record | mismatched |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for c in results["cases"]:
         rate = "60 Hz" if c["rate_hz_asked"] == 60.0 else "flat out (115200 baud)"
-        rows.append(f"| {c['case']} | {rate} | {c['records_per_s']['median']:.0f} | "
-                    f"{f(c['latency_us']['p50'])} | {f(c['latency_us']['p99'])} | "
-                    f"{f(c['driver_share_us']['p50'])} | {f(c['cpu_percent'], 2)} | "
-                    f"{f(c['cpu_us_per_record'])} | {c['mismatched']} |")
+        rows.append(
+            f"| {c['case']} | {rate} | {c['records_per_s']['median']:.0f} | "
+            f"{f(c['latency_us']['p50'])} | {f(c['latency_us']['p99'])} | "
+            f"{f(c['driver_share_us']['p50'])} | {f(c['cpu_percent'], 2)} | "
+            f"{f(c['cpu_us_per_record'])} | {c['mismatched']} |"
+        )
     warm = results["warm_compute_us_per_record"]
-    rows += ["", "Parse + calibrate per record, warm, no I/O (µs): "
-             + ", ".join(f"{k} {f(v, 1)}" for k, v in warm.items()), "",
-             "Against the bare pyserial reader in the same round: "
-             + ", ".join(f"{k} ×{f(v, 2)}" for k, v in results["ratios"].items()),
-             f"Targets: latency p50 ≤ {results['targets']['latency_p50_us']:.0f} µs, "
-             f"CPU < {results['targets']['cpu_percent']:.0f} % of a core at the device rate."]
+    rows += [
+        "",
+        "Parse + calibrate per record, warm, no I/O (µs): " + ", ".join(f"{k} {f(v, 1)}" for k, v in warm.items()),
+        "",
+        "Against the bare pyserial reader in the same round: "
+        + ", ".join(f"{k} ×{f(v, 2)}" for k, v in results["ratios"].items()),
+        f"Targets: latency p50 ≤ {results['targets']['latency_p50_us']:.0f} µs, "
+        f"CPU < {results['targets']['cpu_percent']:.0f} % of a core at the device rate.",
+    ]
     return "\n".join(rows)
 
 

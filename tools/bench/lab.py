@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from liquidlab.nodes.runtime import client, graph as graphs
+from liquidlab.nodes.runtime import client
+from liquidlab.nodes.runtime import graph as graphs
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 NODES = ("hub", "liquid", "colour", "render", "script")
@@ -37,11 +38,18 @@ HEAVY = ("/liquid/particles", "/liquid/ripples/", "/colour/surface/", "/colour/s
 POSES = ((0.05, 0.30, 0.0), (-0.05, 0.30, 0.0))  # two places for the held cup, clear of the tank
 START_TIMEOUT_S = 60.0
 SETTLE_S = 2.0  # issue 8: idle nodes are judged "after 2 s"
-TARGETS = {"fps": 60.0, "liquid_tick_ms_p50": 1.0, "colour_tick_ms_p50": 2.0,
-           "latency_frames_p50": 2.0, "total_cores": 1.5, "idle_node_cpu_pct": 2.0}
+TARGETS = {
+    "fps": 60.0,
+    "liquid_tick_ms_p50": 1.0,
+    "colour_tick_ms_p50": 2.0,
+    "latency_frames_p50": 2.0,
+    "total_cores": 1.5,
+    "idle_node_cpu_pct": 2.0,
+}
 
 
 # -- measuring from /proc ----------------------------------------------------------------------
+
 
 def cpu_seconds(pid: int) -> float:
     """CPU time (utime + stime, seconds) a process has used, from /proc/PID/stat.
@@ -50,7 +58,7 @@ def cpu_seconds(pid: int) -> float:
     its closing parenthesis.
     """
     text = Path(f"/proc/{pid}/stat").read_text()
-    fields = text[text.rindex(")") + 2:].split()
+    fields = text[text.rindex(")") + 2 :].split()
     return (int(fields[11]) + int(fields[12])) / CLK_TCK  # fields 14 and 15 of proc(5)
 
 
@@ -89,6 +97,7 @@ class CpuSampler:
 
 # -- a lab in a private graph -------------------------------------------------------------------
 
+
 class Lab:
     """`liquidlab launch lab` in a graph of its own; a context manager that always stops it.
 
@@ -104,18 +113,30 @@ class Lab:
 
     def __init__(self, scene: str, input: str, render: str):
         self.graph = f"benchlab{uuid.uuid4().hex[:8]}"
-        self.expected = {"liquid", "colour"} | ({"render"} if render != "none" else set()) | \
-            ({input} if input != "none" else set())
+        self.expected = (
+            {"liquid", "colour"} | ({"render"} if render != "none" else set()) | ({input} if input != "none" else set())
+        )
         self.logs = tempfile.TemporaryDirectory(prefix="liquidlab-benchlab-")
         env = dict(os.environ, LIQUIDLAB_GRAPH=self.graph, LIQUIDLAB_LOG_DIR=self.logs.name, PYTHONUNBUFFERED="1")
         # in real time, as a window runs: lockstep would pace the ticks by the frames
-        args = [f"scene:={scene}", f"input:={input}", f"render:={render}", "seconds:=0", "out:=", "stills:=",
-                "lockstep:=false"]
-        self.proc = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "launch", "lab", *args],
-                                     env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                     start_new_session=True)
+        args = [
+            f"scene:={scene}",
+            f"input:={input}",
+            f"render:={render}",
+            "seconds:=0",
+            "out:=",
+            "stills:=",
+            "lockstep:=false",
+        ]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "liquidlab.tools.cli", "launch", "lab", *args],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
 
-    def __enter__(self) -> "Lab":
+    def __enter__(self) -> Lab:
         try:
             self.wait_up()
         except BaseException:
@@ -141,8 +162,12 @@ class Lab:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"bench lab: the launch exited with {self.proc.returncode}")
             nodes = self._nodes_or_none()
-            if nodes and self.expected <= set(nodes) and nodes["liquid"].get("tick", 0) > 0 and \
-                    ("render" not in self.expected or publish_count(nodes["render"], "/render/frame") > 0):
+            if (
+                nodes
+                and self.expected <= set(nodes)
+                and nodes["liquid"].get("tick", 0) > 0
+                and ("render" not in self.expected or publish_count(nodes["render"], "/render/frame") > 0)
+            ):
                 return
             time.sleep(0.2)
         raise RuntimeError(f"bench lab: the lab did not come up within {START_TIMEOUT_S:.0f} s")
@@ -175,6 +200,7 @@ def publish_count(node: dict, prefix: str) -> int:
 
 # -- a window of samples --------------------------------------------------------------------------
 
+
 class Probe:
     """The bench's own node in the lab's graph: it hears `/render/stats` and `/render/frame`.
 
@@ -196,8 +222,9 @@ class Probe:
         self.states: list = []
         self.pose_pub = self.node.publisher(topics.POSE)
         self.node.subscribe(topics.STATS, lambda m: self.fps.append(m.fps), policy="all")
-        self.node.subscribe(topics.FRAME, lambda m: self.frames.append((m.header.stamp, m.containers_tick)),
-                            policy="all")
+        self.node.subscribe(
+            topics.FRAME, lambda m: self.frames.append((m.header.stamp, m.containers_tick)), policy="all"
+        )
         if containers:
             self.node.subscribe(topics.CONTAINERS, self.states.append, policy="all")
         end = time.monotonic() + 5
@@ -229,30 +256,34 @@ def _registry_deltas(before: dict, after: dict, dt: float) -> dict:
     """What changed in the registry over one slice: tick times, work, publish counts and fps."""
     colour_b, colour_a = before.get("colour", {}), after.get("colour", {})
     work_b, work_a = colour_b.get("work", {}), colour_a.get("work", {})
-    counts = {t: sum(publish_count(after[n], t) - publish_count(before.get(n, {}), t) for n in after)
-              for t in HEAVY}
-    frames = publish_count(after.get("render", {}), "/render/frame") - \
-        publish_count(before.get("render", {}), "/render/frame")
+    counts = {t: sum(publish_count(after[n], t) - publish_count(before.get(n, {}), t) for n in after) for t in HEAVY}
+    frames = publish_count(after.get("render", {}), "/render/frame") - publish_count(
+        before.get("render", {}), "/render/frame"
+    )
     ticks = {n: after[n]["tick_ms"] for n in ("liquid", "colour") if "tick_ms" in after.get(n, {})}
-    return {"tick_ms_p50": {n: t["p50"] for n, t in ticks.items()},
-            "tick_ms_p99": {n: t["p99"] for n, t in ticks.items()},
-            # the tick's own CPU: the wall time less what it waited for a core
-            "tick_cpu_ms_p50": {n: t["cpu_p50"] for n, t in ticks.items() if "cpu_p50" in t},
-            "substeps": work_a.get("substeps", 0) - work_b.get("substeps", 0),
-            "side_buffers": work_a.get("side_buffers", 0),
-            "heavy_published": counts, "frame_fps": frames / dt,
-            "view_published": publish_count(after.get("render", {}), "/render/view"),
-            "deliveries": {n: deliveries(before, after, n) for n in ("render", "colour")},
-            # colour steps once per /liquid/containers it takes (`latest`): fewer than liquid's
-            # ticks when it falls behind, and then each of its ticks covers several
-            "ticks_per_s": {"liquid": (after.get("liquid", {}).get("tick", 0)
-                                       - before.get("liquid", {}).get("tick", 0)) / dt,
-                            "colour": (publish_count(colour_a, "/colour/summary")
-                                       - publish_count(colour_b, "/colour/summary")) / dt}}
+    return {
+        "tick_ms_p50": {n: t["p50"] for n, t in ticks.items()},
+        "tick_ms_p99": {n: t["p99"] for n, t in ticks.items()},
+        # the tick's own CPU: the wall time less what it waited for a core
+        "tick_cpu_ms_p50": {n: t["cpu_p50"] for n, t in ticks.items() if "cpu_p50" in t},
+        "substeps": work_a.get("substeps", 0) - work_b.get("substeps", 0),
+        "side_buffers": work_a.get("side_buffers", 0),
+        "heavy_published": counts,
+        "frame_fps": frames / dt,
+        "view_published": publish_count(after.get("render", {}), "/render/view"),
+        "deliveries": {n: deliveries(before, after, n) for n in ("render", "colour")},
+        # colour steps once per /liquid/containers it takes (`latest`): fewer than liquid's
+        # ticks when it falls behind, and then each of its ticks covers several
+        "ticks_per_s": {
+            "liquid": (after.get("liquid", {}).get("tick", 0) - before.get("liquid", {}).get("tick", 0)) / dt,
+            "colour": (publish_count(colour_a, "/colour/summary") - publish_count(colour_b, "/colour/summary")) / dt,
+        },
+    }
 
 
 def deliveries(before: dict, after: dict, node: str) -> dict[str, int]:
     """Messages a node's callbacks got per topic between two registry snapshots (what woke it)."""
+
     def got(entry):
         return {s["topic"]: s.get("delivered", 0) for s in entry.get(node, {}).get("subscribes", [])}
 
@@ -270,25 +301,32 @@ def spread(values) -> dict | None:
 
 def summarise(samples: list[dict], slice_s: float = 1.0) -> dict:
     """Per-slice samples (each `slice_s` long) -> medians and min-max over slices."""
+
     def over(get):
         return spread([get(s) for s in samples])
 
     names = samples[0]["cpu_pct"]
     cpu = {n: over(lambda s, n=n: s["cpu_pct"][n]) for n in names}
     return {
-        "cpu_pct": cpu, "total_cores": over(lambda s: sum(s["cpu_pct"].values()) / 100),
+        "cpu_pct": cpu,
+        "total_cores": over(lambda s: sum(s["cpu_pct"].values()) / 100),
         "machine_cores": over(lambda s: s["machine_cores"]),
         "other_cores": over(lambda s: s["machine_cores"] - sum(s["cpu_pct"].values()) / 100),
         "tick_ms_p50": {n: over(lambda s, n=n: s["tick_ms_p50"].get(n)) for n in ("liquid", "colour")},
         "tick_ms_p99": {n: over(lambda s, n=n: s["tick_ms_p99"].get(n)) for n in ("liquid", "colour")},
         "tick_cpu_ms_p50": {n: over(lambda s, n=n: s.get("tick_cpu_ms_p50", {}).get(n)) for n in ("liquid", "colour")},
         "ticks_per_s": {n: over(lambda s, n=n: s.get("ticks_per_s", {}).get(n)) for n in ("liquid", "colour")},
-        "fps": over(lambda s: s["stats_fps"]), "frame_fps": over(lambda s: s["frame_fps"]),
-        "substeps_per_s": over(lambda s: s["substeps"]), "substeps_total": sum(s["substeps"] for s in samples),
-        "side_buffers": samples[-1]["side_buffers"], "view_published": samples[-1]["view_published"],
+        "fps": over(lambda s: s["stats_fps"]),
+        "frame_fps": over(lambda s: s["frame_fps"]),
+        "substeps_per_s": over(lambda s: s["substeps"]),
+        "substeps_total": sum(s["substeps"] for s in samples),
+        "side_buffers": samples[-1]["side_buffers"],
+        "view_published": samples[-1]["view_published"],
         "heavy_published": {t: sum(s["heavy_published"][t] for s in samples) for t in HEAVY},
-        "deliveries_per_s": {n: _rates([s["deliveries"][n] for s in samples], len(samples) * slice_s)
-                             for n in samples[0].get("deliveries", {})},
+        "deliveries_per_s": {
+            n: _rates([s["deliveries"][n] for s in samples], len(samples) * slice_s)
+            for n in samples[0].get("deliveries", {})
+        },
     }
 
 
@@ -299,6 +337,7 @@ def _rates(counts: list[dict[str, int]], seconds: float) -> dict[str, float]:
 
 
 # -- end-to-end latency ---------------------------------------------------------------------------
+
 
 def latency(probe: Probe, repeats: int) -> dict:
     """Teleport the held cup `repeats` times; ms from each pose to the first frame showing it.
@@ -323,22 +362,33 @@ def latency(probe: Probe, repeats: int) -> dict:
         probe.node.spin(rng.uniform(0.1, 0.3))  # not phase-locked to the frame timer
     fps = spread(probe.fps)
     period = 1000.0 / fps["median"] if fps else None
-    return {"repeats": repeats, "shown": len(total), "ms": _percentiles(total),
-            "pose_to_state_ms": _percentiles(to_state),
-            "state_to_frame_ms": _percentiles([t - s for t, s in zip(total, to_state)]),
-            "frames": _percentiles([x / period for x in total]) if period else None, "frame_ms": period}
+    return {
+        "repeats": repeats,
+        "shown": len(total),
+        "ms": _percentiles(total),
+        "pose_to_state_ms": _percentiles(to_state),
+        "state_to_frame_ms": _percentiles([t - s for t, s in zip(total, to_state)]),
+        "frames": _percentiles([x / period for x in total]) if period else None,
+        "frame_ms": period,
+    }
 
 
-def _first_frame_showing(probe: Probe, target: np.ndarray, sent: int,
-                         timeout_s: float = 2.0) -> tuple[int, int] | None:
+def _first_frame_showing(probe: Probe, target: np.ndarray, sent: int, timeout_s: float = 2.0) -> tuple[int, int] | None:
     """(state stamp, frame stamp): the first state showing `target`, the first frame showing it."""
     state = None
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         probe.node.spin_once(0.002)
         if state is None:
-            state = next((s for s in probe.states for c in s.containers
-                          if c.name == "cup" and np.allclose(c.base, target, atol=1e-9)), None)
+            state = next(
+                (
+                    s
+                    for s in probe.states
+                    for c in s.containers
+                    if c.name == "cup" and np.allclose(c.base, target, atol=1e-9)
+                ),
+                None,
+            )
         if state is not None:
             stamp = next((t for t, k in probe.frames if k >= state.tick and t >= sent), None)
             if stamp is not None:
@@ -350,8 +400,13 @@ def _percentiles(values) -> dict | None:
     if not values:
         return None
     a = np.asarray(values, dtype=float)
-    return {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)),
-            "min": float(a.min()), "max": float(a.max()), "n": int(a.size)}
+    return {
+        "p50": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "min": float(a.min()),
+        "max": float(a.max()),
+        "n": int(a.size),
+    }
 
 
 # -- the cases ------------------------------------------------------------------------------------
@@ -391,12 +446,17 @@ def findings(r: dict) -> dict:
         "latency_frames_p50": lat["frames"]["p50"] if lat["frames"] else None,
         "total_cores": busy["total_cores"]["median"],
         "idle_cpu_pct": idle_cpu,
-        "idle_over_busy": {n: v / busy["cpu_pct"][n]["median"] if busy["cpu_pct"].get(n, {}).get("median") else None
-                           for n, v in idle_cpu.items()},
+        "idle_over_busy": {
+            n: v / busy["cpu_pct"][n]["median"] if busy["cpu_pct"].get(n, {}).get("median") else None
+            for n, v in idle_cpu.items()
+        },
         "idle_nodes_over_2pct": sorted(n for n, v in idle_cpu.items() if v > TARGETS["idle_node_cpu_pct"]),
         "substeps_idle_vs_busy": (idle["substeps_total"], busy["substeps_total"]),
-        "side_buffers": {"busy": busy["side_buffers"], "opaque": opaque["side_buffers"],
-                         "no_render": none_["side_buffers"]},
+        "side_buffers": {
+            "busy": busy["side_buffers"],
+            "opaque": opaque["side_buffers"],
+            "no_render": none_["side_buffers"],
+        },
         "view_published_no_render": none_["view_published"],
         "heavy_no_render_vs_busy": {t: (none_["heavy_published"][t], busy["heavy_published"][t]) for t in HEAVY},
     }
@@ -405,9 +465,17 @@ def findings(r: dict) -> dict:
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run every case one after the other (never overlapping); write lab.json; return the results."""
     slices, slice_s, repeats = (3, 1.0, 8) if quick else (8, 1.0, 20)
-    results = {"suite": "lab", "quick": quick, "slice_s": slice_s, "slices": slices, "settle_s": SETTLE_S,
-               "resolution": [1280, 720], "config": "full", "targets": TARGETS,
-               "loadavg_before": os.getloadavg()}
+    results = {
+        "suite": "lab",
+        "quick": quick,
+        "slice_s": slice_s,
+        "slices": slices,
+        "settle_s": SETTLE_S,
+        "resolution": [1280, 720],
+        "config": "full",
+        "targets": TARGETS,
+        "loadavg_before": os.getloadavg(),
+    }
     for name in CASES:
         results[name] = measure_case(CASES[name], slices, slice_s)
     results["latency"] = measure_case(LATENCY_CASE, 2, slice_s, repeats)
@@ -432,8 +500,11 @@ def _pct(p: dict | None, key: str, digits: int = 1) -> str:
 
 def _target_rows(r: dict) -> list[str]:
     busy, lat = r["busy"], r["latency"]["latency"]
-    tick = {n: f"{_f(busy['tick_ms_p50'][n], 2)} / {_f(busy['tick_ms_p99'][n], 2)}; "
-               f"CPU p50 {_f(busy.get('tick_cpu_ms_p50', {}).get(n), 2)}" for n in ("liquid", "colour")}
+    tick = {
+        n: f"{_f(busy['tick_ms_p50'][n], 2)} / {_f(busy['tick_ms_p99'][n], 2)}; "
+        f"CPU p50 {_f(busy.get('tick_cpu_ms_p50', {}).get(n), 2)}"
+        for n in ("liquid", "colour")
+    }
     return [
         "| measure (busy lab: 1280x720 full, script input) | median (min–max over slices) | target |",
         "|---|---|---|",
@@ -455,14 +526,19 @@ def _target_rows(r: dict) -> list[str]:
 
 def _cpu_rows(r: dict) -> list[str]:
     busy, idle, ratios = r["busy"], r["idle"], r["findings"]["idle_over_busy"]
-    rows = ["| node | CPU busy lab (% of a core) | CPU idle scene (%) | idle / busy | idle target |",
-            "|---|---|---|---|---|"]
+    rows = [
+        "| node | CPU busy lab (% of a core) | CPU idle scene (%) | idle / busy | idle target |",
+        "|---|---|---|---|---|",
+    ]
     for n, v in busy["cpu_pct"].items():
         ratio = ratios.get(n)
-        rows.append(f"| {n} | {_f(v)} | {_f(idle['cpu_pct'].get(n))} | "
-                    f"{'–' if ratio is None else f'×{ratio:.2f}'} | ≤ 2 % |")
-    rows.append(f"| all (cores) | {_f(busy['total_cores'], 2)} | {_f(idle['total_cores'], 2)} | "
-                f"×{idle['total_cores']['median'] / busy['total_cores']['median']:.2f} | |")
+        rows.append(
+            f"| {n} | {_f(v)} | {_f(idle['cpu_pct'].get(n))} | {'–' if ratio is None else f'×{ratio:.2f}'} | ≤ 2 % |"
+        )
+    rows.append(
+        f"| all (cores) | {_f(busy['total_cores'], 2)} | {_f(idle['total_cores'], 2)} | "
+        f"×{idle['total_cores']['median'] / busy['total_cores']['median']:.2f} | |"
+    )
     return rows
 
 
@@ -474,18 +550,21 @@ def _wakes(rates: dict[str, float]) -> str:
 def _saving_rows(r: dict) -> list[str]:
     f = r["findings"]
     side = f["side_buffers"]
-    rows = ["| saving (item 4) | case | baseline (busy lab) |", "|---|---|---|",
-            f"| colour diffusion substeps over the window | idle: {f['substeps_idle_vs_busy'][0]} | "
-            f"{f['substeps_idle_vs_busy'][1]} |",
-            f"| side buffers computed | opaque: {side['opaque']}, no renderer: {side['no_render']} | {side['busy']} |",
-            f"| colour CPU (% of a core) | opaque: {_f(r['opaque']['cpu_pct']['colour'])}, no renderer: "
-            f"{_f(r['no_render']['cpu_pct']['colour'])} | {_f(r['busy']['cpu_pct']['colour'])} |"]
-    rows += [f"| `{t}*` messages published, no renderer | {n} | {b} |"
-             for t, (n, b) in f["heavy_no_render_vs_busy"].items()]
+    rows = [
+        "| saving (item 4) | case | baseline (busy lab) |",
+        "|---|---|---|",
+        f"| colour diffusion substeps over the window | idle: {f['substeps_idle_vs_busy'][0]} | "
+        f"{f['substeps_idle_vs_busy'][1]} |",
+        f"| side buffers computed | opaque: {side['opaque']}, no renderer: {side['no_render']} | {side['busy']} |",
+        f"| colour CPU (% of a core) | opaque: {_f(r['opaque']['cpu_pct']['colour'])}, no renderer: "
+        f"{_f(r['no_render']['cpu_pct']['colour'])} | {_f(r['busy']['cpu_pct']['colour'])} |",
+    ]
+    rows += [
+        f"| `{t}*` messages published, no renderer | {n} | {b} |" for t, (n, b) in f["heavy_no_render_vs_busy"].items()
+    ]
     for n, idle in r["idle"].get("deliveries_per_s", {}).items():
         busy = sum(r["busy"]["deliveries_per_s"][n].values())
-        rows.append(f"| messages delivered to {n} (each wakes it) | idle: {_wakes(idle)} | "
-                    f"{busy:.0f}/s |")
+        rows.append(f"| messages delivered to {n} (each wakes it) | idle: {_wakes(idle)} | {busy:.0f}/s |")
     return rows
 
 

@@ -14,8 +14,7 @@ import numpy as np
 
 from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.liquid import geometry as geo
-from liquidlab.nodes.liquid.level import (bisect_level, extrapolated_start, level_for_volume,
-                                          solve_level)
+from liquidlab.nodes.liquid.level import bisect_level, extrapolated_start, level_for_volume, solve_level
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 from liquidlab.nodes.script.keyframes import load_script
 from liquidlab.nodes.script.node import DEMO, ScriptNode
@@ -42,10 +41,14 @@ def _timed(fn, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _stats(times: tuple[np.ndarray, np.ndarray]) -> dict:
     wall, cpu = times
-    return {"p50": float(np.median(wall)), "p99": float(np.percentile(wall, 99)),
-            "iqr": float(np.subtract(*np.percentile(wall, [75, 25]))),
-            "cpu_p50": float(np.median(cpu)), "cpu_p99": float(np.percentile(cpu, 99)),
-            "n": int(len(wall))}
+    return {
+        "p50": float(np.median(wall)),
+        "p99": float(np.percentile(wall, 99)),
+        "iqr": float(np.subtract(*np.percentile(wall, [75, 25]))),
+        "cpu_p50": float(np.median(cpu)),
+        "cpu_p99": float(np.percentile(cpu, 99)),
+        "n": int(len(wall)),
+    }
 
 
 def busy_lab() -> LiquidModel:
@@ -53,7 +56,7 @@ def busy_lab() -> LiquidModel:
     model = LiquidModel(load_scene(SCENES / "lab.toml"))
     q = geo.matrix_to_quat(geo.rotation_from_tilt(0.0, np.radians(35), 0.0))
     model.set_pose("cup", [0.22, 0.30, 0.0], q)
-    for _ in range(500):            # until the cup is full and pouring: steady state
+    for _ in range(500):  # until the cup is full and pouring: steady state
         model.step()
     return model
 
@@ -100,11 +103,11 @@ def moving_cup(pose_hz: float, quick: bool = False, paced: bool = False) -> tupl
     pacer = Pacer(rate) if paced else None
     for i in range(ticks):
         # as in the node: the pose is applied on arrival, outside the tick's timing
-        if i == 0 or int(i * per_tick) > int((i - 1) * per_tick):   # a pose came since the last
+        if i == 0 or int(i * per_tick) > int((i - 1) * per_tick):  # a pose came since the last
             model.set_pose(script.target, *script.at(i / rate))
         if pacer:
             pacer.wait()
-        wall[i:i + 1], cpu[i:i + 1] = _timed(model.step, 1)
+        wall[i : i + 1], cpu[i : i + 1] = _timed(model.step, 1)
     return wall, cpu
 
 
@@ -116,17 +119,25 @@ def bench_ticks(quick: bool) -> dict:
     idle = LiquidModel(load_scene(SCENES / "prism.toml"))
     idle.step()
     idle_ms = _timed(idle.step, n)
-    return {"busy": {**_stats(busy_ms), "particles": busy.stats["particles"],
-                     "ripple_substeps": busy.stats["ripple_substeps"]},
-            "busy_own_cost": _stats(_own_cost(n // 3)),
-            "moving_cup": {**_stats(moving_cup(script_rate_hz(), quick)),
-                           "pose_hz": script_rate_hz(),
-                           "path": "first 40% of the path" if quick else "the whole path"},
-            "moving_cup_every_tick": _stats(moving_cup(120.0, quick)),
-            "moving_cup_paced": _stats(moving_cup(script_rate_hz(), quick, paced=True)),
-            "idle": _stats(idle_ms), "idle_over_busy": float(np.median(idle_ms[0]) / np.median(busy_ms[0])),
-            "baseline_100_numpy_ops": base,
-            "busy_over_baseline": float(np.median(busy_ms[1]) / base["cpu_p50"])}
+    return {
+        "busy": {
+            **_stats(busy_ms),
+            "particles": busy.stats["particles"],
+            "ripple_substeps": busy.stats["ripple_substeps"],
+        },
+        "busy_own_cost": _stats(_own_cost(n // 3)),
+        "moving_cup": {
+            **_stats(moving_cup(script_rate_hz(), quick)),
+            "pose_hz": script_rate_hz(),
+            "path": "first 40% of the path" if quick else "the whole path",
+        },
+        "moving_cup_every_tick": _stats(moving_cup(120.0, quick)),
+        "moving_cup_paced": _stats(moving_cup(script_rate_hz(), quick, paced=True)),
+        "idle": _stats(idle_ms),
+        "idle_over_busy": float(np.median(idle_ms[0]) / np.median(busy_ms[0])),
+        "baseline_100_numpy_ops": base,
+        "busy_over_baseline": float(np.median(busy_ms[1]) / base["cpu_p50"]),
+    }
 
 
 def bench_level(quick: bool) -> dict:
@@ -141,10 +152,10 @@ def bench_level(quick: bool) -> dict:
     polys = [geo.transformed(cav, geo.rotation_from_tilt(0, np.radians(t), 0), np.zeros(3)) for t in tilts]
     rows = {}
     for name, tol in (("newton", 1e-9), ("newton", 1e-12), ("bisection", 1e-9), ("bisection", 1e-12)):
-        levels, ms, steps, resid = [], [], [], []      # (timed with the wall clock only)
+        levels, ms, steps, resid = [], [], [], []  # (timed with the wall clock only)
         for poly in polys:
             ys = poly.vertices[:, 1]
-            fun = lambda y, p=poly: geo.volume_area_below(p, y)   # noqa: E731
+            fun = lambda y, p=poly: geo.volume_area_below(p, y)  # noqa: E731
             t = time.perf_counter()
             if name == "newton":
                 y0 = extrapolated_start(*levels[-2:]) if len(levels) > 1 else (levels or [None])[-1]
@@ -156,14 +167,21 @@ def bench_level(quick: bool) -> dict:
             resid.append(res.residual / target)
             levels.append(res.y)
         ms = np.array(ms[1:])
-        rows[f"{name} rtol={tol:g}"] = {**_stats((ms, ms)), "steps_median": float(np.median(steps[1:])),
-                                        "steps_max": int(max(steps[1:])), "residual_max": float(max(resid))}
+        rows[f"{name} rtol={tol:g}"] = {
+            **_stats((ms, ms)),
+            "steps_median": float(np.median(steps[1:])),
+            "steps_max": int(max(steps[1:])),
+            "residual_max": float(max(resid)),
+        }
     eval_ms = _timed(lambda: geo.volume_area_below(polys[len(polys) // 2], 0.05), 200 if quick else 2000)
     base = rows["bisection rtol=1e-09"]["p50"]
     for r in rows.values():
         r["speedup_vs_bisection"] = base / r["p50"]
-    return {"solvers": rows, "volume_eval": _stats(eval_ms),
-            "model_warm_solve": _stats(_timed(_model_warm_solve(), 200 if quick else 1000))}
+    return {
+        "solvers": rows,
+        "volume_eval": _stats(eval_ms),
+        "model_warm_solve": _stats(_timed(_model_warm_solve(), 200 if quick else 1000)),
+    }
 
 
 def _model_warm_solve():
@@ -173,8 +191,9 @@ def _model_warm_solve():
     state = {"res": level_for_volume(poly, 2e-4), "v": 2e-4}
 
     def solve():
-        state["v"] += 1e-7                  # one particle more, as when the tap runs
+        state["v"] += 1e-7  # one particle more, as when the tap runs
         state["res"] = level_for_volume(poly, state["v"], state["res"])
+
     return solve
 
 
@@ -183,7 +202,7 @@ def _fall_error(frames: np.ndarray, integrator: str, until: float = 0.3) -> tupl
     and the run time (ms)."""
     g = np.array([0.0, -9.81])
     x0, v0 = np.zeros(2), np.array([0.4, 0.1])
-    exact = lambda t: x0 + v0 * t + 0.5 * g * t * t    # noqa: E731
+    exact = lambda t: x0 + v0 * t + 0.5 * g * t * t  # noqa: E731
     t0 = time.perf_counter()
     worst, now = 0.0, 0.0
     if integrator == "seed variable-step Verlet":
@@ -229,6 +248,7 @@ def bench_integration() -> dict:
 
 def _plots(res: dict, out_dir: Path) -> list[str]:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -239,13 +259,17 @@ def _plots(res: dict, out_dir: Path) -> list[str]:
         ax.scatter(t, e, label=k)
     front = sorted(pts)
     pareto, best = [], np.inf
-    for t, e, k in front:
+    for t, e, _ in front:
         if e < best:
             pareto.append((t, e))
             best = e
     ax.plot(*zip(*pareto), "k--", lw=1, label="Pareto front")
-    ax.set(xlabel="warm solve p50 (ms)", ylabel="worst relative residual", yscale="log",
-           title="Level solve: run time against error")
+    ax.set(
+        xlabel="warm solve p50 (ms)",
+        ylabel="worst relative residual",
+        yscale="log",
+        title="Level solve: run time against error",
+    )
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out_dir / "liquid_level_pareto.png", dpi=100)
@@ -256,8 +280,12 @@ def _plots(res: dict, out_dir: Path) -> list[str]:
     for k, v in res["integration"].items():
         marker = "o" if k.startswith("seed") else "s"
         ax.scatter(v["ms"], max(v["error_mm"], 1e-6), marker=marker, label=k)
-    ax.set(xlabel="run time for 0.3 s of fall (ms)", ylabel="worst position error (mm)", yscale="log",
-           title="Particles under frame jitter (errors below 1e-6 mm drawn at 1e-6)")
+    ax.set(
+        xlabel="run time for 0.3 s of fall (ms)",
+        ylabel="worst position error (mm)",
+        yscale="log",
+        title="Particles under frame jitter (errors below 1e-6 mm drawn at 1e-6)",
+    )
     ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(out_dir / "liquid_integration.png", dpi=100)
@@ -270,8 +298,14 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write liquid.json and the plots into ``out_dir``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = {"suite": "liquid", "quick": quick, "targets_ms": TARGETS_MS,
-           "ticks": bench_ticks(quick), "level": bench_level(quick), "integration": bench_integration()}
+    res = {
+        "suite": "liquid",
+        "quick": quick,
+        "targets_ms": TARGETS_MS,
+        "ticks": bench_ticks(quick),
+        "level": bench_level(quick),
+        "integration": bench_integration(),
+    }
     res["plots"] = _plots(res, out_dir)
     (out_dir / "liquid.json").write_text(json.dumps(res, indent=2))
     return res
@@ -280,31 +314,44 @@ def run(out_dir: Path, quick: bool = False) -> dict:
 def table(results: dict) -> str:
     """The results as Markdown tables."""
     t, lv = results["ticks"], results["level"]
+
     def row(label, r, target=""):
-        return (f"| {label} | {r['p50']:.4f} | {r['p99']:.4f} | {r['cpu_p50']:.4f} | "
-                f"{r['cpu_p99']:.4f} | {target} |")
-    lines = ["| measurement | wall p50 (ms) | wall p99 (ms) | CPU p50 (ms) | CPU p99 (ms) | target (ms) |",
-             "|---|---|---|---|---|---|",
-             row(f"busy lab tick (tap, cup pouring, ripples; {t['busy']['particles']} particles)",
-                 t["busy"], "p50 <= 1, p99 <= 3"),
-             row("busy lab tick, per tick the least of 3 identical runs (passing load dropped)",
-                 t["busy_own_cost"], "p50 <= 1, p99 <= 3"),
-             row(f"moving cup (the lab's scripted demo, a pose at {t['moving_cup']['pose_hz']:g} Hz, "
-                 f"{t['moving_cup']['path']})", t["moving_cup"], "p50 <= 1"),
-             row("moving cup, a new pose every tick (120 Hz)", t["moving_cup_every_tick"], "p50 <= 1"),
-             row("moving cup in real time, sleeping between ticks as the node does",
-                 t["moving_cup_paced"], "p50 <= 1"),
-             row("idle scene tick", t["idle"], "<= 0.1"),
-             row("warm level solve (model, one more particle)", lv["model_warm_solve"], "<= 0.3"),
-             row("one volume + area evaluation", lv["volume_eval"]),
-             row("baseline: 100 small numpy operations (machine speed)", t["baseline_100_numpy_ops"]),
-             "",
-             "| level solver (tilt sweep, warm) | p50 (ms) | steps median / max | worst residual "
-             "| speed-up vs bisection |",
-             "|---|---|---|---|---|"]
+        return f"| {label} | {r['p50']:.4f} | {r['p99']:.4f} | {r['cpu_p50']:.4f} | {r['cpu_p99']:.4f} | {target} |"
+
+    lines = [
+        "| measurement | wall p50 (ms) | wall p99 (ms) | CPU p50 (ms) | CPU p99 (ms) | target (ms) |",
+        "|---|---|---|---|---|---|",
+        row(
+            f"busy lab tick (tap, cup pouring, ripples; {t['busy']['particles']} particles)",
+            t["busy"],
+            "p50 <= 1, p99 <= 3",
+        ),
+        row(
+            "busy lab tick, per tick the least of 3 identical runs (passing load dropped)",
+            t["busy_own_cost"],
+            "p50 <= 1, p99 <= 3",
+        ),
+        row(
+            f"moving cup (the lab's scripted demo, a pose at {t['moving_cup']['pose_hz']:g} Hz, "
+            f"{t['moving_cup']['path']})",
+            t["moving_cup"],
+            "p50 <= 1",
+        ),
+        row("moving cup, a new pose every tick (120 Hz)", t["moving_cup_every_tick"], "p50 <= 1"),
+        row("moving cup in real time, sleeping between ticks as the node does", t["moving_cup_paced"], "p50 <= 1"),
+        row("idle scene tick", t["idle"], "<= 0.1"),
+        row("warm level solve (model, one more particle)", lv["model_warm_solve"], "<= 0.3"),
+        row("one volume + area evaluation", lv["volume_eval"]),
+        row("baseline: 100 small numpy operations (machine speed)", t["baseline_100_numpy_ops"]),
+        "",
+        "| level solver (tilt sweep, warm) | p50 (ms) | steps median / max | worst residual | speed-up vs bisection |",
+        "|---|---|---|---|---|",
+    ]
     for k, v in lv["solvers"].items():
-        lines.append(f"| {k} | {v['p50']:.3f} | {v['steps_median']:.0f} / {v['steps_max']} | "
-                     f"{v['residual_max']:.1e} | {v['speedup_vs_bisection']:.1f}x |")
+        lines.append(
+            f"| {k} | {v['p50']:.3f} | {v['steps_median']:.0f} / {v['steps_max']} | "
+            f"{v['residual_max']:.1e} | {v['speedup_vs_bisection']:.1f}x |"
+        )
     lines += ["", "| integrator, frame pattern | worst error (mm) |", "|---|---|"]
     for k, v in results["integration"].items():
         lines.append(f"| {k} | {v['error_mm']:.3g} |")

@@ -30,17 +30,25 @@ from liquidlab.tools.recording import Recording, RecordingWriter
 
 MB = 1e6
 _HUB = "import sys; from liquidlab.tools.recording.inhub import main; sys.exit(main(sys.argv[1]))"
-_VERB = ("import argparse, importlib, sys; m = importlib.import_module('liquidlab.tools.verbs.' + sys.argv[1]); "
-         "p = argparse.ArgumentParser(); m.add_arguments(p); sys.exit(m.main(p.parse_args(sys.argv[2:])))")
+_VERB = (
+    "import argparse, importlib, sys; m = importlib.import_module('liquidlab.tools.verbs.' + sys.argv[1]); "
+    "p = argparse.ArgumentParser(); m.add_arguments(p); sys.exit(m.main(p.parse_args(sys.argv[2:])))"
+)
 
 
 def _stats(x) -> dict:
     x = np.asarray(x, dtype=float)
-    return {"p50": float(np.median(x)), "p99": float(np.percentile(x, 99)), "max": float(x.max()),
-            "iqr": float(np.subtract(*np.percentile(x, [75, 25]))), "n": int(len(x))}
+    return {
+        "p50": float(np.median(x)),
+        "p99": float(np.percentile(x, 99)),
+        "max": float(x.max()),
+        "iqr": float(np.subtract(*np.percentile(x, [75, 25]))),
+        "n": int(len(x)),
+    }
 
 
 # -- the mixed stream --------------------------------------------------------------------------
+
 
 def mixed_rounds(rng: np.random.Generator, variants: int = 64) -> list[list[tuple[str, list]]]:
     """Rounds of the stream (about 230 KB each): 20 poses, 5 container states, particles, a colour grid.
@@ -54,10 +62,23 @@ def mixed_rounds(rng: np.random.Generator, variants: int = 64) -> list[list[tupl
 def mixed_round(rng: np.random.Generator) -> list[tuple[str, list]]:
     """One round of the stream (see `mixed_rounds`)."""
     pose = Pose(target="cup", position=np.array([0.1, 0.3, 0.0]), orientation=np.array([1.0, 0, 0, 0]))
-    state = ContainerState(name="tank", base=np.zeros(3), centre=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]),
-                           tilt=np.zeros(3), volume=1e-3, level=0.01, level_y=0.05, max_volume=2e-3,
-                           outflow_point=np.zeros(3), displaced_volume=0.0, dipped_in=None)
-    particles = Particles(positions=rng.random((2000, 3), dtype=np.float32), colours=rng.random((2000, 4), dtype=np.float32))
+    state = ContainerState(
+        name="tank",
+        base=np.zeros(3),
+        centre=np.zeros(3),
+        orientation=np.array([1.0, 0, 0, 0]),
+        tilt=np.zeros(3),
+        volume=1e-3,
+        level=0.01,
+        level_y=0.05,
+        max_volume=2e-3,
+        outflow_point=np.zeros(3),
+        displaced_volume=0.0,
+        dipped_in=None,
+    )
+    particles = Particles(
+        positions=rng.random((2000, 3), dtype=np.float32), colours=rng.random((2000, 4), dtype=np.float32)
+    )
     yy, xx = np.mgrid[0:100, 0:100] / 100.0
     rgba = np.stack([xx, yy, xx * yy, np.ones_like(xx)], axis=-1).astype(np.float32)
     surface = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=np.ones((100, 100), dtype=bool))
@@ -72,6 +93,7 @@ def _nbytes(frames: list) -> int:
 
 def _with_seq(frames: list, seq: int, publisher: str) -> list:
     import msgpack
+
     env = msgpack.unpackb(frames[1])
     env[2], env[3], env[4] = publisher, seq, time.time_ns()
     return [frames[0], msgpack.packb(env), *frames[2:]]
@@ -108,8 +130,13 @@ def bench_throughput(out_dir: Path, target_mb_s: float, duration_s: float) -> di
     name = f"bench{uuid.uuid4().hex[:8]}"
     path = out_dir / f"throughput-{int(target_mb_s)}.mcap"
     env = {**os.environ, "LIQUIDLAB_GRAPH": name}
-    hub = subprocess.Popen([sys.executable, "-c", _HUB, str(path)], env=env, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL, start_new_session=True)
+    hub = subprocess.Popen(
+        [sys.executable, "-c", _HUB, str(path)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         _wait(lambda: graph.hub_running(name), 10)
         sock = zmq.Context.instance().socket(zmq.PUB)
@@ -126,9 +153,17 @@ def bench_throughput(out_dir: Path, target_mb_s: float, duration_s: float) -> di
         recorded, gaps = rec.message_count, rec.drops["total"]
     size = path.stat().st_size
     path.unlink()
-    return {"target_mb_s": target_mb_s, "offered_mb_s": nbytes / MB / duration_s, "sent": sent, "recorded": recorded,
-            "lost": sent - recorded, "gaps": gaps, "file_mb": size / MB, "sender_behind_s": late,
-            "recorder_catch_up_s": catch_up}
+    return {
+        "target_mb_s": target_mb_s,
+        "offered_mb_s": nbytes / MB / duration_s,
+        "sent": sent,
+        "recorded": recorded,
+        "lost": sent - recorded,
+        "gaps": gaps,
+        "file_mb": size / MB,
+        "sender_behind_s": late,
+        "recorder_catch_up_s": catch_up,
+    }
 
 
 def _settled(path: Path, timeout_s: float = 60.0) -> float:
@@ -166,6 +201,7 @@ def _send_paced(sock, streams, target_mb_s: float, duration_s: float) -> tuple[i
 
 
 # -- playback timing ---------------------------------------------------------------------------
+
 
 def _timing_file(path: Path, n: int, grids_every: int = 0) -> np.ndarray:
     """n poses at irregular intervals (exponential, mean 2 ms); returns their log times (ns).
@@ -250,10 +286,19 @@ def bench_playback(out_dir: Path, n: int, repeats: int, grids_every: int = 0, pl
     path = out_dir / "timing.mcap"
     times = _timing_file(path, n, grids_every)
     env = {**os.environ, "LIQUIDLAB_GRAPH": name}
-    hub = subprocess.Popen([sys.executable, "-m", "liquidlab.tools.cli", "run", "hub"], env=env,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    results: dict = {"loadavg_before": os.getloadavg()[0], "messages": n, "grids_every": grids_every,
-                     "machine_stalls": machine_stalls(1.0)}
+    hub = subprocess.Popen(
+        [sys.executable, "-m", "liquidlab.tools.cli", "run", "hub"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    results: dict = {
+        "loadavg_before": os.getloadavg()[0],
+        "messages": n,
+        "grids_every": grids_every,
+        "machine_stalls": machine_stalls(1.0),
+    }
     trials: dict[str, list] = {label: [] for label in players}
     try:
         _wait(lambda: graph.hub_running(name), 10)
@@ -281,17 +326,25 @@ def _trial(code: str, path: Path, env: dict, sub, times: np.ndarray) -> dict:
     from .lab import machine_jiffies
 
     busy0, total0 = machine_jiffies()
-    proc = subprocess.Popen([sys.executable, "-c", code, str(path), env["LIQUIDLAB_GRAPH"]], env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(path), env["LIQUIDLAB_GRAPH"]],
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     arrivals = _arrivals(sub, len(times), timeout_s=30 + len(times) * 0.003)
     stdout, stderr = proc.communicate(timeout=30)
     if proc.returncode:
         raise RuntimeError(f"bench: a player exited {proc.returncode}: {stderr[-2000:]}")
     busy1, total1 = machine_jiffies()
     report = json.loads(stdout)
-    entry = {"send_lateness_ms": _stats(np.abs(report["late_ms"])), "cpu_pct": 100 * report["cpu_s"] / report["wall_s"],
-             "machine_busy_cores": (busy1 - busy0) / max(1, total1 - total0) * (os.cpu_count() or 1),
-             "received": len(arrivals)}
+    entry = {
+        "send_lateness_ms": _stats(np.abs(report["late_ms"])),
+        "cpu_pct": 100 * report["cpu_s"] / report["wall_s"],
+        "machine_busy_cores": (busy1 - busy0) / max(1, total1 - total0) * (os.cpu_count() or 1),
+        "received": len(arrivals),
+    }
     if len(arrivals) == len(times):
         error_ms = ((arrivals - arrivals[0]) - (times - times[0]) / 1e9) * 1e3
         entry["arrival_error_ms"] = _stats(np.abs(error_ms - np.median(error_ms)))
@@ -305,9 +358,14 @@ def _over_trials(trials: list[dict]) -> dict:
     def over(group: str, key: str):
         return spread(t[group][key] if group in t else None for t in trials)
 
-    return {"trials": trials, "send_p50_ms": over("send_lateness_ms", "p50"),
-            "send_p99_ms": over("send_lateness_ms", "p99"), "send_max_ms": over("send_lateness_ms", "max"),
-            "arrival_p99_ms": over("arrival_error_ms", "p99"), "cpu_pct": spread(t["cpu_pct"] for t in trials)}
+    return {
+        "trials": trials,
+        "send_p50_ms": over("send_lateness_ms", "p50"),
+        "send_p99_ms": over("send_lateness_ms", "p99"),
+        "send_max_ms": over("send_lateness_ms", "max"),
+        "arrival_p99_ms": over("arrival_error_ms", "p99"),
+        "cpu_pct": spread(t["cpu_pct"] for t in trials),
+    }
 
 
 def machine_stalls(seconds: float) -> dict:
@@ -334,20 +392,25 @@ def _arrivals(sub, n: int, timeout_s: float) -> np.ndarray:
 
 # -- info on a big file ------------------------------------------------------------------------
 
+
 def big_file(out_dir: Path, size_gb: float = 1.0) -> Path:
     """A size_gb recording, written once (reused if present): 1 MB random arrays and small poses."""
     path = out_dir / f"big-{size_gb:g}GB.mcap"
     if path.exists() and path.stat().st_size >= size_gb * 1e9 * 0.95:
         return path
     rng = np.random.default_rng(4)
-    blocks = [rng.random((512, 512), dtype=np.float32) for _ in range(16)]   # 1 MiB each, incompressible
+    blocks = [rng.random((512, 512), dtype=np.float32) for _ in range(16)]  # 1 MiB each, incompressible
     pose = Pose(target="cup", position=np.zeros(3), orientation=np.array([1.0, 0, 0, 0]))
     w = RecordingWriter(path.with_suffix(".part"))
     t, i = 1_700_000_000_000_000_000, 0
     while w.size < size_gb * 1e9:
         i += 1
-        surface = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=blocks[i % 16].reshape(256, 256, 4),
-                                mask=np.ones((256, 256), dtype=bool))
+        surface = SurfaceColour(
+            origin=np.zeros(3),
+            spacing=0.003,
+            rgba=blocks[i % 16].reshape(256, 256, 4),
+            mask=np.ones((256, 256), dtype=bool),
+        )
         w.add(codec.encode("/colour/surface/tank", surface, "b:0:a", i, t), t)
         for j in range(20):
             t += 500_000
@@ -376,9 +439,14 @@ def bench_info(out_dir: Path, repeats: int) -> dict:
         with open(path, "rb") as f:
             make_reader(f).get_summary()
         stock.append(time.perf_counter() - t)
-    return {"file_gb": path.stat().st_size / 1e9, "messages": info["messages"], "api_s": _stats(api),
-            "cli_s": _stats(cli), "baseline_stock_get_summary_s": _stats(stock),
-            "api_over_stock": float(np.median(api) / np.median(stock))}
+    return {
+        "file_gb": path.stat().st_size / 1e9,
+        "messages": info["messages"],
+        "api_s": _stats(api),
+        "cli_s": _stats(cli),
+        "baseline_stock_get_summary_s": _stats(stock),
+        "api_over_stock": float(np.median(api) / np.median(stock)),
+    }
 
 
 def _wait(predicate, timeout_s: float) -> None:
@@ -394,12 +462,14 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     duration = 3.0 if quick else 10.0
-    results = {"writer_only": bench_writer(out_dir, 100 if quick else 500),
-               "throughput": [bench_throughput(out_dir, mb, duration) for mb in ((50,) if quick else (25, 50, 75, 100))],
-               "playback": bench_playback(out_dir, 1000 if quick else 3000, 3 if quick else 5),
-               "playback_chunked": bench_playback(out_dir, 1000 if quick else 3000, 2 if quick else 3, grids_every=10),
-               "info": bench_info(out_dir, 3 if quick else 7),
-               "quick": quick}
+    results = {
+        "writer_only": bench_writer(out_dir, 100 if quick else 500),
+        "throughput": [bench_throughput(out_dir, mb, duration) for mb in ((50,) if quick else (25, 50, 75, 100))],
+        "playback": bench_playback(out_dir, 1000 if quick else 3000, 3 if quick else 5),
+        "playback_chunked": bench_playback(out_dir, 1000 if quick else 3000, 2 if quick else 3, grids_every=10),
+        "info": bench_info(out_dir, 3 if quick else 7),
+        "quick": quick,
+    }
     (out_dir / "record.json").write_text(json.dumps(results, indent=2))
     return results
 
@@ -407,37 +477,51 @@ def run(out_dir: Path, quick: bool = False) -> dict:
 def table(results: dict) -> str:
     """The results as Markdown."""
     w = results["writer_only"]
-    lines = ["| recording: target MB/s | offered MB/s | sent | recorded | lost | gaps | recorder lag after (s) "
-             "| file MB | target / writer-only |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| recording: target MB/s | offered MB/s | sent | recorded | lost | gaps | recorder lag after (s) "
+        "| file MB | target / writer-only |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in results["throughput"]:
-        lines.append(f"| {r['target_mb_s']:.0f} | {r['offered_mb_s']:.1f} | {r['sent']} | {r['recorded']} | "
-                     f"{r['lost']} | {r['gaps']} | {r['recorder_catch_up_s']:.2f} | {r['file_mb']:.0f} | "
-                     f"{r['target_mb_s'] / w['mb_per_s']:.2f} |")
+        lines.append(
+            f"| {r['target_mb_s']:.0f} | {r['offered_mb_s']:.1f} | {r['sent']} | {r['recorded']} | "
+            f"{r['lost']} | {r['gaps']} | {r['recorder_catch_up_s']:.2f} | {r['file_mb']:.0f} | "
+            f"{r['target_mb_s'] / w['mb_per_s']:.2f} |"
+        )
     lines += [f"| baseline: writer only, from memory | {w['mb_per_s']:.0f} | | | | | | | 1 |"]
     for key in ("playback", "playback_chunked"):
         lines += ["", *_playback_table(key, results[key])]
     i = results["info"]
-    lines += ["", f"| info on a {i['file_gb']:.2f} GB file ({i['messages']} messages) | median s | max s |",
-              "|---|---|---|",
-              f"| Recording() + summarize (API) | {i['api_s']['p50']:.3f} | {i['api_s']['max']:.3f} |",
-              f"| `info --json` process (Python start included) | {i['cli_s']['p50']:.3f} | {i['cli_s']['max']:.3f} |",
-              f"| baseline: stock mcap get_summary() | {i['baseline_stock_get_summary_s']['p50']:.3f} | "
-              f"{i['baseline_stock_get_summary_s']['max']:.3f} |"]
+    lines += [
+        "",
+        f"| info on a {i['file_gb']:.2f} GB file ({i['messages']} messages) | median s | max s |",
+        "|---|---|---|",
+        f"| Recording() + summarize (API) | {i['api_s']['p50']:.3f} | {i['api_s']['max']:.3f} |",
+        f"| `info --json` process (Python start included) | {i['cli_s']['p50']:.3f} | {i['cli_s']['max']:.3f} |",
+        f"| baseline: stock mcap get_summary() | {i['baseline_stock_get_summary_s']['p50']:.3f} | "
+        f"{i['baseline_stock_get_summary_s']['max']:.3f} |",
+    ]
     return "\n".join(lines)
 
 
 def _playback_table(key: str, r: dict) -> list[str]:
     """One playback scenario: medians over trials, with min-max where the spread matters."""
+
     def mm(x) -> str:
         return "-" if x is None else f"{x['median']:.2f} ({x['min']:.2f}-{x['max']:.2f})"
 
     m = r["machine_stalls"]
     what = f"{r['messages']} poses" + (f", a colour grid every {r['grids_every']}" if r["grids_every"] else "")
-    lines = [f"| {key}: {what}; load {r['loadavg_before']:.1f}; the machine stalled a busy loop {m['stalled_pct']:.1f}% "
-             f"of 1 s (max {m['max_ms']:.1f} ms) | trials | send lateness p50 | p99 (min-max) | max | "
-             "arrival error p99 (min-max) | player CPU % |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"| {key}: {what}; load {r['loadavg_before']:.1f}; the machine stalled a busy loop {m['stalled_pct']:.1f}% "
+        f"of 1 s (max {m['max_ms']:.1f} ms) | trials | send lateness p50 | p99 (min-max) | max | "
+        "arrival error p99 (min-max) | player CPU % |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for label in (k for k in r if isinstance(r[k], dict) and "trials" in r[k]):
         x = r[label]
-        lines.append(f"| {label} | {len(x['trials'])} | {x['send_p50_ms']['median']:.3f} | {mm(x['send_p99_ms'])} | "
-                     f"{x['send_max_ms']['median']:.1f} | {mm(x['arrival_p99_ms'])} | {x['cpu_pct']['median']:.0f} |")
+        lines.append(
+            f"| {label} | {len(x['trials'])} | {x['send_p50_ms']['median']:.3f} | {mm(x['send_p99_ms'])} | "
+            f"{x['send_max_ms']['median']:.1f} | {mm(x['arrival_p99_ms'])} | {x['cpu_pct']['median']:.0f} |"
+        )
     return lines

@@ -58,8 +58,9 @@ class _Feed:
         for c, volume in zip(spec.containers, (5e-3, 3e-4)):
             cavity = scene.containers[c.name].world()[0]
             level = _level(cavity, volume)
-            self.states.append({"name": c.name, "base": list(c.base), "orientation": [1, 0, 0, 0],
-                                "volume": volume, "level_y": level})
+            self.states.append(
+                {"name": c.name, "base": list(c.base), "orientation": [1, 0, 0, 0], "volume": volume, "level_y": level}
+            )
             n = GRID[c.name]
             centre = cavity.vertices.mean(axis=0)
             origin = np.array([centre[0] - (n - 1) * d / 2, level, centre[2] - (n - 1) * d / 2])
@@ -86,8 +87,9 @@ class _Feed:
         scene.update_particles(falling.astype(np.float32), self.colours)
         for name, (origin, d, mask, frames, sides) in self.surfaces.items():
             scene.update_surface(name, frames[k % 4], mask, origin, d)
-            scene.update_side(name, ws_axis(origin, scene.camera.eye), 0.0, len(sides[0]) * d,
-                              origin[1], d, sides[k % 4])
+            scene.update_side(
+                name, ws_axis(origin, scene.camera.eye), 0.0, len(sides[0]) * d, origin[1], d, sides[k % 4]
+            )
         origin, d = self.surfaces["tank"][:2]
         scene.update_ripples("tank", self.ripples[k % 4], origin, d)
 
@@ -108,12 +110,21 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
     runs, frames = (3, 40) if quick else (7, 150)
     surface = gl.create("headless")
     spec = load_scene(SCENE)
-    results = {"suite": "render", "quick": quick, "runs": runs, "frames_per_run": frames,
-               "renderer": surface.ctx.info["GL_RENDERER"],
-               "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-               "load_average": os.getloadavg(), "particles": PARTICLES, "grids": GRID,
-               "side_buffer": "pi r / d square (tank 164, cup 70)", "seed_table_4_1_fps": SEED_TABLE_4_1,
-               "resolutions": {}}
+    results = {
+        "suite": "render",
+        "quick": quick,
+        "runs": runs,
+        "frames_per_run": frames,
+        "renderer": surface.ctx.info["GL_RENDERER"],
+        "machine": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg(),
+        "particles": PARTICLES,
+        "grids": GRID,
+        "side_buffer": "pi r / d square (tank 164, cup 70)",
+        "seed_table_4_1_fps": SEED_TABLE_4_1,
+        "resolutions": {},
+    }
     camera = Camera(eye=(0.25, 0.42, 0.65), target=(0.03, 0.14, 0.0))
     for width, height in RESOLUTIONS:
         scenes = {name: Scene(surface.ctx, width, height, cfg, camera) for name, cfg in CONFIGS.items()}
@@ -143,7 +154,9 @@ def _summarise(per_run: dict[str, list[dict]]) -> dict:
         fps = np.array([r["fps"] for r in rows])
         ratio = fps / np.array([r["fps"] for r in per_run["wire"]])
         out[name] = {
-            "fps": float(np.median(fps)), "fps_min": float(fps.min()), "fps_max": float(fps.max()),
+            "fps": float(np.median(fps)),
+            "fps_min": float(fps.min()),
+            "fps_max": float(fps.max()),
             "frame_ms_p50": float(np.median([r["frame_ms_p50"] for r in rows])),
             "frame_ms_p99": float(np.median([r["frame_ms_p99"] for r in rows])),
             "frame_ms_p99_max": float(max(r["frame_ms_p99"] for r in rows)),
@@ -154,13 +167,18 @@ def _summarise(per_run: dict[str, list[dict]]) -> dict:
 
 def table(results: dict) -> str:
     """The results as a Markdown table, one row per resolution and configuration."""
-    lines = ["| resolution | config | fps median (min–max) | ×wire (same run) | frame ms p50 | "
-             "frame ms p99 (worst run) | seed table 4.1 fps |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| resolution | config | fps median (min–max) | ×wire (same run) | frame ms p50 | "
+        "frame ms p99 (worst run) | seed table 4.1 fps |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for res, rows in results["resolutions"].items():
         for name, r in rows.items():
-            lines.append(f"| {res} | {name} | {r['fps']:.0f} ({r['fps_min']:.0f}–{r['fps_max']:.0f}) | "
-                         f"×{r['ratio_vs_wire']:.2f} | {r['frame_ms_p50']:.2f} | {r['frame_ms_p99']:.2f} "
-                         f"({r['frame_ms_p99_max']:.2f}) | {results['seed_table_4_1_fps'][name]} |")
+            lines.append(
+                f"| {res} | {name} | {r['fps']:.0f} ({r['fps_min']:.0f}–{r['fps_max']:.0f}) | "
+                f"×{r['ratio_vs_wire']:.2f} | {r['frame_ms_p50']:.2f} | {r['frame_ms_p99']:.2f} "
+                f"({r['frame_ms_p99_max']:.2f}) | {results['seed_table_4_1_fps'][name]} |"
+            )
     return "\n".join(lines)
 
 
@@ -175,11 +193,18 @@ def _plot(results: dict, path: pathlib.Path) -> None:
     width = 0.8 / (len(results["resolutions"]) + 1)
     for k, (res, rows) in enumerate(results["resolutions"].items()):
         fps = [rows[n]["fps"] for n in names]
-        err = [[rows[n]["fps"] - rows[n]["fps_min"] for n in names],
-               [rows[n]["fps_max"] - rows[n]["fps"] for n in names]]
+        err = [
+            [rows[n]["fps"] - rows[n]["fps_min"] for n in names],
+            [rows[n]["fps_max"] - rows[n]["fps"] for n in names],
+        ]
         ax.bar(np.arange(3) + k * width, fps, width, yerr=err, capsize=3, label=f"llvmpipe {res}")
-    ax.bar(np.arange(3) + len(results["resolutions"]) * width, [SEED_TABLE_4_1[n] for n in names], width,
-           label="seed table 4.1 (2009)", color="0.6")
+    ax.bar(
+        np.arange(3) + len(results["resolutions"]) * width,
+        [SEED_TABLE_4_1[n] for n in names],
+        width,
+        label="seed table 4.1 (2009)",
+        color="0.6",
+    )
     ax.axhline(60, color="k", lw=0.8, ls="--")
     ax.set_xticks(np.arange(3) + width, names)
     ax.set_ylabel("frames per second")

@@ -11,5 +11,4 @@ from .format import pack_frames, unpack_frames
 from .reader import Recorded, Recording, RecordingError, repair
 from .writer import RecordingWriter
 
-__all__ = ["Recorded", "Recording", "RecordingError", "RecordingWriter", "pack_frames", "repair",
-           "unpack_frames"]
+__all__ = ["Recorded", "Recording", "RecordingError", "RecordingWriter", "pack_frames", "repair", "unpack_frames"]

@@ -10,7 +10,7 @@ per topic and type, with a JSON Schema of the type (schema name = type name).
 from __future__ import annotations
 
 import json
-from typing import Sequence
+from collections.abc import Sequence
 
 import msgpack
 

@@ -16,8 +16,8 @@ import collections
 import gc
 import time
 import uuid
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Callable, Iterator
 
 import msgpack
 import zmq
@@ -32,11 +32,11 @@ from ..common import err
 from .reader import Recorded, Recording
 from .select import TopicFilter
 
-SPIN_S = 0.0002   # the last stretch before a message is due is waited out busily
-SLEEP_S = 0.005   # closer than this, sleep (µs resolution) instead of polling the node (ms resolution)
+SPIN_S = 0.0002  # the last stretch before a message is due is waited out busily
+SLEEP_S = 0.005  # closer than this, sleep (µs resolution) instead of polling the node (ms resolution)
 SERVICE_S = 0.005  # however dense the messages, the node, keys and /clock are served this often
-READ_S = 0.008    # read ahead only this far before a send or earlier: a read may decompress a chunk (4 MiB: ~3 ms)
-AHEAD = 1000      # messages read ahead at most, and at most AHEAD_BYTES of them
+READ_S = 0.008  # read ahead only this far before a send or earlier: a read may decompress a chunk (4 MiB: ~3 ms)
+AHEAD = 1000  # messages read ahead at most, and at most AHEAD_BYTES of them
 AHEAD_BYTES = 16 << 20
 PROBE = "/_play/probe"
 ACK_TIMEOUT_S = 5.0  # a consumer that does not answer a tick in this time is no longer waited for
@@ -132,7 +132,9 @@ class Player:
         end = time.monotonic() + timeout_s
         try:
             while time.monotonic() < end:
-                self._pub.send_multipart(codec.encode(PROBE, Clock(stamp=0), f"{self._clock_id}-probe", 0, time.time_ns()))
+                self._pub.send_multipart(
+                    codec.encode(PROBE, Clock(stamp=0), f"{self._clock_id}-probe", 0, time.time_ns())
+                )
                 if sub.poll(20):
                     return
                 self.node.spin_once(0)
@@ -159,10 +161,16 @@ class Player:
 
     def key(self, k: str) -> None:
         """Keyboard: space pause/resume, s or right arrow step, + or up faster, - or down slower, q quit."""
-        actions = {" ": lambda: self.set_paused(not self.paused), "s": self._step, "\x1b[C": self._step,
-                   "+": lambda: self.set_rate(self.rate * 1.1), "\x1b[A": lambda: self.set_rate(self.rate * 1.1),
-                   "-": lambda: self.set_rate(self.rate / 1.1), "\x1b[B": lambda: self.set_rate(self.rate / 1.1),
-                   "q": self.stop}
+        actions = {
+            " ": lambda: self.set_paused(not self.paused),
+            "s": self._step,
+            "\x1b[C": self._step,
+            "+": lambda: self.set_rate(self.rate * 1.1),
+            "\x1b[A": lambda: self.set_rate(self.rate * 1.1),
+            "-": lambda: self.set_rate(self.rate / 1.1),
+            "\x1b[B": lambda: self.set_rate(self.rate / 1.1),
+            "q": self.stop,
+        }
         action = actions.get(k)
         if action:
             action()

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import json
 import struct
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Iterable, Iterator
 
 import zstandard
 from mcap.exceptions import McapError
@@ -87,7 +87,7 @@ class Recording:
             raise
         self._check_encoding()
 
-    def __enter__(self) -> "Recording":
+    def __enter__(self) -> Recording:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -120,16 +120,21 @@ class Recording:
             self._attachments = list(self._seeking().iter_attachments())
         return {a.name: a.data for a in self._attachments}
 
-    def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
-                 end_ns: int | None = None) -> Iterator[Recorded]:
+    def messages(
+        self, topics: Iterable[str] | None = None, start_ns: int | None = None, end_ns: int | None = None
+    ) -> Iterator[Recorded]:
         """Messages in log-time order (file order for a scanned file), `start_ns <= t < end_ns`."""
         wanted = None if topics is None else set(topics)
         if self.truncated:
             records = self._scan_records()
         else:
             reader = self._seeking()
-            records = (m for _, _, m in reader.iter_messages(
-                topics=None if wanted is None else sorted(wanted), starting_at=start_ns, ending_before=end_ns))
+            records = (
+                m
+                for _, _, m in reader.iter_messages(
+                    topics=None if wanted is None else sorted(wanted), starting_at=start_ns, ending_before=end_ns
+                )
+            )
         for msg in records:
             if not isinstance(msg, Message):
                 continue
@@ -152,10 +157,13 @@ class Recording:
             return False
         self.channels = dict(summary.channels)
         stats = summary.statistics
-        self.start_ns, self.end_ns, self.message_count = stats.message_start_time, stats.message_end_time, stats.message_count
+        self.start_ns, self.end_ns, self.message_count = (
+            stats.message_start_time,
+            stats.message_end_time,
+            stats.message_count,
+        )
         self.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        self.stats = {t: TopicStats(**json.loads(v))
-                      for t, v in self.metadata.get(fmt.TOPICS, {}).items()}
+        self.stats = {t: TopicStats(**json.loads(v)) for t, v in self.metadata.get(fmt.TOPICS, {}).items()}
         if not self.stats:
             self._count_per_channel(stats.channel_message_counts)
         return True
@@ -168,7 +176,9 @@ class Recording:
         """Topic stats from the summary alone (a file written by another tool): counts, no gaps."""
         for cid, n in counts.items():
             c = self.channels[cid]
-            s = self.stats.setdefault(c.topic, TopicStats(c.metadata.get("type", ""), c.metadata.get("latched") == "true"))
+            s = self.stats.setdefault(
+                c.topic, TopicStats(c.metadata.get("type", ""), c.metadata.get("latched") == "true")
+            )
             s.count += n
             s.first_ns, s.last_ns = self.start_ns, self.end_ns
 
@@ -216,8 +226,10 @@ class Recording:
             if self._file.tell() <= 8 and not self.channels:
                 raise RecordingError(f"{self.path}: not an MCAP file ({exc.__class__.__name__})") from None
             if keep_going:
-                self.note = (f"{self.path}: no summary (the recorder did not finish): read up to the last "
-                             f"complete chunk, {good:,} of {self.file_size:,} bytes")
+                self.note = (
+                    f"{self.path}: no summary (the recorder did not finish): read up to the last "
+                    f"complete chunk, {good:,} of {self.file_size:,} bytes"
+                )
         else:
             if keep_going:
                 self.note = f"{self.path}: no summary; read the whole file by scanning"
@@ -225,16 +237,25 @@ class Recording:
     def _check_encoding(self) -> None:
         for c in self.channels.values():
             if c.message_encoding != fmt.MESSAGE_ENCODING:
-                raise RecordingError(f"{self.path}: channel {c.topic} has message encoding "
-                                     f"{c.message_encoding!r}, not {fmt.MESSAGE_ENCODING!r}")
+                raise RecordingError(
+                    f"{self.path}: channel {c.topic} has message encoding "
+                    f"{c.message_encoding!r}, not {fmt.MESSAGE_ENCODING!r}"
+                )
 
     def _recorded(self, channel: Channel, msg: Message) -> Recorded:
         try:
             frames = fmt.unpack_frames(msg.data)
         except fmt.FormatError as exc:
             raise RecordingError(f"{self.path}: a message on {channel.topic} at {msg.log_time}: {exc}") from None
-        return Recorded(channel.topic, channel.metadata.get("type", ""), channel.metadata.get("latched") == "true",
-                        frames, msg.log_time, msg.publish_time, msg.sequence)
+        return Recorded(
+            channel.topic,
+            channel.metadata.get("type", ""),
+            channel.metadata.get("latched") == "true",
+            frames,
+            msg.log_time,
+            msg.publish_time,
+            msg.sequence,
+        )
 
 
 def repair(source: str | Path, target: str | Path) -> int:

@@ -23,7 +23,7 @@ from .writer import RecordingWriter
 
 FLUSH_S = 0.25
 RCVHWM = 1_000_000  # the SUB side may buffer a lot: a burst waits here instead of being dropped
-BATCH = 5000        # messages per poll round, so flushing and splitting keep their schedule
+BATCH = 5000  # messages per poll round, so flushing and splitting keep their schedule
 
 
 class Recorder:
@@ -45,10 +45,19 @@ class Recorder:
         Needed for an inproc endpoint (the hub's context).
     """
 
-    def __init__(self, out: Path, endpoint: str, select: TopicFilter | None = None, split_bytes: float = 0,
-                 split_s: float = 0, flush_s: float = FLUSH_S, fsync: bool = False,
-                 attachments: dict[str, bytes] | None = None, info: dict[str, str] | None = None,
-                 context: zmq.Context | None = None):
+    def __init__(
+        self,
+        out: Path,
+        endpoint: str,
+        select: TopicFilter | None = None,
+        split_bytes: float = 0,
+        split_s: float = 0,
+        flush_s: float = FLUSH_S,
+        fsync: bool = False,
+        attachments: dict[str, bytes] | None = None,
+        info: dict[str, str] | None = None,
+        context: zmq.Context | None = None,
+    ):
         self.out, self.select = Path(out), select or TopicFilter()
         self.split_bytes, self.split_s, self.flush_s, self.fsync = split_bytes, split_s, flush_s, fsync
         self.attachments = dict(attachments or {})
@@ -161,8 +170,9 @@ class Recorder:
     def _split_due(self) -> bool:
         if self.writer.messages == self._carried:
             return False  # nothing new: no empty parts while the graph is quiet
-        return ((self.split_bytes and self.writer.size >= self.split_bytes)
-                or (self.split_s and time.monotonic() - self._opened >= self.split_s))
+        return (self.split_bytes and self.writer.size >= self.split_bytes) or (
+            self.split_s and time.monotonic() - self._opened >= self.split_s
+        )
 
     def _rotate(self) -> None:
         self._done = self.messages

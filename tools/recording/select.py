@@ -19,18 +19,21 @@ class TopicFilter:
     _cache: dict[str, bool] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def parse(cls, include: str | list[str] = "", exclude: str | list[str] = "") -> "TopicFilter":
+    def parse(cls, include: str | list[str] = "", exclude: str | list[str] = "") -> TopicFilter:
         """From lists or comma-separated strings (launch parameters)."""
+
         def split(value):
             items = value.split(",") if isinstance(value, str) else value
             return tuple(i.strip() for i in items if i.strip())
+
         return cls(split(include), split(exclude))
 
     def __call__(self, topic: str) -> bool:
         hit = self._cache.get(topic)
         if hit is None:
-            hit = ((not self.include or any(fnmatch.fnmatchcase(topic, p) for p in self.include))
-                   and not any(fnmatch.fnmatchcase(topic, p) for p in self.exclude))
+            hit = (not self.include or any(fnmatch.fnmatchcase(topic, p) for p in self.include)) and not any(
+                fnmatch.fnmatchcase(topic, p) for p in self.exclude
+            )
             self._cache[topic] = hit
         return hit
 

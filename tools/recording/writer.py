@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 from mcap.writer import CompressionType, Writer
 
@@ -67,8 +67,7 @@ class RecordingWriter:
         Also fsync on every flush (survives power loss, not only a killed process).
     """
 
-    def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE, compression: str = "zstd",
-                 fsync: bool = False):
+    def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE, compression: str = "zstd", fsync: bool = False):
         self.path = Path(path)
         self.fsync = fsync
         self._file = open(self.path, "wb")
@@ -97,8 +96,13 @@ class RecordingWriter:
         envelope = envelope or codec.parse_envelope(frames)
         data = fmt.pack_frames(frames)
         channel = self._channel(envelope)
-        self._w.add_message(channel_id=channel, log_time=log_time, data=data,
-                            publish_time=envelope.t_pub, sequence=envelope.seq & fmt.SEQ_MASK)
+        self._w.add_message(
+            channel_id=channel,
+            log_time=log_time,
+            data=data,
+            publish_time=envelope.t_pub,
+            sequence=envelope.seq & fmt.SEQ_MASK,
+        )
         self.topics[envelope.topic].add(envelope, len(data), log_time)
 
     def attach(self, name: str, data: bytes, media_type: str = "text/plain") -> None:
@@ -141,8 +145,11 @@ class RecordingWriter:
             if schema is None:
                 schema = self._w.register_schema(envelope.type, fmt.SCHEMA_ENCODING, fmt.schema_data(envelope.type))
                 self._schemas[envelope.type] = schema
-            meta = {"type": envelope.type, "version": str(envelope.version),
-                    "latched": "true" if envelope.latched else "false"}
+            meta = {
+                "type": envelope.type,
+                "version": str(envelope.version),
+                "latched": "true" if envelope.latched else "false",
+            }
             channel = self._w.register_channel(envelope.topic, fmt.MESSAGE_ENCODING, schema, meta)
             self._channels[key] = channel
             self.topics.setdefault(envelope.topic, TopicStats(envelope.type, envelope.latched))

@@ -19,9 +19,12 @@ def add_arguments(parser):
     parser.add_argument("suites", nargs="*", default=["all"], help=f"all, or any of: {', '.join(SUITES)}")
     parser.add_argument("-o", "--out", type=Path, default=Path("bench-out"), help="output directory")
     parser.add_argument("--quick", action="store_true", help="short runs (noisier)")
-    parser.add_argument("--against", metavar="REV",
-                        help="graph only: the node API's 1 KB latency, this tree against git revision REV, "
-                             "both stacks at once, paired message by message (tools/bench/graph_ab.py)")
+    parser.add_argument(
+        "--against",
+        metavar="REV",
+        help="graph only: the node API's 1 KB latency, this tree against git revision REV, "
+        "both stacks at once, paired message by message (tools/bench/graph_ab.py)",
+    )
 
 
 def main(args) -> int:
@@ -33,8 +36,12 @@ def main(args) -> int:
         err(f"bench: unknown suite {unknown[0]!r} (known: {', '.join(SUITES)})")
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    machine = {"machine": platform.machine(), "processor": platform.processor(), "python": platform.python_version(),
-               "cpus": __import__("os").cpu_count()}
+    machine = {
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "python": platform.python_version(),
+        "cpus": __import__("os").cpu_count(),
+    }
     summary = {"machine": machine}
     status = 0
     for suite in chosen:

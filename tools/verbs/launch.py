@@ -7,8 +7,7 @@ import json
 import shlex
 import sys
 
-from liquidlab.launch.description import (Description, LaunchError, Plan, find, load,
-                                          parse_assignments, resolve)
+from liquidlab.launch.description import Description, LaunchError, Plan, find, load, parse_assignments, resolve
 from liquidlab.launch.runner import Runner, default_log_dir
 from liquidlab.launch.scene import SceneError, load_scene
 from liquidlab.nodes.runtime.graph import GraphError, endpoints, graph_name, hub_running
@@ -24,20 +23,41 @@ PREFLIGHT = {("liquid", "scene"): load_scene}
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the verb's arguments on ``parser``."""
     parser.epilog = "Options go before NAME_OR_FILE or after the last ARG:=VALUE."
-    parser.add_argument("target", metavar="NAME_OR_FILE",
-                        help="a shipped description (such as lab or demo) or a .toml file")
-    parser.add_argument("assignments", metavar="ARG:=VALUE", nargs="*",
-                        help="set a declared argument (the last of duplicates wins)")
-    parser.add_argument("-s", "--show-args", action="store_true",
-                        help="list the declared arguments with defaults and choices, then exit")
-    parser.add_argument("-p", "--print", dest="print_plan", action="store_true",
-                        help="print the resolved description without running it")
+    parser.add_argument(
+        "target", metavar="NAME_OR_FILE", help="a shipped description (such as lab or demo) or a .toml file"
+    )
+    parser.add_argument(
+        "assignments", metavar="ARG:=VALUE", nargs="*", help="set a declared argument (the last of duplicates wins)"
+    )
+    parser.add_argument(
+        "-s",
+        "--show-args",
+        action="store_true",
+        help="list the declared arguments with defaults and choices, then exit",
+    )
+    parser.add_argument(
+        "-p",
+        "--print",
+        dest="print_plan",
+        action="store_true",
+        help="print the resolved description without running it",
+    )
     parser.add_argument("--json", action="store_true", help="with -s or -p: print JSON")
     parser.add_argument("--graph", help="graph name (default: $LIQUIDLAB_GRAPH or 'default')")
-    parser.add_argument("--sigterm-timeout", type=_seconds, default=3.0, metavar="S",
-                        help="seconds from SIGINT to SIGTERM when stopping a node (3)")
-    parser.add_argument("--sigkill-timeout", type=_seconds, default=2.0, metavar="S",
-                        help="seconds from SIGTERM to SIGKILL when stopping a node (2)")
+    parser.add_argument(
+        "--sigterm-timeout",
+        type=_seconds,
+        default=3.0,
+        metavar="S",
+        help="seconds from SIGINT to SIGTERM when stopping a node (3)",
+    )
+    parser.add_argument(
+        "--sigkill-timeout",
+        type=_seconds,
+        default=2.0,
+        metavar="S",
+        help="seconds from SIGTERM to SIGKILL when stopping a node (2)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -64,8 +84,14 @@ def main(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"liquidlab launch: error: cannot make the log directory: {exc}", file=sys.stderr)
         return 1
-    runner = Runner(plan, graph, log_dir, hub_running=hub_running,
-                    sigterm_timeout=args.sigterm_timeout, sigkill_timeout=args.sigkill_timeout)
+    runner = Runner(
+        plan,
+        graph,
+        log_dir,
+        hub_running=hub_running,
+        sigterm_timeout=args.sigterm_timeout,
+        sigkill_timeout=args.sigkill_timeout,
+    )
     return runner.run()
 
 
@@ -87,8 +113,10 @@ def _seconds(text: str) -> float:
 
 
 def _show_args(desc: Description, as_json: bool) -> str:
-    rows = [{"name": a.name, "default": a.default, "choices": list(a.choices),
-             "description": a.description} for a in desc.args.values()]
+    rows = [
+        {"name": a.name, "default": a.default, "choices": list(a.choices), "description": a.description}
+        for a in desc.args.values()
+    ]
     if as_json:
         return json.dumps(rows)
     lines = [f"{desc.path}: {desc.description}" if desc.description else str(desc.path)]
@@ -102,17 +130,27 @@ def _show_args(desc: Description, as_json: bool) -> str:
 
 
 def _show_plan(plan: Plan, graph: str, as_json: bool) -> str:
-    rows = [{"name": e.name, "kind": e.kind, "params": dict(e.params), "cmd": list(e.cmd),
-             "env": dict(e.env), "required": e.supervision.required,
-             "respawn": e.supervision.respawn} for e in plan.entries]
+    rows = [
+        {
+            "name": e.name,
+            "kind": e.kind,
+            "params": dict(e.params),
+            "cmd": list(e.cmd),
+            "env": dict(e.env),
+            "required": e.supervision.required,
+            "respawn": e.supervision.respawn,
+        }
+        for e in plan.entries
+    ]
     if as_json:
-        return json.dumps({"file": str(plan.path), "graph": graph, "args": dict(plan.args),
-                           "entries": rows})
+        return json.dumps({"file": str(plan.path), "graph": graph, "args": dict(plan.args), "entries": rows})
     args = " ".join(f"{k}:={shlex.quote(v)}" for k, v in plan.args.items())
     lines = [f"# {plan.path} (graph {graph!r})", f"# args: {args or '(none)'}"]
     for row in rows:
         flags = [f for f in ("required", "respawn") if row[f]]
         env = " ".join(f"{k}={shlex.quote(v)}" for k, v in row["env"].items())
-        lines.append(f"{row['name']}{' [' + ', '.join(flags) + ']' if flags else ''}: "
-                     f"{env + ' ' if env else ''}{shlex.join(row['cmd'])}")
+        lines.append(
+            f"{row['name']}{' [' + ', '.join(flags) + ']' if flags else ''}: "
+            f"{env + ' ' if env else ''}{shlex.join(row['cmd'])}"
+        )
     return "\n".join(lines)

@@ -27,17 +27,23 @@ def main(args) -> int:
         if args.json:
             out(to_json(n))
             continue
-        out(f"{n['name']} ({n['kind']}) pid {n['pid']} on {n['host']}, up {time.time() - n['started']:.1f} s, "
-            f"last heartbeat {n['age']:.2f} s ago")
+        out(
+            f"{n['name']} ({n['kind']}) pid {n['pid']} on {n['host']}, up {time.time() - n['started']:.1f} s, "
+            f"last heartbeat {n['age']:.2f} s ago"
+        )
         out("  parameters: " + ", ".join(f"{k}={v}" for k, v in sorted(n["params"].items())))
         out("  publishes:")
         for p in n["publishes"]:
-            out(f"    {p['topic']} [{p['type']}] {p['count']} messages, {p['bytes']} B"
-                + (" (latched)" if p["latched"] else ""))
+            out(
+                f"    {p['topic']} [{p['type']}] {p['count']} messages, {p['bytes']} B"
+                + (" (latched)" if p["latched"] else "")
+            )
         out("  subscribes:")
         for s in n["subscribes"]:
-            out(f"    {s['topic']} [{s['type']}] policy {s['policy']}: {s['delivered']} delivered, "
-                f"{s['gaps']} lost, {s['rejected']} rejected, {s['dropped']} dropped by policy")
+            out(
+                f"    {s['topic']} [{s['type']}] policy {s['policy']}: {s['delivered']} delivered, "
+                f"{s['gaps']} lost, {s['rejected']} rejected, {s['dropped']} dropped by policy"
+            )
     return 0
 
 
@@ -54,6 +60,8 @@ def _hub(args) -> int:
     if hub.get("refused_clients") is not None:
         out(f"  clients refused for an unauthorized key: {hub['refused_clients']}")
     if "capturing" in hub:  # an older hub does not say
-        out(f"  capture copy: {'on' if hub['capturing'] else 'off'} "
-            f"({hub['capture_connections']} connected to the capture socket)")
+        out(
+            f"  capture copy: {'on' if hub['capturing'] else 'off'} "
+            f"({hub['capture_connections']} connected to the capture socket)"
+        )
     return 0

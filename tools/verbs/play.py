@@ -14,27 +14,46 @@ from ..recording.reader import Recording, RecordingError
 from ..recording.select import TopicFilter
 
 NAME = "play"
-HELP = ("play a recording into the graph (keys: space pause/resume, s or right arrow step, +/- rate, q quit; "
-        "or Command messages on /play/control)")
+HELP = (
+    "play a recording into the graph (keys: space pause/resume, s or right arrow step, +/- rate, q quit; "
+    "or Command messages on /play/control)"
+)
 
 
 def add_arguments(parser):
     parser.add_argument("file", help="an MCAP recording (a truncated one plays up to its last complete chunk)")
     parser.add_argument("--rate", type=positive_float, default=1.0, help="speed factor (default 1)")
-    parser.add_argument("--loop", action="store_true",
-                        help="play again and again (pass n >= 2 suffixes publisher ids with ~n)")
+    parser.add_argument(
+        "--loop", action="store_true", help="play again and again (pass n >= 2 suffixes publisher ids with ~n)"
+    )
     parser.add_argument("--start", type=float, default=0.0, metavar="S", help="start S seconds into the recording")
     parser.add_argument("--until", type=float, metavar="S", help="stop S seconds into the recording")
     parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="only these topics or patterns")
     parser.add_argument("--exclude", nargs="+", default=[], metavar="TOPIC", help="leave out these topics or patterns")
-    parser.add_argument("--clock", type=positive_float, nargs="?", const=100.0, default=0.0, metavar="HZ",
-                        help="publish /clock with the recorded time at HZ (default 100)")
-    parser.add_argument("--clock-on", nargs="+", default=[], metavar="TOPIC",
-                        help="publish /clock (the message's recorded time) right before each message of these "
-                             "topics: one tick per recorded tick for a lockstep node")
-    parser.add_argument("--ack", metavar="TOPIC", default="",
-                        help="with --clock-on: after each tick, wait until a message on TOPIC answers it "
-                             "(deterministic lockstep replay, as fast as the consumer allows)")
+    parser.add_argument(
+        "--clock",
+        type=positive_float,
+        nargs="?",
+        const=100.0,
+        default=0.0,
+        metavar="HZ",
+        help="publish /clock with the recorded time at HZ (default 100)",
+    )
+    parser.add_argument(
+        "--clock-on",
+        nargs="+",
+        default=[],
+        metavar="TOPIC",
+        help="publish /clock (the message's recorded time) right before each message of these "
+        "topics: one tick per recorded tick for a lockstep node",
+    )
+    parser.add_argument(
+        "--ack",
+        metavar="TOPIC",
+        default="",
+        help="with --clock-on: after each tick, wait until a message on TOPIC answers it "
+        "(deterministic lockstep replay, as fast as the consumer allows)",
+    )
     parser.add_argument("--paused", action="store_true", help="start paused")
 
 
@@ -53,8 +72,17 @@ def main(args) -> int:
     with rec:
         if rec.note:
             err(f"play: {rec.note}")
-        opts = Options(args.rate, args.loop, args.start, args.until, TopicFilter(tuple(args.topics), tuple(args.exclude)),
-                       args.clock, tuple(args.clock_on), args.ack, args.paused)
+        opts = Options(
+            args.rate,
+            args.loop,
+            args.start,
+            args.until,
+            TopicFilter(tuple(args.topics), tuple(args.exclude)),
+            args.clock,
+            tuple(args.clock_on),
+            args.ack,
+            args.paused,
+        )
         if not graph.hub_running():
             err(f"play: no hub is running in graph {graph.graph_name()!r}")
             return 1

@@ -12,23 +12,42 @@ from ..recording.recorder import FLUSH_S, Recorder
 from ..recording.select import TopicFilter
 
 NAME = "record"
-HELP = ("record topics to an MCAP file from the hub's capture socket (it misses what was published "
-        "before it connected: record inside the hub with `run hub --param record=FILE` to miss nothing)")
+HELP = (
+    "record topics to an MCAP file from the hub's capture socket (it misses what was published "
+    "before it connected: record inside the hub with `run hub --param record=FILE` to miss nothing)"
+)
 
 
 def add_arguments(parser):
     parser.add_argument("topics", nargs="*", help="topic names or glob patterns (/colour/*); none or -a: all")
     parser.add_argument("-a", "--all", action="store_true", help="record every topic")
-    parser.add_argument("-x", "--exclude", action="append", default=[], metavar="PATTERN",
-                        help="leave out topics matching this name or pattern (repeatable)")
+    parser.add_argument(
+        "-x",
+        "--exclude",
+        action="append",
+        default=[],
+        metavar="PATTERN",
+        help="leave out topics matching this name or pattern (repeatable)",
+    )
     parser.add_argument("-o", "--output", type=Path, required=True, help="the MCAP file to write")
     parser.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
-    parser.add_argument("--split-size", type=float, default=0, metavar="MB",
-                        help="start a new file (FILE_000.mcap, _001, ...) past this many MB")
-    parser.add_argument("--split-duration", type=float, default=0, metavar="S",
-                        help="start a new file after this many seconds")
-    parser.add_argument("--flush", type=float, default=FLUSH_S, metavar="S",
-                        help=f"flush period: a killed recorder loses at most this much (default {FLUSH_S})")
+    parser.add_argument(
+        "--split-size",
+        type=float,
+        default=0,
+        metavar="MB",
+        help="start a new file (FILE_000.mcap, _001, ...) past this many MB",
+    )
+    parser.add_argument(
+        "--split-duration", type=float, default=0, metavar="S", help="start a new file after this many seconds"
+    )
+    parser.add_argument(
+        "--flush",
+        type=float,
+        default=FLUSH_S,
+        metavar="S",
+        help=f"flush period: a killed recorder loses at most this much (default {FLUSH_S})",
+    )
     parser.add_argument("--fsync", action="store_true", help="fsync on every flush (survives power loss)")
     parser.add_argument("--scene", type=Path, help="attach this scene file")
     parser.add_argument("--launch", type=Path, help="attach this launch description")
@@ -55,8 +74,17 @@ def main(args) -> int:
         err(f"record: no hub is running in graph {graph.graph_name()!r}; start one (`liquidlab run hub`) first")
         return 1
     select = TopicFilter(tuple(args.topics), tuple(args.exclude))
-    recorder = Recorder(args.output, graph.endpoints().capture, select, args.split_size * 1e6, args.split_duration,
-                        args.flush, args.fsync, files, {"graph": graph.graph_name()})
+    recorder = Recorder(
+        args.output,
+        graph.endpoints().capture,
+        select,
+        args.split_size * 1e6,
+        args.split_duration,
+        args.flush,
+        args.fsync,
+        files,
+        {"graph": graph.graph_name()},
+    )
     running = [True]
     signal.signal(signal.SIGTERM, lambda *_: running.__setitem__(0, False))
     signal.signal(signal.SIGINT, lambda *_: running.__setitem__(0, False))
@@ -66,6 +94,5 @@ def main(args) -> int:
     finally:
         recorder.close()
     drops = recorder.writer.drops()
-    out(f"recorded {recorder.messages} messages in {', '.join(map(str, recorder.files))}"
-        f" ({drops['total']} lost)")
+    out(f"recorded {recorder.messages} messages in {', '.join(map(str, recorder.files))} ({drops['total']} lost)")
     return 0

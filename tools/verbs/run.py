@@ -37,8 +37,10 @@ def main(args) -> int:
             run.setup_logging(values.log_level)
             if values.record:
                 from liquidlab.tools.recording import inhub
-                return inhub.main(values.record, values.record_topics, values.record_exclude,
-                                  idle_exit_s=values.idle_exit)
+
+                return inhub.main(
+                    values.record, values.record_topics, values.record_exclude, idle_exit_s=values.idle_exit
+                )
             return hub.main(idle_exit_s=values.idle_exit)
         cls = run.node_class(args.node)
     except (ParamError, GraphConfigError, KeyError, ValueError) as exc:  # a hub that cannot listen included

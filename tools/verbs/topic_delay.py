@@ -13,8 +13,10 @@ def _line(s: dict) -> str:
     d = s["delay_ms"]
     if d["mean"] is None:
         return f"no timed message ({s['received']} received, {s['gaps']} lost)"
-    return (f"average delay: {d['mean']:.3f} ms (p50 {d['p50']:.3f} p99 {d['p99']:.3f} min {d['min']:.3f} "
-            f"max {d['max']:.3f} std {d['std']:.3f} ms; {s['received']} received, {s['gaps']} lost)")
+    return (
+        f"average delay: {d['mean']:.3f} ms (p50 {d['p50']:.3f} p99 {d['p99']:.3f} min {d['min']:.3f} "
+        f"max {d['max']:.3f} std {d['std']:.3f} ms; {s['received']} received, {s['gaps']} lost)"
+    )
 
 
 def main(args) -> int:

@@ -21,8 +21,11 @@ def add_arguments(parser):
 
 def _text(value, indent: str = "") -> str:
     if isinstance(value, dict):
-        return "\n".join(f"{indent}{k}:" + ("\n" + _text(v, indent + "  ") if isinstance(v, (dict, list)) and v
-                                           else f" {to_json(v)}") for k, v in value.items())
+        return "\n".join(
+            f"{indent}{k}:"
+            + ("\n" + _text(v, indent + "  ") if isinstance(v, (dict, list)) and v else f" {to_json(v)}")
+            for k, v in value.items()
+        )
     if isinstance(value, list) and value and isinstance(value[0], dict):
         return "\n".join(f"{indent}-\n" + _text(v, indent + "  ") for v in value)
     return f"{indent}{to_json(value)}"

@@ -11,9 +11,11 @@ add_arguments = add_watch_arguments
 
 def _line(s: dict) -> str:
     iv = s["interval_ms"]
-    detail = (f" min {iv['min']:.3f} ms max {iv['max']:.3f} ms std {iv['std']:.3f} ms" if iv["min"] is not None else "")
-    return (f"average rate: {s['rate_hz']:.3f} Hz ({s['publishers']} publisher(s), {s['received']} received, "
-            f"{s['gaps']} lost){detail}")
+    detail = f" min {iv['min']:.3f} ms max {iv['max']:.3f} ms std {iv['std']:.3f} ms" if iv["min"] is not None else ""
+    return (
+        f"average rate: {s['rate_hz']:.3f} Hz ({s['publishers']} publisher(s), {s['received']} received, "
+        f"{s['gaps']} lost){detail}"
+    )
 
 
 def main(args) -> int:

@@ -27,12 +27,16 @@ def main(args) -> int:
     out(f"Subscription count: {len(entry['subscribers'])}")
     if args.verbose:
         for p in entry["publishers"]:
-            out(f"  publisher {p['node']} (pid {p['pid']}): {p['count']} messages, {p['bytes']} B, "
-                f"seq {p['seq']}" + (", latched" if p["latched"] else ""))
+            out(
+                f"  publisher {p['node']} (pid {p['pid']}): {p['count']} messages, {p['bytes']} B, "
+                f"seq {p['seq']}" + (", latched" if p["latched"] else "")
+            )
         for s in entry["subscribers"]:
-            out(f"  subscriber {s['node']} (pid {s['pid']}) policy {s['policy']}: received {s['received']}, "
+            out(
+                f"  subscriber {s['node']} (pid {s['pid']}) policy {s['policy']}: received {s['received']}, "
                 f"delivered {s['delivered']}, lost (gaps) {s['gaps']}, rejected {s['rejected']}, "
                 f"dropped by policy {s['dropped']}, duplicates {s['duplicates']}, "
                 f"callback errors {s['callback_errors']}"
-                + (f", last rejection: {s['last_reason']}" if s["last_reason"] else ""))
+                + (f", last rejection: {s['last_reason']}" if s["last_reason"] else "")
+            )
     return 0

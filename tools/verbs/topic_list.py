@@ -18,8 +18,19 @@ def main(args) -> int:
     table = client.topic_table(client.query("nodes"))
     rows = sorted(table.items())
     if args.json:
-        out(to_json([{"topic": t, "type": e["type"], "publishers": len(e["publishers"]),
-                      "subscribers": len(e["subscribers"])} for t, e in rows]))
+        out(
+            to_json(
+                [
+                    {
+                        "topic": t,
+                        "type": e["type"],
+                        "publishers": len(e["publishers"]),
+                        "subscribers": len(e["subscribers"]),
+                    }
+                    for t, e in rows
+                ]
+            )
+        )
         return 0
     for topic, entry in rows:
         line = topic + (f" [{entry['type']}]" if args.show_types else "")

@@ -21,8 +21,9 @@ def add_arguments(parser):
     parser.add_argument("--rate", type=positive_float, default=1.0, help="messages per second (default 1)")
     parser.add_argument("--once", action="store_true", help="publish one message and exit")
     parser.add_argument("--times", type=positive_int, help="publish N messages and exit")
-    parser.add_argument("--wait", type=float, default=1.0,
-                        help="seconds to wait for a subscriber before the first message (default 1)")
+    parser.add_argument(
+        "--wait", type=float, default=1.0, help="seconds to wait for a subscriber before the first message (default 1)"
+    )
 
 
 def main(args) -> int:

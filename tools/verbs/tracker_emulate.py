@@ -38,10 +38,13 @@ def _positive(text: str) -> float:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
-    add("--path", default="demo",
-        help="motion: a built-in path (demo, sweep, still) or a .toml/.csv keyframe file")
-    add("--baud", type=int, default=115200,
-        help="the device's baud switch; a host at another rate gets garbage (default 115200)")
+    add("--path", default="demo", help="motion: a built-in path (demo, sweep, still) or a .toml/.csv keyframe file")
+    add(
+        "--baud",
+        type=int,
+        default=115200,
+        help="the device's baud switch; a host at another rate gets garbage (default 115200)",
+    )
     add("--link", type=Path, help="where to create the device path (default: a temporary one)")
     add("--stations", type=_stations, default=(1,), help="receivers plugged in: 1, 2 or 1,2")
     add("--rate", type=_positive, default=60.0, help="records per second, all stations (60)")
@@ -65,8 +68,9 @@ def main(args: argparse.Namespace) -> int:
     if args.link is not None and not args.link.parent.is_dir():
         print(f"liquidlab tracker emulate: --link {args.link}: no such directory", file=sys.stderr)
         return 2
-    config = DeviceConfig(stations=args.stations, update_hz=args.rate, reset_busy_s=args.reset_busy,
-                          streaming_at_powerup=args.streaming)
+    config = DeviceConfig(
+        stations=args.stations, update_hz=args.rate, reset_busy_s=args.reset_busy, streaming_at_powerup=args.streaming
+    )
     stop = threading.Event()
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if in_main else None

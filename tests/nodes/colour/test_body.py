@@ -23,7 +23,8 @@ SCENES = TESTS.parent / "launch" / "scenes"
 
 def _oracle_module():
     spec = importlib.util.spec_from_file_location(
-        "clip_patterns_oracle", TESTS / "nodes" / "liquid" / "test_clip_patterns.py")
+        "clip_patterns_oracle", TESTS / "nodes" / "liquid" / "test_clip_patterns.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

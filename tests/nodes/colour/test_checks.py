@@ -8,7 +8,7 @@ from liquidlab.nodes.colour.checks import InflowError, Outline, number, points, 
 
 
 def test_outline_distance_is_zero_inside_and_the_edge_distance_outside():
-    poly = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.5, 0.4], [0.0, 1.0]])   # concave
+    poly = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.5, 0.4], [0.0, 1.0]])  # concave
     outline = Outline(poly)
     rng = np.random.default_rng(5)
     for x, z in rng.uniform(-0.5, 1.5, size=(300, 2)):

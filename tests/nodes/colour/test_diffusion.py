@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from liquidlab.nodes.colour.diffusion import (Diffuser, choose_method, seed_side_step,
-                                               substeps_for)
+from liquidlab.nodes.colour.diffusion import Diffuser, choose_method, seed_side_step, substeps_for
 from liquidlab.nodes.colour.reference import exact
 
 TICKS_PER_SECOND = 120
@@ -12,7 +11,7 @@ TICKS_PER_SECOND = 120
 
 def disk_mask(n=26, radius=11.5):
     yy, xx = np.mgrid[0:n, 0:n]
-    return (xx - (n - 1) / 2) ** 2 + (yy - (n - 1) / 2) ** 2 <= radius ** 2
+    return (xx - (n - 1) / 2) ** 2 + (yy - (n - 1) / 2) ** 2 <= radius**2
 
 
 def rect_mask(ny=20, nx=24):
@@ -23,9 +22,9 @@ def sharp_field(mask, layers=3, fields=1):
     """Values in [0, 1] with sharp edges: a block and a one-cell drop on the top layer."""
     u = np.zeros((fields, layers) + mask.shape)
     cy, cx = np.argwhere(mask).mean(axis=0).astype(int)
-    u[:, 0, cy - 3:cy + 2, cx - 5:cx] = 1.0
+    u[:, 0, cy - 3 : cy + 2, cx - 5 : cx] = 1.0
     u[:, 0, cy + 3, cx + 4] = 1.0
-    u[:, 1:, cy - 1:cy + 1, :] = 0.6
+    u[:, 1:, cy - 1 : cy + 1, :] = 0.6
     return u * mask
 
 
@@ -46,8 +45,9 @@ def test_default_is_within_one_8bit_level_of_the_exact_solution_after_one_second
     assert worst <= 1 / 255
 
 
-@pytest.mark.parametrize("method,domain", [("ftcs", "disk"), ("lod", "disk"), ("ftcs", "rect"),
-                                           ("lod", "rect"), ("dct", "rect")])
+@pytest.mark.parametrize(
+    "method,domain", [("ftcs", "disk"), ("lod", "disk"), ("ftcs", "rect"), ("lod", "rect"), ("dct", "rect")]
+)
 def test_every_gamut_safe_method_meets_the_accuracy_target_at_small_and_large_dprime(method, domain):
     mask = disk_mask() if domain == "disk" else rect_mask()
     u0 = sharp_field(mask)
@@ -61,7 +61,7 @@ def test_every_gamut_safe_method_meets_the_accuracy_target_at_small_and_large_dp
 
 def test_dct_step_is_exact_to_round_off_on_a_rectangle_inside_a_larger_grid():
     mask = np.zeros((14, 17), dtype=bool)
-    mask[2:11, 3:15] = True          # fills its bounding box: the DCT applies to the block
+    mask[2:11, 3:15] = True  # fills its bounding box: the DCT applies to the block
     u0 = np.random.default_rng(3).random((5, 3) + mask.shape) * mask
     d = Diffuser(mask, 5, 3, np.float64)
     assert d.rectangular
@@ -71,8 +71,7 @@ def test_dct_step_is_exact_to_round_off_on_a_rectangle_inside_a_larger_grid():
     assert not u[:, :, ~mask].any()
 
 
-@pytest.mark.parametrize("method,domain", [("ftcs", "disk"), ("lod", "disk"), ("dct", "rect"),
-                                           ("seed", "disk")])
+@pytest.mark.parametrize("method,domain", [("ftcs", "disk"), ("lod", "disk"), ("dct", "rect"), ("seed", "disk")])
 def test_totals_are_conserved_in_float64(method, domain):
     mask = disk_mask() if domain == "disk" else rect_mask()
     u = np.random.default_rng(1).random((5, 3) + mask.shape) * mask
@@ -81,7 +80,7 @@ def test_totals_are_conserved_in_float64(method, domain):
     for _ in range(50):
         d.step(u, 0.15 if method == "seed" else 3.0, method)
     assert np.allclose(u.sum(axis=(1, 2, 3)), before, rtol=1e-12, atol=0)
-    assert not u[:, :, ~mask].any()   # nothing leaks into inactive cells
+    assert not u[:, :, ~mask].any()  # nothing leaks into inactive cells
 
 
 def test_float32_ftcs_conserves_to_1e6_over_1e4_substeps():
@@ -92,7 +91,7 @@ def test_float32_ftcs_conserves_to_1e6_over_1e4_substeps():
     before = u.sum(axis=(1, 2, 3), dtype=np.float64)
     d = Diffuser(mask, 5, 3, np.float32)
     for _ in range(1000):
-        d.step(u, 10 * 1 / 6, "ftcs")   # 10 substeps a tick
+        d.step(u, 10 * 1 / 6, "ftcs")  # 10 substeps a tick
     drift = np.abs(u.sum(axis=(1, 2, 3), dtype=np.float64) / before - 1).max()
     assert drift <= 1e-6
 
@@ -112,8 +111,7 @@ def test_maximum_principle_for_a_one_cell_drop(dprime, domain):
         assert u[:, :, mask].max() <= hi + 1e-12
 
 
-@pytest.mark.parametrize("method,domain", [("ftcs", "disk"), ("lod", "disk"), ("ftcs", "rect"),
-                                           ("dct", "rect")])
+@pytest.mark.parametrize("method,domain", [("ftcs", "disk"), ("lod", "disk"), ("ftcs", "rect"), ("dct", "rect")])
 def test_float32_colours_stay_in_the_input_range_next_to_a_much_heavier_cell(method, domain):
     """F7: a colour Q/P leaves [min, max] of the inputs by at most 1e-6 in float32, even in
     cells holding 1/5000 of the peak weight (the float32 DCT was 1e-5 out here)."""
@@ -122,7 +120,7 @@ def test_float32_colours_stay_in_the_input_range_next_to_a_much_heavier_cell(met
     p = np.where(mask, 1e-2, 0.0)[None].repeat(3, axis=0)
     p[0, j, i] = 50.0
     c = np.full((4,) + p.shape, 0.75)
-    c[:, 0, j, i] = 0.25                       # the heavy cell has the least colour
+    c[:, 0, j, i] = 0.25  # the heavy cell has the least colour
     u = np.concatenate([p[None], c * p[None]]).astype(np.float32)
     d = Diffuser(mask, 5, 3, np.float32)
     for _ in range(5):
@@ -141,7 +139,7 @@ def test_seed_one_step_scheme_blows_up_at_dprime_1_and_the_default_does_not():
         for _ in range(60):
             d.step(seed, 1.0, "seed")
             d.step(default, 1.0)
-    assert not np.abs(seed).max() < 1e6          # huge, inf or nan
+    assert not np.abs(seed).max() < 1e6  # huge, inf or nan
     assert 0.0 <= default.min() and default.max() <= 1.0
 
 
@@ -154,7 +152,7 @@ def test_seed_side_stencil_is_not_conservative():
 def test_lines_split_at_mask_edges_so_separate_regions_never_exchange():
     mask = np.zeros((8, 12), dtype=bool)
     mask[1:7, 1:5] = True
-    mask[1:7, 6:11] = True            # a one-cell gap between the two regions
+    mask[1:7, 6:11] = True  # a one-cell gap between the two regions
     u = np.zeros((1, 2) + mask.shape)
     u[0, :, 1:7, 1:5] = 1.0
     for method in ("ftcs", "lod"):

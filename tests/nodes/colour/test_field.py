@@ -13,7 +13,7 @@ def disk(n=30, radius=12.0, cx=None, cy=None):
     cx = (n - 1) / 2 if cx is None else cx
     cy = (n - 1) / 2 if cy is None else cy
     yy, xx = np.mgrid[0:n, 0:n]
-    return (xx - cx) ** 2 + (yy - cy) ** 2 <= radius ** 2
+    return (xx - cx) ** 2 + (yy - cy) ** 2 <= radius**2
 
 
 def filled(mask, weight=1000.0, colour=BLUE, dtype=np.float64, **options):
@@ -41,10 +41,10 @@ def test_deposit_adds_weight_and_pigment_in_the_top_layer_of_the_nearest_active_
     mask = np.zeros((5, 5), dtype=bool)
     mask[1:4, 1:4] = True
     f = filled(mask, weight=9.0 * 3)
-    f.deposit((0, 2), 2.0, RED)        # (0, 2) is inactive; (1, 2) is the nearest active cell
+    f.deposit((0, 2), 2.0, RED)  # (0, 2) is inactive; (1, 2) is the nearest active cell
     assert f.u[0, 0, 1, 2] == pytest.approx(3.0)
     assert np.allclose(f.u[1:, 0, 1, 2], 1.0 * BLUE + 2.0 * RED)
-    assert f.u[0, 1, 1, 2] == pytest.approx(1.0)   # lower layers untouched
+    assert f.u[0, 1, 1, 2] == pytest.approx(1.0)  # lower layers untouched
     assert not f.resting
 
 
@@ -72,9 +72,9 @@ def test_remove_at_the_average_keeps_every_cell_colour_and_takes_exactly_the_wei
 def test_remove_near_takes_the_local_colour():
     mask = np.ones((10, 20), dtype=bool)
     f = filled(mask, weight=600.0)
-    f.u[1:, :, :, :10] = f.u[0][None, :, :, :10] * RED[:, None, None, None]   # left half red
-    f.touch()                                        # written from outside the class
-    taken_w, taken_q = f.remove(25.0, near=(5, 1))   # about 8 columns' worth, all on the left
+    f.u[1:, :, :, :10] = f.u[0][None, :, :, :10] * RED[:, None, None, None]  # left half red
+    f.touch()  # written from outside the class
+    taken_w, taken_q = f.remove(25.0, near=(5, 1))  # about 8 columns' worth, all on the left
     assert taken_w == pytest.approx(25.0, rel=1e-12)
     assert np.allclose(taken_q / taken_w, RED, rtol=1e-12)
     assert f.totals()[0] == pytest.approx(575.0, rel=1e-13)
@@ -99,7 +99,7 @@ def test_remasking_conserves_weight_and_pigment_and_mixes_only_existing_colours(
     for _ in range(40):
         lo, hi = colours(f).min(axis=1), colours(f).max(axis=1)
         mask = disk(radius=rng.uniform(4, 14), cx=rng.uniform(10, 19), cy=rng.uniform(10, 19))
-        mask &= ~disk(radius=3, cx=rng.uniform(5, 25), cy=rng.uniform(5, 25))   # a moving hole
+        mask &= ~disk(radius=3, cx=rng.uniform(5, 25), cy=rng.uniform(5, 25))  # a moving hole
         f.set_mask(mask)
         assert np.array_equal(f.mask, mask)
         assert not f.u[:, :, ~mask].any()
@@ -114,12 +114,12 @@ def test_cells_that_join_copy_their_donor_colour():
     mask = np.zeros((4, 6), dtype=bool)
     mask[1:3, 1:3] = True
     f = filled(mask, weight=12.0)
-    f.u[1:, :, 1, 1] = f.u[0, :, 1, 1] * RED[:, None]     # one red cell
+    f.u[1:, :, 1, 1] = f.u[0, :, 1, 1] * RED[:, None]  # one red cell
     new = mask.copy()
-    new[1, 0] = True                                      # joins next to the red cell
+    new[1, 0] = True  # joins next to the red cell
     f.set_mask(new)
     assert np.allclose(f.u[1:, :, 1, 0] / f.u[0, :, 1, 0], RED[:, None])
-    assert f.u[0, 0, 1, 0] == pytest.approx(f.u[0, 0, 1, 1])   # an equal share
+    assert f.u[0, 0, 1, 0] == pytest.approx(f.u[0, 0, 1, 1])  # an equal share
 
 
 def test_an_empty_mask_is_refused_while_liquid_is_held():
@@ -134,7 +134,7 @@ def test_a_flat_field_does_no_work_until_an_inflow_and_rests_again():
     f.deposit((15, 15), 1.0, RED)
     work = [f.step(0.1) for _ in range(3000)]
     assert work[0] == 1 and sum(work) > 0
-    assert work[-100:] == [0] * 100                     # at rest again
+    assert work[-100:] == [0] * 100  # at rest again
     assert f.resting and f.is_flat()
     assert f.substeps == sum(work)
     expected = (1000.0 * BLUE + RED) / 1001.0
@@ -146,7 +146,7 @@ def test_rgba_is_the_top_layer_colour_with_inactive_cells_zero():
     f.deposit((15, 15), 100.0, RED)
     rgba = f.rgba()
     assert rgba.shape == (30, 30, 4) and rgba.dtype == np.float32
-    expected = (f.u[1:, 0, 15, 15] / f.u[0, 0, 15, 15])
+    expected = f.u[1:, 0, 15, 15] / f.u[0, 0, 15, 15]
     assert np.allclose(rgba[15, 15], expected, rtol=1e-6)
     assert not rgba[~f.mask].any()
     assert np.allclose(rgba[f.mask & ~(np.arange(30)[:, None] == 15)][0], BLUE, rtol=1e-6)
@@ -156,8 +156,8 @@ def test_rgba_is_the_top_layer_colour_with_inactive_cells_zero():
 def test_rgba_shows_the_average_in_dry_active_cells_and_clips_rounding(dtype):
     f = filled(disk(), dtype=dtype)
     f.deposit((15, 15), 100.0, RED)
-    f.u[:, 0, 15, 10] = 0                         # an active cell with no weight
-    f.u[1, 0, 14, 15] = 1.00001 * f.u[0, 0, 14, 15]   # a red a rounding above its weight
+    f.u[:, 0, 15, 10] = 0  # an active cell with no weight
+    f.u[1, 0, 14, 15] = 1.00001 * f.u[0, 0, 14, 15]  # a red a rounding above its weight
     rgba = f.rgba()
     average = f.u[1:].sum(axis=(1, 2, 3), dtype=np.float64) / f.u[0].sum(dtype=np.float64)
     assert np.allclose(rgba[15, 10], average, rtol=1e-6)
@@ -171,7 +171,7 @@ def test_rgba_shows_the_average_in_dry_active_cells_and_clips_rounding(dtype):
 def test_no_cell_leaves_the_previous_range_after_a_one_cell_drop(dprime, grid):
     mask = disk() if grid == "masked" else np.ones((24, 30), dtype=bool)
     f = filled(mask, check_every=10**9)
-    f.deposit(tuple(np.argwhere(mask)[7]), 30.0, RED)     # a one-cell drop near the edge
+    f.deposit(tuple(np.argwhere(mask)[7]), 30.0, RED)  # a one-cell drop near the edge
     for _ in range(40):
         c, p = colours(f), f.u[0][:, f.mask]
         f.step(dprime)
@@ -189,7 +189,7 @@ def test_opaque_liquid_keeps_alpha_pigment_equal_to_weight_and_translucent_diffu
     f.set_mask(disk(radius=10))
     f.remove(10.0, near=(15, 12))
     assert f.opaque and np.array_equal(f.u[4], f.u[0])
-    f.deposit((15, 15), 40.0, [0.1, 0.9, 0.1, 0.2])    # translucent: A is a colour like any
+    f.deposit((15, 15), 40.0, [0.1, 0.9, 0.1, 0.2])  # translucent: A is a colour like any
     assert not f.opaque
     a_before = f.u[4].sum(dtype=np.float64)
     for _ in range(30):

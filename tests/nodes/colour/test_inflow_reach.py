@@ -25,9 +25,15 @@ def placed_cup(cavity: bool):
         centre, radius = geo.enclosing_sphere(spec)
         low = float(world.vertices[:, 1].min())
         level = low + (0.01 if spec.name == "cup" else 0.05)
-        model.update_container(spec.name, geo.section(world, level), level, centre + spec.base,
-                               radius, volume=geo.volume_below(world, level),
-                               cavity=world.vertices if cavity else None)
+        model.update_container(
+            spec.name,
+            geo.section(world, level),
+            level,
+            centre + spec.base,
+            radius,
+            volume=geo.volume_below(world, level),
+            cavity=world.vertices if cavity else None,
+        )
         if spec.name == "cup":
             cup, cup_level = world, level
     return model, cup, cup_level
@@ -39,22 +45,27 @@ def totals(model):
 
 def rim_transfer(cup):
     """A transfer into the cup at its outflow point F, as ``nodes/liquid/dipping.py`` makes it."""
-    return dict(container="cup", position=geo.outflow_point(cup).tolist(), volume=2e-6,
-                colour=RED, source="transfer", **{"from": "tank"})
+    return dict(
+        container="cup",
+        position=geo.outflow_point(cup).tolist(),
+        volume=2e-6,
+        colour=RED,
+        source="transfer",
+        **{"from": "tank"},
+    )
 
 
 def test_a_transfer_at_the_rim_of_a_flared_cup_lands_and_keeps_the_pigment():
     model, cup, level = placed_cup(cavity=True)
     rim = Outline(geo.section(cup, level)[:, [0, 2]]).distance(*geo.outflow_point(cup)[[0, 2]])
-    assert rim > 2 * model.spacing          # farther from the section than the old slack
+    assert rim > 2 * model.spacing  # farther from the section than the old slack
     before = totals(model)
     model.inflow(rim_transfer(cup))
     after = totals(model)
     moved = 2e-6 * model.per_m3
     assert after["cup"][0] - before["cup"][0] == pytest.approx(moved, rel=1e-9)
     assert after["tank"][0] - before["tank"][0] == pytest.approx(-moved, rel=1e-9)
-    assert np.allclose(after["cup"][1] + after["tank"][1], before["cup"][1] + before["tank"][1],
-                       rtol=1e-12, atol=0)
+    assert np.allclose(after["cup"][1] + after["tank"][1], before["cup"][1] + before["tank"][1], rtol=1e-12, atol=0)
     assert model.fields("cup")["surface"].u[..., model.fields("cup")["surface"].mask].min() >= 0
 
 
@@ -69,10 +80,9 @@ def test_a_point_beside_the_cavity_is_still_rejected():
     model, cup, _ = placed_cup(cavity=True)
     centre = cup.vertices.mean(axis=0)
     top = float(np.ptp(cup.vertices[:, 0])) / 2
-    beside = centre + [top + 3 * model.spacing, 0.0, 0.0]    # past the mouth, inside the sphere
+    beside = centre + [top + 3 * model.spacing, 0.0, 0.0]  # past the mouth, inside the sphere
     with pytest.raises(InflowError, match="outside the liquid surface"):
-        model.inflow(dict(container="cup", position=beside.tolist(), volume=1e-6, colour=RED,
-                          source="faucet"))
+        model.inflow(dict(container="cup", position=beside.tolist(), volume=1e-6, colour=RED, source="faucet"))
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -82,8 +92,9 @@ def test_convex_hull_holds_every_point_with_its_vertices_on_the_boundary(seed):
     hull = convex_hull(pts)
     edges = np.roll(hull, -1, axis=0) - hull
     # counter-clockwise and convex: every point on the left of (or on) every edge
-    side = edges[:, None, 0] * (pts[None, :, 1] - hull[:, None, 1]) \
-        - edges[:, None, 1] * (pts[None, :, 0] - hull[:, None, 0])
+    side = edges[:, None, 0] * (pts[None, :, 1] - hull[:, None, 1]) - edges[:, None, 1] * (
+        pts[None, :, 0] - hull[:, None, 0]
+    )
     assert (side >= -1e-12).all()
     assert {tuple(p) for p in hull} <= {tuple(p) for p in pts}
 
@@ -140,8 +151,12 @@ def test_the_world_solids_kept_per_pose_follow_a_move():
     scene = load_scene(LAB)
     cup = ContainerState(**{c["name"]: c for c in LiquidModel(scene).containers()}["cup"])
     geometry = ContainerGeometry(scene)
-    for state in (cup, replace(cup, level_y=cup.level_y + 0.01),
-                  replace(cup, base=[0.1, 0.2, 0.3]), replace(cup, orientation=[0.0, 1.0, 0.0, 0.0])):
+    for state in (
+        cup,
+        replace(cup, level_y=cup.level_y + 0.01),
+        replace(cup, base=[0.1, 0.2, 0.3]),
+        replace(cup, orientation=[0.0, 1.0, 0.0, 0.0]),
+    ):
         for solid, local in (("cavity", geometry.cavities), ("outer", geometry.outers)):
             fresh = geo.transformed(local["cup"], geo.quat_to_matrix(state.orientation), state.base)
             assert np.array_equal(geometry._placed("cup", state, solid).vertices, fresh.vertices)

@@ -17,30 +17,46 @@ RED = [0.9, 0.1, 0.1, 1.0]
 
 
 def small_scene(sides=True, tank_transparent=True):
-    return scene_from_dict({
-        "world": {"rate_hz": 120.0, "particles_per_ml": 10.0},
-        "colour": {"grid_spacing": 0.004, "layers": 3, "diffusion": 2e-4, "sides": sides},
-        "containers": [
-            {"name": "tank", "shape": "prism", "sides": 12, "radius": 0.05, "height": 0.06,
-             "volume_ml": 200.0, "colour": [0.2, 0.4, 0.9, 1.0], "transparent": tank_transparent},
-            {"name": "cup", "role": "held", "shape": "prism", "sides": 8, "radius": 0.02,
-             "height": 0.04, "volume_ml": 10.0, "colour": [0.9, 0.9, 0.2, 1.0]},
-        ],
-    })
+    return scene_from_dict(
+        {
+            "world": {"rate_hz": 120.0, "particles_per_ml": 10.0},
+            "colour": {"grid_spacing": 0.004, "layers": 3, "diffusion": 2e-4, "sides": sides},
+            "containers": [
+                {
+                    "name": "tank",
+                    "shape": "prism",
+                    "sides": 12,
+                    "radius": 0.05,
+                    "height": 0.06,
+                    "volume_ml": 200.0,
+                    "colour": [0.2, 0.4, 0.9, 1.0],
+                    "transparent": tank_transparent,
+                },
+                {
+                    "name": "cup",
+                    "role": "held",
+                    "shape": "prism",
+                    "sides": 8,
+                    "radius": 0.02,
+                    "height": 0.04,
+                    "volume_ml": 10.0,
+                    "colour": [0.9, 0.9, 0.2, 1.0],
+                },
+            ],
+        }
+    )
 
 
 def ring(k, radius, centre=(0.0, 0.0), y=0.0, squash=1.0, phase=0.0):
     a = phase + 2 * np.pi * np.arange(k) / k
-    return np.stack([centre[0] + radius * np.cos(a), np.full(k, y),
-                     centre[1] + squash * radius * np.sin(a)], 1)
+    return np.stack([centre[0] + radius * np.cos(a), np.full(k, y), centre[1] + squash * radius * np.sin(a)], 1)
 
 
 def body_faces(section, bottom_y):
     """Side faces (walls + bottom) of a prism-like liquid body under a section polygon."""
     low = section * [1, 0, 1] + [0, bottom_y, 0]
     k = len(section)
-    walls = [np.array([low[i], low[(i + 1) % k], section[(i + 1) % k], section[i]])[::-1]
-             for i in range(k)]
+    walls = [np.array([low[i], low[(i + 1) % k], section[(i + 1) % k], section[i]])[::-1] for i in range(k)]
     faces = walls + [low]
     return faces, face_normals(faces)
 
@@ -82,19 +98,28 @@ def long_run(ticks, dtype, seed=7):
     side_expected = {n: [w, q.copy()] for n, (w, q) in sides.items()}
     for t in range(ticks):
         tilt = 0.5 * math.sin(t / 300)
-        cup_x = 0.15 - 0.12 * (0.5 + 0.5 * math.sin(t / 500))      # dips in and out
+        cup_x = 0.15 - 0.12 * (0.5 + 0.5 * math.sin(t / 500))  # dips in and out
         place(model, tilt, cup_x)
         colour = rng.random(4)
         volume = 1e-7 * rng.random()
-        model.inflow(dict(container="tank", position=[0.0, 0.04, 0.01], volume=volume,
-                          colour=colour.tolist(), source="faucet"))
+        model.inflow(
+            dict(container="tank", position=[0.0, 0.04, 0.01], volume=volume, colour=colour.tolist(), source="faucet")
+        )
         weight += volume * 1e7
         pigment = pigment + volume * 1e7 * colour
         side_expected["tank"][0] += volume * 1e7
         side_expected["tank"][1] += volume * 1e7 * colour
-        if t % 5 == 0:      # tank -> cup and back keep the sum; an outflow leaves it
-            model.inflow(dict(container="cup", position=[cup_x, 0.06, 0.0], volume=2e-8,
-                              colour=[0, 0, 0, 1], source="transfer", **{"from": "tank"}))
+        if t % 5 == 0:  # tank -> cup and back keep the sum; an outflow leaves it
+            model.inflow(
+                dict(
+                    container="cup",
+                    position=[cup_x, 0.06, 0.0],
+                    volume=2e-8,
+                    colour=[0, 0, 0, 1],
+                    source="transfer",
+                    **{"from": "tank"},
+                )
+            )
         if t % 7 == 0:
             average = np.array(model.summary()[0]["average"])
             model.outflow("tank", 5e-8)
@@ -102,8 +127,10 @@ def long_run(ticks, dtype, seed=7):
             pigment = pigment - 0.5 * average
         model.step(TICK)
     now = totals(model)
-    errors = [abs(sum(w for w, _ in now.values()) / weight - 1),
-              np.abs(sum(q for _, q in now.values()) / pigment - 1).max()]
+    errors = [
+        abs(sum(w for w, _ in now.values()) / weight - 1),
+        np.abs(sum(q for _, q in now.values()) / pigment - 1).max(),
+    ]
     return max(errors), model
 
 
@@ -132,8 +159,7 @@ def test_side_buffer_follows_the_inflow_and_outflow_of_its_container():
     side = model.fields("tank")["side"]
     w0, q0 = side.totals()
     assert w0 == pytest.approx(2000.0, rel=1e-12)
-    model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED,
-                      source="faucet"))
+    model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet"))
     model.outflow("tank", 5e-7)
     for _ in range(100):
         model.step(TICK)
@@ -143,20 +169,36 @@ def test_side_buffer_follows_the_inflow_and_outflow_of_its_container():
 def test_a_side_buffer_made_by_an_inflow_counts_that_inflow_once():
     model = ColourModel(small_scene(), dtype=np.float64)
     model.set_view([0.0, 0.3, -0.5])
-    place(model)                     # no output asked for yet: the first inflow makes the buffer
+    place(model)  # no output asked for yet: the first inflow makes the buffer
     for _ in range(3):
-        model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED,
-                          source="faucet"))
+        model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet"))
     assert model.fields("tank")["side"].totals()[0] == pytest.approx(2000.0 + 30.0, rel=1e-12)
 
 
 def test_queued_inflows_land_as_if_each_were_deposited_at_once():
     """Deposits are queued and batched per container (see ColourModel.inflow); asking for
     the fields after every event makes them one at a time, in order."""
-    events = [dict(container="tank", position=[0.01 * k - 0.02, 0.04, 0.005 * k], volume=1e-7 * (k + 1),
-                   colour=[0.1 * k, 0.5, 0.9, 1.0], source="faucet") for k in range(5)]
-    events.insert(3, dict(container="cup", position=[0.15, 0.06, 0.0], volume=2e-8, colour=[0, 0, 0, 1],
-                          source="transfer", **{"from": "tank"}))
+    events = [
+        dict(
+            container="tank",
+            position=[0.01 * k - 0.02, 0.04, 0.005 * k],
+            volume=1e-7 * (k + 1),
+            colour=[0.1 * k, 0.5, 0.9, 1.0],
+            source="faucet",
+        )
+        for k in range(5)
+    ]
+    events.insert(
+        3,
+        dict(
+            container="cup",
+            position=[0.15, 0.06, 0.0],
+            volume=2e-8,
+            colour=[0, 0, 0, 1],
+            source="transfer",
+            **{"from": "tank"},
+        ),
+    )
     one, batched = (ColourModel(small_scene(), dtype=np.float64) for _ in range(2))
     for model in (one, batched):
         model.set_view([0.0, 0.3, -0.5])
@@ -165,15 +207,16 @@ def test_queued_inflows_land_as_if_each_were_deposited_at_once():
         one.inflow(event)
         one.fields("tank")
         batched.inflow(event)
-    assert len(batched._queued) == 2          # the two after the transfer, which flushed the rest
+    assert len(batched._queued) == 2  # the two after the transfer, which flushed the rest
     for name in ("tank", "cup"):
         for key in ("surface", "side"):
             assert np.allclose(batched.fields(name)[key].u, one.fields(name)[key].u, rtol=1e-12, atol=0)
 
 
 def snapshot(model):
-    return {n: [None if f is None else f.u.copy() for f in model.fields(n).values()]
-            for n in ("tank", "cup")}, model.summary()
+    return {
+        n: [None if f is None else f.u.copy() for f in model.fields(n).values()] for n in ("tank", "cup")
+    }, model.summary()
 
 
 BAD_EVENTS = [
@@ -183,7 +226,10 @@ BAD_EVENTS = [
     (dict(container="tank", position=[0.06, 0.04, 0.0], volume=1e-6, colour=RED), "outside the liquid surface"),
     (dict(container="tank", position=[0, 0.04, 0], volume=-1e-6, colour=RED), "volume: must be >= 0"),
     (dict(container="tank", position=[0, 0.04, 0], volume=float("nan"), colour=RED), "volume: must be finite"),
-    (dict(container="tank", position=[0, 0.04, 0], volume=1e-6, colour=[1.2, 0, 0, 1]), "colour: components must lie in [0, 1]"),
+    (
+        dict(container="tank", position=[0, 0.04, 0], volume=1e-6, colour=[1.2, 0, 0, 1]),
+        "colour: components must lie in [0, 1]",
+    ),
     (dict(container="tank", position=[0, 0.04, 0], volume=1e-6, colour=[1, 0, 0]), "colour: expected 4 numbers"),
     (dict(container="tank", position=[0, float("inf"), 0], volume=1e-6, colour=RED), "position: must be finite"),
     (dict(container="tank", position=[0, 0.04, 0], colour=RED), "missing field(s) volume"),
@@ -224,9 +270,8 @@ def test_bad_geometry_and_outflow_are_rejected_with_the_field_named():
 
 def test_inflow_before_any_geometry_is_kept_until_the_container_appears():
     model = ColourModel(small_scene(), dtype=np.float64)
-    model.inflow(dict(container="cup", position=[0.15, 0.06, 0.0], volume=1e-6, colour=RED,
-                      source="faucet"))
-    assert totals(model)["cup"][0] == pytest.approx(100.0)        # scene volume, not yet the drop
+    model.inflow(dict(container="cup", position=[0.15, 0.06, 0.0], volume=1e-6, colour=RED, source="faucet"))
+    assert totals(model)["cup"][0] == pytest.approx(100.0)  # scene volume, not yet the drop
     place(model)
     w, q = totals(model)["cup"]
     assert w == pytest.approx(110.0, rel=1e-12)
@@ -236,11 +281,20 @@ def test_inflow_before_any_geometry_is_kept_until_the_container_appears():
 def test_transfer_moves_the_donors_local_colour_and_keeps_the_sum():
     model = ColourModel(small_scene(), dtype=np.float64)
     place(model, cup_x=0.0)
-    model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=2e-5, colour=RED,
-                      source="faucet"))   # 200 units of red where the transfer will take from
+    model.inflow(
+        dict(container="tank", position=[0.0, 0.04, 0.0], volume=2e-5, colour=RED, source="faucet")
+    )  # 200 units of red where the transfer will take from
     before = totals(model)
-    model.inflow(dict(container="cup", position=[0.0, 0.06, 0.0], volume=1e-6, colour=[0, 0, 0, 1],
-                      source="transfer", **{"from": "tank"}))
+    model.inflow(
+        dict(
+            container="cup",
+            position=[0.0, 0.06, 0.0],
+            volume=1e-6,
+            colour=[0, 0, 0, 1],
+            source="transfer",
+            **{"from": "tank"},
+        )
+    )
     after = totals(model)
     assert after["cup"][0] - before["cup"][0] == pytest.approx(10.0, rel=1e-12)
     assert after["tank"][0] - before["tank"][0] == pytest.approx(-10.0, rel=1e-12)
@@ -257,15 +311,14 @@ def test_a_flat_scene_does_no_diffusion_work_until_an_inflow():
     model.set_view([0.0, 0.3, -0.5])
     place(model)
     assert sum(model.step(TICK) for _ in range(100)) == 0
-    model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED,
-                      source="faucet"))
+    model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet"))
     assert model.step(TICK) > 0
 
 
 def test_side_buffers_exist_only_with_a_viewer_sides_on_and_a_transparent_container():
     model = ColourModel(small_scene())
     place(model)
-    assert model.side("tank") is None                      # no viewer
+    assert model.side("tank") is None  # no viewer
     model.set_view([0.0, 0.3, -0.5])
     side = model.side("tank")
     n = math.ceil(math.pi * TANK_R / 0.004)
@@ -311,9 +364,8 @@ def test_the_lab_scene_through_the_liquid_geometry():
     model.update_container("tank", g.section(body, level), level, centre + spec.base, radius)
     model.set_side_faces("tank", *liquid_side_faces(g.clip_below(body, level)))
     front = model.side("tank")["fragments"]
-    assert 3 <= len(front) <= 6                      # about half the octagon's walls
-    model.inflow(dict(container="tank", position=[0.05, level, 0.0], volume=1e-6, colour=RED,
-                      source="faucet"))
+    assert 3 <= len(front) <= 6  # about half the octagon's walls
+    model.inflow(dict(container="tank", position=[0.05, level, 0.0], volume=1e-6, colour=RED, source="faucet"))
     assert model.step(1 / scene.world.rate_hz) > 0
     assert model.summary()[0]["weight"] == pytest.approx(50010.0, rel=1e-6)
 

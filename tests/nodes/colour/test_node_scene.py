@@ -21,8 +21,7 @@ LAB = Path(__file__).resolve().parents[3] / "launch" / "scenes" / "lab.toml"
 
 def renamed(scene, suffix: str):
     """The scene with every container renamed (the same shapes under other names)."""
-    return replace(scene, containers=[replace(c, name=c.name + suffix) for c in scene.containers],
-                   path="other.toml")
+    return replace(scene, containers=[replace(c, name=c.name + suffix) for c in scene.containers], path="other.toml")
 
 
 def states(scene, tick: int) -> ContainerStates:
@@ -50,7 +49,7 @@ def test_a_scene_of_other_containers_is_refused_with_its_reason_and_the_model_ke
     assert node.model is model
     assert node.counters["rejected_scenes"] == 1
     assert "/scene 'impostor': refused" in caplog.text and "['cup', 'tank']" in caplog.text
-    node.on_containers(states(lab, 2))                  # the colour node goes on
+    node.on_containers(states(lab, 2))  # the colour node goes on
     assert node.stepper.tick == 2 and "rejected_states" not in node.counters
 
 
@@ -59,8 +58,8 @@ def test_the_node_switches_to_a_kept_scene_once_the_liquid_reports_its_container
     other = renamed(lab, "_b")
     first, second = states(other, 1), states(other, 2)  # made before the clock matters
     node.on_scene(Scene(**scene_to_dict(lab)))
-    node.on_scene(Scene(**scene_to_dict(other)))        # the liquid node restarted with another scene
-    node.on_containers(first)                           # too soon: refused, the old scene kept
+    node.on_scene(Scene(**scene_to_dict(other)))  # the liquid node restarted with another scene
+    node.on_containers(first)  # too soon: refused, the old scene kept
     assert node.scenes.key == {"tank", "cup"} and node.counters["rejected_states"] == 1
     monkeypatch.setattr(scenes, "SCENE_SWITCH_S", 0.0)
     node.on_containers(second)
@@ -77,5 +76,5 @@ def test_one_stray_state_does_not_switch_while_the_liquid_reports_the_scene_in_u
     monkeypatch.setattr(scenes, "SCENE_SWITCH_S", 0.5)
     for msg in liquid:
         node.on_containers(msg)
-    node.on_containers(stray)                           # a stray message among the liquid's
+    node.on_containers(stray)  # a stray message among the liquid's
     assert node.scenes.key == {"tank", "cup"} and node.stepper.tick == 3

@@ -21,9 +21,7 @@ def brute_force_laplacian(mask, layers):
 
 
 def test_graph_laplacian_matches_brute_force_on_an_irregular_mask():
-    mask = np.array([[1, 1, 0, 1],
-                     [0, 1, 1, 1],
-                     [1, 0, 1, 0]], dtype=bool)
+    mask = np.array([[1, 1, 0, 1], [0, 1, 1, 1], [1, 0, 1, 0]], dtype=bool)
     laplacian, active = graph_laplacian(mask, layers=2)
     assert np.array_equal(laplacian.toarray(), brute_force_laplacian(mask, 2))
     assert active.size == 2 * mask.sum()

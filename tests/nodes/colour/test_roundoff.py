@@ -14,8 +14,8 @@ from liquidlab.nodes.colour.field import ColourField
 
 from .test_field import BLUE, RED, disk
 
-DROP = 0.99998713       # N V of one 1e-7 m^3 drop (not a float32 number)
-ROUNDING = float(np.spacing(np.float32(8192)))   # one rounding of the fullest cell here
+DROP = 0.99998713  # N V of one 1e-7 m^3 drop (not a float32 number)
+ROUNDING = float(np.spacing(np.float32(8192)))  # one rounding of the fullest cell here
 
 
 class Books:
@@ -47,17 +47,17 @@ def drops(n: int, colour=BLUE) -> tuple[np.ndarray, np.ndarray]:
 
 def test_a_stream_into_one_cell_keeps_the_sum_of_its_drops():
     books = Books(500.0)
-    for tick in range(3000):
+    for _ in range(3000):
         books.deposit(np.full((18, 2), 15), *drops(18))
-    assert books.field.u[0].max() > 4096          # the cell under the stream: float32 spacing 4.9e-4
+    assert books.field.u[0].max() > 4096  # the cell under the stream: float32 spacing 4.9e-4
     assert books.sums[0] == pytest.approx(500.0 + 54000 * DROP, rel=1e-12)
     assert books.drift() <= 4 * ROUNDING
 
 
 def test_drops_spread_over_cells_keep_their_sums():
     books, rng = Books(500.0), np.random.default_rng(5)
-    for tick in range(3000):
-        cells = rng.integers(12, 18, size=(18, 2))        # repeats and single landings
+    for _ in range(3000):
+        cells = rng.integers(12, 18, size=(18, 2))  # repeats and single landings
         books.deposit(cells, *drops(18))
     assert books.drift() <= 4 * ROUNDING
 
@@ -65,12 +65,12 @@ def test_drops_spread_over_cells_keep_their_sums():
 @pytest.mark.parametrize("near", [None, (15, 15)], ids=["at the average", "near the stream"])
 def test_liquid_passing_through_a_cup_leaves_what_it_held(near):
     books = Books(2936.43)
-    for frame in range(200):
+    for _ in range(200):
         books.deposit(np.full((5156, 2), 15), *drops(5156))
         average = books.sums[1:] / books.sums[0]
         taken, pigment = books.remove(5156 * DROP, near=near)
         assert taken == 5156 * DROP
-        if near is None:                              # the books' average colour, not noise
+        if near is None:  # the books' average colour, not noise
             assert np.allclose(pigment / taken, average, rtol=1e-6)
     assert books.drift() <= 4 * ROUNDING
     assert books.field.totals()[0] == pytest.approx(2936.43, abs=4 * ROUNDING)
@@ -83,7 +83,7 @@ def test_removals_too_small_to_change_a_float32_cell_still_leave(near):
         taken, pigment = books.remove(1e-5, near=near)
         # at the colour there, not black (float32 holds a cell's colour to about 1e-5 here)
         assert taken == 1e-5 and np.allclose(pigment / taken, RED, rtol=1e-4)
-        books.deposit([[15, 15]], np.array([1e-5]), np.array([RED]))   # the trace is stored later
+        books.deposit([[15, 15]], np.array([1e-5]), np.array([RED]))  # the trace is stored later
     assert books.drift() <= 4 * ROUNDING
 
 
@@ -96,7 +96,7 @@ def test_emptying_never_hands_out_a_negative_quantity():
         weight = rng.uniform(0.5, 2.0)
         f.fill(cell, weight, [rng.uniform(0, 1), 0.5, 0.5, 1.0])
         if weight - 1e-9 < f.totals()[0]:
-            f.remove(weight - 1e-9)                    # all the books hold but a trace
+            f.remove(weight - 1e-9)  # all the books hold but a trace
         taken, pigment = f.remove(np.inf)
         assert taken >= 0 and (pigment >= 0).all(), (trial, taken, pigment)
         assert not f.u.any()

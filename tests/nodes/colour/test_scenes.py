@@ -32,11 +32,11 @@ def choice(lab):
 def test_the_first_scene_is_used(lab):
     c = SceneChoice()
     assert c.offer(renamed(lab, "_b")) is True
-    assert c.spec is None and c.key is None         # in use only once the caller uses it
+    assert c.spec is None and c.key is None  # in use only once the caller uses it
 
 
 def test_the_same_scene_again_changes_nothing(choice, lab):
-    assert choice.offer(replace(lab)) is False      # equal, not the same object
+    assert choice.offer(replace(lab)) is False  # equal, not the same object
     assert choice.spec is lab and list(choice.kept) == [names_of(lab)]
 
 
@@ -46,8 +46,11 @@ def test_another_scene_of_the_same_containers_is_used(choice, lab):
 
 def test_a_scene_of_other_containers_is_refused_with_its_reason_and_kept_aside(choice, lab):
     other = renamed(lab, "_b")
-    with pytest.raises(SceneRefused, match=r"/scene 'other.toml': refused: its containers "
-                                           r"\['cup_b', 'tank_b'\] are not the \['cup', 'tank'\]"):
+    with pytest.raises(
+        SceneRefused,
+        match=r"/scene 'other.toml': refused: its containers "
+        r"\['cup_b', 'tank_b'\] are not the \['cup', 'tank'\]",
+    ):
         choice.offer(other)
     assert choice.spec is lab and choice.key == {"tank", "cup"}
     assert choice.kept[frozenset({"tank_b", "cup_b"})] is other
@@ -58,13 +61,13 @@ def test_the_switch_comes_only_after_scene_switch_s_of_its_containers_alone(choi
     with pytest.raises(SceneRefused):
         choice.offer(other)
     names = names_of(other)
-    assert choice.follow(names, T0 + 0.5 * SCENE_SWITCH_S) is None       # too soon
+    assert choice.follow(names, T0 + 0.5 * SCENE_SWITCH_S) is None  # too soon
     assert choice.follow(names_of(lab), T0 + 0.6 * SCENE_SWITCH_S) is None  # the scene in use again
-    assert choice.follow(names, T0 + 1.5 * SCENE_SWITCH_S) is None       # 0.9 since then: too soon
+    assert choice.follow(names, T0 + 1.5 * SCENE_SWITCH_S) is None  # 0.9 since then: too soon
     spec, why = choice.follow(names, T0 + 1.6 * SCENE_SWITCH_S)
     assert spec is other and "switching to the /scene 'other.toml'" in why
     assert f"for {SCENE_SWITCH_S:.1f} s" in why
-    assert choice.key == names_of(lab)                                   # until the caller uses it
+    assert choice.key == names_of(lab)  # until the caller uses it
 
 
 def test_containers_of_no_kept_scene_never_switch(choice):
@@ -77,9 +80,9 @@ def test_at_most_max_scenes_are_kept_the_latest(choice, lab):
         with pytest.raises(SceneRefused):
             choice.offer(other)
     assert len(choice.kept) == MAX_SCENES
-    assert list(choice.kept) == [names_of(s) for s in others[-MAX_SCENES:]]   # the lab's first out
+    assert list(choice.kept) == [names_of(s) for s in others[-MAX_SCENES:]]  # the lab's first out
     with pytest.raises(SceneRefused):
-        choice.offer(others[1])                     # offered again: now the latest
+        choice.offer(others[1])  # offered again: now the latest
     assert list(choice.kept)[-1] == names_of(others[1])
     assert len(choice.kept) == MAX_SCENES
 

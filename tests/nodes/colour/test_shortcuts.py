@@ -27,23 +27,23 @@ def _pair(shape=(48, 80), dtype=np.float32, colour=(0.3, 0.5, 0.9, 1.0)):
 
 
 def _same(a: ColourField, b: ColourField) -> None:
-    assert np.array_equal(a.u, b.u)          # bit for bit, not approximately
+    assert np.array_equal(a.u, b.u)  # bit for bit, not approximately
 
 
-@pytest.mark.parametrize("dprime", [0.093, 0.5, 1.2])      # 1, 3 and 8 FTCS substeps
+@pytest.mark.parametrize("dprime", [0.093, 0.5, 1.2])  # 1, 3 and 8 FTCS substeps
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_the_quiet_box_steps_bit_for_bit_as_the_whole_grid(dprime, dtype):
     quick, full = _pair(dtype=dtype)
     rng = np.random.default_rng(3)
     smaller = 0
     for tick in range(300):
-        if tick % 7 == 0:                    # inflow at the top row, as in a DCS buffer
+        if tick % 7 == 0:  # inflow at the top row, as in a DCS buffer
             cols = rng.integers(10, 30, size=3)
             cells = np.column_stack([np.zeros(3, dtype=int), cols])
             colours = np.array([RED, GREEN, RED])
             for f in (quick, full):
                 f.deposit_many(cells, np.array([3.0, 2.0, 1.0]), colours)
-        if tick % 23 == 5:                   # outflow near a point, then at the average
+        if tick % 23 == 5:  # outflow near a point, then at the average
             near = (0, int(rng.integers(0, 80)))
             for f in (quick, full):
                 f.remove(4.0, near=near)
@@ -53,7 +53,7 @@ def test_the_quiet_box_steps_bit_for_bit_as_the_whole_grid(dprime, dtype):
         _same(quick, full)
         r0, r1, c0, c1 = quick._live if quick._live is not None else (0, 48, 0, 80)
         smaller += (r1 - r0) * (c1 - c0) < 0.85 * 48 * 80
-    assert smaller >= 5                      # the shortcut was taken, not only the fallback
+    assert smaller >= 5  # the shortcut was taken, not only the fallback
     assert quick.substeps == full.substeps
 
 
@@ -71,7 +71,7 @@ def test_a_write_from_outside_is_followed_after_touch():
 
 def test_the_side_buffer_with_the_quiet_box_matches_the_whole_grid():
     faces = [np.array([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]], float)]
-    normals = face_normals(faces) * -1        # facing the viewer at -z
+    normals = face_normals(faces) * -1  # facing the viewer at -z
     buffers = []
     for q in (True, False):
         b = SideBuffer(0.05, 0.004, 3, dtype=np.float32)
@@ -95,9 +95,13 @@ def _newell_loop(faces):
     for f in faces:
         v = np.asarray(f, float)
         w = np.roll(v, -1, axis=0)
-        n = np.array([np.sum((v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2])),
-                      np.sum((v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0])),
-                      np.sum((v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]))])
+        n = np.array(
+            [
+                np.sum((v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2])),
+                np.sum((v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0])),
+                np.sum((v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1])),
+            ]
+        )
         out.append(n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else n)
     return np.array(out)
 
@@ -124,7 +128,7 @@ def _random_body(rng):
     tilt = rng.normal(size=(3, 3)) * 0.2 + np.eye(3)
     low, high = ring @ tilt.T, (ring + [0, rng.uniform(0.01, 0.2), 0]) @ tilt.T
     walls = [np.array([low[i], low[(i + 1) % k], high[(i + 1) % k], high[i]])[::-1] for i in range(k)]
-    return walls + [low] + [np.array([low[0], low[0], low[0]])]        # and one with no area
+    return walls + [low] + [np.array([low[0], low[0], low[0]])]  # and one with no area
 
 
 def test_stacked_normals_and_fragments_match_face_by_face():
@@ -148,7 +152,7 @@ def test_stacked_normals_and_fragments_match_face_by_face():
         assert np.allclose(by_face[0][:, 1:3], by_face[1][:, 1:3], rtol=0, atol=1e-12)
         lengths = [t[:, 4] - t[:, 3] for t in by_face]
         assert np.allclose(lengths[0], lengths[1], rtol=0, atol=1e-12)
-        assert np.all(np.diff(got[2][:, 1]) >= -1e-12)                        # in WS order
+        assert np.all(np.diff(got[2][:, 1]) >= -1e-12)  # in WS order
         assert np.array_equal(got[2][1:, 3], got[2][:-1, 4]) and got[2][0, 3] == 0
 
 
@@ -160,8 +164,7 @@ def test_summary_and_images_are_those_of_the_fields_now():
     for tick in range(60):
         if tick % 3 == 0:
             p = [0.01 * rng.normal(), 0.04, 0.01 * rng.normal()]
-            model.inflow(dict(container="tank", position=p, volume=2e-6, colour=RED.tolist(),
-                              source="faucet"))
+            model.inflow(dict(container="tank", position=p, volume=2e-6, colour=RED.tolist(), source="faucet"))
         if tick % 10 == 4:
             model.outflow("cup", 1e-7, position=[0.15, 0.06, 0.0])
         if tick % 2:
@@ -179,7 +182,7 @@ def test_summary_and_images_are_those_of_the_fields_now():
             assert np.array_equal(surface["mask"], fields["surface"].mask)
             assert np.array_equal(side["rgba"], fields["side"].rgba(0))
             with pytest.raises(ValueError):
-                surface["rgba"][0, 0, 0] = 0.5        # handed out again: read-only
+                surface["rgba"][0, 0, 0] = 0.5  # handed out again: read-only
 
 
 def _mask_full(grid: SurfaceGrid, section, holes):
@@ -201,15 +204,16 @@ def test_masks_from_the_sections_bounding_box_equal_the_whole_grids():
         grid.place(centre, 0.0)
         k = int(rng.integers(3, 14))
         a = np.sort(rng.uniform(0, 2 * np.pi, k))
-        r = rng.uniform(0.002, 0.12, k)           # star-shaped, from slivers to past the grid
+        r = rng.uniform(0.002, 0.12, k)  # star-shaped, from slivers to past the grid
         section = np.stack([centre[0] + r * np.cos(a), np.zeros(k), centre[2] + r * np.sin(a)], 1)
-        if rng.random() < 0.2:                     # vertices on cell centres: the edge cases
-            section[:, [0, 2]] = grid.origin[[0, 2]] + grid.spacing * (np.round(
-                (section[:, [0, 2]] - grid.origin[[0, 2]]) / grid.spacing) + 0.5)
+        if rng.random() < 0.2:  # vertices on cell centres: the edge cases
+            section[:, [0, 2]] = grid.origin[[0, 2]] + grid.spacing * (
+                np.round((section[:, [0, 2]] - grid.origin[[0, 2]]) / grid.spacing) + 0.5
+            )
         holes = [section[:, :] * [0.4, 1, 0.4] + centre * [0.6, 0, 0.6]] if rng.random() < 0.5 else []
         want = _mask_full(grid, section, holes)
         got = grid.mask_for(section, holes)
         if want.any():
             assert np.array_equal(got, want)
-        else:                                      # a sliver: the cell nearest its centroid
+        else:  # a sliver: the cell nearest its centroid
             assert got.sum() == 1

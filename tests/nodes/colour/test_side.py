@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from liquidlab.nodes.colour.side import (SideBuffer, face_normals, fragments, front_facing,
-                                         ws_axis)
+from liquidlab.nodes.colour.side import SideBuffer, face_normals, fragments, front_facing, ws_axis
 
 
 def prism_body(k=8, radius=0.1, bottom=0.0, level=0.08, phase=0.3):
@@ -27,7 +26,7 @@ def test_ws_axis_is_plus_x_for_a_view_along_plus_z_and_always_horizontal_and_per
         s = c - eye
         assert a[1] == 0 and np.isclose(np.linalg.norm(a), 1)
         assert abs(a @ np.array([s[0], 0, s[2]])) < 1e-12
-    assert np.allclose(ws_axis([0, 0, 0], [0, 2.0, 0]), [1, 0, 0])   # straight down: fallback
+    assert np.allclose(ws_axis([0, 0, 0], [0, 2.0, 0]), [1, 0, 0])  # straight down: fallback
 
 
 def test_newell_normals_of_the_prism_point_outwards():
@@ -50,7 +49,7 @@ def test_fragments_follow_seed_eq_3_7_for_a_view_along_plus_z():
     # Independent oracle: front faces by the sign test, widths from the vertices' WS coordinate.
     front = [i for i, f in enumerate(faces) if normals[i] @ (f.mean(axis=0) - eye) < 0]
     assert sorted(table[:, 0].astype(int)) == front
-    assert len(faces) - 1 not in front               # the bottom is hidden from above
+    assert len(faces) - 1 not in front  # the bottom is hidden from above
     w = {i: faces[i] @ axis for i in front}
     widths = {i: w[i].max() - w[i].min() for i in front}
     order = sorted(front, key=lambda i: w[i].min())
@@ -102,9 +101,9 @@ def test_closed_top_conserves_and_the_seed_side_stencil_leaks():
         b.field.step(0.4)
     assert b.field.totals()[0] == pytest.approx(total, rel=1e-13)
     row_sums = b.field.u[0].sum(axis=(0, 2))
-    assert row_sums[0] > row_sums[-1]        # the dye entered at the top and spreads down
+    assert row_sums[0] > row_sums[-1]  # the dye entered at the top and spreads down
     leaky = make_buffer()
-    leaky.deposit(np.array([0.0, 0.08, 0.0]), 1.0, [1, 0, 0, 1])   # wakes the resting field
+    leaky.deposit(np.array([0.0, 0.08, 0.0]), 1.0, [1, 0, 0, 1])  # wakes the resting field
     for _ in range(50):
         leaky.field.step(0.1, "seed_side")
     assert leaky.field.totals()[0] < 0.9 * 301.0

@@ -26,8 +26,12 @@ def tick_states(scene, tick: int, **volumes: float) -> dict:
 
 def event(state, volume: float = 1e-6, container: str | None = None) -> InflowEvent:
     """``volume`` (m^3) of red arriving at the middle of ``state``'s liquid surface."""
-    return InflowEvent(container=container or state.name, volume=volume, colour=RED,
-                       position=[state.centre[0], state.level_y, state.centre[2]])
+    return InflowEvent(
+        container=container or state.name,
+        volume=volume,
+        colour=RED,
+        position=[state.centre[0], state.level_y, state.centre[2]],
+    )
 
 
 def weight(stepper: ColourStepper, name: str) -> float:
@@ -54,12 +58,13 @@ def recorded_steps(model: ColourModel) -> list[float]:
     def recording(dt: float) -> int:
         dts.append(dt)
         return step(dt)
+
     model.step = recording
     return dts
 
 
 def test_the_first_state_sets_the_volumes_without_outflow_or_its_inflow(lab):
-    s = ColourStepper(ColourModel(lab))      # the scene's tank holds 5 L, the state says 4 L
+    s = ColourStepper(ColourModel(lab))  # the scene's tank holds 5 L, the state says 4 L
     first = tick_states(lab, 3, tank=4e-3)
     s.pending = [(2, event(first["tank"])), (3, event(first["tank"]))]
     done = s.step(first, 3)
@@ -73,7 +78,7 @@ def test_inflow_of_later_ticks_waits_for_their_state(stepper, lab):
     stepper.pending = [(2, event(tank, 1e-6)), (3, event(tank, 2e-6))]
     before = weight(stepper, "tank")
     done = stepper.step(tick_states(lab, 2, tank=tank.volume + 1e-6), 2)
-    assert done.inflow == {"tank": 1e-6} and not done.poured      # the event holds the new volume
+    assert done.inflow == {"tank": 1e-6} and not done.poured  # the event holds the new volume
     assert [t for t, _ in stepper.pending] == [3]
     assert weight(stepper, "tank") - before == pytest.approx(1e-6 * stepper.model.per_m3, rel=1e-3)
 
@@ -92,9 +97,8 @@ def test_outflow_above_volume_eps_leaves_the_colour(stepper, lab, lost, poured):
     before = weight(stepper, "tank")
     done = stepper.step(tick_states(lab, 2, tank=volume - lost), 2)
     assert done.poured is poured and done.inflow == {}
-    if lost > 1e-9:                     # (a round-off's weight is below float32's resolution)
+    if lost > 1e-9:  # (a round-off's weight is below float32's resolution)
         assert before - weight(stepper, "tank") == pytest.approx(lost * stepper.model.per_m3, rel=1e-4)
-
 
 
 def test_an_empty_container_keeps_no_colour_not_even_a_round_off(stepper, lab):
@@ -108,14 +112,15 @@ def test_an_empty_container_keeps_no_colour_not_even_a_round_off(stepper, lab):
     assert weight(stepper, "cup") == 0.0
     field = stepper.model.fields("cup")["surface"]
     version, diffused = field.version, field.ticks_diffused
-    for tick in range(3, 20):                    # nothing left: no work, no new message
+    for tick in range(3, 20):  # nothing left: no work, no new message
         assert not stepper.step(tick_states(lab, tick, cup=0.0), tick).poured
     assert (field.version, field.ticks_diffused) == (version, diffused)
+
 
 def test_the_first_state_diffuses_one_tick_then_missed_ticks_one_step_and_a_repeat_none(lab):
     s = ColourStepper(ColourModel(lab))
     dts, tick = recorded_steps(s.model), 1 / lab.world.rate_hz
-    same = tick_states(lab, 1)                      # the same geometry at every tick
+    same = tick_states(lab, 1)  # the same geometry at every tick
     s.step(same, 3)
     assert dts == [pytest.approx(tick)]
     assert not s.step(same, 7).moved and dts[1:] == [pytest.approx(4 * tick)]

@@ -20,7 +20,7 @@ def test_inside_polygon_matches_matplotlib_on_a_concave_polygon():
     gx, gz = np.meshgrid(xs, zs)
     oracle = Path(poly).contains_points(np.stack([gx.ravel(), gz.ravel()], 1)).reshape(ours.shape)
     assert np.array_equal(ours, oracle)
-    assert np.array_equal(inside_polygon(xs, zs, poly[::-1]), ours)   # either orientation
+    assert np.array_equal(inside_polygon(xs, zs, poly[::-1]), ours)  # either orientation
 
 
 def test_grid_is_2r_across_centred_under_c_in_the_ripple_convention():
@@ -31,7 +31,7 @@ def test_grid_is_2r_across_centred_under_c_in_the_ripple_convention():
     # C is on the corner between the four middle cells; a point just +x, +z of it is in (40, 40).
     assert g.cell_of([0.5 + 1e-4, 0.25, -0.2 + 1e-4]) == (40, 40)
     assert g.cell_of([0.5 + 0.004, 0.0, -0.2 - 0.0001]) == (39, 41)
-    assert g.cell_of([9.0, 0.0, -9.0]) == (0, 79)                  # clipped
+    assert g.cell_of([9.0, 0.0, -9.0]) == (0, 79)  # clipped
 
 
 def test_mask_is_the_section_minus_the_holes():
@@ -63,7 +63,7 @@ def test_update_remasks_only_when_the_horizontal_geometry_changes_and_conserves(
     g.place(centre, 0.05)
     g.field.fill(g.mask_for(section), 500.0, [0.2, 0.4, 0.6, 1.0])
     assert not g.update(section, 0.05, centre)
-    assert not g.update(section + [0, 0.01, 0], 0.06, centre)      # only the level rose
+    assert not g.update(section + [0, 0.01, 0], 0.06, centre)  # only the level rose
     assert g.origin[1] == 0.06
     tilted = regular_polygon(12, 0.04, centre=(0.01, 0.0), y=0.06) * [1.0, 1.0, 0.7]
     assert g.update(tilted, 0.06, centre, holes=[regular_polygon(6, 0.01, y=0.06)])

@@ -23,7 +23,7 @@ ROUNDED = np.array([0.76, 0.78, 0.92, 0.9999999999999997])
 def disk(n=40, radius=17.0):
     yy, xx = np.mgrid[0:n, 0:n]
     c = (n - 1) / 2
-    return (xx - c) ** 2 + (yy - c) ** 2 <= radius ** 2
+    return (xx - c) ** 2 + (yy - c) ** 2 <= radius**2
 
 
 def field(mask, dtype=np.float32, colour=(0.3, 0.5, 0.9, 1.0), **options):
@@ -40,16 +40,16 @@ def test_opacity_follows_the_stored_numbers_and_the_shortcut_is_exact():
     quick, full = field(disk()), field(disk())
     rng = np.random.default_rng(1)
     kept = 0
-    for tick in range(60):
+    for _ in range(60):
         cells, weights = rng.integers(8, 32, size=(4, 2)), rng.uniform(0.5, 3.0, 4)
         for f in (quick, full):
             f.deposit_many(cells, weights, np.tile(ROUNDED, (4, 1)))
         assert quick.opaque == np.array_equal(quick.u[4], quick.u[0])
         kept += quick.opaque
-        full.opaque = False                       # the unoptimised computation
+        full.opaque = False  # the unoptimised computation
         for f in (quick, full):
             f.step(0.3)
-        assert np.array_equal(quick.u, full.u)    # bit for bit, Q_A included
+        assert np.array_equal(quick.u, full.u)  # bit for bit, Q_A included
     assert kept >= 1
 
 
@@ -57,7 +57,7 @@ def test_a_translucent_colour_or_a_float64_rounding_makes_a_field_translucent():
     translucent = field(disk())
     translucent.deposit((20, 20), 5.0, [0.2, 0.3, 0.4, 0.5])
     assert not translucent.opaque
-    wide = field(disk(), dtype=np.float64)        # in float64, w (1 - 3e-16) is not w
+    wide = field(disk(), dtype=np.float64)  # in float64, w (1 - 3e-16) is not w
     wide.deposit((20, 20), 3.0, ROUNDED)
     assert not np.array_equal(wide.u[4], wide.u[0]) and not wide.opaque
     assert not field(disk(), colour=ROUNDED, dtype=np.float64).opaque
@@ -68,8 +68,15 @@ def run_inflows(alpha: float, dtype=np.float32) -> ColourModel:
     model.set_view([0.05, 0.4, -0.6])
     place(model)
     for k in range(30):
-        model.inflow(dict(container="tank", position=[0.02 * np.cos(k), 0.04, 0.02 * np.sin(k)],
-                          volume=1e-6 * (1 + k % 3), colour=[*ROUNDED[:3], alpha], source="pour"))
+        model.inflow(
+            dict(
+                container="tank",
+                position=[0.02 * np.cos(k), 0.04, 0.02 * np.sin(k)],
+                volume=1e-6 * (1 + k % 3),
+                colour=[*ROUNDED[:3], alpha],
+                source="pour",
+            )
+        )
         model.step(1 / 120)
     return model
 
@@ -117,8 +124,8 @@ def test_removal_near_a_point_matches_the_full_sort_bit_for_bit(dtype):
     near = (20, 20)
     for tick in range(80):
         if tick % 5 == 0:
-            near = tuple(int(x) for x in rng.integers(0, 40, size=2))   # some outside the disk
-        if tick == 40:                            # a new mask: the cached order is dropped
+            near = tuple(int(x) for x in rng.integers(0, 40, size=2))  # some outside the disk
+        if tick == 40:  # a new mask: the cached order is dropped
             for f in (quick, slow):
                 f.set_mask(disk(radius=14.0))
         cells = rng.integers(5, 35, size=(3, 2))
@@ -127,10 +134,10 @@ def test_removal_near_a_point_matches_the_full_sort_bit_for_bit(dtype):
             f.step(0.2)
         # a part of one column, a few, and more than the first chunk of 64 columns
         weight = per_cell * float(rng.choice([0.4, 7.5, 150.0]))
-        quick.remove(weight, near=near, report=tick % 2 == 0)   # the cells alike either way
+        quick.remove(weight, near=near, report=tick % 2 == 0)  # the cells alike either way
         remove_near_reference(slow, weight, near)
         slow.version += 1
-        slow._unstored = quick._unstored.copy()   # the round-off owed: not what is compared here
+        slow._unstored = quick._unstored.copy()  # the round-off owed: not what is compared here
         assert np.array_equal(quick.u, slow.u)
 
 
@@ -205,7 +212,7 @@ def test_ftcs_a_few_quantities_at_a_time_is_bit_for_bit_all_at_once(monkeypatch,
     for mask, box, rng in cases():
         u0 = (rng.random((4, 3) + mask.shape) * mask).astype(np.float32)
         results = []
-        for group in (diffusion.FTCS_GROUP_CELLS, 10 ** 9):       # grouped, then all at once
+        for group in (diffusion.FTCS_GROUP_CELLS, 10**9):  # grouped, then all at once
             monkeypatch.setattr(diffusion, "FTCS_GROUP_CELLS", group)
             d, u = Diffuser(mask, 5, 3, np.float32), u0.copy()
             for _ in range(5):
@@ -220,15 +227,22 @@ def explicit_euler_float64(u: np.ndarray, r: float) -> np.ndarray:
     carries no flux), in float64."""
     v = np.pad(u.astype(np.float64), ((0, 0), (1, 1), (1, 1), (1, 1)), mode="edge")
     c = v[:, 1:-1, 1:-1, 1:-1]
-    lap = (v[:, :-2, 1:-1, 1:-1] + v[:, 2:, 1:-1, 1:-1] + v[:, 1:-1, :-2, 1:-1]
-           + v[:, 1:-1, 2:, 1:-1] + v[:, 1:-1, 1:-1, :-2] + v[:, 1:-1, 1:-1, 2:] - 6 * c)
+    lap = (
+        v[:, :-2, 1:-1, 1:-1]
+        + v[:, 2:, 1:-1, 1:-1]
+        + v[:, 1:-1, :-2, 1:-1]
+        + v[:, 1:-1, 2:, 1:-1]
+        + v[:, 1:-1, 1:-1, :-2]
+        + v[:, 1:-1, 1:-1, 2:]
+        - 6 * c
+    )
     return c + r * lap
 
 
 def test_ftcs_on_a_full_grid_matches_a_float64_oracle_and_conserves():
     rng = np.random.default_rng(6)
     u = (rng.random((4, 3, 30, 44)) + 0.5).astype(np.float32)
-    u[:, 0, :3, 10:20] += 4.0                     # a sharp deposit at the top
+    u[:, 0, :3, 10:20] += 4.0  # a sharp deposit at the top
     want = u.astype(np.float64)
     before = u.sum(axis=(1, 2, 3), dtype=np.float64)
     d = Diffuser(np.ones((30, 44), bool), 5, 3, np.float32)

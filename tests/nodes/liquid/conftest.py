@@ -41,6 +41,7 @@ def lab_with(scene_file):
         lab = load_scene(scene_file("lab"))
         tank, cup = lab.containers
         return LiquidModel(replace(lab, faucets=(), containers=(tank, replace(cup, volume_ml=cup_ml))))
+
     return make
 
 
@@ -50,8 +51,8 @@ def quat():
     import numpy as np
 
     from liquidlab.nodes.liquid import geometry as g
-    return lambda phi=0.0, theta=0.0, psi=0.0: g.matrix_to_quat(
-        g.rotation_from_tilt(*np.radians([phi, theta, psi])))
+
+    return lambda phi=0.0, theta=0.0, psi=0.0: g.matrix_to_quat(g.rotation_from_tilt(*np.radians([phi, theta, psi])))
 
 
 @pytest.fixture(scope="session")
@@ -79,9 +80,20 @@ def hull_volume_below():
 
 # A 10 s loop for the lab cup: fill under the tap, pour into the tank, dip and scoop, lift out,
 # spill onto the floor beside the tank, come back. (tick in the loop, (x, y, theta_deg))
-CUP_KEYS = [(0, (0.16, 0.30, 0)), (300, (0.16, 0.30, 0)), (420, (0.0, 0.30, 0)), (540, (0.0, 0.30, 110)),
-            (620, (0.0, 0.30, 0)), (720, (0.0, 0.02, 0)), (760, (0.0, 0.02, 0)), (860, (0.0, 0.32, 0)),
-            (960, (0.35, 0.32, 0)), (1040, (0.35, 0.32, 130)), (1120, (0.35, 0.32, 0)), (1200, (0.16, 0.30, 0))]
+CUP_KEYS = [
+    (0, (0.16, 0.30, 0)),
+    (300, (0.16, 0.30, 0)),
+    (420, (0.0, 0.30, 0)),
+    (540, (0.0, 0.30, 110)),
+    (620, (0.0, 0.30, 0)),
+    (720, (0.0, 0.02, 0)),
+    (760, (0.0, 0.02, 0)),
+    (860, (0.0, 0.32, 0)),
+    (960, (0.35, 0.32, 0)),
+    (1040, (0.35, 0.32, 130)),
+    (1120, (0.35, 0.32, 0)),
+    (1200, (0.16, 0.30, 0)),
+]
 
 
 def _cup_pose(tick):
@@ -89,7 +101,7 @@ def _cup_pose(tick):
     for (t0, a), (t1, b) in zip(CUP_KEYS, CUP_KEYS[1:]):
         if t0 <= k <= t1:
             s = (k - t0) / (t1 - t0)
-            x, y, th = (np.array(a) * (1 - s) + np.array(b) * s)
+            x, y, th = np.array(a) * (1 - s) + np.array(b) * s
             return [x, y, 0.0], g.matrix_to_quat(g.rotation_from_tilt(0.0, np.radians(th), 0.0))
     raise AssertionError(k)
 

@@ -57,7 +57,7 @@ def test_clip_at_the_ends_is_the_liquid_body_with_its_surface(shape, tilt, shape
     for y in _ends(poly):
         try:
             want = hull_volume_below(poly, y)
-        except (QhullError, ValueError):   # no points below, or flat ones (the bottom face)
+        except (QhullError, ValueError):  # no points below, or flat ones (the bottom face)
             want = 0.0
         body = g.clip_below(poly, y)
         if want == 0.0:
@@ -67,9 +67,9 @@ def test_clip_at_the_ends_is_the_liquid_body_with_its_surface(shape, tilt, shape
         assert _closed_volume(body) == pytest.approx(want, rel=1e-9, abs=1e-15)
         assert body.cap is not None, f"{shape} {tilt} at y = {y} (top {top}): no surface"
         surface = body.vertices[body.faces[body.cap]]
-        if y < top:        # the plane cuts the cavity: the surface lies on it
+        if y < top:  # the plane cuts the cavity: the surface lies on it
             assert np.allclose(surface[:, 1], y, rtol=0, atol=1e-12)
-        else:              # brim-full or above: the surface is the mouth
+        else:  # brim-full or above: the surface is the mouth
             assert body.cap == body.mouth
             mouth = poly.vertices[poly.faces[poly.mouth]]
             assert _area(surface) == pytest.approx(_area(mouth), rel=1e-12)

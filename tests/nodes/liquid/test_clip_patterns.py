@@ -20,6 +20,7 @@ SCENES = Path(__file__).resolve().parents[3] / "launch" / "scenes"
 
 # --- the oracle: the previous implementation ------------------------------------------------
 
+
 def _sort_ccw_loop(verts, idx, normal):
     """The previous ``geometry._sort_ccw``."""
     p = verts[idx]
@@ -37,7 +38,7 @@ def clip_halfspace_loop(poly, normal, offset):
     V = poly.vertices
     s = V @ n - offset
     tol = geo.PLANE_EPS * max(np.ptp(V, axis=0).max() if len(V) else 0.0, 1e-300)
-    if (s <= tol).all():    # the whole solid, with its top face along n as the cap: a
+    if (s <= tol).all():  # the whole solid, with its top face along n as the cap: a
         return _whole(poly, n)  # brim-full cavity's liquid surface is its mouth
     if (s >= -tol).all():
         return geo.Polyhedron(np.zeros((0, 3)), (), None)
@@ -75,8 +76,7 @@ def clip_halfspace_loop(poly, normal, offset):
     # says so. The previous clip recomputed verts[v] @ n, which can differ from that row in the
     # last bit (for a normal with more than one nonzero part), so that at the tolerance's border
     # a vertex kept as "on the plane" could be left out of the cap, a corner missing.
-    on_plane = sorted({v for f in faces for v in f if v >= len(V) or abs(s[v]) <= tol}
-                      | set(cut_index.values()))
+    on_plane = sorted({v for f in faces for v in f if v >= len(V) or abs(s[v]) <= tol} | set(cut_index.values()))
     used = sorted({v for f in faces for v in f} | set(on_plane))
     remap = -np.ones(len(verts), dtype=np.intp)
     remap[used] = np.arange(len(used))
@@ -116,6 +116,7 @@ def intersect_loop(a, b):
 
 # --- helpers ---------------------------------------------------------------------------------
 
+
 def solids():
     """Every container cavity and outer solid of the shipped scenes (body frame)."""
     specs = [c for f in sorted(SCENES.glob("*.toml")) for c in load_scene(f).containers]
@@ -133,9 +134,18 @@ def levels(s, rng):
     at and a rounding beside every vertex, just off it by the clip's tolerance, and outside."""
     lo, hi = s.min(), s.max()
     tol = geo.PLANE_EPS * (hi - lo)
-    return np.concatenate([rng.uniform(lo, hi, 12), s, np.nextafter(s, np.inf),
-                           np.nextafter(s, -np.inf), s + 0.1 * tol, s - 2 * tol,
-                           s + 1e-13 * (hi - lo), [lo - 0.01, hi + 0.01]])
+    return np.concatenate(
+        [
+            rng.uniform(lo, hi, 12),
+            s,
+            np.nextafter(s, np.inf),
+            np.nextafter(s, -np.inf),
+            s + 0.1 * tol,
+            s - 2 * tol,
+            s + 1e-13 * (hi - lo),
+            [lo - 0.01, hi + 0.01],
+        ]
+    )
 
 
 def assert_same(got, want):
@@ -151,6 +161,7 @@ def assert_same(got, want):
 
 
 # --- the tests -------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("seed", range(4))
 def test_clip_below_matches_the_loop_at_any_pose_and_level(seed):
@@ -192,8 +203,7 @@ def test_clip_halfspace_matches_the_loop_on_the_planes_of_another_solid(seed):
         for n, d in zip(normals[:6], offsets[:6]):
             s = world.vertices @ n
             for offset in np.concatenate([[d], levels(s, rng)[::3]]):
-                assert_same(geo.clip_halfspace(world, n, float(offset)),
-                            clip_halfspace_loop(world, n, float(offset)))
+                assert_same(geo.clip_halfspace(world, n, float(offset)), clip_halfspace_loop(world, n, float(offset)))
 
 
 def test_clip_halfspace_matches_the_loop_at_the_tolerance_borders():
@@ -213,13 +223,15 @@ def test_clip_halfspace_matches_the_loop_at_the_tolerance_borders():
                     offset = edge
                     for _ in range(6):
                         offset = np.nextafter(offset, np.inf)
-                        assert_same(geo.clip_halfspace(world, n, float(offset)),
-                                    clip_halfspace_loop(world, n, float(offset)))
+                        assert_same(
+                            geo.clip_halfspace(world, n, float(offset)), clip_halfspace_loop(world, n, float(offset))
+                        )
                     offset = edge
                     for _ in range(6):
                         offset = np.nextafter(offset, -np.inf)
-                        assert_same(geo.clip_halfspace(world, n, float(offset)),
-                                    clip_halfspace_loop(world, n, float(offset)))
+                        assert_same(
+                            geo.clip_halfspace(world, n, float(offset)), clip_halfspace_loop(world, n, float(offset))
+                        )
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -231,8 +243,7 @@ def test_intersect_matches_the_loop(seed):
         for _ in range(2):
             a = posed(solid, rng)
             b = posed(shapes[rng.integers(len(shapes))], rng)
-            b = geo.transformed(b, np.eye(3), a.vertices.mean(0) - b.vertices.mean(0)
-                                + rng.uniform(-0.05, 0.05, 3))
+            b = geo.transformed(b, np.eye(3), a.vertices.mean(0) - b.vertices.mean(0) + rng.uniform(-0.05, 0.05, 3))
             assert_same(geo.intersect(a, b), intersect_loop(a, b))
             assert_same(geo.intersect(a, b, geo.planes(b)), intersect_loop(a, b))
 
@@ -253,14 +264,13 @@ def test_a_filling_cup_builds_one_recipe():
     """A cup filling in place (level rising in small steps at a fixed pose): the clip's
     bookkeeping is done once, each tick only computes the cut points and the cap."""
     for solid in solids()[:3]:
-        local = geo.Polyhedron(solid.vertices, solid.faces, solid.mouth)    # a fresh cache
+        local = geo.Polyhedron(solid.vertices, solid.faces, solid.mouth)  # a fresh cache
         world = geo.transformed(local, geo.rotation_from_tilt(0.2, 0.0, 0.1), np.zeros(3))
         y = np.unique(world.vertices[:, 1])
-        k = np.argmax(np.diff(y))                   # the widest band between vertex heights
+        k = np.argmax(np.diff(y))  # the widest band between vertex heights
         band = y[k] + (y[k + 1] - y[k]) * np.linspace(0.1, 0.9, 40)
         for level in band:
-            assert_same(geo.clip_below(world, float(level)),
-                        clip_halfspace_loop(world, (0, 1, 0), float(level)))
+            assert_same(geo.clip_below(world, float(level)), clip_halfspace_loop(world, (0, 1, 0), float(level)))
         assert len(geo._recipes(world)) == 1
         # the transformed copies share it: the same pattern at another place finds it
         moved = geo.transformed(local, geo.rotation_from_tilt(0.2, 0.0, 0.1), np.ones(3))
@@ -292,7 +302,10 @@ def test_sort_ccw_matches_the_previous_one():
         e2 = np.cross(n, e1)
         a = np.sort(rng.uniform(0, 2 * np.pi, k))
         r = rng.uniform(0.01, 0.5)
-        verts = (rng.normal(size=3) + r * (np.cos(a)[:, None] * e1 + np.sin(a)[:, None] * e2)
-                 + rng.normal(size=(k, 3)) * 1e-15)
+        verts = (
+            rng.normal(size=3)
+            + r * (np.cos(a)[:, None] * e1 + np.sin(a)[:, None] * e2)
+            + rng.normal(size=(k, 3)) * 1e-15
+        )
         idx = rng.permutation(k).astype(np.intp)
         assert np.array_equal(geo._sort_ccw(verts, idx, n), _sort_ccw_loop(verts, idx, n))

@@ -5,13 +5,22 @@ import pytest
 
 from liquidlab.launch.scene import ColourSpec, ContainerSpec, SceneSpec, WorldSpec, load_scene
 from liquidlab.nodes.liquid import geometry as g
-from liquidlab.nodes.liquid.collide import (NONE, BodyPose, _distances, _events, _quiet, hits,
-                                            stack)
+from liquidlab.nodes.liquid.collide import NONE, BodyPose, _distances, _events, _quiet, hits, stack
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.model import LiquidModel
 
-CUP = ContainerSpec("cup", role="held", shape="frustum", sides=8, radius=0.035, top_radius=0.046,
-                    height=0.105, thickness=0.003, base=(0.0, 0.1, 0.0), volume_ml=100.0)
+CUP = ContainerSpec(
+    "cup",
+    role="held",
+    shape="frustum",
+    sides=8,
+    radius=0.035,
+    top_radius=0.046,
+    height=0.105,
+    thickness=0.003,
+    base=(0.0, 0.1, 0.0),
+    volume_ml=100.0,
+)
 
 
 def scene_with(containers, **world):
@@ -28,8 +37,18 @@ def test_particles_thrown_at_the_walls_never_get_inside(tilt):
     """Particles start below the mouth plane and move away from it, under gravity that also
     points away from it: they can only reach the cavity by passing through a wall."""
     R = g.rotation_from_tilt(*np.radians(tilt))
-    spec = ContainerSpec("c", role="held", shape="prism", sides=8, radius=0.05, height=0.1,
-                         thickness=0.003, base=(0, 0.3, 0), tilt_deg=tilt, volume_ml=0.0)
+    spec = ContainerSpec(
+        "c",
+        role="held",
+        shape="prism",
+        sides=8,
+        radius=0.05,
+        height=0.1,
+        thickness=0.003,
+        base=(0, 0.3, 0),
+        tilt_deg=tilt,
+        volume_ml=0.0,
+    )
     m = LiquidModel(scene_with([spec], floor_y=-1.0))
     cav = g.transformed(g.cavity(spec), R, spec.base)
     n_m, d_m = (x[cav.mouth] for x in g.planes(cav))
@@ -63,13 +82,13 @@ def test_a_moving_wall_pushes_particles_instead_of_passing_them():
     m.add_particles(pts, [0, 0, 0])
     cav0 = g.cavity(CUP)
     for k in range(1, 41):
-        base = np.array([0.004 * k, 0.1, 0.0])     # 0.48 m/s towards them
+        base = np.array([0.004 * k, 0.1, 0.0])  # 0.48 m/s towards them
         m.set_pose("cup", base, [1, 0, 0, 0])
         m.step()
         cav = g.transformed(cav0, np.eye(3), base)
         assert not inside_cavity(m._particles.pos, cav).any()
     assert len(m.particles()[0]) == 50
-    assert (m._particles.pos[:, 0] > 0.16).all()       # pushed ahead of the wall
+    assert (m._particles.pos[:, 0] > 0.16).all()  # pushed ahead of the wall
 
 
 def test_drops_into_a_cup_standing_in_the_tank_land_in_the_cup(lab_with):
@@ -123,10 +142,16 @@ def test_the_pre_test_sets_aside_only_segments_without_events(scene_file):
         p1 = p0 + rng.normal(0, 0.02, (3000, 3)) * rng.choice([0.0, 1.0, 5.0], (3000, 1))
         got = hits(planes, poses, p0, p1)
         level = np.array([q.level_y for q in poses])[:, None]
-        c0 = _distances(p0, planes["n"], planes["d_cavity"], np.stack([q.R_prev for q in poses]),
-                        np.stack([q.t_prev for q in poses]))
-        c1 = _distances(p1, planes["n"], planes["d_cavity"], np.stack([q.R for q in poses]),
-                        np.stack([q.t for q in poses]))
+        c0 = _distances(
+            p0,
+            planes["n"],
+            planes["d_cavity"],
+            np.stack([q.R_prev for q in poses]),
+            np.stack([q.t_prev for q in poses]),
+        )
+        c1 = _distances(
+            p1, planes["n"], planes["d_cavity"], np.stack([q.R for q in poses]), np.stack([q.t for q in poses])
+        )
         t, kind, body, face = _events(planes, level, c0, c1, p0[:, 1], p1[:, 1])
         assert np.array_equal(got.t, t) and np.array_equal(got.kind, kind)
         assert np.array_equal(got.body, body) and np.array_equal(got.face, face)

@@ -20,7 +20,7 @@ def test_pouring_leaves_at_the_outflow_point_with_the_containers_colour(lab_with
     assert len(pos) == int(np.ceil((400e-6 - cup["max_volume"]) / 1e-7 - 1e-9))
     assert np.allclose(col, [0.2, 0.9, 0.1, 1.0])
     F = np.array(cup["outflow_point"])
-    assert np.linalg.norm(pos - F, axis=1).max() < 0.012       # just outside the rim, at F
+    assert np.linalg.norm(pos - F, axis=1).max() < 0.012  # just outside the rim, at F
     assert abs(model.ledger()["imbalance"]) < 1e-15
     # Turn 5 deg more in one tick: the new particles (appended last) leave with the rim's
     # velocity plus 0.05 m/s outwards. The rim point is the lip just outside F.
@@ -37,7 +37,7 @@ def test_pouring_leaves_at_the_outflow_point_with_the_containers_colour(lab_with
     rim_velocity = (R_now @ lip - R_prev @ lip) / model.dt
     outward = R_now @ (lip - F_b) / np.linalg.norm(lip - F_b)
     vel = (model._particles.pos[new] - model._particles.prev[new]) / model.dt
-    vel[:, 1] -= 0.5 * 9.81 * model.dt       # (P - P_prev) / dt lags v by g dt / 2 at the start
+    vel[:, 1] -= 0.5 * 9.81 * model.dt  # (P - P_prev) / dt lags v by g dt / 2 at the start
     assert np.allclose(vel, rim_velocity + 0.05 * outward, atol=1e-9)
 
 
@@ -46,14 +46,14 @@ def test_pour_start_points_lie_outside_the_outer_wall(shape_specs):
         c = Container(spec, 1 / 120)
         n, d = c.body.normals, c.body.d_outer
         slack = c.lips_b @ n.T - d
-        assert (slack.max(1) > 0).all()                     # outside the outer solid
-        assert np.allclose(slack[:, c.body.mouth], 0.0)     # on the rim plane
+        assert (slack.max(1) > 0).all()  # outside the outer solid
+        assert np.allclose(slack[:, c.body.mouth], 0.0)  # on the rim plane
 
 
 def test_received_liquid_mixes_the_average_colour_by_volume(shape_specs):
     c = Container(shape_specs["frustum"], 1 / 120)
     c.volume, c.colour = 0.0, np.array([0.0, 0.0, 1.0, 1.0])
-    c.receive(1e-6, [1.0, 0.0, 0.0, 1.0])           # an empty cup takes the colour it gets
+    c.receive(1e-6, [1.0, 0.0, 0.0, 1.0])  # an empty cup takes the colour it gets
     assert np.allclose(c.colour, [1, 0, 0, 1])
     c.receive(3e-6, [0.0, 1.0, 0.0, 1.0])
     assert np.allclose(c.colour, [0.25, 0.75, 0, 1]) and c.volume == pytest.approx(4e-6)
@@ -61,11 +61,14 @@ def test_received_liquid_mixes_the_average_colour_by_volume(shape_specs):
 
 def test_bad_colours_are_rejected_with_the_field(lab_with):
     from liquidlab.nodes.liquid.model import InputError
+
     model = lab_with()
-    for name, rgba, field in [("mug", [0, 0, 0, 1], "/colour/summary.name"),
-                              ("cup", [0, 2, 0, 1], "/colour/summary.average"),
-                              ("cup", [0, np.nan, 0, 1], "/colour/summary.average"),
-                              ("cup", [0, 0, 1], "/colour/summary.average")]:
+    for name, rgba, field in [
+        ("mug", [0, 0, 0, 1], "/colour/summary.name"),
+        ("cup", [0, 2, 0, 1], "/colour/summary.average"),
+        ("cup", [0, np.nan, 0, 1], "/colour/summary.average"),
+        ("cup", [0, 0, 1], "/colour/summary.average"),
+    ]:
         with pytest.raises(InputError) as info:
             model.set_colour(name, rgba)
         assert info.value.field == field
@@ -74,6 +77,7 @@ def test_bad_colours_are_rejected_with_the_field(lab_with):
 @pytest.mark.parametrize("tilt", [(0, 0, 0), (10, 0, 0), (5, 12, 30)])
 def test_the_closed_form_prism_level_matches_the_clipped_volume(shape_specs, tilt):
     from dataclasses import replace
+
     for shape in ("prism", "box"):
         spec = replace(shape_specs[shape], tilt_deg=tilt)
         c = Container(spec, 1 / 120)
@@ -81,9 +85,9 @@ def test_the_closed_form_prism_level_matches_the_clipped_volume(shape_specs, til
         for frac in (0.3, 0.5, 0.7, 0.9):
             c.volume = frac * c.capacity()
             res = c._prism_level()
-            if res is not None:        # (None where the surface reaches the bottom or the top)
+            if res is not None:  # (None where the surface reaches the bottom or the top)
                 found += 1
                 assert g.volume_below(c.cavity(), res.y) == pytest.approx(c.volume, rel=1e-12)
         assert found >= 2
-        c.volume = 1e-9 * c.capacity()        # the surface would cut the bottom: no closed form
+        c.volume = 1e-9 * c.capacity()  # the surface would cut the bottom: no closed form
         assert tilt == (0, 0, 0) or c._prism_level() is None

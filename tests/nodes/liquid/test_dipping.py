@@ -25,7 +25,7 @@ def test_scooping_takes_the_cups_capacity_at_its_tilt_from_the_tank(lab_with, qu
 
 def test_a_dipped_cup_displaces_the_tank_liquid_by_its_outer_solid(lab_with, states, hull_volume_below):
     model = lab_with()
-    base = [0.0, 0.06, 0.0]            # rim at 0.165: above the raised level, so no inflow yet
+    base = [0.0, 0.06, 0.0]  # rim at 0.165: above the raised level, so no inflow yet
     model.set_pose("cup", base, [1, 0, 0, 0])
     model.step()
     cup, tank = states(model)["cup"], states(model)["tank"]
@@ -34,9 +34,7 @@ def test_a_dipped_cup_displaces_the_tank_liquid_by_its_outer_solid(lab_with, sta
     spec_t, spec_c = model.scene.containers
     tank_cav = g.transformed(g.cavity(spec_t), np.eye(3), spec_t.base)
     cup_out = g.transformed(g.outer(spec_c), np.eye(3), base)
-    liquid = (hull_volume_below(tank_cav, y)
-              - hull_volume_below(cup_out, y))
+    liquid = hull_volume_below(tank_cav, y) - hull_volume_below(cup_out, y)
     assert liquid == pytest.approx(5000e-6, rel=1e-9)
-    assert cup["displaced_volume"] == pytest.approx(
-        hull_volume_below(cup_out, y), rel=1e-9)
+    assert cup["displaced_volume"] == pytest.approx(hull_volume_below(cup_out, y), rel=1e-9)
     assert y > 0.12676 + 0.001

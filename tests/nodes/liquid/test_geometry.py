@@ -9,8 +9,7 @@ from liquidlab.launch.scene import ContainerSpec
 from liquidlab.nodes.liquid import geometry as g
 
 SHAPES = ["prism", "frustum", "box", "hull"]
-TILTS_DEG = [(0, 0, 0), (10, 0, 0), (0, 25, 0), (30, 15, 40), (-45, 20, 10), (0, 70, 0),
-             (80, -30, 5)]
+TILTS_DEG = [(0, 0, 0), (10, 0, 0), (0, 25, 0), (30, 15, 40), (-45, 20, 10), (0, 70, 0), (80, -30, 5)]
 
 
 def world_cavity(spec, tilt_deg):
@@ -34,6 +33,7 @@ test_heights.__test__ = False  # a helper, not a test
 
 def pyvista_oracle(poly, y):
     import pyvista as pv
+
     faces = np.concatenate([[len(f), *f] for f in poly.faces])
     # Polygon faces as they are: triangulating first made VTK miss by 1e-9 on one slice.
     mesh = pv.PolyData(poly.vertices, faces)
@@ -160,8 +160,7 @@ def test_tilted_prism_capacity_follows_the_cylinder_formula(sides, axis):
     for deg in (5, 10, 20, 30, 40):
         tilt = (deg, 0, 0) if axis == "phi" else (0, deg, 0)
         poly = world_cavity(spec, tilt)
-        assert g.capacity(poly) / full == pytest.approx((h - r * np.tan(np.radians(deg))) / h,
-                                                        rel=1e-3)
+        assert g.capacity(poly) / full == pytest.approx((h - r * np.tan(np.radians(deg))) / h, rel=1e-3)
 
 
 def test_outflow_point_is_the_lowest_mouth_vertex(shape_specs):
@@ -196,13 +195,15 @@ def test_enclosing_sphere_holds_every_vertex(shape_specs):
     assert np.allclose(c, [0, 0.1, 0]) and r == pytest.approx(np.hypot(0.1, 0.1))
 
 
-@pytest.mark.parametrize("points, reason", [
-    ([(0, 0, 0), (1, 0, 0), (0, 0, 1)], "at least 4"),
-    ([(0, 0, 0), (1, 0, 0), (0, 0, 1), (1, 0, 1)], "flat"),
-    ([(0, 0, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (1, 1, 0), (0, 1, 1), (0.2, 0.5, 0.2)],
-     "not on the convex hull"),
-    ([(0, 0, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (1, 0.9, 0), (0, 0.8, 1)], "mouth"),
-])
+@pytest.mark.parametrize(
+    "points, reason",
+    [
+        ([(0, 0, 0), (1, 0, 0), (0, 0, 1)], "at least 4"),
+        ([(0, 0, 0), (1, 0, 0), (0, 0, 1), (1, 0, 1)], "flat"),
+        ([(0, 0, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (1, 1, 0), (0, 1, 1), (0.2, 0.5, 0.2)], "not on the convex hull"),
+        ([(0, 0, 0), (1, 0, 0), (0, 0, 1), (0, 1, 0), (1, 0.9, 0), (0, 0.8, 1)], "mouth"),
+    ],
+)
 def test_bad_hulls_are_rejected_with_a_reason(points, reason):
     with pytest.raises(g.HullError, match=reason):
         g.hull_faces(points)

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from liquidlab.nodes.liquid import geometry as g
-from liquidlab.nodes.liquid.level import (bisect_level, extrapolated_start, level_for_volume,
-                                          solve_level)
+from liquidlab.nodes.liquid.level import bisect_level, extrapolated_start, level_for_volume, solve_level
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 
@@ -20,7 +19,7 @@ def test_cold_solves_meet_the_residual_and_the_oracle(shape, shape_specs, hull_v
     for tilt in [(0, 0, 0), (20, 0, 0), (0, 45, 10), (60, 30, 0), (0, 85, 0)]:
         poly = world(spec, tilt)
         cap = g.capacity(poly)
-        if cap < 1e-9:          # a frustum at 85 deg: the mouth's lowest point is the lowest
+        if cap < 1e-9:  # a frustum at 85 deg: the mouth's lowest point is the lowest
             continue
         for frac in (0.003, 0.1, 0.4, 0.77, 0.999):
             target = frac * cap
@@ -65,7 +64,7 @@ def test_empty_and_overfull_targets_clamp_to_the_bracket(shape_specs):
 
 def test_newton_beats_bisection_at_equal_residual(shape_specs):
     poly = world(shape_specs["hull"], (25, 40, 0))
-    fun = lambda y: g.volume_area_below(poly, y)   # noqa: E731
+    fun = lambda y: g.volume_area_below(poly, y)  # noqa: E731
     ys = poly.vertices[:, 1]
     target = 0.5 * g.capacity(poly)
     newton = solve_level(fun, target, ys.min(), ys.max())
@@ -77,7 +76,7 @@ def test_newton_beats_bisection_at_equal_residual(shape_specs):
 
 def test_a_bad_slope_falls_back_to_bisection():
     # f(y) = y^3 on [0, 1] with a slope that lies (always 0): bisection must still converge.
-    res = solve_level(lambda y: (y ** 3, 0.0), 0.125, 0.0, 1.0)
+    res = solve_level(lambda y: (y**3, 0.0), 0.125, 0.0, 1.0)
     assert res.y == pytest.approx(0.5, abs=1e-9)
 
 
@@ -90,7 +89,7 @@ def test_an_extrapolated_start_saves_newton_steps_in_a_smooth_tilt(shape, shape_
     levels, plain, extrapolated = [], [], []
     for deg in np.arange(0.0, 30.0, 0.1):
         poly = world(spec, (0, deg, 0))
-        fun = lambda y, p=poly: g.volume_area_below(p, y)   # noqa: E731
+        fun = lambda y, p=poly: g.volume_area_below(p, y)  # noqa: E731
         ys = poly.vertices[:, 1]
         if len(levels) >= 2:
             a = solve_level(fun, target, ys.min(), ys.max(), levels[-1])

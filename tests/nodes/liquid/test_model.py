@@ -5,10 +5,22 @@ import pytest
 
 from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.liquid import geometry as g
-from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel, InputError
+from liquidlab.nodes.liquid.model import FixedStepper, InputError, LiquidModel
 
-CONTAINER_FIELDS = {"name", "base", "centre", "orientation", "tilt", "volume", "level", "level_y",
-                    "max_volume", "outflow_point", "displaced_volume", "dipped_in"}
+CONTAINER_FIELDS = {
+    "name",
+    "base",
+    "centre",
+    "orientation",
+    "tilt",
+    "volume",
+    "level",
+    "level_y",
+    "max_volume",
+    "outflow_point",
+    "displaced_volume",
+    "dipped_in",
+}
 
 
 def run_loop(model, ticks, cup_pose):
@@ -42,18 +54,20 @@ def test_ledger_balances_over_1e5_ticks(scene_file, cup_pose):
     assert np.isfinite(model.particles()[0]).all()
 
 
-@pytest.mark.parametrize("target, position, orientation, field", [
-    ("cup", [0, np.nan, 0], [1, 0, 0, 0], "/input/pose.position"),
-    ("cup", [0, np.inf, 0], [1, 0, 0, 0], "/input/pose.position"),
-    ("cup", [0, 0.3, 0], [1, 0, 0, np.nan], "/input/pose.orientation"),
-    ("cup", [0, 0.3, 0], [1.1, 0, 0, 0], "/input/pose.orientation"),
-    ("cup", [0, 0.3, 0], [0, 0, 0, 0], "/input/pose.orientation"),
-    ("cup", [0, 0.3], [1, 0, 0, 0], "/input/pose.position"),
-    ("mug", [0, 0.3, 0], [1, 0, 0, 0], "/input/pose.target"),
-    ("tank", [0, 0.3, 0], [1, 0, 0, 0], "/input/pose.target"),
-])
-def test_bad_poses_are_rejected_and_the_last_good_pose_is_kept(lab_with, states, target, position,
-                                                                orientation, field):
+@pytest.mark.parametrize(
+    "target, position, orientation, field",
+    [
+        ("cup", [0, np.nan, 0], [1, 0, 0, 0], "/input/pose.position"),
+        ("cup", [0, np.inf, 0], [1, 0, 0, 0], "/input/pose.position"),
+        ("cup", [0, 0.3, 0], [1, 0, 0, np.nan], "/input/pose.orientation"),
+        ("cup", [0, 0.3, 0], [1.1, 0, 0, 0], "/input/pose.orientation"),
+        ("cup", [0, 0.3, 0], [0, 0, 0, 0], "/input/pose.orientation"),
+        ("cup", [0, 0.3], [1, 0, 0, 0], "/input/pose.position"),
+        ("mug", [0, 0.3, 0], [1, 0, 0, 0], "/input/pose.target"),
+        ("tank", [0, 0.3, 0], [1, 0, 0, 0], "/input/pose.target"),
+    ],
+)
+def test_bad_poses_are_rejected_and_the_last_good_pose_is_kept(lab_with, states, target, position, orientation, field):
     model = lab_with()
     model.set_pose("cup", [0.01, 0.31, 0.0], [1, 0, 0, 0])
     model.step()
@@ -74,10 +88,14 @@ def test_a_nearly_unit_quaternion_is_normalised(lab_with, states):
 def test_teleports_and_upside_down_poses_keep_the_ledger(scene_file, quat, states):
     model = LiquidModel(load_scene(scene_file("lab")))
     model.set_pose("cup", [0.2, 0.3, 0.0], [1, 0, 0, 0])
-    for _ in range(200):                       # catch 200 mL
+    for _ in range(200):  # catch 200 mL
         model.step()
-    poses = [([5.0, 3.0, -2.0], [1, 0, 0, 0]), ([0.0, 0.05, 0.0], quat(phi=180)),
-             ([0.0, 0.3, 0.0], quat(phi=180)), ([0.2, 0.3, 0.0], quat(theta=-90, psi=33))]
+    poses = [
+        ([5.0, 3.0, -2.0], [1, 0, 0, 0]),
+        ([0.0, 0.05, 0.0], quat(phi=180)),
+        ([0.0, 0.3, 0.0], quat(phi=180)),
+        ([0.2, 0.3, 0.0], quat(theta=-90, psi=33)),
+    ]
     for pos, q in poses * 3:
         model.set_pose("cup", pos, q)
         for _ in range(20):
@@ -151,9 +169,9 @@ def test_landings_do_not_depend_on_the_frame_pattern(scene_file):
 def test_fixed_stepper_catches_up_with_bounded_ticks():
     s = FixedStepper(120.0, max_catch_up_ticks=12)
     assert s.due(10.0) == 0
-    assert sum(s.due(10.0 + k / 60) for k in range(1, 61)) == 120     # 1 s of 60 Hz frames
-    assert s.due(11.0 + 0.5) == 12                                   # a 0.5 s stall: capped
-    assert s.due(11.5 + 1 / 120) == 1                                # then back to steady
+    assert sum(s.due(10.0 + k / 60) for k in range(1, 61)) == 120  # 1 s of 60 Hz frames
+    assert s.due(11.0 + 0.5) == 12  # a 0.5 s stall: capped
+    assert s.due(11.5 + 1 / 120) == 1  # then back to steady
     assert s.due(11.5 + 1 / 120) == 0
     with pytest.raises(ValueError):
         FixedStepper(0.0)
@@ -181,6 +199,7 @@ def test_random_poses_never_break_the_model(scene_file):
 
 def test_a_scene_without_containers_runs(scene_file):
     from dataclasses import replace
+
     scene = load_scene(scene_file("lab"))
     model = LiquidModel(replace(scene, containers=()))
     for _ in range(100):
@@ -200,13 +219,14 @@ def _landed_by_section(c, points):
 
 
 # partly filled and brim-full at each tilt, and empty upright (tilted, its section is a point)
-@pytest.mark.parametrize("theta, cup_ml", [(th, ml) for th in (0.0, 25.0, 70.0) for ml in (150.0, 900.0)]
-                         + [(0.0, 0.0)])
+@pytest.mark.parametrize(
+    "theta, cup_ml", [(th, ml) for th in (0.0, 25.0, 70.0) for ml in (150.0, 900.0)] + [(0.0, 0.0)]
+)
 def test_landing_points_skip_the_section_only_when_that_changes_nothing(lab_with, quat, theta, cup_ml):
     model = lab_with(cup_ml=cup_ml)
     model.set_pose("cup", [0.1, 0.3, 0.0], quat(theta=theta))
     model.step()
-    model.step()                                                # the excess has left
+    model.step()  # the excess has left
     cup = model._by_name["cup"]
     sections = []
     section = model._section
@@ -216,12 +236,16 @@ def test_landing_points_skip_the_section_only_when_that_changes_nothing(lab_with
     centre = ring.mean(0)
     corners = ring[rng.integers(0, len(ring), 200)]
     inner = centre + 0.6 * (corners - centre) * rng.uniform(0, 1, (200, 1))
-    edge = ring + 1e-12 * (centre - ring)                      # on the boundary, within round-off
+    edge = ring + 1e-12 * (centre - ring)  # on the boundary, within round-off
     outer = centre + 1.5 * (ring - centre)
-    just_out = centre + (1 + 1e-5) * (ring - centre)           # about 1e-6 m outside
-    for pts in (inner, np.concatenate([inner, edge]), np.concatenate([inner, outer]),
-                np.concatenate([inner, just_out])):
-        pts = pts + [0.0, 0.01, 0.0]                           # caught a little above the level
+    just_out = centre + (1 + 1e-5) * (ring - centre)  # about 1e-6 m outside
+    for pts in (
+        inner,
+        np.concatenate([inner, edge]),
+        np.concatenate([inner, outer]),
+        np.concatenate([inner, just_out]),
+    ):
+        pts = pts + [0.0, 0.01, 0.0]  # caught a little above the level
         assert np.array_equal(model._on_surface(cup, pts), _landed_by_section(cup, pts))
     if theta == 0.0:
         # a level just beyond a horizontal face has no section: the points are not moved

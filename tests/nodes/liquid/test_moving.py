@@ -23,8 +23,7 @@ def _moved(c: Container, t, R) -> None:
 
 
 @pytest.mark.parametrize("shape", SHAPES)
-def test_a_move_without_a_turn_carries_the_level_and_the_capacity(shape, shape_specs,
-                                                                  hull_volume_below):
+def test_a_move_without_a_turn_carries_the_level_and_the_capacity(shape, shape_specs, hull_volume_below):
     spec = shape_specs[shape]
     c = Container(spec, 1 / 120)
     R = g.rotation_from_tilt(*np.radians([15.0, 25.0, 5.0]))
@@ -35,7 +34,7 @@ def test_a_move_without_a_turn_carries_the_level_and_the_capacity(shape, shape_s
     for _ in range(30):
         _moved(c, c.t + rng.uniform(-0.01, 0.01, 3), R)
         c.update_level()
-        assert c.last_steps == 0                       # carried, not solved
+        assert c.last_steps == 0  # carried, not solved
         fresh = level_for_volume(c.cavity(), c.volume)  # the plain computation, cold
         assert c.level_y == pytest.approx(fresh.y, abs=1e-9)
         assert abs(hull_volume_below(c.cavity(), c.level_y) - c.volume) <= 2e-9 * c.volume
@@ -54,8 +53,7 @@ def test_a_turn_solves_again_and_clears_the_capacity(shape_specs):
         assert c.level_y == pytest.approx(fresh.y, abs=1e-9)
 
 
-def test_the_dipped_level_matches_a_solve_from_scratch_while_moving_and_held(lab_with, states,
-                                                                            hull_volume_below):
+def test_the_dipped_level_matches_a_solve_from_scratch_while_moving_and_held(lab_with, states, hull_volume_below):
     model = lab_with()
     spec_t, spec_c = model.scene.containers
     tank_cav = g.transformed(g.cavity(spec_t), np.eye(3), spec_t.base)
@@ -100,7 +98,7 @@ def test_the_section_is_the_cap_of_the_halfspace_clip(shape, shape_specs):
             gap = np.linalg.norm(ring[:, None, :] - cap[None, :, :], axis=2)
             assert gap.min(1).max() <= 1e-12 and gap.min(0).max() <= 1e-12
             x, z = ring[:, 0], ring[:, 2]
-            assert np.dot(z, np.roll(x, -1)) - np.dot(x, np.roll(z, -1)) > 0   # ccw from above
+            assert np.dot(z, np.roll(x, -1)) - np.dot(x, np.roll(z, -1)) > 0  # ccw from above
 
 
 def _inside_everywhere(polygon, x, z):
@@ -117,8 +115,7 @@ def test_the_raster_tests_only_the_bounding_box_and_loses_no_cell(shape_specs):
     for shape in SHAPES:
         body = g.outer(shape_specs[shape])
         for _ in range(25):
-            poly = g.transformed(body, g.rotation_from_tilt(*rng.uniform(-1, 1, 3)),
-                                 rng.uniform(-0.05, 0.05, 3))
+            poly = g.transformed(body, g.rotation_from_tilt(*rng.uniform(-1, 1, 3)), rng.uniform(-0.05, 0.05, 3))
             ring = g.section(poly, poly.vertices[:, 1].mean())
             x, z = rng.uniform(-0.2, 0.0) + c[None, :], rng.uniform(-0.2, 0.0) + c[:, None]
             assert np.array_equal(rp._inside(ring, x, z), _inside_everywhere(ring, x, z))
@@ -131,12 +128,11 @@ def test_a_moving_hole_keeps_the_sections_raster_and_gives_the_fresh_mask(shape_
     kept = rp.Ripples(0.003, radius, 1 / 120)
     for k in range(12):
         hole = g.section(g.transformed(g.outer(cup), np.eye(3), [0.004 * k - 0.02, 0.0, 0.01]), 0.1)
-        fresh = rp.Ripples(0.003, radius, 1 / 120)         # nothing kept: the whole raster
+        fresh = rp.Ripples(0.003, radius, 1 / 120)  # nothing kept: the whole raster
         for r in (kept, fresh):
-            r.set_surface(centre, 0.1, k, lambda: g.section(cav, 0.1), lambda: [hole])
+            r.set_surface(centre, 0.1, k, lambda: g.section(cav, 0.1), lambda hole=hole: [hole])
         assert np.array_equal(kept.mask, fresh.mask)
-        assert 0 < kept.mask.sum() < _inside_everywhere(
-            g.section(cav, 0.1), *_grid(fresh)).sum()
+        assert 0 < kept.mask.sum() < _inside_everywhere(g.section(cav, 0.1), *_grid(fresh)).sum()
 
 
 def _grid(r):
@@ -149,7 +145,7 @@ def test_near_duplicate_section_points_are_dropped_as_np_unique_does():
     tol = 1e-14
     for _ in range(50):
         pts = rng.uniform(-0.1, 0.1, (rng.integers(3, 12), 3))
-        pts = np.concatenate([pts, pts[rng.integers(0, len(pts), 4)]])   # exact repeats
+        pts = np.concatenate([pts, pts[rng.integers(0, len(pts), 4)]])  # exact repeats
         rng.shuffle(pts)
         _, first = np.unique(np.round(pts / (16 * tol)), axis=0, return_index=True)
         assert np.array_equal(g._unique_rows(pts, tol), pts[np.sort(first)])
@@ -163,6 +159,6 @@ def test_a_containers_volume_below_matches_the_clipped_volume(shape, tilt, shape
     lo, hi = c.bounds_y()
     for y in np.linspace(lo - 0.01, hi + 0.01, 41):
         v, a = c.volume_area_below(y)
-        v0, a0 = g.volume_area_below(c.cavity(), y)   # the clip, the plain computation
+        v0, a0 = g.volume_area_below(c.cavity(), y)  # the clip, the plain computation
         assert v == pytest.approx(v0, rel=1e-12, abs=1e-18)
         assert a == pytest.approx(a0, rel=1e-12, abs=1e-16)

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from liquidlab.messages import Pose, topics
-from liquidlab.nodes.runtime import graph as g
 from liquidlab.nodes.runtime.node import Node
 
 pytestmark = pytest.mark.timeout(90)
@@ -87,8 +86,9 @@ def test_a_teleported_and_upside_down_cup_keeps_the_ledger(procs, graph):
         upside_down = np.array([0.0, 1.0, 0.0, 0.0])  # 180 degrees about x
         for k in range(60):
             where = np.array([0.16, 0.30, 0.0]) if k % 2 else np.array([-0.5, 1.0, 0.4])
-            pose_pub.publish(Pose(target="cup", position=where,
-                                  orientation=upside_down if k % 3 == 0 else np.array([1.0, 0, 0, 0])))
+            pose_pub.publish(
+                Pose(target="cup", position=where, orientation=upside_down if k % 3 == 0 else np.array([1.0, 0, 0, 0]))
+            )
             probe.spin(0.02)
         probe.spin(0.5)
         for ledger in probe.got["/liquid/ledger"]:

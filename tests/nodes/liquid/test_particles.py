@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import (ColourSpec, ContainerSpec, FaucetSpec, SceneSpec, WorldSpec)
+from liquidlab.launch.scene import ColourSpec, ContainerSpec, FaucetSpec, SceneSpec, WorldSpec
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.liquid.particles import Faucet, ParticleSet, advance
 
@@ -14,7 +14,7 @@ def scene_with(containers=(), faucets=(), **world):
 
 def test_faucet_keeps_the_fractional_remainder():
     spec = FaucetSpec("tap", rate_ml_per_s=4.44)
-    f = Faucet(spec, particles_per_ml=10.0, dt=1 / 120)     # 0.37 particles per tick
+    f = Faucet(spec, particles_per_ml=10.0, dt=1 / 120)  # 0.37 particles per tick
     counts = [f.count() for _ in range(1000)]
     assert set(counts) == {0, 1}
     assert sum(counts) == int(np.floor(4.44 * 10 * 1000 / 120 + 1e-9))
@@ -44,8 +44,18 @@ def test_particles_below_the_floor_are_removed_and_counted():
     assert led["removed"] == pytest.approx(2e-7) and abs(led["imbalance"]) < 1e-18
 
 
-CUP = ContainerSpec("cup", role="held", shape="frustum", sides=8, radius=0.035, top_radius=0.046,
-                    height=0.105, thickness=0.003, base=(0.0, 0.1, 0.0), volume_ml=100.0)
+CUP = ContainerSpec(
+    "cup",
+    role="held",
+    shape="frustum",
+    sides=8,
+    radius=0.035,
+    top_radius=0.046,
+    height=0.105,
+    thickness=0.003,
+    base=(0.0, 0.1, 0.0),
+    volume_ml=100.0,
+)
 
 
 def test_drops_into_the_mouth_are_captured_at_the_level():

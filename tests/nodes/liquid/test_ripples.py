@@ -38,7 +38,7 @@ def run(ripples, steps, rng, every=50):
 
 def test_the_mask_is_the_cross_section():
     ripples = tank_ripples()
-    area = ripples.mask.sum() * 0.003 ** 2
+    area = ripples.mask.sum() * 0.003**2
     assert area == pytest.approx(g.area_at(g.cavity(SPEC), 0.1), rel=0.03)
     assert not ripples.mask[0, 0] and ripples.mask[ripples.n // 2, ripples.n // 2]
 
@@ -47,7 +47,7 @@ def test_mean_stays_zero_and_the_field_stays_bounded():
     rng = np.random.default_rng(2)
     worst_mean, peak = run(tank_ripples(), 10_000, rng)
     assert worst_mean <= 1e-12
-    assert peak < 0.01        # 10 mm: bounded far below the 0.1 m depth
+    assert peak < 0.01  # 10 mm: bounded far below the 0.1 m depth
 
 
 @pytest.mark.slow
@@ -86,11 +86,11 @@ def test_acceleration_tilts_the_surface_against_it_and_a_teleport_is_capped_by_t
     u, m = ripples.u, ripples.mask
     mid = ripples.n // 2
     row = u[mid][m[mid]]
-    assert row[0] > 0 > row[-1]               # the liquid piles up at the back (-x side)
+    assert row[0] > 0 > row[-1]  # the liquid piles up at the back (-x side)
     capped, at_limit = tank_ripples(), tank_ripples()
     capped.set_acceleration(np.array([1e6, 0.0, 0.0]), 9.81, 0.1)
     at_limit.set_acceleration(np.array([2 * 9.81, 0.0, 0.0]), 9.81, 0.1)
-    assert np.abs(capped.tilt).max() == pytest.approx(0.05, rel=1e-12)     # half the depth
+    assert np.abs(capped.tilt).max() == pytest.approx(0.05, rel=1e-12)  # half the depth
     assert np.allclose(capped.tilt, at_limit.tilt, rtol=1e-9, atol=1e-15)
 
 
@@ -105,7 +105,7 @@ def test_a_steady_acceleration_settles_on_the_equilibrium_slope():
     want = -a * np.broadcast_to(x[None, :], ripples.u.shape)[ripples.mask] / g_
     got = ripples.u[ripples.mask]
     assert np.abs(got - (want - want.mean())).max() < 1e-4 * np.abs(want).max()
-    ripples.set_acceleration(np.zeros(3), g_, 0.1)          # stopped: it sloshes back to flat
+    ripples.set_acceleration(np.zeros(3), g_, 0.1)  # stopped: it sloshes back to flat
     for _ in range(3000):
         if not ripples.step(0.1, g_):
             break
@@ -149,5 +149,5 @@ def test_an_empty_container_has_no_ripples_however_it_moves(lab_with, quat):
 def test_ripples_of_a_carried_cup_stay_within_its_depth(lab_with, quat, cup_ml):
     for state, field in _carry(lab_with(cup_ml), 240, quat):
         if field is not None:
-            depth = state["level_y"] - state["base"][1]     # upright: the base is its bottom
+            depth = state["level_y"] - state["base"][1]  # upright: the base is its bottom
             assert np.abs(field["heights"]).max() < depth, state

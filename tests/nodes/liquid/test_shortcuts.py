@@ -19,8 +19,7 @@ from liquidlab.nodes.liquid import model as model_module
 from liquidlab.nodes.liquid import ripples as rp
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.model import LiquidModel
-from liquidlab.nodes.liquid.particles import (CAPTURE, DEFLECT, Capture, _bounce, _carried,
-                                              advance)
+from liquidlab.nodes.liquid.particles import CAPTURE, DEFLECT, Capture, _bounce, _carried, advance
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 
@@ -38,9 +37,8 @@ def _heights(poly, rng, n=12):
 
 @pytest.mark.parametrize("limit", [g.CLIP_MEMO_LIMIT, 2])
 @pytest.mark.parametrize("shape", SHAPES)
-def test_kept_clip_patterns_and_crossings_give_the_fresh_volume_and_section(
-        shape, limit, shape_specs, monkeypatch):
-    monkeypatch.setattr(g, "CLIP_MEMO_LIMIT", limit)          # 2: the memo is cleared often
+def test_kept_clip_patterns_and_crossings_give_the_fresh_volume_and_section(shape, limit, shape_specs, monkeypatch):
+    monkeypatch.setattr(g, "CLIP_MEMO_LIMIT", limit)  # 2: the memo is cleared often
     rng = np.random.default_rng(12)
     for body in (g.cavity(shape_specs[shape]), g.outer(shape_specs[shape])):
         for _ in range(15):
@@ -48,7 +46,7 @@ def test_kept_clip_patterns_and_crossings_give_the_fresh_volume_and_section(
             R = np.eye(3) if rng.random() < 0.3 else g.rotation_from_tilt(*rng.uniform(-1.2, 1.2, 3))
             poly = g.transformed(body, R, rng.uniform(-0.1, 0.1, 3))
             for y in _heights(poly, rng):
-                for _ in range(2):                              # the second one finds it kept
+                for _ in range(2):  # the second one finds it kept
                     fresh = _fresh(poly)
                     assert g.volume_area_below(poly, y) == g.volume_area_below(fresh, y)
                     assert np.array_equal(g.section(poly, y), g.section(fresh, y))
@@ -111,7 +109,7 @@ def test_the_padded_flux_laplacian_steps_as_the_four_update_form(shape, shape_sp
     plain = copy.deepcopy(fast)
     rng = np.random.default_rng(8)
     for n in range(400):
-        depth = 0.1 if n < 200 else 0.4     # 0.4: two substeps at this spacing
+        depth = 0.1 if n < 200 else 0.4  # 0.4: two substeps at this spacing
         if n % 40 == 0:
             k = 15
             pts = np.column_stack([rng.uniform(-0.04, 0.04, k), np.zeros(k), rng.uniform(-0.04, 0.04, k)])
@@ -141,13 +139,13 @@ def test_a_raster_that_did_not_change_is_kept_as_setting_it_again_would(shape_sp
     for n, y in enumerate(levels):
         pts = np.column_stack([rng.uniform(-0.02, 0.02, 5) + 0.01, np.full(5, y), rng.uniform(-0.02, 0.02, 5)])
         for r in (kept, plain):
-            r.set_surface(centre + [0.01, 0.2, 0.0], y, 0, lambda: g.section(cav, y))
+            r.set_surface(centre + [0.01, 0.2, 0.0], y, 0, lambda y=y: g.section(cav, y))
             if n % 10 == 0:
                 r.excite_drops(pts, np.full(5, 1e-7))
             r.step(y - 0.2, 9.81)
         assert np.array_equal(kept.mask, plain.mask)
         assert np.array_equal(kept.u, plain.u) and np.array_equal(kept.v, plain.v)
-    assert 0 < len(sets) < 0.5 * len(levels)                   # mostly kept, sometimes set
+    assert 0 < len(sets) < 0.5 * len(levels)  # mostly kept, sometimes set
 
 
 def _pose(R, t, R_prev, t_prev, level, c):
@@ -166,7 +164,7 @@ def test_kept_world_planes_follow_every_pose_change(scene_file):
     tank = (np.eye(3), np.array([0.0, 0.004, 0.0]))
     prev = (Rs[0], Ts[0])
     for tick in range(60):
-        k = [0, 1, 0, 2, 2, 1][tick % 6]                      # revisits and repeats
+        k = [0, 1, 0, 2, 2, 1][tick % 6]  # revisits and repeats
         now = (Rs[k], Ts[k] + [0, 0.1, 0]) if tick % 7 else (Rs[k], Ts[k].copy())
         poses = [_pose(*tank, *tank, 0.1, cs[0]), _pose(*now, *prev, now[1][1] + 0.03, cs[1])]
         p0 = rng.normal(0, 0.08, (500, 3)) + [0, 0.1, 0]
@@ -177,9 +175,12 @@ def test_kept_world_planes_follow_every_pose_change(scene_file):
             assert np.array_equal(a, b)
         for use_prev in (True, False):
             kept = cl._posed_planes(planes, poses, use_prev)
-            made = cl._world_planes(planes["n"], planes["d_cavity"],
-                                    np.stack([q.R_prev if use_prev else q.R for q in poses]),
-                                    np.stack([q.t_prev if use_prev else q.t for q in poses]))
+            made = cl._world_planes(
+                planes["n"],
+                planes["d_cavity"],
+                np.stack([q.R_prev if use_prev else q.R for q in poses]),
+                np.stack([q.t_prev if use_prev else q.t for q in poses]),
+            )
             assert all(np.array_equal(x, y) for x, y in zip(kept, made))
         assert len(planes["posed"]) <= 2
         prev = now
@@ -255,6 +256,7 @@ def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene
 
 # --- the flat ripple step, the kept volume below, the collision test's fewer operations -------
 
+
 def _strided_step(r: rp.Ripples, depth: float, gravity: float) -> None:
     """Ripples.step as it was before the flat copies: the padded-flux form on the box's
     strided 2-D views (u, v and the fluxes); recentring and the stillness test as it does."""
@@ -286,8 +288,8 @@ def _masks(n, rng):
     disc = (i - n / 2) ** 2 + (j - n / 2) ** 2 < (0.4 * n) ** 2
     holes = disc & (rng.random((n, n)) > 0.1)
     row, col, cell = (np.zeros((n, n), bool) for _ in range(3))
-    row[n // 2, 3:n - 5] = True
-    col[2:n - 1, n // 3] = True
+    row[n // 2, 3 : n - 5] = True
+    col[2 : n - 1, n // 3] = True
     cell[4, 7] = True
     ring = disc & ((i - n / 2) ** 2 + (j - n / 2) ** 2 > (0.25 * n) ** 2)
     return [holes, row, col, cell, ring]
@@ -301,7 +303,7 @@ def test_the_flat_ripple_step_is_the_strided_one_bit_for_bit():
     for mask in _masks(rp.Ripples(0.003, 0.033, 1 / 120).n, rng):
         flat = rp.Ripples(0.003, 0.033, 1 / 120)
         flat._set_mask(np.ones((flat.n, flat.n), bool))
-        for _ in range(3):       # ripples everywhere, then the mask: -0.0 where u, v were < 0
+        for _ in range(3):  # ripples everywhere, then the mask: -0.0 where u, v were < 0
             k = 20
             pts = np.column_stack([rng.uniform(0, 0.069, k), np.zeros(k), rng.uniform(0, 0.069, k)])
             flat.excite_drops(pts, np.full(k, 1e-7))
@@ -312,11 +314,11 @@ def test_the_flat_ripple_step_is_the_strided_one_bit_for_bit():
         flat.u[neg], flat.v[neg] = -0.0, -0.0
         plain = copy.deepcopy(flat)
         for n in range(60):
-            depth = 0.1 if n < 30 else 0.4              # 0.4: two substeps
+            depth = 0.1 if n < 30 else 0.4  # 0.4: two substeps
             flat.step(depth, 9.81)
             _strided_step(plain, depth, 9.81)
             assert flat.u.tobytes() == plain.u.tobytes() and flat.v.tobytes() == plain.v.tobytes()
-        assert np.abs(flat.u[mask]).max() > 0 or mask.sum() == 1     # one cell: zero mean
+        assert np.abs(flat.u[mask]).max() > 0 or mask.sum() == 1  # one cell: zero mean
         # the pad cells stay exact +0 (the next box of this shape reuses them)
         assert not flat._cells[0][:, -1].any() and not np.signbit(flat._cells[0][:, -1]).any()
 
@@ -326,8 +328,9 @@ def test_the_kept_volume_below_is_the_one_computed(shape, shape_specs):
     """Heights asked again and again, in runs and alternating, +0.0 and -0.0 among them: each
     answer equals the computation on a solid with nothing kept, bit for bit."""
     rng = np.random.default_rng(22)
-    poly = g.transformed(g.cavity(shape_specs[shape]), g.rotation_from_tilt(0.3, 0.2, 0.0),
-                         [0.0, -0.02, 0.0])                     # the plane Y = 0 cuts it
+    poly = g.transformed(
+        g.cavity(shape_specs[shape]), g.rotation_from_tilt(0.3, 0.2, 0.0), [0.0, -0.02, 0.0]
+    )  # the plane Y = 0 cuts it
     heights = list(_heights(poly, rng)) + [0.0, -0.0, 0.0, -0.0]
     asked = [heights[k] for k in rng.integers(0, len(heights), 200)] + heights + heights[::-1]
     for y in asked:
@@ -344,8 +347,11 @@ def _distance_pairs(rng, shape):
     pool = np.array([0.0, -0.0, 5e-324, -5e-324, 1e-310, -1e-310, 1e-9, -1e-9, 0.3, -0.3, 1e3])
     s0 = np.where(rng.random(shape) < 0.5, rng.choice(pool, shape), rng.normal(0, 0.01, shape))
     kind = rng.integers(0, 4, shape)
-    s1 = np.select([kind == 0, kind == 1, kind == 2],
-                   [s0, np.nextafter(s0, np.inf), rng.choice(pool, shape)], rng.normal(0, 0.01, shape))
+    s1 = np.select(
+        [kind == 0, kind == 1, kind == 2],
+        [s0, np.nextafter(s0, np.inf), rng.choice(pool, shape)],
+        rng.normal(0, 0.01, shape),
+    )
     return s0, s1
 
 
@@ -380,8 +386,14 @@ def test_the_rim_bound_is_the_tolerance_or_the_mouth(scene_file):
     F, B = planes["d_cavity"].shape
     is_mouth = (np.arange(F)[:, None] == planes["mouth"][:, 0][None, :])[:, :, None]
     rng = np.random.default_rng(24)
-    x = np.concatenate([rng.normal(0, 1e-8, (F, B, 40)), rng.normal(0, 0.1, (F, B, 40)),
-                        np.broadcast_to([[[np.inf, -np.inf, 1e300, cl.INSIDE_EPS, 0.0]]], (F, B, 5))], 2)
+    x = np.concatenate(
+        [
+            rng.normal(0, 1e-8, (F, B, 40)),
+            rng.normal(0, 0.1, (F, B, 40)),
+            np.broadcast_to([[[np.inf, -np.inf, 1e300, cl.INSIDE_EPS, 0.0]]], (F, B, 5)),
+        ],
+        2,
+    )
     assert np.array_equal(x <= planes["rim_tol"], (x <= cl.INSIDE_EPS) | is_mouth)
 
 
@@ -412,14 +424,14 @@ def test_the_pour_start_and_bounds_kept_are_the_ones_computed(shape, shape_specs
             R = g.rotation_from_tilt(*rng.uniform(-1.5, 1.5, 3))
             t = t + rng.normal(0, 0.01, 3)
         elif step == 3:
-            t = t + rng.normal(0, 0.01, 3)              # a move without a turn
+            t = t + rng.normal(0, 0.01, 3)  # a move without a turn
         if step in (0, 3, 5):
-            c.set_pose(t, R)                            # at 5: the same pose again
+            c.set_pose(t, R)  # at 5: the same pose again
         c.begin_tick()
         got, want = c.pour_start(), c._pour_start()
         assert all(a.tobytes() == b.tobytes() for a, b in zip(got, want))
         assert c.moved == (step in (0, 3)) and not got[0].flags.writeable
         if not c.moved:
             assert np.array_equal(c.point_velocity(c.lips_b[0]), np.zeros(3))
-        ys = g.transformed(c.cavity_b, c.R, c.t).vertices[:, 1]      # the kept bounds too
+        ys = g.transformed(c.cavity_b, c.R, c.t).vertices[:, 1]  # the kept bounds too
         assert c.bounds_y() == (ys.min(), ys.max())

@@ -96,8 +96,15 @@ def test_home_tilt_and_bad_input():
     np.testing.assert_allclose(m.pose()[0], [0, 0.2, 0])
 
 
-@pytest.mark.parametrize("text, reason", [("1,2,3", "six numbers"), ("a,0,0,1,1,1", "six numbers"),
-                                          ("0,0,0,1,nan,1", "six numbers"), ("1,0,0,0,1,1", "low corner")])
+@pytest.mark.parametrize(
+    "text, reason",
+    [
+        ("1,2,3", "six numbers"),
+        ("a,0,0,1,1,1", "six numbers"),
+        ("0,0,0,1,nan,1", "six numbers"),
+        ("1,0,0,0,1,1", "low corner"),
+    ],
+)
 def test_bad_boxes_are_named(text, reason):
     with pytest.raises(ValueError, match=f"parameter 'box'.*{reason}"):
         parse_box(text)
@@ -105,7 +112,9 @@ def test_bad_boxes_are_named(text, reason):
 
 
 def test_the_model_imports_no_transport_serial_or_gl():
-    code = ("import sys, liquidlab.nodes.mouse.mapping; "
-            "print(sorted({'zmq', 'msgpack', 'serial', 'moderngl', 'glfw'} & set(sys.modules)))")
+    code = (
+        "import sys, liquidlab.nodes.mouse.mapping; "
+        "print(sorted({'zmq', 'msgpack', 'serial', 'moderngl', 'glfw'} & set(sys.modules)))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -94,8 +94,16 @@ def test_drag_wheel_tilt_and_reset_reach_the_pose(window):
 
 
 def test_the_view_sets_the_drag_directions_and_scale(window):
-    window.view.publish(View(eye=np.array([1.0, 0.8, 0.0]), target=np.array([0.0, 0.8, 0.0]),
-                             up=np.array([0.0, 1.0, 0.0]), fov_deg=60.0, width=800, height=600))
+    window.view.publish(
+        View(
+            eye=np.array([1.0, 0.8, 0.0]),
+            target=np.array([0.0, 0.8, 0.0]),
+            up=np.array([0.0, 1.0, 0.0]),
+            fov_deg=60.0,
+            width=800,
+            height=600,
+        )
+    )
     window.spin_for(0.2)
     window.send(300, 300, buttons=1)
     window.send(350, 300, buttons=1)  # right on screen is -z seen from +x

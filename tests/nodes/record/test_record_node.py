@@ -16,13 +16,20 @@ from liquidlab.tools.recording import Recording
 pytestmark = pytest.mark.timeout(60)
 POSE = '{"target": "cup", "position": [0, 0.3, 0], "orientation": [1, 0, 0, 0]}'
 # `liquidlab run record` once the node is in NODES; until then the same run_node call.
-RUN = ("import sys; from liquidlab.nodes.runtime.run import run_node; from liquidlab.nodes.record.node import RecordNode; "
-       "sys.exit(run_node(RecordNode, None, dict(a.split('=', 1) for a in sys.argv[1:])))")
+RUN = (
+    "import sys; from liquidlab.nodes.runtime.run import run_node; from liquidlab.nodes.record.node import RecordNode; "
+    "sys.exit(run_node(RecordNode, None, dict(a.split('=', 1) for a in sys.argv[1:])))"
+)
 
 
 def _node(procs, *params: str) -> subprocess.Popen:
-    return procs.popen([sys.executable, "-c", RUN, *params], env={**os.environ, "LIQUIDLAB_GRAPH": procs.graph},
-                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # killed at teardown
+    return procs.popen(
+        [sys.executable, "-c", RUN, *params],
+        env={**os.environ, "LIQUIDLAB_GRAPH": procs.graph},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )  # killed at teardown
 
 
 def test_record_node_records_the_chosen_topics_and_finishes_on_sigterm(procs, graph, wait, tmp_path):
@@ -32,8 +39,10 @@ def test_record_node_records_the_chosen_topics_and_finishes_on_sigterm(procs, gr
     node = _node(procs, f"out={out}", "topics=/input/*", "exclude=/input/other")
     time.sleep(1.5)
     assert procs.cli("node", "list").stdout.count("record") >= 1
-    pubs = [procs.start("topic", "pub", t, "Pose", POSE, "--times", "50", "--rate", "100")
-            for t in ("/input/pose", "/input/other", "/elsewhere")]
+    pubs = [
+        procs.start("topic", "pub", t, "Pose", POSE, "--times", "50", "--rate", "100")
+        for t in ("/input/pose", "/input/other", "/elsewhere")
+    ]
     assert [p.wait(30) for p in pubs] == [0, 0, 0]
     time.sleep(0.3)
     node.send_signal(signal.SIGTERM)

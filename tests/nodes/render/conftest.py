@@ -28,15 +28,29 @@ def ctx():
 
 def box(name="tank", width=0.2, height=0.2, transparent=True, base=(0.0, 0.0, 0.0), thickness=0.004):
     """A box container as a scene would describe it, posed at `base`."""
-    spec = ContainerSpec(name=name, shape="box", size=(width, width), height=height,
-                         thickness=thickness, base=base, transparent=transparent, volume_ml=1000.0)
+    spec = ContainerSpec(
+        name=name,
+        shape="box",
+        size=(width, width),
+        height=height,
+        thickness=thickness,
+        base=base,
+        transparent=transparent,
+        volume_ml=1000.0,
+    )
     return ContainerModel.from_spec(spec)
 
 
 def state(name, level_y, base=(0.0, 0.0, 0.0), dipped_in=None):
     """One `/liquid/containers` entry: upright, holding liquid up to `level_y`."""
-    return {"name": name, "base": base, "orientation": [1.0, 0.0, 0.0, 0.0], "volume": 1e-3,
-            "level_y": level_y, "dipped_in": dipped_in}
+    return {
+        "name": name,
+        "base": base,
+        "orientation": [1.0, 0.0, 0.0, 0.0],
+        "volume": 1e-3,
+        "level_y": level_y,
+        "dipped_in": dipped_in,
+    }
 
 
 @pytest.fixture
@@ -45,8 +59,7 @@ def make_scene(ctx):
     made = []
 
     def make(preset="glass", eye=(0.0, 0.1, 0.8), target=(0.0, 0.1, 0.0), floor=False, **overrides):
-        scene = Scene(ctx, W, H, config(preset, floor=floor, **overrides),
-                      Camera(eye=eye, target=target, fov_deg=40.0))
+        scene = Scene(ctx, W, H, config(preset, floor=floor, **overrides), Camera(eye=eye, target=target, fov_deg=40.0))
         scene.add_container(box())
         scene.update_containers([state("tank", 0.15)])
         made.append(scene)
@@ -77,5 +90,4 @@ def h():
     """The helpers above, for tests (conftest modules are not importable by name)."""
     import types
 
-    return types.SimpleNamespace(box=box, state=state, pixel=pixel, uniform_surface=uniform_surface,
-                                 W=W, H=H, RED=RED)
+    return types.SimpleNamespace(box=box, state=state, pixel=pixel, uniform_surface=uniform_surface, W=W, H=H, RED=RED)

@@ -51,5 +51,11 @@ def test_bad_parameters_are_named():
 
 def test_view_fields_match_the_view_message():
     cam = Camera(eye=[0.0, 0.5, 1.0], target=[0.0, 0.1, 0.0], fov_deg=50.0)
-    assert cam.view_fields(640, 480) == {"eye": [0.0, 0.5, 1.0], "target": [0.0, 0.1, 0.0],
-                                         "up": [0.0, 1.0, 0.0], "fov_deg": 50.0, "width": 640, "height": 480}
+    assert cam.view_fields(640, 480) == {
+        "eye": [0.0, 0.5, 1.0],
+        "target": [0.0, 0.1, 0.0],
+        "up": [0.0, 1.0, 0.0],
+        "fov_deg": 50.0,
+        "width": 640,
+        "height": 480,
+    }

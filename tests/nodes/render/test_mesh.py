@@ -8,6 +8,7 @@ import pytest
 from liquidlab.nodes.liquid.geometry import Polyhedron
 from liquidlab.nodes.render import mesh
 
+
 def test_cosines_tell_front_from_back():
     normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
     centroids = np.array([[0.5, 0.5, 0.0], [0.5, 0.5, 0.0]])
@@ -16,8 +17,7 @@ def test_cosines_tell_front_from_back():
 
 
 def test_opacity_is_least_face_on_and_most_at_grazing_angles():
-    np.testing.assert_allclose(mesh.opacity(np.array([-1.0, 0.0, 1.0, -0.5]), 0.1, 0.7),
-                               [0.1, 0.7, 0.1, 0.4])
+    np.testing.assert_allclose(mesh.opacity(np.array([-1.0, 0.0, 1.0, -0.5]), 0.1, 0.7), [0.1, 0.7, 0.1, 0.4])
 
 
 def test_fan_gives_the_triangles_of_the_chosen_faces_in_order():

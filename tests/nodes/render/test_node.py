@@ -11,15 +11,24 @@ from liquidlab.nodes.render.node import _same
 
 
 def state(**changes) -> ContainerState:
-    fields = dict(name="cup", base=np.zeros(3), centre=np.array([0.0, 0.05, 0.0]),
-                  orientation=np.array([1.0, 0.0, 0.0, 0.0]), tilt=np.zeros(3), volume=1e-4,
-                  level=0.05, level_y=0.05, max_volume=3e-4, outflow_point=np.array([0.0, 0.1, 0.04]))
+    fields = dict(
+        name="cup",
+        base=np.zeros(3),
+        centre=np.array([0.0, 0.05, 0.0]),
+        orientation=np.array([1.0, 0.0, 0.0, 0.0]),
+        tilt=np.zeros(3),
+        volume=1e-4,
+        level=0.05,
+        level_y=0.05,
+        max_volume=3e-4,
+        outflow_point=np.array([0.0, 0.1, 0.04]),
+    )
     return ContainerState(**(fields | changes))
 
 
 def test_records_holding_arrays_compare_by_value():
     given = ([state(), state(name="tank")],)
-    assert _same(given, ([state(), state(name="tank")],))                  # new objects, same values
+    assert _same(given, ([state(), state(name="tank")],))  # new objects, same values
     assert not _same(given, ([state(base=np.array([0.01, 0.0, 0.0])), state(name="tank")],))
     assert not _same(given, ([replace(state(), volume=2e-4), state(name="tank")],))
     assert not _same(given, ([state()],))

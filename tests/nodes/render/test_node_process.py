@@ -38,19 +38,24 @@ def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(pr
     pose = probe.publisher(topics.POSE)
     try:
         assert probe.spin_until(lambda: frames and len(states) > 5, 30.0), "the render node drew no frame"
-        probe.spin(2.5)                      # let the start-up changes settle
+        probe.spin(2.5)  # let the start-up changes settle
         before, keep_alives = len(frames), len(states)
         probe.spin(3.0)
         assert len(states) - keep_alives >= 2, "the liquid node sent no keep-alive to test against"
         assert len(frames) == before, f"{len(frames) - before} frames drawn of a still scene"
 
         cup = states[-1].containers[1]
-        pose.publish(Pose(target=cup.name, position=np.asarray(cup.base) + [0.01, 0.0, 0.0],
-                          orientation=np.asarray(cup.orientation)))
+        pose.publish(
+            Pose(
+                target=cup.name,
+                position=np.asarray(cup.base) + [0.01, 0.0, 0.0],
+                orientation=np.asarray(cup.orientation),
+            )
+        )
         assert probe.spin_until(lambda: len(frames) > before, 10.0), "a moved cup drew no frame"
         # The states were taken in, not refused by a comparison that raised (the renderer drew
         # the cup where it first was, for ever: a record's == asked its arrays for one truth value).
-        probe.spin(1.5)                      # a heartbeat carries the render node's counters
+        probe.spin(1.5)  # a heartbeat carries the render node's counters
         render = {n["kind"]: n for n in client.query("nodes", graph)}["render"]
         errors = {s["topic"]: s["callback_errors"] for s in render["subscribes"] if s["callback_errors"]}
         assert not errors, f"render callbacks raised: {errors}"
@@ -78,7 +83,7 @@ def test_nothing_is_drawn_before_the_containers_levels_and_the_first_frame_shows
         import imageio.v3 as iio
 
         first = iio.imread(tmp_path / "f_0000.png")[..., :3].astype(int)
-        blue = (first[..., 2] > 200) & (first[..., 0] > 150) & (first[..., 0] < 230)   # the tank's liquid
+        blue = (first[..., 2] > 200) & (first[..., 0] > 150) & (first[..., 0] < 230)  # the tank's liquid
         assert blue.sum() > 200, "the first frame shows no liquid"
     finally:
         probe.close()

@@ -118,7 +118,7 @@ def test_wire_draws_no_glass_over_the_liquid(make_scene, h):
     top = h.pixel(scene, [0.0, 0.15, 0.05])
     body = h.pixel(scene, front_centre())
     assert top[0] > 240 and top[1] < 10, top  # surface colour, untinted
-    assert body[0] < 100, body                # no side faces: the background shows
+    assert body[0] < 100, body  # no side faces: the background shows
 
 
 def test_nested_order_keeps_a_dipped_cup_inside_the_tank(make_scene, h):
@@ -132,8 +132,7 @@ def test_nested_order_keeps_a_dipped_cup_inside_the_tank(make_scene, h):
     scene.update_containers([h.state("cup", 0.18, base=(0.0, 0.1, 0.0), dipped_in="spoon")])
     groups = scene._groups(scene.camera.eye)  # bad data, a cycle: nothing is lost
     assert sorted(m.name for g in groups for m in g) == ["cup", "spoon", "tank"]
-    scene.update_containers([h.state("cup", 0.18, base=(0.0, 0.1, 0.0)),
-                             h.state("spoon", 0.18, base=(0.0, 0.12, 0.0))])
+    scene.update_containers([h.state("cup", 0.18, base=(0.0, 0.1, 0.0)), h.state("spoon", 0.18, base=(0.0, 0.12, 0.0))])
     assert len(scene._groups(scene.camera.eye)) == 3
 
 
@@ -170,7 +169,7 @@ def test_ripples_lift_the_surface_mesh(make_scene, h):
     scene.render()
     assert h.pixel(scene, above)[0] < 100
     j, i = np.mgrid[0:80, 0:80]
-    bump = 0.03 * np.exp(-((i - 39.5) ** 2 + (j - 39.5) ** 2) / (2 * 8.0 ** 2))
+    bump = 0.03 * np.exp(-((i - 39.5) ** 2 + (j - 39.5) ** 2) / (2 * 8.0**2))
     scene.update_ripples("tank", bump - bump.mean(), origin, 0.003)
     scene.render()
     assert h.pixel(scene, above)[0] > 200
@@ -182,11 +181,11 @@ def test_the_lab_scene_shows_its_liquid_cup_and_faucet(ctx):
     from liquidlab.nodes.render.camera import Camera
 
     spec = load_scene(pathlib.Path(launch.__file__).with_name("scenes") / "lab.toml")
-    scene = Scene(ctx, 160, 120, config("glass", floor=False),
-                  Camera(eye=(0.1, 0.45, 0.9), target=(0.1, 0.25, 0.0)))
+    scene = Scene(ctx, 160, 120, config("glass", floor=False), Camera(eye=(0.1, 0.45, 0.9), target=(0.1, 0.25, 0.0)))
     scene.update_scene(spec)
-    scene.update_containers([{"name": "tank", "base": [0, 0.004, 0], "orientation": [1, 0, 0, 0],
-                              "volume": 5e-3, "level_y": 0.13}])
+    scene.update_containers(
+        [{"name": "tank", "base": [0, 0.004, 0], "orientation": [1, 0, 0, 0], "volume": 5e-3, "level_y": 0.13}]
+    )
     scene.render()
     img = scene.read()
 
@@ -216,8 +215,9 @@ def test_side_texture_coordinates_agree_with_the_colour_nodes_deposit_columns(ct
     buffer.configure(model.centre, 0.12, eye, *liquid_side_faces(model.liquid()))
     state = buffer.state()
     scene = Scene(ctx, 16, 16, "full")
-    scene.update_side("tank", state["axis"], state["origin"], state["width"], state["top_y"],
-                      state["spacing"], state["rgba"])
+    scene.update_side(
+        "tank", state["axis"], state["origin"], state["width"], state["top_y"], state["spacing"], state["rgba"]
+    )
     cos = model.front_sides(eye)[1]
     corners = scene._side_vertices(model, scene.side_layers["tank"], eye, cos).reshape(-1, 3, 6)
     centres = corners.mean(axis=1)  # u is linear over each face, so also over its triangles
@@ -264,8 +264,9 @@ def test_a_brim_full_container_shows_its_liquid(make_scene, h, preset):
         brim = scene.containers["tank"].world()[0].vertices[:, 1].max()
         seen = {}
         for level in (brim, brim - 1e-6, None):
-            scene.update_containers([h.state("tank", level) if level is not None else
-                                     {**h.state("tank", 0.1), "volume": 0.0}])
+            scene.update_containers(
+                [h.state("tank", level) if level is not None else {**h.state("tank", 0.1), "volume": 0.0}]
+            )
             h.uniform_surface(scene, "tank", h.RED)
             scene.render()
             seen[level] = h.pixel(scene, [0.0, brim if eye[1] > 0.5 else 0.1, 0.06 if eye[1] > 0.5 else 0.104])

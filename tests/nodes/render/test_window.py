@@ -14,18 +14,24 @@ import pytest
 
 from liquidlab.launch.runner import child_setup
 
-pytestmark = [pytest.mark.window, pytest.mark.gl,
-              pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not on PATH")]
+pytestmark = [
+    pytest.mark.window,
+    pytest.mark.gl,
+    pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not on PATH"),
+]
 
 
 @pytest.fixture
 def display(monkeypatch):
     """An Xvfb server on a display number it picks itself (-displayfd); killed afterwards."""
     read_end, write_end = os.pipe()
-    server = subprocess.Popen(["Xvfb", "-displayfd", str(write_end), "-screen", "0", "320x240x24",
-                               "-nolisten", "tcp"], pass_fds=(write_end,),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              preexec_fn=child_setup(os.getpid()))  # dies with pytest
+    server = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write_end), "-screen", "0", "320x240x24", "-nolisten", "tcp"],
+        pass_fds=(write_end,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=child_setup(os.getpid()),
+    )  # dies with pytest
     os.close(write_end)
     try:
         ready, _, _ = select.select([read_end], [], [], 10.0)
@@ -99,8 +105,8 @@ def test_window_draws_the_scene_and_answers_the_pointer(display):
     got = json.loads(run.stdout.strip().splitlines()[-1])
     assert got["mode"] == "window"
     assert got["tank"][0] > 200 and got["tank"][1] < 60, got["tank"]  # red liquid behind glass
-    assert max(got["corner"]) < 60, got["corner"]                     # the dark background
-    assert got["first"][:2] == [20, 30] and got["first"][2] > 0       # the cursor callback ran
+    assert max(got["corner"]) < 60, got["corner"]  # the dark background
+    assert got["first"][:2] == [20, 30] and got["first"][2] > 0  # the cursor callback ran
     assert got["pointer"]["x"] == 60 and got["pointer"]["buttons"] == 4
     eye, after, target = (np.array(got[k]) for k in ("eye", "eye_after", "target"))
     assert np.linalg.norm(after - target) == pytest.approx(np.linalg.norm(eye - target))

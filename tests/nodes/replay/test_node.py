@@ -91,18 +91,22 @@ def test_rate_and_loop(procs, graph, tmp_path):
     xs = [m.position[0] for m in got]
     assert xs.count(0.0) >= 4 and xs.count(1.2) >= 3  # several passes, each whole
     first = [i for i, x in enumerate(xs) if x == 0.0][:2]
-    one_pass = [m.header.stamp for m in got[first[0]:first[1]]]
+    one_pass = [m.header.stamp for m in got[first[0] : first[1]]]
     # 0.15 s, as above: one of this VM's stalls (up to ~100 ms) makes a send late; rate 2 instead
     # of 4 would still be 0.3 s off at the last pose
-    np.testing.assert_allclose((np.array(one_pass) - one_pass[0]) * 1e-9,
-                               [o / 4 for i, o in enumerate(OFFSETS_S) if i != BAD], atol=0.15)
+    np.testing.assert_allclose(
+        (np.array(one_pass) - one_pass[0]) * 1e-9, [o / 4 for i, o in enumerate(OFFSETS_S) if i != BAD], atol=0.15
+    )
 
 
-@pytest.mark.parametrize("content, reason", [
-    (None, "No such file or directory"),
-    (b"not an mcap file at all", "not an MCAP file"),
-    ("pointer-only", "no /input/pose messages (topics: /render/pointer)"),
-])
+@pytest.mark.parametrize(
+    "content, reason",
+    [
+        (None, "No such file or directory"),
+        (b"not an mcap file at all", "not an MCAP file"),
+        ("pointer-only", "no /input/pose messages (topics: /render/pointer)"),
+    ],
+)
 def test_unusable_files_stop_the_node_naming_the_file(procs, graph, tmp_path, content, reason):
     path = tmp_path / "rec.mcap"
     if content == "pointer-only":

@@ -36,7 +36,7 @@ def _address(hex_address: str) -> tuple[str, int]:
     an IPv4-mapped IPv6 address (an IPv6 socket bound to an IPv4 one) as that IPv4 address."""
     host, port = hex_address.split(":")
     raw = bytes.fromhex(host)
-    raw = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
+    raw = b"".join(raw[i : i + 4][::-1] for i in range(0, len(raw), 4))
     address = ipaddress.ip_address(raw)
     mapped = getattr(address, "ipv4_mapped", None)
     return str(mapped or address), int(port, 16)

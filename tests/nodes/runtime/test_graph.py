@@ -109,12 +109,15 @@ def test_a_flood_past_the_drain_limit_is_delivered_whole_and_timers_still_run(pr
         receiver.close()
 
 
-@pytest.mark.parametrize("burst, delivered", [
-    # topic letters: a and b subscribed with policy 'all', l with 'latest'
-    ("a1 l1 b1 l2 a2 b2", "a1 b1 l2 a2 b2"),   # the first, an 'all' message, goes at once
-    ("l1 a1 l2 b1", "a1 l2 b1"),               # the first is replaced by a newer one
-    ("b1 b2 a1 l1 b3", "b1 b2 a1 l1 b3"),
-])
+@pytest.mark.parametrize(
+    "burst, delivered",
+    [
+        # topic letters: a and b subscribed with policy 'all', l with 'latest'
+        ("a1 l1 b1 l2 a2 b2", "a1 b1 l2 a2 b2"),  # the first, an 'all' message, goes at once
+        ("l1 a1 l2 b1", "a1 l2 b1"),  # the first is replaced by a newer one
+        ("b1 b2 a1 l1 b3", "b1 b2 a1 l1 b3"),
+    ],
+)
 def test_callbacks_run_in_arrival_order_across_subscriptions(procs, graph, burst, delivered):
     """Messages queued together are delivered in the order they arrived, whatever subscription
     they came on; a 'latest' subscription's older message is dropped, not delivered late."""
@@ -124,8 +127,12 @@ def test_callbacks_run_in_arrival_order_across_subscriptions(procs, graph, burst
     try:
         pubs = {t: sender.publisher(f"/order/{t}", Pose) for t in "abl"}
         for t in "abl":
-            receiver.subscribe(f"/order/{t}", lambda m, t=t: got.append(f"{t}{m.header.seq}"),
-                               policy="latest" if t == "l" else "all", msg_type=Pose)
+            receiver.subscribe(
+                f"/order/{t}",
+                lambda m, t=t: got.append(f"{t}{m.header.seq}"),
+                policy="latest" if t == "l" else "all",
+                msg_type=Pose,
+            )
         assert receiver.spin_until(lambda: receiver._hub_id is not None)
         sender.spin_once(0.3)
         time.sleep(0.3)  # the subscriptions reach the sender's PUB through the hub
@@ -163,19 +170,25 @@ def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, gr
         good = [codec.encode("/input/pose", pose(float(s)), "raw:1:x", s, time.time_ns()) for s in (1, 2, 5)]
         rng = np.random.default_rng(0)
         garbage = [
-            [b"/input/pose\x00", rng.bytes(30), rng.bytes(50)],                 # random bytes
-            [b"/input/pose\x00"],                                               # truncated
+            [b"/input/pose\x00", rng.bytes(30), rng.bytes(50)],  # random bytes
+            [b"/input/pose\x00"],  # truncated
             [b"/input/pose\x00", msgpack.packb(["Pose", 1, "raw:2:y", 1, 0, 0]), msgpack.packb({"target": 1})],
-            [b"/input/pose\x00", msgpack.packb(["Pose", 1, "raw:1:x", 3, 0, 0]),
-             msgpack.packb({"target": "cup", "position": [0, 0, float("nan")], "orientation": [1, 0, 0, 0]})],
+            [
+                b"/input/pose\x00",
+                msgpack.packb(["Pose", 1, "raw:1:x", 3, 0, 0]),
+                msgpack.packb({"target": "cup", "position": [0, 0, float("nan")], "orientation": [1, 0, 0, 0]}),
+            ],
         ]
         c = probe.sub.counters
-        read = lambda: c.received + c.duplicates + probe.garbage  # one more for each message read
+
+        def read():  # one more for each message read
+            return c.received + c.duplicates + probe.garbage
+
         for frames in (good[0], *garbage[:3], good[1], good[1], garbage[3], good[2]):  # good[1] twice
             before = read()
             raw.send_multipart([bytes(memoryview(f)) for f in frames])
             if paced:  # read in a round of its own, which found nothing pending
-                assert probe.spin_until(lambda: read() > before, timeout_s=5)
+                assert probe.spin_until(lambda before=before: read() > before, timeout_s=5)
         probe.spin_until(lambda: len(probe.got) == 3)
         probe.spin_once(0.3)
         assert [m.position[0] for m in probe.got] == [1, 2, 5], c
@@ -210,9 +223,13 @@ def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs,
         time.sleep(0.3)
         for seq in (1, 2, 3):
             before = sub.counters.received
-            raw.send_multipart([bytes(memoryview(f)) for f in
-                                codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())])
-            assert probe.spin_until(lambda: sub.counters.received > before, timeout_s=5)
+            raw.send_multipart(
+                [
+                    bytes(memoryview(f))
+                    for f in codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())
+                ]
+            )
+            assert probe.spin_until(lambda before=before: sub.counters.received > before, timeout_s=5)
         assert [m.position[0] for m in got] == [1.0, 2.0, 3.0]
         assert sub.counters.callback_errors == 1 and sub.counters.delivered == 3
     finally:
@@ -240,9 +257,13 @@ def test_a_node_the_hub_owes_nothing_waits_on_its_sub_socket_alone(procs, graph)
         assert probe.spin_until(lambda: probe._next_beat != beat and not probe._hub_owes)
         for seq in (1, 2, 3):
             before, rounds = probe.sub.counters.received, len(waits)
-            raw.send_multipart([bytes(memoryview(f)) for f in
-                                codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())])
-            assert probe.spin_until(lambda: probe.sub.counters.received > before, timeout_s=5)
+            raw.send_multipart(
+                [
+                    bytes(memoryview(f))
+                    for f in codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())
+                ]
+            )
+            assert probe.spin_until(lambda before=before: probe.sub.counters.received > before, timeout_s=5)
             assert len(waits) > rounds  # read by a round that waited on the SUB socket alone
         assert [m.position[0] for m in probe.got] == [1.0, 2.0, 3.0]
         pub = probe.publisher(topics.SCENE)  # asks for a beat at once
@@ -403,7 +424,7 @@ def io_thread_cpu_ticks(pid: int) -> dict[str, int]:
     ticks = {}
     for tid in os.listdir(f"/proc/{pid}/task"):
         stat = open(f"/proc/{pid}/task/{tid}/stat").read()
-        name, rest = stat[stat.index("(") + 1:stat.rindex(")")], stat[stat.rindex(")") + 2:].split()
+        name, rest = stat[stat.index("(") + 1 : stat.rindex(")")], stat[stat.rindex(")") + 2 :].split()
         if name.startswith("ZMQbg/IO"):
             ticks[name] = int(rest[11]) + int(rest[12])  # utime + stime
     return ticks
@@ -411,6 +432,7 @@ def io_thread_cpu_ticks(pid: int) -> dict[str, int]:
 
 def test_the_hub_reads_publishers_and_writes_subscribers_on_separate_io_threads(procs, graph, wait):
     from liquidlab.messages import SurfaceColour
+
     procs.start("run", "hub")
     wait(lambda: g.hub_running(graph))
     sender, probe = Node(name="sender"), Probe(topic="/test/grid")

@@ -62,8 +62,7 @@ def receive(sock: zmq.Socket, got: list[int], stop: threading.Event) -> None:
                 return
 
 
-def test_the_capture_copy_is_made_only_while_a_recorder_is_connected_and_switching_loses_nothing(
-        procs, graph, wait):
+def test_the_capture_copy_is_made_only_while_a_recorder_is_connected_and_switching_loses_nothing(procs, graph, wait):
     procs.start("run", "hub")
     wait(lambda: g.hub_running(graph))
     endpoints = g.endpoints(graph)
@@ -99,5 +98,5 @@ def test_the_capture_copy_is_made_only_while_a_recorder_is_connected_and_switchi
     assert all(len(taken) == 20 for taken in captured), [len(t) for t in captured]
     assert all(taken == list(range(taken[0], taken[0] + 20)) for taken in captured)  # no hole while on
     first = got[0]
-    assert got == sent[first - 1:], "the subscriber missed or repeated a message while the proxy restarted"
+    assert got == sent[first - 1 :], "the subscriber missed or repeated a message while the proxy restarted"
     assert first < captured[0][0] and captured[-1][-1] < got[-1]  # every switch fell inside that span

@@ -18,7 +18,7 @@ def test_ticks_and_frames():
     assert [lockstep.ticks_by_frame(k, 120.0, 60.0) for k in range(4)] == [0, 2, 4, 6]
     assert [lockstep.ticks_by_frame(k, 120.0, 25.0) for k in range(6)] == [0, 4, 9, 14, 19, 24]
     assert [lockstep.ticks_by_frame(k, 30.0, 60.0) for k in range(5)] == [0, 0, 1, 1, 2]
-    assert lockstep.ticks_by_frame(25 * 1000, 120.0, 25.0) == 120 * 1000   # no drift
+    assert lockstep.ticks_by_frame(25 * 1000, 120.0, 25.0) == 120 * 1000  # no drift
 
 
 class Worker(Node):
@@ -43,6 +43,7 @@ class Worker(Node):
             self.owed.append(stamp)
             while self.owed and not self.hold:
                 answer(self.owed.pop(0))
+
         return maybe
 
 
@@ -95,7 +96,7 @@ def test_the_pacer_waits_for_every_follower_and_a_resent_tick_is_not_worked_twic
         assert spin_all(nodes, lambda: pacing.heard.count(("fast", 40_000_000)) == 2)
         assert fast.worked == slow.worked == [10_000_000, 20_000_000, 30_000_000, 40_000_000]
         assert fast.republished == republished + 1
-        assert fast.now() == 40_000_000     # a follower's graph clock is simulated time
+        assert fast.now() == 40_000_000  # a follower's graph clock is simulated time
     finally:
         for n in nodes:
             n.close()

@@ -34,10 +34,12 @@ class Probe(Node):
 @pytest.fixture
 def hub_at(monkeypatch):
     """`hub_at(host)`: set $LIQUIDLAB_HUB to `host` on free ports; returns the first port."""
+
     def set_hub(host: str) -> int:
         port = g.free_tcp_port("::" if host.startswith("[") else "0.0.0.0")
         monkeypatch.setenv(g.HUB_ENV, f"tcp://{host}:{port}")
         return port
+
     return set_hub
 
 
@@ -55,8 +57,9 @@ def _receives(probe: Probe, count: int = 5) -> bool:
 
 
 @pytest.mark.parametrize("host", ["127.0.0.1", "::1"])
-def test_a_loopback_tcp_graph_carries_messages_and_listens_on_loopback_only(procs, graph, wait, listening,
-                                                                            hub_at, host):
+def test_a_loopback_tcp_graph_carries_messages_and_listens_on_loopback_only(
+    procs, graph, wait, listening, hub_at, host
+):
     port = hub_at(f"[{host}]" if ":" in host else host)
     procs.start("run", "talker", "--param", "rate=50")  # starts the hub too
     probe = Probe()
@@ -89,8 +92,9 @@ def test_beyond_loopback_without_keys_nothing_starts(procs, hub_at, host, monkey
             assert s.connect_ex(("127.0.0.1", port + offset)) != 0  # nobody listens there
 
 
-def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(procs, graph, listening, hub_at,
-                                                                         key_folder, tmp_path):
+def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(
+    procs, graph, listening, hub_at, key_folder, tmp_path
+):
     port = hub_at("0.0.0.0")
     procs.start("run", "talker", "--param", "rate=50")
     probe = Probe()
@@ -116,8 +120,12 @@ def test_with_keys_the_hub_listens_where_asked_and_lets_in_only_its_keys(procs, 
         probe.close()
 
 
-def _raw_subscriber_gets(endpoint: str, client_keys: keys.Keys | None, seconds: float = 1.5,
-                         topic: bytes = codec.topic_frame(topics.POSE.name)) -> bool:
+def _raw_subscriber_gets(
+    endpoint: str,
+    client_keys: keys.Keys | None,
+    seconds: float = 1.5,
+    topic: bytes = codec.topic_frame(topics.POSE.name),
+) -> bool:
     """Whether a plain pyzmq SUB with these client keys (or none) receives a pose in `seconds`."""
     sock = zmq.Context.instance().socket(zmq.SUB)
     sock.linger = 0
@@ -165,8 +173,9 @@ def test_a_machine_with_keys_of_its_own_can_be_revoked_alone(procs, graph, wait,
     assert not _raw_subscriber_gets(subscribe, machine)
 
 
-def test_a_node_whose_key_the_hub_refuses_says_so_and_stops_on_sigterm(procs, graph, wait, hub_at, key_folder,
-                                                                        tmp_path):
+def test_a_node_whose_key_the_hub_refuses_says_so_and_stops_on_sigterm(
+    procs, graph, wait, hub_at, key_folder, tmp_path
+):
     hub_at("127.0.0.1")
     hub = procs.start("run", "hub")
     wait(lambda: g.hub_pid(graph) == hub.pid)
@@ -236,11 +245,17 @@ def test_a_key_folder_others_may_write_is_refused(procs, hub_at, key_folder, whe
     (key_folder / where).chmod(0o777)
     done = procs.start("run", "hub")
     out, _ = done.communicate(timeout=20)
-    assert done.returncode == 2 and "writable by you only" in out and str((key_folder / where).resolve()).rstrip("/.") in out
+    assert (
+        done.returncode == 2
+        and "writable by you only" in out
+        and str((key_folder / where).resolve()).rstrip("/.") in out
+    )
 
 
-@pytest.mark.parametrize("value", ["tcp://127.0.0.1", "tcp://127.0.0.1:70000", "tcp://127.0.0.1:65534",
-                                   "udp://127.0.0.1:7400", "tcp://*:7400"])
+@pytest.mark.parametrize(
+    "value",
+    ["tcp://127.0.0.1", "tcp://127.0.0.1:70000", "tcp://127.0.0.1:65534", "udp://127.0.0.1:7400", "tcp://*:7400"],
+)
 def test_a_bad_hub_address_is_refused_naming_the_variable(procs, monkeypatch, value):
     monkeypatch.setenv(g.HUB_ENV, value)
     done = procs.cli("node", "list")
@@ -266,8 +281,13 @@ def test_keys_makes_a_complete_folder_and_keeps_what_is_there(procs, tmp_path):
     first = procs.cli("keys", str(folder), "--json")
     assert first.returncode == 0, first.stderr
     written = json.loads(first.stdout)["written"]
-    assert sorted(p.rsplit("/", 2)[-1] if "authorized" not in p else "authorized/node.key" for p in written) == \
-        ["authorized/node.key", "hub.key", "hub.key_secret", "node.key", "node.key_secret"]
+    assert sorted(p.rsplit("/", 2)[-1] if "authorized" not in p else "authorized/node.key" for p in written) == [
+        "authorized/node.key",
+        "hub.key",
+        "hub.key_secret",
+        "node.key",
+        "node.key_secret",
+    ]
     assert oct(folder.stat().st_mode & 0o777) == "0o700"
     assert all(oct((folder / f).stat().st_mode & 0o777) == "0o600" for f in ("hub.key_secret", "node.key_secret"))
     before = (folder / "hub.key_secret").read_bytes()

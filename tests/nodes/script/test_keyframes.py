@@ -29,8 +29,9 @@ def quat_z(deg):
 
 
 def test_linear_positions_and_slerped_orientation():
-    s = script_from_dict(frames((1.0, (0, 0, 0), (0, 0, 0)), (3.0, (0.2, 0.4, -0.2), (0, 90, 0)),
-                                interpolation="linear"))
+    s = script_from_dict(
+        frames((1.0, (0, 0, 0), (0, 0, 0)), (3.0, (0.2, 0.4, -0.2), (0, 90, 0)), interpolation="linear")
+    )
     position, orientation = s.at(1.5)  # a quarter of the way
     np.testing.assert_allclose(position, [0.05, 0.1, -0.05], atol=1e-12)
     np.testing.assert_allclose(orientation, quat_z(22.5), atol=1e-12)
@@ -54,21 +55,24 @@ def test_tilt_follows_the_seed_convention():
     np.testing.assert_allclose(quat_to_matrix(s.at(0.0)[1]) @ [0, 1, 0], [0, 0, 1], atol=1e-12)
 
 
-@pytest.mark.parametrize("data, field, reason", [
-    ({"keyframe": [{"time": 0, "position": [0, 0, 0], "speed": 1}]}, "keyframe[0].speed", "unknown key"),
-    ({"colour": 1, "keyframe": [{"time": 0, "position": [0, 0, 0]}]}, "colour", "unknown key"),
-    (frames((0.0, (0, 0, 0), (0, 0, 0)), (0.0, (1, 0, 0), (0, 0, 0))), "keyframe[1].time", "increase strictly"),
-    (frames((2.0, (0, 0, 0), (0, 0, 0)), (1.0, (1, 0, 0), (0, 0, 0))), "keyframe[1].time", "increase strictly"),
-    ({"keyframe": [{"time": "0", "position": [0, 0, 0]}]}, "keyframe[0].time", "expected a number"),
-    ({"keyframe": [{"time": True, "position": [0, 0, 0]}]}, "keyframe[0].time", "expected a number"),
-    ({"keyframe": [{"time": 0, "position": [0, 0]}]}, "keyframe[0].position", "3 numbers"),
-    ({"keyframe": [{"time": 0, "position": [0, "a", 0]}]}, "keyframe[0].position[1]", "expected a number"),
-    ({"keyframe": [{"time": 0, "position": [0, float("nan"), 0]}]}, "keyframe[0].position[1]", "not finite"),
-    ({"keyframe": [{"time": 0}]}, "keyframe[0].position", "missing"),
-    ({"keyframe": []}, "keyframe", "one or more"),
-    ({"interpolation": "cubic", "keyframe": [{"time": 0, "position": [0, 0, 0]}]}, "interpolation", "not one of"),
-    ({"target": 3, "keyframe": [{"time": 0, "position": [0, 0, 0]}]}, "target", "container name"),
-])
+@pytest.mark.parametrize(
+    "data, field, reason",
+    [
+        ({"keyframe": [{"time": 0, "position": [0, 0, 0], "speed": 1}]}, "keyframe[0].speed", "unknown key"),
+        ({"colour": 1, "keyframe": [{"time": 0, "position": [0, 0, 0]}]}, "colour", "unknown key"),
+        (frames((0.0, (0, 0, 0), (0, 0, 0)), (0.0, (1, 0, 0), (0, 0, 0))), "keyframe[1].time", "increase strictly"),
+        (frames((2.0, (0, 0, 0), (0, 0, 0)), (1.0, (1, 0, 0), (0, 0, 0))), "keyframe[1].time", "increase strictly"),
+        ({"keyframe": [{"time": "0", "position": [0, 0, 0]}]}, "keyframe[0].time", "expected a number"),
+        ({"keyframe": [{"time": True, "position": [0, 0, 0]}]}, "keyframe[0].time", "expected a number"),
+        ({"keyframe": [{"time": 0, "position": [0, 0]}]}, "keyframe[0].position", "3 numbers"),
+        ({"keyframe": [{"time": 0, "position": [0, "a", 0]}]}, "keyframe[0].position[1]", "expected a number"),
+        ({"keyframe": [{"time": 0, "position": [0, float("nan"), 0]}]}, "keyframe[0].position[1]", "not finite"),
+        ({"keyframe": [{"time": 0}]}, "keyframe[0].position", "missing"),
+        ({"keyframe": []}, "keyframe", "one or more"),
+        ({"interpolation": "cubic", "keyframe": [{"time": 0, "position": [0, 0, 0]}]}, "interpolation", "not one of"),
+        ({"target": 3, "keyframe": [{"time": 0, "position": [0, 0, 0]}]}, "target", "container name"),
+    ],
+)
 def test_bad_scripts_name_the_field_and_the_reason(data, field, reason):
     with pytest.raises(ScriptError) as info:
         script_from_dict(data, "bad.toml")
@@ -98,14 +102,17 @@ def test_the_demo_fills_pours_and_scoops_in_the_lab_scene():
     poses = [demo.at(x) for x in t]
     axis = np.array([quat_to_matrix(q) @ [0, 1, 0] for _, q in poses])
     mouth = np.array([p for p, _ in poses]) + cup.height * axis
-    under_tap = (np.hypot(mouth[:, 0] - tap.position[0], mouth[:, 2] - tap.position[2]) < cup.top_radius - 0.01) \
-        & (axis[:, 1] > 0.999) & (mouth[:, 1] < tap.position[1])
+    under_tap = (
+        (np.hypot(mouth[:, 0] - tap.position[0], mouth[:, 2] - tap.position[2]) < cup.top_radius - 0.01)
+        & (axis[:, 1] > 0.999)
+        & (mouth[:, 1] < tap.position[1])
+    )
     fill_s = capacity(cavity(cup)) * 1e6 / tap.rate_ml_per_s
     assert under_tap.sum() * 0.01 > 1.8 * fill_s  # fills even if the simulation runs at half speed
     tilted = axis[:, 1] < 0  # mouth down: pouring; it must be over the tank
     assert tilted.any() and np.all(np.hypot(mouth[tilted, 0], mouth[tilted, 2]) < 0.8 * tank.radius)
     poured = tank.volume_ml * 1e-6 + capacity(cavity(cup))  # the tank after the cup is poured in
-    level_y = tank.base[1] + poured / (2 * math.sqrt(2) * tank.radius ** 2)
+    level_y = tank.base[1] + poured / (2 * math.sqrt(2) * tank.radius**2)
     dipped = mouth[:, 1] < level_y - 0.01
     assert dipped.sum() * 0.01 > 1.0
     inradius = tank.radius * math.cos(math.pi / tank.sides)
@@ -117,7 +124,9 @@ def test_the_demo_fills_pours_and_scoops_in_the_lab_scene():
 
 
 def test_the_model_imports_no_transport_serial_or_gl():
-    code = ("import sys, liquidlab.nodes.script.keyframes; "
-            "print(sorted({'zmq', 'msgpack', 'serial', 'moderngl', 'glfw'} & set(sys.modules)))")
+    code = (
+        "import sys, liquidlab.nodes.script.keyframes; "
+        "print(sorted({'zmq', 'msgpack', 'serial', 'moderngl', 'glfw'} & set(sys.modules)))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr

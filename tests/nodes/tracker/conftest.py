@@ -54,6 +54,8 @@ def assert_in_order(samples, records, tol):
 
 def close(sample, truth, tol):
     wrapped = (sample.euler_deg - truth.euler_deg + 180) % 360 - 180
-    return (sample.station == truth.station
-            and np.all(np.abs(sample.position_cm - truth.position_cm) <= tol["position"])
-            and np.all(np.abs(wrapped) <= tol["euler"]))
+    return (
+        sample.station == truth.station
+        and np.all(np.abs(sample.position_cm - truth.position_cm) <= tol["position"])
+        and np.all(np.abs(wrapped) <= tol["euler"])
+    )

@@ -17,8 +17,7 @@ def world_rotation(cal, euler):
 
 def test_device_axes_land_on_the_world_axes_in_metres():
     cal = Calibration()
-    for device_cm, world_m in (([10, 0, 0], 0.1 * FORWARD), ([0, 10, 0], 0.1 * RIGHT),
-                               ([0, 0, 10], -0.1 * UP)):
+    for device_cm, world_m in (([10, 0, 0], 0.1 * FORWARD), ([0, 10, 0], 0.1 * RIGHT), ([0, 0, 10], -0.1 * UP)):
         position, _ = cal.pose(device_cm, [0, 0, 0])
         np.testing.assert_allclose(position, world_m, atol=1e-15)
 
@@ -28,11 +27,13 @@ def test_euler_angles_turn_the_body_the_physical_way():
     # Azimuth +90 (clockwise seen from above): forward turns to the right.
     np.testing.assert_allclose(world_rotation(cal, [90, 0, 0]) @ FORWARD, RIGHT, atol=1e-12)
     # Elevation +30 raises the nose.
-    np.testing.assert_allclose(world_rotation(cal, [0, 30, 0]) @ FORWARD,
-                               np.cos(np.pi / 6) * FORWARD + 0.5 * UP, atol=1e-12)
+    np.testing.assert_allclose(
+        world_rotation(cal, [0, 30, 0]) @ FORWARD, np.cos(np.pi / 6) * FORWARD + 0.5 * UP, atol=1e-12
+    )
     # Roll +30 (clockwise seen from behind): the right side goes down.
-    np.testing.assert_allclose(world_rotation(cal, [0, 0, 30]) @ RIGHT,
-                               np.cos(np.pi / 6) * RIGHT - 0.5 * UP, atol=1e-12)
+    np.testing.assert_allclose(
+        world_rotation(cal, [0, 0, 30]) @ RIGHT, np.cos(np.pi / 6) * RIGHT - 0.5 * UP, atol=1e-12
+    )
 
 
 def test_scale_offset_and_zero_here():
@@ -53,18 +54,25 @@ def test_after_zeroing_the_turn_since_zero_is_reported():
     np.testing.assert_allclose(world_rotation(cal, turned) @ FORWARD, RIGHT, atol=1e-12)
 
 
-@pytest.mark.parametrize("position, euler", [
-    ([np.nan, 0, 0], [0, 0, 0]), ([0, 0, 0], [0, np.inf, 0]), ([0, 0], [0, 0, 0]),
-    ([0, 0, -np.inf], [np.nan] * 3)])
+@pytest.mark.parametrize(
+    "position, euler",
+    [([np.nan, 0, 0], [0, 0, 0]), ([0, 0, 0], [0, np.inf, 0]), ([0, 0], [0, 0, 0]), ([0, 0, -np.inf], [np.nan] * 3)],
+)
 def test_non_finite_or_misshapen_input_never_makes_a_pose(position, euler):
     assert Calibration().pose(position, euler) is None
     with pytest.raises(CalibrationError, match="zero here"):
         Calibration().zero_here(position, euler)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"axes": np.diag([1.0, 1.0, -1.0])}, "axes"), ({"axes": np.ones((3, 3))}, "axes"),
-    ({"scale": 0.0}, "scale"), ({"offset": [0, np.nan, 0]}, "offset")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"axes": np.diag([1.0, 1.0, -1.0])}, "axes"),
+        ({"axes": np.ones((3, 3))}, "axes"),
+        ({"scale": 0.0}, "scale"),
+        ({"offset": [0, np.nan, 0]}, "offset"),
+    ],
+)
 def test_bad_parameters_are_named(kwargs, field):
     with pytest.raises(CalibrationError, match=f"calibration {field}"):
         Calibration(**kwargs)

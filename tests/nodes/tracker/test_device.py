@@ -79,8 +79,7 @@ def test_alignment_and_boresight_change_what_is_reported():
     position, euler, _ = Sweep().at(2.0)
     axes = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])  # columns: the new X, Y, Z
     np.testing.assert_allclose(truth.position_cm, axes.T @ (position - [10, 0, 0]), atol=1e-12)
-    np.testing.assert_allclose(euler_to_matrix(truth.euler_deg), axes.T @ euler_to_matrix(euler),
-                               atol=1e-12)
+    np.testing.assert_allclose(euler_to_matrix(truth.euler_deg), axes.T @ euler_to_matrix(euler), atol=1e-12)
     replies(device, b"B1\r", t=2.0)
     np.testing.assert_allclose(device.truth(1, 2.0).euler_deg, 0, atol=1e-9)
     replies(device, b"b1\rR1\r")

@@ -38,16 +38,19 @@ def test_csv_keyframes(tmp_path):
     np.testing.assert_allclose(euler, [0, 15, 0], atol=1e-9)
 
 
-@pytest.mark.parametrize("name, text, match", [
-    ("a.toml", "[[keyframe]]\nt = 0.0\nposition_cm = [0, 0, 0]\n", "keyframe 0: missing key euler_deg"),
-    ("b.toml", TOML.replace("t = 2.0", "t = 0.0"), "field t: must start at 0 and increase"),
-    ("c.toml", TOML + "\n[extra]\n", r"unknown table\(s\) \['extra'\]"),
-    ("d.toml", TOML.replace("button = 1", "colour = 1"), r"keyframe 1: unknown key\(s\) \['colour'\]"),
-    ("e.csv", "t,x,y,z\n0,1,2,3\n", r"missing column\(s\) \['azimuth'"),
-    ("f.csv", "t,x,y,z,azimuth,elevation,roll\n0,1,2,x,0,0,0\n", "line 2"),
-    ("g.toml", "[[keyframe", "g.toml"),
-    ("h.txt", "", "not a built-in path"),
-])
+@pytest.mark.parametrize(
+    "name, text, match",
+    [
+        ("a.toml", "[[keyframe]]\nt = 0.0\nposition_cm = [0, 0, 0]\n", "keyframe 0: missing key euler_deg"),
+        ("b.toml", TOML.replace("t = 2.0", "t = 0.0"), "field t: must start at 0 and increase"),
+        ("c.toml", TOML + "\n[extra]\n", r"unknown table\(s\) \['extra'\]"),
+        ("d.toml", TOML.replace("button = 1", "colour = 1"), r"keyframe 1: unknown key\(s\) \['colour'\]"),
+        ("e.csv", "t,x,y,z\n0,1,2,3\n", r"missing column\(s\) \['azimuth'"),
+        ("f.csv", "t,x,y,z,azimuth,elevation,roll\n0,1,2,x,0,0,0\n", "line 2"),
+        ("g.toml", "[[keyframe", "g.toml"),
+        ("h.txt", "", "not a built-in path"),
+    ],
+)
 def test_bad_files_are_reported_with_the_path_and_field(tmp_path, name, text, match):
     path = tmp_path / name
     path.write_text(text)

@@ -45,8 +45,9 @@ class Probe(Node):
             self.spin_once(0.02)
             if predicate():
                 return
-        pytest.fail(f"not within {timeout} s: {len(self.poses)} poses, statuses "
-                    f"{sorted({s.status for s in self.samples})}")
+        pytest.fail(
+            f"not within {timeout} s: {len(self.poses)} poses, statuses {sorted({s.status for s in self.samples})}"
+        )
 
 
 @pytest.fixture
@@ -102,12 +103,15 @@ def test_no_device_is_a_status_not_a_crash(procs, probe, tmp_path):
     assert proc.poll() is None and not probe.poses
 
 
-@pytest.mark.parametrize("params, reason", [
-    ({}, "parameter 'port': give the serial device"),
-    ({"port": "x", "offset": "0,1"}, "parameter 'offset': '0,1' is not three numbers"),
-    ({"port": "x", "format": "binary", "flow": "xonxoff"}, "xonxoff with binary output"),
-    ({"port": "x", "format": "hex"}, "'hex' is not one of ascii, binary"),
-])
+@pytest.mark.parametrize(
+    "params, reason",
+    [
+        ({}, "parameter 'port': give the serial device"),
+        ({"port": "x", "offset": "0,1"}, "parameter 'offset': '0,1' is not three numbers"),
+        ({"port": "x", "format": "binary", "flow": "xonxoff"}, "xonxoff with binary output"),
+        ({"port": "x", "format": "hex"}, "'hex' is not one of ascii, binary"),
+    ],
+)
 def test_bad_parameters_stop_the_node_with_the_reason(procs, params, reason):
     proc = start_tracker(procs, **params)
     out, _ = proc.communicate(timeout=30)

@@ -12,8 +12,7 @@ from liquidlab.nodes.tracker.port import DeviceError, PortConfig, TrackerError, 
 from .conftest import assert_in_order, collect
 
 # Quantisation (half a step) of each format, plus float rounding.
-TOL = {"ascii": (0.005, 0.005), "inches": (0.005 * 2.54, 0.005),
-       "binary": (0.5 * 166.32 / 32768, 0.5 * 180 / 32768)}
+TOL = {"ascii": (0.005, 0.005), "inches": (0.005 * 2.54, 0.005), "binary": (0.5 * 166.32 / 32768, 0.5 * 180 / 32768)}
 IN_ORDER_TOL = {k: {"position": p + 1e-9, "euler": e + 1e-9} for k, (p, e) in TOL.items()}
 
 
@@ -51,8 +50,7 @@ def drain(port, em, seconds=0.6):
     return samples, statuses
 
 
-@pytest.mark.parametrize("fmt, kw", [("ascii", {}), ("inches", {"centimetres": False}),
-                                     ("binary", {"binary": True})])
+@pytest.mark.parametrize("fmt, kw", [("ascii", {}), ("inches", {"centimetres": False}), ("binary", {"binary": True})])
 def test_records_decode_to_the_emulators_truth(make_emulator, make_port, fmt, kw):
     em = make_emulator(stations=(1, 2))
     port = make_port(em.device_path, **kw)

@@ -86,7 +86,7 @@ def test_garbage_and_cuts_cost_at_most_the_records_they_touch(binary, seed):
             k = rng.randrange(1, len(wire))
             stream += wire[:k] + junk + wire[k:]
         elif fault < 0.3:  # a partial record
-            stream += wire[:rng.randrange(1, len(wire))]
+            stream += wire[: rng.randrange(1, len(wire))]
         else:
             stream += wire
         records.append((truth, 0.1 <= fault < 0.3))
@@ -94,7 +94,7 @@ def test_garbage_and_cuts_cost_at_most_the_records_they_touch(binary, seed):
     parser, samples, pos = Parser(layout), [], 0
     while pos < len(stream):  # feed in random chunks, as reads from a port come
         n = rng.randrange(1, 200)
-        samples += parser.feed(bytes(stream[pos:pos + n]))
+        samples += parser.feed(bytes(stream[pos : pos + n]))
         pos += n
     assert_in_order(samples, records, BINARY_TOL if binary else ASCII_TOL)
     c = parser.counters

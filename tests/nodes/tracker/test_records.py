@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from liquidlab.nodes.tracker.records import (
-    Layout, RecordFormatError, decode_record, encode_record, pack7, unpack7)
+from liquidlab.nodes.tracker.records import Layout, RecordFormatError, decode_record, encode_record, pack7, unpack7
 
 # isotrak2-protocol.md 3.4 (b): default list 2,4,1 in cm.
 DEFAULT_RECORD = b"01   12.34  -5.67   8.90  45.00 -10.50 179.99\r\n"
@@ -92,15 +91,18 @@ def test_unpack7_rejects_broken_packing():
     assert unpack7(BINARY_RECORD[:-1] + b"\x0a") is None  # high bit for a missing 4th byte
 
 
-@pytest.mark.parametrize("bad", [
-    b"11   12.34  -5.67   8.90  45.00 -10.50 179.99\r\n",  # record type
-    b"03   12.34  -5.67   8.90  45.00 -10.50 179.99\r\n",  # station
-    b"01X  12.34  -5.67   8.90  45.00 -10.50 179.99\r\n",  # status byte
-    b"01   12.3x  -5.67   8.90  45.00 -10.50 179.99\r\n",  # digit
-    b"01   12.34  -5.67   8.90  45.00 -10.50 179.99\n\r",  # terminator
-    b"01   12.34  -5.67   8.90    nan -10.50 179.99\r\n",  # not a number
-    b"01   12.34  -5.67   8.90  45.00 -10.50 179.9\r\n",   # short
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        b"11   12.34  -5.67   8.90  45.00 -10.50 179.99\r\n",  # record type
+        b"03   12.34  -5.67   8.90  45.00 -10.50 179.99\r\n",  # station
+        b"01X  12.34  -5.67   8.90  45.00 -10.50 179.99\r\n",  # status byte
+        b"01   12.3x  -5.67   8.90  45.00 -10.50 179.99\r\n",  # digit
+        b"01   12.34  -5.67   8.90  45.00 -10.50 179.99\n\r",  # terminator
+        b"01   12.34  -5.67   8.90    nan -10.50 179.99\r\n",  # not a number
+        b"01   12.34  -5.67   8.90  45.00 -10.50 179.9\r\n",  # short
+    ],
+)
 def test_invalid_ascii_records_are_refused(bad):
     assert decode_record(Layout((2, 4, 1)), bad) is None
 

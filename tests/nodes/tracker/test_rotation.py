@@ -5,13 +5,19 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from liquidlab.nodes.tracker.rotation import (
-    euler_to_matrix, euler_to_quat, matrix_to_euler, matrix_to_quat, quat_to_matrix, slerp)
+    euler_to_matrix,
+    euler_to_quat,
+    matrix_to_euler,
+    matrix_to_quat,
+    quat_to_matrix,
+    slerp,
+)
 
 RNG = np.random.default_rng(6)
-ANGLES = np.column_stack([RNG.uniform(-180, 180, 200), RNG.uniform(-90, 90, 200),
-                          RNG.uniform(-180, 180, 200)])
-EDGES = np.array([[0, 0, 0], [180, 0, 0], [-179.99, 89.99, 0], [90, -89.99, 45],
-                  [179.99, 0.01, -179.99], [-45, 60, 179.99]])
+ANGLES = np.column_stack([RNG.uniform(-180, 180, 200), RNG.uniform(-90, 90, 200), RNG.uniform(-180, 180, 200)])
+EDGES = np.array(
+    [[0, 0, 0], [180, 0, 0], [-179.99, 89.99, 0], [90, -89.99, 45], [179.99, 0.01, -179.99], [-45, 60, 179.99]]
+)
 
 
 def scipy_quat_wxyz(euler_deg):

@@ -7,8 +7,7 @@ import pytest
 
 from liquidlab.launch.description import package_path
 from liquidlab.launch.scene import load_scene, scene_to_dict
-from liquidlab.messages import (ColourSummary, ContainerColour, ContainerState, ContainerStates, Ledger, Scene,
-                                codec)
+from liquidlab.messages import ColourSummary, ContainerColour, ContainerState, ContainerStates, Ledger, Scene, codec
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.tools.recording import RecordingWriter
 
@@ -39,8 +38,15 @@ def _record(path) -> dict:
         add("/liquid/ledger", Ledger(**ledgers[-1], tick=k), t)
         if k % 10 == 0:  # the tank's colour turns red over the run
             mix = tank0 + (RED - tank0) * k / TICKS
-            colours = [ContainerColour(name=c.name, average=mix if c.name == "tank" else np.asarray(c.colour),
-                                       weight=1.0, pigment=np.zeros(4)) for c in spec.containers]
+            colours = [
+                ContainerColour(
+                    name=c.name,
+                    average=mix if c.name == "tank" else np.asarray(c.colour),
+                    weight=1.0,
+                    pigment=np.zeros(4),
+                )
+                for c in spec.containers
+            ]
             add("/colour/summary", ColourSummary(containers=colours, tick=k), t)
     w.close()
     return {"states": states, "ledgers": ledgers, "scene": spec}

@@ -70,7 +70,7 @@ def _volume(mesh, container: int) -> float:
     faces, volume, i = mesh.faces, 0.0, 0
     for cell in range(mesh.n_cells):
         n = faces[i]
-        p = mesh.points[faces[i + 1:i + 1 + n]]
+        p = mesh.points[faces[i + 1 : i + 1 + n]]
         i += n + 1
         if mesh.cell_data["container"][cell] == container:
             volume += sum(np.dot(p[0], np.cross(p[k], p[k + 1])) for k in range(1, n - 1)) / 6

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.timeout(180)
 
 DEMO = Path(__file__).resolve().parents[3] / "recordings" / "demo.mcap"
 SIZE = (320, 240)
-TIMES = (0.0, 6.0, 12.5, 14.3, 20.0, 27.0)       # under the tap, full, pouring, tilted, dipped, lifted
+TIMES = (0.0, 6.0, 12.5, 14.3, 20.0, 27.0)  # under the tap, full, pouring, tilted, dipped, lifted
 
 
 def project(camera, points, size):
@@ -45,10 +45,17 @@ def renders(tmp_path_factory):
         for t in TIMES:
             path = scene3d.render(run, t, out / f"scene_{t}.png", SIZE)
             bodies = scene3d.bodies(run, t)
-            corners = np.concatenate([b["glass"][0].vertices for b in bodies]
-                                     + [np.array(box).reshape(3, 2).T for box in scene3d.faucet_bounds(run)])
-            shown[t] = (iio.imread(path)[..., :3].astype(int), bodies, scene3d.camera(corners, SIZE),
-                        scene3d.faucet_bounds(run), corners)
+            corners = np.concatenate(
+                [b["glass"][0].vertices for b in bodies]
+                + [np.array(box).reshape(3, 2).T for box in scene3d.faucet_bounds(run)]
+            )
+            shown[t] = (
+                iio.imread(path)[..., :3].astype(int),
+                bodies,
+                scene3d.camera(corners, SIZE),
+                scene3d.faucet_bounds(run),
+                corners,
+            )
     return shown
 
 
@@ -57,7 +64,7 @@ def test_the_demo_has_its_scene_and_state_at_t_0(renders):
     assert {b["name"] for b in bodies} == {"tank", "cup"}
     tank = next(b for b in bodies if b["name"] == "tank")
     assert tank["liquid"] is not None and tank["volume"] == pytest.approx(5e-3, rel=1e-9)
-    assert (np.abs(image - 255).max(-1) > 30).sum() > 0.05 * image.shape[0] * image.shape[1]   # not blank
+    assert (np.abs(image - 255).max(-1) > 30).sum() > 0.05 * image.shape[0] * image.shape[1]  # not blank
 
 
 @pytest.mark.parametrize("t", TIMES)
@@ -65,19 +72,25 @@ def test_the_whole_scene_is_in_view_with_its_faucets_and_liquid(renders, t):
     image, bodies, camera, faucets, corners = renders[t]
     xy = project(camera, corners, SIZE)
     assert (xy >= 0).all() and (xy[:, 0] <= SIZE[0]).all() and (xy[:, 1] <= SIZE[1]).all(), xy
-    border = np.concatenate([image[-2:].reshape(-1, 3), image[:, :2].reshape(-1, 3), image[:, -2:].reshape(-1, 3),
-                             image[:2, SIZE[0] // 2:].reshape(-1, 3)])    # the top left holds the time
+    border = np.concatenate(
+        [
+            image[-2:].reshape(-1, 3),
+            image[:, :2].reshape(-1, 3),
+            image[:, -2:].reshape(-1, 3),
+            image[:2, SIZE[0] // 2 :].reshape(-1, 3),
+        ]
+    )  # the top left holds the time
     assert (np.abs(border - 255).max(-1) < 10).all(), "something is cut off at the edge"
     for box in faucets:
         x, y = np.round(project(camera, [np.array(box).reshape(3, 2).mean(1)], SIZE)[0]).astype(int)
         grey = image[y, x]
-        assert grey.max() - grey.min() < 25 and grey.max() < 200, (t, grey)     # the faucet, not the sky
+        assert grey.max() - grey.min() < 25 and grey.max() < 200, (t, grey)  # the faucet, not the sky
     for b in bodies:
         if b["liquid"] is None or b["volume"] < 1e-5:
             continue
         centre = b["liquid"].vertices.mean(0)
         x, y = np.round(project(camera, [centre], SIZE)[0]).astype(int)
-        got = image[y - 1:y + 2, x - 1:x + 2].reshape(-1, 3).mean(0) / 255
+        got = image[y - 1 : y + 2, x - 1 : x + 2].reshape(-1, 3).mean(0) / 255
         want = np.asarray(b["colour"][:3])
         # the liquid's colour seen through the glass: its hue, not the white background
         assert np.abs(got - 1).max() > 0.1 and np.argmax(got) == np.argmax(want), (t, b["name"], got, want)

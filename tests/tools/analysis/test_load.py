@@ -30,9 +30,13 @@ def test_series_hold_every_container_and_ledger_value(liquid_run):
 
 
 def test_importing_the_analysis_api_imports_no_plotting_or_gl():
-    code = ("import sys, liquidlab.tools.analysis as a; "
-            "print([m for m in ('matplotlib', 'pyvista', 'vtk', 'moderngl') if m in sys.modules])")
-    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "[]"
+    code = (
+        "import sys, liquidlab.tools.analysis as a; "
+        "print([m for m in ('matplotlib', 'pyvista', 'vtk', 'moderngl') if m in sys.modules])"
+    )
+    assert (
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "[]"
+    )
 
 
 def test_a_recording_with_a_clock_is_read_in_simulated_time(tmp_path):
@@ -55,6 +59,6 @@ def test_a_recording_with_a_clock_is_read_in_simulated_time(tmp_path):
         s = run.series("/liquid/ledger")
         # between two ticks, linearly; after the last tick, no more simulated time
         want = [0.0] + [k * 0.01 - 0.01 + 0.0005 for k in range(1, 10)] + [0.09]
-        np.testing.assert_allclose(s.t, want, atol=1e-6)      # log times in float64: ~0.3 us
+        np.testing.assert_allclose(s.t, want, atol=1e-6)  # log times in float64: ~0.3 us
         assert run.at("/liquid/ledger", 0.0).tick == 0 and run.at("/liquid/ledger", 0.05).tick == 5
         assert run.duration_s == pytest.approx(0.09, abs=1e-6)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from liquidlab.messages import Particles, codec
 from liquidlab.tools.bench import coldcache
@@ -32,8 +31,10 @@ def test_the_sweep_writes_every_cache_line_of_its_memory():
 
 
 def test_the_table_gives_each_steps_factor_and_none_for_the_timing_itself():
-    costs = {"payload": {"warm_us": 3.0, "cold_us": {"median": 30.0, "p10": 25.0, "p90": 40.0}},
-             coldcache.TIMING: {"warm_us": 0.02, "cold_us": {"median": 1.5, "p10": 0.7, "p90": 2.4}}}
+    costs = {
+        "payload": {"warm_us": 3.0, "cold_us": {"median": 30.0, "p10": 25.0, "p90": 40.0}},
+        coldcache.TIMING: {"warm_us": 0.02, "cold_us": {"median": 1.5, "p10": 0.7, "p90": 2.4}},
+    }
     rows = coldcache.table(costs).splitlines()
     assert rows[2] == "| payload | 3.00 | 30.0 (25.0–40.0) | ×10 |"
     assert rows[3].endswith("| 1.5 (0.7–2.4) |  |")

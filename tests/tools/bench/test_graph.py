@@ -21,20 +21,33 @@ def _repeats(p50s: dict[str, list[float]]) -> dict[str, list[dict]]:
 def results():
     # Three repeats in which the hop cost moved (the proxy 100, 300, 200 µs) and the node API
     # added 200, 30 and 20 µs: repeat-by-repeat ratios 3.0, 1.1, 1.1, but medians 300 / 200 = 1.5.
-    lat = _repeats({"direct": [50.0, 150.0, 100.0], "proxy": [100.0, 300.0, 200.0],
-                    "node": [300.0, 330.0, 220.0], "node_tcp": [330.0, 330.0, 330.0],
-                    "node_curve": [600.0, 660.0, 440.0],
-                    # the interleaved run: the node API 1.5, 1.2, 1.4 times the proxy
-                    "direct_interleaved": [80.0, 90.0, 100.0], "proxy_interleaved": [100.0, 100.0, 100.0],
-                    "node_interleaved": [150.0, 120.0, 140.0],
-                    # the hub's hop with raw ends: +10, +20, -10 µs on the proxy's
-                    "hub_interleaved": [110.0, 120.0, 90.0]})
-    tput = {"proxy": [1000.0, 2000.0, 4000.0], "proxy2": [2000.0, 2000.0, 2000.0],
-            "node": [900.0, 1000.0, 3000.0], "node_tcp": [900.0, 1000.0, 3000.0],
-            "node_curve": [300.0, 250.0, 1500.0]}
+    lat = _repeats(
+        {
+            "direct": [50.0, 150.0, 100.0],
+            "proxy": [100.0, 300.0, 200.0],
+            "node": [300.0, 330.0, 220.0],
+            "node_tcp": [330.0, 330.0, 330.0],
+            "node_curve": [600.0, 660.0, 440.0],
+            # the interleaved run: the node API 1.5, 1.2, 1.4 times the proxy
+            "direct_interleaved": [80.0, 90.0, 100.0],
+            "proxy_interleaved": [100.0, 100.0, 100.0],
+            "node_interleaved": [150.0, 120.0, 140.0],
+            # the hub's hop with raw ends: +10, +20, -10 µs on the proxy's
+            "hub_interleaved": [110.0, 120.0, 90.0],
+        }
+    )
+    tput = {
+        "proxy": [1000.0, 2000.0, 4000.0],
+        "proxy2": [2000.0, 2000.0, 2000.0],
+        "node": [900.0, 1000.0, 3000.0],
+        "node_tcp": [900.0, 1000.0, 3000.0],
+        "node_curve": [300.0, 250.0, 1500.0],
+    }
     received = {c: [1000, 1000, 1000] for c in tput}
-    hz = [{"target_hz": 1000.0, "publisher_hz": 1000.0, "topic_hz": 999.0, "error": 0.001, "gaps": 0},
-          {"target_hz": 120.0, "publisher_hz": 120.0, "topic_hz": 120.0, "error": 0.0, "gaps": 0}]
+    hz = [
+        {"target_hz": 1000.0, "publisher_hz": 1000.0, "topic_hz": 999.0, "error": 0.001, "gaps": 0},
+        {"target_hz": 120.0, "publisher_hz": 120.0, "topic_hz": 120.0, "error": 0.0, "gaps": 0},
+    ]
     return summarise(lat, tput, received, hz, 400)
 
 
@@ -48,7 +61,9 @@ def test_ratios_are_taken_repeat_by_repeat_not_between_medians(results):
 
 
 def test_what_the_node_api_adds_to_the_hop_is_reported_in_microseconds(results):
-    assert results["ratios"]["node_p50_minus_proxy_p50_us"] == pytest.approx({"median": 30.0, "min": 20.0, "max": 200.0})
+    assert results["ratios"]["node_p50_minus_proxy_p50_us"] == pytest.approx(
+        {"median": 30.0, "min": 20.0, "max": 200.0}
+    )
     rows = [r for r in table(results).splitlines() if "minus raw proxy (µs, paired)" in r]
     assert len(rows) == 1 and "| 30 (20–200) |" in rows[0]
 
@@ -74,7 +89,9 @@ def test_the_hub_hop_and_the_node_api_split_what_the_node_api_adds(results):
     """node - proxy of the interleaved run in two, repeat by repeat: the hub's hop with raw ends
     against the raw proxy (10, 20, -10 µs) and the node API against that hop (40, 0, 50 µs)."""
     ratios = results["ratios"]
-    assert ratios["interleaved_hub_p50_minus_proxy_p50_us"] == pytest.approx({"median": 10.0, "min": -10.0, "max": 20.0})
+    assert ratios["interleaved_hub_p50_minus_proxy_p50_us"] == pytest.approx(
+        {"median": 10.0, "min": -10.0, "max": 20.0}
+    )
     assert ratios["interleaved_node_p50_minus_hub_p50_us"] == pytest.approx({"median": 40.0, "min": 0.0, "max": 50.0})
     rows = [r for r in table(results).splitlines() if "through the hub with raw pyzmq ends" in r]
     assert len(rows) == 1 and "| | 110 (90–120) | |" in rows[0], rows

@@ -15,21 +15,28 @@ pytestmark = pytest.mark.skipif(not (graph_ab.REPO / ".git").exists(), reason="n
 
 
 def _git(*args: str) -> str:
-    return subprocess.run(["git", "-C", str(graph_ab.REPO), *args], capture_output=True, text=True,
-                          check=True).stdout.strip()
+    return subprocess.run(
+        ["git", "-C", str(graph_ab.REPO), *args], capture_output=True, text=True, check=True
+    ).stdout.strip()
 
 
 def _cli(*args: str, tmp_path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "liquidlab.tools.cli", "bench", *args, "-o", str(tmp_path)],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "liquidlab.tools.cli", "bench", *args, "-o", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_differences_and_ratios_are_taken_round_by_round():
     # The hop moved (proxy 100, 300 µs a round); this tree 10 µs under the revision in the first
     # round and 30 over in the second: medians of the arms alone would hide both.
     skip = [0.0] * graph_ab.SKIP  # the first messages of a round are left out
-    rounds = [{"this": skip + [110.0] * 5, "rev": skip + [120.0] * 5, "proxy": skip + [100.0] * 5},
-              {"this": skip + [390.0] * 5, "rev": skip + [360.0] * 5, "proxy": skip + [300.0] * 5}]
+    rounds = [
+        {"this": skip + [110.0] * 5, "rev": skip + [120.0] * 5, "proxy": skip + [100.0] * 5},
+        {"this": skip + [390.0] * 5, "rev": skip + [360.0] * 5, "proxy": skip + [300.0] * 5},
+    ]
     r = graph_ab.summarise(rounds, 15) | {"against": "HEAD~1", "commit": "abc1234"}
     assert r["this_minus_rev_us"] == pytest.approx({"median": 10.0, "min": -10.0, "max": 30.0, "lower_in": 1})
     assert r["over_proxy"]["this"] == pytest.approx({"median": 1.2, "min": 1.1, "max": 1.3})
@@ -38,7 +45,9 @@ def test_differences_and_ratios_are_taken_round_by_round():
     text = graph_ab.table(r)
     assert "| `HEAD~1` (abc1234) | 240 (120 to 360) | ×1.20 (1.20 to 1.20) |" in text
     assert "this tree minus `HEAD~1` (abc1234): +10.0 µs (-10.0 to +30.0), lower in 1 of 2 rounds" in text
-    assert "not like for like" not in text and "not like for like" not in graph_ab.table(r | {"rev_turns_on_time": True})
+    assert "not like for like" not in text and "not like for like" not in graph_ab.table(
+        r | {"rev_turns_on_time": True}
+    )
     late = graph_ab.table(r | {"rev_turns_on_time": False})  # a revision from before `_turn_wait`
     assert "(not like for like: `HEAD~1` (abc1234)'s node sender, before `graph._turn_wait`, sends up to 1 ms" in late
 
@@ -62,7 +71,8 @@ def test_a_round_runs_the_revision_s_code_beside_this_tree_s(tmp_path):
     assert graph_ab.Path(report["rev"]["bench_module"]).is_relative_to(tmp_path.resolve())
     assert graph_ab.Path(report["this"]["bench_module"]).is_relative_to(graph_ab.REPO)
     assert report["this"]["turns_on_time"] and report["rev"]["turns_on_time"] == (
-        "def _turn_wait" in (tmp_path / "liquidlab" / "tools" / "bench" / "graph.py").read_text())
+        "def _turn_wait" in (tmp_path / "liquidlab" / "tools" / "bench" / "graph.py").read_text()
+    )
     # the round leaves none of its processes running (a hub, or a sender in its hold)
     case = [pid for arm in graph_ab.ARMS for pid in report[arm]["pids"]]
     assert len(case) == 9  # each arm's hub or proxy, receiver and sender
@@ -83,8 +93,13 @@ def test_against_pairs_the_graph_suite_only(tmp_path):
 
 def test_a_revision_from_before_the_graph_bench_is_refused_with_the_reason(tmp_path):
     added = _git("log", "--diff-filter=A", "--format=%H", "--", "tools/bench/graph.py").splitlines()
-    if not added or subprocess.run(["git", "-C", str(graph_ab.REPO), "rev-parse", "--verify", "--quiet",
-                                    f"{added[-1]}^"], capture_output=True).returncode != 0:
+    if (
+        not added
+        or subprocess.run(
+            ["git", "-C", str(graph_ab.REPO), "rev-parse", "--verify", "--quiet", f"{added[-1]}^"], capture_output=True
+        ).returncode
+        != 0
+    ):
         pytest.skip("this clone holds no commit from before tools/bench/graph.py")
     done = _cli("graph", "--against", f"{added[-1]}^", tmp_path=tmp_path)
     assert done.returncode == 2, done.stderr

@@ -52,9 +52,21 @@ def test_cpu_seconds_grows_with_work(children):
 
 
 def test_summarise_gives_medians_and_totals():
-    samples = [{"cpu_pct": {"liquid": c}, "machine_cores": 1.0, "tick_ms_p50": {"liquid": 0.5}, "tick_ms_p99": {},
-                "stats_fps": None, "frame_fps": 60.0, "substeps": k, "side_buffers": 2, "view_published": 1,
-                "heavy_published": {t: 3 for t in lab.HEAVY}} for c, k in ((10.0, 4), (30.0, 6), (20.0, 0))]
+    samples = [
+        {
+            "cpu_pct": {"liquid": c},
+            "machine_cores": 1.0,
+            "tick_ms_p50": {"liquid": 0.5},
+            "tick_ms_p99": {},
+            "stats_fps": None,
+            "frame_fps": 60.0,
+            "substeps": k,
+            "side_buffers": 2,
+            "view_published": 1,
+            "heavy_published": {t: 3 for t in lab.HEAVY},
+        }
+        for c, k in ((10.0, 4), (30.0, 6), (20.0, 0))
+    ]
     s = lab.summarise(samples)
     assert s["cpu_pct"]["liquid"] == {"median": 20.0, "min": 10.0, "max": 30.0}
     assert s["total_cores"]["median"] == pytest.approx(0.2)

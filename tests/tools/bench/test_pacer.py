@@ -16,8 +16,8 @@ def test_ticks_are_a_period_apart():
 def test_a_stall_is_not_made_up_by_a_burst_of_ticks():
     pacer = Pacer(100.0)
     pacer.wait()
-    time.sleep(0.05)                 # a stall of five periods
+    time.sleep(0.05)  # a stall of five periods
     t = time.perf_counter()
-    for _ in range(3):               # the first runs at once, each of the others a period later
+    for _ in range(3):  # the first runs at once, each of the others a period later
         pacer.wait()
     assert time.perf_counter() - t >= 2 * 0.01 - 1e-4

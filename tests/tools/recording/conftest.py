@@ -10,11 +10,15 @@ import sys
 import pytest
 
 # Runs one verb module as `liquidlab VERB` would: its own parser, its main, its exit status.
-SHIM = ("import argparse, importlib, sys; m = importlib.import_module('liquidlab.tools.verbs.' + sys.argv[1]); "
-        "p = argparse.ArgumentParser(prog='liquidlab ' + m.NAME); m.add_arguments(p); "
-        "sys.exit(m.main(p.parse_args(sys.argv[2:])))")
-HUB_RECORDING = ("import sys; from liquidlab.nodes.runtime.run import setup_logging; setup_logging(); "
-                 "from liquidlab.tools.recording.inhub import main; sys.exit(main(sys.argv[1], *sys.argv[2:]))")
+SHIM = (
+    "import argparse, importlib, sys; m = importlib.import_module('liquidlab.tools.verbs.' + sys.argv[1]); "
+    "p = argparse.ArgumentParser(prog='liquidlab ' + m.NAME); m.add_arguments(p); "
+    "sys.exit(m.main(p.parse_args(sys.argv[2:])))"
+)
+HUB_RECORDING = (
+    "import sys; from liquidlab.nodes.runtime.run import setup_logging; setup_logging(); "
+    "from liquidlab.tools.recording.inhub import main; sys.exit(main(sys.argv[1], *sys.argv[2:]))"
+)
 
 
 class Lab:
@@ -38,8 +42,10 @@ class Lab:
     def node(self, target: str, *params: str) -> subprocess.Popen:
         """Run a Node class ("module:Class") as `liquidlab run` would, with KEY=VALUE params."""
         module, _, cls = target.partition(":")
-        code = (f"import sys; from liquidlab.nodes.runtime.run import run_node; from {module} import {cls}; "
-                f"sys.exit(run_node({cls}, None, dict(a.split('=', 1) for a in sys.argv[1:])))")
+        code = (
+            f"import sys; from liquidlab.nodes.runtime.run import run_node; from {module} import {cls}; "
+            f"sys.exit(run_node({cls}, None, dict(a.split('=', 1) for a in sys.argv[1:])))"
+        )
         return self._popen([sys.executable, "-c", code, *params])
 
     def recording_hub(self, out, topics: str = "") -> subprocess.Popen:
@@ -72,8 +78,14 @@ def synthetic(path, n: int = 100, period_s: float = 0.01, particles_every: int =
     from liquidlab.tools.recording import RecordingWriter
 
     w = RecordingWriter(path)
-    view = View(eye=np.array([0.0, 0.5, 1.0]), target=np.zeros(3), up=np.array([0.0, 1.0, 0.0]),
-                fov_deg=45.0, width=64, height=48)
+    view = View(
+        eye=np.array([0.0, 0.5, 1.0]),
+        target=np.zeros(3),
+        up=np.array([0.0, 1.0, 0.0]),
+        fov_deg=45.0,
+        width=64,
+        height=48,
+    )
     written = [codec.encode("/render/view", view, "render:1:a", 1, T0, codec.FLAG_LATCHED)]
     w.add(written[0], T0)
     rng = np.random.default_rng(0)
@@ -83,7 +95,9 @@ def synthetic(path, n: int = 100, period_s: float = 0.01, particles_every: int =
         written.append(codec.encode("/input/pose", pose, "talker:2:b", i, t))
         w.add(written[-1], t)
         if i % particles_every == 0:
-            p = Particles(positions=rng.random((50, 3), dtype=np.float32), colours=rng.random((50, 4), dtype=np.float32))
+            p = Particles(
+                positions=rng.random((50, 3), dtype=np.float32), colours=rng.random((50, 4), dtype=np.float32)
+            )
             written.append(codec.encode("/liquid/particles", p, "liquid:3:c", i // particles_every, t + 1000))
             w.add(written[-1], t + 1000)
     w.close()

@@ -41,8 +41,10 @@ def _source(path) -> None:
 
 def _states(path) -> dict[int, list]:
     with Recording(path) as rec:
-        return {m.tick: [(c.name, c.volume, c.level, c.base.tolist(), c.orientation.tolist()) for c in m.containers]
-                for m in (r.decode() for r in rec.messages(["/liquid/containers"]))}
+        return {
+            m.tick: [(c.name, c.volume, c.level, c.base.tolist(), c.orientation.tolist()) for c in m.containers]
+            for m in (r.decode() for r in rec.messages(["/liquid/containers"]))
+        }
 
 
 def _run(lab, procs, graph, wait, out, *play_args) -> None:

@@ -46,7 +46,10 @@ def test_a_message_that_is_not_a_list_of_frames_is_reported_with_its_topic(tmp_p
         channel = w.register_channel("/odd", "msgpack", 0)
         w.add_message(channel, log_time=1, publish_time=1, data=msgpack.packb({"not": "frames"}))
         w.finish()
-    with Recording(tmp_path / "odd.mcap") as rec, pytest.raises(RecordingError, match="/odd.*not an array of >= 3 frames"):
+    with (
+        Recording(tmp_path / "odd.mcap") as rec,
+        pytest.raises(RecordingError, match="/odd.*not an array of >= 3 frames"),
+    ):
         list(rec.messages())
 
 

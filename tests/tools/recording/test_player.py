@@ -41,7 +41,7 @@ def test_loop_rewrites_only_the_publisher_id_of_later_passes(lab, hub, listen, t
     play = lab.verb("play", str(tmp_path / "s.mcap"), "--loop", "--rate", "2")
     got = [f for _, f in receive(sock, lambda got: len(got) >= 2 * len(recorded))]
     lab.stop(play)
-    first, second = got[:len(recorded)], got[len(recorded):2 * len(recorded)]
+    first, second = got[: len(recorded)], got[len(recorded) : 2 * len(recorded)]
     assert first == recorded
     for old, new in zip(recorded, second):
         env_old, env_new = msgpack.unpackb(old[1]), msgpack.unpackb(new[1])

@@ -41,8 +41,12 @@ def test_read_ahead_reads_nothing_when_a_send_is_near(tmp_path, synthetic):
 
 
 def test_read_ahead_holds_at_most_its_byte_bound(tmp_path):
-    grid = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=np.zeros((256, 256, 4), np.float32),
-                         mask=np.ones((256, 256), dtype=bool))  # 1 MiB of colour, 64 KiB of mask
+    grid = SurfaceColour(
+        origin=np.zeros(3),
+        spacing=0.003,
+        rgba=np.zeros((256, 256, 4), np.float32),
+        mask=np.ones((256, 256), dtype=bool),
+    )  # 1 MiB of colour, 64 KiB of mask
     w = RecordingWriter(tmp_path / "big.mcap")
     for i in range(40):
         w.add(codec.encode("/colour/surface/tank", grid, "c:1:a", i + 1, i * 1000), i * 1000)

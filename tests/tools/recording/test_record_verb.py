@@ -21,9 +21,11 @@ def hub(procs, graph, wait):
 
 
 def _publish_mixed(procs, n: int = 40, rate: str = "100"):
-    pubs = [procs.start("topic", "pub", "/input/pose", "Pose", POSE, "--times", str(n), "--rate", rate),
-            procs.start("topic", "pub", "/tracker/zero", "Command", COMMAND, "--times", str(n), "--rate", rate),
-            procs.start("topic", "pub", "/play/control", "Command", COMMAND, "--times", str(n), "--rate", rate)]
+    pubs = [
+        procs.start("topic", "pub", "/input/pose", "Pose", POSE, "--times", str(n), "--rate", rate),
+        procs.start("topic", "pub", "/tracker/zero", "Command", COMMAND, "--times", str(n), "--rate", rate),
+        procs.start("topic", "pub", "/play/control", "Command", COMMAND, "--times", str(n), "--rate", rate),
+    ]
     assert [p.wait(30) for p in pubs] == [0, 0, 0]
 
 
@@ -31,7 +33,9 @@ def test_patterns_and_excludes_choose_the_topics(lab, procs, hub, tmp_path):
     scene = tmp_path / "scene.toml"
     scene.write_text("[world]\nrate_hz = 120.0\n")
     out = tmp_path / "chosen.mcap"
-    recorder = lab.verb("record", "/input/*", "/*/zero", "/play/*", "-x", "/play/*", "-o", str(out), "--scene", str(scene))
+    recorder = lab.verb(
+        "record", "/input/*", "/*/zero", "/play/*", "-x", "/play/*", "-o", str(out), "--scene", str(scene)
+    )
     time.sleep(1.0)
     _publish_mixed(procs)
     time.sleep(0.3)
@@ -47,8 +51,17 @@ def test_patterns_and_excludes_choose_the_topics(lab, procs, hub, tmp_path):
 def test_split_by_duration_writes_numbered_parts_that_each_stand_alone(lab, procs, hub, tmp_path):
     recorder = lab.verb("record", "-a", "-o", str(tmp_path / "part.mcap"), "--split-duration", "0.5")
     time.sleep(1.0)
-    assert procs.cli("topic", "pub", "/render/view", "View", '{"eye": [0, 0.5, 1], "target": [0, 0, 0], '
-                     '"up": [0, 1, 0], "fov_deg": 45, "width": 64, "height": 48}', "--once").returncode == 0
+    assert (
+        procs.cli(
+            "topic",
+            "pub",
+            "/render/view",
+            "View",
+            '{"eye": [0, 0.5, 1], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 45, "width": 64, "height": 48}',
+            "--once",
+        ).returncode
+        == 0
+    )
     _publish_mixed(procs, n=150)
     time.sleep(0.3)
     lab.stop(recorder)

@@ -10,13 +10,20 @@ import serial
 
 from liquidlab.launch.runner import child_setup
 
-RUN = ("import argparse, sys; from liquidlab.tools.verbs import tracker_emulate as v; "
-       "p = argparse.ArgumentParser(); v.add_arguments(p); sys.exit(v.main(p.parse_args()))")
+RUN = (
+    "import argparse, sys; from liquidlab.tools.verbs import tracker_emulate as v; "
+    "p = argparse.ArgumentParser(); v.add_arguments(p); sys.exit(v.main(p.parse_args()))"
+)
 
 
 def start(*args):
-    return subprocess.Popen([sys.executable, "-c", RUN, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, preexec_fn=child_setup(os.getpid()))
+    return subprocess.Popen(
+        [sys.executable, "-c", RUN, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=child_setup(os.getpid()),
+    )
 
 
 def test_prints_the_device_path_answers_and_stops_on_sigterm():
@@ -47,9 +54,11 @@ def test_duration_ends_it():
 
 
 def test_bad_arguments_exit_2_naming_the_argument(tmp_path):
-    for args, words in ((["--path", str(tmp_path / "nope.toml")], "nope.toml"),
-                        (["--stations", "3"], "--stations"),
-                        (["--link", str(tmp_path / "no" / "tty")], "--link")):
+    for args, words in (
+        (["--path", str(tmp_path / "nope.toml")], "nope.toml"),
+        (["--stations", "3"], "--stations"),
+        (["--link", str(tmp_path / "no" / "tty")], "--link"),
+    ):
         proc = start(*args)
         try:
             _, err = proc.communicate(timeout=10)
