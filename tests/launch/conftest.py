@@ -157,3 +157,20 @@ def launch(tmp_path: Path) -> Iterator:
             pass
     assert not wait_gone(tag, 5.0)
     shutil.rmtree(runtime_root() / f"test-{tag[:8]}", ignore_errors=True)
+
+
+@pytest.fixture
+def headless_lab(tmp_path: Path):
+    """``headless_lab(*args, timeout=s)``: `liquidlab launch lab ARGS` as a user runs it with
+    no display (headless, the scripted demo), logs in the test's folder; its CompletedProcess,
+    checked to have exited 0."""
+
+    def run(*args: str, timeout: float = 150) -> subprocess.CompletedProcess:
+        env = {**os.environ, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
+        env.pop("DISPLAY", None)
+        argv = [sys.executable, "-m", "liquidlab.tools.cli", "launch", "lab", *args]
+        result = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=timeout)
+        assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
+        return result
+
+    return run

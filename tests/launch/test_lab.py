@@ -2,38 +2,20 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import imageio.v3 as iio
 import pytest
 
 pytestmark = [pytest.mark.timeout(180), pytest.mark.gl]
 
 
-def test_the_lab_runs_headless_and_its_stills_show_the_poured_liquid(tmp_path, graph):
-    env = {**os.environ, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
-    env.pop("DISPLAY", None)  # no display: the lab chooses headless rendering and the script demo
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "liquidlab.tools.cli",
-            "launch",
-            "lab",
-            "seconds:=7",
-            "width:=320",
-            "height:=240",
-            f"out:={tmp_path / 'lab.mp4'}",
-            f"stills:={tmp_path / 'still_%02d.png'}",
-        ],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=150,
+def test_the_lab_runs_headless_and_its_stills_show_the_poured_liquid(tmp_path, graph, headless_lab):
+    result = headless_lab(
+        "seconds:=7",
+        "width:=320",
+        "height:=240",
+        f"out:={tmp_path / 'lab.mp4'}",
+        f"stills:={tmp_path / 'still_%02d.png'}",
     )
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
     assert "[render]" in result.stdout and "simulated" in result.stdout  # live progress
     assert "wrote" in result.stdout and "lab.mp4" in result.stdout  # where the files are
     video = list(iio.imiter(tmp_path / "lab.mp4"))

@@ -15,9 +15,6 @@ the rotation from scipy.
 from __future__ import annotations
 
 import colorsys
-import os
-import subprocess
-import sys
 from dataclasses import replace
 
 import imageio.v3 as iio
@@ -44,31 +41,18 @@ MARGIN_PX = 3  # ... and not within this of a liquid body's or a particle's proj
 LIGHT_TOPICS_ONLY = "/colour/surface/*,/colour/side/*"
 
 
-def run_lab(tmp_path):
-    """`liquidlab launch lab` headless, recorded; returns (video frames, recording path)."""
-    env = {**os.environ, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
-    env.pop("DISPLAY", None)
+def run_lab(headless_lab, tmp_path):
+    """The README's first command, headless, recorded; returns (video frames, recording path)."""
     video, mcap = tmp_path / "lab.mp4", tmp_path / "lab.mcap"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "liquidlab.tools.cli",
-            "launch",
-            "lab",
-            f"width:={W}",
-            f"height:={H}",
-            f"out:={video}",
-            "stills:=",
-            f"record:={mcap}",
-            f"record_exclude:={LIGHT_TOPICS_ONLY}",
-        ],
-        env=env,
-        capture_output=True,
-        text=True,
+    headless_lab(
+        f"width:={W}",
+        f"height:={H}",
+        f"out:={video}",
+        "stills:=",
+        f"record:={mcap}",
+        f"record_exclude:={LIGHT_TOPICS_ONLY}",
         timeout=540,
     )
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
     return np.stack(list(iio.imiter(video))), mcap
 
 
@@ -281,10 +265,10 @@ def check_frames(video, scene, view, states, particles, waves, poured, shown, ct
     return failures, checks
 
 
-def test_every_frame_shows_the_liquid_the_model_holds(tmp_path, graph):
+def test_every_frame_shows_the_liquid_the_model_holds(tmp_path, graph, headless_lab):
     from liquidlab.nodes.render import gl
 
-    video, mcap = run_lab(tmp_path)
+    video, mcap = run_lab(headless_lab, tmp_path)
     scene, view, states, particles, waves, poured, shown = read_run(mcap)
     assert len(video) == 28 * 60, "the demo's 28 s at 60 fps, whatever the machine's speed"
     assert shown.get(1) == 0 and all(shown[f] == 2 * (f - 1) for f in shown), "frame k shows tick 2k"
