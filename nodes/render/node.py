@@ -6,7 +6,7 @@ mode writes frames to a video or a PNG sequence. Both publish `/render/view` (la
 colour node places its side buffers by it) and `/render/stats`.
 
 Nothing is drawn before the first `/liquid/containers`: a container is never shown as empty
-glass because its level has not come yet (a window says what it waits for in its title).
+glass because its level has not come yet.
 Headless with ``lockstep``, the renderer paces the simulation (`runtime.lockstep`): frame k is
 the state at simulated time k / fps, however long the machine takes to make it, and frame 0
 waits until every lockstep node of the launch has published its starting state.
