@@ -75,13 +75,10 @@ class Follower:
         if on_tick is not None:
             node.subscribe(topics.CLOCK, self._on_clock, policy="all")
 
-    @property
-    def started(self) -> bool:
-        """Whether the first tick has come."""
-        return self.worked is not None
-
     def answer(self, stamp: int) -> None:
-        """Say that everything up to ``stamp`` (ns) is done and published."""
+        """Say that everything up to ``stamp`` (ns) is done and published; the node's graph
+        clock is there too (a node that answers by itself follows no `/clock`)."""
+        self.node.clock.set(int(stamp))
         self._answers.publish(ClockDone(node=self.node.name, stamp=int(stamp)))
 
     def _on_clock(self, msg) -> None:

@@ -97,6 +97,12 @@ def test_the_pacer_waits_for_every_follower_and_a_resent_tick_is_not_worked_twic
         assert fast.worked == slow.worked == [10_000_000, 20_000_000, 30_000_000, 40_000_000]
         assert fast.republished == republished + 1
         assert fast.now() == 40_000_000  # a follower's graph clock is simulated time
+        colour_like = lockstep.Follower(Node(name="answers-by-itself"))
+        try:
+            colour_like.answer(20_000_000)  # what it answers for is its time
+            assert colour_like.node.now() == 20_000_000
+        finally:
+            colour_like.node.close()
     finally:
         for n in nodes:
             n.close()
