@@ -1,216 +1,236 @@
-"""Typed records: structs, messages with a header, the type registry and JSON Schema export.
+"""Typed records on msgspec: structs, messages with a header, the type registry, JSON Schema.
 
-A message type is a keyword-only dataclass whose annotations say how each field is checked::
+A message type is a keyword-only msgspec Struct whose annotations say how each field is checked::
 
     @register
-    @dataclass(kw_only=True)
-    class Pose(Message):
+    class Pose(Message, kw_only=True):
         TYPE = "Pose"
         target: str
         position: Vec3
         orientation: Quat
 
-Plain ``str``/``int``/``float``/``bool`` annotations get the default spec; ``Annotated[T, spec]``
-gives an explicit one; a nested :class:`Struct` subclass, ``list[...]`` and ``X | None`` nest.
+msgspec decodes and checks kinds, bounds (``Annotated[int, Meta(ge=0)]``) and choices
+(``Literal``) in C; the rest (finite floats, vectors, arrays, free-form trees: fields.py) runs
+in ``__post_init__``, once, when a record is decoded. A record made in code is not checked:
+its maker is trusted, its reader never is.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import types
+import contextvars
 import typing
-from dataclasses import dataclass, field
-from typing import Annotated, Any, ClassVar
+from collections.abc import Callable
+from typing import Annotated, Any, ClassVar, NamedTuple
 
+import msgspec
 import numpy as np
+from msgspec import Meta
 
-from . import fastpath
-from .fields import (
-    Array,
-    Bool,
-    DecodeError,
-    Float,
-    Int,
-    ListOf,
-    Optional,
-    Plain,
-    Spec,
-    Str,
-    Vec,
-)
+from .fields import Array, DecodeError, Vec, array_from_wire, finite, plain_tree
 
 Vec3 = Annotated[np.ndarray, Vec(3)]
 Vec4 = Annotated[np.ndarray, Vec(4)]
 Quat = Annotated[np.ndarray, Vec(4, unit=True)]
 Rgba = Annotated[np.ndarray, Vec(4, lo=0.0, hi=1.0)]
-NonNegative = Annotated[float, Float(lo=0.0)]
-Stamp = Annotated[int, Int(lo=0)]
+NonNegative = Annotated[float, Meta(ge=0.0)]
+Count = Annotated[int, Meta(ge=0)]
+Stamp = Count  # ns
 
-_SIMPLE = {str: Str(), int: Int(), float: Float(), bool: Bool(), dict: Plain(dict), list: Plain(list)}
+
+class Decoding(NamedTuple):
+    """What a record being decoded needs: the message's array frames, and whether its values
+    come from JSON (`topic pub`), where arrays are nested lists cast to their field's dtype."""
+
+    frames: list
+    plain: bool = False
 
 
-class Struct:
-    """A nested record (no header). Subclasses are keyword-only dataclasses."""
+#: Set while a record is decoded (`decoded`); a record made in code is not checked.
+_DECODING: contextvars.ContextVar[Decoding | None] = contextvars.ContextVar("decoding", default=None)
+Check = Callable[[Any, bool], Any]
+_CHECKS: dict[type, tuple[tuple[str, Check], ...]] = {}
+_SPECS: dict[type, dict[str, Vec | Array]] = {}
 
-    _specs: ClassVar[dict[str, Spec]]
 
-    @classmethod
-    def specs(cls) -> dict[str, Spec]:
-        """Field name -> spec, resolved once from the annotations."""
-        if "_specs" not in cls.__dict__:
-            hints = typing.get_type_hints(cls, include_extras=True)
-            cls._specs = {f.name: spec_of(hints[f.name]) for f in dataclasses.fields(cls)}
-        return cls._specs
+class Struct(msgspec.Struct, kw_only=True):
+    """A nested record (no header)."""
 
-    def to_wire(self, frames: list) -> dict:
-        """The fields as msgpack-ready values (arrays appended to `frames`, referenced)."""
-        cls = type(self)
-        if "to_wire" in cls.__dict__:  # a class with its own, calling this one
-            return self.wire_by_specs(frames)
-        cls.to_wire = fastpath.to_wire(cls, Struct.to_wire)  # first use: generated, replaces this
-        return cls.to_wire(self, frames)
-
-    def wire_by_specs(self, frames: list) -> dict:
-        """The reference encoder: each field through its spec's encode (what fastpath inlines)."""
-        return {name: spec.encode(getattr(self, name), frames) for name, spec in self.specs().items()}
-
-    @classmethod
-    def _decoders(cls, path: str) -> tuple[tuple[str, Spec, bool, str], ...]:
-        """(name, spec, required, field path) per field, computed once per path: decoding is
-        on the hot path, and a nested struct sits at the same path in every message."""
-        tables = cls.__dict__.get("_decoder_tables")
-        if tables is None:
-            tables = cls._decoder_tables = {}
-        table = tables.get(path)
-        if table is None:
-            table = tables[path] = tuple(
-                (
-                    f.name,
-                    cls.specs()[f.name],
-                    f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
-                    f"{path}.{f.name}" if path else f.name,
-                )
-                for f in dataclasses.fields(cls)
-            )
-            if len(tables) > 4096:  # paths with list indices: keep the cache bounded
-                tables.clear()
-        return table
-
-    @classmethod
-    def from_wire(cls, value: Any, frames: list, path: str = "") -> Struct:
-        if not isinstance(value, dict):
-            raise DecodeError(path, f"expected a map, got {type(value).__name__}")
-        kwargs = {}
-        for name, spec, required, field_path in cls._decoders(path):
-            if name in value:
-                kwargs[name] = spec.decode(value[name], frames, field_path)
-            elif required:
-                raise DecodeError(field_path, "missing field")
-        obj = _with_fields(cls, kwargs) if len(kwargs) == len(cls.specs()) else cls(**kwargs)
-        obj.check()
-        return obj
+    def __post_init__(self) -> None:
+        decoding = _DECODING.get()
+        if decoding is None:  # made in code: arrays as their fields' dtype, C-ordered, for the wire
+            for name, spec in _specs(type(self)).items():
+                if isinstance(spec, Array):
+                    setattr(self, name, np.ascontiguousarray(getattr(self, name), spec.dtype))
+            return
+        checks = _CHECKS.get(type(self))
+        for name, check in _checks_of(type(self)) if checks is None else checks:
+            try:
+                setattr(self, name, check(getattr(self, name), decoding.plain))
+            except DecodeError as exc:
+                raise exc.within(name) from None
+        self.check()
 
     def check(self) -> None:
         """Cross-field checks (e.g. matching array shapes); raise DecodeError. Override."""
 
     def to_plain(self) -> dict:
         """The fields as plain Python values (arrays as nested lists), for JSON output."""
-        return {name: _plain(getattr(self, name)) for name in self.specs()}
+        return msgspec.to_builtins(self, enc_hook=_plain)
 
     @classmethod
     def from_plain(cls, data: dict) -> Struct:
-        """A message from plain values (JSON), with the same checks as on the wire."""
-        frames: list = []
-        return cls.from_wire(StructSpec(cls=cls).encode(data, frames), frames)
-
-    @classmethod
-    def json_schema(cls) -> dict:
-        specs = cls.specs()
-        required = [
-            f.name
-            for f in dataclasses.fields(cls)
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-        ]
-        return {"type": "object", "properties": {n: s.schema() for n, s in specs.items()}, "required": required}
+        """A record from plain values (JSON), with the same checks as on the wire."""
+        return decoded(lambda value: msgspec.convert(value, cls, dec_hook=_array_hook), data, [], plain=True)
 
     @classmethod
     def example(cls) -> dict:
         """A plain dict of valid field values (what `topic pub` accepts)."""
-        return {n: _plain(s.example()) for n, s in cls.specs().items()}
+        return _example(msgspec.inspect.type_info(cls))
+
+    @classmethod
+    def json_schema(cls) -> dict:
+        schema = msgspec.json.schema(cls, schema_hook=lambda _: {"type": "array"})  # replaced by the specs below
+        defs = schema.pop("$defs")
+        for struct in _structs(cls):
+            properties = defs[struct.__name__]["properties"]
+            for name, spec in _specs(struct).items():
+                properties[name] = spec.schema()
+        top = defs.pop(cls.__name__)
+        return top | ({"$defs": defs} if defs else {})
 
 
-@dataclass(kw_only=True)
-class StructSpec(Spec):
-    """Spec for a nested Struct."""
-
-    cls: type
-
-    def encode(self, value, frames):
-        if isinstance(value, dict):  # plain input (`topic pub` JSON): checked again on decode
-            return {n: s.encode(value[n], frames) for n, s in self.cls.specs().items() if n in value}
-        return value.to_wire(frames)
-
-    def decode(self, value, frames, path):
-        return self.cls.from_wire(value, frames, path)
-
-    def schema(self):
-        return self.cls.json_schema()
-
-    def example(self):
-        return self.cls.example()
-
-
-@dataclass(kw_only=True)
-class Header(Struct):
+class Header(Struct, kw_only=True):
     """Every message's header: stamp (ns, graph clock), per-publisher seq, frame name."""
 
     stamp: Stamp = 0
-    seq: Annotated[int, Int(lo=0)] = 0
+    seq: Count = 0
     frame: str = "world"
 
-    def to_wire(self, frames: list) -> dict:
-        # Every message's; a generated to_wire (fastpath.py) writes the same casts inline.
-        return {"stamp": int(self.stamp), "seq": int(self.seq), "frame": str(self.frame)}
 
-    @classmethod
-    def from_wire(cls, value: Any, frames: list, path: str = "") -> Header:
-        # Every message has one: accept a well-formed header in a few checks, and leave the
-        # reasons for anything else to the general path.
-        if type(value) is dict and len(value) == 3:
-            stamp, seq, frame = value.get("stamp"), value.get("seq"), value.get("frame")
-            if type(stamp) is int and type(seq) is int and type(frame) is str and stamp >= 0 and seq >= 0:
-                return _with_fields(cls, value)
-        return super().from_wire(value, frames, path)
-
-
-@dataclass(kw_only=True)
-class Message(Struct):
+class Message(Struct, kw_only=True):
     """A top-level message: a Struct with a header, a type name and a version."""
 
     TYPE: ClassVar[str] = ""
     VERSION: ClassVar[int] = 1
-    header: Header = field(default_factory=Header)
+    header: Header = msgspec.field(default_factory=Header)
 
     @classmethod
     def json_schema(cls) -> dict:
-        schema = super().json_schema()
         return {
             "$schema": "https://json-schema.org/draft/2020-12/schema",
             "title": cls.TYPE,
             "description": (cls.__doc__ or "").strip().splitlines()[0],
             "x-liquidlab-version": cls.VERSION,
-        } | schema
+        } | {k: v for k, v in super().json_schema().items() if k != "title"}
 
 
-def _with_fields(cls: type, values: dict) -> Struct:
-    """A record of `cls` whose every field is in `values` (decoded, checked, owned by the caller).
+def decoded(decode: Callable[[Any], Any], value: Any, frames: list, plain: bool = False) -> Any:
+    """``decode(value)`` (a msgspec decode of a record type) with the records' checks on, and
+    msgspec's errors as DecodeError with the field path."""
+    token = _DECODING.set(Decoding(frames, plain))
+    try:
+        return decode(value)
+    except msgspec.ValidationError as exc:
+        raise _decode_error(exc) from None
+    finally:
+        _DECODING.reset(token)
 
-    The dataclass __init__ would only assign them, and as a Python call it costs microseconds
-    when a node wakes for one message; records here have no __post_init__ (tested).
-    """
-    obj = object.__new__(cls)
-    obj.__dict__ = values
-    return obj
+
+def _array_hook(kind: type, value: Any) -> Any:
+    """msgspec's dec_hook: the value of an ndarray field (a vector or an array)."""
+    decoding = _DECODING.get()
+    if kind is not np.ndarray or decoding is None:
+        raise TypeError(f"cannot decode {kind.__name__}")
+    return array_from_wire(value, decoding.frames, decoding.plain)
+
+
+def _decode_error(exc: msgspec.ValidationError) -> DecodeError:
+    """msgspec says "reason - at `$.a[0].b`"; a check raised from a record says its own path."""
+    text, _, at = str(exc).partition(" - at `$")
+    parent = at.rstrip("`").lstrip(".")
+    cause = exc.__cause__
+    if isinstance(cause, DecodeError):
+        return cause.within(parent)
+    if text.startswith("Object missing required field `"):
+        return DecodeError(f"{parent}.{text.split('`')[1]}".lstrip("."), "missing field")
+    return DecodeError(parent, text)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
+    raise TypeError(f"cannot convert {type(value).__name__}")
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls, include_extras=True)
+    return {name: hints[name] for name in cls.__struct_fields__}  # type: ignore[attr-defined]
+
+
+def _specs(cls: type) -> dict[str, Vec | Array]:
+    """The vector and array fields of a record class and their specs."""
+    specs = _SPECS.get(cls)
+    if specs is not None:
+        return specs
+    specs = _SPECS[cls] = {}
+    for name, hint in _hints(cls).items():
+        for extra in typing.get_args(hint)[1:] if typing.get_origin(hint) is Annotated else ():
+            if isinstance(extra, (Vec, Array)):
+                specs[name] = extra
+    return specs
+
+
+def _checks_of(cls: type) -> tuple[tuple[str, Check], ...]:
+    """(field, check) for the fields of a record class that msgspec cannot check alone."""
+    specs = _specs(cls)
+    checks: list[tuple[str, Check]] = []
+    for name, hint in _hints(cls).items():
+        bare = typing.get_args(hint)[0] if typing.get_origin(hint) is Annotated else hint
+        if name in specs:
+            checks.append((name, specs[name].check))
+        elif bare is float:
+            checks.append((name, finite))
+        elif bare in (dict, list):
+            checks.append((name, plain_tree))
+    _CHECKS[cls] = tuple(checks)
+    return _CHECKS[cls]
+
+
+def _structs(cls: type) -> list[type]:
+    """A record class and every record class its fields hold, each once."""
+    found = [cls]
+    for hint in _hints(cls).values():
+        for inner in _types_in(hint):
+            if isinstance(inner, type) and issubclass(inner, Struct):
+                found += [s for s in _structs(inner) if s not in found]
+    return found
+
+
+def _types_in(hint: Any) -> list[Any]:
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) is Annotated:
+        return _types_in(args[0])
+    return [hint] + [t for arg in args for t in _types_in(arg)]
+
+
+def _example(info: msgspec.inspect.Type) -> Any:
+    if isinstance(info, msgspec.inspect.StructType):
+        specs = _specs(info.cls)
+        return {
+            f.name: (np.asarray(specs[f.name].example()).tolist() if f.name in specs else _example(f.type))
+            for f in info.fields
+        }
+    if isinstance(info, (msgspec.inspect.IntType, msgspec.inspect.FloatType)):
+        zero = 0 if isinstance(info, msgspec.inspect.IntType) else 0.0
+        return zero if info.ge is None else type(zero)(info.ge)
+    if isinstance(info, msgspec.inspect.LiteralType):
+        return info.values[0]
+    if isinstance(info, msgspec.inspect.ListType):
+        return [_example(info.item_type)]
+    if isinstance(info, msgspec.inspect.UnionType) and info.includes_none:
+        return None
+    simple = {msgspec.inspect.StrType: "", msgspec.inspect.BoolType: False, msgspec.inspect.DictType: {}}
+    return simple.get(type(info))
 
 
 REGISTRY: dict[str, type[Message]] = {}
@@ -220,7 +240,8 @@ def register(cls: type[Message]) -> type[Message]:
     """Add a message type to the registry (by its TYPE name)."""
     if not cls.TYPE or cls.TYPE in REGISTRY:
         raise ValueError(f"message type name {cls.TYPE!r} missing or taken")
-    cls.specs()  # resolve now: a bad annotation fails at import, not on the first message
+    for struct in _structs(cls):  # now: a bad annotation fails at import, not on the first message
+        _checks_of(struct)
     REGISTRY[cls.TYPE] = cls
     return cls
 
@@ -233,55 +254,23 @@ def lookup(type_name: str) -> type[Message]:
         raise KeyError(f"unknown message type {type_name!r} (known: {', '.join(sorted(REGISTRY))})") from None
 
 
-def spec_of(hint: Any) -> Spec:
-    """The spec for an annotation."""
-    if typing.get_origin(hint) is Annotated:
-        return typing.get_args(hint)[1]
-    if hint in _SIMPLE:
-        return _SIMPLE[hint]
-    if isinstance(hint, type) and issubclass(hint, Struct):
-        return StructSpec(cls=hint)
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin is list:
-        return ListOf(spec_of(args[0]))
-    if origin in (typing.Union, types.UnionType) and type(None) in args:
-        (inner,) = [a for a in args if a is not type(None)]
-        return Optional(spec_of(inner))
-    raise TypeError(f"no field spec for annotation {hint!r}")
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Struct):
-        return value.to_plain()
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
-
-
 __all__ = [
     "Array",
-    "Bool",
+    "Count",
     "DecodeError",
-    "Float",
     "Header",
-    "Int",
     "Message",
+    "Meta",
     "NonNegative",
-    "Optional",
     "Quat",
     "REGISTRY",
     "Rgba",
     "Stamp",
-    "Str",
     "Struct",
     "Vec",
     "Vec3",
     "Vec4",
+    "decoded",
     "lookup",
     "register",
-    "spec_of",
 ]

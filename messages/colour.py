@@ -2,23 +2,22 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Annotated
 
+import msgspec
 import numpy as np
 
-from .base import Array, Float, Int, Message, NonNegative, Rgba, Struct, Vec, Vec3, Vec4, register
+from .base import Array, Count, Message, Meta, NonNegative, Rgba, Struct, Vec, Vec3, Vec4, register
 from .liquid import _grid_check
 
 
 @register
-@dataclass(kw_only=True)
-class SurfaceColour(Message):
+class SurfaceColour(Message, kw_only=True):
     """A container's surface colour grid: rgba (ny, nx, 4) float32 in [0, 1], active mask (ny, nx)."""
 
     TYPE = "SurfaceColour"
     origin: Vec3
-    spacing: Annotated[float, Float(lo=1e-6)]
+    spacing: Annotated[float, Meta(ge=1e-6)]
     rgba: Annotated[np.ndarray, Array((None, None, 4), "float32", lo=0.0, hi=1.0)]
     mask: Annotated[np.ndarray, Array((None, None), "bool")]
 
@@ -27,23 +26,23 @@ class SurfaceColour(Message):
 
 
 @register
-@dataclass(kw_only=True)
-class SideColour(Message):
+class SideColour(Message, kw_only=True):
     """The DCS side buffer: rgba (n, n, 4) float32; u along the WS axis from `origin`, v down from `top_y`."""
 
     TYPE = "SideColour"
     axis: Annotated[np.ndarray, Vec(3, unit=True)]
     origin: float
-    width: Annotated[float, Float(lo=0.0)]
+    width: Annotated[float, Meta(ge=0.0)]
     top_y: float
-    spacing: Annotated[float, Float(lo=1e-6)]
+    spacing: Annotated[float, Meta(ge=1e-6)]
     rgba: Annotated[np.ndarray, Array((None, None, 4), "float32", lo=0.0, hi=1.0)]
     #: One row per front face: face index, its WS extent w0, w1 (m) and buffer columns u0, u1 (m).
-    fragments: Annotated[np.ndarray, Array((None, 5), "float64")] = field(default_factory=lambda: np.zeros((0, 5)))
+    fragments: Annotated[np.ndarray, Array((None, 5), "float64")] = msgspec.field(
+        default_factory=lambda: np.zeros((0, 5))
+    )
 
 
-@dataclass(kw_only=True)
-class ContainerColour(Struct):
+class ContainerColour(Struct, kw_only=True):
     """A container's average colour, total weight P and pigment Q (particle units)."""
 
     name: str
@@ -53,10 +52,9 @@ class ContainerColour(Struct):
 
 
 @register
-@dataclass(kw_only=True)
-class ColourSummary(Message):
+class ColourSummary(Message, kw_only=True):
     """Average colour per container (the liquid node colours poured particles with it)."""
 
     TYPE = "ColourSummary"
     containers: list[ContainerColour]
-    tick: Annotated[int, Int(lo=0)] = 0  # the liquid tick this reflects
+    tick: Count = 0  # the liquid tick this reflects

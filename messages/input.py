@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Literal
 
-from .base import Int, Message, Quat, Str, Vec3, register
+from .base import Count, Message, Meta, Quat, Vec3, register
 
 
 @register
-@dataclass(kw_only=True)
-class Pose(Message):
+class Pose(Message, kw_only=True):
     """Where a held container is: its frame origin (m, world) and orientation [w, x, y, z]."""
 
     TYPE = "Pose"
@@ -20,13 +18,12 @@ class Pose(Message):
 
 
 @register
-@dataclass(kw_only=True)
-class TrackerSample(Message):
+class TrackerSample(Message, kw_only=True):
     """One ISOTRAK II record: position (cm, device frame), Euler angles (deg), button, status."""
 
     TYPE = "TrackerSample"
-    station: Annotated[int, Int(lo=1)]
+    station: Annotated[int, Meta(ge=1)]
     position_cm: Vec3
     euler_deg: Vec3
-    button: Annotated[int, Int(lo=0)] = 0
-    status: Annotated[str, Str(("ok", "stale", "resyncing", "disconnected", "baud-mismatch"))] = "ok"
+    button: Count = 0
+    status: Literal["ok", "stale", "resyncing", "disconnected", "baud-mismatch"] = "ok"

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Annotated
 
 import numpy as np
 
 from .base import (
     Array,
+    Count,
     DecodeError,
-    Float,
-    Int,
     Message,
+    Meta,
     NonNegative,
     Quat,
     Struct,
@@ -22,8 +21,7 @@ from .base import (
 )
 
 
-@dataclass(kw_only=True)
-class ContainerState(Struct):
+class ContainerState(Struct, kw_only=True):
     """One container: pose, level and what it holds (volumes in m^3, positions in m)."""
 
     name: str
@@ -41,18 +39,16 @@ class ContainerState(Struct):
 
 
 @register
-@dataclass(kw_only=True)
-class ContainerStates(Message):
+class ContainerStates(Message, kw_only=True):
     """Every container's state after a simulation tick."""
 
     TYPE = "ContainerStates"
     containers: list[ContainerState]
-    tick: Annotated[int, Int(lo=0)] = 0
+    tick: Count = 0
 
 
 @register
-@dataclass(kw_only=True)
-class Ledger(Message):
+class Ledger(Message, kw_only=True):
     """The volume ledger (m^3): imbalance = initial + poured - in_containers - in_flight - removed."""
 
     TYPE = "Ledger"
@@ -61,13 +57,12 @@ class Ledger(Message):
     in_containers: float
     in_flight: float
     removed: float
-    imbalance: Annotated[float, Float()]
-    tick: Annotated[int, Int(lo=0)] = 0
+    imbalance: float
+    tick: Count = 0
 
 
 @register
-@dataclass(kw_only=True)
-class Particles(Message):
+class Particles(Message, kw_only=True):
     """Free-falling particles: positions (N, 3) float32 m and linear RGBA colours (N, 4) float32."""
 
     TYPE = "Particles"
@@ -79,8 +74,7 @@ class Particles(Message):
             raise DecodeError("colours", f"{len(self.colours)} colours for {len(self.positions)} positions")
 
 
-@dataclass(kw_only=True)
-class InflowEvent(Struct):
+class InflowEvent(Struct, kw_only=True):
     """Liquid arriving in a container. Colour and volume are checked by the colour model per event."""
 
     container: str
@@ -91,13 +85,12 @@ class InflowEvent(Struct):
 
 
 @register
-@dataclass(kw_only=True)
-class Inflow(Message):
+class Inflow(Message, kw_only=True):
     """Inflow events of one tick (never dropped silently: subscribe with policy `all`)."""
 
     TYPE = "Inflow"
     events: list[InflowEvent]
-    tick: Annotated[int, Int(lo=0)] = 0
+    tick: Count = 0
 
 
 def _grid_check(msg, value_field: str):
@@ -107,13 +100,12 @@ def _grid_check(msg, value_field: str):
 
 
 @register
-@dataclass(kw_only=True)
-class HeightField(Message):
+class HeightField(Message, kw_only=True):
     """Zero-mean ripple heights (ny, nx) float32 m over the level; grid origin (cell 0,0) and spacing."""
 
     TYPE = "HeightField"
     origin: Vec3
-    spacing: Annotated[float, Float(lo=1e-6)]
+    spacing: Annotated[float, Meta(ge=1e-6)]
     heights: Annotated[np.ndarray, Array((None, None), "float32")]
     mask: Annotated[np.ndarray, Array((None, None), "bool")]
 

@@ -2,56 +2,53 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Annotated
 
-from .base import Float, Int, Message, NonNegative, Vec3, register
+import msgspec
+
+from .base import Count, Message, Meta, NonNegative, Vec3, register
 
 
 @register
-@dataclass(kw_only=True)
-class View(Message):
+class View(Message, kw_only=True):
     """The camera: eye, target and up (world, m), vertical field of view, viewport size in pixels."""
 
     TYPE = "View"
     eye: Vec3
     target: Vec3
     up: Vec3
-    fov_deg: Annotated[float, Float(lo=1.0, hi=179.0)]
-    width: Annotated[int, Int(lo=1)]
-    height: Annotated[int, Int(lo=1)]
+    fov_deg: Annotated[float, Meta(ge=1.0, le=179.0)]
+    width: Annotated[int, Meta(ge=1)]
+    height: Annotated[int, Meta(ge=1)]
 
 
 @register
-@dataclass(kw_only=True)
-class Pointer(Message):
+class Pointer(Message, kw_only=True):
     """The window's pointer: position (pixels from top-left), button bits, wheel steps, keys held."""
 
     TYPE = "Pointer"
     x: float
     y: float
-    buttons: Annotated[int, Int(lo=0)] = 0
+    buttons: Count = 0
     wheel: float = 0.0
-    keys: list[str] = field(default_factory=list)
+    keys: list[str] = msgspec.field(default_factory=list)
 
 
 @register
-@dataclass(kw_only=True)
-class RenderStats(Message):
+class RenderStats(Message, kw_only=True):
     """Frame rate and frame-time percentiles over the last window."""
 
     TYPE = "RenderStats"
     fps: NonNegative
     frame_ms_p50: NonNegative
     frame_ms_p99: NonNegative
-    frames: Annotated[int, Int(lo=0)] = 0
+    frames: Count = 0
 
 
 @register
-@dataclass(kw_only=True)
-class RenderFrame(Message):
+class RenderFrame(Message, kw_only=True):
     """One finished frame (header stamp: when it finished) and the simulation tick it shows."""
 
     TYPE = "RenderFrame"
-    frame: Annotated[int, Int(lo=0)]
-    containers_tick: Annotated[int, Int(lo=0)] = 0
+    frame: Count
+    containers_tick: Count = 0

@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import msgspec
 
 from .base import Message, register
 
 
 @register
-@dataclass(kw_only=True)
-class Scene(Message):
-    """The parsed scene: its sections as plain maps, validated again by liquidlab.launch.scene."""
+class Scene(Message, kw_only=True):
+    """The parsed scene: its sections as plain maps, validated again by liquidlab.nodes.world.scene."""
 
     TYPE = "Scene"
     world: dict
     colour: dict
     containers: list
-    faucets: list = field(default_factory=list)
+    faucets: list = msgspec.field(default_factory=list)
     path: str = ""

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import msgspec
 
 from .base import Message, Stamp, register
 
 
 @register
-@dataclass(kw_only=True)
-class Clock(Message):
+class Clock(Message, kw_only=True):
     """Simulated time for nodes that follow `/clock` (a recording played with --clock)."""
 
     TYPE = "Clock"
@@ -17,8 +16,7 @@ class Clock(Message):
 
 
 @register
-@dataclass(kw_only=True)
-class ClockDone(Message):
+class ClockDone(Message, kw_only=True):
     """A lockstep node's answer to `/clock`: it has done, and published, all its work for
     every tick up to ``stamp`` (ns of simulated time; 0: its outputs before the first tick)."""
 
@@ -28,10 +26,9 @@ class ClockDone(Message):
 
 
 @register
-@dataclass(kw_only=True)
-class Command(Message):
+class Command(Message, kw_only=True):
     """A command to a node (e.g. `/tracker/zero`, `/play/control`): a verb and plain arguments."""
 
     TYPE = "Command"
     command: str
-    args: dict = field(default_factory=dict)
+    args: dict = msgspec.field(default_factory=dict)

@@ -29,9 +29,9 @@ def cli_node(verb: str) -> CliNode:
 def wait_for_hub(node: Node, timeout_s: float = 2.0) -> bool:
     """Spin until the hub has answered one heartbeat (so subscriptions are registered)."""
     end = time.monotonic() + timeout_s
-    while node._hub_id is None and time.monotonic() < end:
+    while not node.hub_connected and time.monotonic() < end:
         node.spin_once(0.05)
-    return node._hub_id is not None
+    return node.hub_connected
 
 
 def positive_float(text: str) -> float:

@@ -17,7 +17,9 @@ they were recorded.
 from __future__ import annotations
 
 import collections
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import SupportsFloat
 
 import numpy as np
 
@@ -108,7 +110,7 @@ class TopicStats:
         }
 
 
-_FIGURES = {
+_FIGURES: dict[str, Callable[[np.ndarray], SupportsFloat]] = {
     "min": np.min,
     "max": np.max,
     "mean": np.mean,

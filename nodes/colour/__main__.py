@@ -1,5 +1,5 @@
 import sys
 
-from liquidlab.tools.cli import main
+from liquidlab.nodes.runtime.run import main
 
-sys.exit(main(["run", "colour", *sys.argv[1:]]))
+sys.exit(main("colour", sys.argv[1:]))

@@ -140,12 +140,13 @@ class Diffuser:
         # else a copy of the box.
         box_cells = m.size
         self.ftcs_region = self.crop if box_cells < 0.6 * self.mask.size else (slice(None),) * 2
-        self._ftcs_key = None
+        self._ftcs_key: tuple | None = None
+        self._faces: list = []
         self._full = bool(self.mask.all())
         self._any = bool(self.mask.any())
-        self._lod_r = None
-        self._dct_r = None
-        self._scratch = None
+        self._lod_r: float | None = None
+        self._dct_r: float | None = None
+        self._scratch: np.ndarray | None = None
 
     @property
     def full(self) -> bool:

@@ -84,7 +84,7 @@ class ColourField:
         self.quiet_box = bool(quiet_box)
         self.books = bool(books)
         self._set_mask_state(self.mask)
-        self._live = (0, 0, 0, 0)  # rows r0:r1, columns c0:c1 that may differ; None: any
+        self._live: tuple[int, int, int, int] | None = (0, 0, 0, 0)  # rows r0:r1, cols c0:c1 that may differ; None: any
         self._probe = (0, 0)  # the last deposit's cell (row, column)
         # What the stored numbers lack of P and Q put in minus taken out (5,), float64: the
         # round-off of the stored dtype, carried to the next deposit instead of piling up.
@@ -242,7 +242,8 @@ class ColourField:
         if self.books:
             self._store(layer, rows, cols, values)
         else:  # one np.add.at (it sums repeated cells), each inflow rounded as it comes
-            np.add.at(self.u[:, layer], (slice(None), rows, cols), values)
+            # numpy's stubs take integer indices only, not this index tuple
+            np.add.at(self.u[:, layer], (slice(None), rows, cols), values)  # type: ignore[arg-type]
         # Opaque is a property of the stored numbers, not of the colours that came in: an A a
         # rounding below 1 (the model takes the liquid node's 1 - 3e-16 as 1, ALPHA_ROUNDING)
         # mostly rounds to the same float32 Q_A as P, but not at a tie. Checking the cells
@@ -396,7 +397,7 @@ class ColourField:
     def _set_mask_state(self, mask: np.ndarray) -> None:
         self.mask = mask.copy()
         self._active = np.argwhere(mask)
-        self._near_key = None  # the order of _nearest_columns is the old mask's
+        self._near_key: tuple[float, ...] | None = None  # the order of _nearest_columns is the old mask's
         self._labels = ndimage.label(mask)[0]
         self._diffuser = Diffuser(mask, FIELDS, self.u.shape[1], self.u.dtype)
 
@@ -461,7 +462,7 @@ class ColourField:
         sources, targets = _to_nearest(leave, mask)
         moved = flat[:, :, sources].copy()
         flat[:, :, sources] = 0
-        np.add.at(flat, (slice(None), slice(None), targets), moved)
+        np.add.at(flat, (slice(None), slice(None), targets), moved)  # type: ignore[arg-type]  # numpy stubs: ints only
 
     def _store(self, layer: int, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> None:
         """Add ``values`` (5, n) to the cells (``rows``, ``cols``) (n,) of ``layer``, summed per
@@ -479,13 +480,14 @@ class ColourField:
         flat = (rows * nx + cols).tolist()
         index = dict.fromkeys(flat)  # the cells, once each
         if len(index) == 1:
-            cells = (slice(None), int(rows[0]), slice(int(cols[0]), int(cols[0]) + 1))  # (5, 1) view
+            cells: tuple = (slice(None), int(rows[0]), slice(int(cols[0]), int(cols[0]) + 1))  # (5, 1) view
             sums = values.sum(axis=1, keepdims=True)
         else:
             for i, cell in enumerate(index):
                 index[cell] = i
             sums = np.zeros((FIELDS, len(index)))
-            np.add.at(sums, (slice(None), [index[cell] for cell in flat]), values)
+            # numpy's stubs take integer indices only, not this index tuple
+            np.add.at(sums, (slice(None), [index[cell] for cell in flat]), values)  # type: ignore[arg-type]
             cells = (slice(None),) + np.divmod(list(index), nx)
         wanted = plane[cells] + sums  # (5, k) float64
         owed = np.where(wanted[:, 0] + self._unstored >= 0, self._unstored, 0.0)

@@ -12,10 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from liquidlab.messages import ContainerColour, InflowEvent, SideColour, SurfaceColour
 from liquidlab.nodes.colour.checks import GeometryError, InflowError, Outline, convex_hull, number, points, vector
 from liquidlab.nodes.colour.field import ColourField
 from liquidlab.nodes.colour.side import SideBuffer
 from liquidlab.nodes.colour.surface import SurfaceGrid
+from liquidlab.nodes.world.scene import ContainerSpec
 
 __all__ = ["ColourModel", "GeometryError", "InflowError"]
 
@@ -31,7 +33,7 @@ ALPHA_ROUNDING = 8 * float(np.finfo(np.float64).eps)
 
 @dataclass
 class _Container:
-    spec: object  # a ContainerSpec
+    spec: ContainerSpec
     surface: SurfaceGrid | None = None
     side: SideBuffer | None = None
     side_ready: bool = False  # the side buffer's geometry is up to date
@@ -39,13 +41,13 @@ class _Container:
     centre: np.ndarray | None = None
     level_y: float = 0.0
     section: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    outline: object = None  # an Outline of the section, for inflow checks (made
+    outline: Outline | None = None  # an Outline of the section, for inflow checks (made
     # at the first check: a moving cup's changes each tick)
     cavity: np.ndarray | None = None  # the cavity's world vertices (V, 3), or None
-    footprint: object = None  # an Outline of the cavity seen from above (made at the
+    footprint: Outline | None = None  # an Outline of the cavity seen from above (made at the
     # first point outside the section)
     faces: list | None = None
-    faces_flat: np.ndarray | None = None  # faces and normals stacked, to spot a change
+    faces_flat: np.ndarray = field(default_factory=lambda: np.zeros(0))  # faces and normals stacked, to spot a change
     normals: np.ndarray | None = None
     pending: list = field(default_factory=list)  # inflows that came before any geometry
     dry_version: int = -1  # the surface field's version when last found empty
@@ -154,9 +156,8 @@ class ColourModel:
             cavity = points(cavity, f"{where}: cavity", GeometryError)
         c.cavity, c.footprint = cavity, None  # the footprint is made again if needed
         c.centre, c.level_y = centre, level_y
-        if c.surface is None:
-            self._create_surface(c, radius, volume, holes)
-        c.surface.update(section, level_y, centre, holes)
+        surface = self._create_surface(c, centre, radius, volume, holes) if c.surface is None else c.surface
+        surface.update(section, level_y, centre, holes)
 
     def set_view(self, eye) -> None:
         """Set the eye position (3,) (m), or None when there is no viewer (no side buffers)."""
@@ -200,15 +201,14 @@ class ColourModel:
         if c.faces is None or c.faces_flat.shape != flat.shape or not np.array_equal(c.faces_flat, flat):
             c.faces, c.normals, c.faces_flat, c.side_ready = faces, normals, flat, False
 
-    def inflow(self, event: dict) -> None:
+    def inflow(self, event: InflowEvent, donor_name: str | None = None) -> None:
         """Add one inflow event (a ``/liquid/inflow`` entry) to its container.
 
-        ``event`` has ``container``, ``position`` [3], ``volume`` (m^3), ``colour`` [4] and
-        ``source``. The weight N * volume is deposited at the active cell nearest to the
-        position (and in the DCS buffer's top row at its column). An optional ``from``
-        (a container name) makes it a transfer: the same volume is taken from that
-        container near the position, and the pigment taken is what arrives, so colour
-        moves between containers exactly (then ``colour`` is not used).
+        The weight N * volume (m^3) is deposited at the active cell nearest to the event's
+        position (and in the DCS buffer's top row at its column). A ``donor_name`` makes it a
+        transfer: the same volume is taken from that container near the position, and the
+        pigment taken is what arrives, so colour moves between containers exactly (then the
+        event's colour is not used).
 
         The event is checked at once; the deposit is queued and made, together with the
         other queued ones of its container (one numpy pass for a tick's inflows, not one
@@ -220,7 +220,7 @@ class ColourModel:
             Unknown container, position outside it, negative or non-finite volume, colour
             outside [0, 1], or a malformed field; nothing changes.
         """
-        c, position, weight, colour, donor = self._checked_inflow(event)
+        c, position, weight, colour, donor = self._checked_inflow(event, donor_name)
         if c.surface is None:
             c.pending.append((position, weight, colour, donor))
         elif donor is None:
@@ -300,7 +300,7 @@ class ColourModel:
         return work
 
     # -- outputs ------------------------------------------------------------------------
-    def surface(self, name: str) -> dict | None:
+    def surface(self, name: str) -> SurfaceColour | None:
         """The top layer for ``/colour/surface/NAME``: origin (3,) (the grid's min-x, level,
         min-z corner), spacing, rgba (ny, nx, 4) float32, mask (ny, nx) bool; None before the
         container's first geometry."""
@@ -309,9 +309,9 @@ class ColourModel:
         if s is None:
             return None
         rgba, mask = self._reuse(("surface", name), s.field, lambda f: (_frozen(f.rgba(0)), _frozen(f.mask.copy())))
-        return dict(origin=s.origin.copy(), spacing=s.spacing, rgba=rgba, mask=mask)
+        return SurfaceColour(origin=s.origin.copy(), spacing=s.spacing, rgba=rgba, mask=mask)
 
-    def side(self, name: str) -> dict | None:
+    def side(self, name: str) -> SideColour | None:
         """The DCS buffer for ``/colour/side/NAME`` (see
         :meth:`~liquidlab.nodes.colour.side.SideBuffer.state`), or None when none is
         computed (no viewer, opaque container, ``sides = false``, no front face)."""
@@ -321,7 +321,7 @@ class ColourModel:
             return None
         return side.state(rgba=self._reuse(("side", name), side.field, lambda f: _frozen(f.rgba(0))))
 
-    def summary(self) -> list[dict]:
+    def summary(self) -> list[ContainerColour]:
         """Per container: name, average [4], weight (particle units), pigment [4]."""
         self.flush()
         out = []
@@ -332,9 +332,7 @@ class ColourModel:
             else:
                 weight, pigment = self._reuse(("totals", name), c.surface.field, ColourField.totals)
             average = pigment / weight if weight > 0 else np.zeros(4)
-            out.append(
-                dict(name=name, average=np.clip(average, 0, 1).tolist(), weight=weight, pigment=pigment.tolist())
-            )
+            out.append(ContainerColour(name=name, average=np.clip(average, 0, 1), weight=weight, pigment=pigment))
         return out
 
     def fields(self, name: str) -> dict:
@@ -366,24 +364,26 @@ class ColourModel:
             raise error(f"unknown container {name!r} (known: {', '.join(self._containers)})")
         return self._containers[name]
 
-    def _create_surface(self, c: _Container, radius: float, volume, holes) -> None:
+    def _create_surface(self, c: _Container, centre: np.ndarray, radius: float, volume, holes) -> SurfaceGrid:
         """First geometry: a uniform field of the initial liquid, then the queued inflows."""
         c.surface = SurfaceGrid(radius, self.spacing, self.layers, **self._options)
-        c.surface.place(c.centre, c.level_y)
+        c.surface.place(centre, c.level_y)
         mask = c.surface.mask_for(c.section, holes)
         if mask is None:  # nothing to show yet: hold the liquid in the cell under C
             mask = np.zeros((c.surface.n,) * 2, dtype=bool)
-            mask[c.surface.cell_of(c.centre)] = True
+            mask[c.surface.cell_of(centre)] = True
         if volume is None:
             volume = float(c.spec.volume_ml) / ML_PER_M3
         c.surface.field.fill(mask, max(volume, 0.0) * self.per_m3, c.spec.colour)
         pending, c.pending = c.pending, []
         for args in pending:
             self._deposit(c, *args)
+        return c.surface
 
     def _deposit(self, c: _Container, position, weight: float, colour, donor) -> None:
         """Deposit a checked inflow in the surface and the DCS buffer; a transfer first takes
         the same weight from the donor, near the position (at its average if ``c`` is empty)."""
+        assert c.surface is not None  # inflows wait in c.pending until the first geometry
         if donor is not None and donor.surface is not None:
             near = None if c.surface.field.totals()[0] <= 0 else position
             weight, pigment = self._take(donor, weight, near)
@@ -404,18 +404,18 @@ class ColourModel:
         taken = c.surface.field.remove(weight, near)
         if side is not None:
             side.remove(weight, position, report=False)
+        assert taken is not None  # remove() returns None only with report=False
         return taken
 
     def _side(self, c: _Container) -> SideBuffer | None:
         """The container's DCS buffer if one is wanted: created, filled and configured."""
-        wanted = (
+        if not (
             self.sides
             and bool(c.spec.transparent)
             and self.eye is not None
             and c.faces is not None
             and c.surface is not None
-        )
-        if not wanted:
+        ):
             c.side = None
             return None
         if c.side is None:
@@ -428,27 +428,22 @@ class ColourModel:
             c.side_ready = True
         return c.side if c.side_valid else None
 
-    def _checked_inflow(self, event):
+    def _checked_inflow(self, event: InflowEvent, donor_name: str | None):
         """Validate an inflow event; return (container, position, weight, colour, donor)."""
-        if not isinstance(event, dict):
-            raise InflowError(f"inflow event: expected a dict, got {type(event).__name__}")
-        missing = [k for k in ("container", "position", "volume", "colour") if k not in event]
-        if missing:
-            raise InflowError(f"inflow event: missing field(s) {', '.join(missing)}")
-        c = self._container(event["container"], InflowError)
-        where = f"inflow into {event['container']!r}"
-        position = vector(event["position"], 3, f"{where}: position", InflowError)
-        volume = number(event["volume"], f"{where}: volume", InflowError)
+        c = self._container(event.container, InflowError)
+        where = f"inflow into {event.container!r}"
+        position = vector(event.position, 3, f"{where}: position", InflowError)
+        volume = number(event.volume, f"{where}: volume", InflowError)
         if volume < 0:
             raise InflowError(f"{where}: volume: must be >= 0 (got {volume})")
-        colour = vector(event["colour"], 4, f"{where}: colour", InflowError)
+        colour = vector(event.colour, 4, f"{where}: colour", InflowError)
         channels = colour.tolist()  # four numbers: Python's min/max beat numpy's
         if min(channels) < 0 or max(channels) > 1:
             raise InflowError(f"{where}: colour: components must lie in [0, 1] (got {colour.tolist()})")
         colour = _opaque_if_rounded(colour)
         donor = None
-        if event.get("from") is not None:
-            donor = self._container(event["from"], InflowError)
+        if donor_name is not None:
+            donor = self._container(donor_name, InflowError)
             if donor is c:
                 raise InflowError(f"{where}: from: a container cannot transfer into itself")
         if c.surface is not None:
@@ -466,6 +461,7 @@ class ColourModel:
         cavity is known) is accepted: it runs down to the surface and is deposited at the
         active cell nearest to it (:meth:`ColourField.deposit`), so no pigment is lost.
         """
+        assert c.surface is not None and c.centre is not None  # checked once there is a geometry
         slack = 2.0 * self.spacing
         x, y, z = p.tolist()  # Python floats: cheaper than numpy scalars here
         distance = math.dist((x, y, z), c.centre.tolist())

@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
-from liquidlab.launch.scene import scene_from_message
-from liquidlab.messages import ColourSummary, ContainerColour, SideColour, SurfaceColour, topics
+from liquidlab.messages import ColourSummary, topics
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.scenes import SceneChoice
 from liquidlab.nodes.colour.stepper import ColourStepper
@@ -22,6 +19,7 @@ from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 from liquidlab.nodes.runtime.ticks import TickTimes
+from liquidlab.nodes.world.scene import scene_from_message
 
 KEEPALIVE_S = 1.0  # an unchanged colour field is re-sent this often (late subscribers)
 
@@ -121,6 +119,7 @@ class ColourNode(Node):
         return info
 
     def _colour_tick(self, msg) -> None:
+        assert self.stepper is not None  # on_containers waits for a scene
         try:
             done = self.stepper.step({c.name: c for c in msg.containers}, msg.tick)
         except ValueError as exc:
@@ -159,37 +158,14 @@ class ColourNode(Node):
             self.follower.answer(stamp)
 
     def publish_summary(self) -> None:
-        self.summary_pub.publish(
-            ColourSummary(
-                containers=[
-                    ContainerColour(
-                        name=s["name"],
-                        average=np.asarray(s["average"]),
-                        weight=s["weight"],
-                        pigment=np.asarray(s["pigment"]),
-                    )
-                    for s in self.model.summary()
-                ],
-                tick=self.stepper.tick,
-            )
-        )
+        assert self.model is not None and self.stepper is not None and self.stepper.tick is not None  # after a tick
+        self.summary_pub.publish(ColourSummary(containers=self.model.summary(), tick=self.stepper.tick))
 
     def publish_heavy(self) -> None:
+        assert self.model is not None  # after a tick
         for name, pub in self.surface_pubs.items():
             if pub.wants() and (grid := self.model.surface(name)) is not None:
-                pub.publish(
-                    SurfaceColour(origin=grid["origin"], spacing=grid["spacing"], rgba=grid["rgba"], mask=grid["mask"])
-                )  # in [0, 1]
+                pub.publish(grid)  # in [0, 1]
         for name, pub in self.side_pubs.items():
             if pub.wants() and (side := self.model.side(name)) is not None:
-                pub.publish(
-                    SideColour(
-                        axis=side["axis"],
-                        origin=side["origin"],
-                        width=side["width"],
-                        top_y=side["top_y"],
-                        spacing=side["spacing"],
-                        rgba=side["rgba"],
-                        fragments=side["fragments"],
-                    )
-                )
+                pub.publish(side)

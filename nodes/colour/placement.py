@@ -14,7 +14,8 @@ import numpy as np
 
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.side import face_normals
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import quat_to_matrix
 
 
 class ContainerGeometry:
@@ -81,7 +82,7 @@ class ContainerGeometry:
         kept = self._world.get((solid, name))
         if kept is None or kept[0] != pose:
             local = (self.cavities if solid == "cavity" else self.outers)[name]
-            world = geo.transformed(local, geo.quat_to_matrix(state.orientation), state.base)
+            world = geo.transformed(local, quat_to_matrix(state.orientation), state.base)
             self._world[(solid, name)] = kept = (pose, world)
         return kept[1]
 
@@ -96,12 +97,13 @@ class ContainerGeometry:
         return holes
 
     @staticmethod
-    def donor(event: dict, states: dict) -> str | None:
-        """The container a `transfer` inflow came from: the one it is dipped in, or the one dipped into it."""
-        target = states.get(event["container"])
+    def donor(container: str, states: dict) -> str | None:
+        """The container a `transfer` inflow into `container` came from: the one it is dipped
+        in, or the one dipped into it."""
+        target = states.get(container)
         if target is not None and target.dipped_in:
             return target.dipped_in
         for name, s in states.items():
-            if s.dipped_in == event["container"]:
+            if s.dipped_in == container:
                 return name
         return None

@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from liquidlab.launch.scene import SceneSpec
+    from liquidlab.nodes.world.scene import SceneSpec
 
 SCENE_SWITCH_S = 1.0  # s: states of another scene's containers for this long switch to that scene
 MAX_SCENES = 8  # scenes kept aside (the latest per set of container names)
@@ -45,7 +45,7 @@ class SceneChoice:
             self.kept.pop(next(iter(self.kept)))  # the oldest kept
         if self.spec is not None and spec == self.spec:
             return False
-        if self.spec is not None and key != self.key:
+        if self.key is not None and key != self.key:
             raise SceneRefused(
                 f"/scene {spec.path!r}: refused: its containers {sorted(key)} are not the "
                 f"{sorted(self.key)} of the scene in use; kept aside until "
@@ -74,6 +74,7 @@ class SceneChoice:
     def foreign(self, names: frozenset) -> str | None:
         """Why states of containers ``names`` cannot be used (some are not in the scene in
         use), or None when they can."""
+        assert self.spec is not None and self.key is not None  # asked only once a scene is in use
         extra = names - self.key
         if not extra:
             return None

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from liquidlab.messages import SideColour
 from liquidlab.nodes.colour.field import ColourField
 
 
@@ -27,7 +28,7 @@ def ws_axis(centre: np.ndarray, eye: np.ndarray) -> np.ndarray:
     s = np.asarray(centre, dtype=np.float64) - np.asarray(eye, dtype=np.float64)
     axis = np.array([s[2], 0.0, -s[0]])
     norm = np.linalg.norm(axis)
-    return axis / norm if norm > 1e-12 * max(np.linalg.norm(s), 1e-300) else np.array([1.0, 0, 0])
+    return axis / norm if norm > 1e-12 * max(float(np.linalg.norm(s)), 1e-300) else np.array([1.0, 0, 0])
 
 
 def _stacked(faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -211,12 +212,12 @@ class SideBuffer:
         near = None if point is None else (0, self.column_of(point))
         return self.field.remove(weight, near, report)
 
-    def state(self, rgba: np.ndarray | None = None) -> dict:
+    def state(self, rgba: np.ndarray | None = None) -> SideColour:
         """The buffer for the ``/colour/side`` topic: axis, origin, width, top_y, spacing,
         rgba (n, n, 4) float32 (row 0 at the level, column 0 at u = 0), fragments (m, 5).
 
         ``rgba``, if given, is this field's ``rgba(0)`` computed already (by the model)."""
-        return dict(
+        return SideColour(
             axis=self.axis.copy(),
             origin=self.origin,
             width=self.width,
@@ -233,7 +234,7 @@ def liquid_side_faces(body) -> tuple[list, np.ndarray]:
     Parameters
     ----------
     body : Polyhedron
-        The liquid body in the world frame, as ``nodes/liquid/geometry.py``'s
+        The liquid body in the world frame, as ``nodes/world/geometry.py``'s
         ``clip_below(cavity, level_y)`` gives it: its ``cap`` (the surface) and ``mouth``
         (if any) are left out; every other face, the bottom included, is a side face.
 

@@ -72,20 +72,15 @@ class ColourStepper:
         if self.tick is None:
             return moved  # the first state's volumes already hold what these events brought
         for event in due:
-            # The fields as they are, not ``to_plain()``'s deep copy (a dozen calls an event,
-            # tens of events a tick): the model only reads them, never writes into them.
-            plain = {name: getattr(event, name) for name in event.specs()}
-            donor = self.geometry.donor(plain, states) if plain["source"] == "transfer" else None
-            if donor:
-                plain["from"] = donor
+            donor = self.geometry.donor(event.container, states) if event.source == "transfer" else None
             try:
-                self.model.inflow(plain)
+                self.model.inflow(event, donor)
             except ValueError as exc:
                 refused.append(str(exc))
                 continue
-            moved[plain["container"]] = moved.get(plain["container"], 0.0) + plain["volume"]
+            moved[event.container] = moved.get(event.container, 0.0) + event.volume
             if donor:
-                moved[donor] = moved.get(donor, 0.0) - plain["volume"]
+                moved[donor] = moved.get(donor, 0.0) - event.volume
         return moved
 
     def account_outflow(self, states: dict, moved: dict[str, float]) -> bool:

@@ -75,7 +75,7 @@ class SurfaceGrid:
         self.n = max(2, math.ceil(2.0 * self.radius / self.spacing))
         self.field = ColourField((self.n, self.n), layers, **field_options)
         self.origin = np.zeros(3)
-        self._key = None
+        self._key: tuple | None = None
 
     def place(self, centre: np.ndarray, level_y: float) -> None:
         """Centre the grid under ``centre`` (3,) with its cells at height ``level_y``."""

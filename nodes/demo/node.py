@@ -24,11 +24,11 @@ class Talker(Node):
     def __init__(self, **kw):
         super().__init__(**kw)
         self.pose = self.publisher(topics.POSE)
-        self.count = 0
+        self.sent = 0  # poses sent (`count` is a Node method)
         self.timer(1.0 / self.params.rate, self.tick)
 
     def tick(self) -> None:
-        angle = 2 * math.pi * self.count / 100
+        angle = 2 * math.pi * self.sent / 100
         r = self.params.radius
         self.pose.publish(
             Pose(
@@ -37,7 +37,7 @@ class Talker(Node):
                 orientation=np.array([1.0, 0.0, 0.0, 0.0]),
             )
         )
-        self.count += 1
+        self.sent += 1
 
 
 class Listener(Node):

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from liquidlab.launch.scene import ContainerSpec
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.messages import ContainerState
 from liquidlab.nodes.liquid.collide import Body, BodyPose
 from liquidlab.nodes.liquid.level import LevelResult, extrapolated_start, level_for_volume, solve_level
 from liquidlab.nodes.liquid.particles import MAX_SPEED
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt, tilt_from_rotation
+from liquidlab.nodes.world.scene import ContainerSpec
 
 POUR_OUTWARD_SPEED = 0.05  # m/s: the small outward push of liquid leaving over the rim
 LIP_CLEARANCE = 1e-3  # m: pour particles start this far outside the outer wall
@@ -42,7 +44,7 @@ class Container:
         self.lips_b = self._lips()
         # prisms and boxes: the bottom face's area, for the closed-form level
         self.prism_base_area = geo.area_at(self.cavity_b, 0.0) if spec.shape in ("prism", "box") else None
-        self.R = geo.rotation_from_tilt(*np.radians(spec.tilt_deg))
+        self.R = rotation_from_tilt(*np.radians(spec.tilt_deg))
         self.t = np.asarray(spec.base, dtype=np.float64)
         self.R_prev, self.t_prev = self.R.copy(), self.t.copy()
         self.pending: tuple[np.ndarray, np.ndarray] | None = None
@@ -330,20 +332,20 @@ class Container:
         """The pose as the particle collision test needs it."""
         return BodyPose(self.R, self.t, self.R_prev, self.t_prev, self.level_y, self.centre())
 
-    def state(self) -> dict:
-        """The ``/liquid/containers`` entry (DESIGN 2.3): SI units, plain lists."""
+    def state(self) -> ContainerState:
+        """The container's entry in ``/liquid/containers`` (DESIGN 2.3), SI units."""
         C = self.centre()
-        return {
-            "name": self.name,
-            "base": self.t.tolist(),
-            "centre": C.tolist(),
-            "orientation": geo.matrix_to_quat(self.R).tolist(),
-            "tilt": geo.tilt_from_rotation(self.R).tolist(),
-            "volume": float(self.volume),
-            "level": float(self.level_y - C[1]),
-            "level_y": float(self.level_y),
-            "max_volume": float(self.capacity()),
-            "outflow_point": self.outflow_point().tolist(),
-            "displaced_volume": max(0.0, float(self.displaced)),
-            "dipped_in": self.dipped_in,
-        }
+        return ContainerState(
+            name=self.name,
+            base=self.t.copy(),
+            centre=C,
+            orientation=matrix_to_quat(self.R),
+            tilt=tilt_from_rotation(self.R),
+            volume=float(self.volume),
+            level=float(self.level_y - C[1]),
+            level_y=float(self.level_y),
+            max_volume=float(self.capacity()),
+            outflow_point=self.outflow_point(),
+            displaced_volume=max(0.0, float(self.displaced)),
+            dipped_in=self.dipped_in,
+        )

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.messages import InflowEvent
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.level import LevelResult
+from liquidlab.nodes.world import geometry as geo
 
 
 def _overlap(a: geo.Polyhedron, b: geo.Polyhedron) -> bool:
@@ -21,18 +22,18 @@ def _overlap(a: geo.Polyhedron, b: geo.Polyhedron) -> bool:
     return bool((a.vertices.min(0) <= b.vertices.max(0)).all() and (b.vertices.min(0) <= a.vertices.max(0)).all())
 
 
-def transfer_event(into: Container, point: np.ndarray, volume: float, colour) -> dict:
+def transfer_event(into: Container, point: np.ndarray, volume: float, colour) -> InflowEvent:
     """A ``transfer`` inflow event."""
-    return {
-        "container": into.name,
-        "position": np.asarray(point).tolist(),
-        "volume": volume,
-        "colour": np.asarray(colour, dtype=np.float64).tolist(),
-        "source": "transfer",
-    }
+    return InflowEvent(
+        container=into.name,
+        position=np.array(point, dtype=np.float64),
+        volume=volume,
+        colour=np.array(colour, dtype=np.float64),
+        source="transfer",
+    )
 
 
-def move(src: Container, dst: Container, volume: float, point: np.ndarray) -> dict:
+def move(src: Container, dst: Container, volume: float, point: np.ndarray) -> InflowEvent:
     """Move liquid from src to dst at ``point``; returns the inflow event (into dst)."""
     colour = src.colour.copy()
     volume = min(volume, src.volume)

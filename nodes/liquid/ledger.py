@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from liquidlab import messages
+
 
 @dataclass
-class Ledger:
+class VolumeLedger:
     """Running totals in m^3; ``poured`` counts liquid entering the scene (faucets, throws)."""
 
     initial: float = 0.0
@@ -20,6 +22,6 @@ class Ledger:
         """initial + poured - in_containers - in_flight - removed (0 up to round-off)."""
         return self.initial + self.poured - self.in_containers - self.in_flight - self.removed
 
-    def as_dict(self) -> dict:
-        """The ``/liquid/ledger`` fields."""
-        return {**asdict(self), "imbalance": self.imbalance}
+    def record(self, tick: int) -> messages.Ledger:
+        """The totals as of `tick`, as ``/liquid/ledger`` carries them."""
+        return messages.Ledger(**asdict(self), imbalance=self.imbalance, tick=tick)

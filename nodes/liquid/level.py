@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from liquidlab.nodes.liquid.geometry import Polyhedron, volume_area_below
+from liquidlab.nodes.world.geometry import Polyhedron, volume_area_below
 
 # f(y) -> (value, slope): volume (m^3) below the plane Y = y and the free surface area (m^2).
 LevelFunction = Callable[[float], tuple[float, float]]

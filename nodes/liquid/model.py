@@ -10,14 +10,16 @@ import math
 
 import numpy as np
 
-from liquidlab.launch.scene import SceneSpec
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.messages import ContainerState, HeightField, InflowEvent, Ledger
 from liquidlab.nodes.liquid.collide import stack
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.dipping import dip
-from liquidlab.nodes.liquid.ledger import Ledger
+from liquidlab.nodes.liquid.ledger import VolumeLedger
 from liquidlab.nodes.liquid.particles import SOURCE_POUR, SOURCES, Faucet, ParticleSet, advance
 from liquidlab.nodes.liquid.ripples import Ripples
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import quat_to_matrix
+from liquidlab.nodes.world.scene import SceneSpec
 
 QUAT_TOLERANCE = 1e-3  # |q| may differ from 1 by this much (then it is normalised)
 WORLD_LIMIT_M = 1e3  # a pose farther out than this is an error, not a lab position
@@ -90,7 +92,7 @@ class LiquidModel:
         self._sections: dict = {}  # (name, outer) -> ((pose_version, y), section)
         self._dip_cache: dict = {}
         total = sum(c.volume for c in self._list)
-        self._ledger = Ledger(initial=total, in_containers=total)
+        self._ledger = VolumeLedger(initial=total, in_containers=total)
         # Work done in the last tick (what was skipped shows as 0).
         self.stats = {"level_solves": 0, "particles": 0, "ripple_substeps": 0}
 
@@ -117,7 +119,7 @@ class LiquidModel:
         norm = float(np.linalg.norm(q))
         if abs(norm - 1.0) > QUAT_TOLERANCE:
             raise InputError("/input/pose.orientation", f"not a unit quaternion (|q| = {norm:.6g})")
-        c.set_pose(p, geo.quat_to_matrix(q / norm))
+        c.set_pose(p, quat_to_matrix(q / norm))
 
     def set_colour(self, name: str, rgba) -> None:
         """Set a container's average colour (from ``/colour/summary``); used for pouring."""
@@ -136,7 +138,7 @@ class LiquidModel:
 
     # --- the tick -------------------------------------------------------------------------
 
-    def step(self) -> list[dict]:
+    def step(self) -> list[InflowEvent]:
         """Advance one fixed tick; returns this tick's inflow events."""
         self.tick += 1
         for c in self._list:
@@ -161,7 +163,7 @@ class LiquidModel:
         self._ledger.in_flight = float(self._particles.volume.sum())
         return events
 
-    def _advance_particles(self) -> list[dict]:
+    def _advance_particles(self) -> list[InflowEvent]:
         if len(self._particles) == 0:
             return []
         bodies = [c.body for c in self._list]
@@ -175,8 +177,8 @@ class LiquidModel:
             c.receive(total, cap.volume @ cap.colour / total)
             landed = self._on_surface(c, cap.positions)
             events += [
-                {"container": c.name, "position": p, "volume": v, "colour": col, "source": SOURCES[s]}
-                for p, v, col, s in zip(landed.tolist(), cap.volume.tolist(), cap.colour.tolist(), cap.source.tolist())
+                InflowEvent(container=c.name, position=p, volume=v, colour=col, source=SOURCES[s])
+                for p, v, col, s in zip(landed, cap.volume.tolist(), cap.colour, cap.source.tolist())
             ]
             self._place_ripples(c)  # at last tick's level: it is solved after pouring
             self._ripples[c.name].excite_drops(cap.positions, cap.volume)
@@ -214,8 +216,8 @@ class LiquidModel:
                 out = dip(a, b, self._dip_cache.setdefault((a.name, b.name), {}))
                 if out is not None:
                     for event in out[0]:  # where the liquid joins its receiver's body
-                        into = self._by_name[event["container"]]
-                        event["position"] = self._on_surface(into, np.array([event["position"]]))[0].tolist()
+                        into = self._by_name[event.container]
+                        event.position = self._on_surface(into, event.position[None])[0]
                     events.extend(out[0])
                     capacities[b.name] = out[1]
                     break
@@ -279,20 +281,20 @@ class LiquidModel:
 
     # --- outputs --------------------------------------------------------------------------
 
-    def containers(self) -> list[dict]:
+    def containers(self) -> list[ContainerState]:
         """The ``/liquid/containers`` list (DESIGN 2.3)."""
         return [c.state() for c in self._list]
 
-    def ledger(self) -> dict:
-        """The ``/liquid/ledger`` fields (m^3)."""
-        return self._ledger.as_dict()
+    def ledger(self) -> Ledger:
+        """The volume ledger (m^3) after this tick."""
+        return self._ledger.record(self.tick)
 
     def particles(self) -> tuple[np.ndarray, np.ndarray]:
         """Positions (N, 3) and colours (N, 4), float32."""
         return (self._particles.pos.astype(np.float32), self._particles.colour.astype(np.float32))
 
-    def ripples(self, name: str) -> dict | None:
-        """``/liquid/ripples/NAME`` (origin, spacing, heights (ny, nx), mask), None when still."""
+    def ripples(self, name: str) -> HeightField | None:
+        """A container's ripple heights (``/liquid/ripples/NAME``), None while still and flat."""
         self._container(name, "ripples.name")
         return self._ripples[name].field()
 

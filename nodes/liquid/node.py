@@ -4,17 +4,13 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
-from liquidlab.launch.description import package_path
-from liquidlab.launch.scene import load_scene, scene_to_dict
-from liquidlab.messages import ContainerState, ContainerStates, Inflow, InflowEvent, Ledger, Particles, Scene, topics
-from liquidlab.messages.liquid import HeightField
+from liquidlab.messages import ContainerStates, Inflow, InflowEvent, Particles, Scene, topics
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 from liquidlab.nodes.runtime.ticks import TickTimes
+from liquidlab.nodes.world.scene import load_scene, scene_to_dict
 
 SCENE_RESTORE_S = 1.0  # the latched /scene is put right at most this often
 
@@ -39,7 +35,7 @@ class LiquidNode(Node):
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        self.spec = load_scene(package_path(self.params.scene))
+        self.spec = load_scene(self.params.scene)
         self.model = LiquidModel(self.spec)
         self.stepper = FixedStepper(self.spec.world.rate_hz, self.params.max_catch_up)
         self.scene_pub = self.publisher(topics.SCENE)
@@ -140,13 +136,13 @@ class LiquidNode(Node):
         self.publish_tick([])
         self.publish_heavy()
 
-    def idle(self, events: list[dict]) -> bool:
+    def idle(self, events: list[InflowEvent]) -> bool:
         """Nothing moved, flowed or rippled this tick (the state is the last one published)."""
         st = self.model.stats
         moved, self._posed = self._posed, False
         return not (moved or events or st["level_solves"] or st["particles"] or st["ripple_substeps"])
 
-    def publish_tick(self, events: list[dict]) -> bool:
+    def publish_tick(self, events: list[InflowEvent]) -> bool:
         """Publish the tick's inflow and state; returns whether the tick was not idle."""
         now = time.monotonic()
         idle = self.idle(events)
@@ -155,11 +151,9 @@ class LiquidNode(Node):
         self._next_idle_publish = now + 1.0 / self.params.idle_hz
         tick = self.model.tick
         if events:  # before the tick's states: the colour node applies them with that geometry
-            self.inflow_pub.publish(Inflow(events=[InflowEvent(**e) for e in events], tick=tick))
-        self.containers_pub.publish(
-            ContainerStates(containers=[ContainerState(**c) for c in self.model.containers()], tick=tick)
-        )
-        self.ledger_pub.publish(Ledger(**self.model.ledger(), tick=tick))
+            self.inflow_pub.publish(Inflow(events=events, tick=tick))
+        self.containers_pub.publish(ContainerStates(containers=self.model.containers(), tick=tick))
+        self.ledger_pub.publish(self.model.ledger())
         return not idle
 
     def publish_heavy(self) -> None:
@@ -172,14 +166,7 @@ class LiquidNode(Node):
             if pub.wants():
                 field = self.model.ripples(name)
                 if field is not None:
-                    pub.publish(
-                        HeightField(
-                            origin=np.asarray(field["origin"]),
-                            spacing=field["spacing"],
-                            heights=field["heights"],
-                            mask=field["mask"],
-                        )
-                    )
+                    pub.publish(field)
 
     def info(self) -> dict:
         info = super().info()

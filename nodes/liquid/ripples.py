@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 
+from liquidlab.messages import HeightField
+
 COURANT = 0.7  # per substep, just below the v-form limit 1/sqrt(2) (numerics 4.1)
 # m/s: ripples are short waves, slowed by dispersion to about 0.25 m/s at a 1 cm wavelength
 # (numerics 4.3), far below the long-wave sqrt(g h); at 120 Hz and d = 3 mm: one substep.
@@ -255,11 +257,11 @@ class Ripples:
         """Whether the surface tends to a tilt (its container accelerates)."""
         return bool(self._accel[2])
 
-    def field(self) -> dict | None:
-        """The ``/liquid/ripples/NAME`` payload, or None while the surface is still and flat."""
+    def field(self) -> HeightField | None:
+        """The ``/liquid/ripples/NAME`` message, or None while the surface is still and flat."""
         if self.still and not self.tilted:
             return None
-        return {"origin": self.origin.tolist(), "spacing": self.d, "heights": self.u.copy(), "mask": self.mask.copy()}
+        return HeightField(origin=self.origin.copy(), spacing=self.d, heights=self.u.copy(), mask=self.mask.copy())
 
 
 # m: cells farther than this outside a polygon's bounding box are outside it; far above the

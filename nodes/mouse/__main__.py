@@ -1,5 +1,5 @@
 import sys
 
-from liquidlab.tools.cli import main
+from liquidlab.nodes.runtime.run import main
 
-sys.exit(main(["run", "mouse", *sys.argv[1:]]))
+sys.exit(main("mouse", sys.argv[1:]))

@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
-from liquidlab.nodes.liquid.geometry import matrix_to_quat, rotation_from_tilt
+from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
 
 SHIFT = frozenset({"left_shift", "right_shift"})
 CTRL = frozenset({"left_control", "right_control"})
@@ -49,13 +50,6 @@ def parse_box(text: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     if np.any(lo > hi):
         raise ValueError(f"parameter 'box': {text!r}: the low corner is above the high one")
     return lo, hi
-
-
-def _rotation(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
-    """Rotation matrix (3, 3) by ``angle`` radians about the unit ``axis`` (Rodrigues)."""
-    x, y, z = axis
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
 @dataclass
@@ -151,7 +145,7 @@ class PointerMapping:
             else:
                 self._move(np.array([0.0, wheel * self.wheel_step_m, 0.0]))
         if "r" in pressed:
-            self.position, self.rotation = self.home_position.copy(), self.home_rotation.copy()
+            self.position, self.rotation = np.copy(self.home_position), self.home_rotation.copy()
         elif "u" in pressed:
             self.rotation = np.eye(3)
         return not (np.array_equal(before[0], self.position) and np.array_equal(before[1], self.rotation))
@@ -163,6 +157,6 @@ class PointerMapping:
         """Turn about a world axis; a turn past ``max_tilt_deg`` from upright is not made."""
         if angle == 0.0:
             return
-        rotation = _rotation(axis, angle) @ self.rotation
+        rotation = Rotation.from_rotvec(angle * axis).as_matrix() @ self.rotation
         if rotation[1, 1] >= math.cos(math.radians(self.max_tilt_deg)) - 1e-12:
             self.rotation = rotation

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from liquidlab.launch.description import package_path
-from liquidlab.launch.scene import load_scene
 from liquidlab.messages import Pose, topics
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.world.scene import load_scene
 
 from .mapping import PointerMapping, parse_box
 
@@ -29,13 +28,12 @@ class MouseNode(Node):
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        path = package_path(self.params.scene)
-        held = [c for c in load_scene(path).containers if c.role == "held"]
+        scene = load_scene(self.params.scene)
+        held = [c for c in scene.containers if c.role == "held"]
         chosen = [c for c in held if c.name == self.params.target] if self.params.target else held[:1]
         if not chosen:
-            raise ValueError(
-                f"{path}: no held container {self.params.target!r} (held: {', '.join(c.name for c in held) or 'none'})"
-            )
+            names = ", ".join(c.name for c in held) or "none"
+            raise ValueError(f"{scene.path}: no held container {self.params.target!r} (held: {names})")
         self.target = chosen[0].name
         lo, hi = parse_box(self.params.box)
         p = self.params

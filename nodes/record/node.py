@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from liquidlab.nodes.recording.recorder import FLUSH_S, Recorder
+from liquidlab.nodes.recording.select import TopicFilter
 from liquidlab.nodes.runtime.errors import ParamError
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
-from liquidlab.tools.recording.recorder import FLUSH_S, Recorder
-from liquidlab.tools.recording.select import TopicFilter
 
 POLL_S = 0.005  # the capture socket is drained this often; ZeroMQ buffers in between
 

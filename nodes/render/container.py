@@ -1,27 +1,21 @@
 """What the renderer knows of one container: its shape, pose, level and liquid body (pure).
 
-Geometry comes from `liquidlab.nodes.liquid.geometry` (cavity, outer, transformed,
+Geometry comes from `liquidlab.nodes.world.geometry` (cavity, outer, transformed,
 clip_below); this module only caches it per pose and level and splits faces by the view.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from liquidlab.nodes.liquid import geometry
-from liquidlab.nodes.liquid.geometry import Polyhedron
+from liquidlab.messages import ContainerState
+from liquidlab.nodes.world import geometry
+from liquidlab.nodes.world.geometry import Polyhedron
+from liquidlab.nodes.world.rotation import quat_to_matrix, rotation_from_tilt
 
 from . import mesh
-
-
-def field(state: Any, key: str, default: Any = None) -> Any:
-    """A field of a container state given as a mapping or as a message struct."""
-    if isinstance(state, Mapping):
-        return state.get(key, default)
-    return getattr(state, key, default)
 
 
 def _finite(value: Any, shape: tuple, what: str) -> np.ndarray:
@@ -82,7 +76,7 @@ class ContainerModel:
             spec.colour,
             geometry.enclosing_sphere(spec)[1],
         )
-        model.set_pose(geometry.rotation_from_tilt(*np.radians(spec.tilt_deg)), spec.base)
+        model.set_pose(rotation_from_tilt(*np.radians(spec.tilt_deg)), spec.base)
         return model
 
     def set_pose(self, rotation: np.ndarray, translation) -> None:
@@ -94,16 +88,16 @@ class ContainerModel:
         self.rotation, self.translation = rotation, translation
         self._world, self._liquid_key = None, None
 
-    def set_state(self, state: Any) -> None:
+    def set_state(self, state: ContainerState) -> None:
         """Take one entry of `/liquid/containers`: base, orientation, level_y, volume, dipped_in."""
-        q = _finite(field(state, "orientation", (1.0, 0.0, 0.0, 0.0)), (4,), f"container {self.name} orientation")
+        q = _finite(state.orientation, (4,), f"container {self.name} orientation")
         if not abs(np.linalg.norm(q) - 1.0) < 1e-3:
             raise ValueError(f"container {self.name} orientation: not a unit quaternion: {q.tolist()}")
-        self.set_pose(geometry.quat_to_matrix(q), field(state, "base", self.translation))
-        volume, level_y = field(state, "volume", 0.0), field(state, "level_y")
+        self.set_pose(quat_to_matrix(q), state.base)
+        volume, level_y = state.volume, state.level_y
         empty = level_y is None or not np.isfinite(level_y) or not volume or volume <= 0.0
         self.set_level(None if empty else float(level_y))
-        self.dipped_in = field(state, "dipped_in")
+        self.dipped_in = state.dipped_in
 
     def set_level(self, level_y: float | None) -> None:
         """The liquid level plane (world y, m), or None for an empty container."""
@@ -131,7 +125,8 @@ class ContainerModel:
             body = geometry.clip_below(self.world()[0], self.level_y)
             self._liquid = body if len(body.faces) else None  # its cap is the surface
             self._liquid_key = self.level_y
-            self._liquid_frame = _frames(body) if self._liquid is not None else None
+            if self._liquid is not None:  # (read only while there is a body)
+                self._liquid_frame = _frames(body)
         return self._liquid
 
     def shell_faces(self, eye: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

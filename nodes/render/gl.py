@@ -106,7 +106,8 @@ def create(mode: str = "auto", width: int = 640, height: int = 480, title: str =
 
 def _headless() -> Surface:
     try:
-        ctx = moderngl.create_standalone_context(require=GL_VERSION, backend="egl")
+        # moderngl's stubs type every setting as a dict; backend is a name
+        ctx = moderngl.create_standalone_context(require=GL_VERSION, backend="egl")  # type: ignore[arg-type]
     except Exception as exc:  # moderngl raises bare Exception when EGL is missing
         raise GLUnavailable(f"headless: no EGL context: {exc}") from None
     return Surface(ctx, "headless")

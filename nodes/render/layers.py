@@ -40,16 +40,21 @@ class _Texture:
     """A float texture re-allocated only when the array's shape changes."""
 
     def __init__(self, ctx: moderngl.Context, components: int, default: np.ndarray) -> None:
-        self.ctx, self.components, self.tex = ctx, components, None
+        self.ctx, self.components = ctx, components
+        self.tex = self._texture(default)
         self.write(default)
+
+    def _texture(self, data: np.ndarray) -> moderngl.Texture:
+        h, w = data.shape[:2]
+        tex = self.ctx.texture((w, h), self.components, dtype="f4")
+        tex.repeat_x = tex.repeat_y = False
+        return tex
 
     def write(self, data: np.ndarray) -> None:
         h, w = data.shape[:2]
-        if self.tex is None or self.tex.size != (w, h):
-            if self.tex is not None:
-                self.tex.release()
-            self.tex = self.ctx.texture((w, h), self.components, dtype="f4")
-            self.tex.repeat_x = self.tex.repeat_y = False
+        if self.tex.size != (w, h):
+            self.tex.release()
+            self.tex = self._texture(data)
         self.tex.write(np.ascontiguousarray(data, dtype=np.float32))
 
     def use(self, location: int) -> None:
@@ -68,15 +73,13 @@ class SurfaceLayer:
         self.heights = _Texture(ctx, 1, np.zeros((1, 1)))
         self.ripple_origin, self.ripple_size = np.zeros(2), np.ones(2)
         self.rippling = False
-        self.origin, self.spacing, self.shape = None, 0.0, (0, 0)
+        self.ready = False  # whether a surface colour has been received
+        self.origin, self.spacing, self.shape = np.zeros(3), 0.0, (0, 0)
         self.active = np.zeros((0, 0), bool)
         self.plain: tuple | None = None
-        self._hole_key = self._inside_body = self._inside = None
-
-    @property
-    def ready(self) -> bool:
-        """Whether a surface colour has been received."""
-        return self.origin is not None
+        self._hole_key: np.ndarray | None = None
+        self._inside_body: object = None
+        self._inside = np.zeros((0, 0), bool)
 
     def set_colour(self, name: str, rgba, mask, origin, spacing) -> None:
         """Take `/colour/surface/NAME`: rgba (ny, nx, 4) in [0, 1], mask (ny, nx), origin, spacing."""
@@ -90,6 +93,7 @@ class SurfaceLayer:
         if mask.shape != self.shape or not np.array_equal(origin, self.origin) or spacing != self.spacing:
             self._inside_body = None  # the grid moved: recompute which cells lie in the cap
         self.origin, self.spacing, self.shape, self.active = origin, spacing, mask.shape, mask
+        self.ready = True
         self.plain = tuple(rgba[mask].mean(axis=0)) if mask.any() else None
         self._hole_key = None  # the caller may reuse one mask array: always redo the holes
 

@@ -1,7 +1,7 @@
 """Geometry the renderer derives from polyhedra and the view (pure numpy).
 
 Faces are index arrays into a (V, 3) vertex array, counter-clockwise seen from outside, as in
-`liquidlab.nodes.liquid.geometry.Polyhedron`; all positions are world metres.
+`liquidlab.nodes.world.geometry.Polyhedron`; all positions are world metres.
 """
 
 from __future__ import annotations
@@ -9,8 +9,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from liquidlab.nodes.liquid.geometry import Polyhedron
+from liquidlab.nodes.world.geometry import Polyhedron
 
 Faces = Sequence[np.ndarray]
 
@@ -36,7 +37,7 @@ def opacity(cos: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return lo + (1.0 - np.abs(cos)) * (hi - lo)
 
 
-def fan(poly: Polyhedron, order: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+def fan(poly: Polyhedron, order: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """The triangles of the faces listed in `order`, from the polyhedron's own fans.
 
     `Polyhedron.tris` holds len(face) - 2 triangles per face, face after face.

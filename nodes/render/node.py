@@ -14,13 +14,12 @@ waits until every lockstep node of the launch has published its starting state.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
-from liquidlab.launch.scene import scene_from_message
 from liquidlab.messages import Pointer, RenderFrame, RenderStats, View, topics
 from liquidlab.nodes.render import gl
 from liquidlab.nodes.render.camera import Camera
@@ -31,6 +30,7 @@ from liquidlab.nodes.render.stats import FrameStats
 from liquidlab.nodes.runtime.lockstep import Pacer, followers_from_env, ticks_by_frame
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.world.scene import scene_from_message
 
 IDLE_FPS = 10.0  # frames per second of a still scene in a window (it still answers its events)
 HEADLESS_IDLE_FPS = 2.0  # ... and headless with no video to feed (only the frame limit to watch)
@@ -58,7 +58,7 @@ def _same(a: tuple | None, b: tuple) -> bool:
 
 def _equal(x, y) -> bool:
     """Equal values: arrays by shape, dtype and content, lists, tuples and records (a message's
-    dataclasses, whose own == asks an array for one truth value) item by item."""
+    structs, whose own == asks an array for one truth value) item by item."""
     if x is y:
         return True
     if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
@@ -71,8 +71,8 @@ def _equal(x, y) -> bool:
         )
     if isinstance(x, (list, tuple)):
         return type(x) is type(y) and len(x) == len(y) and all(map(_equal, x, y))
-    if dataclasses.is_dataclass(x):
-        return type(x) is type(y) and all(_equal(getattr(x, f.name), getattr(y, f.name)) for f in dataclasses.fields(x))
+    if isinstance(x, msgspec.Struct):
+        return type(x) is type(y) and all(_equal(getattr(x, f), getattr(y, f)) for f in x.__struct_fields__)
     return x == y
 
 
@@ -212,7 +212,7 @@ class RenderNode(Node):
     def advance(self) -> None:
         """Lockstep: the next tick, or the frame once its last tick is answered, as far as the
         answers in hand allow (called on each answer and by a timer)."""
-        while self._running and self.ready():
+        while self.executor.running and self.ready():
             if self.pacer.tick < ticks_by_frame(self.limit.count, self.pacer.rate_hz, self.params.fps):
                 self.pacer.send_tick()
                 return

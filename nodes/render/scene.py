@@ -17,11 +17,11 @@ import moderngl
 import numpy as np
 
 from liquidlab.nodes.colour.side import fragments as side_fragments
-from liquidlab.nodes.liquid import geometry
+from liquidlab.nodes.world import geometry
 
 from . import mesh, programs
 from .camera import Camera
-from .container import ContainerModel, field
+from .container import ContainerModel
 from .layers import SideLayer, SurfaceLayer, checked
 
 _FACE_FMT = ("3f 4f", "in_pos", "in_rgba")
@@ -50,7 +50,7 @@ class RenderConfig:
     wire_rgba: tuple = (0.85, 0.9, 1.0, 1.0)
     opaque_rgba: tuple = (0.55, 0.56, 0.6, 1.0)
     faucet_rgba: tuple = (0.6, 0.6, 0.65, 1.0)
-    background: tuple = (0.1, 0.11, 0.14)
+    background: tuple[float, float, float] = (0.1, 0.11, 0.14)
     particle_size: float = 0.005
     ripple_stride: int = 4
     floor: bool = True
@@ -78,6 +78,11 @@ def config(name: str, **overrides: Any) -> RenderConfig:
     return replace(CONFIGS[name], **overrides)
 
 
+def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
+    """The uniform `name` of `prog`."""
+    return prog[name]  # type: ignore[return-value]  # moderngl's stubs: any kind of member
+
+
 def _shade(cos: np.ndarray) -> np.ndarray:
     """Brightness of liquid side faces: 1 face-on, darker edge-on, so the body reads as solid."""
     return 1.0 - SIDE_SHADE * (1.0 + cos)
@@ -89,7 +94,10 @@ class _Stream:
     def __init__(self, ctx: moderngl.Context, prog: moderngl.Program, fmt: tuple) -> None:
         self.ctx, self.prog, self.fmt = ctx, prog, fmt
         self.width = sum(int(p[0]) for p in fmt[0].split())
-        self.buffer, self.vao, self.chunks, self.count = None, None, [], 0
+        self.buffer: moderngl.Buffer | None = None
+        self.vao: moderngl.VertexArray | None = None
+        self.chunks: list[np.ndarray] = []
+        self.count = 0
 
     def add(self, data: np.ndarray) -> tuple[int, int]:
         """Queue vertices (k, width); returns their (first, count) in this frame's upload."""
@@ -103,9 +111,7 @@ class _Stream:
             return
         data = np.concatenate(self.chunks).tobytes()
         if self.buffer is None or self.buffer.size < len(data):
-            for obj in (self.vao, self.buffer):
-                if obj is not None:
-                    obj.release()
+            self.release()
             self.buffer = self.ctx.buffer(reserve=max(2 * len(data), 1 << 16), dynamic=True)
             self.vao = self.ctx.vertex_array(self.prog, [(self.buffer, *self.fmt)])
         self.buffer.write(data)
@@ -113,7 +119,13 @@ class _Stream:
 
     def draw(self, mode: int, first: int, count: int) -> None:
         if count:
+            assert self.vao is not None  # upload() made it for these vertices
             self.vao.render(mode, vertices=count, first=first)
+
+    def release(self) -> None:
+        for obj in (self.vao, self.buffer):
+            if obj is not None:
+                obj.release()
 
 
 class Scene:
@@ -176,10 +188,10 @@ class Scene:
         self.containers[model.name] = model
 
     def update_containers(self, states) -> None:
-        """Take `/liquid/containers`: a list of states (mappings or structs) with `name`, `base`,
-        `orientation` [w, x, y, z], `volume`, `level_y` and optionally `dipped_in`."""
+        """Take `/liquid/containers`: its ContainerState records (what is drawn of them: `base`,
+        `orientation` [w, x, y, z], `volume`, `level_y`, `dipped_in`)."""
         for state in states:
-            name = field(state, "name")
+            name = state.name
             if not isinstance(name, str):
                 raise ValueError(f"/liquid/containers name: expected a string, got {name!r}")
             if name in self.containers:
@@ -231,10 +243,10 @@ class Scene:
         w, h = target.viewport[2:]
         eye, mvp = self.camera.eye, self.camera.matrix(w / h).T.astype("f4").tobytes()
         for prog in self.prog.values():
-            prog["mvp"].write(mvp)
+            _uniform(prog, "mvp").write(mvp)
         # Sprite diameter in pixels at 1 m; the shader divides by the distance.
         pixels_per_m = h / 2 * self.camera.projection(w / h)[1, 1]
-        self.prog["points"]["size"].value = self.config.particle_size * pixels_per_m
+        _uniform(self.prog["points"], "size").value = self.config.particle_size * pixels_per_m
         ops = self._opaque_ops()
         for group in self._groups(eye):
             split = {m.name: m.shell_faces(eye) for m in group}
@@ -297,7 +309,7 @@ class Scene:
         """Start the frame from the background and floor (colour and depth), drawn again only
         when the view changes: the floor covers most of the screen, and on llvmpipe drawing
         it costs about four times as much as copying it."""
-        size = tuple(target.viewport[2:])
+        size = target.viewport[2:]
         cam = self.camera
         key = (
             size,
@@ -319,6 +331,7 @@ class Scene:
             if self.config.floor:
                 self._draw_floor(size[0] / size[1])
             self._background_key = key
+        assert self._background_fbo is not None  # made for the first key
         self.ctx.copy_framebuffer(target, self._background_fbo)
 
     def _opaque_ops(self) -> list[Callable[[], None]]:
@@ -377,7 +390,7 @@ class Scene:
             self._target.depth_mask = True
             self.ctx.polygon_offset = 0.0, 0.0
             side.texture.use(0)
-            self.prog["side"]["side"].value = 0
+            _uniform(self.prog["side"], "side").value = 0
             self._sides.draw(moderngl.TRIANGLES, first, count)
 
         return ops + [draw_sides]
@@ -393,6 +406,7 @@ class Scene:
         length = np.pi * model.radius if model.radius else width
         _, _, table = side_fragments(faces, normals, eye, side.axis, length)
         body = model.liquid()
+        assert body is not None and model.level_y is not None  # sides are drawn only for a body
         shown = index[table[:, 0].astype(int)]  # body face of each fragment, in WS order
         tris, owner = mesh.fan(body, shown)
         row_of = np.zeros(len(body.faces), int)
@@ -421,15 +435,15 @@ class Scene:
                 ((layer.colour, "colour"), (layer.mask, "mask"), (layer.heights, "heights"))
             ):
                 tex.use(unit)
-                prog[name].value = unit
-            prog["origin"].value = (layer.origin[0], model.level_y, layer.origin[2])
-            prog["spacing"].value = layer.spacing
-            prog["grid"].value = (layer.shape[1], layer.shape[0])
-            prog["ripple_origin"].value = tuple(layer.ripple_origin)
-            prog["ripple_size"].value = tuple(layer.ripple_size)
-            prog["plain"].value = tuple(plain)
-            prog["n_planes"].value = len(hp)
-            prog["planes"].write(planes.tobytes())
+                _uniform(prog, name).value = unit
+            _uniform(prog, "origin").value = (layer.origin[0], model.level_y, layer.origin[2])
+            _uniform(prog, "spacing").value = layer.spacing
+            _uniform(prog, "grid").value = (layer.shape[1], layer.shape[0])
+            _uniform(prog, "ripple_origin").value = tuple(layer.ripple_origin)
+            _uniform(prog, "ripple_size").value = tuple(layer.ripple_size)
+            _uniform(prog, "plain").value = tuple(plain)
+            _uniform(prog, "n_planes").value = len(hp)
+            _uniform(prog, "planes").write(planes.tobytes())
             if count is None:
                 vao.render(moderngl.TRIANGLES)
             else:
@@ -453,26 +467,25 @@ class Scene:
 
     def _floor_vao(self) -> moderngl.VertexArray:
         quad = np.array([[-1, 0, -1], [1, 0, -1], [-1, 0, 1], [1, 0, 1]], "f4") * 5.0
-        self.prog["floor"]["tile"].value = 0.1
-        self.prog["floor"]["light"].value = (0.42, 0.42, 0.44)
-        self.prog["floor"]["dark"].value = (0.3, 0.3, 0.32)
+        _uniform(self.prog["floor"], "tile").value = 0.1
+        _uniform(self.prog["floor"], "light").value = (0.42, 0.42, 0.44)
+        _uniform(self.prog["floor"], "dark").value = (0.3, 0.3, 0.32)
         return self.ctx.vertex_array(self.prog["floor"], [(self.ctx.buffer(quad.tobytes()), "3f", "in_pos")])
 
     def _draw_floor(self, aspect: float) -> None:
         # The quad lies at y = 0 in its buffer; lift it by floor_y through the matrix.
         lift = np.identity(4)
         lift[1, 3] = self.floor_y - 1e-4
-        self.prog["floor"]["mvp"].write((self.camera.matrix(aspect) @ lift).T.astype("f4").tobytes())
+        _uniform(self.prog["floor"], "mvp").write((self.camera.matrix(aspect) @ lift).T.astype("f4").tobytes())
         self._floor.render(moderngl.TRIANGLE_STRIP)
 
     def release(self) -> None:
         """Free every GL object the scene made (the context stays)."""
-        for layer in (*self.surfaces.values(), *self.side_layers.values()):
+        layers: list[SurfaceLayer | SideLayer] = [*self.surfaces.values(), *self.side_layers.values()]
+        for layer in layers:
             layer.release()
         for stream in (self._faces, self._sides, self._points, self._caps):
-            for obj in (stream.vao, stream.buffer):
-                if obj is not None:
-                    obj.release()
+            stream.release()
         for vao in (*self._grids.values(), self._floor):
             vao.release()
         self.fbo.release()

@@ -6,9 +6,9 @@ import time
 
 from liquidlab.messages import Pose, topics
 from liquidlab.messages.fields import DecodeError
+from liquidlab.nodes.recording.reader import Recording, RecordingError
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
-from liquidlab.tools.recording import Recording, RecordingError
 
 
 class ReplayNode(Node):

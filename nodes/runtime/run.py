@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import gc
 import importlib
 import logging
@@ -14,8 +15,44 @@ import zmq
 from liquidlab.nodes import NODES
 
 from . import hubspawn
-from .errors import GraphError, ParamError
-from .node import CLOSE_LINGER_MS, Node
+from .errors import GraphConfigError, GraphError, ParamError
+from .hublink import CLOSE_LINGER_MS
+from .node import Node
+from .params import parse_assignments
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `liquidlab run KIND`, which `python -m liquidlab.nodes.KIND` takes too."""
+    parser.add_argument("--name", help="instance name (default: the kind)")
+    parser.add_argument("--param", "-p", action="append", default=[], metavar="KEY=VALUE", help="set a parameter")
+    parser.add_argument("--remap", "-r", action="append", default=[], metavar="FROM:=TO", help="rename a topic")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+
+
+def main(kind: str, argv: list[str]) -> int:
+    """`python -m liquidlab.nodes.KIND [options]`: the node `kind` as `liquidlab run KIND` runs it."""
+    parser = argparse.ArgumentParser(prog=f"liquidlab run {kind}")
+    add_arguments(parser)
+    return run_args(kind, parser.parse_args(argv))
+
+
+def run_args(kind: str, args: argparse.Namespace) -> int:
+    """Run the node `kind` with the options of `add_arguments`; 2 for a bad kind, parameter or remap."""
+    try:
+        params = parse_assignments(args.name or kind, args.param)
+        remap = dict(_remap(r) for r in args.remap)
+        cls = node_class(kind)
+    except (ParamError, GraphConfigError, KeyError, ValueError) as exc:
+        print(f"liquidlab run: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
+        return 2
+    return run_node(cls, args.name, params, remap, args.duration)
+
+
+def _remap(text: str) -> tuple[str, str]:
+    source, sep, target = text.partition(":=")
+    if not sep or not source or not target:
+        raise ValueError(f"--remap {text!r}: expected FROM:=TO")
+    return source, target
 
 
 def node_class(kind: str) -> type[Node]:
@@ -76,4 +113,4 @@ def release_context() -> None:
     messages to leave. pyzmq does not terminate contexts at exit: a process that exited with
     its I/O threads still sending lost what they held, and over tcp with CURVE, busy
     encrypting a burst of 400 KB arrays, it died of SIGSEGV."""
-    zmq.Context.instance().destroy(linger=max(CLOSE_LINGER_MS.values()))
+    zmq.Context.instance().destroy(linger=CLOSE_LINGER_MS)

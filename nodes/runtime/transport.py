@@ -21,30 +21,20 @@ import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Generic, TypeVar
+from typing import Generic, Protocol, TypeVar
 
 import zmq
 
-from liquidlab.messages import codec, fastpath
+from liquidlab.messages import codec
 from liquidlab.messages.base import Message
 from liquidlab.messages.fields import DecodeError
 
 from .errors import TopicNameError
 
 M = TypeVar("M", bound=Message)
-# Plain ints: pyzmq's enum constants cost microseconds per use on the receive path.
-_EVENTS, _POLLIN, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.SNDMORE)
-_NOBLOCK = int(zmq.NOBLOCK)
 # Topic, envelope and payload: small, and handed on as bytes (cheaper to route and decode).
 HEAD_FRAMES = 3
 COPY_BELOW = zmq.COPY_THRESHOLD  # bytes: smaller arrays are sent copied (see send_frames)
-# pyzmq's Socket.send is a Python wrapper (for DRAFT routing ids) around the compiled send; the
-# hot path calls the compiled one directly, with the same arguments.
-_send = zmq.backend.Socket.send
-_decode_envelope = fastpath.ENVELOPE.decode
-_pack = fastpath.ENCODER.encode  # codec's
-# IndexError: fewer frames than a message has; KeyError: a type not decoded here before.
-_NOT_FAST = (*fastpath.REFUSED, IndexError, KeyError)
 _TOPIC = re.compile(r"/[A-Za-z0-9_/]*")
 _POLICY = re.compile(r"latest|all|queue (\d+)")
 
@@ -69,61 +59,54 @@ def check_policy(policy: str) -> str:
     return policy
 
 
+class Sender(Protocol):
+    """What a publisher needs of its node's link to the graph (hublink.HubLink)."""
+
+    publisher_id: str
+
+    def send(self, frames: list) -> None: ...
+
+    def latch(self, frames: list) -> None: ...
+
+    def has_subscribers(self, topic: str) -> bool: ...
+
+
 class Publisher(Generic[M]):
-    """Publishes one topic: stamps the header, numbers messages, encodes, sends.
+    """Publishes one topic: stamps the header (``now``: the graph clock, ns), numbers messages,
+    encodes, sends.
 
     Arrays in a published message are sent without copying: do not modify them afterwards.
     """
 
-    def __init__(self, node, topic: str, msg_type: type[M], latched: bool, heavy: bool):
-        self.node, self.topic, self.type = node, check_topic(topic), msg_type
+    def __init__(
+        self, sender: Sender, now: Callable[[], int], topic: str, msg_type: type[M], latched: bool, heavy: bool
+    ):
+        self.sender, self.now, self.topic, self.type = sender, now, check_topic(topic), msg_type
         self.head = codec.topic_frame(self.topic)
         self.latched, self.heavy = latched, heavy
         self.flags = codec.FLAG_LATCHED if latched else 0  # the envelope's
-        self.publisher_id = node.publisher_id
         self.seq = 0
         self.count = 0
         self.bytes = 0
-        self.last_frames: list | None = None
 
     def publish(self, msg: M) -> None:
-        """Stamp, number, encode and send `msg` (kept, while the hub is not there, by the node).
-
-        `codec.encode_with_head` and `send_frames` are written out here for a message of no
-        array frames, the usual one: in a node woken to publish, each Python call on the way
-        costs about a microsecond, and these three sent it 4.2 µs later (paired in place beside
-        a busy core, README). tests/nodes/runtime/test_transport.py checks that the frames are
-        the codec's.
-        """
+        """Stamp, number, encode and send `msg`."""
         if not isinstance(msg, self.type):
             raise TypeError(f"{self.topic} carries {self.type.TYPE}, not {type(msg).__name__}")
-        self.seq = seq = self.seq + 1
-        header = msg.header
-        header.seq = seq
-        if not header.stamp:
-            header.stamp = self.node.now()
-        arrays: list = []
-        payload = _pack(msg.to_wire(arrays))
-        envelope = _pack([msg.TYPE, msg.VERSION, self.publisher_id, seq, time.time_ns(), self.flags])
-        node = self.node
-        if arrays or not node._pub_ready or self.latched:
-            frames = [self.head, envelope, payload, *arrays]
-            node._send(frames)
-            self.bytes += wire_size(frames)
-            if self.latched:
-                self.last_frames = frames
-                node._latch(frames)
-        else:
-            sock = node._pub
-            _send(sock, self.head, _SNDMORE, True)
-            _send(sock, envelope, _SNDMORE, True)
-            _send(sock, payload, 0, True)
-            self.bytes += len(self.head) + len(envelope) + len(payload)
+        self.seq += 1
+        msg.header.seq = self.seq
+        if not msg.header.stamp:
+            msg.header.stamp = self.now()
+        frames = codec.encode_with_head(self.head, msg, self.sender.publisher_id, self.seq, time.time_ns(), self.flags)
+        self.sender.send(frames)
+        if self.latched:
+            self.sender.latch(frames)
+        self.bytes += wire_size(frames)
         self.count += 1
 
     def has_subscribers(self) -> bool:
         """Whether anyone in the graph subscribes to this topic (from the hub's registry)."""
-        return self.node._has_subscribers(self.topic)
+        return self.sender.has_subscribers(self.topic)
 
     def wants(self) -> bool:
         """Whether publishing is worth its cost now: always for light topics, heavy only when subscribed."""
@@ -158,9 +141,15 @@ class Subscription(Generic[M]):
     """A topic (or a prefix pattern ending in '*') with a callback and a delivery policy."""
 
     def __init__(
-        self, node, topic: str, msg_type: type[M] | None, callback: Callable[[M], None], policy: str, raw: bool = False
+        self,
+        log: logging.Logger,
+        topic: str,
+        msg_type: type[M] | None,
+        callback: Callable[[M], None],
+        policy: str,
+        raw: bool = False,
     ):
-        self.node, self.topic, self.type = node, check_topic(topic, pattern=True), msg_type
+        self.topic, self.type = check_topic(topic, pattern=True), msg_type
         self.callback, self.policy, self.raw = callback, check_policy(policy), raw
         self.pattern = topic.endswith("*")
         self.prefix = (topic[:-1] if self.pattern else topic).encode() + (b"" if self.pattern else codec.TOPIC_END)
@@ -168,9 +157,7 @@ class Subscription(Generic[M]):
         self.pending: collections.deque = collections.deque(maxlen=maxlen)
         self.last_seq: dict[str, int] = {}
         self.counters = Counters()
-        #: codec.decode_payload's cache of the types decoded here, {name: (class, compiled decoder)}
-        self._known_types: dict = {}
-        self._log = logging.getLogger(node.name)
+        self._log = log
         self._last_warning = 0.0
 
     def next_order(self) -> float:
@@ -192,45 +179,6 @@ class Subscription(Generic[M]):
             c.gaps += envelope.seq - last - 1
         self.last_seq[envelope.publisher] = envelope.seq
         c.received += 1
-        return True
-
-    def take(self, frames: list) -> bool:
-        """A message's whole way to the callback, for the one message a woken node reads first
-        (Node._drain_sub): envelope and payload through the compiled decoders, counted, handed.
-        False, with nothing counted, for a type this subscription has not decoded before, a
-        newer version, or anything the compiled decoders refuse: the caller then routes it the
-        general way, which accepts it (and knows its type next time) or says why not.
-
-        Why one call: the general way is parse_envelope, accept, decoded, decode_payload and
-        hand, each a Python call, and in a node woken for one message each costs microseconds.
-        So the counting of `accept` and `hand` is written out here again (the same counters
-        either way: tests/nodes/runtime/test_transport.py). Paired in place beside a busy core,
-        this way was 4.1 µs faster calling them and 6.7 µs written out (README).
-        """
-        try:
-            type_name, version, publisher, seq, _, _ = _decode_envelope(frames[1])
-            cls, fast = self._known_types[type_name]
-            if version > cls.VERSION or fast is None:
-                return False
-            msg = fast(frames[2], frames[3:])
-        except _NOT_FAST:
-            return False
-        c = self.counters  # accept's counting
-        last = self.last_seq.get(publisher)
-        if last is not None:
-            if seq <= last:
-                c.duplicates += 1
-                return True
-            if seq > last + 1:
-                c.gaps += seq - last - 1
-        self.last_seq[publisher] = seq
-        c.received += 1
-        c.delivered += 1  # hand's
-        try:
-            self.callback(msg)
-        except Exception:  # a bug in one callback must not kill the node; it is counted and logged
-            c.callback_errors += 1
-            self._log.exception("callback for %s failed", self.topic)
         return True
 
     def offer(self, envelope: codec.Envelope, frames: list, order: int = 0) -> None:
@@ -257,7 +205,7 @@ class Subscription(Generic[M]):
         if self.raw:
             return envelope, frames
         try:
-            return codec.decode_payload(envelope, frames, self.type, self._known_types)
+            return codec.decode_payload(envelope, frames, self.type)
         except DecodeError as exc:
             self.reject(f"{envelope.topic}: {exc}")
             return None
@@ -322,40 +270,21 @@ def wire_size(frames: list) -> int:
 
 
 def send_frames(sock: zmq.Socket, frames: list) -> None:
-    """One multipart message: the head frames (bytes) and arrays under 64 KB copied, larger
-    arrays without a copy.
-
-    A plain loop with int flags: a third of send_multipart's cost for a small message. pyzmq
-    copies a frame under its copy threshold (64 KB) anyway, but asked not to, it first makes a
-    zmq.Frame of it: 3 µs an array, cold, on a 1 KB message's path.
-    """
+    """One multipart message: the head frames (bytes) and small arrays copied, larger arrays
+    without a copy (a fresh 400 KB buffer copied costs ~100 page faults)."""
     last = len(frames) - 1
     for i, frame in enumerate(frames):
-        _send(sock, frame, _SNDMORE if i < last else 0, i < HEAD_FRAMES or frame.nbytes < COPY_BELOW)
+        sock.send(frame, zmq.SNDMORE if i < last else 0, copy=i < HEAD_FRAMES or frame.nbytes < COPY_BELOW)
 
 
-def recv_ready(sock: zmq.Socket, polled: bool = False, wait: bool = False) -> list | None:
-    """The next queued multipart message, or None when there is none.
-
-    The first HEAD_FRAMES frames come as bytes, the rest (arrays) as zero-copy zmq.Frames.
-    Every frame is received as a zmq.Frame for its `more` flag, which pyzmq reads from libzmq
-    in C: a RCVMORE query goes through Python's enum machinery, 15 µs on a woken node's first
-    call (paired in place, this read was about 7 µs faster at the median). Asking the socket
-    first is cheaper than the zmq.Again exception that ends a NOBLOCK loop. ``polled``:
-    zmq_poll has just said a message is ready, so the socket is not asked; the receive still
-    does not block if it was wrong. ``wait``: wait for one, as long as the socket's RCVTIMEO.
-    """
-    if not (polled or wait) and not sock.getsockopt(_EVENTS) & _POLLIN:
-        return None
+def recv_ready(sock: zmq.Socket) -> list | None:
+    """The next queued multipart message, or None when there is none: the head frames as bytes,
+    the rest (arrays) as zero-copy zmq.Frames."""
     try:
-        frame = sock.recv(0 if wait else _NOBLOCK, False)
+        parts = sock.recv_multipart(zmq.NOBLOCK, copy=False)
     except zmq.Again:
         return None
-    parts = [frame.bytes]
-    while frame.more:
-        frame = sock.recv(0, False)
-        parts.append(frame.bytes if len(parts) < HEAD_FRAMES else frame)
-    return parts
+    return [part.bytes for part in parts[:HEAD_FRAMES]] + parts[HEAD_FRAMES:]
 
 
 def socket_options(sock: zmq.Socket) -> None:

@@ -25,8 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from liquidlab.nodes.liquid.geometry import matrix_to_quat, rotation_from_tilt
-from liquidlab.nodes.tracker.rotation import slerp
+from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt, slerp
 
 INTERPOLATIONS = ("smoothstep", "linear")
 _TOP_KEYS = ("target", "interpolation", "description", "keyframe")
@@ -36,7 +35,7 @@ _KEYFRAME_KEYS = ("time", "position", "tilt_deg")
 class ScriptError(ValueError):
     """A bad script: names the file, the field (like ``keyframe[2].time``) and the reason."""
 
-    def __init__(self, path: str, field: str, reason: str) -> None:
+    def __init__(self, path: str | Path, field: str, reason: str) -> None:
         self.path, self.field, self.reason = str(path), field, reason
         super().__init__(f"{self.path}: {field}: {reason}")
 
@@ -133,7 +132,8 @@ def script_from_dict(data: dict, source: str = "<script>") -> Script:
     frames = data.get("keyframe")
     if not isinstance(frames, list) or not frames or not all(isinstance(f, dict) for f in frames):
         raise ScriptError(source, "keyframe", "expected one or more [[keyframe]] tables")
-    times, positions, orientations = [], [], []
+    times: list[float] = []
+    positions, orientations = [], []
     for i, frame in enumerate(frames):
         where = f"keyframe[{i}]"
         _no_unknown(source, frame, _KEYFRAME_KEYS, where + ".")

@@ -62,6 +62,7 @@ class ScriptNode(Node):
 
     def publish_at(self, now: int) -> None:
         """The pose for graph time ``now`` (ns), stamped with it."""
+        assert self.start_ns is not None  # set before the first pose
         position, orientation = self.script.at((now - self.start_ns) * 1e-9, self.params.loop)
         msg = Pose(target=self.target, position=position, orientation=orientation)
         msg.header.stamp = now

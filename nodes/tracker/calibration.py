@@ -14,7 +14,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .rotation import euler_quat_tuple, euler_to_quat, matrix_to_quat, quat_conjugate, quat_multiply, quat_product_tuple
+from liquidlab.nodes.world.rotation import (
+    euler_quat_tuple,
+    euler_to_quat,
+    matrix_to_quat,
+    quat_product_tuple,
+    quat_to_matrix,
+)
 
 #: World vectors of the device axes, as columns: X forward -> -z, Y right -> +x, Z down -> -y.
 DEVICE_TO_WORLD = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
@@ -67,9 +73,9 @@ class Calibration:
     axes, so it does not depend on how the receiver is mounted on the hand.
     """
 
-    axes: ArrayLike = field(default_factory=lambda: DEVICE_TO_WORLD.copy())
+    axes: NDArray[np.float64] = field(default_factory=lambda: DEVICE_TO_WORLD.copy())
     scale: float = 1.0
-    offset: ArrayLike = (0.0, 0.0, 0.0)
+    offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
         self.axes = _checked_axes(self.axes)
@@ -83,10 +89,9 @@ class Calibration:
         self._set_zero_turn(np.array([1.0, 0.0, 0.0, 0.0]))
 
     def _set_zero_turn(self, q0: NDArray[np.float64]) -> None:
-        # R = A R_dev R0^T A^T as quaternions: q_A * q_dev * (q0^-1 * q_A^-1).
+        # R = A R_dev R0^T A^T as quaternions: q_A * q_dev * q_right, q_right the turn (A R0)^T.
         self.q0 = q0
-        right = quat_multiply(quat_conjugate(q0), quat_conjugate(self._q_axes))
-        self._right = tuple(right.tolist())
+        self._right = tuple(matrix_to_quat((self.axes @ quat_to_matrix(q0)).T).tolist())
 
     def zero_here(self, position_cm: ArrayLike, euler_deg: ArrayLike) -> None:
         """Make this device pose map to ``offset`` with the identity orientation.
@@ -99,7 +104,7 @@ class Calibration:
         pose = _finite_pose(position_cm, euler_deg)
         if pose is None:
             raise CalibrationError(
-                f"zero here: need a finite pose of 3 + 3 numbers, got {position_cm} cm, {euler_deg} deg"
+                f"zero here: need a finite pose of 3 + 3 numbers, got {position_cm!s} cm, {euler_deg!s} deg"
             )
         self.p0 = pose[0].copy()
         self._set_zero_turn(euler_to_quat(pose[1]))

@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from liquidlab.nodes.world.rotation import euler_to_matrix, matrix_to_euler, matrix_to_quat
+
 from .motion import MotionPath
 from .records import Layout, RecordFormatError, encode_record
-from .rotation import euler_to_matrix, matrix_to_euler, matrix_to_quat
 
 _SINGLE = set(b"PCcFfUuS\x19\x13\x11YEei\x04\x05")
 _PARAMETRIC = set(b"OARBbHxvlIN")
@@ -184,8 +185,8 @@ class IsotrakDevice:
             if not nums:
                 return [(b"2 O" + b",".join(b"%d" % i for i in s.items) + b"\r\n", None)]
             try:
-                items = tuple(int(n) for n in nums)
-                if not set(items) <= set(self.config.items):  # 8-10: raw data, factory use
+                items = tuple(int(n) for n in nums if n is not None)
+                if len(items) < len(nums) or not set(items) <= set(self.config.items):  # 8-10: raw data, factory use
                     raise RecordFormatError(f"items {items} not supported")
                 Layout(items)
             except (RecordFormatError, TypeError):

@@ -24,6 +24,7 @@ import tty
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .device import DeviceConfig, IsotrakDevice, Truth
 from .motion import MotionPath, load_path
@@ -87,14 +88,14 @@ class Emulator:
         self.device = IsotrakDevice(load_path(path) if isinstance(path, str) else path, config or DeviceConfig())
         self.baud = baud
         self._own_dir = None if link else tempfile.mkdtemp(prefix="isotrak-")
-        self.device_path = str(link) if link else os.path.join(self._own_dir, "ttyISOTRAK")
+        self.device_path = os.path.join(self._own_dir, "ttyISOTRAK") if self._own_dir else str(link)
         self.sent: deque[SentRecord] = deque(maxlen=200_000)
         self.received: deque[tuple[int, bytes]] = deque(maxlen=10_000)  # (t_ns, host bytes)
         self.garbled_bytes = 0
         self._rng = random.Random(seed)
         self._faults: deque[tuple[str, object]] = deque()
         self._stall_until = 0.0
-        self._requests: deque[tuple[str, object, threading.Event]] = deque()
+        self._requests: deque[tuple[str, int | None, threading.Event]] = deque()
         self._t0 = time.monotonic()
         self._next_record = 0.0
         self._line_free = 0.0
@@ -171,7 +172,7 @@ class Emulator:
         """A fresh pty behind the same device path (with a new baud switch, if given)."""
         self._request("replug", baud)
 
-    def host_line(self) -> dict[str, object] | None:
+    def host_line(self) -> dict[str, Any] | None:
         """The host's termios settings: baud (None if non-standard), bits, parity, rtscts."""
         if self._slave < 0:
             return None
@@ -188,7 +189,7 @@ class Emulator:
         """True when the host's line settings are those of the device (baud, 8N1)."""
         line = self.host_line()
         return (
-            bool(line)
+            line is not None
             and line["baud"] == self.baud
             and line["bits"] == 8
             and not line["parity"]
@@ -215,7 +216,7 @@ class Emulator:
                 os.close(fd)
         self._master = self._slave = -1
 
-    def _request(self, what: str, arg: object, timeout: float = 2.0) -> None:
+    def _request(self, what: str, arg: int | None, timeout: float = 2.0) -> None:
         if self._thread is None or not self._thread.is_alive():
             self._do(what, arg)
             return
@@ -225,7 +226,7 @@ class Emulator:
         if not done.wait(timeout):
             raise TimeoutError(f"emulator: {what} not done within {timeout} s")
 
-    def _do(self, what: str, arg: object) -> None:
+    def _do(self, what: str, arg: int | None) -> None:
         if what == "unplug":
             self._unplug()
         elif what == "replug":

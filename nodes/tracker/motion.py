@@ -17,7 +17,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .rotation import euler_to_quat, matrix_to_euler, quat_to_matrix, slerp
+from liquidlab.nodes.world.rotation import euler_to_quat, matrix_to_euler, quat_to_matrix, slerp
 
 Pose = tuple[NDArray[np.float64], NDArray[np.float64], int]
 

@@ -267,6 +267,7 @@ class TrackerPort:
         self.close()
 
     def _write(self, data: bytes) -> None:
+        assert self._serial is not None  # open
         self._serial.write(data)
 
     def _read_until_quiet(self) -> bytes:
@@ -279,6 +280,7 @@ class TrackerPort:
         return bytes(got)
 
     def _read(self, timeout_s: float) -> bytes:
+        assert self._serial is not None  # open
         ready, _, _ = select.select([self._serial.fileno()], [], [], max(0.0, timeout_s))
         return self._serial.read(max(1, self._serial.in_waiting)) if ready else b""
 
@@ -346,6 +348,7 @@ class TrackerPort:
 
     def _take(self, data: bytes) -> list[Sample]:
         link, now = self._link, self.clock()
+        assert link is not None  # connected: poll reads only then
         if not data:
             if now - link.last_data > self.config.reconnect_after_s:
                 self._give_up("stale", f"{self.config.path}: no data for {now - link.last_data:.1f} s; reconnecting")

@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from liquidlab.nodes.world.rotation import euler_quat_tuple, matrix_to_euler, quat_to_matrix
+
 from .records import Layout, RecordFormatError, decode_record
-from .rotation import euler_quat_tuple, matrix_to_euler, quat_to_matrix
 
 # Single-letter commands (High confidence rows of the command table).
 RESET = b"\x19"  # Ctrl-Y: reinitialise to the power-up configuration (takes seconds)
@@ -217,7 +218,7 @@ class Parser:
         if not _plausible(values, self.consistency_deg):
             return None
         quat = values.get(11)
-        euler = values[4] if 4 in values else matrix_to_euler(quat_to_matrix(quat))
+        euler = values[4] if 4 in values else matrix_to_euler(quat_to_matrix(values[11]))
         self.counters.records += 1
         self._synced = True
         return Sample(station, values[2], euler, int(status == ord("@")), t, quat)

@@ -15,18 +15,18 @@ the rotation from scipy.
 from __future__ import annotations
 
 import colorsys
-from dataclasses import replace
 
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from msgspec.structs import replace
 from PIL import Image, ImageDraw
 from scipy.ndimage import binary_dilation
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from liquidlab.launch.scene import scene_from_message
-from liquidlab.nodes.liquid import geometry
+from liquidlab.nodes.world import geometry
+from liquidlab.nodes.world.scene import scene_from_message
 from liquidlab.tools.recording import Recording
 
 pytestmark = [pytest.mark.timeout(600), pytest.mark.gl]

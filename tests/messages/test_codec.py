@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from typing import Annotated
 
 import msgpack
+import msgspec
 import numpy as np
 import pytest
 
-from liquidlab.messages import REGISTRY, codec, fastpath, lookup, topics
-from liquidlab.messages.base import Message, Struct
-from liquidlab.messages.fields import INLINE_BYTES, Array, DecodeError, ListOf
+from liquidlab.messages import REGISTRY, codec, lookup, topics
+from liquidlab.messages.base import Message, Struct, decoded
+from liquidlab.messages.fields import INLINE_BYTES, Array, DecodeError, Vec
 from liquidlab.messages.input import Pose
 from liquidlab.messages.liquid import Particles
 
@@ -102,11 +102,11 @@ def test_a_plain_msgpack_reader_gets_arrays_back_either_way(rows):
     "mutate, field, reason",
     [
         (lambda p: p.pop("target"), "target", "missing field"),
-        (lambda p: p.update(target=3), "target", "expected a string"),
+        (lambda p: p.update(target=3), "target", "Expected `str`, got `int`"),
         (lambda p: p.update(position=[1.0, 2.0]), "position", "list of 3"),
         (lambda p: p.update(position=[1.0, float("nan"), 2.0]), "position", "not finite"),
         (lambda p: p.update(orientation=[1.0, 1.0, 0.0, 0.0]), "orientation", "not a unit quaternion"),
-        (lambda p: p.update(position=[1.0, True, 2.0]), "position", "list of 3"),
+        (lambda p: p.update(position=[1.0, True, 2.0]), "position", "list of numbers"),
     ],
 )
 def test_bad_fields_are_rejected_with_the_field_and_reason(mutate, field, reason):
@@ -127,55 +127,53 @@ def test_wrong_type_on_a_subscription_is_rejected():
 
 
 @pytest.mark.parametrize("expected", [Particles, None])
-def test_a_subscriptions_cache_of_known_types_keeps_every_check(expected):
-    """Once a type has been decoded through `known`, its messages skip the registry, but a newer
-    version, another type, a bad payload and a bad array are still refused, with their reasons."""
-    known: dict = {}
+def test_a_subscription_decoding_keeps_every_check(expected):
+    """A typed subscription and an untyped one (a pattern) refuse a newer version, another type,
+    a bad payload and a bad array, with their reasons."""
     good = frames_of(Particles(positions=np.zeros((2, 3), np.float32), colours=np.ones((2, 4), np.float32)))
-    for _ in range(2):
-        env, _ = codec.decode(good)
-        assert codec.decode_payload(env, good, expected, known).colours.shape == (2, 4)
-    assert set(known) == {"Particles"}
+    env, _ = codec.decode(good)
+    assert codec.decode_payload(env, good, expected).colours.shape == (2, 4)
     newer = env._replace(version=env.version + 1)
     with pytest.raises(DecodeError, match="newer than this reader"):
-        codec.decode_payload(newer, good, expected, known)
+        codec.decode_payload(newer, good, expected)
     other = frames_of(pose())
     other_env, _ = codec.decode(other)
     if expected is Particles:
         with pytest.raises(DecodeError, match="Pose on a Particles subscription"):
-            codec.decode_payload(other_env, other, expected, known)
-        assert set(known) == {"Particles"}
-    else:  # an untyped subscription (a pattern) learns each type it meets
-        assert codec.decode_payload(other_env, other, expected, known).target == pose().target
-        assert set(known) == {"Particles", "Pose"}
+            codec.decode_payload(other_env, other, expected)
+    else:
+        assert codec.decode_payload(other_env, other, expected).target == pose().target
     with pytest.raises(DecodeError, match="payload"):
-        codec.decode_payload(env, [*good[:2], b"\xc1", *good[3:]], expected, known)
+        codec.decode_payload(env, [*good[:2], b"\xc1", *good[3:]], expected)
     nan_colours = frames_of(
         Particles(positions=np.zeros((2, 3), np.float32), colours=np.full((2, 4), np.nan, np.float32)), topic="/t"
     )
     with pytest.raises(DecodeError, match="colours: not finite"):
-        codec.decode_payload(env, nan_colours, expected, known)
+        codec.decode_payload(env, nan_colours, expected)
     unknown = env._replace(type="NoSuchType")
     with pytest.raises(DecodeError, match="type"):
-        codec.decode_payload(unknown, good, expected, known)
-    assert "NoSuchType" not in known
+        codec.decode_payload(unknown, good, expected)
 
 
 @pytest.mark.parametrize("rows", [10, 2000])  # arrays in the payload, arrays in frames
 @pytest.mark.parametrize(
-    "dtype, more_rows, columns, reason",
-    [
-        ("<f8", 0, 3, r"dtype float64 where float32"),
-        ("<f4", 0, 2, r"shape \({rows}, 2\) where \(N, 3\)"),
-        ("<f4", 1, 3, r"array holds"),
-    ],
+    "dtype, columns, reason",
+    [("<f8", 3, r"dtype float64 where float32"), ("<f4", 2, r"shape \({rows}, 2\) where \(N, 3\)")],
 )
-def test_wrong_array_dtype_or_shape_is_rejected(rows, dtype, more_rows, columns, reason):
+def test_wrong_array_dtype_or_shape_is_rejected(rows, dtype, columns, reason):
+    msg = Particles(positions=np.zeros((rows, 3), np.float32), colours=np.zeros((rows, 4), np.float32))
+    msg.positions = np.zeros((rows, columns), dtype)  # set after construction: sent as it is
+    with pytest.raises(DecodeError, match=reason.format(rows=rows)):
+        codec.decode(frames_of(msg))
+
+
+@pytest.mark.parametrize("rows", [10, 2000])
+def test_an_array_whose_bytes_do_not_fill_its_shape_is_rejected(rows):
     frames = frames_of(Particles(positions=np.zeros((rows, 3), np.float32), colours=np.zeros((rows, 4), np.float32)))
     payload = msgpack.unpackb(frames[2])
-    payload["positions"].update(dtype=dtype, shape=[rows + more_rows, columns])
+    payload["positions"].update(shape=[rows + 1, 3])
     frames[2] = msgpack.packb(payload)
-    with pytest.raises(DecodeError, match=reason.format(rows=rows)):
+    with pytest.raises(DecodeError, match="positions: array holds"):
         codec.decode(frames)
 
 
@@ -191,8 +189,7 @@ def test_wrong_array_dtype_or_shape_is_rejected(rows, dtype, more_rows, columns,
     ],
 )
 def test_an_array_with_neither_or_both_forms_or_bad_bytes_is_rejected_with_its_reason(ref, reason):
-    """One frame is there (index 0): the reason comes from the reference decoder, whichever
-    decoder met the payload first."""
+    """One frame is there (index 0)."""
     frames = frames_of(Particles(positions=np.zeros((1, 3), np.float32), colours=np.zeros((1, 4), np.float32)))
     payload = msgpack.unpackb(frames[2])
     payload["positions"] = ref
@@ -219,38 +216,41 @@ def test_non_finite_array_values_are_rejected():
 SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1e-30, 1.0000001, 1e-45, 3.4e38, -3.4e38, 0.5, 1.7e308, -1.7e308]
 
 
+def holder_of(spec: Array | Vec) -> type:
+    """A record of one field `x` of that spec."""
+    return msgspec.defstruct("Holder", [("x", Annotated[np.ndarray, spec])], bases=(Struct,), kw_only=True)
+
+
+def decode_field(holder: type, wire, frames: list) -> np.ndarray:
+    """Field `x` of a holder decoded from its wire value, as codec.decode_payload decodes."""
+    decoder = msgspec.msgpack.Decoder(holder, dec_hook=codec.array_hook)
+    return decoded(decoder.decode, msgpack.packb({"x": wire}), frames).x
+
+
 def decoders_of(spec: Array):
-    """An array field's decoders, each array -> the array decoded from its bytes: the spec's
-    (the reference) and the generated converter of a record holding the field (the fast path,
-    which screens a small finite-only array inline and hands the others to the spec), each
-    with the bytes in a frame and in the payload."""
-    holder = dataclasses.make_dataclass("Holder", [("x", Annotated[np.ndarray, spec])], bases=(Struct,), kw_only=True)
-    fast = fastpath.decoder(holder)
+    """An array field's decoding, each array (n,) -> the array decoded from its bytes (as a
+    column (n, 1)), with the bytes in a frame and in the payload."""
+    holder = holder_of(spec)
 
     def framed(a: np.ndarray) -> tuple[dict, list]:
-        return {"__nd__": 0, "dtype": a.dtype.str, "shape": list(a.shape)}, [a.tobytes()]
+        return {"__nd__": 0, "dtype": a.dtype.str, "shape": [a.size, 1]}, [a.tobytes()]
 
     def inline(a: np.ndarray) -> tuple[dict, list]:
-        return {"dtype": a.dtype.str, "shape": list(a.shape), "data": a.tobytes()}, []
+        return {"dtype": a.dtype.str, "shape": [a.size, 1], "data": a.tobytes()}, []
 
-    def reference(a: np.ndarray, form=framed) -> np.ndarray:
-        return spec.decode(*form(a), "x")
+    def decode(a: np.ndarray, form=framed) -> np.ndarray:
+        return decode_field(holder, *form(a))[:, 0]
 
-    def fast_path(a: np.ndarray, form=framed) -> np.ndarray:
-        ref, frames = form(a)
-        return fast(msgpack.packb({"x": ref}), frames).x
-
-    return [functools.partial(decode, form=form) for decode in (reference, fast_path) for form in (framed, inline)]
+    return [functools.partial(decode, form=form) for form in (framed, inline)]
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("size", [1, 7, 512, 513, 40_000])  # either side of the small-array sum
 @pytest.mark.parametrize("bounds", [(None, None), (0.0, 1.0), (-1.0, None)])
 def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
-    """Whatever shortcut a check takes (a sum, bit patterns), its verdict is numpy's elementwise
-    one, by the spec and by the fast path."""
+    """Whatever shortcut a check takes (min and max), its verdict is numpy's elementwise one."""
     lo, hi = bounds
-    spec = Array((None,), dtype, lo=lo, hi=hi)
+    spec = Array((None, 1), dtype, lo=lo, hi=hi)
     rng = np.random.default_rng(size)
     for trial in range(60):
         with np.errstate(over="ignore"):  # 1e300 overflows float32 to inf: also a case
@@ -270,10 +270,9 @@ def test_array_value_checks_agree_with_a_plain_oracle(dtype, size, bounds):
 
 @pytest.mark.parametrize("dtype", ["<f4", "<f8"])
 def test_every_non_finite_bit_pattern_is_refused_and_the_largest_finite_floats_pass(dtype):
-    """inf, -inf and NaNs with payloads in every element position are refused; the finite floats
-    that share their top byte (the fast screen's false alarms) are accepted, by the spec and by
-    the fast path."""
-    spec = Array((None,), dtype)
+    """inf, -inf and NaNs with payloads in every element position are refused; the largest finite
+    floats are accepted."""
+    spec = Array((None, 1), dtype)
     info = np.finfo(dtype)
     bits = np.dtype(f"<u{info.bits // 8}")
     exponent_all_ones = np.array(np.inf, dtype).view(bits)[()]
@@ -295,9 +294,7 @@ def test_every_non_finite_bit_pattern_is_refused_and_the_largest_finite_floats_p
 @pytest.mark.parametrize("unit, lo, hi", [(False, None, None), (True, None, None), (False, 0.0, 1.0)])
 def test_vector_checks_agree_with_numpy(unit, lo, hi):
     """Short vectors are checked in plain Python: the verdicts and values are numpy's."""
-    from liquidlab.messages.fields import Vec
-
-    spec = Vec(4, unit=unit, lo=lo, hi=hi)
+    holder = holder_of(Vec(4, unit=unit, lo=lo, hi=hi))
     rng = np.random.default_rng(4)
     for trial in range(400):
         v = rng.normal(size=4) / (2.0 if not unit else 1.0)
@@ -316,10 +313,10 @@ def test_vector_checks_agree_with_numpy(unit, lo, hi):
                 and (not unit or abs(norm - 1.0) <= 1e-3)
             )
         if ok:
-            np.testing.assert_allclose(spec.decode(value, [], "v"), a / norm if unit else a, rtol=1e-15)
+            np.testing.assert_allclose(decode_field(holder, value, []), a / norm if unit else a, rtol=1e-15)
         else:
-            with pytest.raises(DecodeError, match="v: (not finite|component outside|not a unit)"):
-                spec.decode(value, [], "v")
+            with pytest.raises(DecodeError, match="x: (not finite|component outside|not a unit)"):
+                decode_field(holder, value, [])
 
 
 def test_random_bytes_only_ever_raise_decode_error():
@@ -348,7 +345,7 @@ def test_json_schema_describes_every_field():
     for cls in REGISTRY.values():
         schema = cls.json_schema()
         assert schema["title"] == cls.TYPE
-        assert set(schema["properties"]) == set(cls.specs())
+        assert set(schema["properties"]) == set(cls.__struct_fields__)
         assert "header" in schema["properties"]
 
 
@@ -359,41 +356,8 @@ def test_declared_topics_resolve_families():
     assert topics.known("/nope") is None
 
 
-def _all_records(cls=None):
-    from liquidlab.messages.base import Struct
-
-    for sub in (cls or Struct).__subclasses__():
-        yield sub
-        yield from _all_records(sub)
-
-
-def test_decoded_records_are_what_their_constructor_makes():
-    # Decoding sets a fully sent record's fields without calling __init__ (messages/base.py),
-    # which holds only while no record needs __post_init__ or __slots__.
-    records = list(_all_records())
-    assert len(records) > len(REGISTRY)
-    for cls in records:
-        assert not hasattr(cls, "__post_init__") and "__slots__" not in vars(cls), cls.__name__
-    for type_name in sorted(REGISTRY):
-        cls = lookup(type_name)
-        _, back = codec.decode(frames_of(cls.from_plain(cls.example())))
-        assert type(back) is cls
-        rebuilt = cls(**{name: getattr(back, name) for name in cls.specs()})
-        assert set(vars(back)) == set(vars(rebuilt)) and back.to_plain() == rebuilt.to_plain()
-
-
-def test_arrays_in_a_list_decode_in_either_form_by_the_fast_path_as_by_the_spec():
-    """A list of arrays goes through the fast path's per-item converter (`fastpath.buffer`),
-    not the inline one of a record's own array field."""
-    spec = ListOf(Array((None,), "float32"))
-    holder = dataclasses.make_dataclass("Holder", [("x", Annotated[object, spec])], bases=(Struct,), kw_only=True)
-    fast = fastpath.decoder(holder)
-    a, b = np.arange(3, dtype=np.float32), np.full(2, 0.5, np.float32)
-    refs = [{"dtype": "<f4", "shape": [3], "data": a.tobytes()}, {"__nd__": 0, "dtype": "<f4", "shape": [2]}]
-    for decoded in (fast(msgpack.packb({"x": refs}), [b.tobytes()]).x, spec.decode(refs, [b.tobytes()], "x")):
-        assert [x.tolist() for x in decoded] == [a.tolist(), b.tolist()]
-    both = [{**refs[0], "__nd__": 0}]
-    with pytest.raises(fastpath.REFUSED):
-        fast(msgpack.packb({"x": both}), [b.tobytes()])
-    with pytest.raises(DecodeError, match="expected an array"):
-        spec.decode(both, [b.tobytes()], "x")
+def test_a_record_made_in_code_sends_its_arrays_as_their_fields_dtype_c_ordered():
+    positions = np.arange(12, dtype=np.float64).reshape(3, 4).T[:, :3]  # (4, 3) float64, not C-ordered
+    msg = Particles(positions=positions, colours=np.ones((4, 4), np.float32)[:, ::-1])
+    assert msg.positions.dtype == np.float32 and msg.positions.flags.c_contiguous and msg.colours.flags.c_contiguous
+    np.testing.assert_array_equal(codec.decode(frames_of(msg))[1].positions, positions)

@@ -12,13 +12,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import msgspec
 import numpy as np
 
-from liquidlab.launch.scene import SceneSpec, scene_to_dict
-from liquidlab.messages import ContainerState, ContainerStates, InflowEvent, Scene
+from liquidlab.messages import ContainerStates, InflowEvent, Ledger, Scene
 from liquidlab.nodes.colour.node import ColourNode
-from liquidlab.nodes.liquid import geometry as geo
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
+from liquidlab.nodes.world.scene import SceneSpec, scene_to_dict
 
 LEDGER_TOL = 1e-9  # |imbalance| / (initial + poured)
 WEIGHT_TOL = 1e-5  # |colour weight - N V| <= WEIGHT_TOL N V + SCENE_TOL N V_all, per container,
@@ -117,7 +119,7 @@ class Schedule:
 
 
 def _tilt(phi_deg: float, theta_deg: float, psi_deg: float) -> np.ndarray:
-    return geo.matrix_to_quat(geo.rotation_from_tilt(*np.radians([phi_deg, theta_deg, psi_deg])))
+    return matrix_to_quat(rotation_from_tilt(*np.radians([phi_deg, theta_deg, psi_deg])))
 
 
 def _slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
@@ -173,14 +175,14 @@ class Lab:
             self.colour.inflow = self._recentring(self.colour.inflow)
 
     def _recentring(self, inflow):
-        def recentre(event: dict) -> None:
+        def recentre(event: InflowEvent, donor: str | None = None) -> None:
             try:
-                inflow(event)
+                inflow(event, donor)
             except ValueError as exc:
                 if "outside the liquid surface" not in str(exc):
                     raise
-                section = self.colour._containers[event["container"]].section  # F1 workaround only
-                inflow({**event, "position": section.mean(axis=0).tolist()})
+                section = self.colour._containers[event.container].section
+                inflow(msgspec.structs.replace(event, position=section.mean(axis=0)), donor)
                 self.recentred += 1
 
         return recentre
@@ -196,24 +198,23 @@ class Lab:
         for _ in range(ticks):
             events = self.liquid.step()
             tick = self.liquid.tick
-            self.node.stepper.pending.extend((tick, InflowEvent(**self._clipped(e))) for e in events)
-            states = ContainerStates(containers=[ContainerState(**c) for c in self.liquid.containers()], tick=tick)
+            self.node.stepper.pending.extend((tick, self._clipped(e)) for e in events)
+            states = ContainerStates(containers=self.liquid.containers(), tick=tick)
             if not coalesce:
                 self._colour(states)
         if coalesce and states is not None:
             self._colour(states)
 
-    def _clipped(self, event: dict) -> dict:
-        colour = np.asarray(event["colour"])
-        if colour.min() >= 0 and colour.max() <= 1:
+    def _clipped(self, event: InflowEvent) -> InflowEvent:
+        if event.colour.min() >= 0 and event.colour.max() <= 1:
             return event
         self.clipped += 1
-        return {**event, "colour": np.clip(colour, 0, 1).tolist()} if self.clip else event
+        return msgspec.structs.replace(event, colour=np.clip(event.colour, 0, 1)) if self.clip else event
 
     def _colour(self, states: ContainerStates) -> None:
         self.node.on_containers(states)
         for entry in self.colour.summary():  # the liquid node's /colour/summary subscription
-            self.liquid.set_colour(entry["name"], entry["average"])
+            self.liquid.set_colour(entry.name, entry.average)
 
     def pose(self, name: str, position, orientation) -> None:
         """Move a held container (as ``/input/pose`` would)."""
@@ -233,25 +234,25 @@ def stalls(rng: np.random.Generator, rate_hz: float, max_catch_up: int = 30):
 def problems(lab: Lab) -> list[str]:
     """Every broken invariant of the lab now (empty when all hold); see the module constants."""
     out = _ledger_problems(lab.liquid.ledger())
-    states = {c["name"]: c for c in lab.liquid.containers()}
+    states = {c.name: c for c in lab.liquid.containers()}
     out += _finite("containers", [v for c in states.values() for v in _numbers(c)])
     pos, col = lab.liquid.particles()
     out += _finite("particles", [pos, col])
     if col.size and (col.min() < 0 or col.max() > 1):
         out.append(f"particle colours outside [0, 1]: {col.min()}..{col.max()}")
-    summary = {s["name"]: s for s in lab.colour.summary()}
-    slack = SCENE_TOL * lab.per_m3 * max(lab.liquid.ledger()["in_containers"], 1e-6)
+    summary = {s.name: s for s in lab.colour.summary()}
+    slack = SCENE_TOL * lab.per_m3 * max(lab.liquid.ledger().in_containers, 1e-6)
     for name, state in states.items():
         out += _container_problems(lab, name, state, summary[name], slack)
     return out
 
 
-def _ledger_problems(led: dict) -> list[str]:
-    out = _finite("ledger", list(led.values()))
-    scale = led["initial"] + led["poured"]
-    if abs(led["imbalance"]) > LEDGER_TOL * max(scale, 1e-12):
+def _ledger_problems(led: Ledger) -> list[str]:
+    out = _finite("ledger", _numbers(led))
+    scale = led.initial + led.poured
+    if abs(led.imbalance) > LEDGER_TOL * max(scale, 1e-12):
         out.append(f"ledger imbalance {led['imbalance']:.3e} m^3 of {scale:.3e}: {led}")
-    if min(led["in_containers"], led["in_flight"], led["removed"], led["poured"]) < -1e-15:
+    if min(led.in_containers, led.in_flight, led.removed, led.poured) < -1e-15:
         out.append(f"negative ledger entry: {led}")
     return out
 
@@ -260,23 +261,23 @@ def _container_problems(lab: Lab, name: str, state: dict, summary: dict, slack: 
     out = []
     ripples = lab.liquid.ripples(name)
     if ripples is not None:
-        out += _finite(f"ripples/{name}", [ripples["heights"], ripples["origin"]])
-    out += _finite(f"summary/{name}", [summary["weight"], summary["average"], summary["pigment"]])
-    expected = state["volume"] * lab.per_m3
-    if abs(summary["weight"] - expected) > WEIGHT_TOL * expected + slack:
+        out += _finite(f"ripples/{name}", [ripples.heights, ripples.origin])
+    out += _finite(f"summary/{name}", [summary.weight, summary.average, summary.pigment])
+    expected = state.volume * lab.per_m3
+    if abs(summary.weight - expected) > WEIGHT_TOL * expected + slack:
         out.append(
             f"{name}: colour weight {summary['weight']:.9g} for N V = {expected:.9g} (volume {state['volume']:.6e} m^3)"
         )
-    pigment = np.asarray(summary["pigment"])
-    if pigment.min() < -COLOUR_TOL * max(summary["weight"], 1.0):
+    pigment = np.asarray(summary.pigment)
+    if pigment.min() < -COLOUR_TOL * max(summary.weight, 1.0):
         out.append(f"{name}: negative pigment {pigment.tolist()}")
-    if pigment.max() > summary["weight"] * (1 + COLOUR_TOL) + COLOUR_TOL:
-        out.append(f"{name}: pigment {pigment.tolist()} above its weight {summary['weight']}")
+    if pigment.max() > summary.weight * (1 + COLOUR_TOL) + COLOUR_TOL:
+        out.append(f"{name}: pigment {pigment.tolist()} above its weight {summary.weight}")
     for kind, f in lab.colour.fields(name).items():
         if f is not None:
             out += _field_problems(f"{kind}/{name}", f.u)
     surface, side = lab.colour.surface(name), lab.colour.side(name)
-    out += _finite(f"surface/{name}", [] if surface is None else [surface["rgba"], surface["origin"]])
+    out += _finite(f"surface/{name}", [] if surface is None else [surface.rgba, surface.origin])
     out += _finite(f"side/{name}", [] if side is None else [v for v in _numbers(side)])
     return out
 
@@ -306,7 +307,8 @@ def _field_problems(where: str, u: np.ndarray) -> list[str]:
     return out
 
 
-def _numbers(d: dict) -> list:
+def _numbers(record) -> list:
+    d = {name: getattr(record, name) for name in record.__struct_fields__}
     return [v for v in d.values() if isinstance(v, (int, float, list, tuple, np.ndarray)) and not isinstance(v, bool)]
 
 

@@ -21,7 +21,8 @@ import pytest
 import zmq
 
 from liquidlab.messages import codec, topics
-from liquidlab.messages.base import Message
+from liquidlab.messages.base import Message, _specs
+from liquidlab.messages.fields import Array
 from liquidlab.nodes.runtime import client
 from liquidlab.nodes.runtime import graph as g
 from liquidlab.nodes.runtime.node import Node
@@ -137,14 +138,11 @@ class Hostile:
 
 def _example(cls: type[Message]) -> dict:
     """A wire payload of ``cls`` built from the field specs' examples (arrays as references)."""
-    payload = {}
-    for name, spec in cls.specs().items():
-        value = spec.example()
-        payload[name] = (
-            value
-            if not isinstance(value, np.ndarray)
-            else {"__nd__": 0, "dtype": value.dtype.str, "shape": list(value.shape)}
-        )
+    payload = cls.example()
+    for name, spec in _specs(cls).items():
+        if isinstance(spec, Array):
+            value = spec.example()
+            payload[name] = {"__nd__": 0, "dtype": value.dtype.str, "shape": list(value.shape)}
     payload["header"] = {"stamp": 0, "seq": 0, "frame": ""}
     return payload
 

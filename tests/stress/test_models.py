@@ -42,9 +42,9 @@ from stress_lab import (
     stalls,
 )
 
-from liquidlab.launch.scene import load_scene
-from liquidlab.nodes.liquid import geometry as geo
 from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
+from liquidlab.nodes.world.scene import load_scene
 
 LAB = Path(__file__).resolve().parents[2] / "launch" / "scenes" / "lab.toml"
 SHORT_TICKS = 200
@@ -137,7 +137,7 @@ def test_faucets_empty_and_brim_full_containers_keep_the_invariants(lab_of, vari
     stress(lab, SHORT_TICKS, seed=11)
     led = lab.liquid.ledger()
     if "10x" in variant:
-        assert led["poured"] == pytest.approx(SHORT_TICKS * 10e-6, rel=1e-9)  # 10 mL a tick
+        assert led.poured == pytest.approx(SHORT_TICKS * 10e-6, rel=1e-9)  # 10 mL a tick
 
 
 def test_a_brim_full_tank_overflows_and_a_full_cup_turned_upside_down_empties(lab_of):
@@ -147,10 +147,10 @@ def test_a_brim_full_tank_overflows_and_a_full_cup_turned_upside_down_empties(la
     for _ in range(60):
         lab.run(2, coalesce=True)
         assert not problems(lab)
-    states = {c["name"]: c for c in lab.liquid.containers()}
-    assert states["cup"]["volume"] == 0.0
-    assert states["tank"]["volume"] == pytest.approx(states["tank"]["max_volume"], rel=1e-9)
-    assert lab.liquid.ledger()["removed"] > 0  # the overflow and the cup's load hit the floor
+    states = {c.name: c for c in lab.liquid.containers()}
+    assert states["cup"].volume == 0.0
+    assert states["tank"].volume == pytest.approx(states["tank"].max_volume, rel=1e-9)
+    assert lab.liquid.ledger().removed > 0  # the overflow and the cup's load hit the floor
 
 
 def test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall(lab_of):
@@ -160,8 +160,8 @@ def test_a_flared_cup_keeps_the_colour_of_what_lands_on_its_wall(lab_of):
     tap = lab.scene.faucets[0].position
     lab.pose("cup", np.array([tap[0] - 0.04, 0.25, tap[2]]), np.array([1.0, 0.0, 0.0, 0.0]))
     lab.run(120)
-    cup = {c["name"]: c for c in lab.liquid.containers()}["cup"]
-    assert cup["volume"] > 50e-6  # it caught most of the stream
+    cup = {c.name: c for c in lab.liquid.containers()}["cup"]
+    assert cup.volume > 50e-6  # it caught most of the stream
     assert lab.node.counters.get("rejected_inflow", 0) == 0
     assert not problems(lab)
 
@@ -171,7 +171,7 @@ def test_a_colour_node_whose_first_state_comes_after_a_pour_matches_the_liquid(l
     lab = lab_of(brim_full(load_scene(LAB), "cup"))
     lab.pose("cup", np.array([0.35, 0.4, 0.0]), np.array([0.0, 1.0, 0.0, 0.0]))  # upside down
     lab.run(5, coalesce=True)  # the colour node's first state is that of tick 5
-    assert {c["name"]: c for c in lab.liquid.containers()}["cup"]["volume"] == 0.0
+    assert {c.name: c for c in lab.liquid.containers()}["cup"].volume == 0.0
     assert not problems(lab)
 
 
@@ -188,7 +188,7 @@ def test_a_teleport_from_absurdly_far_away_is_like_one_from_far_away():
                 assert "from the origin" in str(exc)
             for _ in range(ticks):
                 model.step()
-        return {c["name"]: c for c in model.containers()}["tank"]["volume"]
+        return {c.name: c for c in model.containers()}["tank"].volume
 
     assert tank_after(1e30) == tank_after(1e15)
 
@@ -213,10 +213,10 @@ def test_side_colours_stay_within_the_input_range_to_1e_6(lab_of):
 def test_a_tilted_cup_draining_into_a_brim_full_tank_keeps_the_colour(lab_of):
     lab = lab_of(replace_volume(brim_full(faster_faucets(load_scene(LAB), 0.0), "tank"), "cup", 66.0))
     lab.run(1)
-    tilted = geo.matrix_to_quat(geo.rotation_from_tilt(0.67, 1.18, -2.27))  # from the long run's seed 3
+    tilted = matrix_to_quat(rotation_from_tilt(0.67, 1.18, -2.27))  # from the long run's seed 3
     lab.pose("cup", np.array([-0.044, 0.146, 0.016]), tilted)
     lab.run(1)
-    assert {c["name"]: c for c in lab.liquid.containers()}["cup"]["dipped_in"] == "tank"
+    assert {c.name: c for c in lab.liquid.containers()}["cup"].dipped_in == "tank"
     assert not problems(lab)
 
 

@@ -122,7 +122,7 @@ class Run:
     @cached_property
     def _scene(self):
         """The scene (`SceneSpec`) from the first `/scene` message, or None."""
-        from liquidlab.launch.scene import scene_from_dict
+        from liquidlab.nodes.world.scene import scene_from_dict
 
         msg = self.at("/scene", self.duration_s)
         if msg is None:

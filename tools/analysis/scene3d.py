@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import quat_to_matrix
 
 from .load import Run
 
@@ -55,7 +56,7 @@ def bodies(run: Run, t: float) -> list[dict]:
         spec = specs.get(c.name)
         if spec is None:
             continue
-        pose = geo.quat_to_matrix(c.orientation), c.base
+        pose = quat_to_matrix(c.orientation), c.base
         cav = geo.transformed(geo.cavity(spec), *pose)
         shell = geo.outer(spec)
         rim = int(np.argmax(geo.planes(shell)[0][:, 1]))  # the face over the mouth: body +y
@@ -137,7 +138,8 @@ def export_vtk(run: Run, times: list[float], directory: Path) -> Path:
 def liquid_mesh(run: Run, t: float):
     """All liquid bodies at t in one PolyData, with per-cell `container` index and `colour` (RGBA)."""
     pv = _pyvista()
-    points, faces, container, colour = [], [], [], []
+    points: list[np.ndarray] = []
+    faces, container, colour = [], [], []
     for index, b in enumerate(bodies(run, t)):
         if b["liquid"] is None or len(b["liquid"].faces) < 4:
             continue

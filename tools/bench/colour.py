@@ -33,11 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from liquidlab.launch.scene import load_scene, scene_from_dict
+from liquidlab.messages import InflowEvent
 from liquidlab.nodes.colour.diffusion import Diffuser, choose_method
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.reference import exact
 from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
+from liquidlab.nodes.world.scene import load_scene, scene_from_dict
 from liquidlab.tools.bench import Pacer
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
@@ -101,7 +102,7 @@ def default_scene(dtype=np.float32, method="auto", side_method="auto") -> Colour
     for name in RADII:
         _place(model, name)
     model.inflow(
-        dict(
+        InflowEvent(
             container="cup",
             position=(CENTRES["cup"] + [0.02, 0, 0]).tolist(),
             volume=2e-5,
@@ -127,7 +128,9 @@ def _faucet_tick(model, rng):
     for _ in range(10):
         p = CENTRES["tank"] + [0.03 + 0.002 * rng.normal(), 0, 0.002 * rng.normal()]
         model.inflow(
-            dict(container="tank", position=p.tolist(), volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet")
+            InflowEvent(
+                container="tank", position=p.tolist(), volume=1e-7, colour=[0.9, 0.1, 0.1, 1.0], source="faucet"
+            )
         )
     for name in RADII:
         _place(model, name)
@@ -151,7 +154,7 @@ def bench_parts(quick: bool) -> dict:
     model = default_scene()
     n = 100 if quick else 400
     events = [
-        dict(
+        InflowEvent(
             container="tank",
             position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
             volume=1e-7,
@@ -159,8 +162,14 @@ def bench_parts(quick: bool) -> dict:
             source="faucet",
         )
     ] * 10
+
+    def inflows() -> None:
+        for e in events:
+            model.inflow(e)
+        model.flush()
+
     parts = {
-        "10 inflows (checked, then deposited)": lambda: ([model.inflow(e) for e in events], model.flush()),
+        "10 inflows (checked, then deposited)": inflows,
         "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
         "diffusion step": lambda: model.step(TICK),
         "outputs (surface + side, 2 containers)": lambda: [_outputs(model, k, True) for k in RADII],
@@ -173,7 +182,7 @@ def bench_tick(quick: bool) -> dict:
     """Ticks of the three variants interleaved (one of each in turn), so that the load of
     a shared machine falls on all alike and the ratios to the seed's scheme hold."""
     n = 150 if quick else 600
-    variants = {
+    variants: dict[str, dict] = {
         "float32": {},
         "float64": {"dtype": np.float64},
         "seed one-step (float32)": {"method": "seed", "side_method": "seed"},
@@ -184,7 +193,7 @@ def bench_tick(quick: bool) -> dict:
         for _ in range(20):
             _faucet_tick(model, rngs[k])
     ms = {k: np.empty(n) for k in variants}
-    work = {k: [] for k in variants}
+    work: dict[str, list[int]] = {k: [] for k in variants}
     for i in range(n):
         for k, model in models.items():
             t = time.perf_counter()
@@ -201,8 +210,8 @@ def _lab_geometry(ticks: int):
     """Per tick of the lab scene: (name, section, level, C, r, faces, normals) for the tank
     at rest and the cup filling under the tap by 1 mL a tick (the liquid geometry's work,
     done before timing: the timed part is the colour model's)."""
-    from liquidlab.nodes.liquid import geometry as g
     from liquidlab.nodes.liquid.level import level_for_volume
+    from liquidlab.nodes.world import geometry as g
 
     scene = load_scene(SCENES / "lab.toml")
     tap = np.array(scene.faucets[0].position)
@@ -237,7 +246,7 @@ def bench_lab(quick: bool) -> dict:
             if name == "cup":
                 for _ in range(10):
                     model.inflow(
-                        dict(
+                        InflowEvent(
                             container="cup",
                             position=[tap[0], level, tap[2]],
                             volume=1e-7,
@@ -259,7 +268,7 @@ def _demo_frames(quick: bool):
     """The scene and, per tick, the inflow events and container states of the lab's demo
     (the liquid model's work, done before timing); ``quick``: its first 16 s (fill, carry,
     pour, start of the dip)."""
-    from liquidlab.messages import ContainerState, ContainerStates, InflowEvent
+    from liquidlab.messages import ContainerStates
     from liquidlab.nodes.liquid.model import LiquidModel
     from liquidlab.nodes.script.keyframes import load_script
 
@@ -270,8 +279,8 @@ def _demo_frames(quick: bool):
     frames = []
     for i in range(ticks):
         liquid.set_pose(script.target, *script.at(i / scene.world.rate_hz))
-        events = [InflowEvent(**e) for e in liquid.step()]
-        states = ContainerStates(containers=[ContainerState(**c) for c in liquid.containers()], tick=liquid.tick)
+        events = liquid.step()
+        states = ContainerStates(containers=liquid.containers(), tick=liquid.tick)
         frames.append((events, states))
     return scene, frames
 
@@ -280,17 +289,18 @@ def bench_moving(quick: bool, warm: int = 120, paced: bool = False) -> dict:
     """The colour node's tick in the lab's scripted demo: p50/p99 of its CPU (thread time)
     and wall ms over the demo's ticks after the first ``warm``; ``paced``: in real time,
     sleeping between ticks as the node does (see bench.Pacer)."""
-    from liquidlab.launch.scene import scene_to_dict
     from liquidlab.messages import Scene
     from liquidlab.nodes.colour.node import ColourNode
+    from liquidlab.nodes.world.scene import scene_to_dict
 
     scene, frames = _demo_frames(quick)
     cpu, wall = np.empty(len(frames)), np.empty(len(frames))
     node = ColourNode(name="bench_colour", graph_name=f"bench-colour-{uuid.uuid4().hex[:8]}", auto_hub=False)
     try:
         node.on_scene(Scene(**scene_to_dict(scene)))
+        assert node.model is not None and node.stepper is not None  # the scene is in use
         node.model.set_view(np.array(EYE))
-        node._subscribed = (["/colour/"], set())  # as the hub's registry says with a renderer
+        node.link._subscribed = (["/colour/"], set())  # as the hub's registry says with a renderer
         pacer = Pacer(scene.world.rate_hz) if paced else None
         for i, (events, states) in enumerate(frames):
             if pacer:
@@ -441,7 +451,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Run every part; write colour.json and colour_pareto.png; return the results."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = {
+    res: dict = {
         "targets_ms": TARGETS_MS,
         "tick": bench_tick(quick),
         "parts": bench_parts(quick),

@@ -15,9 +15,7 @@ Cases (each in fresh processes, interleaved over runs, so noise hits all alike):
 - `topic hz` (the real CLI process) against the publisher's own count, for 1 kHz small messages
   and 120 Hz 400 KB messages;
 - the node API's latency and throughput again with the hub on tcp loopback ($LIQUIDLAB_HUB),
-  plain and with CURVE keys ($LIQUIDLAB_KEYS), against the same over ipc;
-- the node API's steps for the 1 KB message timed warm and with caches swept (coldcache.py):
-  what a woken node pays for the steps that the raw cases do not take.
+  plain and with CURVE keys ($LIQUIDLAB_KEYS), against the same over ipc.
 
 Latency is one-way, from CLOCK_MONOTONIC (shared by all processes on the host) carried in the
 message to its arrival in the receiver's callback.
@@ -40,8 +38,6 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-
-from . import coldcache
 
 N_LATENCY = 400
 INTERVAL_S = 0.002
@@ -217,7 +213,7 @@ def _node_receiver(graph, n, out, go):
     node.subscribe("/bench/data", got, policy="all")
     gc.freeze()  # as `liquidlab run` does for every node
     end = time.monotonic() + 3
-    while node._hub_id is None and time.monotonic() < end:
+    while not node.hub_connected and time.monotonic() < end:
         node.spin_once(0.05)
     go.set()
     end = time.monotonic() + 30
@@ -231,7 +227,8 @@ def _node_receiver(graph, n, out, go):
 
 def _run_case(case: str, n: int, interval: float, big: bool) -> dict:
     ctx = mp.get_context("spawn")
-    out, procs = ctx.Queue(), []
+    out = ctx.Queue()
+    procs: list[mp.process.BaseProcess] = []
     directory = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
     try:
         with _transport(case, directory):  # spawned children copy os.environ when started
@@ -254,7 +251,8 @@ def _run_interleaved(n: int) -> dict:
     start = ctx.Value("q", 0)
     outs = {case: ctx.Queue() for case in INTERLEAVED}
     directory = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
-    procs, period_ns = [], round(INTERVAL_S * 1e9)
+    procs: list[mp.process.BaseProcess] = []
+    period_ns = round(INTERVAL_S * 1e9)
     try:
         with _transport("node", directory):
             ready = [
@@ -437,9 +435,11 @@ def _stats(values) -> dict:
 def run(out_dir: Path, quick: bool = False) -> dict:
     runs = 2 if quick else REPEATS
     n = 150 if quick else N_LATENCY
-    lat = {c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))}
-    tput = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
-    received = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
+    lat: dict[str, list[dict]] = {
+        c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))
+    }
+    tput: dict[str, list[float]] = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
+    received: dict[str, list[int]] = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
     for _ in range(runs):
         reports = {case: _run_case(case, n, INTERVAL_S, big=False) for case in lat if case not in _TOGETHER}
         reports |= {_together(case): r for case, r in _run_interleaved(n).items()}
@@ -451,7 +451,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             tput[case].append(r["rate"])
             received[case].append(r["count"])
     hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
-    results = summarise(lat, tput, received, hz, n) | {"cold_costs_us": coldcache.run(quick)}
+    results = summarise(lat, tput, received, hz, n)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "graph.json").write_text(json.dumps(results, indent=2))
     return results
@@ -588,6 +588,4 @@ def table(r: dict) -> str:
             f"| `topic hz` at {h['target_hz']:.0f} Hz | publisher {h['publisher_hz']:.2f} Hz | | "
             f"topic hz {h['topic_hz']:.2f} Hz | error {100 * h['error']:.3f} % | ≤ 1 % |"
         )
-    if "cold_costs_us" in r:
-        rows += ["", coldcache.table(r["cold_costs_us"])]
     return "\n".join(rows)

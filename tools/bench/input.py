@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -104,7 +105,8 @@ def _raw(link: str, seconds: float) -> dict:
     import serial
 
     n = 47
-    rows, marks, got = [], [], 0
+    rows: list[tuple[int, int]] = []
+    marks, got = [], 0
     with serial.Serial(link, 115200, timeout=0) as port:
         port.write(b"uO2,4,1\rC")
         end = time.monotonic() + seconds
@@ -190,7 +192,7 @@ def _percentiles(a: np.ndarray) -> dict:
     return {f"p{q}": float(np.percentile(a, q)) for q in (50, 90, 99)} | {"max": float(a.max())}
 
 
-def _spread(values: list[float]) -> dict:
+def _spread(values: Sequence[float | None]) -> dict:
     a = np.asarray(values) if values else np.array([np.nan])
     return {"median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
 

@@ -228,7 +228,7 @@ class Probe:
         if containers:
             self.node.subscribe(topics.CONTAINERS, self.states.append, policy="all")
         end = time.monotonic() + 5
-        while self.node._hub_id is None and time.monotonic() < end:
+        while not self.node.hub_connected and time.monotonic() < end:
             self.node.spin_once(0.05)
         self.node.spin(0.3)  # slow joiner: let the subscriptions reach the publishers
 

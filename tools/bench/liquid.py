@@ -12,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from liquidlab.launch.scene import load_scene
-from liquidlab.nodes.liquid import geometry as geo
 from liquidlab.nodes.liquid.level import bisect_level, extrapolated_start, level_for_volume, solve_level
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 from liquidlab.nodes.script.keyframes import load_script
 from liquidlab.nodes.script.node import DEMO, ScriptNode
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
+from liquidlab.nodes.world.scene import load_scene
 from liquidlab.tools.bench import Pacer
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
@@ -54,7 +55,7 @@ def _stats(times: tuple[np.ndarray, np.ndarray]) -> dict:
 def busy_lab() -> LiquidModel:
     """The lab with the tap running into the cup, which is tilted and pours into the tank."""
     model = LiquidModel(load_scene(SCENES / "lab.toml"))
-    q = geo.matrix_to_quat(geo.rotation_from_tilt(0.0, np.radians(35), 0.0))
+    q = matrix_to_quat(rotation_from_tilt(0.0, np.radians(35), 0.0))
     model.set_pose("cup", [0.22, 0.30, 0.0], q)
     for _ in range(500):  # until the cup is full and pouring: steady state
         model.step()
@@ -149,16 +150,17 @@ def bench_level(quick: bool) -> dict:
     cav = geo.cavity(spec)
     target = 0.4 * geo.capacity(cav)
     tilts = np.arange(0.0, 60.0, 0.5 if quick else 0.1)
-    polys = [geo.transformed(cav, geo.rotation_from_tilt(0, np.radians(t), 0), np.zeros(3)) for t in tilts]
+    polys = [geo.transformed(cav, rotation_from_tilt(0, np.radians(t), 0), np.zeros(3)) for t in tilts]
     rows = {}
     for name, tol in (("newton", 1e-9), ("newton", 1e-12), ("bisection", 1e-9), ("bisection", 1e-12)):
-        levels, ms, steps, resid = [], [], [], []  # (timed with the wall clock only)
+        levels: list[float] = []
+        ms, steps, resid = [], [], []  # (timed with the wall clock only)
         for poly in polys:
             ys = poly.vertices[:, 1]
             fun = lambda y, p=poly: geo.volume_area_below(p, y)  # noqa: E731
             t = time.perf_counter()
             if name == "newton":
-                y0 = extrapolated_start(*levels[-2:]) if len(levels) > 1 else (levels or [None])[-1]
+                y0 = extrapolated_start(*levels[-2:]) if len(levels) > 1 else (levels[-1] if levels else None)
                 res = solve_level(fun, target, ys.min(), ys.max(), y0, rtol=tol)
             else:
                 res = bisect_level(fun, target, ys.min(), ys.max(), rtol=tol)
@@ -166,9 +168,9 @@ def bench_level(quick: bool) -> dict:
             steps.append(res.steps)
             resid.append(res.residual / target)
             levels.append(res.y)
-        ms = np.array(ms[1:])
+        wall = np.array(ms[1:])
         rows[f"{name} rtol={tol:g}"] = {
-            **_stats((ms, ms)),
+            **_stats((wall, wall)),
             "steps_median": float(np.median(steps[1:])),
             "steps_max": int(max(steps[1:])),
             "residual_max": float(max(resid)),
@@ -187,7 +189,7 @@ def bench_level(quick: bool) -> dict:
 def _model_warm_solve():
     """A call doing one warm level solve, as the model does it (value and slope start)."""
     spec = load_scene(SCENES / "lab.toml").containers[1]
-    poly = geo.transformed(geo.cavity(spec), geo.rotation_from_tilt(0, 0.3, 0), np.zeros(3))
+    poly = geo.transformed(geo.cavity(spec), rotation_from_tilt(0, 0.3, 0), np.zeros(3))
     state = {"res": level_for_volume(poly, 2e-4), "v": 2e-4}
 
     def solve():

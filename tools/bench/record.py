@@ -82,8 +82,11 @@ def mixed_round(rng: np.random.Generator) -> list[tuple[str, list]]:
     yy, xx = np.mgrid[0:100, 0:100] / 100.0
     rgba = np.stack([xx, yy, xx * yy, np.ones_like(xx)], axis=-1).astype(np.float32)
     surface = SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=np.ones((100, 100), dtype=bool))
-    msgs = [("/input/pose", pose)] * 20 + [("/liquid/containers", ContainerStates(containers=[state] * 2))] * 5
-    msgs += [("/liquid/particles", particles), ("/colour/surface/tank", surface)]
+    msgs = (
+        [("/input/pose", pose)] * 20
+        + [("/liquid/containers", ContainerStates(containers=[state] * 2))] * 5
+        + [("/liquid/particles", particles), ("/colour/surface/tank", surface)]
+    )
     return [(topic, codec.encode(topic, m, "bench:0:x", 0, 0)) for topic, m in msgs]
 
 
@@ -139,7 +142,7 @@ def bench_throughput(out_dir: Path, target_mb_s: float, duration_s: float) -> di
     )
     try:
         _wait(lambda: graph.hub_running(name), 10)
-        sock = zmq.Context.instance().socket(zmq.PUB)
+        sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PUB)
         sock.setsockopt(zmq.SNDHWM, 100_000)
         graph.connect(sock, graph.endpoints(name).publish)
         time.sleep(0.5)  # the hub's XSUB subscription reaches this PUB
@@ -230,7 +233,7 @@ def naive_sender(path: str, graph_name: str) -> None:
 
     from liquidlab.nodes.runtime import graph
 
-    sock = zmq.Context.instance().socket(zmq.PUB)
+    sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PUB)
     graph.connect(sock, graph.endpoints(graph_name).publish)
     time.sleep(0.5)
     with Recording(path) as rec:
@@ -302,7 +305,7 @@ def bench_playback(out_dir: Path, n: int, repeats: int, grids_every: int = 0, pl
     trials: dict[str, list] = {label: [] for label in players}
     try:
         _wait(lambda: graph.hub_running(name), 10)
-        sub = zmq.Context.instance().socket(zmq.SUB)
+        sub: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
         sub.setsockopt(zmq.SUBSCRIBE, b"/input/pose\0")
         graph.connect(sub, graph.endpoints(name).subscribe)
         time.sleep(0.3)
@@ -381,7 +384,7 @@ def machine_stalls(seconds: float) -> dict:
 
 
 def _arrivals(sub, n: int, timeout_s: float) -> np.ndarray:
-    out = []
+    out: list[float] = []
     end = time.monotonic() + timeout_s
     while len(out) < n and time.monotonic() < end:
         if sub.poll(100):

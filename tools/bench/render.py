@@ -17,13 +17,14 @@ import time
 import numpy as np
 
 from liquidlab import launch
-from liquidlab.launch.scene import load_scene
+from liquidlab.messages import ContainerState
 from liquidlab.nodes.colour.side import ws_axis
-from liquidlab.nodes.liquid import geometry
 from liquidlab.nodes.render import gl, mesh
 from liquidlab.nodes.render.camera import Camera
 from liquidlab.nodes.render.scene import CONFIGS, Scene
 from liquidlab.nodes.render.stats import FrameStats
+from liquidlab.nodes.world import geometry
+from liquidlab.nodes.world.scene import load_scene
 
 SCENE = pathlib.Path(launch.__file__).with_name("scenes") / "lab.toml"
 RESOLUTIONS = ((640, 480), (1280, 720))
@@ -46,7 +47,7 @@ def _blob(colour, n: int, width: float, top: bool = False) -> np.ndarray:
     j, i = np.mgrid[0:n, 0:n]
     r2 = (i - n / 2) ** 2 + (j - (0 if top else n / 2)) ** 2
     w = np.exp(-r2 / (2 * width**2))[..., None]
-    return ((1 - w) * np.float32(colour) + w * np.float32([0.9, 0.1, 0.1, 1.0])).astype(np.float32)
+    return ((1 - w) * np.float32(colour) + w * np.array([0.9, 0.1, 0.1, 1.0], np.float32)).astype(np.float32)
 
 
 class _Feed:
@@ -58,8 +59,20 @@ class _Feed:
         for c, volume in zip(spec.containers, (5e-3, 3e-4)):
             cavity = scene.containers[c.name].world()[0]
             level = _level(cavity, volume)
+            zero = np.zeros(3)
             self.states.append(
-                {"name": c.name, "base": list(c.base), "orientation": [1, 0, 0, 0], "volume": volume, "level_y": level}
+                ContainerState(
+                    name=c.name,
+                    base=np.array(c.base, dtype=float),
+                    centre=zero,
+                    orientation=np.array([1.0, 0, 0, 0]),
+                    tilt=zero,
+                    volume=volume,
+                    level=0.0,
+                    level_y=level,
+                    max_volume=0.0,
+                    outflow_point=zero,
+                )
             )
             n = GRID[c.name]
             centre = cavity.vertices.mean(axis=0)
@@ -68,7 +81,9 @@ class _Feed:
             xz = np.stack([origin[0] + i * d, origin[2] + j * d], -1)
             mask = mesh.inside(mesh.half_planes(geometry.section(cavity, level)), xz)
             frames = [_blob(c.colour, n, 6.0 + 2 * k) for k in range(4)]
-            n_side = int(np.ceil(np.pi * scene.containers[c.name].radius / d))  # pi r / d, as colour makes it
+            radius = scene.containers[c.name].radius
+            assert radius is not None  # from_spec gives every container its radius
+            n_side = int(np.ceil(np.pi * radius / d))  # pi r / d, as colour makes it
             sides = [_blob(c.colour, n_side, 8.0 + 3 * k, top=True) for k in range(4)]
             self.surfaces[c.name] = (origin, d, mask, frames, sides)
         # Particles land in the tank, so its surface ripples (the costly, displaced mesh).
@@ -125,7 +140,7 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
         "seed_table_4_1_fps": SEED_TABLE_4_1,
         "resolutions": {},
     }
-    camera = Camera(eye=(0.25, 0.42, 0.65), target=(0.03, 0.14, 0.0))
+    camera = Camera(eye=np.array([0.25, 0.42, 0.65]), target=np.array([0.03, 0.14, 0.0]))
     for width, height in RESOLUTIONS:
         scenes = {name: Scene(surface.ctx, width, height, cfg, camera) for name, cfg in CONFIGS.items()}
         feeds = {}
@@ -133,7 +148,7 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
             scene.update_scene(spec)
             feeds[name] = _Feed(scene, spec, np.random.default_rng(1))
             _measure(scene, feeds[name], 5)  # warm-up: shader compile, first uploads
-        per_run = {name: [] for name in scenes}
+        per_run: dict[str, list[dict]] = {name: [] for name in scenes}
         for _ in range(runs):
             for name, scene in scenes.items():
                 per_run[name].append(_measure(scene, feeds[name], frames))

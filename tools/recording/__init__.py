@@ -1,14 +1,9 @@
-"""Recordings: MCAP files of the exact wire frames (recordings/README.md describes the format).
-
-- :mod:`.format`: the format's constants and the frames <-> MCAP message data mapping;
-- :mod:`.writer`: `RecordingWriter`, one MCAP file with channels, schemas, stats and drops;
-- :mod:`.reader`: `Recording`, reads a file, indexed or (truncated) by scanning; `repair`;
-- :mod:`.recorder`: `Recorder`, the capture-socket loop with flushing and splitting;
-- :mod:`.player`: `Player`, publishes a recording into a graph with its timing.
+"""Recordings, the API users import: the format lives in :mod:`liquidlab.nodes.recording`, which
+the `record` and `replay` nodes use; here are the player, the in-hub recorder and `info`'s summary.
 """
 
-from .format import pack_frames, unpack_frames
-from .reader import Recorded, Recording, RecordingError, repair
-from .writer import RecordingWriter
+from liquidlab.nodes.recording.format import pack_frames, unpack_frames
+from liquidlab.nodes.recording.reader import Recorded, Recording, RecordingError, repair
+from liquidlab.nodes.recording.writer import RecordingWriter
 
 __all__ = ["Recorded", "Recording", "RecordingError", "RecordingWriter", "pack_frames", "repair", "unpack_frames"]

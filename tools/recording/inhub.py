@@ -14,10 +14,9 @@ from pathlib import Path
 
 import zmq
 
+from liquidlab.nodes.recording.recorder import Recorder
+from liquidlab.nodes.recording.select import TopicFilter
 from liquidlab.nodes.runtime.hub import Hub
-
-from .recorder import Recorder
-from .select import TopicFilter
 
 log = logging.getLogger("hub.record")
 

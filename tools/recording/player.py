@@ -24,13 +24,13 @@ import zmq
 
 from liquidlab.messages import Clock, codec, topics
 from liquidlab.messages.base import lookup
+from liquidlab.nodes.recording.reader import Recorded, Recording
+from liquidlab.nodes.recording.select import TopicFilter
 from liquidlab.nodes.runtime import graph
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.transport import Timer, socket_options
 
 from ..common import err
-from .reader import Recorded, Recording
-from .select import TopicFilter
 
 SPIN_S = 0.0002  # the last stretch before a message is due is waited out busily
 SLEEP_S = 0.005  # closer than this, sleep (µs resolution) instead of polling the node (ms resolution)
@@ -255,7 +255,7 @@ class Player:
         self.lateness_ns.append(int((time.perf_counter() - due) * 1e9))
         self._position = msg.log_time
         if msg.latched:
-            self.node._latch(frames)  # late subscribers get it from the hub, as live
+            self.node.link.latch(frames)  # late subscribers get it from the hub, as live
         self.sent += 1
 
     def _rec_time(self, wall: float) -> int:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from datetime import UTC
 
-from .reader import Recording
+from liquidlab.nodes.recording.reader import Recording
 
 
 def summarize(rec: Recording) -> dict:

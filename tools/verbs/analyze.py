@@ -20,8 +20,9 @@ def add_arguments(parser):
 
 
 def main(args) -> int:
+    from liquidlab.nodes.recording.reader import RecordingError
+
     from ..analysis.report import analyze
-    from ..recording.reader import RecordingError
 
     try:
         size = tuple(int(v) for v in args.size.lower().split("x"))

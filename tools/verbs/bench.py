@@ -19,17 +19,9 @@ def add_arguments(parser):
     parser.add_argument("suites", nargs="*", default=["all"], help=f"all, or any of: {', '.join(SUITES)}")
     parser.add_argument("-o", "--out", type=Path, default=Path("bench-out"), help="output directory")
     parser.add_argument("--quick", action="store_true", help="short runs (noisier)")
-    parser.add_argument(
-        "--against",
-        metavar="REV",
-        help="graph only: the node API's 1 KB latency, this tree against git revision REV, "
-        "both stacks at once, paired message by message (tools/bench/graph_ab.py)",
-    )
 
 
 def main(args) -> int:
-    if args.against is not None:
-        return _against(args)
     chosen = list(SUITES) if "all" in args.suites else args.suites
     unknown = [s for s in chosen if s not in SUITES]
     if unknown:
@@ -61,19 +53,3 @@ def main(args) -> int:
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     out(f"results in {args.out}")
     return status
-
-
-def _against(args) -> int:
-    from liquidlab.tools.bench import graph_ab
-
-    if args.suites != ["graph"]:
-        err(f"bench: --against pairs the graph suite only, not {' '.join(args.suites)}")
-        return 2
-    try:
-        results = graph_ab.run(args.out, args.against, quick=args.quick)
-    except graph_ab.AgainstError as exc:
-        err(f"bench: --against {args.against}: {exc}")
-        return 2
-    out(graph_ab.table(results))
-    out(f"results in {args.out / 'graph-ab.json'}")
-    return 0

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from liquidlab.nodes.recording.reader import Recording, RecordingError, repair
+
 from ..common import err, out, to_json
-from ..recording.reader import Recording, RecordingError, repair
 from ..recording.summary import summarize, text
 
 NAME = "info"

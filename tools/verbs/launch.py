@@ -6,11 +6,12 @@ import argparse
 import json
 import shlex
 import sys
+from typing import Any
 
 from liquidlab.launch.description import Description, LaunchError, Plan, find, load, parse_assignments, resolve
 from liquidlab.launch.runner import Runner, default_log_dir
-from liquidlab.launch.scene import SceneError, load_scene
 from liquidlab.nodes.runtime.graph import GraphError, endpoints, graph_name, hub_running
+from liquidlab.nodes.world.scene import SceneError, load_scene
 
 NAME = "launch"
 HELP = "run a launch description: start, supervise and stop a graph of nodes"
@@ -130,7 +131,7 @@ def _show_args(desc: Description, as_json: bool) -> str:
 
 
 def _show_plan(plan: Plan, graph: str, as_json: bool) -> str:
-    rows = [
+    rows: list[dict[str, Any]] = [
         {
             "name": e.name,
             "kind": e.kind,

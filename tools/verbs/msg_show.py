@@ -25,8 +25,8 @@ def main(args) -> int:
         out(json.dumps(cls.json_schema(), indent=2))
         return 0
     out(f"{cls.TYPE} (version {cls.VERSION}): {(cls.__doc__ or '').strip()}")
-    for name, spec in cls.specs().items():
-        out(f"  {name}: {json.dumps(spec.schema())}")
+    for name, schema in cls.json_schema()["properties"].items():
+        out(f"  {name}: {json.dumps(schema)}")
     example = {k: v for k, v in cls.example().items() if k != "header"}
     out(f"example for `topic pub`: '{to_json(example)}'")
     return 0

@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 import signal
 
+from liquidlab.nodes.recording.reader import Recording, RecordingError
+from liquidlab.nodes.recording.select import TopicFilter
 from liquidlab.nodes.runtime import graph
 
 from ..common import err, out, positive_float
 from ..recording.keyboard import keys
 from ..recording.player import Options, Player, PlayNode
-from ..recording.reader import Recording, RecordingError
-from ..recording.select import TopicFilter
 
 NAME = "play"
 HELP = (

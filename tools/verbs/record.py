@@ -5,11 +5,11 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
+from liquidlab.nodes.recording.recorder import FLUSH_S, Recorder
+from liquidlab.nodes.recording.select import TopicFilter
 from liquidlab.nodes.runtime import graph
 
 from ..common import err, out
-from ..recording.recorder import FLUSH_S, Recorder
-from ..recording.select import TopicFilter
 
 NAME = "record"
 HELP = (

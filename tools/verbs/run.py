@@ -21,36 +21,20 @@ HUB_PARAMETERS = (
 
 def add_arguments(parser):
     parser.add_argument("node", help="node kind: hub, liquid, colour, render, tracker, mouse, replay, script, record")
-    parser.add_argument("--name", help="instance name (default: the kind)")
-    parser.add_argument("--param", "-p", action="append", default=[], metavar="KEY=VALUE", help="set a parameter")
-    parser.add_argument("--remap", "-r", action="append", default=[], metavar="FROM:=TO", help="rename a topic")
-    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    run.add_arguments(parser)
 
 
 def main(args) -> int:
-    name = args.name or args.node
+    if args.node != "hub":
+        return run.run_args(args.node, args)
     try:
-        params = parse_assignments(name, args.param)
-        remap = dict(_remap(r) for r in args.remap)
-        if args.node == "hub":
-            values = resolve("hub", HUB_PARAMETERS, params)
-            run.setup_logging(values.log_level)
-            if values.record:
-                from liquidlab.tools.recording import inhub
+        values = resolve("hub", HUB_PARAMETERS, parse_assignments(args.name or "hub", args.param))
+        run.setup_logging(values.log_level)
+        if values.record:
+            from liquidlab.tools.recording import inhub
 
-                return inhub.main(
-                    values.record, values.record_topics, values.record_exclude, idle_exit_s=values.idle_exit
-                )
-            return hub.main(idle_exit_s=values.idle_exit)
-        cls = run.node_class(args.node)
-    except (ParamError, GraphConfigError, KeyError, ValueError) as exc:  # a hub that cannot listen included
-        print(f"liquidlab run: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
+            return inhub.main(values.record, values.record_topics, values.record_exclude, idle_exit_s=values.idle_exit)
+        return hub.main(idle_exit_s=values.idle_exit)
+    except (ParamError, GraphConfigError, ValueError) as exc:  # a hub that cannot listen included
+        print(f"liquidlab run: {exc}", file=sys.stderr)
         return 2
-    return run.run_node(cls, args.name, params, remap, args.duration)
-
-
-def _remap(text: str) -> tuple[str, str]:
-    source, sep, target = text.partition(":=")
-    if not sep or not source or not target:
-        raise ValueError(f"--remap {text!r}: expected FROM:=TO")
-    return source, target

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.colour.placement import ContainerGeometry
 from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.scene import load_scene
 
 TESTS = Path(__file__).resolve().parents[2]
 SCENES = TESTS.parent / "launch" / "scenes"

@@ -6,10 +6,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.colour.checks import Outline, convex_hull
 from liquidlab.nodes.colour.model import ColourModel, InflowError
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import quat_to_matrix
+from liquidlab.nodes.world.scene import load_scene
+
+from .events import as_event
 
 LAB = Path(__file__).resolve().parents[3] / "launch" / "scenes" / "lab.toml"
 RED = [0.9, 0.1, 0.1, 1.0]
@@ -40,7 +43,7 @@ def placed_cup(cavity: bool):
 
 
 def totals(model):
-    return {s["name"]: (s["weight"], np.array(s["pigment"])) for s in model.summary()}
+    return {s.name: (s.weight, np.array(s.pigment)) for s in model.summary()}
 
 
 def rim_transfer(cup):
@@ -60,7 +63,7 @@ def test_a_transfer_at_the_rim_of_a_flared_cup_lands_and_keeps_the_pigment():
     rim = Outline(geo.section(cup, level)[:, [0, 2]]).distance(*geo.outflow_point(cup)[[0, 2]])
     assert rim > 2 * model.spacing  # farther from the section than the old slack
     before = totals(model)
-    model.inflow(rim_transfer(cup))
+    model.inflow(*as_event(rim_transfer(cup)))
     after = totals(model)
     moved = 2e-6 * model.per_m3
     assert after["cup"][0] - before["cup"][0] == pytest.approx(moved, rel=1e-9)
@@ -73,7 +76,7 @@ def test_without_the_cavity_the_rim_point_is_rejected_as_before():
     """The old behaviour (the section alone): the same event is lost, so the test above fails on it."""
     model, cup, _ = placed_cup(cavity=False)
     with pytest.raises(InflowError, match="outside the liquid surface"):
-        model.inflow(rim_transfer(cup))
+        model.inflow(*as_event(rim_transfer(cup)))
 
 
 def test_a_point_beside_the_cavity_is_still_rejected():
@@ -82,7 +85,9 @@ def test_a_point_beside_the_cavity_is_still_rejected():
     top = float(np.ptp(cup.vertices[:, 0])) / 2
     beside = centre + [top + 3 * model.spacing, 0.0, 0.0]  # past the mouth, inside the sphere
     with pytest.raises(InflowError, match="outside the liquid surface"):
-        model.inflow(dict(container="cup", position=beside.tolist(), volume=1e-6, colour=RED, source="faucet"))
+        model.inflow(
+            *as_event(dict(container="cup", position=beside.tolist(), volume=1e-6, colour=RED, source="faucet"))
+        )
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -112,7 +117,7 @@ def test_an_events_own_arrays_are_read_not_changed():
     position = cup.vertices.mean(axis=0)
     position[1] = level
     kept = colour.copy(), position.copy()
-    model.inflow(dict(container="cup", position=position, volume=1e-6, colour=colour, source="faucet"))
+    model.inflow(*as_event(dict(container="cup", position=position, volume=1e-6, colour=colour, source="faucet")))
     model.flush()
     assert np.array_equal(colour, kept[0]) and np.array_equal(position, kept[1])
     assert model.fields("cup")["surface"].opaque
@@ -121,35 +126,33 @@ def test_an_events_own_arrays_are_read_not_changed():
 def test_the_node_geometry_hands_the_cavity_to_the_model():
     """Through ``ContainerGeometry`` (what the node runs): a rim transfer into the lab's cup,
     upright with 1 cm of liquid, is deposited, not rejected."""
-    from dataclasses import replace
+    from msgspec.structs import replace
 
-    from liquidlab.messages import ContainerState
     from liquidlab.nodes.colour.placement import ContainerGeometry
     from liquidlab.nodes.liquid.model import LiquidModel
 
     scene = load_scene(LAB)
     model = ColourModel(scene, dtype=np.float64)
-    states = {c["name"]: ContainerState(**c) for c in LiquidModel(scene).containers()}
+    states = {c.name: c for c in LiquidModel(scene).containers()}
     geometry = ContainerGeometry(scene)
     cup = states["cup"]
-    world = geo.transformed(geometry.cavities["cup"], geo.quat_to_matrix(cup.orientation), cup.base)
+    world = geo.transformed(geometry.cavities["cup"], quat_to_matrix(cup.orientation), cup.base)
     level = float(world.vertices[:, 1].min()) + 0.01
     states["cup"] = replace(cup, level_y=level, volume=geo.volume_below(world, level))
     geometry.update(model, states)
     before = totals(model)["cup"][0]
-    model.inflow(dict(rim_transfer(world), colour=RED, **{"from": None}))
+    model.inflow(*as_event(dict(rim_transfer(world), colour=RED, **{"from": None})))
     assert totals(model)["cup"][0] - before == pytest.approx(2e-6 * model.per_m3, rel=1e-9)
 
 
 def test_the_world_solids_kept_per_pose_follow_a_move():
-    from dataclasses import replace
+    from msgspec.structs import replace
 
-    from liquidlab.messages import ContainerState
     from liquidlab.nodes.colour.placement import ContainerGeometry
     from liquidlab.nodes.liquid.model import LiquidModel
 
     scene = load_scene(LAB)
-    cup = ContainerState(**{c["name"]: c for c in LiquidModel(scene).containers()}["cup"])
+    cup = {c.name: c for c in LiquidModel(scene).containers()}["cup"]
     geometry = ContainerGeometry(scene)
     for state in (
         cup,
@@ -158,5 +161,5 @@ def test_the_world_solids_kept_per_pose_follow_a_move():
         replace(cup, orientation=[0.0, 1.0, 0.0, 0.0]),
     ):
         for solid, local in (("cavity", geometry.cavities), ("outer", geometry.outers)):
-            fresh = geo.transformed(local["cup"], geo.quat_to_matrix(state.orientation), state.base)
+            fresh = geo.transformed(local["cup"], quat_to_matrix(state.orientation), state.base)
             assert np.array_equal(geometry._placed("cup", state, solid).vertices, fresh.vertices)

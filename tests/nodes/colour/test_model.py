@@ -7,9 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import load_scene, scene_from_dict
 from liquidlab.nodes.colour.model import ColourModel, GeometryError, InflowError
 from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
+from liquidlab.nodes.world.scene import load_scene, scene_from_dict
+
+from .events import as_event
 
 SCENES = Path(__file__).resolve().parents[3] / "launch" / "scenes"
 TICK = 1 / 120
@@ -80,7 +82,7 @@ def place(model, tilt=0.0, cup_x=0.15, level=0.04):
 def totals(model):
     out = {}
     for s in model.summary():
-        out[s["name"]] = (s["weight"], np.array(s["pigment"]))
+        out[s.name] = (s.weight, np.array(s.pigment))
     return out
 
 
@@ -103,7 +105,11 @@ def long_run(ticks, dtype, seed=7):
         colour = rng.random(4)
         volume = 1e-7 * rng.random()
         model.inflow(
-            dict(container="tank", position=[0.0, 0.04, 0.01], volume=volume, colour=colour.tolist(), source="faucet")
+            *as_event(
+                dict(
+                    container="tank", position=[0.0, 0.04, 0.01], volume=volume, colour=colour.tolist(), source="faucet"
+                )
+            )
         )
         weight += volume * 1e7
         pigment = pigment + volume * 1e7 * colour
@@ -111,17 +117,19 @@ def long_run(ticks, dtype, seed=7):
         side_expected["tank"][1] += volume * 1e7 * colour
         if t % 5 == 0:  # tank -> cup and back keep the sum; an outflow leaves it
             model.inflow(
-                dict(
-                    container="cup",
-                    position=[cup_x, 0.06, 0.0],
-                    volume=2e-8,
-                    colour=[0, 0, 0, 1],
-                    source="transfer",
-                    **{"from": "tank"},
+                *as_event(
+                    dict(
+                        container="cup",
+                        position=[cup_x, 0.06, 0.0],
+                        volume=2e-8,
+                        colour=[0, 0, 0, 1],
+                        source="transfer",
+                        **{"from": "tank"},
+                    )
                 )
             )
         if t % 7 == 0:
-            average = np.array(model.summary()[0]["average"])
+            average = np.array(model.summary()[0].average)
             model.outflow("tank", 5e-8)
             weight -= 0.5
             pigment = pigment - 0.5 * average
@@ -159,7 +167,7 @@ def test_side_buffer_follows_the_inflow_and_outflow_of_its_container():
     side = model.fields("tank")["side"]
     w0, q0 = side.totals()
     assert w0 == pytest.approx(2000.0, rel=1e-12)
-    model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet"))
+    model.inflow(*as_event(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet")))
     model.outflow("tank", 5e-7)
     for _ in range(100):
         model.step(TICK)
@@ -171,7 +179,9 @@ def test_a_side_buffer_made_by_an_inflow_counts_that_inflow_once():
     model.set_view([0.0, 0.3, -0.5])
     place(model)  # no output asked for yet: the first inflow makes the buffer
     for _ in range(3):
-        model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet"))
+        model.inflow(
+            *as_event(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet"))
+        )
     assert model.fields("tank")["side"].totals()[0] == pytest.approx(2000.0 + 30.0, rel=1e-12)
 
 
@@ -204,9 +214,9 @@ def test_queued_inflows_land_as_if_each_were_deposited_at_once():
         model.set_view([0.0, 0.3, -0.5])
         place(model)
     for event in events:
-        one.inflow(event)
+        one.inflow(*as_event(event))
         one.fields("tank")
-        batched.inflow(event)
+        batched.inflow(*as_event(event))
     assert len(batched._queued) == 2  # the two after the transfer, which flushed the rest
     for name in ("tank", "cup"):
         for key in ("surface", "side"):
@@ -214,13 +224,12 @@ def test_queued_inflows_land_as_if_each_were_deposited_at_once():
 
 
 def snapshot(model):
-    return {
-        n: [None if f is None else f.u.copy() for f in model.fields(n).values()] for n in ("tank", "cup")
-    }, model.summary()
+    return {n: [None if f is None else f.u.copy() for f in model.fields(n).values()] for n in ("tank", "cup")}, [
+        s.to_plain() for s in model.summary()
+    ]
 
 
 BAD_EVENTS = [
-    ("not a dict", "expected a dict"),
     (dict(container="vat", position=[0, 0.04, 0], volume=1e-6, colour=RED), "unknown container 'vat'"),
     (dict(container="tank", position=[0.5, 0.04, 0], volume=1e-6, colour=RED), "outside the container"),
     (dict(container="tank", position=[0.06, 0.04, 0.0], volume=1e-6, colour=RED), "outside the liquid surface"),
@@ -232,7 +241,6 @@ BAD_EVENTS = [
     ),
     (dict(container="tank", position=[0, 0.04, 0], volume=1e-6, colour=[1, 0, 0]), "colour: expected 4 numbers"),
     (dict(container="tank", position=[0, float("inf"), 0], volume=1e-6, colour=RED), "position: must be finite"),
-    (dict(container="tank", position=[0, 0.04, 0], colour=RED), "missing field(s) volume"),
     (dict(container="tank", position=[0, 0.04, 0], volume="1", colour=RED), "volume: expected a number"),
     (dict(container="tank", position=[0, 0.04, 0], volume=1e-6, colour=RED, **{"from": "tank"}), "itself"),
 ]
@@ -245,7 +253,7 @@ def test_bad_inflow_is_rejected_with_its_reason_and_nothing_changes(event, reaso
     place(model)
     before = snapshot(model)
     with pytest.raises(InflowError) as info:
-        model.inflow(copy.deepcopy(event))
+        model.inflow(*as_event(copy.deepcopy(event)))
     assert reason in str(info.value)
     after = snapshot(model)
     assert after[1] == before[1]
@@ -270,7 +278,7 @@ def test_bad_geometry_and_outflow_are_rejected_with_the_field_named():
 
 def test_inflow_before_any_geometry_is_kept_until_the_container_appears():
     model = ColourModel(small_scene(), dtype=np.float64)
-    model.inflow(dict(container="cup", position=[0.15, 0.06, 0.0], volume=1e-6, colour=RED, source="faucet"))
+    model.inflow(*as_event(dict(container="cup", position=[0.15, 0.06, 0.0], volume=1e-6, colour=RED, source="faucet")))
     assert totals(model)["cup"][0] == pytest.approx(100.0)  # scene volume, not yet the drop
     place(model)
     w, q = totals(model)["cup"]
@@ -282,17 +290,19 @@ def test_transfer_moves_the_donors_local_colour_and_keeps_the_sum():
     model = ColourModel(small_scene(), dtype=np.float64)
     place(model, cup_x=0.0)
     model.inflow(
-        dict(container="tank", position=[0.0, 0.04, 0.0], volume=2e-5, colour=RED, source="faucet")
+        *as_event(dict(container="tank", position=[0.0, 0.04, 0.0], volume=2e-5, colour=RED, source="faucet"))
     )  # 200 units of red where the transfer will take from
     before = totals(model)
     model.inflow(
-        dict(
-            container="cup",
-            position=[0.0, 0.06, 0.0],
-            volume=1e-6,
-            colour=[0, 0, 0, 1],
-            source="transfer",
-            **{"from": "tank"},
+        *as_event(
+            dict(
+                container="cup",
+                position=[0.0, 0.06, 0.0],
+                volume=1e-6,
+                colour=[0, 0, 0, 1],
+                source="transfer",
+                **{"from": "tank"},
+            )
         )
     )
     after = totals(model)
@@ -311,7 +321,7 @@ def test_a_flat_scene_does_no_diffusion_work_until_an_inflow():
     model.set_view([0.0, 0.3, -0.5])
     place(model)
     assert sum(model.step(TICK) for _ in range(100)) == 0
-    model.inflow(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet"))
+    model.inflow(*as_event(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet")))
     assert model.step(TICK) > 0
 
 
@@ -322,9 +332,9 @@ def test_side_buffers_exist_only_with_a_viewer_sides_on_and_a_transparent_contai
     model.set_view([0.0, 0.3, -0.5])
     side = model.side("tank")
     n = math.ceil(math.pi * TANK_R / 0.004)
-    assert side["rgba"].shape == (n, n, 4) and side["rgba"].dtype == np.float32
-    assert side["fragments"][-1, 4] == pytest.approx(math.pi * TANK_R)
-    assert side["top_y"] == 0.04
+    assert side.rgba.shape == (n, n, 4) and side.rgba.dtype == np.float32
+    assert side.fragments[-1, 4] == pytest.approx(math.pi * TANK_R)
+    assert side.top_y == 0.04
     model.set_view(None)
     assert model.side("tank") is None
     opaque = ColourModel(small_scene(tank_transparent=False))
@@ -342,17 +352,17 @@ def test_surface_output_matches_the_contract():
     assert model.surface("tank") is None
     place(model)
     s = model.surface("tank")
-    assert s["rgba"].shape == s["mask"].shape + (4,) and s["rgba"].dtype == np.float32
-    assert s["mask"].dtype == bool and s["spacing"] == 0.004
-    assert np.allclose(s["rgba"][s["mask"]], [0.2, 0.4, 0.9, 1.0], atol=1e-6)
-    summary = {c["name"]: c for c in model.summary()}
-    assert summary["tank"]["weight"] == pytest.approx(2000.0, rel=1e-6)
-    assert summary["tank"]["average"] == pytest.approx([0.2, 0.4, 0.9, 1.0], abs=1e-6)
+    assert s.rgba.shape == s.mask.shape + (4,) and s.rgba.dtype == np.float32
+    assert s.mask.dtype == bool and s.spacing == 0.004
+    assert np.allclose(s.rgba[s.mask], [0.2, 0.4, 0.9, 1.0], atol=1e-6)
+    summary = {c.name: c for c in model.summary()}
+    assert summary["tank"].weight == pytest.approx(2000.0, rel=1e-6)
+    assert summary["tank"].average == pytest.approx([0.2, 0.4, 0.9, 1.0], abs=1e-6)
 
 
 def test_the_lab_scene_through_the_liquid_geometry():
     """Wiring check with the real geometry: sections, the liquid body, a pour into the tank."""
-    from liquidlab.nodes.liquid import geometry as g
+    from liquidlab.nodes.world import geometry as g
 
     scene = load_scene(SCENES / "lab.toml")
     model = ColourModel(scene)
@@ -363,11 +373,13 @@ def test_the_lab_scene_through_the_liquid_geometry():
     level = spec.base[1] + spec.volume_ml * 1e-6 / g.area_at(body, spec.base[1] + 0.05)
     model.update_container("tank", g.section(body, level), level, centre + spec.base, radius)
     model.set_side_faces("tank", *liquid_side_faces(g.clip_below(body, level)))
-    front = model.side("tank")["fragments"]
+    front = model.side("tank").fragments
     assert 3 <= len(front) <= 6  # about half the octagon's walls
-    model.inflow(dict(container="tank", position=[0.05, level, 0.0], volume=1e-6, colour=RED, source="faucet"))
+    model.inflow(
+        *as_event(dict(container="tank", position=[0.05, level, 0.0], volume=1e-6, colour=RED, source="faucet"))
+    )
     assert model.step(1 / scene.world.rate_hz) > 0
-    assert model.summary()[0]["weight"] == pytest.approx(50010.0, rel=1e-6)
+    assert model.summary()[0].weight == pytest.approx(50010.0, rel=1e-6)
 
 
 def test_malformed_holes_and_faces_are_rejected_and_none_clears_the_side():

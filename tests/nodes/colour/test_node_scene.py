@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from liquidlab.launch.scene import load_scene, scene_to_dict
-from liquidlab.messages import ContainerState, ContainerStates, Scene
+from liquidlab.messages import ContainerStates, Scene
 from liquidlab.nodes.colour import scenes
 from liquidlab.nodes.colour.node import ColourNode
 from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.nodes.world.scene import load_scene, scene_to_dict
 
 LAB = Path(__file__).resolve().parents[3] / "launch" / "scenes" / "lab.toml"
 
@@ -29,7 +29,7 @@ def states(scene, tick: int) -> ContainerStates:
     liquid = LiquidModel(scene)
     for _ in range(tick):
         liquid.step()
-    return ContainerStates(containers=[ContainerState(**c) for c in liquid.containers()], tick=tick)
+    return ContainerStates(containers=liquid.containers(), tick=tick)
 
 
 @pytest.fixture
@@ -64,7 +64,7 @@ def test_the_node_switches_to_a_kept_scene_once_the_liquid_reports_its_container
     monkeypatch.setattr(scenes, "SCENE_SWITCH_S", 0.0)
     node.on_containers(second)
     assert node.scenes.key == {"tank_b", "cup_b"} and node.stepper.tick == 2
-    assert [s["name"] for s in node.model.summary()] == ["tank_b", "cup_b"]
+    assert [s.name for s in node.model.summary()] == ["tank_b", "cup_b"]
 
 
 def test_one_stray_state_does_not_switch_while_the_liquid_reports_the_scene_in_use(node, monkeypatch):

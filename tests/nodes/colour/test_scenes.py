@@ -7,8 +7,8 @@ from dataclasses import replace
 
 import pytest
 
-from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.colour.scenes import MAX_SCENES, SCENE_SWITCH_S, SceneChoice, SceneRefused, names_of
+from liquidlab.nodes.world.scene import load_scene
 
 from .test_node_scene import LAB, renamed
 

@@ -12,6 +12,7 @@ from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.side import SideBuffer, face_normals, fragments, ws_axis
 from liquidlab.nodes.colour.surface import SurfaceGrid, inside_polygon
 
+from .events import as_event
 from .test_model import place, small_scene
 
 RED = np.array([0.9, 0.1, 0.1, 1.0])
@@ -164,7 +165,9 @@ def test_summary_and_images_are_those_of_the_fields_now():
     for tick in range(60):
         if tick % 3 == 0:
             p = [0.01 * rng.normal(), 0.04, 0.01 * rng.normal()]
-            model.inflow(dict(container="tank", position=p, volume=2e-6, colour=RED.tolist(), source="faucet"))
+            model.inflow(
+                *as_event(dict(container="tank", position=p, volume=2e-6, colour=RED.tolist(), source="faucet"))
+            )
         if tick % 10 == 4:
             model.outflow("cup", 1e-7, position=[0.15, 0.06, 0.0])
         if tick % 2:
@@ -172,17 +175,17 @@ def test_summary_and_images_are_those_of_the_fields_now():
         if tick % 15 == 7:
             place(model, tilt=0.3 * rng.random())
         for entry in model.summary():
-            field = model.fields(entry["name"])["surface"]
+            field = model.fields(entry.name)["surface"]
             weight, pigment = field.totals()
-            assert entry["weight"] == weight and entry["pigment"] == pigment.tolist()
+            assert entry.weight == weight and entry.pigment.tolist() == pigment.tolist()
         for name in ("tank", "cup"):
             fields = model.fields(name)
             surface, side = model.surface(name), model.side(name)
-            assert np.array_equal(surface["rgba"], fields["surface"].rgba(0))
-            assert np.array_equal(surface["mask"], fields["surface"].mask)
-            assert np.array_equal(side["rgba"], fields["side"].rgba(0))
+            assert np.array_equal(surface.rgba, fields["surface"].rgba(0))
+            assert np.array_equal(surface.mask, fields["surface"].mask)
+            assert np.array_equal(side.rgba, fields["side"].rgba(0))
             with pytest.raises(ValueError):
-                surface["rgba"][0, 0, 0] = 0.5  # handed out again: read-only
+                surface.rgba[0, 0, 0] = 0.5  # handed out again: read-only
 
 
 def _mask_full(grid: SurfaceGrid, section, holes):

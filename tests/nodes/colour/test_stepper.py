@@ -3,14 +3,13 @@ volumes, and what each tick does to the colour model (inflow, outflow, diffusion
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import pytest
+from msgspec.structs import replace
 
-from liquidlab.launch.scene import load_scene
 from liquidlab.messages import InflowEvent
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.stepper import VOLUME_EPS, ColourStepper
+from liquidlab.nodes.world.scene import load_scene
 
 from .test_node_scene import LAB, states
 
@@ -35,7 +34,7 @@ def event(state, volume: float = 1e-6, container: str | None = None) -> InflowEv
 
 
 def weight(stepper: ColourStepper, name: str) -> float:
-    return {s["name"]: s for s in stepper.model.summary()}[name]["weight"]
+    return {s.name: s for s in stepper.model.summary()}[name].weight
 
 
 @pytest.fixture

@@ -12,6 +12,7 @@ from liquidlab.nodes.colour.diffusion import Diffuser
 from liquidlab.nodes.colour.field import ColourField
 from liquidlab.nodes.colour.model import ColourModel
 
+from .events import as_event
 from .test_model import place, small_scene
 
 RED = np.array([0.9, 0.1, 0.1, 1.0])
@@ -69,12 +70,14 @@ def run_inflows(alpha: float, dtype=np.float32) -> ColourModel:
     place(model)
     for k in range(30):
         model.inflow(
-            dict(
-                container="tank",
-                position=[0.02 * np.cos(k), 0.04, 0.02 * np.sin(k)],
-                volume=1e-6 * (1 + k % 3),
-                colour=[*ROUNDED[:3], alpha],
-                source="pour",
+            *as_event(
+                dict(
+                    container="tank",
+                    position=[0.02 * np.cos(k), 0.04, 0.02 * np.sin(k)],
+                    volume=1e-6 * (1 + k % 3),
+                    colour=[*ROUNDED[:3], alpha],
+                    source="pour",
+                )
             )
         )
         model.step(1 / 120)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from scipy.spatial import QhullError
 
-from liquidlab.nodes.liquid import geometry as g
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.rotation import rotation_from_tilt
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 TILTS_DEG = [(0, 0, 0), (0, 0, 35), (12, 0, 0), (0, 25, 0), (30, 15, 40)]
@@ -18,7 +19,7 @@ SHIFT = np.array([0.3, 0.7, -0.2])
 
 
 def _posed(spec, tilt_deg):
-    return g.transformed(g.cavity(spec), g.rotation_from_tilt(*np.radians(tilt_deg)), SHIFT)
+    return g.transformed(g.cavity(spec), rotation_from_tilt(*np.radians(tilt_deg)), SHIFT)
 
 
 def _ends(poly):

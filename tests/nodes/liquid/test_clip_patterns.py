@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import load_scene
-from liquidlab.nodes.liquid import geometry as geo
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import rotation_from_tilt
+from liquidlab.nodes.world.scene import load_scene
 
 SCENES = Path(__file__).resolve().parents[3] / "launch" / "scenes"
 
@@ -126,7 +127,7 @@ def solids():
 def posed(poly, rng, upright=False):
     """poly moved by a random tilt (none when upright) and shift (m)."""
     tilt = np.zeros(3) if upright else rng.uniform(-1.2, 1.2, 3)
-    return geo.transformed(poly, geo.rotation_from_tilt(*tilt), rng.uniform(-0.3, 0.3, 3))
+    return geo.transformed(poly, rotation_from_tilt(*tilt), rng.uniform(-0.3, 0.3, 3))
 
 
 def levels(s, rng):
@@ -265,7 +266,7 @@ def test_a_filling_cup_builds_one_recipe():
     bookkeeping is done once, each tick only computes the cut points and the cap."""
     for solid in solids()[:3]:
         local = geo.Polyhedron(solid.vertices, solid.faces, solid.mouth)  # a fresh cache
-        world = geo.transformed(local, geo.rotation_from_tilt(0.2, 0.0, 0.1), np.zeros(3))
+        world = geo.transformed(local, rotation_from_tilt(0.2, 0.0, 0.1), np.zeros(3))
         y = np.unique(world.vertices[:, 1])
         k = np.argmax(np.diff(y))  # the widest band between vertex heights
         band = y[k] + (y[k + 1] - y[k]) * np.linspace(0.1, 0.9, 40)
@@ -273,7 +274,7 @@ def test_a_filling_cup_builds_one_recipe():
             assert_same(geo.clip_below(world, float(level)), clip_halfspace_loop(world, (0, 1, 0), float(level)))
         assert len(geo._recipes(world)) == 1
         # the transformed copies share it: the same pattern at another place finds it
-        moved = geo.transformed(local, geo.rotation_from_tilt(0.2, 0.0, 0.1), np.ones(3))
+        moved = geo.transformed(local, rotation_from_tilt(0.2, 0.0, 0.1), np.ones(3))
         geo.clip_below(moved, float(band[20]) + 1.0)
         assert len(geo._recipes(world)) == 1
 

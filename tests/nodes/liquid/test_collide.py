@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import ColourSpec, ContainerSpec, SceneSpec, WorldSpec, load_scene
-from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid.collide import NONE, BodyPose, _distances, _events, _quiet, hits, stack
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.rotation import rotation_from_tilt
+from liquidlab.nodes.world.scene import ColourSpec, ContainerSpec, SceneSpec, WorldSpec, load_scene
 
 CUP = ContainerSpec(
     "cup",
@@ -36,7 +37,7 @@ def inside_cavity(points, poly):
 def test_particles_thrown_at_the_walls_never_get_inside(tilt):
     """Particles start below the mouth plane and move away from it, under gravity that also
     points away from it: they can only reach the cavity by passing through a wall."""
-    R = g.rotation_from_tilt(*np.radians(tilt))
+    R = rotation_from_tilt(*np.radians(tilt))
     spec = ContainerSpec(
         "c",
         role="held",
@@ -71,8 +72,8 @@ def test_particles_thrown_at_the_walls_never_get_inside(tilt):
     ballistic = start + vel * t + 0.5 * np.array([0, -9.81, 0]) * t * t
     bounced = np.linalg.norm(m._particles.pos - ballistic, axis=1) > 1e-3
     assert len(start) > 1500 and bounced.mean() > 0.3
-    assert m.containers()[0]["volume"] == 0.0
-    assert abs(m.ledger()["imbalance"]) < 1e-15
+    assert m.containers()[0].volume == 0.0
+    assert abs(m.ledger().imbalance) < 1e-15
 
 
 def test_a_moving_wall_pushes_particles_instead_of_passing_them():
@@ -97,7 +98,7 @@ def test_drops_into_a_cup_standing_in_the_tank_land_in_the_cup(lab_with):
     model = lab_with()
     model.set_pose("cup", [0.0, 0.10, 0.0], [1, 0, 0, 0])
     model.step()
-    assert model.containers()[1]["dipped_in"] == "tank"
+    assert model.containers()[1].dipped_in == "tank"
     rng = np.random.default_rng(3)
     k = 200
     pts = np.column_stack([rng.uniform(-0.02, 0.02, k), np.full(k, 0.3), rng.uniform(-0.02, 0.02, k)])
@@ -105,7 +106,7 @@ def test_drops_into_a_cup_standing_in_the_tank_land_in_the_cup(lab_with):
     into = {"cup": 0, "tank": 0}
     for _ in range(40):
         for e in model.step():
-            into[e["container"]] += 1
+            into[e.container] += 1
     assert into == {"cup": k, "tank": 0}
 
 
@@ -113,10 +114,10 @@ def _poses_around(rng, containers, nested):
     """Random poses of the lab's two bodies, moving or not, the cup nested in the tank or not."""
     poses = []
     for c in containers:
-        R0 = g.rotation_from_tilt(*rng.normal(0, 0.5, 3))
+        R0 = rotation_from_tilt(*rng.normal(0, 0.5, 3))
         t0 = rng.normal(0, 0.05, 3)
         still = rng.random() < 0.4
-        R1 = R0 if still else g.rotation_from_tilt(*rng.normal(0, 0.5, 3))
+        R1 = R0 if still else rotation_from_tilt(*rng.normal(0, 0.5, 3))
         t1 = t0 if still else t0 + rng.normal(0, 0.01, 3)
         level = t1[1] + rng.uniform(-0.02, 0.15)
         poses.append(BodyPose(R1, t1, R0, t0, level, t1 + R1 @ c.centre_b))

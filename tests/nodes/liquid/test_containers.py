@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid.containers import Container
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.rotation import rotation_from_tilt
 
 
 def test_pouring_leaves_at_the_outflow_point_with_the_containers_colour(lab_with, quat, states):
@@ -15,25 +16,25 @@ def test_pouring_leaves_at_the_outflow_point_with_the_containers_colour(lab_with
     model.set_pose("cup", [0.3, 0.3, 0.0], quat(theta=60))
     model.step()
     cup = states(model)["cup"]
-    assert cup["volume"] == pytest.approx(cup["max_volume"], rel=1e-12)
+    assert cup.volume == pytest.approx(cup.max_volume, rel=1e-12)
     pos, col = model.particles()
-    assert len(pos) == int(np.ceil((400e-6 - cup["max_volume"]) / 1e-7 - 1e-9))
+    assert len(pos) == int(np.ceil((400e-6 - cup.max_volume) / 1e-7 - 1e-9))
     assert np.allclose(col, [0.2, 0.9, 0.1, 1.0])
-    F = np.array(cup["outflow_point"])
+    F = np.array(cup.outflow_point)
     assert np.linalg.norm(pos - F, axis=1).max() < 0.012  # just outside the rim, at F
-    assert abs(model.ledger()["imbalance"]) < 1e-15
+    assert abs(model.ledger().imbalance) < 1e-15
     # Turn 5 deg more in one tick: the new particles (appended last) leave with the rim's
     # velocity plus 0.05 m/s outwards. The rim point is the lip just outside F.
     model.set_pose("cup", [0.3, 0.3, 0.0], quat(theta=65))
-    vol_before = states(model)["cup"]["volume"]
+    vol_before = states(model)["cup"].volume
     model.step()
     cup = states(model)["cup"]
-    new = slice(-int(np.ceil((vol_before - cup["volume"]) / 1e-7 - 1e-9)), None)
+    new = slice(-int(np.ceil((vol_before - cup.volume) / 1e-7 - 1e-9)), None)
     cup_c = model._by_name["cup"]
     mouth = cup_c.cavity_b.faces[cup_c.cavity_b.mouth]
     k = int(np.flatnonzero(mouth == cup_c.outflow_index())[0])
     lip, F_b = cup_c.lips_b[k], cup_c.cavity_b.vertices[mouth[k]]
-    R_prev, R_now = (g.rotation_from_tilt(0, np.radians(a), 0) for a in (60, 65))
+    R_prev, R_now = (rotation_from_tilt(0, np.radians(a), 0) for a in (60, 65))
     rim_velocity = (R_now @ lip - R_prev @ lip) / model.dt
     outward = R_now @ (lip - F_b) / np.linalg.norm(lip - F_b)
     vel = (model._particles.pos[new] - model._particles.prev[new]) / model.dt

@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 
-from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid.level import bisect_level, extrapolated_start, level_for_volume, solve_level
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.rotation import rotation_from_tilt
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 
 
 def world(spec, tilt_deg):
-    return g.transformed(g.cavity(spec), g.rotation_from_tilt(*np.radians(tilt_deg)), [0, 0.2, 0])
+    return g.transformed(g.cavity(spec), rotation_from_tilt(*np.radians(tilt_deg)), [0, 0.2, 0])
 
 
 @pytest.mark.parametrize("shape", SHAPES)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import load_scene
-from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid.model import FixedStepper, InputError, LiquidModel
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.scene import load_scene
 
 CONTAINER_FIELDS = {
     "name",
@@ -24,14 +24,14 @@ CONTAINER_FIELDS = {
 
 
 def run_loop(model, ticks, cup_pose):
-    total_in = model.ledger()["initial"]
+    total_in = model.ledger().initial
     seen, worst, dipped = set(), 0.0, False
     for tick in range(ticks):
         model.set_pose("cup", *cup_pose(tick))
-        seen |= {e["source"] for e in model.step()}
+        seen |= {e.source for e in model.step()}
         led = model.ledger()
-        worst = max(worst, abs(led["imbalance"]) / (total_in + led["poured"]))
-        dipped |= model.containers()[1]["dipped_in"] == "tank"
+        worst = max(worst, abs(led.imbalance) / (total_in + led.poured))
+        dipped |= model.containers()[1].dipped_in == "tank"
     return seen, worst, dipped
 
 
@@ -41,8 +41,8 @@ def test_ledger_balances_through_fill_pour_dip_scoop_and_spill(scene_file, cup_p
     led = model.ledger()
     assert worst <= 1e-9
     assert seen == {"faucet", "pour", "transfer"} and dipped
-    assert led["removed"] > 0 and led["poured"] == pytest.approx(5000 * 1e-6, rel=1e-9)
-    assert led["in_containers"] == pytest.approx(sum(c["volume"] for c in model.containers()))
+    assert led.removed > 0 and led.poured == pytest.approx(5000 * 1e-6, rel=1e-9)
+    assert led.in_containers == pytest.approx(sum(c.volume for c in model.containers()))
 
 
 @pytest.mark.slow
@@ -75,14 +75,14 @@ def test_bad_poses_are_rejected_and_the_last_good_pose_is_kept(lab_with, states,
         model.set_pose(target, position, orientation)
     assert info.value.field == field and info.value.reason
     model.step()
-    assert states(model)["cup"]["base"] == [0.01, 0.31, 0.0]
+    assert states(model)["cup"].base.tolist() == [0.01, 0.31, 0.0]
 
 
 def test_a_nearly_unit_quaternion_is_normalised(lab_with, states):
     model = lab_with()
     model.set_pose("cup", [0.0, 0.3, 0.0], np.array([1.0, 0, 0, 0]) * (1 + 5e-4))
     model.step()
-    assert states(model)["cup"]["orientation"] == pytest.approx([1, 0, 0, 0], abs=1e-15)
+    assert states(model)["cup"].orientation == pytest.approx([1, 0, 0, 0], abs=1e-15)
 
 
 def test_teleports_and_upside_down_poses_keep_the_ledger(scene_file, quat, states):
@@ -100,24 +100,24 @@ def test_teleports_and_upside_down_poses_keep_the_ledger(scene_file, quat, state
         model.set_pose("cup", pos, q)
         for _ in range(20):
             model.step()
-            assert abs(model.ledger()["imbalance"]) <= 1e-9 * 5.2e-3
+            assert abs(model.ledger().imbalance) <= 1e-9 * 5.2e-3
     assert np.isfinite(model.particles()[0]).all()
     upside = LiquidModel(load_scene(scene_file("lab")))
     upside._by_name["cup"].volume = 0.0
     upside.set_pose("cup", [0.3, 0.3, 0.0], quat(phi=180))
     upside.step()
-    assert states(upside)["cup"]["max_volume"] == pytest.approx(0.0, abs=1e-18)
+    assert states(upside)["cup"].max_volume == pytest.approx(0.0, abs=1e-18)
 
 
 def test_containers_report_exactly_the_contract_fields(scene_file, states):
     model = LiquidModel(load_scene(scene_file("lab")))
     model.step()
     for c in model.containers():
-        assert set(c) == CONTAINER_FIELDS
-        assert len(c["base"]) == 3 and len(c["orientation"]) == 4 and len(c["tilt"]) == 3
-        assert c["level"] == pytest.approx(c["level_y"] - c["centre"][1])
+        assert set(c.__struct_fields__) == CONTAINER_FIELDS
+        assert len(c.base) == 3 and len(c.orientation) == 4 and len(c.tilt) == 3
+        assert c.level == pytest.approx(c.level_y - c.centre[1])
     tank = states(model)["tank"]
-    assert tank["volume"] == pytest.approx(5000e-6) and tank["dipped_in"] is None
+    assert tank.volume == pytest.approx(5000e-6) and tank.dipped_in is None
     pos, col = model.particles()
     assert pos.dtype == np.float32 and col.dtype == np.float32 and pos.shape[1] == 3
 
@@ -159,7 +159,7 @@ def test_landings_do_not_depend_on_the_frame_pattern(scene_file):
         for dt in frames:
             now += dt
             for _ in range(stepper.due(now)):
-                events += [e["position"] for e in model.step()]
+                events += [e.position for e in model.step()]
         landings[name] = np.array(events[:400])
     assert len(landings["steady"]) == 400
     for name in ("jitter", "stall"):
@@ -190,10 +190,10 @@ def test_random_poses_never_break_the_model(scene_file):
         model.set_pose("cup", pos, q)
         model.step()
         led = model.ledger()
-        assert abs(led["imbalance"]) <= 1e-9 * (led["initial"] + led["poured"])
+        assert abs(led.imbalance) <= 1e-9 * (led.initial + led.poured)
     for c in model.containers():
-        assert 0 <= c["volume"] <= c["max_volume"] * (1 + 1e-12) + 1e-15
-        assert np.isfinite(c["level_y"]) and np.isfinite(c["outflow_point"]).all()
+        assert 0 <= c.volume <= c.max_volume * (1 + 1e-12) + 1e-15
+        assert np.isfinite(c.level_y) and np.isfinite(c.outflow_point).all()
     assert np.isfinite(model.particles()[0]).all()
 
 
@@ -205,7 +205,7 @@ def test_a_scene_without_containers_runs(scene_file):
     for _ in range(100):
         assert model.step() == []
     led = model.ledger()
-    assert led["removed"] > 0 and abs(led["imbalance"]) < 1e-15 and model.containers() == []
+    assert led.removed > 0 and abs(led.imbalance) < 1e-15 and model.containers() == []
 
 
 def _landed_by_section(c, points):

@@ -9,10 +9,11 @@ against an independent oracle (convex hulls, the halfspace clip).
 import numpy as np
 import pytest
 
-from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid import ripples as rp
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.level import level_for_volume
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.rotation import rotation_from_tilt
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 
@@ -26,7 +27,7 @@ def _moved(c: Container, t, R) -> None:
 def test_a_move_without_a_turn_carries_the_level_and_the_capacity(shape, shape_specs, hull_volume_below):
     spec = shape_specs[shape]
     c = Container(spec, 1 / 120)
-    R = g.rotation_from_tilt(*np.radians([15.0, 25.0, 5.0]))
+    R = rotation_from_tilt(*np.radians([15.0, 25.0, 5.0]))
     _moved(c, [0.0, 0.3, 0.0], R)
     c.volume = 0.45 * c.capacity()
     c.update_level()
@@ -45,7 +46,7 @@ def test_a_turn_solves_again_and_clears_the_capacity(shape_specs):
     c = Container(shape_specs["frustum"], 1 / 120)
     c.volume = 2e-4
     for deg in (0.0, 10.0, 20.0, 35.0):
-        R = g.rotation_from_tilt(0.0, np.radians(deg), 0.0)
+        R = rotation_from_tilt(0.0, np.radians(deg), 0.0)
         _moved(c, [0.1, 0.3, 0.0], R)
         c.update_level()
         assert c.capacity() == pytest.approx(g.capacity(c.cavity()), rel=1e-12)
@@ -66,20 +67,20 @@ def test_the_dipped_level_matches_a_solve_from_scratch_while_moving_and_held(lab
         model.set_pose("cup", [0.0, y, 0.0], [1, 0, 0, 0])
         model.step()
         cup, tank = states(model)["cup"], states(model)["tank"]
-        if cup["dipped_in"] is None:
+        if cup.dipped_in is None:
             continue
-        cup_out = g.transformed(g.outer(spec_c), np.eye(3), cup["base"])
-        cup_cav = g.transformed(g.cavity(spec_c), np.eye(3), cup["base"])
-        level = tank["level_y"]
+        cup_out = g.transformed(g.outer(spec_c), np.eye(3), cup.base)
+        cup_cav = g.transformed(g.cavity(spec_c), np.eye(3), cup.base)
+        level = tank.level_y
         # the tank's liquid by hulls: its cavity below the level, less the cup's outer solid,
         # plus the cup's cavity above its rim once submerged (DESIGN 3.6)
         liquid = hull_volume_below(tank_cav, level) - hull_volume_below(cup_out, level)
-        if level > cup["outflow_point"][1] + 1e-12:
-            liquid += hull_volume_below(cup_cav, level) - cup["max_volume"]
-        assert liquid == pytest.approx(tank["volume"], rel=1e-8)
+        if level > cup.outflow_point[1] + 1e-12:
+            liquid += hull_volume_below(cup_cav, level) - cup.max_volume
+        assert liquid == pytest.approx(tank.volume, rel=1e-8)
         dipped += 1
     assert dipped > 60
-    assert abs(model.ledger()["imbalance"]) <= 1e-15
+    assert abs(model.ledger().imbalance) <= 1e-15
 
 
 @pytest.mark.parametrize("shape", SHAPES)
@@ -87,7 +88,7 @@ def test_the_section_is_the_cap_of_the_halfspace_clip(shape, shape_specs):
     rng = np.random.default_rng(5)
     for body in (g.cavity(shape_specs[shape]), g.outer(shape_specs[shape])):
         for _ in range(40):
-            R = g.rotation_from_tilt(*rng.uniform(-1.5, 1.5, 3))
+            R = rotation_from_tilt(*rng.uniform(-1.5, 1.5, 3))
             poly = g.transformed(body, R, rng.uniform(-0.2, 0.2, 3))
             ys = poly.vertices[:, 1]
             y = rng.uniform(ys.min(), ys.max())
@@ -115,7 +116,7 @@ def test_the_raster_tests_only_the_bounding_box_and_loses_no_cell(shape_specs):
     for shape in SHAPES:
         body = g.outer(shape_specs[shape])
         for _ in range(25):
-            poly = g.transformed(body, g.rotation_from_tilt(*rng.uniform(-1, 1, 3)), rng.uniform(-0.05, 0.05, 3))
+            poly = g.transformed(body, rotation_from_tilt(*rng.uniform(-1, 1, 3)), rng.uniform(-0.05, 0.05, 3))
             ring = g.section(poly, poly.vertices[:, 1].mean())
             x, z = rng.uniform(-0.2, 0.0) + c[None, :], rng.uniform(-0.2, 0.0) + c[:, None]
             assert np.array_equal(rp._inside(ring, x, z), _inside_everywhere(ring, x, z))
@@ -155,7 +156,7 @@ def test_near_duplicate_section_points_are_dropped_as_np_unique_does():
 @pytest.mark.parametrize("tilt", [(0, 0, 0), (10, 0, 0), (20, 30, 15), (0, 70, 0)])
 def test_a_containers_volume_below_matches_the_clipped_volume(shape, tilt, shape_specs):
     c = Container(shape_specs[shape], 1 / 120)
-    _moved(c, [0.05, 0.2, -0.03], g.rotation_from_tilt(*np.radians(tilt)))
+    _moved(c, [0.05, 0.2, -0.03], rotation_from_tilt(*np.radians(tilt)))
     lo, hi = c.bounds_y()
     for y in np.linspace(lo - 0.01, hi + 0.01, 41):
         v, a = c.volume_area_below(y)

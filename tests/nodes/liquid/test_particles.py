@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import ColourSpec, ContainerSpec, FaucetSpec, SceneSpec, WorldSpec
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.liquid.particles import Faucet, ParticleSet, advance
+from liquidlab.nodes.world.scene import ColourSpec, ContainerSpec, FaucetSpec, SceneSpec, WorldSpec
 
 
 def scene_with(containers=(), faucets=(), **world):
@@ -41,7 +41,7 @@ def test_particles_below_the_floor_are_removed_and_counted():
     # the first one falls 5 cm in sqrt(2 h / g) = 0.101 s: tick 13 at 120 Hz
     assert steps == int(np.ceil(np.sqrt(2 * 0.05 / 9.81) * 120))
     led = m.ledger()
-    assert led["removed"] == pytest.approx(2e-7) and abs(led["imbalance"]) < 1e-18
+    assert led.removed == pytest.approx(2e-7) and abs(led.imbalance) < 1e-18
 
 
 CUP = ContainerSpec(
@@ -66,15 +66,15 @@ def test_drops_into_the_mouth_are_captured_at_the_level():
     m.add_particles(pts, [0, 0, 0], colour=(1, 0, 0, 1))
     events = []
     for _ in range(60):
-        level = m.containers()[0]["level_y"]
+        level = m.containers()[0].level_y
         new = m.step()
         # each drop lands on the level it met (last tick's), straight below where it fell from
-        assert all(e["position"][1] == pytest.approx(level, abs=1e-12) for e in new)
+        assert all(e.position[1] == pytest.approx(level, abs=1e-12) for e in new)
         events += new
     assert len(events) == 300 and len(m.particles()[0]) == 0
     cup = m.containers()[0]
-    assert cup["volume"] == pytest.approx(100e-6 + 300 * 1e-7)
-    landed = {tuple(np.round(e["position"][::2], 9)) for e in events}
+    assert cup.volume == pytest.approx(100e-6 + 300 * 1e-7)
+    landed = {tuple(np.round(e.position[::2], 9)) for e in events}
     assert landed == {tuple(np.round(p[::2], 9)) for p in pts}
-    assert {e["source"] for e in events} == {"faucet"}
-    assert all(e["container"] == "cup" and e["colour"] == [1, 0, 0, 1] for e in events)
+    assert {e.source for e in events} == {"faucet"}
+    assert all(e.container == "cup" and e.colour.tolist() == [1, 0, 0, 1] for e in events)

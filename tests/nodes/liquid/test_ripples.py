@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import ContainerSpec
-from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid import ripples as rp
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.scene import ContainerSpec
 
 SPEC = ContainerSpec("tank", shape="prism", sides=8, radius=0.12, height=0.2)
 
@@ -72,7 +72,7 @@ def test_a_still_surface_costs_nothing_and_waves_die_out():
     assert ripples.step(0.1, 9.81) == 0 and ripples.field() is None
     excite(ripples, np.random.default_rng(4))
     f = ripples.field()
-    assert f is not None and f["heights"].shape == f["mask"].shape == (ripples.n, ripples.n)
+    assert f is not None and f.heights.shape == f.mask.shape == (ripples.n, ripples.n)
     for _ in range(5000):
         if ripples.step(0.1, 9.81) == 0:
             break
@@ -134,7 +134,7 @@ def _carry(model, ticks, quat):
         x = 0.05 + 0.11 * s * s * (3 - 2 * s)
         model.set_pose("cup", [x, 0.30, 0.0], quat())
         model.step()
-        out.append(({c["name"]: c for c in model.containers()}["cup"], model.ripples("cup")))
+        out.append(({c.name: c for c in model.containers()}["cup"], model.ripples("cup")))
     return out
 
 
@@ -142,12 +142,12 @@ def test_an_empty_container_has_no_ripples_however_it_moves(lab_with, quat):
     """No liquid, no surface: carried and shaken, it has nothing to show (an empty cup once
     gathered a 0.2 m "wave" with no restoring force, drawn as spikes when liquid came)."""
     for state, field in _carry(lab_with(0.0), 200, quat):
-        assert state["volume"] == 0.0 and field is None
+        assert state.volume == 0.0 and field is None
 
 
 @pytest.mark.parametrize("cup_ml", [1.0, 50.0])
 def test_ripples_of_a_carried_cup_stay_within_its_depth(lab_with, quat, cup_ml):
     for state, field in _carry(lab_with(cup_ml), 240, quat):
         if field is not None:
-            depth = state["level_y"] - state["base"][1]  # upright: the base is its bottom
-            assert np.abs(field["heights"]).max() < depth, state
+            depth = state.level_y - state.base[1]  # upright: the base is its bottom
+            assert np.abs(field.heights).max() < depth, state

@@ -12,14 +12,15 @@ import copy
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import load_scene
 from liquidlab.nodes.liquid import collide as cl
-from liquidlab.nodes.liquid import geometry as g
 from liquidlab.nodes.liquid import model as model_module
 from liquidlab.nodes.liquid import ripples as rp
 from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.liquid.particles import CAPTURE, DEFLECT, Capture, _bounce, _carried, advance
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.rotation import rotation_from_tilt
+from liquidlab.nodes.world.scene import load_scene
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 
@@ -43,7 +44,7 @@ def test_kept_clip_patterns_and_crossings_give_the_fresh_volume_and_section(shap
     for body in (g.cavity(shape_specs[shape]), g.outer(shape_specs[shape])):
         for _ in range(15):
             # transformed copies share what is kept; a few upright, as a filling cup is
-            R = np.eye(3) if rng.random() < 0.3 else g.rotation_from_tilt(*rng.uniform(-1.2, 1.2, 3))
+            R = np.eye(3) if rng.random() < 0.3 else rotation_from_tilt(*rng.uniform(-1.2, 1.2, 3))
             poly = g.transformed(body, R, rng.uniform(-0.1, 0.1, 3))
             for y in _heights(poly, rng):
                 for _ in range(2):  # the second one finds it kept
@@ -160,7 +161,7 @@ def test_kept_world_planes_follow_every_pose_change(scene_file):
     planes = cl.stack([c.body for c in cs])
     rng = np.random.default_rng(13)
     Ts = [rng.normal(0, 0.03, 3) for _ in range(3)]
-    Rs = [g.rotation_from_tilt(*rng.normal(0, 0.4, 3)) for _ in range(3)]
+    Rs = [rotation_from_tilt(*rng.normal(0, 0.4, 3)) for _ in range(3)]
     tank = (np.eye(3), np.array([0.0, 0.004, 0.0]))
     prev = (Rs[0], Ts[0])
     for tick in range(60):
@@ -329,7 +330,7 @@ def test_the_kept_volume_below_is_the_one_computed(shape, shape_specs):
     answer equals the computation on a solid with nothing kept, bit for bit."""
     rng = np.random.default_rng(22)
     poly = g.transformed(
-        g.cavity(shape_specs[shape]), g.rotation_from_tilt(0.3, 0.2, 0.0), [0.0, -0.02, 0.0]
+        g.cavity(shape_specs[shape]), rotation_from_tilt(0.3, 0.2, 0.0), [0.0, -0.02, 0.0]
     )  # the plane Y = 0 cuts it
     heights = list(_heights(poly, rng)) + [0.0, -0.0, 0.0, -0.0]
     asked = [heights[k] for k in rng.integers(0, len(heights), 200)] + heights + heights[::-1]
@@ -421,7 +422,7 @@ def test_the_pour_start_and_bounds_kept_are_the_ones_computed(shape, shape_specs
     for tick in range(120):
         step = tick % 10
         if step == 0:
-            R = g.rotation_from_tilt(*rng.uniform(-1.5, 1.5, 3))
+            R = rotation_from_tilt(*rng.uniform(-1.5, 1.5, 3))
             t = t + rng.normal(0, 0.01, 3)
         elif step == 3:
             t = t + rng.normal(0, 0.01, 3)  # a move without a turn

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from liquidlab.nodes.liquid.geometry import quat_to_matrix
 from liquidlab.nodes.mouse.mapping import PointerMapping, parse_box
+from liquidlab.nodes.world.rotation import quat_to_matrix
 
 
 def mapping(**kw):
@@ -109,12 +107,3 @@ def test_bad_boxes_are_named(text, reason):
     with pytest.raises(ValueError, match=f"parameter 'box'.*{reason}"):
         parse_box(text)
     np.testing.assert_allclose(parse_box("-1,0,-2,1,2,3")[1], [1, 2, 3])
-
-
-def test_the_model_imports_no_transport_serial_or_gl():
-    code = (
-        "import sys, liquidlab.nodes.mouse.mapping; "
-        "print(sorted({'zmq', 'msgpack', 'serial', 'moderngl', 'glfw'} & set(sys.modules)))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
-    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr

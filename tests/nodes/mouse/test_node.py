@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from liquidlab.messages import Pointer, View, topics
-from liquidlab.nodes.liquid.geometry import quat_to_matrix
 from liquidlab.nodes.runtime.node import Node
+from liquidlab.nodes.world.rotation import quat_to_matrix
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import ContainerSpec
+from liquidlab.messages import ContainerState
 from liquidlab.nodes.render import gl
 from liquidlab.nodes.render.camera import Camera
 from liquidlab.nodes.render.container import ContainerModel
 from liquidlab.nodes.render.scene import Scene, config
+from liquidlab.nodes.world.scene import ContainerSpec
 
 W, H = 96, 72
 RED = (1.0, 0.0, 0.0, 1.0)
@@ -41,16 +42,23 @@ def box(name="tank", width=0.2, height=0.2, transparent=True, base=(0.0, 0.0, 0.
     return ContainerModel.from_spec(spec)
 
 
-def state(name, level_y, base=(0.0, 0.0, 0.0), dipped_in=None):
-    """One `/liquid/containers` entry: upright, holding liquid up to `level_y`."""
-    return {
-        "name": name,
-        "base": base,
-        "orientation": [1.0, 0.0, 0.0, 0.0],
-        "volume": 1e-3,
-        "level_y": level_y,
-        "dipped_in": dipped_in,
-    }
+def state(name, level_y, base=(0.0, 0.0, 0.0), dipped_in=None, volume=1e-3, orientation=(1.0, 0.0, 0.0, 0.0)):
+    """One `/liquid/containers` entry: upright, holding liquid up to `level_y` (what the
+    renderer reads of it; the rest zero)."""
+    zero = np.zeros(3)
+    return ContainerState(
+        name=name,
+        base=np.array(base, dtype=float),
+        centre=zero,
+        orientation=np.array(orientation, dtype=float),
+        tilt=zero,
+        volume=volume,
+        level=0.0,
+        level_y=level_y,
+        max_volume=0.0,
+        outflow_point=zero,
+        dipped_in=dipped_in,
+    )
 
 
 @pytest.fixture

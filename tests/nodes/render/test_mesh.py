@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from liquidlab.nodes.liquid.geometry import Polyhedron
 from liquidlab.nodes.render import mesh
+from liquidlab.nodes.world.geometry import Polyhedron
 
 
 def test_cosines_tell_front_from_back():

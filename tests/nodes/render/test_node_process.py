@@ -66,8 +66,8 @@ def test_keep_alives_of_a_still_scene_draw_nothing_and_a_change_draws_a_frame(pr
 def test_nothing_is_drawn_before_the_containers_levels_and_the_first_frame_shows_the_liquid(procs, graph, tmp_path):
     """A renderer started before the liquid node (or while it restarts) writes no frame of empty
     glass: its first frame already holds the tank's liquid."""
-    from liquidlab.launch.scene import load_scene, scene_to_dict
     from liquidlab.messages import Scene
+    from liquidlab.nodes.world.scene import load_scene, scene_to_dict
 
     procs.node("render", mode="headless", width=160, height=120, out=str(tmp_path / "f_%04d.png"))
     probe = Node(name="probe")

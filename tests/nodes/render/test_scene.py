@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from liquidlab.nodes.colour.side import ws_axis
-from liquidlab.nodes.liquid import geometry
 from liquidlab.nodes.render import mesh
 from liquidlab.nodes.render.scene import CONFIGS, Scene, config
+from liquidlab.nodes.world import geometry
 
 pytestmark = pytest.mark.gl
 
@@ -146,7 +146,7 @@ def test_bad_input_names_the_field_and_keeps_the_last_state(make_scene, h):
     with pytest.raises(ValueError, match="spacing"):
         scene.update_side("tank", [1, 0, 0], 0.0, 0.1, 0.1, -1.0, np.ones((4, 4, 4)))
     with pytest.raises(ValueError, match="orientation"):
-        scene.update_containers([{**h.state("tank", 0.1), "orientation": [2, 0, 0, 0]}])
+        scene.update_containers([h.state("tank", 0.1, orientation=[2, 0, 0, 0])])
     scene.render()
     top = h.pixel(scene, [0.0, 0.15, 0.05])
     assert top[0] > 200 and top[1] < 100, top
@@ -175,17 +175,15 @@ def test_ripples_lift_the_surface_mesh(make_scene, h):
     assert h.pixel(scene, above)[0] > 200
 
 
-def test_the_lab_scene_shows_its_liquid_cup_and_faucet(ctx):
+def test_the_lab_scene_shows_its_liquid_cup_and_faucet(ctx, h):
     from liquidlab import launch
-    from liquidlab.launch.scene import load_scene
     from liquidlab.nodes.render.camera import Camera
+    from liquidlab.nodes.world.scene import load_scene
 
     spec = load_scene(pathlib.Path(launch.__file__).with_name("scenes") / "lab.toml")
     scene = Scene(ctx, 160, 120, config("glass", floor=False), Camera(eye=(0.1, 0.45, 0.9), target=(0.1, 0.25, 0.0)))
     scene.update_scene(spec)
-    scene.update_containers(
-        [{"name": "tank", "base": [0, 0.004, 0], "orientation": [1, 0, 0, 0], "volume": 5e-3, "level_y": 0.13}]
-    )
+    scene.update_containers([h.state("tank", 0.13, base=(0, 0.004, 0), volume=5e-3)])
     scene.render()
     img = scene.read()
 
@@ -203,9 +201,9 @@ def test_the_lab_scene_shows_its_liquid_cup_and_faucet(ctx):
 
 
 def test_side_texture_coordinates_agree_with_the_colour_nodes_deposit_columns(ctx):
-    from liquidlab.launch.scene import ContainerSpec
     from liquidlab.nodes.colour.side import SideBuffer, liquid_side_faces
     from liquidlab.nodes.render.container import ContainerModel
+    from liquidlab.nodes.world.scene import ContainerSpec
 
     spec = ContainerSpec(name="tank", shape="prism", sides=8, radius=0.12, height=0.2, volume_ml=5000.0)
     model = ContainerModel.from_spec(spec)
@@ -215,9 +213,7 @@ def test_side_texture_coordinates_agree_with_the_colour_nodes_deposit_columns(ct
     buffer.configure(model.centre, 0.12, eye, *liquid_side_faces(model.liquid()))
     state = buffer.state()
     scene = Scene(ctx, 16, 16, "full")
-    scene.update_side(
-        "tank", state["axis"], state["origin"], state["width"], state["top_y"], state["spacing"], state["rgba"]
-    )
+    scene.update_side("tank", state.axis, state.origin, state.width, state.top_y, state.spacing, state.rgba)
     cos = model.front_sides(eye)[1]
     corners = scene._side_vertices(model, scene.side_layers["tank"], eye, cos).reshape(-1, 3, 6)
     centres = corners.mean(axis=1)  # u is linear over each face, so also over its triangles
@@ -245,7 +241,7 @@ def test_a_glass_in_front_of_the_tank_is_drawn_after_the_tanks_liquid(make_scene
     scene = make_scene("glass", eye=(0.0, 0.1, 1.0))
     h.uniform_surface(scene, "tank", h.RED)
     scene.add_container(h.box("cup", width=0.08, height=0.18, base=(0.0, 0.0, 0.3)))  # empty, nearer
-    scene.update_containers([{**h.state("cup", 0.0, base=(0.0, 0.0, 0.3)), "volume": 0.0}])
+    scene.update_containers([h.state("cup", 0.0, base=(0.0, 0.0, 0.3), volume=0.0)])
     assert [g[0].name for g in scene._groups(scene.camera.eye)] == ["tank", "cup"]
     scene.render()
     through_cup = h.pixel(scene, [0.0, 0.08, 0.344])
@@ -264,9 +260,7 @@ def test_a_brim_full_container_shows_its_liquid(make_scene, h, preset):
         brim = scene.containers["tank"].world()[0].vertices[:, 1].max()
         seen = {}
         for level in (brim, brim - 1e-6, None):
-            scene.update_containers(
-                [h.state("tank", level) if level is not None else {**h.state("tank", 0.1), "volume": 0.0}]
-            )
+            scene.update_containers([h.state("tank", level) if level is not None else h.state("tank", 0.1, volume=0.0)])
             h.uniform_surface(scene, "tank", h.RED)
             scene.render()
             seen[level] = h.pixel(scene, [0.0, brim if eye[1] > 0.5 else 0.1, 0.06 if eye[1] > 0.5 else 0.104])

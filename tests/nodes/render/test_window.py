@@ -52,7 +52,8 @@ CHILD = r"""
 import json, sys, time
 import numpy as np
 import glfw
-from liquidlab.launch.scene import ContainerSpec
+from liquidlab.messages import ContainerState
+from liquidlab.nodes.world.scene import ContainerSpec
 from liquidlab.nodes.render import controls, gl
 from liquidlab.nodes.render.camera import Camera
 from liquidlab.nodes.render.container import ContainerModel
@@ -64,8 +65,10 @@ camera = Camera(eye=(0.0, 0.1, 0.8), target=(0.0, 0.1, 0.0), fov_deg=40.0)
 scene = Scene(surface.ctx, W, H, config("glass", floor=False), camera)
 scene.add_container(ContainerModel.from_spec(ContainerSpec(name="tank", shape="box", size=(0.2, 0.2),
                                                            height=0.2, volume_ml=1000.0)))
-scene.update_containers([{"name": "tank", "base": [0, 0, 0], "orientation": [1, 0, 0, 0],
-                          "volume": 1e-3, "level_y": 0.15}])
+zero = np.zeros(3)
+scene.update_containers([ContainerState(name="tank", base=zero, centre=zero, orientation=np.array([1.0, 0, 0, 0]),
+                                        tilt=zero, volume=1e-3, level=0.0, level_y=0.15, max_volume=0.0,
+                                        outflow_point=zero)])
 scene.update_surface("tank", np.tile(np.float32([1, 0, 0, 1]), (80, 80, 1)), np.ones((80, 80), bool),
                      [-0.1185, 0.15, -0.1185], 0.003)
 scene.render(surface.ctx.screen)

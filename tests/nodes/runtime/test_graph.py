@@ -61,7 +61,7 @@ def test_policies_latest_queue_and_all(procs, graph):
     try:
         pub = sender.publisher(topics.POSE)
         for r in receivers.values():
-            assert r.spin_until(lambda r=r: r._hub_id is not None)
+            assert r.spin_until(lambda r=r: r.hub_connected)
         sender.spin_once(0.3)
         time.sleep(0.3)  # subscriptions reach the sender's PUB through the hub
         for i in range(50):
@@ -85,14 +85,14 @@ def test_policies_latest_queue_and_all(procs, graph):
 def test_a_flood_past_the_drain_limit_is_delivered_whole_and_timers_still_run(procs, graph):
     """A round reads at most DRAIN_LIMIT messages: the rest wait for the next round, none is lost
     at the boundary, and a timer due meanwhile runs between rounds."""
-    from liquidlab.nodes.runtime.node import DRAIN_LIMIT
+    from liquidlab.nodes.runtime.executor import DRAIN_LIMIT
 
     procs.start("run", "hub")
     sender, receiver = Node(name="sender"), Probe(name="flooded")
     ticks = []
     try:
         pub = sender.publisher(topics.POSE)
-        assert receiver.spin_until(lambda: receiver._hub_id is not None)
+        assert receiver.spin_until(lambda: receiver.hub_connected)
         sender.spin_once(0.3)
         time.sleep(0.3)  # the subscription reaches the sender's PUB through the hub
         count = 2 * DRAIN_LIMIT + 7
@@ -133,7 +133,7 @@ def test_callbacks_run_in_arrival_order_across_subscriptions(procs, graph, burst
                 policy="latest" if t == "l" else "all",
                 msg_type=Pose,
             )
-        assert receiver.spin_until(lambda: receiver._hub_id is not None)
+        assert receiver.spin_until(lambda: receiver.hub_connected)
         sender.spin_once(0.3)
         time.sleep(0.3)  # the subscriptions reach the sender's PUB through the hub
         for item in burst.split():
@@ -155,17 +155,13 @@ def raw_publisher(graph_name):
 
 @pytest.mark.parametrize("paced", [False, True])
 def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, graph, paced):
-    """Sent in one burst (read in one round, through the queue) or one at a time (each read by
-    an idle node, from the socket to the callback in `_drain_sub`), the same messages give the
-    same deliveries and the same counts."""
+    """Sent in one burst (read in one round) or one at a time (each read in a round of its own),
+    the same messages give the same deliveries and the same counts."""
     procs.start("run", "hub")
     probe = Probe()
     raw = raw_publisher(graph)
-    routed = []
-    route = probe._route
-    probe._route = lambda frames, at_once=False: (routed.append(frames[0]), route(frames, at_once))
     try:
-        assert probe.spin_until(lambda: probe._hub_id is not None)
+        assert probe.spin_until(lambda: probe.hub_connected)
         time.sleep(0.3)
         good = [codec.encode("/input/pose", pose(float(s)), "raw:1:x", s, time.time_ns()) for s in (1, 2, 5)]
         rng = np.random.default_rng(0)
@@ -193,8 +189,6 @@ def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, gr
         probe.spin_once(0.3)
         assert [m.position[0] for m in probe.got] == [1, 2, 5], c
         assert c.rejected == 4 and c.gaps == 1 and c.duplicates == 1  # seq 3 came (rejected: NaN), seq 4 never did
-        if paced:  # the general way only for the topic's first message and the four refused
-            assert len(routed) == 5, routed
         probe.spin(0.7)  # one heartbeat carries the counters to the registry
         info = procs.cli("topic", "info", "/input/pose", "-v")
     finally:
@@ -205,8 +199,7 @@ def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, gr
 
 
 def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs, graph):
-    """The second message's callback raises; it and the third are read by an idle node, each
-    from the socket to its callback in `_drain_sub` (the topic's first goes through `_route`)."""
+    """The second message's callback raises; the third still arrives."""
     procs.start("run", "hub")
     got = []
 
@@ -216,10 +209,10 @@ def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs,
             raise RuntimeError("the second callback fails")
 
     probe = Node(name="fragile")
-    sub = probe.subscribe(topics.POSE, fragile, policy="all")  # 'all': the idle node's own path
+    sub = probe.subscribe(topics.POSE, fragile, policy="all")
     raw = raw_publisher(graph)
     try:
-        assert probe.spin_until(lambda: probe._hub_id is not None)
+        assert probe.spin_until(lambda: probe.hub_connected)
         time.sleep(0.3)
         for seq in (1, 2, 3):
             before = sub.counters.received
@@ -232,49 +225,6 @@ def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs,
             assert probe.spin_until(lambda before=before: sub.counters.received > before, timeout_s=5)
         assert [m.position[0] for m in got] == [1.0, 2.0, 3.0]
         assert sub.counters.callback_errors == 1 and sub.counters.delivered == 3
-    finally:
-        raw.close(0)
-        probe.close()
-
-
-def test_a_node_the_hub_owes_nothing_waits_on_its_sub_socket_alone(procs, graph):
-    """Once the hub has answered a node's last request, the node's rounds wait on its SUB socket
-    alone, and messages still arrive; a request sent after a beat (a latched value) has it wait
-    on every socket again, through that beat's answer, until a later beat is answered."""
-    procs.start("run", "hub")
-    probe = Probe()
-    waits = []
-    drain_sub = probe._drain_sub
-    probe._drain_sub = lambda idle=False, wait_ms=0: (wait_ms and waits.append(wait_ms), drain_sub(idle, wait_ms))
-    raw = raw_publisher(graph)
-    try:
-        assert probe._hub_owes  # the subscription's snapshot request
-        assert probe.spin_until(lambda: probe._hub_id is not None)
-        probe.spin(0.3)  # the raw publisher's connection is up
-        # Just after a beat is answered: the next is due in HEARTBEAT_S, and each beat makes the
-        # hub owe the node its reply, so that round waits on every socket.
-        beat = probe._next_beat
-        assert probe.spin_until(lambda: probe._next_beat != beat and not probe._hub_owes)
-        for seq in (1, 2, 3):
-            before, rounds = probe.sub.counters.received, len(waits)
-            raw.send_multipart(
-                [
-                    bytes(memoryview(f))
-                    for f in codec.encode("/input/pose", pose(float(seq)), "raw:1:x", seq, time.time_ns())
-                ]
-            )
-            assert probe.spin_until(lambda before=before: probe.sub.counters.received > before, timeout_s=5)
-            assert len(waits) > rounds  # read by a round that waited on the SUB socket alone
-        assert [m.position[0] for m in probe.got] == [1.0, 2.0, 3.0]
-        pub = probe.publisher(topics.SCENE)  # asks for a beat at once
-        assert probe.spin_until(lambda: probe._next_beat > 0 and not probe._hub_owes)
-        probe._heartbeat(time.monotonic())
-        pub.publish(Scene(world={}, colour={}, containers=[]))  # a latch request after the beat
-        replied, rounds = probe._last_hub_reply, len(waits)
-        assert probe.spin_until(lambda: probe._last_hub_reply != replied)  # the beat is answered,
-        assert probe._hub_owes and len(waits) == rounds  # the request after it is not: all polled
-        assert probe.spin_until(lambda: not probe._hub_owes, timeout_s=2)  # the next beat's answer
-        assert probe.spin_until(lambda: len(waits) > rounds, timeout_s=2)
     finally:
         raw.close(0)
         probe.close()
@@ -438,7 +388,7 @@ def test_the_hub_reads_publishers_and_writes_subscribers_on_separate_io_threads(
     sender, probe = Node(name="sender"), Probe(topic="/test/grid")
     try:
         pub = sender.publisher("/test/grid", SurfaceColour)
-        assert probe.spin_until(lambda: probe._hub_id is not None)
+        assert probe.spin_until(lambda: probe.hub_connected)
         sender.spin_once(0.3)
         time.sleep(0.3)  # the subscription reaches the sender's PUB through the hub
         before = io_thread_cpu_ticks(hub_pid(graph))

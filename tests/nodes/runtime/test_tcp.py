@@ -341,7 +341,7 @@ def test_a_node_process_that_exits_after_a_burst_delivers_all_of_it(procs, hub_a
     seqs = []
     receiver.subscribe("/test/burst", lambda m: seqs.append(m.header.seq), policy="all")
     try:
-        assert receiver.spin_until(lambda: receiver._hub_id is not None, timeout_s=10)
+        assert receiver.spin_until(lambda: receiver.hub_connected, timeout_s=10)
         burst = procs.popen([sys.executable, "-c", BURST.format(count=count)])
         assert burst.wait(30) == 0
         receiver.spin_until(lambda: len(seqs) >= count, timeout_s=10)

@@ -1,11 +1,10 @@
-"""Timers' schedules, a subscription's two ways to its callback, and the receive path's framing
+"""Timers' schedules, a subscription's counting, a publisher's frames, and the receive path's framing
 over a real ZeroMQ socket pair."""
 
 from __future__ import annotations
 
-import threading
+import logging
 import time
-import types
 import uuid
 
 import msgpack
@@ -87,41 +86,6 @@ def test_messages_sent_as_frames_arrive_whole_then_recv_ready_says_none(pair):
     assert recv_ready(pull) is None
 
 
-def framed_particles() -> Particles:
-    """A message whose two arrays are too large for the payload: each has its own frame."""
-    rows = INLINE_BYTES // 12 + 1
-    return Particles(positions=np.zeros((rows, 3), np.float32), colours=np.ones((rows, 4), np.float32))
-
-
-def test_recv_ready_after_a_poll_takes_the_message_and_never_blocks_when_the_poll_was_wrong(pair):
-    push, pull = pair
-    assert recv_ready(pull, polled=True) is None  # nothing there: None, not a blocked node
-    msg = framed_particles()
-    send_frames(push, codec.encode("/t", msg, "p", 1, 0))
-    assert zmq.zmq_poll([(pull, zmq.POLLIN)], 2000)
-    frames = recv_ready(pull, polled=True)
-    assert codec.decode(frames)[0].seq == 1 and len(frames) == HEAD_FRAMES + 2
-    assert recv_ready(pull, polled=True) is None
-
-
-def test_recv_ready_waiting_takes_a_message_sent_during_the_wait_and_gives_up_after_rcvtimeo(pair):
-    push, pull = pair
-    pull.setsockopt(zmq.RCVTIMEO, 150)
-    start = time.monotonic()
-    assert recv_ready(pull, wait=True) is None  # nothing sent: None once RCVTIMEO is up
-    assert time.monotonic() - start >= 0.14
-    msg = framed_particles()
-    pull.setsockopt(zmq.RCVTIMEO, 10_000)
-    sender = threading.Timer(0.2, lambda: send_frames(push, codec.encode("/t", msg, "p", 7, 0)))
-    sender.start()
-    try:
-        frames = recv_ready(pull, wait=True)  # blocks until the timer's message comes
-    finally:
-        sender.join()
-    assert codec.decode(frames)[0].seq == 7 and len(frames) == HEAD_FRAMES + 2
-    assert all(isinstance(f, bytes) for f in frames[:HEAD_FRAMES])
-
-
 def _pose_frames(seq: int, x: float = 0.0, version: int = Pose.VERSION, publisher: str = "a:1:x") -> list:
     frames = [
         bytes(memoryview(f))
@@ -150,42 +114,32 @@ def _general_way(sub: Subscription, frames: list) -> None:
 
 
 @pytest.mark.parametrize("msg_type", [Pose, None])  # a typed subscription, and one of a name not in the table
-def test_take_counts_and_delivers_as_the_general_way_does(msg_type):
-    """Every message through `take` first (the general way when it says no) and through the
-    general way alone: the same callbacks, with the same messages, and the same counters."""
+def test_a_subscription_counts_gaps_duplicates_rejections_and_failing_callbacks(msg_type):
     stream = [
-        _pose_frames(1, 1.0),  # the first of its type: take does not know it yet
+        _pose_frames(1, 1.0),
         _pose_frames(2, 2.0),
         _pose_frames(2, 2.0),  # a duplicate
         _pose_frames(5, 5.0),  # seq 3 and 4 never came
         _pose_frames(6, 6.0, publisher="b:2:y"),  # another publisher (a's seq 6 never comes)
-        _pose_frames(7, float("nan")),  # refused by both decoders
+        _pose_frames(7, float("nan")),  # refused
         _pose_frames(8, 8.0, version=Pose.VERSION + 1),  # newer than this reader
         [b"/input/pose\x00", b"\xc1garbage", b""],  # no envelope
         [b"/input/pose\x00"],  # truncated
         _pose_frames(9, 9.0),  # its callback raises
         _pose_frames(10, 10.0),
     ]
-    outcomes, taken = [], []
-    for lane in (True, False):
-        got = []
+    got = []
 
-        def callback(msg, got=got):
-            got.append(msg.position[0])
-            if msg.position[0] == 9.0:
-                raise RuntimeError("a failing callback")
+    def callback(msg):
+        got.append(msg.position[0])
+        if msg.position[0] == 9.0:
+            raise RuntimeError("a failing callback")
 
-        sub = Subscription(types.SimpleNamespace(name="probe"), "/input/pose", msg_type, callback, "all")
-        for frames in stream:
-            took = lane and sub.take(frames)
-            taken.append(took)
-            if not took:
-                _general_way(sub, frames)
-        outcomes.append((got, dict(vars(sub.counters), last_reason=None), dict(sub.last_seq)))
-    assert outcomes[0] == outcomes[1]
-    got, counters, _ = outcomes[0]
+    sub = Subscription(logging.getLogger("probe"), "/input/pose", msg_type, callback, "all")
+    for frames in stream:
+        _general_way(sub, frames)
     assert got == [1.0, 2.0, 5.0, 6.0, 9.0, 10.0]
-    assert counters == {
+    assert dict(vars(sub.counters), last_reason=None) == {
         "received": 8,
         "delivered": 6,
         "gaps": 3,
@@ -195,37 +149,31 @@ def test_take_counts_and_delivers_as_the_general_way_does(msg_type):
         "callback_errors": 1,
         "last_reason": None,
     }
-    # received: each readable envelope not a duplicate, the two refused payloads among them;
-    # take had the well-formed ones of a type it had decoded, and nothing else
-    assert taken[: len(stream)] == [False, True, True, True, True, False, False, False, False, True, True]
 
 
 class _Sender:
-    """What a Publisher asks of its node: the PUB socket (here a PUSH of a real pair), whether the
-    hub is there, and the node's own way to send (Node._send) and latch."""
+    """A publisher's sender (hublink.HubLink's part of it) over the PUSH of a real pair."""
 
-    def __init__(self, push, ready: bool):
-        self.publisher_id, self._pub, self._pub_ready = "probe:1:x", push, ready
-        self.sent_by_node, self.latched = 0, []
+    def __init__(self, push):
+        self.publisher_id, self.push = "probe:1:x", push
+        self.latched: list = []
 
-    def now(self) -> int:
-        return 123
+    def send(self, frames: list) -> None:
+        send_frames(self.push, frames)
 
-    def _send(self, frames: list) -> None:
-        self.sent_by_node += 1
-        send_frames(self._pub, frames)
-
-    def _latch(self, frames: list) -> None:
+    def latch(self, frames: list) -> None:
         self.latched.append(frames)
 
+    def has_subscribers(self, topic: str) -> bool:
+        return True
 
-@pytest.mark.parametrize("ready", [True, False])
+
 @pytest.mark.parametrize("latched", [False, True])
 @pytest.mark.parametrize("rows", [3, INLINE_BYTES // 12 + 1])  # arrays in the payload; in frames of their own
-def test_a_publisher_sends_the_frames_the_codec_makes(pair, ready, latched, rows):
+def test_a_publisher_sends_the_frames_the_codec_makes(pair, latched, rows):
     push, pull = pair
-    node = _Sender(push, ready)
-    pub = Publisher(node, "/t", Particles, latched=latched, heavy=False)
+    node = _Sender(push)
+    pub = Publisher(node, lambda: 123, "/t", Particles, latched=latched, heavy=False)
     msgs = [
         Particles(
             positions=np.arange(rows * 3, dtype=np.float32).reshape(rows, 3) + k, colours=np.ones((rows, 4), np.float32)
@@ -235,12 +183,11 @@ def test_a_publisher_sends_the_frames_the_codec_makes(pair, ready, latched, rows
     for msg in msgs:
         pub.publish(msg)
     for seq, msg in enumerate(msgs, 1):
-        frames = recv_ready(pull, wait=True)
+        assert zmq.zmq_poll([(pull, zmq.POLLIN)], 2000)
+        frames = recv_ready(pull)
         t_pub = codec.parse_envelope(frames).t_pub
         expected = codec.encode("/t", msg, "probe:1:x", seq, t_pub, codec.FLAG_LATCHED if latched else 0)
         assert [bytes(memoryview(f)) for f in frames] == [bytes(memoryview(f)) for f in expected]
         assert msg.header.seq == seq and msg.header.stamp == 123
     assert pub.count == 2 and pub.bytes == 2 * sum(len(bytes(memoryview(f))) for f in frames)
-    # the usual message (no array frames, the hub there, not latched) goes out without Node._send
-    assert node.sent_by_node == (0 if ready and not latched and rows == 3 else 2)
     assert len(node.latched) == (2 if latched else 0)

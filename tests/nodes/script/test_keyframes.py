@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from liquidlab.launch.scene import load_scene
-from liquidlab.nodes.liquid.geometry import capacity, cavity, quat_to_matrix
 from liquidlab.nodes.script.keyframes import ScriptError, load_script, script_from_dict
 from liquidlab.nodes.script.node import DEMO
+from liquidlab.nodes.world.geometry import capacity, cavity
+from liquidlab.nodes.world.rotation import quat_to_matrix
+from liquidlab.nodes.world.scene import load_scene
 
 LAB = "launch/scenes/lab.toml"
 
@@ -121,12 +120,3 @@ def test_the_demo_fills_pours_and_scoops_in_the_lab_scene():
     assert np.all(base[:, 1] - cup.thickness > tank.base[1] + 0.003)  # clear of the tank's floor
     np.testing.assert_allclose(axis[-1], [0, 1, 0], atol=1e-12)  # ends upright, lifted out
     assert mouth[-1][1] - cup.height > tank.base[1] + tank.height
-
-
-def test_the_model_imports_no_transport_serial_or_gl():
-    code = (
-        "import sys, liquidlab.nodes.script.keyframes; "
-        "print(sorted({'zmq', 'msgpack', 'serial', 'moderngl', 'glfw'} & set(sys.modules)))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
-    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr

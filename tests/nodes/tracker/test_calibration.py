@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from liquidlab.nodes.tracker.calibration import Calibration, CalibrationError
-from liquidlab.nodes.tracker.rotation import euler_to_matrix, matrix_to_euler, quat_to_matrix
+from liquidlab.nodes.world.rotation import euler_to_matrix, matrix_to_euler, quat_to_matrix
 
 FORWARD, RIGHT, UP = np.array([0, 0, -1.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
 

@@ -6,7 +6,7 @@ import pytest
 from liquidlab.nodes.tracker.device import DeviceConfig, IsotrakDevice
 from liquidlab.nodes.tracker.motion import Still, Sweep
 from liquidlab.nodes.tracker.records import Layout, decode_record
-from liquidlab.nodes.tracker.rotation import euler_to_matrix
+from liquidlab.nodes.world.rotation import euler_to_matrix
 
 
 def replies(device, data, t=1.0):

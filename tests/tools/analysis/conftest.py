@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from liquidlab.launch.description import package_path
-from liquidlab.launch.scene import load_scene, scene_to_dict
-from liquidlab.messages import ColourSummary, ContainerColour, ContainerState, ContainerStates, Ledger, Scene, codec
+from liquidlab.messages import ColourSummary, ContainerColour, ContainerStates, Scene, codec
 from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.nodes.world.scene import load_scene, scene_to_dict
 from liquidlab.tools.recording import RecordingWriter
 
 T0 = 1_700_000_000_000_000_000
@@ -17,7 +16,7 @@ RED = np.array([1.0, 0.0, 0.0, 1.0])
 
 
 def _record(path) -> dict:
-    spec = load_scene(package_path("launch/scenes/lab.toml"))
+    spec = load_scene("launch/scenes/lab.toml")
     model = LiquidModel(spec)
     w = RecordingWriter(path)
     seq = {}
@@ -32,10 +31,11 @@ def _record(path) -> dict:
     for k in range(1, TICKS + 1):
         model.step()
         t = T0 + k * 1_000_000_000 // 120
-        states.append(model.containers())
-        ledgers.append(model.ledger())
-        add("/liquid/containers", ContainerStates(containers=[ContainerState(**c) for c in states[-1]], tick=k), t)
-        add("/liquid/ledger", Ledger(**ledgers[-1], tick=k), t)
+        records, ledger = model.containers(), model.ledger()
+        states.append([r.to_plain() for r in records])
+        ledgers.append(ledger.to_plain())
+        add("/liquid/containers", ContainerStates(containers=records, tick=k), t)
+        add("/liquid/ledger", ledger, t)
         if k % 10 == 0:  # the tank's colour turns red over the run
             mix = tank0 + (RED - tank0) * k / TICKS
             colours = [

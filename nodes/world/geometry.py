@@ -2,7 +2,7 @@
 
 All lengths are metres, volumes cubic metres. A container's body frame has its origin at the
 cavity's bottom centre and +y along its axis (DESIGN 3.1). Functions here are pure numpy and
-shared by the liquid, colour and render nodes: do not copy them elsewhere.
+shared by the liquid, colour and render nodes and the analysis: do not copy them elsewhere.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
-from liquidlab.launch.scene import ContainerSpec
+from liquidlab.nodes.world.rotation import rotation_from_tilt
+from liquidlab.nodes.world.scene import ContainerSpec
 
 # Relative tolerance (times the body's size) for "on the plane" and coplanar-face tests.
 PLANE_EPS = 1e-12
@@ -79,76 +80,6 @@ class Polyhedron:
                 else np.zeros((0, 2), np.intp)
             )
             object.__setattr__(self, "edges", np.unique(np.sort(e, axis=1), axis=0))
-
-
-# --- rotations -----------------------------------------------------------------------------
-
-
-def _rx(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _ry(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def _rz(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-
-def rotation_from_tilt(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Rotation matrix (3, 3) of the seed's tilt, radians: R = Rz(theta) @ Rx(phi) @ Ry(psi)."""
-    return _rz(theta) @ _rx(phi) @ _ry(psi)
-
-
-def tilt_from_rotation(R: np.ndarray) -> np.ndarray:
-    """(phi, theta, psi) in radians with R = Rz(theta) Rx(phi) Ry(psi); inverse of the above.
-
-    At the singular tilt phi = +-90 deg, psi is set to 0 and theta absorbs the turn.
-    """
-    R = np.asarray(R, dtype=np.float64)
-    phi = np.arcsin(np.clip(R[2, 1], -1.0, 1.0))
-    if np.hypot(R[0, 1], R[1, 1]) < 1e-12:
-        return np.array([phi, np.arctan2(R[1, 0], R[0, 0]), 0.0])
-    return np.array([phi, np.arctan2(-R[0, 1], R[1, 1]), np.arctan2(-R[2, 0], R[2, 2])])
-
-
-def quat_to_matrix(q_wxyz: Sequence[float]) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion [w, x, y, z] (normalised here)."""
-    w, x, y, z = np.asarray(q_wxyz, dtype=np.float64) / np.linalg.norm(q_wxyz)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (4,) [w, x, y, z], w >= 0, of a rotation matrix (Shepperd's method)."""
-    R = np.asarray(R, dtype=np.float64)
-    tr = np.trace(R)
-    cands = np.array([tr, R[0, 0], R[1, 1], R[2, 2]])
-    k = int(np.argmax(cands))
-    if k == 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    elif k == 1:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
-    elif k == 2:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
 
 
 # --- building shapes -----------------------------------------------------------------------

@@ -1,11 +1,14 @@
 """Scene files: parse and validate the TOML scene of DESIGN 3.1 into frozen dataclasses.
 
 The parsed scene is also what the ``/scene`` topic carries, as the plain dict of
-:func:`scene_to_dict`; :func:`scene_from_dict` validates such a dict with the same rules.
+:func:`scene_to_dict`; :func:`scene_from_dict` validates such a dict with the same rules. The
+shipped scenes live in the launch folder (``launch/scenes/*.toml``), which nodes read as package
+data, never as code.
 """
 
 from __future__ import annotations
 
+import importlib.resources
 import math
 import tomllib
 from dataclasses import asdict, dataclass, fields
@@ -95,12 +98,16 @@ SHAPES = ("prism", "frustum", "box", "hull")
 def load_scene(path: str | Path) -> SceneSpec:
     """Read and validate a scene file.
 
+    A relative ``launch/...`` path missing from the current directory is read from the
+    installed ``liquidlab.launch`` folder, so the nodes' default ``launch/scenes/lab.toml``
+    works from any directory.
+
     Raises
     ------
     SceneError
         Naming the file, the field path (like ``container[1].radius``) and the reason.
     """
-    path = Path(path)
+    path = _shipped(Path(path))
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
@@ -108,6 +115,14 @@ def load_scene(path: str | Path) -> SceneSpec:
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(str(path), "<toml>", f"not valid TOML: {exc}") from None
     return scene_from_dict(data, source=str(path))
+
+
+def _shipped(path: Path) -> Path:
+    """``path``, or for a ``launch/...`` path missing here the file of the installed package."""
+    if path.is_absolute() or path.parts[:1] != ("launch",) or path.exists():
+        return path
+    installed = Path(str(importlib.resources.files("liquidlab.launch").joinpath(*path.parts[1:])))
+    return installed if installed.exists() else path
 
 
 def scene_from_dict(d: Any, source: str = "<message>") -> SceneSpec:
@@ -314,7 +329,7 @@ class _Parser:
 def _check_hull(p: _Parser, spec: ContainerSpec, where: str) -> None:
     """A hull must be a convex, non-flat point set whose top vertices form a face (the mouth)."""
     # Imported here: scene parsing of the other shapes needs no numpy or scipy.
-    from liquidlab.nodes.liquid.geometry import HullError, hull_faces
+    from liquidlab.nodes.world.geometry import HullError, hull_faces
 
     try:
         hull_faces(spec.vertices)
@@ -324,7 +339,7 @@ def _check_hull(p: _Parser, spec: ContainerSpec, where: str) -> None:
 
 def _check_capacity(source: str, where: str, spec: ContainerSpec) -> None:
     """The initial volume must fit below the outflow point at the initial tilt."""
-    from liquidlab.nodes.liquid.geometry import capacity_of
+    from liquidlab.nodes.world.geometry import capacity_of
 
     cap_ml = capacity_of(spec) * 1e6
     if spec.volume_ml > cap_ml * (1 + 1e-9):

@@ -3,17 +3,17 @@
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
-from scipy.spatial.transform import Rotation
 
-from liquidlab.launch.scene import ContainerSpec
-from liquidlab.nodes.liquid import geometry as g
+from liquidlab.nodes.world import geometry as g
+from liquidlab.nodes.world.rotation import rotation_from_tilt
+from liquidlab.nodes.world.scene import ContainerSpec
 
 SHAPES = ["prism", "frustum", "box", "hull"]
 TILTS_DEG = [(0, 0, 0), (10, 0, 0), (0, 25, 0), (30, 15, 40), (-45, 20, 10), (0, 70, 0), (80, -30, 5)]
 
 
 def world_cavity(spec, tilt_deg):
-    R = g.rotation_from_tilt(*np.radians(tilt_deg))
+    R = rotation_from_tilt(*np.radians(tilt_deg))
     return g.transformed(g.cavity(spec), R, np.array([0.3, 0.7, -0.2]))
 
 
@@ -169,20 +169,6 @@ def test_outflow_point_is_the_lowest_mouth_vertex(shape_specs):
     mouth = poly.vertices[poly.faces[poly.mouth]]
     assert F[1] == mouth[:, 1].min()
     assert g.capacity(poly) == g.volume_below(poly, F[1])
-
-
-def test_rotations_match_scipy():
-    rng = np.random.default_rng(3)
-    for phi, theta, psi in rng.uniform(-1.4, 1.4, (50, 3)):
-        R = g.rotation_from_tilt(phi, theta, psi)
-        ref = Rotation.from_euler("ZXY", [theta, phi, psi]).as_matrix()
-        assert np.allclose(R, ref, atol=1e-14)
-        assert np.allclose(g.tilt_from_rotation(R), [phi, theta, psi], atol=1e-12)
-        q = g.matrix_to_quat(R)
-        assert q[0] >= 0 and np.linalg.norm(q) == pytest.approx(1.0)
-        assert np.allclose(g.quat_to_matrix(q), R, atol=1e-14)
-        ref_q = Rotation.from_matrix(R).as_quat(scalar_first=True)
-        assert np.allclose(np.abs(q @ ref_q), 1.0)
 
 
 def test_enclosing_sphere_holds_every_vertex(shape_specs):

@@ -1,16 +1,18 @@
-"""Polhemus attitude maths against SciPy's rotations (an independent implementation)."""
+"""The rotation module's angle conventions and quaternion order against scipy's Euler sequences."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from liquidlab.nodes.tracker.rotation import (
+from liquidlab.nodes.world.rotation import (
     euler_to_matrix,
     euler_to_quat,
     matrix_to_euler,
     matrix_to_quat,
     quat_to_matrix,
+    rotation_from_tilt,
     slerp,
+    tilt_from_rotation,
 )
 
 RNG = np.random.default_rng(6)
@@ -71,3 +73,17 @@ def test_slerp_is_the_constant_speed_great_arc():
     np.testing.assert_allclose(slerp(q0, q1, 0.25), euler_to_quat([30, 0, 0]), atol=1e-12)
     # -q1 is the same turn: slerp must take the short way and give the same result.
     np.testing.assert_allclose(slerp(q0, -q1, 0.5), euler_to_quat([60, 0, 0]), atol=1e-12)
+
+
+def test_tilt_rotations_match_scipy():
+    rng = np.random.default_rng(3)
+    for phi, theta, psi in rng.uniform(-1.4, 1.4, (50, 3)):
+        R = rotation_from_tilt(phi, theta, psi)
+        ref = Rotation.from_euler("ZXY", [theta, phi, psi]).as_matrix()
+        assert np.allclose(R, ref, atol=1e-14)
+        assert np.allclose(tilt_from_rotation(R), [phi, theta, psi], atol=1e-12)
+        q = matrix_to_quat(R)
+        assert q[0] >= 0 and np.linalg.norm(q) == pytest.approx(1.0)
+        assert np.allclose(quat_to_matrix(q), R, atol=1e-14)
+        ref_q = Rotation.from_matrix(R).as_quat(scalar_first=True)
+        assert np.allclose(np.abs(q @ ref_q), 1.0)

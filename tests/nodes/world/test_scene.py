@@ -4,9 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from liquidlab.launch.scene import SceneError, load_scene, scene_from_dict, scene_to_dict
+from liquidlab.nodes.world.scene import SceneError, load_scene, scene_from_dict, scene_to_dict
 
-SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
+SCENES = Path(__file__).resolve().parents[3] / "launch" / "scenes"
 
 BASE = """
 [world]

@@ -1,0 +1,46 @@
+"""Fixtures shared by the tests of the nodes: the shipped scenes and their container shapes."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from liquidlab.nodes.world.scene import load_scene
+
+SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
+
+
+@pytest.fixture(scope="session")
+def scene_file():
+    """Function: the path of a shipped scene by stem (``lab``, ``prism``, ...)."""
+    return lambda name: SCENES / f"{name}.toml"
+
+
+@pytest.fixture(scope="session")
+def shape_specs():
+    """One ContainerSpec per shape: prism (the lab tank), frustum (the lab cup), box, hull."""
+    lab = load_scene(SCENES / "lab.toml")
+    return {
+        "prism": lab.containers[0],
+        "frustum": lab.containers[1],
+        "box": load_scene(SCENES / "box.toml").containers[0],
+        "hull": load_scene(SCENES / "hull.toml").containers[0],
+    }
+
+
+def _hull_volume_below(poly, y: float) -> float:
+    """Independent oracle (m^3): the convex hull of the vertices below y and the edge crossings."""
+    V = poly.vertices
+    pts = [V[V[:, 1] <= y]]
+    for i, j in poly.edges:
+        a, b = V[i], V[j]
+        if (a[1] - y) * (b[1] - y) < 0:
+            pts.append((a + (y - a[1]) / (b[1] - a[1]) * (b - a))[None])
+    return ConvexHull(np.concatenate(pts)).volume
+
+
+@pytest.fixture(scope="session")
+def hull_volume_below():
+    """`hull_volume_below(poly, y)`: volume of poly below Y = y by a convex hull (no clipping code)."""
+    return _hull_volume_below
