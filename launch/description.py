@@ -399,7 +399,7 @@ def _read_auto(path: Path, where: str, auto: dict | None, earlier: Mapping[str, 
 
 
 def _read_args(path: Path, table: dict[str, Any]) -> dict[str, Arg]:
-    args = {}
+    args: dict[str, Arg] = {}
     for name, body in table.items():
         where = f"arg.{name}"
         if not _NAME.match(name):
@@ -515,6 +515,7 @@ def _read_condition(fields: _Fields, args: Mapping[str, Arg]) -> Condition | Non
     if text is None:
         return None
     where = fields.field("if")
+    values: tuple[str, ...]
     if match := _COMPARE.match(text):
         name, op, values = match[1], match[2], (_unquote(match[3]),)
     elif match := _MEMBER.match(text):
@@ -586,7 +587,7 @@ def _arg_values(desc: Description, overrides: Mapping[str, str]) -> dict[str, st
             raise LaunchError(
                 desc.path, f"arg.{name}", f"set on the command line but not declared (declared: {declared})"
             )
-    values = {}
+    values: dict[str, str] = {}
     for name, arg in desc.args.items():
         value = overrides.get(name, arg.default)
         if value is None:

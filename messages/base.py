@@ -99,8 +99,11 @@ class Struct(msgspec.Struct, kw_only=True):
         return top | ({"$defs": defs} if defs else {})
 
 
-class Header(Struct, kw_only=True):
-    """Every message's header: stamp (ns, graph clock), per-publisher seq, frame name."""
+class Header(msgspec.Struct, kw_only=True):
+    """Every message's header: stamp (ns, graph clock), per-publisher seq, frame name.
+
+    A plain msgspec Struct: msgspec checks all of it, and every message has one, so it skips
+    the records' __post_init__."""
 
     stamp: Stamp = 0
     seq: Count = 0

@@ -11,7 +11,7 @@ fields once, when it is decoded (`base.Struct.__post_init__`); every failure rai
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ DATA_KEY = "data"
 #: costs less. Larger ones keep their own zero-copy frame.
 INLINE_BYTES = 4096
 _NUMBERS = (int, float)
+SMALL_ARRAY = 512  # elements (_all_finite)
 
 
 class DecodeError(ValueError):
@@ -103,24 +104,31 @@ class Array:
     finite: bool = True
     lo: float | None = None
     hi: float | None = None
+    _dtype: np.dtype = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if len(self.shape) < 2:  # one axis is a Vec: the encoder tells them apart by rank
             raise ValueError("an Array field has at least two axes")
+        object.__setattr__(self, "_dtype", np.dtype(self.dtype))  # np.dtype() costs a microsecond
 
     def check(self, value: np.ndarray, plain: bool = False) -> np.ndarray:
         if plain:  # JSON's nested lists: cast to the field's dtype
             value = _cast(value, self.dtype)
         if value.ndim != len(self.shape) or any(w is not None and w != n for w, n in zip(self.shape, value.shape)):
             raise DecodeError("", f"shape {value.shape} where {self._shape_text()} is required")
-        if value.dtype != np.dtype(self.dtype):
-            raise DecodeError("", f"dtype {value.dtype} where {np.dtype(self.dtype)} is required")
-        if value.size and value.dtype.kind in "fiu" and (self.finite or self.lo is not None or self.hi is not None):
-            low, high = value.min(), value.max()  # NaN if any element is, inf if any is
-            if self.finite and value.dtype.kind == "f" and not (np.isfinite(low) and np.isfinite(high)):
+        if value.dtype != self._dtype:
+            raise DecodeError("", f"dtype {value.dtype} where {self._dtype} is required")
+        if not value.size or value.dtype.kind not in "fiu":
+            return value
+        if self.lo is None and self.hi is None:
+            if self.finite and value.dtype.kind == "f" and not _all_finite(value):
                 raise DecodeError("", "not finite")
-            if (self.lo is not None and not low >= self.lo) or (self.hi is not None and not high <= self.hi):
-                raise DecodeError("", f"values outside [{self.lo}, {self.hi}]")
+            return value
+        low, high = value.min(), value.max()  # NaN if any element is, inf if any is
+        if self.finite and value.dtype.kind == "f" and not (np.isfinite(low) and np.isfinite(high)):
+            raise DecodeError("", "not finite")
+        if (self.lo is not None and not low >= self.lo) or (self.hi is not None and not high <= self.hi):
+            raise DecodeError("", f"values outside [{self.lo}, {self.hi}]")
         return value
 
     def _shape_text(self) -> str:
@@ -150,7 +158,16 @@ class Array:
         }
 
     def example(self) -> np.ndarray:
-        return np.zeros([1 if n is None else n for n in self.shape], dtype=self.dtype)
+        return np.zeros([1 if n is None else n for n in self.shape], dtype=self._dtype)
+
+
+def _all_finite(value: np.ndarray) -> bool:
+    """Whether every element of a float array is finite. A small one is summed in Python: numpy's
+    ufuncs cost tens of µs when their code is cold (a node woken for one message), Python's sum
+    over a few hundred floats a few µs; only a sum that is not finite needs the exact test."""
+    if value.size <= SMALL_ARRAY and math.isfinite(sum(value.ravel().tolist())):
+        return True
+    return bool(np.isfinite(value).all())
 
 
 def _bounds(lo: float | None, hi: float | None) -> dict:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from types import ModuleType
 
 from liquidlab.nodes.runtime.errors import GraphConfigError
 
@@ -39,7 +40,7 @@ VERBS: dict[str, str] = {
 }
 
 
-def _available() -> dict[str, object]:
+def _available() -> dict[str, ModuleType]:
     modules = {}
     for name, module in VERBS.items():
         try:

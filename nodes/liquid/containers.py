@@ -39,6 +39,7 @@ class Container:
         self.outer_b = geo.outer(spec)
         n, d = geo.planes(self.cavity_b)
         mouth = self.cavity_b.mouth
+        assert mouth is not None  # geo.cavity's top face is its mouth
         self.centre_b, self.radius = geo.enclosing_sphere(spec)
         self.body = Body(n, d, d + spec.thickness * (np.arange(len(d)) != mouth), mouth)
         self.lips_b = self._lips()
@@ -227,6 +228,7 @@ class Container:
         basis, last = self._basis, self._last
         if basis is None or basis[2] != self.volume or not np.array_equal(basis[0], self.R):
             return None
+        assert last is not None  # update_level sets _last with _basis
         return LevelResult(last.y + (float(self.t[1]) - basis[1]), 0, last.residual, last.value, last.slope)
 
     def _prism_level(self) -> LevelResult | None:
@@ -293,7 +295,7 @@ class Container:
 
         Each lies on the rim plane, just outside the outer wall, straight out from the axis.
         """
-        m = self.cavity_b.faces[self.cavity_b.mouth]
+        m = self.cavity_b.faces[self.body.mouth]
         F = self.cavity_b.vertices[m]
         w = F - self.centre_b
         w[:, 1] = 0.0
@@ -318,7 +320,7 @@ class Container:
 
     def _pour_start(self) -> tuple[np.ndarray, np.ndarray]:
         """``pour_start`` computed."""
-        m = self.cavity_b.faces[self.cavity_b.mouth]
+        m = self.cavity_b.faces[self.body.mouth]
         k = int(np.flatnonzero(m == self.outflow_index())[0])
         lip_b = self.lips_b[k]
         out_b = lip_b - self.cavity_b.vertices[m[k]]

@@ -42,7 +42,7 @@ def move(src: Container, dst: Container, volume: float, point: np.ndarray) -> In
     return transfer_event(dst, point, volume, colour)
 
 
-def dip(a: Container, b: Container, cache: dict) -> tuple[list[dict], float] | None:
+def dip(a: Container, b: Container, cache: dict) -> tuple[list[InflowEvent], float] | None:
     """Resolve a dipped in b for this tick.
 
     Sets b's level, moves liquid between them and sets ``a.dipped_in`` / ``a.displaced``.
@@ -98,7 +98,7 @@ def _at(cache: dict, fun, y: float) -> tuple[float, float]:
     return cache["at"][k]
 
 
-def _exchange(a: Container, b: Container, g, h, cache: dict) -> tuple[list[dict], float, bool]:
+def _exchange(a: Container, b: Container, g, h, cache: dict) -> tuple[list[InflowEvent], float, bool]:
     """Flow between a and b over F_a, then b's level; returns (events, b's capacity, submerged)."""
     lo, _ = b.bounds_y()
     brim = b.outflow_point()[1]

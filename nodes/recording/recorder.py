@@ -170,8 +170,9 @@ class Recorder:
     def _split_due(self) -> bool:
         if self.writer.messages == self._carried:
             return False  # nothing new: no empty parts while the graph is quiet
-        return (self.split_bytes and self.writer.size >= self.split_bytes) or (
-            self.split_s and time.monotonic() - self._opened >= self.split_s
+        return bool(
+            (self.split_bytes and self.writer.size >= self.split_bytes)
+            or (self.split_s and time.monotonic() - self._opened >= self.split_s)
         )
 
     def _rotate(self) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -110,7 +110,7 @@ class RecordingWriter:
         now = time.time_ns()
         self._w.add_attachment(create_time=now, log_time=now, name=name, media_type=media_type, data=data)
 
-    def metadata(self, name: str, values: dict[str, str]) -> None:
+    def metadata(self, name: str, values: Mapping[str, object]) -> None:
         self._w.add_metadata(name, {k: str(v) for k, v in values.items()})
 
     def flush(self) -> None:

@@ -224,7 +224,8 @@ class Scene:
     def set_faucets(self, positions) -> None:
         """Faucets as small opaque boxes hanging at `positions` (K, 3) m."""
         corners = np.array([[x, y, z] for x in (-1, 1) for y in (0, 2) for z in (-1, 1)]) * 0.012
-        box = geometry.Polyhedron(*geometry.hull_faces(corners)[:2])
+        verts, faces, _ = geometry.hull_faces(corners)
+        box = geometry.Polyhedron(verts, tuple(faces))
         tris, _ = mesh.fan(box, range(len(box.faces)))
         boxes = [tris + np.asarray(p, float) for p in positions]
         tris = np.concatenate(boxes) if boxes else np.zeros((0, 3))
@@ -371,6 +372,7 @@ class Scene:
         if layer is not None and layer.ready:
             ops = [self._surface_op(model, body, layer, plain)]
         else:
+            assert body.cap is not None  # the liquid body, its cavity clipped at the level, has its surface
             cap, _ = mesh.fan(body, [body.cap])
             ops = [self._faces_op(np.hstack([cap, np.tile(plain, (len(cap), 1))]))]
         if self.config.sides == "none" or not model.transparent:

@@ -16,7 +16,7 @@ def query(what: str, graph_name: str | None = None, timeout_s: float = 2.0):
     name = graph.graph_name(graph_name)
     if not graph.hub_running(name):
         raise GraphError(f"no hub is running in graph {name!r} (start one with `liquidlab run hub` or any node)")
-    ctx = zmq.Context.instance()
+    ctx: zmq.Context = zmq.Context.instance()
     sock = ctx.socket(zmq.DEALER)
     socket_options(sock)
     try:

@@ -112,6 +112,9 @@ class Executor:
         """Callbacks in arrival order across subscriptions (a /clock tick before the pose that
         followed it), at most DELIVER_LIMIT per subscription per round."""
         waiting = [sub for sub in self.node.subscriptions if sub.pending]
+        if len(waiting) == 1:  # the usual case: no order to keep across subscriptions
+            waiting[0].deliver(DELIVER_LIMIT)
+            return
         for _ in range(DELIVER_LIMIT * len(waiting)):
             sub = min(waiting, key=Subscription.next_order)
             if not sub.pending:

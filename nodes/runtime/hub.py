@@ -215,12 +215,15 @@ class Hub:
         wanted = self.capture_holds > 0 or self.capture_peers > 0
         if wanted != self._capturing:
             self._capturing = wanted
+            assert self._control is not None  # run() connects it before the service loop steers
             self._control.send(b"TERMINATE")
             log.info("capture %s (%d recorder connections)", "on" if wanted else "off", self.capture_peers)
 
     def _capture_event(self) -> None:
+        assert self._capture_events is not None  # set by the proxy thread before the service loop polls it
         event = recv_monitor_message(self._capture_events)["event"]
-        step = {zmq.EVENT_ACCEPTED: 1, zmq.EVENT_DISCONNECTED: -1}.get(event, 0)  # (MONITOR_STOPPED: 0)
+        steps: dict[int, int] = {zmq.EVENT_ACCEPTED: 1, zmq.EVENT_DISCONNECTED: -1}  # (MONITOR_STOPPED: 0)
+        step = steps.get(event, 0)
         self.capture_peers = max(0, self.capture_peers + step)
         self._steer()
 

@@ -59,7 +59,7 @@ class HubLink:
         )
         self.auto_hub = auto_hub
         self.endpoints = graph.endpoints(graph_name)
-        ctx = zmq.Context.instance()
+        ctx: zmq.Context = zmq.Context.instance()
         self.pub = self._socket(ctx, zmq.XPUB, self.endpoints.publish)
         self.sub = self._socket(ctx, zmq.SUB, self.endpoints.subscribe)
         self.ctl = self._socket(ctx, zmq.DEALER, self.endpoints.control)

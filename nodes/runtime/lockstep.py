@@ -84,6 +84,7 @@ class Follower:
     def _on_clock(self, msg) -> None:
         if msg.stamp and (self.worked is None or msg.stamp > self.worked):
             self.node.clock.set(msg.stamp)
+            assert self.on_tick is not None  # subscribed to /clock only with an on_tick
             self.on_tick(msg.stamp)
             self.worked = msg.stamp
         elif self.republish is not None:  # the start, or a tick sent again
@@ -119,7 +120,10 @@ class Pacer:
     @property
     def stamp(self) -> int:
         """Simulated time (ns) of the last tick sent (0 before the first)."""
-        return tick_stamp(self.tick, self.rate_hz) if self.tick else 0
+        if not self.tick:
+            return 0
+        assert self.rate_hz is not None  # no tick is sent before rate_hz is set
+        return tick_stamp(self.tick, self.rate_hz)
 
     def waiting_for(self) -> list[str]:
         """The followers that have not answered the last tick (before the first: the start)."""

@@ -23,7 +23,7 @@ class Param:
     """
 
     name: str
-    type: type
+    type: type[Any]
     default: Any
     help: str = ""
     choices: tuple | None = None

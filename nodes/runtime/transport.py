@@ -279,12 +279,20 @@ def send_frames(sock: zmq.Socket, frames: list) -> None:
 
 def recv_ready(sock: zmq.Socket) -> list | None:
     """The next queued multipart message, or None when there is none: the head frames as bytes,
-    the rest (arrays) as zero-copy zmq.Frames."""
+    the rest (arrays) as zero-copy zmq.Frames.
+
+    Each frame's `more` flag is read from the frame, which pyzmq does in C: recv_multipart asks
+    the socket for RCVMORE, through Python's enum machinery, a cost that shows in the latency of
+    a node woken for one message."""
     try:
-        parts = sock.recv_multipart(zmq.NOBLOCK, copy=False)
+        frame = sock.recv(zmq.NOBLOCK, copy=False)
     except zmq.Again:
         return None
-    return [part.bytes for part in parts[:HEAD_FRAMES]] + parts[HEAD_FRAMES:]
+    parts: list = [frame.bytes]
+    while frame.more:
+        frame = sock.recv(0, copy=False)
+        parts.append(frame.bytes if len(parts) < HEAD_FRAMES else frame)
+    return parts
 
 
 def socket_options(sock: zmq.Socket) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
@@ -59,10 +60,11 @@ class Polyhedron:
     faces: tuple
     mouth: int | None = None
     cap: int | None = None
-    tris: np.ndarray = field(default=None, repr=False, compare=False)
-    edges: np.ndarray = field(default=None, repr=False, compare=False)
+    # tris, edges, shared: None only until __post_init__ derives them
+    tris: np.ndarray = field(default=cast(np.ndarray, None), repr=False, compare=False)
+    edges: np.ndarray = field(default=cast(np.ndarray, None), repr=False, compare=False)
     memo: dict = field(default_factory=dict, repr=False, compare=False)
-    shared: dict = field(default=None, repr=False, compare=False)
+    shared: dict = field(default=cast(dict, None), repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.shared is None:
@@ -547,11 +549,11 @@ class ClipRecipe:
     """
 
     kind: str
-    cut_ij: np.ndarray = None
-    used: np.ndarray = None
+    cut_ij: np.ndarray | None = None
+    used: np.ndarray | None = None
     faces: tuple = ()
     mouth: int | None = None
-    cap: np.ndarray = None
+    cap: np.ndarray | None = None
     bodies: dict = field(default_factory=dict, repr=False, compare=False)
 
 
@@ -571,7 +573,8 @@ def clip_recipe(faces: tuple, mouth: int | None, le: np.ndarray, ge: np.ndarray)
         return _EMPTY
     sides = (le.tolist(), (le & ~ge).tolist(), (ge & ~le).tolist())
     cuts: dict[tuple[int, int], tuple[int, int, int]] = {}
-    kept, new_mouth = [], None
+    kept: list[list] = []
+    new_mouth = None
     for fi, f in enumerate(faces):
         out = _clipped_face(f.tolist(), sides, cuts)
         if len(set(out)) >= 3:
@@ -654,7 +657,7 @@ def _top_face(poly: Polyhedron, n: np.ndarray) -> int | None:
     return poly.memo[key]
 
 
-def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> Polyhedron:
+def clip_halfspace(poly: Polyhedron, normal: Sequence[float] | np.ndarray, offset: float) -> Polyhedron:
     """The closed solid poly ∩ {normal . x <= offset}; its last face is the cap when cut.
 
     ``cap`` is the index of the liquid's surface: the cap face when the plane cuts the solid;
@@ -676,6 +679,7 @@ def clip_halfspace(poly: Polyhedron, normal: Sequence[float], offset: float) -> 
     if recipe.kind == "empty":
         return Polyhedron(np.zeros((0, 3)), (), None)
     cap = recipe.cap
+    assert cap is not None and verts is not None  # a cut recipe has its cap and vertices
     order = _sort_ccw(verts, cap, n) if len(cap) >= 3 else None
     faces, tris, edges = _body(recipe, order)
     return Polyhedron(verts, faces, recipe.mouth, None if order is None else len(faces) - 1, tris, edges)
@@ -693,8 +697,9 @@ def side_faces_below(poly: Polyhedron, y: float) -> list[np.ndarray] | None:
         return None
     if recipe.kind == "whole":
         verts, faces, count = poly.vertices, poly.faces, len(poly.faces)
-        skip = (_top_face(poly, _UP), poly.mouth)
+        skip: tuple[int | None, ...] = (_top_face(poly, _UP), poly.mouth)
     else:
+        assert recipe.cap is not None and verts is not None  # a cut recipe has its cap and vertices
         faces, skip, count = recipe.faces, (recipe.mouth,), len(recipe.faces) + (len(recipe.cap) >= 3)
     if count < 2:
         return None
@@ -717,6 +722,7 @@ def _clipped(poly: Polyhedron, n: np.ndarray, offset: float) -> tuple[ClipRecipe
         recipe = memo[key] = clip_recipe(poly.faces, poly.mouth, le, ge)
     if recipe.kind != "cut":
         return recipe, None
+    assert recipe.cut_ij is not None and recipe.used is not None  # a cut recipe has both
     c = len(recipe.cut_ij) // 2
     if not c:
         return recipe, V[recipe.used]
@@ -767,6 +773,7 @@ def intersect(a: Polyhedron, b: Polyhedron, b_planes: tuple[np.ndarray, np.ndarr
 
 def outflow_point(poly: Polyhedron) -> np.ndarray:
     """F (3,): the lowest vertex of the mouth polygon in world y (the first one on a tie)."""
+    assert poly.mouth is not None  # called with a cavity, which has a mouth
     m = poly.faces[poly.mouth]
     return poly.vertices[m[np.argmin(poly.vertices[m, 1])]].copy()
 

@@ -12,11 +12,12 @@ import typing
 from pathlib import Path
 
 import msgpack
+import msgspec
 import numpy as np
 import pytest
 
 from liquidlab.messages import REGISTRY, codec
-from liquidlab.messages.base import Struct, _specs
+from liquidlab.messages.base import _specs
 from liquidlab.messages.fields import INLINE_BYTES, Array, DecodeError, Vec
 
 DEMO = Path(__file__).parents[2] / "recordings" / "demo.mcap"
@@ -86,7 +87,7 @@ def assert_valid(record, path="$"):
         elif hints[name] is float:
             assert type(value) is float and math.isfinite(value), where
         for item in value if isinstance(value, list) else [value]:
-            if isinstance(item, Struct):
+            if isinstance(item, msgspec.Struct):
                 assert_valid(item, where)
 
 
@@ -96,9 +97,9 @@ def assert_as_read(record, read, arrays: list, path="$"):
         if name not in type(record).__struct_fields__:
             continue  # unknown fields are ignored
         got, where = getattr(record, name), f"{path}.{name}"
-        if isinstance(got, Struct):
+        if isinstance(got, msgspec.Struct):
             assert_as_read(got, want, arrays, where)
-        elif isinstance(got, list) and got and isinstance(got[0], Struct):
+        elif isinstance(got, list) and got and isinstance(got[0], msgspec.Struct):
             assert len(got) == len(want), where
             for i, (g, w) in enumerate(zip(got, want)):
                 assert_as_read(g, w, arrays, f"{where}[{i}]")

@@ -16,10 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
+from liquidlab.messages import Clock
 from liquidlab.messages.base import Message
 from liquidlab.tools.recording import Recording
 
@@ -72,7 +73,7 @@ class Run:
     @cached_property
     def _clock(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(log times, stamps) in ns of the recording's `/clock`, or None without one."""
-        pairs = [(r.log_time, r.decode().stamp) for r in self.rec.messages(["/clock"])]
+        pairs = [(r.log_time, cast(Clock, r.decode()).stamp) for r in self.rec.messages(["/clock"])]
         if not pairs:
             return None
         log, stamp = np.array(pairs, dtype=np.float64).T

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
+from liquidlab.messages import ColourSummary, ContainerStates
 from liquidlab.nodes.world import geometry as geo
 from liquidlab.nodes.world.rotation import quat_to_matrix
 
@@ -45,10 +47,10 @@ def polydata(poly: geo.Polyhedron, skip: int | None = None):
 def bodies(run: Run, t: float) -> list[dict]:
     """Per container at time t: name, glass (its outer solid in the world, and the index of the
     face over its mouth, not drawn), liquid solid (or None), volume (m^3), colour."""
-    scene, state = run.scene(), run.at("/liquid/containers", t)
+    scene, state = run.scene(), cast("ContainerStates | None", run.at("/liquid/containers", t))
     if scene is None or state is None:
         return []
-    summary = run.at("/colour/summary", t)
+    summary = cast("ColourSummary | None", run.at("/colour/summary", t))
     colours = {c.name: np.asarray(c.average) for c in summary.containers} if summary else {}
     specs = {c.name: c for c in scene.containers}
     out = []

@@ -106,7 +106,7 @@ def default_scene(dtype=np.float32, method="auto", side_method="auto") -> Colour
             container="cup",
             position=(CENTRES["cup"] + [0.02, 0, 0]).tolist(),
             volume=2e-5,
-            colour=[0.1, 0.2, 0.9, 1.0],
+            colour=np.asarray([0.1, 0.2, 0.9, 1.0]),
             source="pour",
         )
     )
@@ -158,7 +158,7 @@ def bench_parts(quick: bool) -> dict:
             container="tank",
             position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
             volume=1e-7,
-            colour=[0.9, 0.1, 0.1, 1.0],
+            colour=np.asarray([0.9, 0.1, 0.1, 1.0]),
             source="faucet",
         )
     ] * 10

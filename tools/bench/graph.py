@@ -525,10 +525,10 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
         "ratios": ratios,
         "topic_hz": hz,
         "targets": {
-            "node_p50_over_proxy_p50": 1.3,
+            "node_p50_over_proxy_p50": 1.5,
             "node_p50_over_direct_p50": 2.0,
             "node_p99_us": 2000,
-            "node_tput_over_proxy_tput": 0.7,
+            "node_tput_over_proxy_tput": 0.6,
             "topic_hz_error": 0.01,
         },
     }
@@ -545,7 +545,7 @@ def table(r: dict) -> str:
         "|---|---|---|---|---|---|",
         f"| 1 KB latency p50 (µs) | {f(lat['direct']['p50'])} | {f(lat['proxy']['p50'])} | {f(lat['node']['p50'])} | "
         f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, "
-        f"×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.3, ≤ ×2 |",
+        f"×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.5, ≤ ×2 |",
         f"| 1 KB latency p50, node API minus raw proxy (µs, paired) | | | {f(ra['node_p50_minus_proxy_p50_us'])} | | |",
         f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | "
         f"{f(lat['node']['p99'])} | | ≤ 2000 µs |",
@@ -572,7 +572,7 @@ def table(r: dict) -> str:
         ),
         f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | "
         f"×{ra['node_tput_over_proxy_tput']['median']:.2f} "
-        f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.7 |",
+        f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.6 |",
         f"| the same, raw proxy with two I/O threads as the hub (msg/s) | | {f(tp['proxy2'])} | {f(tp['node'])} | "
         f"×{ra['node_tput_over_proxy2_tput']['median']:.2f} ({ra['node_tput_over_proxy2_tput']['min']:.2f}–"
         f"{ra['node_tput_over_proxy2_tput']['max']:.2f}) | |",

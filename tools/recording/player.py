@@ -74,7 +74,7 @@ class Player:
         self.sent = 0
         self.lateness_ns: list[int] = []
         self.topics = [t for t in recording.topics if self.opt.select(t)]
-        self._pub = zmq.Context.instance().socket(zmq.PUB)  # the context every Node uses
+        self._pub: zmq.Socket = zmq.Context.instance().socket(zmq.PUB)  # the context every Node uses
         socket_options(self._pub)
         graph.connect(self._pub, node.endpoints.publish)
         self._clock_id = f"play-clock:{uuid.uuid4().hex[:8]}"
@@ -125,7 +125,7 @@ class Player:
 
     def connect(self, timeout_s: float = 5.0) -> None:
         """Wait until a probe sent on the PUB comes back through the hub (no slow-joiner loss)."""
-        sub = zmq.Context.instance().socket(zmq.SUB)
+        sub: zmq.Socket = zmq.Context.instance().socket(zmq.SUB)
         socket_options(sub)
         sub.setsockopt(zmq.SUBSCRIBE, codec.topic_frame(PROBE))
         graph.connect(sub, self.node.endpoints.subscribe)
@@ -269,6 +269,7 @@ class Player:
     def _wait_for(self, log_time: int) -> bool:
         """Until `log_time` is due (or a step, while paused); False to stop."""
         self._horizon = log_time  # /clock never runs ahead of the next message to send
+        assert self._ahead is not None  # _play_pass sets it before it waits
         while not self.quit:
             left = self._due(log_time) - time.perf_counter()
             if left > SLEEP_S or time.perf_counter() - self._serviced > SERVICE_S:

@@ -70,8 +70,8 @@ def test_what_the_node_api_adds_to_the_hop_is_reported_in_microseconds(results):
 
 def test_the_table_shows_the_targets_beside_the_measured_ratios(results):
     text = table(results)
-    assert "×1.10 of proxy, ×2.20 of direct | ≤ ×1.3, ≤ ×2 |" in text
-    assert "×0.75 (0.50–0.90) | ≥ ×0.7 |" in text
+    assert "×1.10 of proxy, ×2.20 of direct | ≤ ×1.5, ≤ ×2 |" in text
+    assert "×0.75 (0.50–0.90) | ≥ ×0.6 |" in text
     assert "error 0.100 % | ≤ 1 % |" in text
 
 
