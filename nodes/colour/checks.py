@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
@@ -52,31 +50,6 @@ class Outline:
     def _edge_distance(self, p: np.ndarray) -> float:
         t = np.clip(np.einsum("ij,ij->i", p - self.a, self.ab) / self.ab2, 0.0, 1.0)
         return float(np.min(np.linalg.norm(self.a + t[:, None] * self.ab - p, axis=1)))
-
-
-def number(value, what: str, error) -> float:
-    """A finite float, or ``error`` naming ``what``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise error(f"{what}: expected a number, got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise error(f"{what}: must be finite (got {value})")
-    return value
-
-
-def vector(value, n: int, what: str, error) -> np.ndarray:
-    """A finite float64 vector of shape (n,), or ``error`` naming ``what``."""
-    try:
-        v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise error(f"{what}: expected {n} numbers") from None
-    if v.shape != (n,):
-        raise error(f"{what}: expected {n} numbers, got shape {v.shape}")
-    # A few numbers (checked per inflow event): Python's isfinite over the list costs less
-    # than numpy's ufunc and reduction calls.
-    if not all(map(math.isfinite, v.tolist())):
-        raise error(f"{what}: must be finite (got {v.tolist()})")
-    return v
 
 
 def points(value, what: str, error) -> np.ndarray:

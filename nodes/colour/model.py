@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from liquidlab.messages import ContainerColour, InflowEvent, SideColour, SurfaceColour
-from liquidlab.nodes.colour.checks import GeometryError, InflowError, Outline, convex_hull, number, points, vector
+from liquidlab.nodes.colour.checks import GeometryError, InflowError, Outline, convex_hull, points
 from liquidlab.nodes.colour.field import ColourField
 from liquidlab.nodes.colour.side import SideBuffer
 from liquidlab.nodes.colour.surface import SurfaceGrid
+from liquidlab.nodes.world.checks import number, vector
 from liquidlab.nodes.world.scene import ContainerSpec
 
 __all__ = ["ColourModel", "GeometryError", "InflowError"]

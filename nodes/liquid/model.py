@@ -18,6 +18,7 @@ from liquidlab.nodes.liquid.ledger import VolumeLedger
 from liquidlab.nodes.liquid.particles import SOURCE_POUR, SOURCES, Faucet, ParticleSet, advance
 from liquidlab.nodes.liquid.ripples import Ripples
 from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.checks import vector
 from liquidlab.nodes.world.rotation import quat_to_matrix
 from liquidlab.nodes.world.scene import SceneSpec
 
@@ -301,11 +302,6 @@ class LiquidModel:
 
 def _finite_vector(value, n: int, field: str) -> np.ndarray:
     try:
-        v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(field, f"expected {n} numbers, got {value!r}") from None
-    if v.shape != (n,):
-        raise InputError(field, f"expected {n} numbers, got shape {v.shape}")
-    if not np.isfinite(v).all():
-        raise InputError(field, f"must be finite, got {v.tolist()}")
-    return v
+        return vector(value, n, field)
+    except ValueError as exc:
+        raise InputError(field, str(exc).removeprefix(f"{field}: ")) from None

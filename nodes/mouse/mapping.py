@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+from liquidlab.nodes.world.checks import comma_vector
 from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
 
 SHIFT = frozenset({"left_shift", "right_shift"})
@@ -40,13 +41,8 @@ def parse_box(text: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         Naming the parameter ``box`` and why: not six finite numbers, or a low corner above
         the high one.
     """
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) != 6 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"parameter 'box': {text!r} is not six numbers x0,y0,z0,x1,y1,z1 (m)")
-    lo, hi = np.array(values[:3]), np.array(values[3:])
+    values = comma_vector(text, "x0,y0,z0,x1,y1,z1", "parameter 'box'")
+    lo, hi = values[:3], values[3:]
     if np.any(lo > hi):
         raise ValueError(f"parameter 'box': {text!r}: the low corner is above the high one")
     return lo, hi

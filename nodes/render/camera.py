@@ -6,15 +6,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from liquidlab.nodes.world.checks import vector
+
 # Keep the eye off the poles, where the view's up vector would flip.
 _MAX_ELEVATION = np.radians(89.0)
-
-
-def _vec3(value, name: str) -> np.ndarray:
-    v = np.asarray(value, dtype=np.float64)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"camera {name}: expected 3 finite numbers, got {value!r}")
-    return v
 
 
 @dataclass
@@ -39,9 +34,9 @@ class Camera:
     far: float = 50.0
 
     def __post_init__(self) -> None:
-        self.eye = _vec3(self.eye, "eye")
-        self.target = _vec3(self.target, "target")
-        self.up = _vec3(self.up, "up")
+        self.eye = vector(self.eye, 3, "camera eye")
+        self.target = vector(self.target, 3, "camera target")
+        self.up = vector(self.up, 3, "camera up")
         if np.allclose(self.eye, self.target):
             raise ValueError("camera eye: must differ from the target")
         if not 0.0 < self.fov_deg < 180.0:

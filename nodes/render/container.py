@@ -6,23 +6,15 @@ clip_below); this module only caches it per pose and level and splits faces by t
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from liquidlab.messages import ContainerState
 from liquidlab.nodes.world import geometry
+from liquidlab.nodes.world.checks import vector
 from liquidlab.nodes.world.geometry import Polyhedron
 from liquidlab.nodes.world.rotation import quat_to_matrix, rotation_from_tilt
 
 from . import mesh
-
-
-def _finite(value: Any, shape: tuple, what: str) -> np.ndarray:
-    a = np.asarray(value, dtype=np.float64)
-    if a.shape != shape or not np.all(np.isfinite(a)):
-        raise ValueError(f"{what}: expected {shape[0]} finite numbers, got {value!r}")
-    return a
 
 
 class ContainerModel:
@@ -82,7 +74,7 @@ class ContainerModel:
     def set_pose(self, rotation: np.ndarray, translation) -> None:
         """Place the body frame: x_world = rotation @ x_body + translation (m)."""
         rotation = np.asarray(rotation, dtype=np.float64)
-        translation = _finite(translation, (3,), f"container {self.name} base")
+        translation = vector(translation, 3, f"container {self.name} base")
         if np.array_equal(rotation, self.rotation) and np.array_equal(translation, self.translation):
             return
         self.rotation, self.translation = rotation, translation
@@ -90,7 +82,7 @@ class ContainerModel:
 
     def set_state(self, state: ContainerState) -> None:
         """Take one entry of `/liquid/containers`: base, orientation, level_y, volume, dipped_in."""
-        q = _finite(state.orientation, (4,), f"container {self.name} orientation")
+        q = vector(state.orientation, 4, f"container {self.name} orientation")
         if not abs(np.linalg.norm(q) - 1.0) < 1e-3:
             raise ValueError(f"container {self.name} orientation: not a unit quaternion: {q.tolist()}")
         self.set_pose(quat_to_matrix(q), state.base)

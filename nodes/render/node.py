@@ -30,6 +30,7 @@ from liquidlab.nodes.render.stats import FrameStats
 from liquidlab.nodes.runtime.lockstep import Pacer, followers_from_env, ticks_by_frame
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.world.checks import comma_vector
 from liquidlab.nodes.world.scene import scene_from_message
 
 IDLE_FPS = 10.0  # frames per second of a still scene in a window (it still answers its events)
@@ -40,15 +41,7 @@ WAITING_LOG_S = 5.0  # answers this late are logged (who is awaited), at most th
 
 
 def _vector(text: str, name: str) -> np.ndarray | None:
-    if not text:
-        return None
-    try:
-        value = np.array([float(x) for x in text.split(",")])
-    except ValueError:
-        raise ValueError(f"render: parameter {name!r}: {text!r} is not x,y,z") from None
-    if value.shape != (3,):
-        raise ValueError(f"render: parameter {name!r}: {text!r} is not x,y,z")
-    return value
+    return comma_vector(text, "x,y,z", f"render: parameter {name!r}") if text else None
 
 
 def _same(a: tuple | None, b: tuple) -> bool:

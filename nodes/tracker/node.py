@@ -9,6 +9,7 @@ import numpy as np
 from liquidlab.messages import Pose, TrackerSample, topics
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.world.checks import comma_vector
 
 from .calibration import Calibration
 from .port import PortConfig, TrackerPort
@@ -16,16 +17,6 @@ from .port import PortConfig, TrackerPort
 FLOW = ("none", "rtscts", "dsrdtr", "xonxoff")
 READ_S = 0.02  # each timer tick waits up to this long on the serial port, returning as records come
 STATUS_EVERY_S = 0.5  # with no records, the link's status is still published this often
-
-
-def _offset(text: str) -> np.ndarray:
-    try:
-        values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        values = np.zeros(0)
-    if values.shape != (3,) or not np.all(np.isfinite(values)):
-        raise ValueError(f"tracker: parameter 'offset': {text!r} is not three numbers x,y,z (m)")
-    return values
 
 
 class TrackerNode(Node):
@@ -51,7 +42,9 @@ class TrackerNode(Node):
             raise ValueError("tracker: parameter 'port': give the serial device (port=/dev/ttyUSB0)")
         flow = {name: p.flow == name for name in FLOW[1:]}
         self.port = TrackerPort(PortConfig.from_params(p.port, p.baud, p.format, **flow))
-        self.calibration = Calibration(scale=p.scale, offset=_offset(p.offset))
+        self.calibration = Calibration(
+            scale=p.scale, offset=comma_vector(p.offset, "x,y,z", "tracker: parameter 'offset'")
+        )
         self.samples = self.publisher(topics.TRACKER_SAMPLES)
         self.pose = self.publisher(topics.POSE)
         self.subscribe(topics.TRACKER_ZERO, self.on_zero)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from matplotlib.path import Path
 
-from liquidlab.nodes.colour.checks import InflowError, Outline, number, points, vector
+from liquidlab.nodes.colour.checks import InflowError, Outline, points
+from liquidlab.nodes.world.checks import number, vector
 
 
 def test_outline_distance_is_zero_inside_and_the_edge_distance_outside():
