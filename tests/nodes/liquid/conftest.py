@@ -1,10 +1,29 @@
-"""Fixtures for the liquid model tests: models of the lab scene, quaternions of tilts, a cup path."""
+"""Fixtures for the liquid model tests: models of the lab scene, quaternions of tilts, a cup
+path; a small cup and scenes made of given containers and faucets."""
 
 import numpy as np
 import pytest
 
 from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
-from liquidlab.nodes.world.scene import load_scene
+from liquidlab.nodes.world.scene import ColourSpec, ContainerSpec, SceneSpec, WorldSpec, load_scene
+
+CUP = ContainerSpec(
+    "cup",
+    role="held",
+    shape="frustum",
+    sides=8,
+    radius=0.035,
+    top_radius=0.046,
+    height=0.105,
+    thickness=0.003,
+    base=(0.0, 0.1, 0.0),
+    volume_ml=100.0,
+)
+
+
+def scene_with(containers=(), faucets=(), **world):
+    """A scene of these containers and faucets, the world's defaults but for ``world``."""
+    return SceneSpec(WorldSpec(**world), ColourSpec(), tuple(containers), tuple(faucets))
 
 
 @pytest.fixture

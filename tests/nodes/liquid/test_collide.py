@@ -8,24 +8,9 @@ from liquidlab.nodes.liquid.containers import Container
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.world import geometry as g
 from liquidlab.nodes.world.rotation import rotation_from_tilt
-from liquidlab.nodes.world.scene import ColourSpec, ContainerSpec, SceneSpec, WorldSpec, load_scene
+from liquidlab.nodes.world.scene import ContainerSpec, load_scene
 
-CUP = ContainerSpec(
-    "cup",
-    role="held",
-    shape="frustum",
-    sides=8,
-    radius=0.035,
-    top_radius=0.046,
-    height=0.105,
-    thickness=0.003,
-    base=(0.0, 0.1, 0.0),
-    volume_ml=100.0,
-)
-
-
-def scene_with(containers, **world):
-    return SceneSpec(WorldSpec(**world), ColourSpec(), tuple(containers), ())
+from .conftest import CUP, scene_with
 
 
 def inside_cavity(points, poly):

@@ -5,11 +5,9 @@ import pytest
 
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.liquid.particles import Faucet, ParticleSet, advance
-from liquidlab.nodes.world.scene import ColourSpec, ContainerSpec, FaucetSpec, SceneSpec, WorldSpec
+from liquidlab.nodes.world.scene import FaucetSpec
 
-
-def scene_with(containers=(), faucets=(), **world):
-    return SceneSpec(WorldSpec(**world), ColourSpec(), tuple(containers), tuple(faucets))
+from .conftest import CUP, scene_with
 
 
 def test_faucet_keeps_the_fractional_remainder():
@@ -42,20 +40,6 @@ def test_particles_below_the_floor_are_removed_and_counted():
     assert steps == int(np.ceil(np.sqrt(2 * 0.05 / 9.81) * 120))
     led = m.ledger()
     assert led.removed == pytest.approx(2e-7) and abs(led.imbalance) < 1e-18
-
-
-CUP = ContainerSpec(
-    "cup",
-    role="held",
-    shape="frustum",
-    sides=8,
-    radius=0.035,
-    top_radius=0.046,
-    height=0.105,
-    thickness=0.003,
-    base=(0.0, 0.1, 0.0),
-    volume_ml=100.0,
-)
 
 
 def test_drops_into_the_mouth_are_captured_at_the_level():
