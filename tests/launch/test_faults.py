@@ -10,7 +10,6 @@ import time
 
 import pytest
 
-from liquidlab.launch.runner import child_setup
 from liquidlab.messages import topics
 from liquidlab.nodes.runtime import graph as g
 from liquidlab.nodes.runtime.node import Node
@@ -44,18 +43,16 @@ def pids_of(kind: str, graph_name: str) -> list[int]:
 
 
 @pytest.fixture
-def launched(tmp_path, graph):
+def launched(tmp_path, graph, procs):
     path = tmp_path / "faults.toml"
     path.write_text(DESCRIPTION)
     env = {**os.environ, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
-    proc = subprocess.Popen(
+    proc = procs.popen(
         [sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        start_new_session=True,
-        preexec_fn=child_setup(os.getpid()),
-    )  # dies with pytest
+    )
     yield proc
     proc.send_signal(signal.SIGINT)
     try:

@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from liquidlab.launch.runner import child_setup
 from liquidlab.messages import topics
 from liquidlab.nodes.runtime.node import Node
 
@@ -94,20 +93,18 @@ class Watch:
 
 
 @pytest.fixture
-def launched(tmp_path, graph):
+def launched(tmp_path, graph, procs):
     """``liquidlab launch`` of liquid and colour with respawn; the tag names its processes."""
     path = tmp_path / "kill.toml"
     path.write_text(DESCRIPTION)
     tag = uuid.uuid4().hex
     env = {**os.environ, TAG: tag, "LIQUIDLAB_LOG_DIR": str(tmp_path / "logs")}
-    proc = subprocess.Popen(
+    proc = procs.popen(
         [sys.executable, "-m", "liquidlab.tools.cli", "launch", str(path)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        start_new_session=True,
-        preexec_fn=child_setup(os.getpid()),
-    )  # dies with pytest
+    )
     yield proc, tag
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)
