@@ -80,7 +80,7 @@ class Struct(msgspec.Struct, kw_only=True):
     @classmethod
     def from_plain(cls, data: dict) -> Struct:
         """A record from plain values (JSON), with the same checks as on the wire."""
-        return decoded(lambda value: msgspec.convert(value, cls, dec_hook=_array_hook), data, [], plain=True)
+        return decoded(lambda value: msgspec.convert(value, cls, dec_hook=array_hook), data, [], plain=True)
 
     @classmethod
     def example(cls) -> dict:
@@ -139,7 +139,7 @@ def decoded(decode: Callable[[Any], Any], value: Any, frames: list, plain: bool 
         _DECODING.reset(token)
 
 
-def _array_hook(kind: type, value: Any) -> Any:
+def array_hook(kind: type, value: Any) -> Any:
     """msgspec's dec_hook: the value of an ndarray field (a vector or an array)."""
     decoding = _DECODING.get()
     if kind is not np.ndarray or decoding is None:

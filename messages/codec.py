@@ -20,8 +20,7 @@ from typing import Any, NamedTuple
 import msgspec
 import numpy as np
 
-from .base import Message, decoded, lookup
-from .base import _array_hook as array_hook  # noqa: F401  (tests decode single fields)
+from .base import Message, array_hook, decoded, lookup
 from .fields import DecodeError, array_to_wire
 
 TOPIC_END = b"\x00"

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from liquidlab.messages import REGISTRY, codec, lookup, topics
-from liquidlab.messages.base import Message, Struct, decoded
+from liquidlab.messages.base import Message, Struct, array_hook, decoded
 from liquidlab.messages.fields import INLINE_BYTES, Array, DecodeError, Vec
 from liquidlab.messages.input import Pose
 from liquidlab.messages.liquid import Particles
@@ -223,7 +223,7 @@ def holder_of(spec: Array | Vec) -> type:
 
 def decode_field(holder: type, wire, frames: list) -> np.ndarray:
     """Field `x` of a holder decoded from its wire value, as codec.decode_payload decodes."""
-    decoder = msgspec.msgpack.Decoder(holder, dec_hook=codec.array_hook)
+    decoder = msgspec.msgpack.Decoder(holder, dec_hook=array_hook)
     return decoded(decoder.decode, msgpack.packb({"x": wire}), frames).x
 
 
