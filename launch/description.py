@@ -45,6 +45,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import sys
 import tomllib
 from collections.abc import Iterator, Mapping
@@ -117,12 +118,28 @@ class Condition:
         return inside if self.op in ("==", "in") else not inside
 
 
+ON_FAILURE = "on-failure"
+USAGE_EXIT = 2  # bad input: a restart would only repeat the error
+CLEAN_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)  # asked to stop, as systemd counts them
+
+
+def failed(code: int) -> bool:
+    """Whether a process that ended with ``code`` (negative: killed by that signal) failed: it
+    crashed, was killed (SIGKILL, SIGSEGV, ...) or exited with an error other than bad input."""
+    if code < 0:
+        return -code not in CLEAN_SIGNALS
+    return code not in (0, USAGE_EXIT)
+
+
 @dataclass(frozen=True)
 class Supervision:
     """How the runner runs a process and treats it when it exits.
 
-    ``required``: its exit stops the whole launch. ``respawn``: it is started again whenever it
-    exits, with any code, while the launch runs (``required`` applies once retries run out).
+    ``required``: its exit stops the whole launch. ``respawn``: ``true`` starts it again
+    whenever it exits, with any code, while the launch runs; ``"on-failure"`` only when it
+    failed (see :func:`failed`), so that a node the user ends (a closed window, the demo's
+    last frame) still ends the launch (``required`` applies once retries run out, or to an
+    exit that is not a failure).
     ``respawn_delay`` doubles after each respawn up to ``respawn_max_delay``, and returns to
     its start after a run that lasted long enough (the runner's ``stable_s``);
     ``respawn_max_retries`` counts every respawn of the launch, -1 meaning no limit.
@@ -132,7 +149,7 @@ class Supervision:
     """
 
     required: bool = False
-    respawn: bool = False
+    respawn: bool | str = False  # or ON_FAILURE
     respawn_delay: float = 0.5
     respawn_max_delay: float = 30.0
     respawn_max_retries: int = -1
@@ -489,12 +506,14 @@ def _read_supervision(fields: _Fields) -> Supervision:
     delay = float(fields.get("respawn_delay", (float,), base.respawn_delay))
     sup = Supervision(
         required=fields.get("required", (bool,), base.required),
-        respawn=fields.get("respawn", (bool,), base.respawn),
+        respawn=fields.get("respawn", (bool, str), base.respawn),
         respawn_delay=delay,
         respawn_max_delay=float(fields.get("respawn_max_delay", (float,), max(base.respawn_max_delay, delay))),
         respawn_max_retries=fields.get("respawn_max_retries", (int,), base.respawn_max_retries),
         nice=fields.get("nice", (int,), base.nice),
     )
+    if isinstance(sup.respawn, str) and sup.respawn != ON_FAILURE:
+        raise LaunchError(fields.path, fields.field("respawn"), f"must be true, false or {ON_FAILURE!r}")
     if sup.respawn_delay < 0:
         raise LaunchError(fields.path, fields.field("respawn_delay"), "must be >= 0 seconds")
     if sup.respawn_max_delay < sup.respawn_delay:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import secrets
 import select
 import selectors
 import signal
@@ -25,8 +26,9 @@ from itertools import count
 from pathlib import Path
 from typing import BinaryIO
 
-from liquidlab.launch.description import Entry, Plan
+from liquidlab.launch.description import ON_FAILURE, Entry, Plan, failed
 from liquidlab.nodes.runtime.lockstep import FOLLOWERS_ENV
+from liquidlab.nodes.runtime.snapshot import LAUNCH_ID_ENV, STATE_DIR_ENV
 
 KILL_WAIT_S = 5.0  # how long to wait for a process to die of SIGKILL (D state)
 MAX_LINE = 65536  # a longer run of output without a newline is relayed in pieces
@@ -160,12 +162,17 @@ class Runner:
         # LIQUIDLAB_LAUNCHED: nodes leave restarting a dead hub to this launcher (it respawns it);
         # the lockstep nodes are named for the one that paces them (nodes/runtime/lockstep.py).
         lockstep = ",".join(e.name for e in plan.entries if str(e.params.get("lockstep")).lower() == "true")
+        # the stateful nodes save snapshots here, read back by their respawned selves (DESIGN 2.4)
+        state_dir = log_dir / "state"
+        state_dir.mkdir(mode=0o700, exist_ok=True)
         self.env = {
             **os.environ,
             "LIQUIDLAB_GRAPH": graph,
             "PYTHONUNBUFFERED": "1",
             "LIQUIDLAB_LAUNCHED": "1",
             FOLLOWERS_ENV: lockstep,
+            STATE_DIR_ENV: str(state_dir),
+            LAUNCH_ID_ENV: secrets.token_hex(8),
         }
         self.children: list[_Child] = []
         self.pending: list[Entry] = list(plan.entries)
@@ -368,7 +375,8 @@ class Runner:
         sup = child.entry.supervision
         if self.stopping:
             return
-        if sup.respawn and (sup.respawn_max_retries < 0 or child.respawns < sup.respawn_max_retries):
+        wants = sup.respawn is True or (sup.respawn == ON_FAILURE and failed(code))
+        if wants and (sup.respawn_max_retries < 0 or child.respawns < sup.respawn_max_retries):
             if ran_for >= self.stable_s:
                 child.delay = 0.0
             child.delay = min(sup.respawn_max_delay, child.delay * 2 or sup.respawn_delay)

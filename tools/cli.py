@@ -1,54 +1,29 @@
-"""The `liquidlab` command: a table of verbs, one module each, and the one place errors become exit codes.
+"""The `liquidlab` command: one module per verb under `verbs`, and the one place errors become exit codes
+(DESIGN.md 2.1: 0 success, 2 usage or input error, 1 other failure; 130 after Ctrl-C, as a shell reports it).
 
-Each verb module has ``NAME`` ("topic echo"), ``HELP`` (one line), ``add_arguments(parser)`` and
-``main(args) -> int``. Verb modules keep heavy imports (GL, pyvista) inside ``main``.
+Each verb module (those not named ``_*``) has ``NAME`` ("topic echo"), ``HELP`` (one line),
+``add_arguments(parser)`` and ``main(args) -> int``. Verb modules keep heavy imports (GL, pyvista)
+inside ``main``.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import pkgutil
 import sys
 from types import ModuleType
 
 from liquidlab.nodes.runtime.errors import GraphConfigError
 
-from .status import ExitStatus
-
-#: Verb name -> module (under liquidlab.tools.verbs).
-VERBS: dict[str, str] = {
-    "run": "run",
-    "launch": "launch",
-    "topic list": "topic_list",
-    "topic echo": "topic_echo",
-    "topic hz": "topic_hz",
-    "topic bw": "topic_bw",
-    "topic delay": "topic_delay",
-    "topic info": "topic_info",
-    "topic pub": "topic_pub",
-    "node list": "node_list",
-    "node info": "node_info",
-    "msg list": "msg_list",
-    "msg show": "msg_show",
-    "record": "record",
-    "play": "play",
-    "info": "info",
-    "analyze": "analyze",
-    "bench": "bench",
-    "tracker emulate": "tracker_emulate",
-    "keys": "keys",
-}
+from . import verbs
+from .common import err
 
 
-def _available() -> dict[str, ModuleType]:
-    modules = {}
-    for name, module in VERBS.items():
-        try:
-            modules[name] = importlib.import_module(f"liquidlab.tools.verbs.{module}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"liquidlab.tools.verbs.{module}":
-                raise
-    return modules
+def verb_modules() -> list[ModuleType]:
+    """Every verb module, by module name."""
+    names = [m.name for m in pkgutil.iter_modules(verbs.__path__) if not m.name.startswith("_")]
+    return [importlib.import_module(f"{verbs.__name__}.{name}") for name in names]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,8 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--traceback", action="store_true", help="show the traceback of an error")
     nouns = parser.add_subparsers(dest="noun", metavar="VERB", required=True)
     groups: dict[str, argparse._SubParsersAction] = {}
-    for name, module in _available().items():
-        noun, _, verb = name.partition(" ")
+    for module in verb_modules():
+        noun, _, verb = module.NAME.partition(" ")
         if not verb:
             sub = nouns.add_parser(noun, help=module.HELP, description=module.HELP)
         else:
@@ -71,22 +46,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     try:
         return int(args._main(args))
     except KeyboardInterrupt:
-        return ExitStatus.CTRL_C
-    except BrokenPipeError:
-        return ExitStatus.SUCCESS
+        return 130
+    except BrokenPipeError:  # the reader of stdout (`| head`) had enough
+        return 0
     except GraphConfigError as exc:  # a bad $LIQUIDLAB_GRAPH, $LIQUIDLAB_HUB or key: an input error
-        print(f"liquidlab: error: {exc}", file=sys.stderr)
-        return ExitStatus.USAGE
+        err(f"liquidlab: error: {exc}")
+        return 2
     except Exception as exc:  # the one place an unexpected error becomes a message and an exit code
         if args.traceback:
             raise
-        print(f"liquidlab: error: {exc}", file=sys.stderr)
-        return ExitStatus.ERROR
+        err(f"liquidlab: error: {exc}")
+        return 1
     finally:
         if "zmq" in sys.modules:  # a verb that used the graph: what it queued leaves first
             from liquidlab.nodes.runtime.run import release_context

@@ -17,9 +17,7 @@ they were recorded.
 from __future__ import annotations
 
 import collections
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import SupportsFloat
 
 import numpy as np
 
@@ -110,16 +108,10 @@ class TopicStats:
         }
 
 
-_FIGURES: dict[str, Callable[[np.ndarray], SupportsFloat]] = {
-    "min": np.min,
-    "max": np.max,
-    "mean": np.mean,
-    "std": np.std,
-    "p50": np.median,
-    "p99": lambda a: np.percentile(a, 99),
-}
-
-
 def _describe(values: np.ndarray, *figures: str) -> dict:
-    """The named figures of `values` (None for each when there are none)."""
-    return {k: float(_FIGURES[k](values)) if len(values) else None for k in figures}
+    """The named figures (min, max, mean, std, p50, p99) of `values` (None for each when there are none)."""
+    if not len(values):
+        return dict.fromkeys(figures)
+    every = dict(zip(("min", "p50", "p99", "max"), np.percentile(values, [0, 50, 99, 100]), strict=True))
+    every.update(mean=values.mean(), std=values.std())
+    return {k: float(every[k]) for k in figures}

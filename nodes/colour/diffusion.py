@@ -248,6 +248,11 @@ class Diffuser:
         if work is not u:
             u[...] = work
 
+    def __getstate__(self) -> dict:
+        """For a snapshot: the face tables and scratch are caches, rebuilt by the next step
+        (and the row-end functions of the tables cannot be pickled)."""
+        return {**self.__dict__, "_ftcs_key": None, "_faces": [], "_scratch": None}
+
     def _ftcs_faces(self, shape, r: float) -> list:
         """Per axis (x, y, layers): (k, weight, edges) for one flat (L, by, bx) quantity.
 

@@ -18,8 +18,9 @@ from liquidlab.nodes.colour.stepper import ColourStepper
 from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.runtime.snapshot import Keeper, digest
 from liquidlab.nodes.runtime.ticks import TickTimes
-from liquidlab.nodes.world.scene import scene_from_message
+from liquidlab.nodes.world.scene import scene_from_message, scene_to_dict
 
 KEEPALIVE_S = 1.0  # an unchanged colour field is re-sent this often (late subscribers)
 
@@ -43,6 +44,8 @@ class ColourNode(Node):
         self.model: ColourModel | None = None
         self.stepper: ColourStepper | None = None  # the model's, None before the first scene
         self.scenes = SceneChoice()
+        self.keeper = Keeper(self, self._capture)
+        self._saved_tick: int | None = None
         self.substeps = 0  # diffusion substeps, over every scene
         self._next_heavy = self._next_keepalive = 0.0
         self._changed = True
@@ -50,7 +53,7 @@ class ColourNode(Node):
         self.summary_pub = self.publisher(topics.SUMMARY)
         self.surface_pubs, self.side_pubs = {}, {}  # container name -> its publisher
         self.subscribe(topics.SCENE, self.on_scene)
-        self.subscribe(topics.INFLOW, self.on_inflow)
+        self.inflow_sub = self.subscribe(topics.INFLOW, self.on_inflow)
         # latest: if this node falls behind it steps once over the ticks it missed (stable for
         # any D'), applying their inflow, instead of queueing states it cannot catch up with;
         # in lockstep every tick is stepped, as in every run
@@ -71,8 +74,13 @@ class ColourNode(Node):
 
     def use_scene(self, spec) -> None:
         """Make ``spec`` (a SceneSpec) the colour model's scene, from its initial colours."""
+        first = self.model is None
         self.model = ColourModel(spec, method=self.params.method, side_method=self.params.side_method)
         self.stepper = ColourStepper(self.model)
+        if first and (found := self.keeper.restore(digest(scene_to_dict(spec)))) is not None:
+            # respawned: the pigment fields as they were, and which inflow they already hold
+            self.model, self.stepper, self.inflow_sub.last_seq = found[0]
+            self._saved_tick = found[1]
         self.scenes.use(spec, time.monotonic())
         self.surface_pubs = {c.name: self.publisher(topics.SURFACE.of(c.name)) for c in spec.containers}
         self.side_pubs = {
@@ -80,6 +88,13 @@ class ColourNode(Node):
             for c in spec.containers
             if c.transparent and spec.colour.sides
         }
+
+    def _capture(self):
+        """The model, its stepper and the inflow applied, when it has stepped since the last snapshot."""
+        if self.stepper is None or self.stepper.tick is None or self.stepper.tick == self._saved_tick:
+            return None
+        self._saved_tick = self.stepper.tick
+        return (self.model, self.stepper, dict(self.inflow_sub.last_seq)), self.stepper.tick
 
     def on_inflow(self, msg) -> None:
         """Keep a tick's inflow events for its container states (none before a scene: its

@@ -6,9 +6,10 @@ import time
 
 from liquidlab.messages import ContainerStates, Inflow, InflowEvent, Particles, Scene, topics
 from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
-from liquidlab.nodes.runtime.lockstep import Follower
+from liquidlab.nodes.runtime.lockstep import Follower, tick_of
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.runtime.snapshot import Keeper, digest
 from liquidlab.nodes.runtime.ticks import TickTimes
 from liquidlab.nodes.world.scene import load_scene, scene_to_dict
 
@@ -37,6 +38,14 @@ class LiquidNode(Node):
         super().__init__(**kw)
         self.spec = load_scene(self.params.scene)
         self.model = LiquidModel(self.spec)
+        # respawned: go on from the state saved before the kill (volumes, particles in flight
+        # with their Verlet history, ripples, ledger, the random generator), not the scene
+        self.keeper = Keeper(self, self._capture)
+        self._saved_tick = -1
+        self._resumed = False
+        if (found := self.keeper.restore(digest(scene_to_dict(self.spec)))) is not None:
+            self.model, self._saved_tick = found
+            self._resumed = True
         self.stepper = FixedStepper(self.spec.world.rate_hz, self.params.max_catch_up)
         self.scene_pub = self.publisher(topics.SCENE)
         self.containers_pub = self.publisher(topics.CONTAINERS)
@@ -53,7 +62,7 @@ class LiquidNode(Node):
         self.timer(SCENE_RESTORE_S, self._restore_scene)
         self.follower = None
         if self.params.lockstep:
-            self.follower = Follower(self, on_tick=lambda stamp: self.advance(1), republish=self.publish_state)
+            self.follower = Follower(self, on_tick=self.on_clock_tick, republish=self.publish_state)
         else:
             self._timer = self.timer(1.0 / self.spec.world.rate_hz, self.on_timer)
         self.ticks = TickTimes()
@@ -81,6 +90,23 @@ class LiquidNode(Node):
         if self._scene_owed and now - self._scene_published_at >= SCENE_RESTORE_S:
             self._scene_published_at, self._scene_owed = now, False
             self.scene_pub.publish(Scene(**scene_to_dict(self.spec)))
+
+    def on_clock_tick(self, stamp: int) -> None:
+        """Lockstep: one tick per `/clock`; the first after a respawn also runs the ticks from the
+        snapshot up to ``stamp`` (ns), at most ``max_catch_up`` (a player's clock need not count
+        ticks from 0)."""
+        ticks = 1
+        if self._resumed:
+            self._resumed = False
+            ticks = min(max(1, tick_of(stamp, self.spec.world.rate_hz) - self.model.tick), self.params.max_catch_up)
+        self.advance(ticks)
+
+    def _capture(self):
+        """The model for a snapshot, when it has ticked since the last one."""
+        if self.model.tick == self._saved_tick:
+            return None
+        self._saved_tick = self.model.tick
+        return self.model, self.model.tick
 
     def on_pose(self, msg) -> None:
         try:

@@ -130,4 +130,10 @@ class Executor:
                 continue
             timer.advance(now)
             heapq.heappush(timers, timer)
-            timer.callback()
+            try:
+                timer.callback()
+            except Exception as exc:  # as a subscription's callback: counted and logged, the node runs on
+                name = getattr(timer.callback, "__qualname__", repr(timer.callback))
+                if not self.node.counters.get("timer_errors"):
+                    self.node.log.exception("timer %s failed", name)  # the first with its traceback
+                self.node.count("timer_errors", f"timer {name} failed: {exc!r}")

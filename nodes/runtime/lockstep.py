@@ -38,6 +38,11 @@ def tick_stamp(tick: int, rate_hz: float) -> int:
     return round(tick * 1e9 / rate_hz)
 
 
+def tick_of(stamp: int, rate_hz: float) -> int:
+    """The simulation tick whose simulated time is ``stamp`` (ns): the inverse of :func:`tick_stamp`."""
+    return round(stamp * rate_hz / 1e9)
+
+
 def ticks_by_frame(frame: int, rate_hz: float, fps: float) -> int:
     """How many ticks have run when frame ``frame`` (0, 1, ...) is drawn at time frame / fps:
     the frame shows the state of the last tick at or before its time."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from liquidlab.nodes.world.checks import vector
 from liquidlab.nodes.world.rotation import (
     euler_quat_tuple,
     euler_to_quat,
@@ -28,17 +29,6 @@ DEVICE_TO_WORLD = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]]
 
 class CalibrationError(ValueError):
     """A calibration parameter that cannot describe a rigid mapping."""
-
-
-def _checked_axes(axes: ArrayLike) -> NDArray[np.float64]:
-    a = np.asarray(axes, dtype=float)
-    if a.shape != (3, 3) or not np.all(np.isfinite(a)):
-        raise CalibrationError(f"calibration axes: need a finite 3x3 matrix, got shape {a.shape}")
-    if not np.allclose(a @ a.T, np.eye(3), atol=1e-9) or np.linalg.det(a) < 0:
-        raise CalibrationError(
-            "calibration axes: not a rotation (columns must be orthonormal and right-handed, det +1)"
-        )
-    return a
 
 
 def _finite_pose(
@@ -78,10 +68,14 @@ class Calibration:
     offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
-        self.axes = _checked_axes(self.axes)
-        self.offset = np.asarray(self.offset, dtype=float)
-        if self.offset.shape != (3,) or not np.all(np.isfinite(self.offset)):
-            raise CalibrationError(f"calibration offset: need 3 finite numbers, got {self.offset}")
+        a = self.axes = np.asarray(self.axes, dtype=float)
+        if a.shape != (3, 3) or not np.all(np.isfinite(a)):
+            raise CalibrationError(f"calibration axes: need a finite 3x3 matrix, got shape {a.shape}")
+        if not np.allclose(a @ a.T, np.eye(3), atol=1e-9) or np.linalg.det(a) < 0:
+            raise CalibrationError(
+                "calibration axes: not a rotation (columns must be orthonormal and right-handed, det +1)"
+            )
+        self.offset = vector(self.offset, 3, "calibration offset", CalibrationError)
         if not (np.isfinite(self.scale) and self.scale > 0):
             raise CalibrationError(f"calibration scale: need a finite number > 0, got {self.scale}")
         self._q_axes = tuple(matrix_to_quat(self.axes).tolist())

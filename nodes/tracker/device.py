@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from liquidlab.nodes.world.rotation import euler_to_matrix, matrix_to_euler, matrix_to_quat
 
 from .motion import MotionPath
-from .records import Layout, RecordFormatError, encode_record
+from .records import ITEMS, Layout, encode_record
 
 _SINGLE = set(b"PCcFfUuS\x19\x13\x11YEei\x04\x05")
 _PARAMETRIC = set(b"OARBbHxvlIN")
@@ -104,7 +104,6 @@ class Settings:
     hemisphere: dict[int, tuple[float, ...]] = field(default_factory=dict)
     position_filter: tuple[float, ...] = (0.2, 0.2, 0.8, 0.95)
     attitude_filter: tuple[float, ...] = (0.2, 0.2, 0.8, 0.95)
-    increment: float = 0.0
 
 
 class IsotrakDevice:
@@ -141,8 +140,10 @@ class IsotrakDevice:
                 break  # a resetting device drops its input
             if self._pending:
                 if byte == 0x0D:
-                    command, self._pending = bytes(self._pending), bytearray()
-                    out += self._parametric(command, t)
+                    reply = self._parametric(bytes(self._pending), t)
+                    self._pending.clear()
+                    if reply:
+                        out.append((reply, None))
                 elif byte != 0x0A:
                     self._pending.append(byte)
             elif byte in _PARAMETRIC:
@@ -169,63 +170,48 @@ class IsotrakDevice:
             case b"\x19":
                 self.settings = Settings()
                 self.busy_until = t + self.config.reset_busy_s
-                self._pending = bytearray()
             case b"\x13" | b"\x11":
                 s.suspended = byte == 0x13
         return []  # Y E e i ^D ^E: digitizer modes, accepted as no-ops
 
-    def _parametric(self, command: bytes, t: float) -> list[tuple[bytes, Truth | None]]:
+    def _parametric(self, command: bytes, t: float) -> bytes | None:
+        """Handle a command with parameters (without its CR); return its text reply, if any."""
         letter, body = command[:1], command[1:]
         fields = body.split(b",") if body.strip() else []
         if not all(f == b"" or _NUMBER.fullmatch(f) for f in fields):
-            return [(_error(command, -2), None)]
+            return _error(command, -2)
         nums = [float(f) if f else None for f in fields]
         s = self.settings
         if letter == b"O":
             if not nums:
-                return [(b"2 O" + b",".join(b"%d" % i for i in s.items) + b"\r\n", None)]
-            try:
-                items = tuple(int(n) for n in nums if n is not None)
-                if len(items) < len(nums) or not set(items) <= set(self.config.items):  # 8-10: raw data, factory use
-                    raise RecordFormatError(f"items {items} not supported")
-                Layout(items)
-            except (RecordFormatError, TypeError):
-                return [(_error(command, -3), None)]
+                return b"2 O" + b",".join(b"%d" % i for i in s.items) + b"\r\n"
+            items = tuple(int(n) for n in nums if n is not None)
+            # 8-10 are raw data, for factory use
+            if len(items) < len(nums) or not set(items) <= set(self.config.items) & ITEMS.keys():
+                return _error(command, -3)
             s.items = items
-            return []
+            return None
         if letter in (b"x", b"v"):
+            name = "position_filter" if letter == b"x" else "attitude_filter"
             if not nums:
-                values = s.position_filter if letter == b"x" else s.attitude_filter
-                return [(b"2 " + letter + b"".join(b"%7.3f" % v for v in values) + b"\r\n", None)]
+                return b"2 " + letter + b"".join(b"%7.3f" % v for v in getattr(s, name)) + b"\r\n"
             if len(nums) != 4 or None in nums:
-                return [(_error(command, -1), None)]
-            setattr(s, "position_filter" if letter == b"x" else "attitude_filter", tuple(nums))
-            return []
-        if letter == b"I":
-            s.increment = nums[0] if nums and nums[0] is not None else 0.0
-            return []
-        if letter == b"N":
-            return []  # tip offsets: accepted, not modelled
+                return _error(command, -1)
+            setattr(s, name, tuple(nums))
+            return None
+        if letter in (b"I", b"N"):
+            return None  # increment and tip offsets: accepted, not modelled
         if letter == b"l" and not nums:  # 7 bytes, as the Java driver expects
-            flags = b"".join(b"1" if s.active.get(k) else b"0" for k in (1, 2))
-            return [(b"21l" + flags + b"\r\n", None)]
-        station = int(nums[0]) if nums and nums[0] is not None else 0
+            return b"21l" + b"".join(b"%d" % s.active.get(k, False) for k in (1, 2)) + b"\r\n"
+        station, args = (int(nums[0]) if nums and nums[0] is not None else 0), nums[1:]
         if station not in (1, 2):
-            return [(_error(command, -3), None)]
-        return self._station_command(letter, station, nums[1:], command, t)
-
-    def _station_command(
-        self, letter: bytes, station: int, args: list, command: bytes, t: float
-    ) -> list[tuple[bytes, Truth | None]]:
-        s = self.settings
+            return _error(command, -3)
         if letter == b"l":
-            if args and args[0] is not None:
-                s.active[station] = bool(args[0])
-                return []
-            return [(b"2%dl%d\r\n" % (station, s.active.get(station, False)), None)]
-        if letter == b"B":
-            _, rotation = self._aligned(station, t)
-            s.boresight[station] = rotation
+            if not args or args[0] is None:
+                return b"2%dl%d\r\n" % (station, s.active.get(station, False))
+            s.active[station] = bool(args[0])
+        elif letter == b"B":
+            s.boresight[station] = self._aligned(station, t)[1]
         elif letter == b"b":
             s.boresight.pop(station, None)
         elif letter == b"R":
@@ -234,26 +220,24 @@ class IsotrakDevice:
             s.hemisphere[station] = tuple(a or 0.0 for a in args)
         elif letter == b"A":
             return self._alignment_command(station, args, command)
-        return []
+        return None
 
-    def _alignment_command(self, station: int, args: list, command: bytes) -> list[tuple[bytes, Truth | None]]:
-        s = self.settings
-        origin, axes = s.alignment.get(station, (np.zeros(3), np.eye(3)))
+    def _alignment_command(self, station: int, args: list, command: bytes) -> bytes | None:
+        origin, axes = self.settings.alignment.get(station, (np.zeros(3), np.eye(3)))
         if not args:
             pts = np.concatenate([origin, origin + 200 * axes[:, 0], origin + 200 * axes[:, 1]])
-            return [(b"2%dA" % station + b"".join(b"%7.2f" % v for v in pts) + b"\r\n", None)]
+            return b"2%dA" % station + b"".join(b"%7.2f" % v for v in pts) + b"\r\n"
         if len(args) != 9 or None in args:
-            return [(_error(command, -1), None)]
+            return _error(command, -1)
         o, px, py = (np.array(args[k : k + 3]) for k in (0, 3, 6))
         x = px - o
         y = (py - o) - ((py - o) @ x) / (x @ x) * x
         if np.linalg.norm(x) < 1e-6 or np.linalg.norm(y) < 1e-6:
-            return [(_error(command, -3), None)]
-        new = np.column_stack([x / np.linalg.norm(x), y / np.linalg.norm(y), np.zeros(3)])
-        new[:, 2] = np.cross(new[:, 0], new[:, 1])
+            return _error(command, -3)
+        x, y = x / np.linalg.norm(x), y / np.linalg.norm(y)
         # Incremental, as on FASTRAK: the new frame is given in the current aligned frame.
-        s.alignment[station] = (origin + axes @ o, axes @ new)
-        return []
+        self.settings.alignment[station] = (origin + axes @ o, axes @ np.column_stack([x, y, np.cross(x, y)]))
+        return None
 
     def _aligned(self, station: int, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Receiver position (cm) and rotation in the alignment frame, before boresight."""
@@ -283,19 +267,11 @@ class IsotrakDevice:
     def record(self, station: int, t: float, truth: Truth | None = None) -> tuple[bytes, Truth]:
         """Encode station's record at time t (or for a given truth) with the current settings."""
         truth = self.truth(station, t) if truth is None else truth
-        rotation = euler_to_matrix(truth.euler_deg)
-        last = self._last_position.get(station, truth.position_cm)
-        if np.all(np.isfinite(truth.position_cm)):  # a NaN fault must not spoil item 3 later
-            self._last_position[station] = truth.position_cm
-        values = {
-            2: truth.position_cm,
-            3: truth.position_cm - last,
-            4: truth.euler_deg,
-            5: rotation[0],
-            6: rotation[1],
-            7: rotation[2],
-            11: truth.quaternion,
-        }
+        p, r = truth.position_cm, euler_to_matrix(truth.euler_deg)
+        last = self._last_position.get(station, p)
+        if np.all(np.isfinite(p)):  # a NaN fault must not spoil item 3 later
+            self._last_position[station] = p
+        values = {2: p, 3: p - last, 4: truth.euler_deg, 5: r[0], 6: r[1], 7: r[2], 11: truth.quaternion}
         s = self.settings
         status = (b"@" if truth.button else b"*") if station == 1 and self.config.stylus else b" "
         layout = Layout(s.items, s.binary, self.config.euler_full_scale_deg)

@@ -12,6 +12,8 @@ and every chunk the host wrote in ``received``.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
 import random
 import select
@@ -22,6 +24,7 @@ import threading
 import time
 import tty
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -95,7 +98,7 @@ class Emulator:
         self._rng = random.Random(seed)
         self._faults: deque[tuple[str, object]] = deque()
         self._stall_until = 0.0
-        self._requests: deque[tuple[str, int | None, threading.Event]] = deque()
+        self._requests: deque[tuple[Callable[[], None], threading.Event]] = deque()
         self._t0 = time.monotonic()
         self._next_record = 0.0
         self._line_free = 0.0
@@ -127,12 +130,6 @@ class Emulator:
         if self._own_dir:
             shutil.rmtree(self._own_dir, ignore_errors=True)
 
-    def __enter__(self) -> Emulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
     def now(self) -> float:
         """Device time (s since the emulator was made): the motion path's clock."""
         return time.monotonic() - self._t0
@@ -157,8 +154,7 @@ class Emulator:
     def nan_next(self, n: int = 1) -> None:
         """Make the next ``n`` records carry NaN positions (in binary, no effect: counts are
         integers)."""
-        for _ in range(n):
-            self._faults.append(("nan", None))
+        self._faults.extend([("nan", None)] * n)
 
     def stall(self, seconds: float) -> None:
         """Send nothing for ``seconds`` while staying connected (for watchdog tests)."""
@@ -166,11 +162,11 @@ class Emulator:
 
     def unplug(self) -> None:
         """Remove the device path and hang up the pty: the host's reads fail."""
-        self._request("unplug", None)
+        self._in_thread(self._unplug)
 
     def replug(self, baud: int | None = None) -> None:
         """A fresh pty behind the same device path (with a new baud switch, if given)."""
-        self._request("replug", baud)
+        self._in_thread(self._replug, baud)
 
     def host_line(self) -> dict[str, Any] | None:
         """The host's termios settings: baud (None if non-standard), bits, parity, rtscts."""
@@ -188,13 +184,8 @@ class Emulator:
     def line_matches(self) -> bool:
         """True when the host's line settings are those of the device (baud, 8N1)."""
         line = self.host_line()
-        return (
-            line is not None
-            and line["baud"] == self.baud
-            and line["bits"] == 8
-            and not line["parity"]
-            and not line["two_stop"]
-        )
+        device = (self.baud, 8, False, False)
+        return line is not None and (line["baud"], line["bits"], line["parity"], line["two_stop"]) == device
 
     # -- pty ---------------------------------------------------------------------------------
     def _plug(self) -> None:
@@ -216,30 +207,28 @@ class Emulator:
                 os.close(fd)
         self._master = self._slave = -1
 
-    def _request(self, what: str, arg: int | None, timeout: float = 2.0) -> None:
+    def _replug(self, baud: int | None) -> None:
+        self._unplug()
+        self.baud = baud or self.baud
+        self._plug()
+
+    def _in_thread(self, action: Callable[..., None], *args: object, timeout: float = 2.0) -> None:
+        """Run ``action(*args)`` on the device thread, between its reads (at once if it is not running)."""
         if self._thread is None or not self._thread.is_alive():
-            self._do(what, arg)
+            action(*args)
             return
         done = threading.Event()
-        self._requests.append((what, arg, done))
+        self._requests.append((functools.partial(action, *args), done))
         os.write(self._wake_w, b"x")
         if not done.wait(timeout):
-            raise TimeoutError(f"emulator: {what} not done within {timeout} s")
-
-    def _do(self, what: str, arg: int | None) -> None:
-        if what == "unplug":
-            self._unplug()
-        elif what == "replug":
-            self._unplug()
-            self.baud = arg or self.baud
-            self._plug()
+            raise TimeoutError(f"emulator: {action.__name__.strip('_')} not done within {timeout} s")
 
     # -- the device loop ---------------------------------------------------------------------
     def _run(self) -> None:
         while not self._stop.is_set():
             while self._requests:
-                what, arg, done = self._requests.popleft()
-                self._do(what, arg)
+                action, done = self._requests.popleft()
+                action()
                 done.set()
             t = self.now()
             wait = max(0.0, min(self._next_record - t, 0.05)) if self._streaming(t) else 0.05
@@ -297,7 +286,7 @@ class Emulator:
             self._faults.popleft()
             nan = not self.device.settings.binary  # binary counts cannot be NaN
         if nan:
-            truth = self._nan_truth(truth)
+            truth = dataclasses.replace(truth, position_cm=truth.position_cm * float("nan"))
             wire = self.device.record(truth.station, self.now(), truth)[0]
         prefix, body = b"", wire
         while self._faults and self._faults[0][0] != "nan":
@@ -316,24 +305,17 @@ class Emulator:
         """One fault on the record ``body`` (or garbage before it, in ``prefix``)."""
         rng = self._rng
         if kind == "garbage":
-            return prefix + self._garbage(arg), body
+            return prefix + self._rng.randbytes(arg), body
         if len(body) < 2:
             return prefix, body
         k = rng.randrange(1, len(body))
         if kind == "garbage-inside":
-            return prefix, body[:k] + self._garbage(arg) + body[k:]
+            return prefix, body[:k] + self._rng.randbytes(arg) + body[k:]
         if kind == "cut":
             return prefix, body[:arg]
         if kind == "drop":
             return prefix, body[:k] + body[k + arg :]
         return prefix, body[:k] + bytes([body[k] | 0x80]) + body[k + 1 :]  # "high-bit"
-
-    def _nan_truth(self, truth: Truth) -> Truth:
-        nan = truth.position_cm * float("nan")
-        return Truth(truth.station, nan, truth.euler_deg, truth.quaternion, truth.button)
-
-    def _garbage(self, n: int) -> bytes:
-        return bytes(self._rng.randrange(256) for _ in range(n))
 
     def _write_garbled(self, data: bytes) -> None:
         line = self.host_line()
@@ -341,7 +323,7 @@ class Emulator:
         # A receiver at the wrong rate sees about ratio bytes per byte sent, all noise.
         n = max(1, round(len(data) * ratio))
         self.garbled_bytes += n
-        self._write(self._garbage(n))
+        self._write(self._rng.randbytes(n))
 
     def _write(self, data: bytes) -> None:
         t = self.now()

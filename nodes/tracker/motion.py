@@ -107,27 +107,22 @@ class Keyframes:
         return p, matrix_to_euler(quat_to_matrix(q)), int(self.buttons[k])
 
 
+_KEYS = ("t", "position_cm", "euler_deg")  # and "button", 0 if left out
+
+
 def _rows_from_toml(path: Path) -> list[dict]:
     doc = tomllib.loads(path.read_text())
     unknown = set(doc) - {"keyframe"}
     if unknown:
         raise MotionPathError(f"{path}: unknown table(s) {sorted(unknown)}; expected [[keyframe]]")
-    rows = []
-    for i, kf in enumerate(doc.get("keyframe", [])):
-        extra = set(kf) - {"t", "position_cm", "euler_deg", "button"}
+    rows = doc.get("keyframe", [])
+    for i, kf in enumerate(rows):
+        extra = set(kf) - {*_KEYS, "button"}
         if extra:
             raise MotionPathError(f"{path}: keyframe {i}: unknown key(s) {sorted(extra)}")
-        try:
-            rows.append(
-                {
-                    "t": kf["t"],
-                    "position_cm": kf["position_cm"],
-                    "euler_deg": kf["euler_deg"],
-                    "button": kf.get("button", 0),
-                }
-            )
-        except KeyError as e:
-            raise MotionPathError(f"{path}: keyframe {i}: missing key {e.args[0]}") from None
+        missing = [k for k in _KEYS if k not in kf]
+        if missing:
+            raise MotionPathError(f"{path}: keyframe {i}: missing key {missing[0]}")
     return rows
 
 
@@ -181,7 +176,7 @@ def _keyframes(path: Path, rows: list[dict]) -> Keyframes:
         times = np.array([r["t"] for r in rows], dtype=float)
         pos = np.array([r["position_cm"] for r in rows], dtype=float)
         eul = np.array([r["euler_deg"] for r in rows], dtype=float)
-        buttons = np.array([int(r["button"]) for r in rows])
+        buttons = np.array([int(r.get("button", 0)) for r in rows])
     except (TypeError, ValueError) as e:
         raise MotionPathError(f"{path}: keyframe values: {e}") from None
     if pos.shape != (len(rows), 3) or eul.shape != (len(rows), 3):

@@ -100,11 +100,8 @@ class TrackerNode(Node):
     def on_zero(self, msg) -> None:
         last = self.last.get(self.params.station)
         if msg.command != "zero" or last is None:
-            self.count(
-                "rejected_commands",
-                f"{topics.TRACKER_ZERO.name}: {msg.command!r} "
-                + ("is not 'zero'" if msg.command != "zero" else "before any sample"),
-            )
+            reason = "is not 'zero'" if msg.command != "zero" else "before any sample"
+            self.count("rejected_commands", f"{topics.TRACKER_ZERO.name}: {msg.command!r} {reason}")
             return
         self.calibration.zero_here(last.position_cm, last.euler_deg)
         self.log.info("zeroed at %s cm, %s deg", last.position_cm, last.euler_deg)

@@ -8,6 +8,8 @@ handshake takes up to ``drain_s + reply_timeout_s`` (plus ``reset_wait_s`` if ``
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import select
 import time
 from dataclasses import dataclass
@@ -128,16 +130,6 @@ class PortConfig:
         return Layout(tuple(items), self.binary, self.euler_full_scale_deg, self.status_letters)
 
 
-@dataclass
-class _Link:
-    """Book-keeping of the current connection (times from the port's clock, seconds)."""
-
-    last_data: float
-    last_record: float
-    last_resync: float = float("-inf")
-    junk: int = 0  # discarded bytes since the last good record
-
-
 class TrackerPort:
     """A polled ISOTRAK II connection that survives unplugging and bad data.
 
@@ -161,36 +153,31 @@ class TrackerPort:
         self.error: str | None = None
         self.reconnects = 0
         self._serial: serial.Serial | None = None
-        self._link: _Link | None = None
         self._down = "disconnected"
         self._failures = 0
         self._retry_at = float("-inf")
         self._connected_once = False
+        # The current connection, on the port's clock (s): last bytes, last resync, and the
+        # bytes discarded since the last good record.
+        self._last_data = self._last_resync = float("-inf")
+        self._junk = 0
 
-    # -- status ------------------------------------------------------------------------------
     @property
     def status(self) -> str:
         """One of ``STATUSES``: how the link is now."""
-        if self._link is None:
+        if self._serial is None:
             return self._down
         now = self.clock()
-        if now - self._link.last_data > self.config.stale_after_s:
+        if now - self._last_data > self.config.stale_after_s:
             return "stale"
-        if now - self._link.last_resync < self.config.resync_hold_s:
+        if now - self._last_resync < self.config.resync_hold_s:
             return "resyncing"
         return "ok"
 
     @property
     def counters(self) -> dict[str, int]:
         """Records, resyncs, bad bytes, replies (over every connection) and reconnects."""
-        c = self.parser.counters
-        return {
-            "records": c.records,
-            "resyncs": c.resyncs,
-            "bad_bytes": c.bad_bytes,
-            "replies": c.replies,
-            "reconnects": self.reconnects,
-        }
+        return dataclasses.asdict(self.parser.counters) | {"reconnects": self.reconnects}
 
     def fileno(self) -> int | None:
         """The open port's file descriptor (for a node's poller, e.g. ``zmq.Poller``), or None.
@@ -200,7 +187,6 @@ class TrackerPort:
         """
         return None if self._serial is None else self._serial.fileno()
 
-    # -- connection --------------------------------------------------------------------------
     def connect(self) -> None:
         """Open the port, stop streaming, configure the device, check it answers, start it.
 
@@ -212,25 +198,18 @@ class TrackerPort:
         cfg = self.config
         self.close()
         try:
-            self._serial = serial.Serial(
-                cfg.path,
-                cfg.baud,
-                bytesize=8,
-                parity="N",
-                stopbits=1,
-                timeout=0,
-                rtscts=cfg.rtscts,
-                dsrdtr=cfg.dsrdtr,
-                xonxoff=cfg.xonxoff,
+            # pyserial's default framing is 8N1, the one binary output needs.
+            port = self._serial = serial.Serial(
+                cfg.path, cfg.baud, timeout=0, rtscts=cfg.rtscts, dsrdtr=cfg.dsrdtr, xonxoff=cfg.xonxoff
             )
-            self._write(protocol.CONTINUOUS_OFF)
+            port.write(protocol.CONTINUOUS_OFF)
             self._read_until_quiet()
             if cfg.reset:
-                self._write(protocol.RESET)
+                port.write(protocol.RESET)
                 time.sleep(cfg.reset_wait_s)
                 self._read_until_quiet()
-            self._serial.reset_input_buffer()
-            self._write(
+            port.reset_input_buffer()
+            port.write(
                 protocol.data_format(cfg.binary)
                 + protocol.units(cfg.centimetres)
                 + protocol.output_list(self.layout.items)
@@ -238,46 +217,30 @@ class TrackerPort:
             )
             self._check_reply()
             self.parser.reset()
-            self._write(protocol.CONTINUOUS_ON)
+            port.write(protocol.CONTINUOUS_ON)
         except (serial.SerialException, OSError) as e:
             self.close()
             raise TrackerError(f"{cfg.path}: cannot use the port: {e}") from None
         except TrackerError:
             self.close()
             raise
-        now = self.clock()
-        self._link = _Link(last_data=now, last_record=now)
+        self._last_data, self._last_resync, self._junk = self.clock(), float("-inf"), 0
         self.reconnects += self._connected_once
         self._connected_once = True
         self.error = None
 
     def close(self) -> None:
         """Close the port (safe to call at any time)."""
-        if self._serial is not None:
-            try:
+        with contextlib.suppress(serial.SerialException, OSError):
+            if self._serial is not None:
                 self._serial.close()
-            except (serial.SerialException, OSError):
-                pass
-        self._serial, self._link = None, None
+        self._serial = None
 
-    def __enter__(self) -> TrackerPort:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def _write(self, data: bytes) -> None:
-        assert self._serial is not None  # open
-        self._serial.write(data)
-
-    def _read_until_quiet(self) -> bytes:
-        got, end = bytearray(), time.monotonic() + self.config.drain_s
-        while time.monotonic() < end:
-            chunk = self._read(self.config.quiet_s)
-            if not chunk:
-                break
-            got += chunk
-        return bytes(got)
+    def _read_until_quiet(self) -> None:
+        """Drop what arrives until the line is quiet for ``quiet_s`` (at most ``drain_s``)."""
+        end = time.monotonic() + self.config.drain_s
+        while time.monotonic() < end and self._read(self.config.quiet_s):
+            pass
 
     def _read(self, timeout_s: float) -> bytes:
         assert self._serial is not None  # open
@@ -291,16 +254,13 @@ class TrackerPort:
         while time.monotonic() < end:
             got += self._read(end - time.monotonic())
             for line in bytes(got).split(b"\n")[:-1]:
-                line += b"\n"
                 if b"ERROR" in line:
                     raise DeviceError(
                         f"{cfg.path}: the device rejected the configuration: {line.strip().decode('ascii', 'replace')}"
                     )
-                try:
-                    protocol.parse_status_reply(line)
+                with contextlib.suppress(ValueError):
+                    protocol.parse_status_reply(line + b"\n")
                     return
-                except ValueError:
-                    continue
         if got:
             raise BaudMismatchError(
                 f"{cfg.path}: {len(got)} bytes came back but no valid status reply at "
@@ -320,12 +280,12 @@ class TrackerPort:
         self._retry_at = self.clock() + min(largest, first * 2**self._failures)
         self._failures += 1
 
-    # -- reading -----------------------------------------------------------------------------
     def poll(self, timeout_s: float = 0.05) -> list[Sample]:
         """Connect if needed, then return the samples that arrive within ``timeout_s``.
 
         Never raises for device or line trouble: that shows in ``status`` and ``error``.
         """
+        cfg = self.config
         if self._serial is None:
             wait = self._retry_at - self.clock()
             if wait > 0:
@@ -342,28 +302,19 @@ class TrackerPort:
         try:
             data = self._read(timeout_s)
         except (serial.SerialException, OSError) as e:
-            self._give_up("disconnected", f"{self.config.path}: port lost: {e}")
+            self._give_up("disconnected", f"{cfg.path}: port lost: {e}")
             return []
-        return self._take(data)
-
-    def _take(self, data: bytes) -> list[Sample]:
-        link, now = self._link, self.clock()
-        assert link is not None  # connected: poll reads only then
+        now, counters = self.clock(), self.parser.counters
         if not data:
-            if now - link.last_data > self.config.reconnect_after_s:
-                self._give_up("stale", f"{self.config.path}: no data for {now - link.last_data:.1f} s; reconnecting")
+            if now - self._last_data > cfg.reconnect_after_s:
+                self._give_up("stale", f"{cfg.path}: no data for {now - self._last_data:.1f} s; reconnecting")
             return []
-        link.last_data = now
-        bad_before, resyncs_before = self.parser.counters.bad_bytes, self.parser.counters.resyncs
+        self._last_data = now
+        bad_before, resyncs_before = counters.bad_bytes, counters.resyncs
         samples = self.parser.feed(data, time.monotonic_ns())
-        if self.parser.counters.resyncs != resyncs_before:
-            link.last_resync = now
-        if samples:
-            link.last_record, link.junk = now, 0
-        else:
-            link.junk += self.parser.counters.bad_bytes - bad_before
-            if link.junk > self.config.junk_limit:
-                self._give_up(
-                    "resyncing", f"{self.config.path}: {link.junk} bytes without a valid record; reconnecting"
-                )
+        if counters.resyncs != resyncs_before:
+            self._last_resync = now
+        self._junk = 0 if samples else self._junk + counters.bad_bytes - bad_before
+        if self._junk > cfg.junk_limit:
+            self._give_up("resyncing", f"{cfg.path}: {self._junk} bytes without a valid record; reconnecting")
         return samples

@@ -35,18 +35,14 @@ SUSPEND = b"\x13"  # Ctrl-S
 RESUME = b"\x11"  # Ctrl-Q
 
 
-def _number(x: float) -> bytes:
-    return b"%.6g" % float(x)
-
-
 def _command(letter: bytes, *args: float) -> bytes:
-    return letter + b",".join(_number(a) for a in args) + b"\r"
+    return letter + b",".join(b"%.6g" % float(a) for a in args) + b"\r"
 
 
 def output_list(items: tuple[int, ...] | list[int]) -> bytes:
     """``O`` command: one output list for all stations (no station number on the ISOTRAK II)."""
     Layout(tuple(items))  # validates the item numbers
-    return b"O" + b",".join(b"%d" % i for i in items) + b"\r"
+    return _command(b"O", *items)
 
 
 def units(centimetres: bool) -> bytes:
@@ -132,7 +128,8 @@ class Counters:
     replies: int = 0
 
 
-_HIGH_BIT = re.compile(rb"[\x80-\xff]")
+_HIGH_BIT = re.compile(rb"[\x80-\xff]")  # a binary record's start marker
+_ASCII_START = re.compile(rb"[02]")  # an ASCII record ('0') or a text reply ('2')
 _MAX_REPLY = 256  # longest type-2 text reply accepted between records (bytes)
 _REPLY_HEAD = re.compile(rb"2[ 12][A-Za-z]")
 
@@ -192,15 +189,10 @@ class Parser:
         """
         t = time.monotonic_ns() if t_ns is None else t_ns
         self._buf += data
-        step = self._step_binary if self.layout.binary else self._step_ascii
         out: list[Sample] = []
-        pos = 0
-        while pos < len(self._buf):
-            pos, sample, wait = step(pos, t)
-            if sample is not None:
-                out.append(sample)
-            if wait:
-                break
+        pos, wait = 0, False
+        while not wait and pos < len(self._buf):
+            pos, wait = self._step(pos, t, out)
         del self._buf[:pos]
         return out
 
@@ -210,43 +202,50 @@ class Parser:
             self.counters.resyncs += 1
             self._synced = False
 
-    def _accept(self, record: bytes | bytearray, t: int) -> Sample | None:
+    def _accept(self, record: bytes | bytearray, t: int, out: list[Sample]) -> bool:
+        """Append the record's sample to ``out`` if it is a valid, plausible record."""
         decoded = decode_record(self.layout, record, self.inches)
-        if decoded is None:
-            return None
+        if decoded is None or not _plausible(decoded[2], self.consistency_deg):
+            return False
         station, status, values = decoded
-        if not _plausible(values, self.consistency_deg):
-            return None
         quat = values.get(11)
         euler = values[4] if 4 in values else matrix_to_euler(quat_to_matrix(values[11]))
         self.counters.records += 1
         self._synced = True
-        return Sample(station, values[2], euler, int(status == ord("@")), t, quat)
+        out.append(Sample(station, values[2], euler, int(status == ord("@")), t, quat))
+        return True
 
-    def _step_ascii(self, pos: int, t: int) -> tuple[int, Sample | None, bool]:
-        """One parsing step at ``pos``: returns (new pos, sample or None, wait for more)."""
+    def _step(self, pos: int, t: int, out: list[Sample]) -> tuple[int, bool]:
+        """One parsing step at ``pos``: returns (new pos, wait for more bytes).
+
+        Bytes that cannot start a record are discarded up to the next that can; a start that
+        holds no valid record costs one byte.
+        """
         buf, n = self._buf, self.layout.wire_length
-        head = buf[pos]
-        if head == 0x30:  # '0': a record can start here
-            if len(buf) - pos < n:
-                return pos, None, True
-            sample = self._accept(buf[pos : pos + n], t)
-            if sample is not None:
-                return pos + n, sample, False
-        elif head == 0x32:  # '2': perhaps a text reply to a command, mixed into the stream
-            if len(buf) - pos < 3:
-                return pos, None, True
+        m = (_HIGH_BIT if self.layout.binary else _ASCII_START).search(buf, pos)
+        start = len(buf) if m is None else m.start()
+        if start > pos:
+            self._discard(start - pos)
+            return start, False
+        if buf[pos] == 0x32:  # ASCII '2': perhaps a text reply to a command, mixed into the stream
             reply, wait = self._reply_at(pos)
-            if wait:
-                return pos, None, True
             if reply:
                 self.replies.append(reply)
                 self.counters.replies += 1
-                return pos + len(reply), None, False
-        # Not a record start: skip to the next byte that could begin one.
-        nxt = min((i for i in (buf.find(b"0", pos + 1), buf.find(b"2", pos + 1)) if i >= 0), default=len(buf))
-        self._discard(nxt - pos)
-        return nxt, None, False
+                return pos + len(reply), False
+            if wait:
+                return pos, True
+        else:
+            cut = _HIGH_BIT.search(buf, pos + 1, pos + n) if self.layout.binary else None
+            if cut is not None:  # a second binary start marker inside the window: this record was cut
+                self._discard(cut.start() - pos)
+                return cut.start(), False
+            if len(buf) - pos < n:
+                return pos, True
+            if self._accept(buf[pos : pos + n], t, out):
+                return pos + n, False
+        self._discard(1)
+        return pos + 1, False
 
     def _reply_at(self, pos: int) -> tuple[bytes | None, bool]:
         """A type-2 reply (``2``, station or blank, a letter, text, CR LF) at ``pos``.
@@ -254,7 +253,9 @@ class Parser:
         Returns (reply or None, wait for more bytes). A candidate that holds a valid record
         is no reply (garbage that happens to look like a header must not eat records).
         """
-        buf = self._buf
+        buf, n = self._buf, self.layout.wire_length
+        if len(buf) - pos < 3:
+            return None, True
         # Real replies come whole, between records; out of sync a '2' is more likely noise.
         if not self._synced or not _REPLY_HEAD.match(buf, pos):
             return None, False
@@ -262,36 +263,13 @@ class Parser:
         if end < 0:
             return None, len(buf) - pos < _MAX_REPLY
         reply = bytes(buf[pos : end + 1])
-        n = self.layout.wire_length
-        starts = (i for i in range(len(reply)) if reply[i] == 0x30)
         if (
             not reply.endswith(b"\r\n")
             or not reply.isascii()
-            or any(decode_record(self.layout, buf[pos + i : pos + i + n]) for i in starts)
+            or any(decode_record(self.layout, buf[i : i + n]) for i in range(pos, end) if buf[i] == 0x30)
         ):
             return None, False
         return reply, False
-
-    def _step_binary(self, pos: int, t: int) -> tuple[int, Sample | None, bool]:
-        buf, n = self._buf, self.layout.wire_length
-        m = _HIGH_BIT.search(buf, pos)
-        if m is None:  # no start marker: everything here is junk
-            self._discard(len(buf) - pos)
-            return len(buf), None, True
-        start = m.start()
-        if start > pos:
-            self._discard(start - pos)
-        nxt = _HIGH_BIT.search(buf, start + 1, start + n)
-        if nxt is not None:  # a marker inside the window: this record was cut
-            self._discard(nxt.start() - start)
-            return nxt.start(), None, False
-        if len(buf) - start < n:
-            return start, None, True
-        sample = self._accept(buf[start : start + n], t)
-        if sample is None:
-            self._discard(1)
-            return start + 1, None, False
-        return start + n, sample, False
 
 
 def _plausible(values: dict[int, NDArray[np.float64]], tol_deg: float) -> bool:

@@ -42,12 +42,9 @@ ITEMS: dict[int, tuple[str, int, str]] = {
     11: ("quaternion", 4, "unit"),
 }
 _SEPARATOR = {0: b" ", 1: b"\r\n"}
-_FORMAT = {"length": b"%7.2f", "angle": b"%7.2f", "unit": b"%7.4f"}
-_FIELD = {
-    "length": re.compile(rb" *-?\d{1,4}\.\d\d"),
-    "angle": re.compile(rb" *-?\d{1,4}\.\d\d"),
-    "unit": re.compile(rb" *-?\d\.\d{4}"),
-}
+_TWO_PLACES, _FOUR_PLACES = re.compile(rb" *-?\d{1,4}\.\d\d"), re.compile(rb" *-?\d\.\d{4}")
+# Kind -> ASCII format and the 7-byte fields it prints.
+_ASCII = {"length": (b"%7.2f", _TWO_PLACES), "angle": (b"%7.2f", _TWO_PLACES), "unit": (b"%7.4f", _FOUR_PLACES)}
 
 
 class RecordFormatError(ValueError):
@@ -161,7 +158,7 @@ def encode_record(
             parts.append(struct.pack(f"<{count}h", *counts.tolist()))
         else:
             # + 0.0 turns -0.0 into 0.0; a tiny negative still prints "-0.00", as C does.
-            parts.extend(_FORMAT[kind] % (x + 0.0) for x in v.tolist())
+            parts.extend(_ASCII[kind][0] % (x + 0.0) for x in v.tolist())
     raw = b"".join(parts)
     return pack7(raw) if layout.binary else raw
 
@@ -209,7 +206,7 @@ def decode_record(
             pos += 2 * count
         else:
             fields = [raw[pos + 7 * k : pos + 7 * k + 7] for k in range(count)]
-            if not all(_FIELD[kind].fullmatch(f) for f in fields):
+            if not all(_ASCII[kind][1].fullmatch(f) for f in fields):
                 return None
             v = np.array([float(f) for f in fields])
             values[item] = v * CM_PER_INCH if kind == "length" and inches else v

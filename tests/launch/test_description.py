@@ -4,12 +4,22 @@ from __future__ import annotations
 
 import itertools
 import json
+import signal
 import sys
 from pathlib import Path
 
 import pytest
 
-from liquidlab.launch.description import LAUNCH_DIR, LaunchError, find, load, package_path, parse_assignments, resolve
+from liquidlab.launch.description import (
+    LAUNCH_DIR,
+    LaunchError,
+    failed,
+    find,
+    load,
+    package_path,
+    parse_assignments,
+    resolve,
+)
 
 EXAMPLE = """
 description = "The whole lab"
@@ -119,7 +129,8 @@ def test_name_defaults_to_kind_and_an_empty_argument_leaves_the_param_unset(tmp_
         ("node = 3\n", "node", "expected an array"),
         ("[[node]]\nname = 'x'\n", "node[0].kind", "missing"),
         ("[[node]]\nkind = 'liqiud'\n", "node[0].kind", "unknown node kind 'liqiud'"),
-        ("[[node]]\nkind = 'liquid'\nrespawn = 'yes'\n", "node[0].respawn", "expected a boolean"),
+        ("[[node]]\nkind = 'liquid'\nrespawn = 'yes'\n", "node[0].respawn", "must be true, false or 'on-failure'"),
+        ("[[node]]\nkind = 'liquid'\nrespawn = 1\n", "node[0].respawn", "expected a boolean or a string"),
         ("[[node]]\nkind = 'liquid'\nrequired = 1\n", "node[0].required", "expected a boolean"),
         ("[[node]]\nkind = 'liquid'\nrespawn_delay = true\n", "node[0].respawn_delay", "expected a number"),
         ("[[node]]\nkind = 'liquid'\nrespawn_delay = -1\n", "node[0].respawn_delay", ">= 0"),
@@ -428,3 +439,19 @@ def test_the_lab_runs_in_lockstep_exactly_when_headless(monkeypatch) -> None:
         plan = resolve(desc, {"render": render})
         assert plan.args["lockstep"] == want
         assert all(e.params.get("lockstep") == want for e in plan.entries if e.name in ("liquid", "colour", "script"))
+
+
+@pytest.mark.parametrize(
+    "code, failed_",
+    [(0, False), (2, False), (1, True), (-signal.SIGKILL, True), (-signal.SIGSEGV, True), (-signal.SIGTERM, False)],
+)
+def test_a_failure_is_a_crash_or_a_kill_not_bad_input_or_a_stop(code: int, failed_: bool) -> None:
+    assert failed(code) is failed_
+
+
+def test_the_lab_respawns_every_stateful_node_on_failure() -> None:
+    plan = resolve(load(LAUNCH_DIR / "lab.toml"), {"render": "headless", "input": "script"})
+    sup = {e.kind: e.supervision for e in plan.entries}
+    assert sup["liquid"].required and sup["liquid"].respawn == "on-failure"
+    assert sup["colour"].respawn is True and sup["script"].respawn is True
+    assert sup["hub"].respawn is True

@@ -122,7 +122,7 @@ respawn = "often"
     code, out = run.finish()
     err = run.proc.stderr.read() if run.proc.stderr else ""
     assert code == 2
-    assert "launch0.toml: process[1].respawn: expected a boolean, got string 'often'" in err
+    assert "launch0.toml: process[1].respawn: must be true, false or 'on-failure'" in err
     assert out == ""
     assert not marker.exists() and not (tmp_path / "logs").exists()
 

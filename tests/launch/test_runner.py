@@ -64,7 +64,7 @@ cmd = ["$(python)", "-c", "import time; print('early'); time.sleep(60)"]
     assert log_dir.parent == tmp_path / "logs"
     talker = (log_dir / "talker.log").read_text()
     assert "hello\noops\npartial\n--- exited with code 0\n" in talker
-    assert {p.name for p in log_dir.iterdir()} == {"talker.log", "env.log", "py.log"}
+    assert {p.name for p in log_dir.iterdir()} == {"talker.log", "env.log", "py.log", "state"}
 
 
 def test_a_burst_of_output_arrives_whole(launch, tmp_path: Path) -> None:
@@ -309,3 +309,52 @@ def test_nice_lowers_the_child_priority_below_the_launchers(tmp_path: Path) -> N
     own = os.nice(0)
     assert code == 0
     assert re.search(rf"\[child\] nice {own + 7}\b", out) and re.search(rf"\[plain\] nice {own}\b", out), out
+
+
+# A child that fails on its first two runs (a signal, a crash) and ends well on its third: a
+# file in the log folder counts its runs.
+_THIRD_RUN_ENDS = """
+import os, pathlib, signal, sys
+runs = pathlib.Path(os.environ["LIQUIDLAB_STATE_DIR"]) / "runs"
+n = len(runs.read_text()) if runs.exists() else 0
+runs.write_text("x" * (n + 1))
+if n == 0:
+    os.kill(os.getpid(), signal.SIGKILL)
+if n == 1:
+    raise RuntimeError("a crash")
+print("ended by the user", flush=True)
+"""
+
+
+def test_on_failure_respawns_a_kill_and_a_crash_and_a_clean_exit_ends_the_launch(tmp_path: Path) -> None:
+    child = _entry("child", "liquid", _THIRD_RUN_ENDS, required=True, respawn="on-failure", respawn_delay=0.05)
+    other = _entry("other", None, "import time; time.sleep(60)")
+    started = time.monotonic()
+    code, out = _run(tmp_path, child, other, sigterm_timeout=0.5)
+    assert code == 0 and time.monotonic() - started < 20
+    assert "child: killed by SIGKILL" in out and "child: exited with code 1" in out
+    assert len(re.findall(r"child: respawning in", out)) == 2
+    assert "[child] ended by the user" in out and "child is required: stopping the launch" in out
+    assert "other: killed by SIGINT" in out
+
+
+@pytest.mark.parametrize(
+    "script, how",
+    [
+        ("import sys; sys.exit(2)", "exited with code 2"),
+        ("import os, signal; os.kill(os.getpid(), signal.SIGTERM)", "killed by SIGTERM"),
+    ],
+)
+def test_on_failure_leaves_bad_input_and_a_stop_request_alone(tmp_path: Path, script: str, how: str) -> None:
+    child = _entry("child", None, script, respawn="on-failure", respawn_delay=0.05)
+    code, out = _run(tmp_path, child)
+    assert f"child: {how}" in out and "respawning" not in out
+
+
+def test_children_get_a_private_state_folder_and_the_launch_id(tmp_path: Path) -> None:
+    show = "import os; print('state', os.environ['LIQUIDLAB_STATE_DIR'], os.environ['LIQUIDLAB_LAUNCH_ID'])"
+    code, out = _run(tmp_path, _entry("a", None, show), _entry("b", None, show))
+    states = re.findall(r"\] state (\S+) (\S+)$", out, re.M)
+    assert code == 0 and len(states) == 2 and states[0] == states[1]
+    assert Path(states[0][0]) == tmp_path / "state" and len(states[0][1]) == 16
+    assert (tmp_path / "state").stat().st_mode & 0o777 == 0o700

@@ -15,14 +15,18 @@ from liquidlab.nodes.runtime import graph as g
 
 pytestmark = pytest.mark.timeout(90)
 
+#: The verbs of DESIGN.md 2.1.
+CONTRACT = {"run", "launch", "record", "play", "info", "analyze", "bench", "node list", "node info", "msg list"}
+CONTRACT |= {"msg show"} | {f"topic {v}" for v in ("list", "echo", "hz", "bw", "info", "pub")}
+
 
 def test_every_verb_has_help(procs):
-    from liquidlab.tools.cli import VERBS, _available
+    from liquidlab.tools.cli import verb_modules
 
-    assert set(_available()) <= set(VERBS)
-    for verb in _available():
-        result = procs.cli(*verb.split(), "--help")
-        assert result.returncode == 0 and "usage:" in result.stdout, verb
+    assert CONTRACT <= {m.NAME for m in verb_modules()}
+    for module in verb_modules():
+        result = procs.cli(*module.NAME.split(), "--help")
+        assert result.returncode == 0 and "usage:" in result.stdout, module.NAME
 
 
 def test_msg_list_and_show(procs):

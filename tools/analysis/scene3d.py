@@ -46,7 +46,7 @@ def polydata(poly: geo.Polyhedron, skip: int | None = None):
 
 def bodies(run: Run, t: float) -> list[dict]:
     """Per container at time t: name, glass (its outer solid in the world, and the index of the
-    face over its mouth, not drawn), liquid solid (or None), volume (m^3), colour."""
+    face over its mouth, not drawn), liquid solid (None when empty or degenerate), volume (m^3), colour."""
     scene, state = run.scene(), cast("ContainerStates | None", run.at("/liquid/containers", t))
     if scene is None or state is None:
         return []
@@ -63,6 +63,8 @@ def bodies(run: Run, t: float) -> list[dict]:
         shell = geo.outer(spec)
         rim = int(np.argmax(geo.planes(shell)[0][:, 1]))  # the face over the mouth: body +y
         liquid = geo.clip_below(cav, c.level_y) if c.volume > 0 else None
+        if liquid is not None and len(liquid.faces) < 4:
+            liquid = None  # a sliver of a body is no solid
         out.append(
             {
                 "name": c.name,
@@ -105,7 +107,7 @@ def render(run: Run, t: float, path: Path, size: tuple[int, int] = (480, 360)) -
         shell, rim = b["glass"]
         plotter.add_mesh(polydata(shell, skip=rim), color=GLASS, opacity=0.25)
         corners.append(shell.vertices)
-        if b["liquid"] is not None and len(b["liquid"].faces) >= 4:
+        if b["liquid"] is not None:
             plotter.add_mesh(polydata(b["liquid"]), color=tuple(b["colour"][:3]), lighting=False)
     for box in faucet_bounds(run):
         plotter.add_mesh(pv.Box(bounds=box), color=FAUCET)
@@ -139,21 +141,11 @@ def export_vtk(run: Run, times: list[float], directory: Path) -> Path:
 
 def liquid_mesh(run: Run, t: float):
     """All liquid bodies at t in one PolyData, with per-cell `container` index and `colour` (RGBA)."""
-    pv = _pyvista()
-    points: list[np.ndarray] = []
-    faces, container, colour = [], [], []
+    meshes = []
     for index, b in enumerate(bodies(run, t)):
-        if b["liquid"] is None or len(b["liquid"].faces) < 4:
-            continue
-        offset = sum(len(p) for p in points)
-        points.append(b["liquid"].vertices)
-        for f in b["liquid"].faces:
-            faces.append([len(f), *(f + offset)])
-            container.append(index)
-            colour.append(b["colour"][:4])
-    if not points:
-        return pv.PolyData()
-    mesh = pv.PolyData(np.vstack(points), np.hstack(faces).astype(np.int64))
-    mesh.cell_data["container"] = np.array(container, dtype=np.int32)
-    mesh.cell_data["colour"] = np.array(colour, dtype=np.float32)
-    return mesh
+        if b["liquid"] is not None:
+            mesh = polydata(b["liquid"])
+            mesh.cell_data["container"] = np.full(mesh.n_cells, index, dtype=np.int32)
+            mesh.cell_data["colour"] = np.tile(np.asarray(b["colour"][:4], dtype=np.float32), (mesh.n_cells, 1))
+            meshes.append(mesh)
+    return meshes[0].append_polydata(*meshes[1:]) if meshes else _pyvista().PolyData()

@@ -1,4 +1,18 @@
-"""Benchmark suites for `liquidlab bench`: each module has run(out_dir, quick) -> dict."""
+"""Benchmark suites for `liquidlab bench`: each module has run(out_dir, quick) -> dict and table(results) -> str.
+
+The helpers here are the suites' common parts: pacing, timing loops, summaries and the JSON file.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+
+from liquidlab.tools.stats import _describe
 
 
 class Pacer:
@@ -10,11 +24,63 @@ class Pacer:
     """
 
     def __init__(self, rate_hz: float):
-        import time
-
-        self._period, self._clock, self._sleep = 1.0 / rate_hz, time.perf_counter, time.sleep
-        self._due = self._clock()
+        self._period = 1.0 / rate_hz
+        self._due = time.perf_counter()
 
     def wait(self) -> None:
-        self._due = max(self._due + self._period, self._clock())
-        self._sleep(max(0.0, self._due - self._clock()))
+        self._due = max(self._due + self._period, time.perf_counter())
+        time.sleep(max(0.0, self._due - time.perf_counter()))
+
+
+def timed(fn: Callable[[], object], n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall times and process CPU times (ms) of n calls of `fn`.
+
+    On a shared machine the wall time includes waiting for a core; the CPU time does not.
+    """
+    wall, cpu = np.empty(n), np.empty(n)
+    for i in range(n):
+        t, c = time.perf_counter(), time.process_time()
+        fn()
+        wall[i] = (time.perf_counter() - t) * 1e3
+        cpu[i] = (time.process_time() - c) * 1e3
+    return wall, cpu
+
+
+def describe(values: Iterable[float], *figures: str) -> dict:
+    """`figures` of `values` (`tools.stats`'s names: p50, p99, min, max, mean, std) and their count n;
+    each figure None when there are no values."""
+    a = np.asarray(list(values), dtype=np.float64)
+    return _describe(a, *(figures or ("p50", "p99"))) | {"n": int(a.size)}
+
+
+def spread(values: Iterable[float | None]) -> dict | None:
+    """Median, min and max of the values that are not None (None if there are none): how a
+    figure moved over repeats or slices."""
+    a = np.array([v for v in values if v is not None], dtype=np.float64)
+    if not a.size:
+        return None
+    return {"median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
+
+
+def median_range(s: dict | None, digits: int = 1) -> str:
+    """A `spread` as `median (min–max)`, or a dash."""
+    if not s:
+        return "–"
+    return f"{s['median']:.{digits}f} ({s['min']:.{digits}f}–{s['max']:.{digits}f})"
+
+
+def wait_until(predicate: Callable[[], object], timeout_s: float, what: str) -> None:
+    """Poll `predicate` every 20 ms; RuntimeError naming `what` if it is still false after `timeout_s`."""
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > end:
+            raise RuntimeError(f"bench: {what} within {timeout_s:g} s")
+        time.sleep(0.02)
+
+
+def write(out_dir: Path, suite: str, results: dict) -> dict:
+    """Write `results` to out_dir/SUITE.json (making out_dir) and return them."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / f"{suite}.json").write_text(json.dumps(results, indent=2))
+    return results

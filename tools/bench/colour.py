@@ -8,8 +8,6 @@ returns the results; ``table(results)`` renders them as Markdown. Run it with
   and 0.16 m across, d = 3 mm, 3 layers, both DCS buffers, the faucet's 10 particles per
   tick landing in the larger one, the smaller one diffusing a drop), float32 and float64,
   against the seed's one-step scheme in the same run;
-- lab: the shipped ``lab.toml`` through the liquid geometry: the tank at rest, the tap
-  filling the cup (its level rises, so it is re-masked every tick), both DCS buffers;
 - moving cup: the lab's scripted demo (``nodes/script/scripts/demo.toml``: fill under the tap,
   carry, pour into the tank, dip, lift) through the liquid model, fed to a real colour node as
   the running lab feeds it (its ``/liquid/containers`` and ``/liquid/inflow`` callbacks, the
@@ -25,7 +23,6 @@ returns the results; ``table(results)`` renders them as Markdown. Run it with
 from __future__ import annotations
 
 import functools
-import json
 import math
 import time
 import uuid
@@ -37,9 +34,9 @@ from liquidlab.messages import InflowEvent
 from liquidlab.nodes.colour.diffusion import Diffuser, choose_method
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.reference import exact
-from liquidlab.nodes.colour.side import face_normals, liquid_side_faces
+from liquidlab.nodes.colour.side import face_normals
 from liquidlab.nodes.world.scene import load_scene, scene_from_dict
-from liquidlab.tools.bench import Pacer
+from liquidlab.tools.bench import Pacer, describe, timed, write
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 SCRIPTS = Path(__file__).resolve().parents[2] / "nodes" / "script" / "scripts"
@@ -50,25 +47,6 @@ TICK = 1 / 120
 RADII = {"tank": 0.12, "cup": 0.08}
 CENTRES = {"tank": np.array([0.0, 0.1, 0.0]), "cup": np.array([0.3, 0.1, 0.0])}
 LEVEL_Y = 0.1
-
-
-def _timed(fn, n: int) -> np.ndarray:
-    """Wall times (ms) of n calls."""
-    out = np.empty(n)
-    for i in range(n):
-        t = time.perf_counter()
-        fn()
-        out[i] = (time.perf_counter() - t) * 1e3
-    return out
-
-
-def _stats(ms: np.ndarray) -> dict:
-    return {
-        "p50": float(np.median(ms)),
-        "p99": float(np.percentile(ms, 99)),
-        "iqr": float(np.subtract(*np.percentile(ms, [75, 25]))),
-        "n": int(len(ms)),
-    }
 
 
 def _scene():
@@ -137,47 +115,6 @@ def _faucet_tick(model, rng):
     return model.step(TICK)
 
 
-def _outputs(model, name: str, changed: bool):
-    """The node's two images of a container; ``changed``: as after a tick that changed its
-    fields (the model reuses the images of an unchanged field)."""
-    if changed:
-        for f in model.fields(name).values():
-            if f is not None:
-                f.touch()
-    return model.surface(name), model.side(name)
-
-
-def bench_parts(quick: bool) -> dict:
-    """Where a float32 tick goes: the 10 inflows, the geometry updates, the diffusion; and
-    the outputs the node makes at up to 60 Hz when the renderer subscribes (surface and
-    side colour of both containers)."""
-    model = default_scene()
-    n = 100 if quick else 400
-    events = [
-        InflowEvent(
-            container="tank",
-            position=(CENTRES["tank"] + [0.03, 0, 0]).tolist(),
-            volume=1e-7,
-            colour=np.asarray([0.9, 0.1, 0.1, 1.0]),
-            source="faucet",
-        )
-    ] * 10
-
-    def inflows() -> None:
-        for e in events:
-            model.inflow(e)
-        model.flush()
-
-    parts = {
-        "10 inflows (checked, then deposited)": inflows,
-        "geometry (2 containers)": lambda: [_place(model, k) for k in RADII],
-        "diffusion step": lambda: model.step(TICK),
-        "outputs (surface + side, 2 containers)": lambda: [_outputs(model, k, True) for k in RADII],
-        "outputs again, fields unchanged (reused)": lambda: [_outputs(model, k, False) for k in RADII],
-    }
-    return {k: _stats(_timed(fn, n)) for k, fn in parts.items()}
-
-
 def bench_tick(quick: bool) -> dict:
     """Ticks of the three variants interleaved (one of each in turn), so that the load of
     a shared machine falls on all alike and the ratios to the seed's scheme hold."""
@@ -192,76 +129,18 @@ def bench_tick(quick: bool) -> dict:
     for k, model in models.items():
         for _ in range(20):
             _faucet_tick(model, rngs[k])
-    ms = {k: np.empty(n) for k in variants}
+    ms: dict[str, list[float]] = {k: [] for k in variants}
     work: dict[str, list[int]] = {k: [] for k in variants}
-    for i in range(n):
+    for _ in range(n):
         for k, model in models.items():
             t = time.perf_counter()
             work[k].append(_faucet_tick(model, rngs[k]))
-            ms[k][i] = (time.perf_counter() - t) * 1e3
-    out = {k: _stats(ms[k]) | {"substeps_per_tick": float(np.mean(work[k]))} for k in variants}
+            ms[k].append((time.perf_counter() - t) * 1e3)
+    out = {k: describe(ms[k]) | {"substeps_per_tick": float(np.mean(work[k]))} for k in variants}
     base = out["seed one-step (float32)"]["p50"]
     for row in out.values():
         row["ratio_to_seed"] = row["p50"] / base
     return out
-
-
-def _lab_geometry(ticks: int):
-    """Per tick of the lab scene: (name, section, level, C, r, faces, normals) for the tank
-    at rest and the cup filling under the tap by 1 mL a tick (the liquid geometry's work,
-    done before timing: the timed part is the colour model's)."""
-    from liquidlab.nodes.liquid.level import level_for_volume
-    from liquidlab.nodes.world import geometry as g
-
-    scene = load_scene(SCENES / "lab.toml")
-    tap = np.array(scene.faucets[0].position)
-    bases = {"tank": np.array(scene.containers[0].base), "cup": tap * [1, 0, 1] + [0, 0.30, 0]}
-    volumes = {"tank": scene.containers[0].volume_ml * 1e-6, "cup": 50e-6}
-    frames = []
-    for t in range(ticks):
-        frame = []
-        for spec in scene.containers:
-            body = g.transformed(g.cavity(spec), np.eye(3), bases[spec.name])
-            centre, radius = g.enclosing_sphere(spec)
-            volume = volumes[spec.name] + (t * 1e-6 if spec.name == "cup" else 0.0)
-            level = level_for_volume(body, volume).y
-            faces, normals = liquid_side_faces(g.clip_below(body, level))
-            frame.append((spec.name, g.section(body, level), level, centre + bases[spec.name], radius, faces, normals))
-        frames.append(frame)
-    return scene, tap, frames
-
-
-def bench_lab(quick: bool) -> dict:
-    """The shipped lab scene: the tank at rest, the tap filling the cup (10 particles a tick)."""
-    n = 100 if quick else 400
-    scene, tap, frames = _lab_geometry(n + 20)
-    model = ColourModel(scene)
-    model.set_view([0.1, 0.5, -0.9])
-    work = []
-
-    def tick(frame):
-        for name, section, level, centre, radius, faces, normals in frame:
-            model.update_container(name, section, level, centre, radius)
-            model.set_side_faces(name, faces, normals)
-            if name == "cup":
-                for _ in range(10):
-                    model.inflow(
-                        InflowEvent(
-                            container="cup",
-                            position=[tap[0], level, tap[2]],
-                            volume=1e-7,
-                            colour=[0.9, 0.1, 0.1, 1.0],
-                            source="faucet",
-                        )
-                    )
-        work.append(model.step(TICK))
-
-    for frame in frames[:20]:
-        tick(frame)
-    work.clear()
-    it = iter(frames[20:])
-    ms = _timed(lambda: tick(next(it)), n)
-    return _stats(ms) | {"substeps_per_tick": float(np.mean(work))}
 
 
 def _demo_frames(quick: bool):
@@ -314,7 +193,7 @@ def bench_moving(quick: bool, warm: int = 120, paced: bool = False) -> dict:
             cpu[i], wall[i] = time.thread_time() - c, time.perf_counter() - t
     finally:
         node.close()
-    return {"cpu": _stats(1e3 * cpu[warm:]), "wall": _stats(1e3 * wall[warm:]), "ticks": len(frames)}
+    return {"cpu": describe(1e3 * cpu[warm:]), "wall": describe(1e3 * wall[warm:]), "ticks": len(frames)}
 
 
 def bench_flat(quick: bool) -> dict:
@@ -324,15 +203,15 @@ def bench_flat(quick: bool) -> dict:
         _place(model, name)
     work = []
     n = 500 if quick else 3000
-    ms = _timed(lambda: work.append(model.step(TICK)), n)
+    ms = timed(lambda: work.append(model.step(TICK)), n)[0]
 
     def with_geometry():
         for name in RADII:
             _place(model, name)
         work.append(model.step(TICK))
 
-    geometry = _stats(_timed(with_geometry, n))
-    return _stats(ms) | {"substeps": int(sum(work)), "with_geometry": geometry}
+    geometry = describe(timed(with_geometry, n)[0])
+    return describe(ms) | {"substeps": int(sum(work)), "with_geometry": geometry}
 
 
 def _sharp(mask, layers=3):
@@ -384,7 +263,7 @@ def bench_pareto(quick: bool) -> list:
                     fields = np.repeat(u0, 5, axis=0).astype(np.float32)
                     d32 = Diffuser(mask, 5, 3, np.float32)
                     with np.errstate(all="ignore"):
-                        ms = _timed(functools.partial(d32.step, fields, dprime, method), 5 if quick else 15)
+                        ms = timed(functools.partial(d32.step, fields, dprime, method), 5 if quick else 15)[0]
                     group.append(
                         dict(
                             n=n,
@@ -449,67 +328,40 @@ def plot(rows: list, path: Path) -> None:
 
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run every part; write colour.json and colour_pareto.png; return the results."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     res: dict = {
         "targets_ms": TARGETS_MS,
         "tick": bench_tick(quick),
-        "parts": bench_parts(quick),
-        "lab": bench_lab(quick),
         "moving": bench_moving(quick),
         "moving_paced": bench_moving(quick, paced=True),
         "flat_tick": bench_flat(quick),
         "pareto": bench_pareto(quick),
         "quick": quick,
     }
-    (out_dir / "colour.json").write_text(json.dumps(res, indent=2))
-    plot(res["pareto"], out_dir / "colour_pareto.png")
+    write(out_dir, "colour", res)
+    plot(res["pareto"], Path(out_dir) / "colour_pareto.png")
     return res
 
 
 def table(results: dict) -> str:
     """The results as Markdown tables."""
+
+    def row(label: str, r: dict, digits: int = 3, substeps: str = "", ratio: str = "") -> str:
+        return f"| {label} | {r['p50']:.{digits}f} | {r['p99']:.{digits}f} | {substeps} | {ratio} |"
+
+    moving, paced, flat = results["moving"], results["moving_paced"], results["flat_tick"]
     lines = [
-        "| colour tick (default scene) | p50 ms | p99 ms | IQR ms | substeps/tick | ÷ seed |",
-        "|---|---|---|---|---|---|",
-    ]
-    for label, r in results["tick"].items():
-        lines.append(
-            f"| {label} | {r['p50']:.3f} | {r['p99']:.3f} | {r['iqr']:.3f} | "
-            f"{r['substeps_per_tick']:.1f} | {r['ratio_to_seed']:.2f} |"
-        )
-    for label, r in results.get("parts", {}).items():
-        lines.append(f"| part: {label} | {r['p50']:.3f} | {r['p99']:.3f} | {r['iqr']:.3f} | | |")
-    r = results["lab"]
-    lines.append(
-        f"| lab.toml: tap fills the cup, tank at rest | {r['p50']:.3f} | {r['p99']:.3f} | "
-        f"{r['iqr']:.3f} | {r['substeps_per_tick']:.1f} | |"
-    )
-    if "moving" in results:
-        c, w = results["moving"]["cpu"], results["moving"]["wall"]
-        lines.append(
-            f"| moving cup (the lab's scripted demo), node tick CPU | {c['p50']:.3f} | "
-            f"{c['p99']:.3f} | {c['iqr']:.3f} | | |"
-        )
-        lines.append(
-            f"| moving cup (the lab's scripted demo), node tick wall | {w['p50']:.3f} | "
-            f"{w['p99']:.3f} | {w['iqr']:.3f} | | |"
-        )
-    if "moving_paced" in results:
-        c, w = results["moving_paced"]["cpu"], results["moving_paced"]["wall"]
-        lines.append(
-            f"| moving cup in real time, sleeping between ticks as the node does: CPU / wall | "
-            f"{c['p50']:.3f} / {w['p50']:.3f} | {c['p99']:.3f} / {w['p99']:.3f} | "
-            f"{c['iqr']:.3f} / {w['iqr']:.3f} | | |"
-        )
-    f = results["flat_tick"]
-    lines.append(
-        f"| flat scene (at rest): step | {f['p50']:.4f} | {f['p99']:.4f} | {f['iqr']:.4f} | "
-        f"{f['substeps']} in {2 * f['n']} ticks | |"
-    )
-    g = f["with_geometry"]
-    lines.append(f"| flat scene: geometry updates + step | {g['p50']:.4f} | {g['p99']:.4f} | {g['iqr']:.4f} | | |")
-    lines += [
+        "| colour tick (default scene) | p50 ms | p99 ms | substeps/tick | ÷ seed |",
+        "|---|---|---|---|---|",
+        *(
+            row(label, r, substeps=f"{r['substeps_per_tick']:.1f}", ratio=f"{r['ratio_to_seed']:.2f}")
+            for label, r in results["tick"].items()
+        ),
+        row("moving cup (the lab's scripted demo), node tick CPU", moving["cpu"]),
+        row("moving cup (the lab's scripted demo), node tick wall", moving["wall"]),
+        row("moving cup in real time, sleeping between ticks as the node does, CPU", paced["cpu"]),
+        row("moving cup in real time, sleeping between ticks as the node does, wall", paced["wall"]),
+        row("flat scene (at rest): step", flat, 4, f"{flat['substeps']} in {2 * flat['n']} ticks"),
+        row("flat scene: geometry updates + step", flat["with_geometry"], 4),
         "",
         "| n | domain | D' | method | ms/tick | max error 1 s | Pareto | default |",
         "|---|---|---|---|---|---|---|---|",

@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from liquidlab.tools.bench import describe, median_range, spread, wait_until, write
+
 N_LATENCY = 400
 INTERVAL_S = 0.002
 N_THROUGHPUT = 1000  # a window of a few hundred ms: one VM stall of ~80 ms moves it less
@@ -49,10 +51,8 @@ BIG_SHAPE = (160, 160, 4)  # 409,600 bytes of float32
 # takes seconds to encrypt; once, the raw sender's).
 HOLD_S = 30.0
 HWM = 100_000  # every raw socket's, as the raw sender's and receiver's: the proxy's too
-# Each case runs this many times, in fresh processes, cases interleaved. Where the VM puts a
-# case's threads decides much of its figure: 400 KB throughput ratios of single repeats ranged
-# 0.35-1.57 in one run beside a busy core, and medians of 5 repeats moved from 0.68 to 1.07
-# between two such runs of the same code. Nine repeats take about 5 minutes.
+# Each case runs this many times, in fresh processes, cases interleaved: where the VM puts a
+# case's threads decides much of its figure, so single repeats scatter widely. About 5 minutes.
 REPEATS = 9
 
 
@@ -156,26 +156,32 @@ def _hub(graph):
     hub.main(graph_name=graph)
 
 
-def _node_sender(graph, n, interval, big, go, slot=None):
+def _messages(big: bool, particles: int):
+    """The bench topic's message type, and a function making a new message of it: a SurfaceColour
+    of `_surface_arrays` (big) or `particles` particles (37: 1,036 bytes of arrays)."""
     from liquidlab.messages import Particles, SurfaceColour
+
+    rgba, mask = _surface_arrays()
+    pos, col = np.zeros((particles, 3), np.float32), np.zeros((particles, 4), np.float32)
+    if big:
+        return SurfaceColour, lambda: SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask)
+    return Particles, lambda: Particles(positions=pos, colours=col)
+
+
+def _node_sender(graph, n, interval, big, go, slot=None):
     from liquidlab.nodes.runtime.node import Node
     from liquidlab.nodes.runtime.run import close_process_node
 
     node = Node(name="bench_tx", graph_name=graph, auto_hub=False)
-    pub = node.publisher("/bench/data", SurfaceColour if big else Particles)
+    kind, message = _messages(big, 37)
+    pub = node.publisher("/bench/data", kind)
     gc.freeze()  # as `liquidlab run` does for every node
     go.wait()
     node.spin(0.8)
-    rgba, mask = _surface_arrays()
-    pos, col = np.zeros((37, 3), np.float32), np.zeros((37, 4), np.float32)  # 1,036 bytes of arrays
     for k in range(n):
         if slot:
             _wait_turn(slot, k, interval, _turn_wait(node))
-        msg = (
-            SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask)
-            if big
-            else Particles(positions=pos, colours=col)
-        )
+        msg = message()
         msg.header.stamp = time.monotonic_ns()  # the bench's clock, for one-way latency
         pub.publish(msg)
         if interval and not slot:
@@ -226,51 +232,30 @@ def _node_receiver(graph, n, out, go):
 
 
 def _run_case(case: str, n: int, interval: float, big: bool) -> dict:
-    ctx = mp.get_context("spawn")
-    out = ctx.Queue()
-    procs: list[mp.process.BaseProcess] = []
-    directory = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
-    try:
-        with _transport(case, directory):  # spawned children copy os.environ when started
-            # Held to the end: a spawned child rebuilds the event from its name when it starts,
-            # which fails once the parent has let it go.
-            receiver_up = _start_case(ctx, case, directory, n, interval, big, out, procs)
-        receiver_up.wait(10)
-        return out.get(timeout=60)
-    finally:
-        for p in procs:
-            p.terminate()
-            p.join(5)
-        shutil.rmtree(directory)
+    """One case in fresh processes, sending at its own pace: its receiver's report."""
+    return _run_cases((case,), n, interval, big)[case]
 
 
-def _run_interleaved(n: int) -> dict:
-    """The INTERLEAVED latency cases at once (ipc), each sending in its own share of INTERVAL_S:
-    {case: the receiver's report}."""
+def _run_cases(cases: tuple[str, ...], n: int, interval: float, big: bool) -> dict:
+    """`cases` in fresh processes: {case: its receiver's report}. Several cases (the interleaved
+    run, on ipc) all start together, each sending in its own share of `interval`."""
     ctx = mp.get_context("spawn")
     start = ctx.Value("q", 0)
-    outs = {case: ctx.Queue() for case in INTERLEAVED}
-    directory = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
+    outs = {case: ctx.Queue() for case in cases}
     procs: list[mp.process.BaseProcess] = []
-    period_ns = round(INTERVAL_S * 1e9)
+    directory = Path(tempfile.mkdtemp(prefix="liquidlab-bench-"))
+    share_ns = round(interval * 1e9) // len(cases)
     try:
-        with _transport("node", directory):
-            ready = [
-                _start_case(
-                    ctx,
-                    case,
-                    directory,
-                    n,
-                    INTERVAL_S,
-                    False,
-                    outs[case],
-                    procs,
-                    slot=(start, i * period_ns // len(INTERLEAVED)),
-                )
-                for i, case in enumerate(INTERLEAVED)
+        with _transport(cases[0] if len(cases) == 1 else "node", directory):  # children copy os.environ
+            # Held to the end: a spawned child rebuilds an event from its name when it starts,
+            # which fails once the parent has let it go.
+            receivers_up = [
+                _start_case(ctx, case, directory, n, interval, big, outs[case], procs, slot)
+                for i, case in enumerate(cases)
+                for slot in [(start, i * share_ns) if len(cases) > 1 else None]
             ]
-        for go in ready:
-            go.wait(10)
+        for up in receivers_up:
+            up.wait(10)
         # The senders wait 0.5 s (raw) and 0.8 s (node API) once their receiver is up.
         start.value = time.monotonic_ns() + 1_500_000_000
         return {case: q.get(timeout=60) for case, q in outs.items()}
@@ -281,21 +266,16 @@ def _run_interleaved(n: int) -> dict:
         shutil.rmtree(directory)
 
 
-INTERLEAVED = ("direct", "proxy", "hub", "node")
-
-
-def _together(case: str) -> str:
-    """A latency case's name in the interleaved run."""
-    return f"{case}_interleaved"
-
-
-_TOGETHER = set(map(_together, INTERLEAVED))
+SEQUENTIAL = ("direct", "proxy", "node", "node_tcp", "node_curve")  # the latency cases run one at a time
+INTERLEAVED = ("direct", "proxy", "hub", "node")  # the latency cases run at once
 
 
 def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: bool, out, procs: list, slot=None):
     """Start one case's processes (its proxy or hub first, then receiver and sender), with
     endpoints in `directory`, each added to `procs` as it starts; the receiver reports on `out`.
     Returns the event its receiver sets once it is up."""
+    from liquidlab.nodes.runtime import graph as g
+
     go, ready = ctx.Event(), ctx.Event()
     a, b = f"ipc://{directory}/a", f"ipc://{directory}/b"
 
@@ -316,11 +296,7 @@ def _start_case(ctx, case: str, directory: Path, n: int, interval: float, big: b
     else:
         graph = f"bench{uuid.uuid4().hex[:8]}"
         start(_hub, graph)
-        from liquidlab.nodes.runtime import graph as g
-
-        end = time.monotonic() + 5
-        while not g.hub_running(graph) and time.monotonic() < end:
-            time.sleep(0.02)
+        wait_until(lambda: g.hub_running(graph), 5, "the hub did not start")
         if case == "hub":  # raw pyzmq at both ends: the hub's own hop, without the node API
             hub_ends = g.endpoints(graph)
             start(_raw_receiver, hub_ends.subscribe, False, n, out, go)
@@ -349,9 +325,8 @@ def _transport(case: str, directory: Path):
         yield
     finally:
         for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
+            os.environ.pop(k, None)
+            if v is not None:
                 os.environ[k] = v
 
 
@@ -364,25 +339,13 @@ def _hz_case(rate: float, big: bool, seconds: float) -> dict:
     out = ctx.Queue()
     pub = ctx.Process(target=_paced_sender, args=(graph, rate, big, seconds + 3.0, out))
     pub.start()
-    env = dict(os.environ, LIQUIDLAB_GRAPH=graph)
     time.sleep(1.5)
     hz = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "liquidlab.tools.cli",
-            "topic",
-            "hz",
-            "/bench/paced",
-            "--duration",
-            str(seconds),
-            "--window",
-            str(seconds),
-            "--json",
-        ],
+        [sys.executable, "-m", "liquidlab.tools.cli", "topic", "hz", "/bench/paced"]
+        + f"--duration {seconds} --window {seconds} --json".split(),
         capture_output=True,
         text=True,
-        env=env,
+        env=dict(os.environ, LIQUIDLAB_GRAPH=graph),
         timeout=seconds + 30,
     )
     truth = out.get(timeout=seconds + 30)
@@ -400,129 +363,86 @@ def _hz_case(rate: float, big: bool, seconds: float) -> dict:
 
 
 def _paced_sender(graph, rate, big, seconds, out):
-    from liquidlab.messages import Particles, SurfaceColour
     from liquidlab.nodes.runtime.node import Node
 
     node = Node(name="bench_paced", graph_name=graph, auto_hub=False)
-    pub = node.publisher("/bench/paced", SurfaceColour if big else Particles)
+    kind, message = _messages(big, 8)
+    pub = node.publisher("/bench/paced", kind)
     node.spin(0.5)
-    rgba, mask = _surface_arrays()
-    pos, col = np.zeros((8, 3), np.float32), np.zeros((8, 4), np.float32)
     start = time.monotonic()
     sent, t_first, t_last = 0, None, None
     while time.monotonic() - start < seconds:
         due = start + sent / rate
         while time.monotonic() < due:
             node.spin_once(max(0.0, due - time.monotonic()) if due - time.monotonic() > 0.002 else 0)
-        pub.publish(
-            SurfaceColour(origin=np.zeros(3), spacing=0.003, rgba=rgba, mask=mask)
-            if big
-            else Particles(positions=pos, colours=col)
-        )
-        now = time.time_ns()
-        t_first = t_first or now
-        t_last = now
+        pub.publish(message())
+        t_last = time.time_ns()
+        t_first = t_first or t_last
         sent += 1
     out.put((sent - 1) / ((t_last - t_first) / 1e9))
     node.close()
 
 
-def _stats(values) -> dict:
-    a = np.asarray(values, dtype=float)
-    return {"median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
-
-
 def run(out_dir: Path, quick: bool = False) -> dict:
-    runs = 2 if quick else REPEATS
     n = 150 if quick else N_LATENCY
-    lat: dict[str, list[dict]] = {
-        c: [] for c in ("direct", "proxy", "node", "node_tcp", "node_curve", *map(_together, INTERLEAVED))
-    }
+    lat: dict[str, list[dict]] = {c: [] for c in SEQUENTIAL + tuple(f"{c}_interleaved" for c in INTERLEAVED)}
     tput: dict[str, list[float]] = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
     received: dict[str, list[int]] = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
-    for _ in range(runs):
-        reports = {case: _run_case(case, n, INTERVAL_S, big=False) for case in lat if case not in _TOGETHER}
-        reports |= {_together(case): r for case, r in _run_interleaved(n).items()}
+    for _ in range(2 if quick else REPEATS):
+        reports = {case: _run_case(case, n, INTERVAL_S, big=False) for case in SEQUENTIAL}
+        reports |= {f"{case}_interleaved": r for case, r in _run_cases(INTERLEAVED, n, INTERVAL_S, False).items()}
         for case, r in reports.items():
-            a = np.array(r["lat_us"][10:])  # the first few include connection set-up
-            lat[case].append({"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "count": r["count"]})
+            lat[case].append(describe(r["lat_us"][10:]) | {"count": r["count"]})  # the first few: connection set-up
         for case in tput:
             r = _run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, big=True)
             tput[case].append(r["rate"])
             received[case].append(r["count"])
     hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]
-    results = summarise(lat, tput, received, hz, n)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "graph.json").write_text(json.dumps(results, indent=2))
-    return results
+    return write(out_dir, "graph", summarise(lat, tput, received, hz, n))
+
+
+# Figures of two cases paired repeat by repeat (the cases of one repeat ran side by side in
+# time): name -> (case, case, figure); a ratio, or a difference (µs) where the name ends in _us.
+PAIRED = {
+    "node_p50_over_proxy_p50": ("node", "proxy", "p50"),
+    "node_p50_over_direct_p50": ("node", "direct", "p50"),
+    # What the node API adds to the hop: the ratios move with the day's hop cost (this VM's
+    # wake-ups are slower when it is otherwise idle), this much less.
+    "node_p50_minus_proxy_p50_us": ("node", "proxy", "p50"),
+    "node_tput_over_proxy_tput": ("node", "proxy", "tput"),
+    "node_tput_over_proxy2_tput": ("node", "proxy2", "tput"),
+    **{f"{c}_{f}_over_node_{f}": (c, "node", f) for c in ("node_tcp", "node_curve") for f in ("p50", "tput")},
+    # The interleaved run: its cases paired message by message.
+    "interleaved_node_p50_over_proxy_p50": ("node_interleaved", "proxy_interleaved", "p50"),
+    "interleaved_node_p50_over_direct_p50": ("node_interleaved", "direct_interleaved", "p50"),
+    "interleaved_node_p50_minus_proxy_p50_us": ("node_interleaved", "proxy_interleaved", "p50"),
+    # That difference in two: the hub's hop against the raw proxy's, both with raw pyzmq ends,
+    # and the node API's own cost through the hub.
+    "interleaved_hub_p50_minus_proxy_p50_us": ("hub_interleaved", "proxy_interleaved", "p50"),
+    "interleaved_node_p50_minus_hub_p50_us": ("node_interleaved", "hub_interleaved", "p50"),
+}
 
 
 def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
     """The results from each case's per-repeat figures: `lat[case]` a list of {"p50", "p99",
     "count"} (µs), `tput[case]` a list of msg/s, `received[case]` a list of counts, `hz` the
-    `topic hz` cases. Ratios and differences are taken repeat by repeat (the cases of one
-    repeat ran side by side in time), then summarised as median, min and max."""
-    runs = len(lat["node"])
+    `topic hz` cases. The `PAIRED` figures are taken repeat by repeat, then summarised as
+    median, min and max."""
+    series = {(c, f): [x[f] for x in v] for c, v in lat.items() for f in ("p50", "p99")}
+    series |= {(c, "tput"): v for c, v in tput.items()}
 
-    def paired(a, b, op):
-        return _stats([op(a[i], b[i]) for i in range(runs)])
+    def paired(a: str, b: str, figure: str, minus: bool) -> dict | None:
+        op = operator.sub if minus else operator.truediv
+        return spread(map(op, series[a, figure], series[b, figure]))
 
-    p50 = {c: [x["p50"] for x in v] for c, v in lat.items()}
-    ratios = {
-        "node_p50_over_proxy_p50": paired(p50["node"], p50["proxy"], operator.truediv),
-        "node_p50_over_direct_p50": paired(p50["node"], p50["direct"], operator.truediv),
-        # What the node API adds to the hop, in µs: the ratios move with the day's hop cost (this
-        # VM's wake-ups are slower when it is otherwise idle), this much less.
-        "node_p50_minus_proxy_p50_us": paired(p50["node"], p50["proxy"], operator.sub),
-        "node_tput_over_proxy_tput": paired(tput["node"], tput["proxy"], operator.truediv),
-        "node_tput_over_proxy2_tput": paired(tput["node"], tput["proxy2"], operator.truediv),
-        **{f"{c}_p50_over_node_p50": paired(p50[c], p50["node"], operator.truediv) for c in ("node_tcp", "node_curve")},
-        # The interleaved run (absent from results of older runs): its cases paired message by message.
-        **(
-            {
-                "interleaved_node_p50_over_proxy_p50": paired(
-                    p50[_together("node")], p50[_together("proxy")], operator.truediv
-                ),
-                "interleaved_node_p50_over_direct_p50": paired(
-                    p50[_together("node")], p50[_together("direct")], operator.truediv
-                ),
-                "interleaved_node_p50_minus_proxy_p50_us": paired(
-                    p50[_together("node")], p50[_together("proxy")], operator.sub
-                ),
-            }
-            if p50.get(_together("node"))
-            else {}
-        ),
-        # That difference in two, message by message (absent from results of older runs): the
-        # hub's hop against the raw proxy's, both with raw pyzmq ends, and the node API's own
-        # cost through the hub.
-        **(
-            {
-                "interleaved_hub_p50_minus_proxy_p50_us": paired(
-                    p50[_together("hub")], p50[_together("proxy")], operator.sub
-                ),
-                "interleaved_node_p50_minus_hub_p50_us": paired(
-                    p50[_together("node")], p50[_together("hub")], operator.sub
-                ),
-            }
-            if p50.get(_together("hub"))
-            else {}
-        ),
-        **{
-            f"{c}_tput_over_node_tput": paired(tput[c], tput["node"], operator.truediv)
-            for c in ("node_tcp", "node_curve")
-        },
-    }
     return {
         "suite": "graph",
-        "runs": runs,
+        "runs": len(lat["node"]),
         "messages_per_run": n,
-        "latency_us": {
-            c: {"p50": _stats([x["p50"] for x in v]), "p99": _stats([x["p99"] for x in v])} for c, v in lat.items()
-        },
-        "throughput_msg_per_s_400KB": {c: _stats(v) for c, v in tput.items()},
+        "latency_us": {c: {f: spread(series[c, f]) for f in ("p50", "p99")} for c in lat},
+        "throughput_msg_per_s_400KB": {c: spread(v) for c, v in tput.items()},
         "throughput_received": received,
-        "ratios": ratios,
+        "ratios": {name: paired(*cases, name.endswith("_us")) for name, cases in PAIRED.items()},
         "topic_hz": hz,
         "targets": {
             "node_p50_over_proxy_p50": 1.5,
@@ -535,53 +455,42 @@ def summarise(lat: dict, tput: dict, received: dict, hz: list, n: int) -> dict:
 
 
 def table(r: dict) -> str:
-    lat, tp, ra, t = r["latency_us"], r["throughput_msg_per_s_400KB"], r["ratios"], _together
+    lat, tp, ra = r["latency_us"], r["throughput_msg_per_s_400KB"], r["ratios"]
 
-    def f(s, unit=""):
-        return f"{s['median']:.0f}{unit} ({s['min']:.0f}–{s['max']:.0f})"
+    def f(s: dict) -> str:
+        return median_range(s, 0)
+
+    def cells(figure: str, suffix: str = "") -> str:
+        return " | ".join(f(lat[c + suffix][figure]) for c in ("direct", "proxy", "node"))
+
+    def x(name: str, spread_too: bool = False) -> str:
+        s = ra[name]
+        return f"×{s['median']:.2f}" + (f" ({s['min']:.2f}–{s['max']:.2f})" if spread_too else "")
+
+    def of(prefix: str) -> str:
+        return f"{x(prefix + 'node_p50_over_proxy_p50')} of proxy, {x(prefix + 'node_p50_over_direct_p50')} of direct"
 
     rows = [
         "| measure | raw direct | raw proxy | node API via hub | ratio (median, min–max) | target |",
         "|---|---|---|---|---|---|",
-        f"| 1 KB latency p50 (µs) | {f(lat['direct']['p50'])} | {f(lat['proxy']['p50'])} | {f(lat['node']['p50'])} | "
-        f"×{ra['node_p50_over_proxy_p50']['median']:.2f} of proxy, "
-        f"×{ra['node_p50_over_direct_p50']['median']:.2f} of direct | ≤ ×1.5, ≤ ×2 |",
+        f"| 1 KB latency p50 (µs) | {cells('p50')} | {of('')} | ≤ ×1.5, ≤ ×2 |",
         f"| 1 KB latency p50, node API minus raw proxy (µs, paired) | | | {f(ra['node_p50_minus_proxy_p50_us'])} | | |",
-        f"| 1 KB latency p99 (µs) | {f(lat['direct']['p99'])} | {f(lat['proxy']['p99'])} | "
-        f"{f(lat['node']['p99'])} | | ≤ 2000 µs |",
-        *(
-            [
-                f"| the cases at once, interleaved: 1 KB p50 (µs) | {f(lat[t('direct')]['p50'])} | "
-                f"{f(lat[t('proxy')]['p50'])} | "
-                f"{f(lat[t('node')]['p50'])} | ×{ra['interleaved_node_p50_over_proxy_p50']['median']:.2f} of proxy, "
-                f"×{ra['interleaved_node_p50_over_direct_p50']['median']:.2f} of direct; node API minus raw proxy "
-                f"{f(ra['interleaved_node_p50_minus_proxy_p50_us'])} µs | |"
-            ]
-            if "interleaved_node_p50_over_proxy_p50" in ra
-            else []
-        ),
-        *(
-            [
-                "| the same run, through the hub with raw pyzmq ends: 1 KB p50 (µs) | | "
-                f"{f(lat[t('hub')]['p50'])} | | the hub "
-                f"minus raw proxy {f(ra['interleaved_hub_p50_minus_proxy_p50_us'])} µs, node API minus this "
-                f"{f(ra['interleaved_node_p50_minus_hub_p50_us'])} µs | |"
-            ]
-            if "interleaved_hub_p50_minus_proxy_p50_us" in ra
-            else []
-        ),
+        f"| 1 KB latency p99 (µs) | {cells('p99')} | | ≤ 2000 µs |",
+        f"| the cases at once, interleaved: 1 KB p50 (µs) | {cells('p50', '_interleaved')} | {of('interleaved_')}; "
+        f"node API minus raw proxy {f(ra['interleaved_node_p50_minus_proxy_p50_us'])} µs | |",
+        "| the same run, through the hub with raw pyzmq ends: 1 KB p50 (µs) | | "
+        f"{f(lat['hub_interleaved']['p50'])} | | "
+        f"the hub minus raw proxy {f(ra['interleaved_hub_p50_minus_proxy_p50_us'])} µs, node API minus this "
+        f"{f(ra['interleaved_node_p50_minus_hub_p50_us'])} µs | |",
         f"| 400 KB throughput (msg/s) | | {f(tp['proxy'])} | {f(tp['node'])} | "
-        f"×{ra['node_tput_over_proxy_tput']['median']:.2f} "
-        f"({ra['node_tput_over_proxy_tput']['min']:.2f}–{ra['node_tput_over_proxy_tput']['max']:.2f}) | ≥ ×0.6 |",
+        f"{x('node_tput_over_proxy_tput', True)} | ≥ ×0.6 |",
         f"| the same, raw proxy with two I/O threads as the hub (msg/s) | | {f(tp['proxy2'])} | {f(tp['node'])} | "
-        f"×{ra['node_tput_over_proxy2_tput']['median']:.2f} ({ra['node_tput_over_proxy2_tput']['min']:.2f}–"
-        f"{ra['node_tput_over_proxy2_tput']['max']:.2f}) | |",
+        f"{x('node_tput_over_proxy2_tput', True)} | |",
     ]
     for c, name in (("node_tcp", "tcp loopback"), ("node_curve", "tcp loopback with CURVE")):
         rows.append(
             f"| node API over {name}: 1 KB p50 (µs) / 400 KB msg/s | | | {f(lat[c]['p50'])} / {f(tp[c])} | "
-            f"×{ra[c + '_p50_over_node_p50']['median']:.2f} / ×{ra[c + '_tput_over_node_tput']['median']:.2f} "
-            "of the node API over ipc | |"
+            f"{x(c + '_p50_over_node_p50')} / {x(c + '_tput_over_node_tput')} of the node API over ipc | |"
         )
     for h in r["topic_hz"]:
         rows.append(

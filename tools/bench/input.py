@@ -20,10 +20,11 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from liquidlab.tools.bench import describe, median_range, spread, wait_until, write
 
 LINE_RATE_HZ = 10_000.0  # asks for more than 115200 baud can carry: the line sets the pace
 
@@ -49,9 +50,7 @@ def _with_emulator(rate: float, seconds: float, read):
     )
     child = subprocess.Popen([sys.executable, "-c", code])
     try:
-        end = time.monotonic() + 10
-        while not link.exists() and time.monotonic() < end:
-            time.sleep(0.02)
+        wait_until(link.exists, 10, "the emulator made no pty")
         result = read(str(link), seconds)
         child.wait(timeout=30)
         sent = json.loads(out.read_text())
@@ -138,8 +137,8 @@ def _case(name: str, rate: float, seconds: float) -> dict:
     return {
         "records_per_s": rate_done,
         "mismatched": mismatched,
-        "latency_us": _percentiles((ready - writes) / 1e3),
-        "driver_share_us": _percentiles((ready - arrived) / 1e3),
+        "latency_us": describe((ready - writes) / 1e3, "p50", "p99", "max"),
+        "driver_share_us": describe((ready - arrived) / 1e3, "p50", "p99", "max"),
         "cpu_percent": cpu,
         # CPU time per record, so cases that ran at different record rates compare.
         "cpu_us_per_record": [c * 1e4 / rate_done for c in cpu],
@@ -152,12 +151,12 @@ def _combine(name: str, rate: float, rounds: list[dict]) -> dict:
         "case": name,
         "rate_hz_asked": rate,
         "rounds": len(rounds),
-        "records_per_s": _spread([r["records_per_s"] for r in rounds]),
+        "records_per_s": spread([r["records_per_s"] for r in rounds]),
         "mismatched": sum(r["mismatched"] for r in rounds),
-        "latency_us": {q: _spread([r["latency_us"][q] for r in rounds]) for q in ("p50", "p99")},
-        "driver_share_us": {"p50": _spread([r["driver_share_us"]["p50"] for r in rounds])},
-        "cpu_percent": _spread([c for r in rounds for c in r["cpu_percent"]]),
-        "cpu_us_per_record": _spread([c for r in rounds for c in r["cpu_us_per_record"]]),
+        "latency_us": {q: spread([r["latency_us"][q] for r in rounds]) for q in ("p50", "p99")},
+        "driver_share_us": {"p50": spread([r["driver_share_us"]["p50"] for r in rounds])},
+        "cpu_percent": spread([c for r in rounds for c in r["cpu_percent"]]),
+        "cpu_us_per_record": spread([c for r in rounds for c in r["cpu_us_per_record"]]),
     }
 
 
@@ -182,19 +181,8 @@ def _compute_case(n: int = 2000, repeats: int = 5) -> dict:
                 for s in parser.feed(wire):
                     cal.pose(s.position_cm, s.euler_deg)
             per_record.append((time.perf_counter() - t0) / n * 1e6)
-        out[name] = _spread(per_record)
+        out[name] = spread(per_record)
     return out
-
-
-def _percentiles(a: np.ndarray) -> dict:
-    if a.size == 0:
-        return {"p50": None, "p90": None, "p99": None, "max": None}
-    return {f"p{q}": float(np.percentile(a, q)) for q in (50, 90, 99)} | {"max": float(a.max())}
-
-
-def _spread(values: Sequence[float | None]) -> dict:
-    a = np.asarray(values) if values else np.array([np.nan])
-    return {"median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
 
 
 def run(out_dir: Path, quick: bool = False) -> dict:
@@ -204,39 +192,33 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     ``input.json`` into out_dir and returns the results.
     """
     seconds, n_rounds = (1.2, 1) if quick else (3.0, 3)
-    plan = [
-        ("raw", 60.0),
-        ("ascii", 60.0),
-        ("binary", 60.0),
-        ("raw", LINE_RATE_HZ),
-        ("ascii", LINE_RATE_HZ),
-        ("binary", LINE_RATE_HZ),
-    ]
+    plan = [(name, rate) for rate in (60.0, LINE_RATE_HZ) for name in ("raw", "ascii", "binary")]
     rounds = [{key: _case(*key, seconds) for key in plan} for _ in range(n_rounds)]
     cases = [_combine(*key, [r[key] for r in rounds]) for key in plan]
     ratios = {}
     for rate, label in ((60.0, "60hz"), (LINE_RATE_HZ, "line")):
         for fmt in ("ascii", "binary"):
             pairs = [(r[(fmt, rate)], r[("raw", rate)]) for r in rounds]
-            ratios[f"{fmt}_{label}_latency_p50_over_raw"] = _spread(
+            ratios[f"{fmt}_{label}_latency_p50_over_raw"] = spread(
                 [_ratio(c["latency_us"]["p50"], b["latency_us"]["p50"]) for c, b in pairs]
             )
-            ratios[f"{fmt}_{label}_cpu_per_record_over_raw"] = _spread(
+            ratios[f"{fmt}_{label}_cpu_per_record_over_raw"] = spread(
                 [_ratio(np.median(c["cpu_us_per_record"]), np.median(b["cpu_us_per_record"])) for c, b in pairs]
             )
-    results = {
-        "suite": "input",
-        "quick": quick,
-        "seconds_per_case": seconds,
-        "rounds": n_rounds,
-        "cases": cases,
-        "warm_compute_us_per_record": _compute_case(),
-        "ratios": ratios,
-        "targets": {"latency_p50_us": 1000.0, "cpu_percent": 5.0},
-    }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "input.json").write_text(json.dumps(results, indent=2))
-    return results
+    return write(
+        out_dir,
+        "input",
+        {
+            "suite": "input",
+            "quick": quick,
+            "seconds_per_case": seconds,
+            "rounds": n_rounds,
+            "cases": cases,
+            "warm_compute_us_per_record": _compute_case(),
+            "ratios": ratios,
+            "targets": {"latency_p50_us": 1000.0, "cpu_percent": 5.0},
+        },
+    )
 
 
 def _ratio(a: float | None, b: float | None) -> float | None:
@@ -246,9 +228,7 @@ def _ratio(a: float | None, b: float | None) -> float | None:
 def table(results: dict) -> str:
     """Markdown table of ``run``'s results: medians, with (min–max) over rounds or windows."""
 
-    def f(s: dict, digits: int = 0) -> str:
-        return f"{s['median']:.{digits}f} ({s['min']:.{digits}f}–{s['max']:.{digits}f})"
-
+    f = median_range
     rows = [
         "| case | rate | records/s | latency p50 (µs) | latency p99 (µs) | driver share p50 "
         "(µs) | CPU % of a core | CPU µs/record | mismatched |",
@@ -258,9 +238,9 @@ def table(results: dict) -> str:
         rate = "60 Hz" if c["rate_hz_asked"] == 60.0 else "flat out (115200 baud)"
         rows.append(
             f"| {c['case']} | {rate} | {c['records_per_s']['median']:.0f} | "
-            f"{f(c['latency_us']['p50'])} | {f(c['latency_us']['p99'])} | "
-            f"{f(c['driver_share_us']['p50'])} | {f(c['cpu_percent'], 2)} | "
-            f"{f(c['cpu_us_per_record'])} | {c['mismatched']} |"
+            f"{f(c['latency_us']['p50'], 0)} | {f(c['latency_us']['p99'], 0)} | "
+            f"{f(c['driver_share_us']['p50'], 0)} | {f(c['cpu_percent'], 2)} | "
+            f"{f(c['cpu_us_per_record'], 0)} | {c['mismatched']} |"
         )
     warm = results["warm_compute_us_per_record"]
     rows += [
@@ -273,7 +253,3 @@ def table(results: dict) -> str:
         f"CPU < {results['targets']['cpu_percent']:.0f} % of a core at the device rate.",
     ]
     return "\n".join(rows)
-
-
-if __name__ == "__main__":  # python -m liquidlab.tools.bench.input OUT_DIR [--full]
-    print(table(run(Path(sys.argv[1]), quick="--full" not in sys.argv)))

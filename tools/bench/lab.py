@@ -17,7 +17,6 @@ Every window is cut into slices; figures are medians with the min-max over slice
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -31,6 +30,7 @@ import numpy as np
 
 from liquidlab.nodes.runtime import client
 from liquidlab.nodes.runtime import graph as graphs
+from liquidlab.tools.bench import describe, median_range, spread, write
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 NODES = ("hub", "liquid", "colour", "render", "script")
@@ -70,13 +70,7 @@ def machine_jiffies() -> tuple[int, int]:
 
 
 class CpuSampler:
-    """% of one core used by each named process between two calls of `take()`.
-
-    Parameters
-    ----------
-    pids : dict
-        Name -> pid of the processes to watch.
-    """
+    """% of one core used by each process of `pids` (name -> pid) between two calls of `take()`."""
 
     def __init__(self, pids: dict[str, int]):
         self.pids = dict(pids)
@@ -101,14 +95,8 @@ class CpuSampler:
 class Lab:
     """`liquidlab launch lab` in a graph of its own; a context manager that always stops it.
 
-    Parameters
-    ----------
-    scene : str
-        Scene file, as the liquid node's `scene` parameter takes it.
-    input : str
-        The lab's `input:=` argument (`script` or `none`).
-    render : str
-        The lab's `render:=` argument (`headless` or `none`).
+    `scene` is the scene file as the liquid node's `scene` parameter takes it, `input` and
+    `render` the lab's `input:=` (`script` or `none`) and `render:=` (`headless` or `none`).
     """
 
     def __init__(self, scene: str, input: str, render: str):
@@ -123,10 +111,7 @@ class Lab:
             f"scene:={scene}",
             f"input:={input}",
             f"render:={render}",
-            "seconds:=0",
-            "out:=",
-            "stills:=",
-            "lockstep:=false",
+            *"seconds:=0 out:= stills:= lockstep:=false".split(),
         ]
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "liquidlab.tools.cli", "launch", "lab", *args],
@@ -202,15 +187,8 @@ def publish_count(node: dict, prefix: str) -> int:
 
 
 class Probe:
-    """The bench's own node in the lab's graph: it hears `/render/stats` and `/render/frame`.
-
-    Parameters
-    ----------
-    lab : Lab
-        The running lab.
-    containers : bool
-        Also keep every `/liquid/containers` message (for the latency measurement).
-    """
+    """The bench's own node in the running lab's graph: it hears `/render/stats` and
+    `/render/frame`, and with `containers` keeps every `/liquid/containers` (for the latency)."""
 
     def __init__(self, lab: Lab, containers: bool = False):
         from liquidlab.messages import topics
@@ -291,34 +269,21 @@ def deliveries(before: dict, after: dict, node: str) -> dict[str, int]:
     return {t: n - b.get(t, 0) for t, n in a.items() if n - b.get(t, 0)}
 
 
-def spread(values) -> dict | None:
-    """Median, min and max of the values that are not None (None if there are none)."""
-    a = np.array([v for v in values if v is not None], dtype=float)
-    if not a.size:
-        return None
-    return {"median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
-
-
 def summarise(samples: list[dict], slice_s: float = 1.0) -> dict:
     """Per-slice samples (each `slice_s` long) -> medians and min-max over slices."""
 
-    def over(get):
-        return spread([get(s) for s in samples])
+    def per_ticker(key):
+        return {n: spread(s.get(key, {}).get(n) for s in samples) for n in ("liquid", "colour")}
 
-    names = samples[0]["cpu_pct"]
-    cpu = {n: over(lambda s, n=n: s["cpu_pct"][n]) for n in names}
     return {
-        "cpu_pct": cpu,
-        "total_cores": over(lambda s: sum(s["cpu_pct"].values()) / 100),
-        "machine_cores": over(lambda s: s["machine_cores"]),
-        "other_cores": over(lambda s: s["machine_cores"] - sum(s["cpu_pct"].values()) / 100),
-        "tick_ms_p50": {n: over(lambda s, n=n: s["tick_ms_p50"].get(n)) for n in ("liquid", "colour")},
-        "tick_ms_p99": {n: over(lambda s, n=n: s["tick_ms_p99"].get(n)) for n in ("liquid", "colour")},
-        "tick_cpu_ms_p50": {n: over(lambda s, n=n: s.get("tick_cpu_ms_p50", {}).get(n)) for n in ("liquid", "colour")},
-        "ticks_per_s": {n: over(lambda s, n=n: s.get("ticks_per_s", {}).get(n)) for n in ("liquid", "colour")},
-        "fps": over(lambda s: s["stats_fps"]),
-        "frame_fps": over(lambda s: s["frame_fps"]),
-        "substeps_per_s": over(lambda s: s["substeps"]),
+        "cpu_pct": {n: spread(s["cpu_pct"][n] for s in samples) for n in samples[0]["cpu_pct"]},
+        "total_cores": spread(sum(s["cpu_pct"].values()) / 100 for s in samples),
+        "machine_cores": spread(s["machine_cores"] for s in samples),
+        "other_cores": spread(s["machine_cores"] - sum(s["cpu_pct"].values()) / 100 for s in samples),
+        **{key: per_ticker(key) for key in ("tick_ms_p50", "tick_ms_p99", "tick_cpu_ms_p50", "ticks_per_s")},
+        "fps": spread(s["stats_fps"] for s in samples),
+        "frame_fps": spread(s["frame_fps"] for s in samples),
+        "substeps_per_s": spread(s["substeps"] for s in samples),
         "substeps_total": sum(s["substeps"] for s in samples),
         "side_buffers": samples[-1]["side_buffers"],
         "view_published": samples[-1]["view_published"],
@@ -367,28 +332,23 @@ def latency(probe: Probe, repeats: int) -> dict:
         "shown": len(total),
         "ms": _percentiles(total),
         "pose_to_state_ms": _percentiles(to_state),
-        "state_to_frame_ms": _percentiles([t - s for t, s in zip(total, to_state)]),
-        "frames": _percentiles([x / period for x in total]) if period else None,
+        "state_to_frame_ms": _percentiles(np.subtract(total, to_state)),
+        "frames": _percentiles(np.divide(total, period)) if period else None,
         "frame_ms": period,
     }
 
 
 def _first_frame_showing(probe: Probe, target: np.ndarray, sent: int, timeout_s: float = 2.0) -> tuple[int, int] | None:
     """(state stamp, frame stamp): the first state showing `target`, the first frame showing it."""
+
+    def shows(state) -> bool:
+        return any(c.name == "cup" and np.allclose(c.base, target, atol=1e-9) for c in state.containers)
+
     state = None
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         probe.node.spin_once(0.002)
-        if state is None:
-            state = next(
-                (
-                    s
-                    for s in probe.states
-                    for c in s.containers
-                    if c.name == "cup" and np.allclose(c.base, target, atol=1e-9)
-                ),
-                None,
-            )
+        state = state or next(filter(shows, probe.states), None)
         if state is not None:
             stamp = next((t for t, k in probe.frames if k >= state.tick and t >= sent), None)
             if stamp is not None:
@@ -397,16 +357,8 @@ def _first_frame_showing(probe: Probe, target: np.ndarray, sent: int, timeout_s:
 
 
 def _percentiles(values) -> dict | None:
-    if not values:
-        return None
-    a = np.asarray(values, dtype=float)
-    return {
-        "p50": float(np.median(a)),
-        "p99": float(np.percentile(a, 99)),
-        "min": float(a.min()),
-        "max": float(a.max()),
-        "n": int(a.size),
-    }
+    """p50, p99, min, max and n of the values (ms or frame periods), None if there are none."""
+    return describe(values, "p50", "p99", "min", "max") if len(values) else None
 
 
 # -- the cases ------------------------------------------------------------------------------------
@@ -436,7 +388,7 @@ def measure_case(case: tuple[str, str, str], slices: int, slice_s: float, repeat
 
 def findings(r: dict) -> dict:
     """Issue 8's targets and item 4's savings, each as a figure, its baseline and whether it holds."""
-    busy, idle, opaque, none_ = r["busy"], r["idle"], r["opaque"], r["no_render"]
+    busy, idle, none_ = r["busy"], r["idle"], r["no_render"]
     lat = r["latency"]["latency"]
     idle_cpu = {n: v["median"] for n, v in idle["cpu_pct"].items()}
     return {
@@ -452,11 +404,7 @@ def findings(r: dict) -> dict:
         },
         "idle_nodes_over_2pct": sorted(n for n, v in idle_cpu.items() if v > TARGETS["idle_node_cpu_pct"]),
         "substeps_idle_vs_busy": (idle["substeps_total"], busy["substeps_total"]),
-        "side_buffers": {
-            "busy": busy["side_buffers"],
-            "opaque": opaque["side_buffers"],
-            "no_render": none_["side_buffers"],
-        },
+        "side_buffers": {name: r[name]["side_buffers"] for name in ("busy", "opaque", "no_render")},
         "view_published_no_render": none_["view_published"],
         "heavy_no_render_vs_busy": {t: (none_["heavy_published"][t], busy["heavy_published"][t]) for t in HEAVY},
     }
@@ -476,21 +424,15 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "targets": TARGETS,
         "loadavg_before": os.getloadavg(),
     }
-    for name in CASES:
-        results[name] = measure_case(CASES[name], slices, slice_s)
+    for name, case in CASES.items():
+        results[name] = measure_case(case, slices, slice_s)
     results["latency"] = measure_case(LATENCY_CASE, 2, slice_s, repeats)
     results["findings"] = findings(results)
     results["loadavg_after"] = os.getloadavg()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "lab.json").write_text(json.dumps(results, indent=2))
-    return results
+    return write(out_dir, "lab", results)
 
 
-def _f(s: dict | None, digits: int = 1) -> str:
-    """`median (min–max)`, or a dash."""
-    if not s:
-        return "–"
-    return f"{s['median']:.{digits}f} ({s['min']:.{digits}f}–{s['max']:.{digits}f})"
+_f = median_range
 
 
 def _pct(p: dict | None, key: str, digits: int = 1) -> str:

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from liquidlab.messages import ContainerState, ContainerStates, Particles, Pose, SurfaceColour, codec
+from liquidlab.tools.bench import describe, median_range, spread, wait_until, write
 from liquidlab.tools.recording import Recording, RecordingWriter
 
 MB = 1e6
@@ -37,14 +39,14 @@ _VERB = (
 
 
 def _stats(x) -> dict:
-    x = np.asarray(x, dtype=float)
-    return {
-        "p50": float(np.median(x)),
-        "p99": float(np.percentile(x, 99)),
-        "max": float(x.max()),
-        "iqr": float(np.subtract(*np.percentile(x, [75, 25]))),
-        "n": int(len(x)),
-    }
+    return describe(x, "p50", "p99", "max")
+
+
+def _hub(args: list[str], env: dict) -> subprocess.Popen:
+    """A hub process (`args` after the interpreter's) in its own session, its output dropped."""
+    return subprocess.Popen(
+        [sys.executable, *args], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
 
 
 # -- the mixed stream --------------------------------------------------------------------------
@@ -60,7 +62,7 @@ def mixed_rounds(rng: np.random.Generator, variants: int = 64) -> list[list[tupl
 
 
 def mixed_round(rng: np.random.Generator) -> list[tuple[str, list]]:
-    """One round of the stream (see `mixed_rounds`)."""
+    """One round of the stream (see `mixed_rounds`): (topic, encoded frames) of each message."""
     pose = Pose(target="cup", position=np.array([0.1, 0.3, 0.0]), orientation=np.array([1.0, 0, 0, 0]))
     state = ContainerState(
         name="tank",
@@ -94,6 +96,18 @@ def _nbytes(frames: list) -> int:
     return sum(memoryview(f).nbytes for f in frames)
 
 
+def _numbered(streams: list, publisher: str):
+    """Each round of `streams` in turn, forever: its messages with their own topic's next sequence
+    number, `publisher` and the publish time in their envelopes."""
+    seqs: dict[str, int] = {}
+    for k in itertools.count():
+        round_ = []
+        for topic, frames in streams[k % len(streams)]:
+            seqs[topic] = seqs.get(topic, 0) + 1
+            round_.append(_with_seq(frames, seqs[topic], publisher))
+        yield round_
+
+
 def _with_seq(frames: list, seq: int, publisher: str) -> list:
     import msgpack
 
@@ -108,13 +122,11 @@ def bench_writer(out_dir: Path, rounds: int) -> dict:
     size = sum(_nbytes(fr) for _, fr in streams[0])
     path = out_dir / "writer-only.mcap"
     w = RecordingWriter(path)
-    seqs: dict[str, int] = {}
     t = time.perf_counter()
     next_flush = t + 0.25
-    for k in range(rounds):
-        for topic, frames in streams[k % len(streams)]:
-            seqs[topic] = seqs.get(topic, 0) + 1
-            w.add(_with_seq(frames, seqs[topic], "w:0:x"), time.time_ns())
+    for messages in itertools.islice(_numbered(streams, "w:0:x"), rounds):
+        for frames in messages:
+            w.add(frames, time.time_ns())
         if time.perf_counter() > next_flush:
             w.flush()
             next_flush += 0.25
@@ -133,15 +145,9 @@ def bench_throughput(out_dir: Path, target_mb_s: float, duration_s: float) -> di
     name = f"bench{uuid.uuid4().hex[:8]}"
     path = out_dir / f"throughput-{int(target_mb_s)}.mcap"
     env = {**os.environ, "LIQUIDLAB_GRAPH": name}
-    hub = subprocess.Popen(
-        [sys.executable, "-c", _HUB, str(path)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
+    hub = _hub(["-c", _HUB, str(path)], env)
     try:
-        _wait(lambda: graph.hub_running(name), 10)
+        wait_until(lambda: graph.hub_running(name), 10, "the hub did not start")
         sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PUB)
         sock.setsockopt(zmq.SNDHWM, 100_000)
         graph.connect(sock, graph.endpoints(name).publish)
@@ -186,7 +192,7 @@ def _settled(path: Path, timeout_s: float = 60.0) -> float:
 def _send_paced(sock, streams, target_mb_s: float, duration_s: float) -> tuple[int, int, float]:
     size = sum(_nbytes(fr) for _, fr in streams[0])
     period = size / (target_mb_s * MB)
-    seqs: dict[str, int] = {}
+    rounds = _numbered(streams, "bench:1:y")
     start = time.perf_counter()
     sent = nbytes = 0
     k = 0
@@ -194,9 +200,8 @@ def _send_paced(sock, streams, target_mb_s: float, duration_s: float) -> tuple[i
         due = start + k * period
         if due > now:
             time.sleep(due - now)
-        for topic, frames in streams[k % len(streams)]:
-            seqs[topic] = seqs.get(topic, 0) + 1
-            sock.send_multipart(_with_seq(frames, seqs[topic], "bench:1:y"), copy=False)
+        for frames in next(rounds):
+            sock.send_multipart(frames, copy=False)
         sent += len(streams[0])
         nbytes += size
         k += 1
@@ -270,48 +275,41 @@ def _report(late_ms: list[float], cpu_s: float, wall_s: float) -> None:
     print(json.dumps({"late_ms": late_ms, "cpu_s": cpu_s, "wall_s": wall_s}))
 
 
-PLAYERS = {"baseline_sleep": "naive_sender", "play": "player"}
+PLAYERS = {"baseline_sleep": "naive_sender", "play": "player"}  # label -> the function here that plays
+_PLAYER = "import sys; from liquidlab.tools.bench.record import {0}; {0}(sys.argv[1], sys.argv[2])"
 
 
-def bench_playback(out_dir: Path, n: int, repeats: int, grids_every: int = 0, players: dict | None = None) -> dict:
+def bench_playback(out_dir: Path, n: int, repeats: int, grids_every: int = 0) -> dict:
     """Send lateness inside each player, and arrival error at a subscriber (both in ms).
 
     The players take turns, `repeats` times each, so that all meet the same machine; the
-    machine's own stalls (`machine_stalls`) set a floor no player can beat. `players`: label ->
-    code that `python -c` runs with the file and the graph name (default: `PLAYERS`).
+    machine's own stalls (`machine_stalls`) set a floor no player can beat.
     """
     import zmq
 
     from liquidlab.nodes.runtime import graph
 
-    players = players or {label: _player_code(f) for label, f in PLAYERS.items()}
     name = f"bench{uuid.uuid4().hex[:8]}"
     path = out_dir / "timing.mcap"
     times = _timing_file(path, n, grids_every)
     env = {**os.environ, "LIQUIDLAB_GRAPH": name}
-    hub = subprocess.Popen(
-        [sys.executable, "-m", "liquidlab.tools.cli", "run", "hub"],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
+    hub = _hub(["-m", "liquidlab.tools.cli", "run", "hub"], env)
     results: dict = {
         "loadavg_before": os.getloadavg()[0],
         "messages": n,
         "grids_every": grids_every,
         "machine_stalls": machine_stalls(1.0),
     }
-    trials: dict[str, list] = {label: [] for label in players}
+    trials: dict[str, list] = {label: [] for label in PLAYERS}
     try:
-        _wait(lambda: graph.hub_running(name), 10)
+        wait_until(lambda: graph.hub_running(name), 10, "the hub did not start")
         sub: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
         sub.setsockopt(zmq.SUBSCRIBE, b"/input/pose\0")
         graph.connect(sub, graph.endpoints(name).subscribe)
         time.sleep(0.3)
         for _ in range(repeats):
-            for label, code in players.items():
-                trials[label].append(_trial(code, path, env, sub, times))
+            for label, function in PLAYERS.items():
+                trials[label].append(_trial(function, path, env, sub, times))
         sub.close(linger=0)
     finally:
         hub.send_signal(signal.SIGTERM)
@@ -320,17 +318,13 @@ def bench_playback(out_dir: Path, n: int, repeats: int, grids_every: int = 0, pl
     return {**results, **{label: _over_trials(t) for label, t in trials.items()}}
 
 
-def _player_code(function: str) -> str:
-    return f"import sys; from liquidlab.tools.bench.record import {function}; {function}(sys.argv[1], sys.argv[2])"
-
-
-def _trial(code: str, path: Path, env: dict, sub, times: np.ndarray) -> dict:
-    """One play of the file by the player `code` runs: its lateness, CPU, and the arrivals at `sub`."""
+def _trial(function: str, path: Path, env: dict, sub, times: np.ndarray) -> dict:
+    """One play of the file by the player `function` of this module: its lateness, CPU, and the arrivals at `sub`."""
     from .lab import machine_jiffies
 
     busy0, total0 = machine_jiffies()
     proc = subprocess.Popen(
-        [sys.executable, "-c", code, str(path), env["LIQUIDLAB_GRAPH"]],
+        [sys.executable, "-c", _PLAYER.format(function), str(path), env["LIQUIDLAB_GRAPH"]],
         env=env,
         text=True,
         stdout=subprocess.PIPE,
@@ -356,7 +350,6 @@ def _trial(code: str, path: Path, env: dict, sub, times: np.ndarray) -> dict:
 
 def _over_trials(trials: list[dict]) -> dict:
     """Each trial, and the median / min / max over trials of its main figures."""
-    from .lab import spread
 
     def over(group: str, key: str):
         return spread(t[group][key] if group in t else None for t in trials)
@@ -452,18 +445,10 @@ def bench_info(out_dir: Path, repeats: int) -> dict:
     }
 
 
-def _wait(predicate, timeout_s: float) -> None:
-    end = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > end:
-            raise RuntimeError("bench: the hub did not start")
-        time.sleep(0.05)
-
-
 def run(out_dir: Path, quick: bool = False) -> dict:
     """All three measurements; writes record.json into out_dir."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)  # the measurements' files go there first
     duration = 3.0 if quick else 10.0
     results = {
         "writer_only": bench_writer(out_dir, 100 if quick else 500),
@@ -473,8 +458,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "info": bench_info(out_dir, 3 if quick else 7),
         "quick": quick,
     }
-    (out_dir / "record.json").write_text(json.dumps(results, indent=2))
-    return results
+    return write(out_dir, "record", results)
 
 
 def table(results: dict) -> str:
@@ -510,9 +494,6 @@ def table(results: dict) -> str:
 def _playback_table(key: str, r: dict) -> list[str]:
     """One playback scenario: medians over trials, with min-max where the spread matters."""
 
-    def mm(x) -> str:
-        return "-" if x is None else f"{x['median']:.2f} ({x['min']:.2f}-{x['max']:.2f})"
-
     m = r["machine_stalls"]
     what = f"{r['messages']} poses" + (f", a colour grid every {r['grids_every']}" if r["grids_every"] else "")
     lines = [
@@ -524,7 +505,8 @@ def _playback_table(key: str, r: dict) -> list[str]:
     for label in (k for k in r if isinstance(r[k], dict) and "trials" in r[k]):
         x = r[label]
         lines.append(
-            f"| {label} | {len(x['trials'])} | {x['send_p50_ms']['median']:.3f} | {mm(x['send_p99_ms'])} | "
-            f"{x['send_max_ms']['median']:.1f} | {mm(x['arrival_p99_ms'])} | {x['cpu_pct']['median']:.0f} |"
+            f"| {label} | {len(x['trials'])} | {x['send_p50_ms']['median']:.3f} | "
+            f"{median_range(x['send_p99_ms'], 2)} | {x['send_max_ms']['median']:.1f} | "
+            f"{median_range(x['arrival_p99_ms'], 2)} | {x['cpu_pct']['median']:.0f} |"
         )
     return lines

@@ -8,10 +8,8 @@ The configurations are interleaved within each run; ratios are against "wire" in
 
 from __future__ import annotations
 
-import json
 import os
 import pathlib
-import platform
 import time
 
 import numpy as np
@@ -19,27 +17,20 @@ import numpy as np
 from liquidlab import launch
 from liquidlab.messages import ContainerState
 from liquidlab.nodes.colour.side import ws_axis
+from liquidlab.nodes.liquid.level import level_for_volume
 from liquidlab.nodes.render import gl, mesh
 from liquidlab.nodes.render.camera import Camera
 from liquidlab.nodes.render.scene import CONFIGS, Scene
 from liquidlab.nodes.render.stats import FrameStats
 from liquidlab.nodes.world import geometry
 from liquidlab.nodes.world.scene import load_scene
+from liquidlab.tools.bench import write
 
 SCENE = pathlib.Path(launch.__file__).with_name("scenes") / "lab.toml"
 RESOLUTIONS = ((640, 480), (1280, 720))
 SEED_TABLE_4_1 = {"wire": 160, "glass": 135, "full": 65}  # fps with the mouse, seed 4.1
 PARTICLES = 1500
 GRID = {"tank": 80, "cup": 55}
-
-
-def _level(cavity, volume: float) -> float:
-    """The world y at which `cavity` holds `volume` (bisection; the bench needs no speed)."""
-    lo, hi = cavity.vertices[:, 1].min(), cavity.vertices[:, 1].max()
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if geometry.volume_below(cavity, mid) < volume else (lo, mid)
-    return 0.5 * (lo + hi)
 
 
 def _blob(colour, n: int, width: float, top: bool = False) -> np.ndarray:
@@ -58,7 +49,7 @@ class _Feed:
         d = spec.colour.grid_spacing
         for c, volume in zip(spec.containers, (5e-3, 3e-4)):
             cavity = scene.containers[c.name].world()[0]
-            level = _level(cavity, volume)
+            level = level_for_volume(cavity, volume).y
             zero = np.zeros(3)
             self.states.append(
                 ContainerState(
@@ -131,8 +122,6 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
         "runs": runs,
         "frames_per_run": frames,
         "renderer": surface.ctx.info["GL_RENDERER"],
-        "machine": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(),
         "load_average": os.getloadavg(),
         "particles": PARTICLES,
         "grids": GRID,
@@ -157,25 +146,26 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
             scene.release()
     surface.close()
     results["load_average_end"] = os.getloadavg()  # the machine is shared: note how busy it was
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "render.json").write_text(json.dumps(results, indent=2))
-    _plot(results, out_dir / "render.png")
+    write(out_dir, "render", results)
+    _plot(results, pathlib.Path(out_dir) / "render.png")
     return results
 
 
 def _summarise(per_run: dict[str, list[dict]]) -> dict:
+    """Per configuration, the median over runs of its fps (with min and max), frame times and
+    fps as a ratio to "wire" in the same run."""
     out = {}
     for name, rows in per_run.items():
         fps = np.array([r["fps"] for r in rows])
-        ratio = fps / np.array([r["fps"] for r in per_run["wire"]])
+        p99 = [r["frame_ms_p99"] for r in rows]
         out[name] = {
             "fps": float(np.median(fps)),
             "fps_min": float(fps.min()),
             "fps_max": float(fps.max()),
             "frame_ms_p50": float(np.median([r["frame_ms_p50"] for r in rows])),
-            "frame_ms_p99": float(np.median([r["frame_ms_p99"] for r in rows])),
-            "frame_ms_p99_max": float(max(r["frame_ms_p99"] for r in rows)),
-            "ratio_vs_wire": float(np.median(ratio)),
+            "frame_ms_p99": float(np.median(p99)),
+            "frame_ms_p99_max": float(max(p99)),
+            "ratio_vs_wire": float(np.median(fps / [r["fps"] for r in per_run["wire"]])),
         }
     return out
 
@@ -227,10 +217,3 @@ def _plot(results: dict, path: pathlib.Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
-
-
-if __name__ == "__main__":
-    import sys
-
-    quick = "--quick" in sys.argv
-    print(table(run(pathlib.Path("bench-out"), quick=quick)))

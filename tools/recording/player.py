@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import gc
+import itertools
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -74,6 +75,8 @@ class Player:
         self.sent = 0
         self.lateness_ns: list[int] = []
         self.topics = [t for t in recording.topics if self.opt.select(t)]
+        self.start_ns = recording.start_ns + int(self.opt.start_s * 1e9)
+        self.end_ns = None if self.opt.until_s is None else recording.start_ns + int(self.opt.until_s * 1e9) + 1
         self._pub: zmq.Socket = zmq.Context.instance().socket(zmq.PUB)  # the context every Node uses
         socket_options(self._pub)
         graph.connect(self._pub, node.endpoints.publish)
@@ -99,24 +102,14 @@ class Player:
             except KeyError:
                 pass  # an unknown type still plays; it is just not listed in the registry
 
-    @property
-    def start_ns(self) -> int:
-        return self.rec.start_ns + int(self.opt.start_s * 1e9)
-
-    @property
-    def end_ns(self) -> int | None:
-        return None if self.opt.until_s is None else self.rec.start_ns + int(self.opt.until_s * 1e9) + 1
-
     def run(self, key: Callable[[], str | None] = lambda: None) -> int:
         """Play (every pass when looping) until the end, `q`, or a "stop" command."""
         self._key = key
         self.connect()
         gc.freeze()  # what exists now lives on: a full collection of it would pause playing (~6 ms)
-        passes = 0
-        while not self.quit:
-            passes += 1
+        for passes in itertools.count(1):
             self._play_pass(passes)
-            if not self.opt.loop:
+            if self.quit or not self.opt.loop:
                 break
         return self.sent
 
@@ -151,7 +144,7 @@ class Player:
             self.set_paused(not self.paused if verb == "toggle" else verb == "pause")
         elif verb == "step":
             self.steps += int(args.get("n", 1))
-            self._say(f"stepping {self.steps} message(s) at {self._elapsed_s():.3f} s")
+            err(f"play: stepping {self.steps} message(s) at {self._elapsed_s():.3f} s")
         elif verb == "rate" and float(args.get("rate", 0)) > 0:
             self.set_rate(float(args["rate"]))
         elif verb == "stop":
@@ -161,23 +154,16 @@ class Player:
 
     def key(self, k: str) -> None:
         """Keyboard: space pause/resume, s or right arrow step, + or up faster, - or down slower, q quit."""
-        actions = {
-            " ": lambda: self.set_paused(not self.paused),
-            "s": self._step,
-            "\x1b[C": self._step,
-            "+": lambda: self.set_rate(self.rate * 1.1),
-            "\x1b[A": lambda: self.set_rate(self.rate * 1.1),
-            "-": lambda: self.set_rate(self.rate / 1.1),
-            "\x1b[B": lambda: self.set_rate(self.rate / 1.1),
-            "q": self.stop,
-        }
-        action = actions.get(k)
-        if action:
-            action()
-
-    def _say(self, text: str) -> None:
-        """A state change, on stderr as the verb's other lines (the user sees what a key or command did)."""
-        err(f"play: {text}")
+        if k == " ":
+            self.set_paused(not self.paused)
+        elif k in ("s", "\x1b[C"):
+            self.steps += 1
+        elif k in ("+", "\x1b[A"):
+            self.set_rate(self.rate * 1.1)
+        elif k in ("-", "\x1b[B"):
+            self.set_rate(self.rate / 1.1)
+        elif k == "q":
+            self.stop()
 
     def _elapsed_s(self) -> float:
         """Where playing stands: seconds into the recording of the last message sent."""
@@ -198,9 +184,6 @@ class Player:
         if time.perf_counter() > self._due(log_time):
             self._anchor = (time.perf_counter(), log_time)  # waiting shifted the schedule: keep the spacing
 
-    def _step(self) -> None:
-        self.steps += 1
-
     def stop(self) -> None:
         self.quit = True
 
@@ -208,7 +191,7 @@ class Player:
         if not paused and self.paused:
             self._anchor = (time.perf_counter(), self._position)  # resume where we stopped
         if paused != self.paused:
-            self._say(f"{'paused' if paused else 'resumed'} at {self._elapsed_s():.3f} s")
+            err(f"play: {'paused' if paused else 'resumed'} at {self._elapsed_s():.3f} s")  # what a key or command did
         self.paused = paused
 
     def set_rate(self, rate: float) -> None:
@@ -240,15 +223,13 @@ class Player:
             if msg.topic in chosen:  # a --clock-on topic may give the ticks without being played
                 self._send(msg, frames, due)
 
-    def _latched_before_start(self) -> Iterator[Recorded]:
+    def _latched_before_start(self) -> list[Recorded]:
         """The last message of each latched topic before the start point (re-sent first)."""
         if self.opt.start_s <= 0:
-            return iter(())
+            return []
         latched = [t for t in self.topics if self.rec.stats.get(t) and self.rec.stats[t].latched]
-        last: dict[str, Recorded] = {}
-        for msg in self.rec.messages(latched, None, self.start_ns):
-            last[msg.topic] = msg
-        return iter(sorted(last.values(), key=lambda m: m.log_time))
+        last = {msg.topic: msg for msg in self.rec.messages(latched, None, self.start_ns)}
+        return sorted(last.values(), key=lambda m: m.log_time)
 
     def _send(self, msg: Recorded, frames: list[bytes], due: float) -> None:
         self._pub.send_multipart(frames)
@@ -299,8 +280,7 @@ class Player:
     def _service(self) -> None:
         self._serviced = time.perf_counter()
         self.node.spin_once(0)
-        k = self._key()
-        if k:
+        if k := self._key():
             self.key(k)
         now = time.perf_counter()
         if self._clock is not None and not self.paused and now >= self._clock.due:

@@ -34,10 +34,8 @@ def main(args) -> int:
         out("  parameters: " + ", ".join(f"{k}={v}" for k, v in sorted(n["params"].items())))
         out("  publishes:")
         for p in n["publishes"]:
-            out(
-                f"    {p['topic']} [{p['type']}] {p['count']} messages, {p['bytes']} B"
-                + (" (latched)" if p["latched"] else "")
-            )
+            latched = " (latched)" if p["latched"] else ""
+            out(f"    {p['topic']} [{p['type']}] {p['count']} messages, {p['bytes']} B{latched}")
         out("  subscribes:")
         for s in n["subscribes"]:
             out(
@@ -55,13 +53,10 @@ def _hub(args) -> int:
         out(to_json(hub))
         return 0
     out(f"hub {hub['id'][:8]} pid {hub['pid']} of graph {hub['graph']!r}, up {time.time() - hub['started']:.1f} s")
-    out("  endpoints: " + " ".join(hub.get("endpoints", [hub.get("directory", "?")])))  # an older hub: its folder
+    out("  endpoints: " + " ".join(hub["endpoints"]))
     out("  latched: " + (", ".join(hub["latched"]) or "none"))
     if hub.get("refused_clients") is not None:
         out(f"  clients refused for an unauthorized key: {hub['refused_clients']}")
-    if "capturing" in hub:  # an older hub does not say
-        out(
-            f"  capture copy: {'on' if hub['capturing'] else 'off'} "
-            f"({hub['capture_connections']} connected to the capture socket)"
-        )
+    capture = f"{'on' if hub['capturing'] else 'off'} ({hub['capture_connections']} connected to the capture socket)"
+    out(f"  capture copy: {capture}")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import threading
 from pathlib import Path
 
 from liquidlab.nodes.recording.recorder import FLUSH_S, Recorder
@@ -53,11 +54,6 @@ def add_arguments(parser):
     parser.add_argument("--launch", type=Path, help="attach this launch description")
 
 
-def attachments(files: dict[str, Path | None]) -> dict[str, bytes]:
-    """Attachment name -> content; OSError names the file."""
-    return {name: path.read_bytes() for name, path in files.items() if path is not None}
-
-
 def main(args) -> int:
     if args.all and args.topics:
         err("record: give topics or -a, not both")
@@ -66,7 +62,9 @@ def main(args) -> int:
         err(f"record: {args.output.parent} is not a directory")
         return 2
     try:
-        files = attachments({"scene.toml": args.scene, "launch.toml": args.launch})
+        files = {
+            name: path.read_bytes() for name, path in (("scene.toml", args.scene), ("launch.toml", args.launch)) if path
+        }
     except OSError as exc:
         err(f"record: {exc.filename}: {exc.strerror}")
         return 2
@@ -85,12 +83,12 @@ def main(args) -> int:
         files,
         {"graph": graph.graph_name()},
     )
-    running = [True]
-    signal.signal(signal.SIGTERM, lambda *_: running.__setitem__(0, False))
-    signal.signal(signal.SIGINT, lambda *_: running.__setitem__(0, False))
+    stopping = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    signal.signal(signal.SIGINT, lambda *_: stopping.set())
     out(f"recording {select.describe()} to {args.output}")
     try:
-        recorder.run(args.duration, lambda: running[0])
+        recorder.run(args.duration, lambda: not stopping.is_set())
     finally:
         recorder.close()
     drops = recorder.writer.drops()

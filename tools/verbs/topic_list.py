@@ -15,26 +15,16 @@ def add_arguments(parser):
 
 
 def main(args) -> int:
-    table = client.topic_table(client.query("nodes"))
-    rows = sorted(table.items())
+    rows = [
+        {"topic": t, "type": e["type"], "publishers": len(e["publishers"]), "subscribers": len(e["subscribers"])}
+        for t, e in sorted(client.topic_table(client.query("nodes")).items())
+    ]
     if args.json:
-        out(
-            to_json(
-                [
-                    {
-                        "topic": t,
-                        "type": e["type"],
-                        "publishers": len(e["publishers"]),
-                        "subscribers": len(e["subscribers"]),
-                    }
-                    for t, e in rows
-                ]
-            )
-        )
+        out(to_json(rows))
         return 0
-    for topic, entry in rows:
-        line = topic + (f" [{entry['type']}]" if args.show_types else "")
+    for row in rows:
+        line = row["topic"] + (f" [{row['type']}]" if args.show_types else "")
         if args.verbose:
-            line += f" {len(entry['publishers'])} publisher(s), {len(entry['subscribers'])} subscriber(s)"
+            line += f" {row['publishers']} publisher(s), {row['subscribers']} subscriber(s)"
         out(line)
     return 0

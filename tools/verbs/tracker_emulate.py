@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import argparse
 import signal
-import sys
 import threading
 from pathlib import Path
+
+from ..common import err, positive_float
 
 NAME = "tracker emulate"
 HELP = "run an emulated Polhemus ISOTRAK II on a pseudo-terminal and print its device path"
@@ -26,16 +27,6 @@ def _stations(text: str) -> tuple[int, ...]:
     return stations
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: need a number > 0")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("--path", default="demo", help="motion: a built-in path (demo, sweep, still) or a .toml/.csv keyframe file")
@@ -43,16 +34,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--baud",
         type=int,
         default=115200,
-        help="the device's baud switch; a host at another rate gets garbage (default 115200)",
+        help="the device's baud switch; a host at another rate gets garbage (115200)",
     )
     add("--link", type=Path, help="where to create the device path (default: a temporary one)")
     add("--stations", type=_stations, default=(1,), help="receivers plugged in: 1, 2 or 1,2")
-    add("--rate", type=_positive, default=60.0, help="records per second, all stations (60)")
+    add("--rate", type=positive_float, default=60.0, help="records per second, all stations (60)")
     add("--reset-busy", type=float, default=3.0, help="seconds a Ctrl-Y reset takes (3)")
     add("--streaming", action="store_true", help="continuous output already on at power-up")
-    add("--garbage-every", type=_positive, help="inject a garbage burst every this many seconds")
+    add("--garbage-every", type=positive_float, help="inject a garbage burst every this many seconds")
     add("--garbage-bytes", type=int, default=16, help="bytes per garbage burst (16)")
-    add("--duration", type=_positive, help="stop after this many seconds (default: until stopped)")
+    add("--duration", type=positive_float, help="stop after this many seconds (default: until stopped)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -63,17 +54,16 @@ def main(args: argparse.Namespace) -> int:
     try:
         path = load_path(args.path)
     except MotionPathError as e:
-        print(f"liquidlab tracker emulate: --path: {e}", file=sys.stderr)
+        err(f"liquidlab tracker emulate: --path: {e}")
         return 2
     if args.link is not None and not args.link.parent.is_dir():
-        print(f"liquidlab tracker emulate: --link {args.link}: no such directory", file=sys.stderr)
+        err(f"liquidlab tracker emulate: --link {args.link}: no such directory")
         return 2
     config = DeviceConfig(
         stations=args.stations, update_hz=args.rate, reset_busy_s=args.reset_busy, streaming_at_powerup=args.streaming
     )
     stop = threading.Event()
-    in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if in_main else None
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     em = Emulator(path, config, baud=args.baud, link=args.link).start()
     try:
         print(em.device_path, flush=True)
@@ -88,6 +78,4 @@ def main(args: argparse.Namespace) -> int:
         pass
     finally:
         em.stop()
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
     return 0

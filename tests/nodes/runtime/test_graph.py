@@ -198,6 +198,21 @@ def test_garbage_gaps_and_duplicates_are_counted_and_reach_no_callback(procs, gr
     probe.close()
 
 
+def test_a_failing_timer_is_counted_and_logged_and_the_node_runs_on(procs, graph, caplog):
+    procs.start("run", "hub")
+    ticks = []
+    probe = Node(name="fragile")
+    probe.timer(0.02, lambda: 1 / 0)
+    probe.timer(0.02, lambda: ticks.append(1))
+    try:
+        probe.spin(0.5)
+        assert probe.counters["timer_errors"] >= 5 and len(ticks) >= 5
+        tracebacks = [r for r in caplog.records if r.exc_info]
+        assert len(tracebacks) == 1 and "ZeroDivisionError" in caplog.text
+    finally:
+        probe.close()
+
+
 def test_a_failing_callback_is_counted_and_the_next_message_still_arrives(procs, graph):
     """The second message's callback raises; the third still arrives."""
     procs.start("run", "hub")

@@ -10,8 +10,6 @@ import pytest
 
 from liquidlab.tools.bench.graph import INTERVAL_S, _run_case, _turn_wait, _wait_turn, summarise, table
 
-CASES = ("direct", "proxy", "node", "node_tcp", "node_curve")
-
 
 def _repeats(p50s: dict[str, list[float]]) -> dict[str, list[dict]]:
     return {c: [{"p50": v, "p99": 10 * v, "count": 400} for v in values] for c, values in p50s.items()}
@@ -96,14 +94,6 @@ def test_the_hub_hop_and_the_node_api_split_what_the_node_api_adds(results):
     rows = [r for r in table(results).splitlines() if "through the hub with raw pyzmq ends" in r]
     assert len(rows) == 1 and "| | 110 (90–120) | |" in rows[0], rows
     assert "the hub minus raw proxy 10 (-10–20) µs, node API minus this 40 (0–50) µs" in rows[0]
-
-
-def test_results_without_an_interleaved_run_or_a_hub_case_still_summarise(results):
-    lat = {c: [{"p50": 100.0, "p99": 200.0, "count": 400}] for c in CASES}
-    tput = {c: [1000.0] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
-    older = summarise(lat, tput, {c: [1000] for c in tput}, [], 400)
-    assert not any("interleaved" in k for k in older["ratios"])
-    assert "interleaved" not in table(older) and "raw pyzmq ends" not in table(older)
 
 
 @pytest.mark.timeout(60)
