@@ -13,7 +13,7 @@ import numpy as np
 from liquidlab.messages import ContainerState, HeightField, InflowEvent, Ledger
 from liquidlab.nodes.liquid.collide import stack
 from liquidlab.nodes.liquid.containers import Container
-from liquidlab.nodes.liquid.dipping import dip
+from liquidlab.nodes.liquid.dipping import dip, stands_in
 from liquidlab.nodes.liquid.ledger import VolumeLedger
 from liquidlab.nodes.liquid.particles import SOURCE_POUR, SOURCES, Faucet, ParticleSet, advance
 from liquidlab.nodes.liquid.ripples import Ripples
@@ -94,6 +94,7 @@ class LiquidModel:
         self._velocity = {c.name: [0.0, 0.0, 0.0] for c in self._list}  # m/s, last tick's
         self._sections: dict = {}  # (name, outer) -> ((pose_version, y), section)
         self._dip_cache: dict = {}
+        self._standing: dict = {}
         total = sum(c.volume for c in self._list)
         self._ledger = VolumeLedger(initial=total, in_containers=total)
         # Work done in the last tick (what was skipped shows as 0).
@@ -146,10 +147,11 @@ class LiquidModel:
         self.tick += 1
         for c in self._list:
             c.begin_tick()
-            c.dipped_in, c.displaced = None, 0.0
         for f in self._faucets:
             self._ledger.poured += f.emit(self._particles, self.rng, self.dt, self.gravity)
-        events = self._advance_particles()
+        events = self._advance_particles()  # (its ripples placed with last tick's guests)
+        for c in self._list:
+            c.dipped_in, c.displaced = None, 0.0
         capacities = self._dip(events)
         for c in self._list:
             if c.name in capacities:  # a host's level was solved with what it holds
@@ -209,23 +211,36 @@ class LiquidModel:
         return out
 
     def _dip(self, events: list) -> dict[str, float]:
-        """Held containers in other containers' liquid; returns the capacities of the hosts."""
+        """Guests in their hosts' liquid; returns the capacities of the hosts."""
         capacities: dict[str, float] = {}
-        for a in self._list:
-            if not a.held:
+        for b, guests in self._hosts():
+            out = dip(b, guests, self._dip_cache.setdefault(b.name, {}))
+            if out is None:
                 continue
-            for b in self._list:
-                if b is a or b.name in capacities:
-                    continue
-                out = dip(a, b, self._dip_cache.setdefault((a.name, b.name), {}))
-                if out is not None:
-                    for event in out[0]:  # where the liquid joins its receiver's body
-                        into = self._by_name[event.container]
-                        event.position = self._on_surface(into, event.position[None])[0]
-                    events.extend(out[0])
-                    capacities[b.name] = out[1]
-                    break
+            for event in out[0]:  # where the liquid joins its receiver's body
+                into = self._by_name[event.container]
+                event.position = self._on_surface(into, event.position[None])[0]
+            events.extend(out[0])
+            capacities[b.name] = out[1]
         return capacities
+
+    def _hosts(self) -> list[tuple[Container, list[Container]]]:
+        """Each host with its guests (DESIGN 3.6), the largest host first: a container standing
+        in several (a tube in a cup in the tank) is the guest of the smallest."""
+        hosts: dict[str, list[Container]] = {}
+        for a in self._list:
+            inside = [b for b in self._list if b is not a and self._stands_in(a, b)]
+            if inside:
+                hosts.setdefault(min(inside, key=lambda b: b.capacity()).name, []).append(a)
+        return sorted(((self._by_name[n], g) for n, g in hosts.items()), key=lambda h: -h[0].capacity())
+
+    def _stands_in(self, a: Container, b: Container) -> bool:
+        """``stands_in(a, b)``, kept for the pair's poses (fixed pairs are tested once)."""
+        key = (a.pose_version, b.pose_version)
+        kept = self._standing.get((a.name, b.name))
+        if kept is None or kept[0] != key:
+            kept = self._standing[(a.name, b.name)] = (key, stands_in(a, b))
+        return kept[1]
 
     def _pour(self, c: Container, capacity: float) -> None:
         """Excess over capacity leaves at F as particles (DESIGN 3.5)."""

@@ -2,11 +2,10 @@
 
 from pathlib import Path
 
-import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
 from liquidlab.nodes.world.scene import load_scene
+from liquidlab.tools.bench import oracle
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 
@@ -29,18 +28,7 @@ def shape_specs():
     }
 
 
-def _hull_volume_below(poly, y: float) -> float:
-    """Independent oracle (m^3): the convex hull of the vertices below y and the edge crossings."""
-    V = poly.vertices
-    pts = [V[V[:, 1] <= y]]
-    for i, j in poly.edges:
-        a, b = V[i], V[j]
-        if (a[1] - y) * (b[1] - y) < 0:
-            pts.append((a + (y - a[1]) / (b[1] - a[1]) * (b - a))[None])
-    return ConvexHull(np.concatenate(pts)).volume
-
-
 @pytest.fixture(scope="session")
 def hull_volume_below():
     """`hull_volume_below(poly, y)`: volume of poly below Y = y by a convex hull (no clipping code)."""
-    return _hull_volume_below
+    return oracle.hull_volume_below

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,13 +19,49 @@ from liquidlab.nodes.script.keyframes import load_script
 from liquidlab.nodes.script.node import DEMO, ScriptNode
 from liquidlab.nodes.world import geometry as geo
 from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
-from liquidlab.nodes.world.scene import load_scene
+from liquidlab.nodes.world.scene import ContainerSpec, SceneSpec, load_scene
 from liquidlab.tools.bench import Pacer, describe, timed, write
+from liquidlab.tools.bench.oracle import host_level
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 # Wall-time targets (ms, at most): a lab tick p50 (busy and moving cup) and p99 (busy), an idle
-# scene's tick p50, and a warm level solve's p50 as the model does it.
-TARGETS_MS = {"tick_p50": 1.0, "tick_p99": 3.0, "warm_level": 0.3, "idle_tick": 0.1}
+# scene's tick p50, a warm level solve's p50 as the model does it, and what each guest in a host
+# adds to the tick p50 (the fitted slope).
+TARGETS_MS = {"tick_p50": 1.0, "tick_p99": 3.0, "warm_level": 0.3, "idle_tick": 0.1, "per_guest": 0.1}
+# Where guest tubes stand in the lab tank (x, z m), the tap pouring between them.
+GUEST_PLACES = ((0.065, 0.0), (-0.065, 0.0), (0.0, 0.065), (0.0, -0.065))
+
+
+def guest_scene(k: int) -> SceneSpec:
+    """The lab tank (3 L) with k fixed tubes standing in it and the tap over its middle."""
+    lab = load_scene(SCENES / "lab.toml")
+    tank = replace(lab.containers[0], volume_ml=3000.0)
+    tube = ContainerSpec("tube", shape="frustum", radius=0.02, top_radius=0.022, height=0.16, thickness=0.002)
+    tubes = [replace(tube, name=f"tube{i}", base=(x, 0.02, z)) for i, (x, z) in enumerate(GUEST_PLACES[:k])]
+    return replace(lab, containers=(tank, *tubes), faucets=(replace(lab.faucets[0], position=(0.0, 0.55, 0.0)),))
+
+
+def bench_guests(quick: bool) -> dict:
+    """Tick cost with 0-4 guests in one host, the tap raising its level every tick, timed in
+    interleaved rounds (so the machine's drift falls on every count alike); and the host's
+    level against the convex-hull oracle at the end."""
+    models = [LiquidModel(guest_scene(k)) for k in range(len(GUEST_PLACES) + 1)]
+    for m in models:
+        for _ in range(100):  # the stream reaches the tank
+            m.step()
+    runs: list[list] = [[] for _ in models]
+    for _ in range(10 if quick else 40):
+        for m, times in zip(models, runs):
+            times.append(timed(m.step, 20))
+    rows = []
+    for k, (m, times) in enumerate(zip(models, runs)):
+        wall, cpu = np.concatenate(times, axis=1)
+        tank, *tubes = m._list
+        solids = [geo.transformed(t.outer_b, t.R, t.t) for t in tubes]
+        y = host_level(tank.volume, tank.cavity(), solids)
+        rows.append(_stats((wall, cpu)) | {"guests": k, "level_error": abs(tank.level_y - y) / y})
+    per_guest = float(np.polyfit([r["guests"] for r in rows], [r["p50"] for r in rows], 1)[0])
+    return {"rows": rows, "per_guest_ms": per_guest}
 
 
 def _stats(times: tuple[np.ndarray, np.ndarray]) -> dict:
@@ -198,6 +235,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "targets_ms": TARGETS_MS,
         "ticks": bench_ticks(quick),
         "level": bench_level(quick),
+        "guests": bench_guests(quick),
         "plots": ["liquid_level_pareto.png"],
     }
     write(out_dir, "liquid", res)
@@ -215,6 +253,7 @@ def misses(results: dict) -> list[str]:
         ("moving cup tick in real time p50", t["moving_cup_paced"]["p50"], "tick_p50"),
         ("idle scene tick p50", t["idle"]["p50"], "idle_tick"),
         ("warm level solve p50", results["level"]["model_warm_solve"]["p50"], "warm_level"),
+        ("cost of a guest in a host (slope)", results["guests"]["per_guest_ms"], "per_guest"),
     )
     return [f"{what} {ms:.3f} ms > {targets[key]:g} ms" for what, ms, key in figures if ms > targets[key]]
 
@@ -253,4 +292,14 @@ def table(results: dict) -> str:
             f"| {k} | {v['p50']:.3f} | {v['steps_median']:.0f} / {v['steps_max']} | "
             f"{v['residual_max']:.1e} | {v['speedup_vs_bisection']:.1f}x |"
         )
+    lines += [
+        "",
+        "| guests in the tank (tap running) | tick p50 (ms) | p99 (ms) | level error vs oracle (relative) |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['guests']} | {r['p50']:.4f} | {r['p99']:.4f} | {r['level_error']:.1e} |"
+        for r in results["guests"]["rows"]
+    ]
+    lines.append(f"| each guest adds (fitted slope) | {results['guests']['per_guest_ms']:.4f} | | target <= 0.1 |")
     return "\n".join(lines)

@@ -204,3 +204,22 @@ def test_clamp_into_keeps_inside_points_and_moves_outside_ones_just_inside(turn)
     np.testing.assert_allclose(out[1], [1.0 - 1e-3, 0.5])
     np.testing.assert_allclose(out[2], [1e-3 / np.sqrt(2)] * 2)
     assert ((out > 0) & (out < 1)).all()
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_volume_profile_is_the_hull_oracle_at_every_height(shape, shape_specs, hull_volume_below):
+    """The piecewise-cubic profile against the convex-hull volume and the section's shoelace
+    area, at heights between, near and outside the vertex heights."""
+    worst_v = worst_a = 0.0
+    for tilt in TILTS_DEG:
+        poly = world_cavity(shape_specs[shape], tilt)
+        below = g.volume_profile(poly)
+        ys = poly.vertices[:, 1]
+        heights = [*test_heights(poly, 15), ys.min() + 1e-4, ys.max() - 1e-4]
+        for y in heights:
+            v, a = below(y)
+            worst_v = max(worst_v, abs(v - hull_volume_below(poly, y)) / g.volume_below(poly, ys.max()))
+            worst_a = max(worst_a, abs(a - shoelace(g.section(poly, y))) / max(a, 1e-6))
+        assert below(ys.min() - 0.01) == (0.0, 0.0)
+        assert below(ys.max() + 0.01)[0] == pytest.approx(hull_volume_below(poly, ys.max() + 0.01), rel=1e-12)
+    assert worst_v <= 1e-12 and worst_a <= 1e-9

@@ -69,7 +69,7 @@ def tick_stats(p50: float, p99: float) -> dict:
     return liquid._stats((times, times))
 
 
-def liquid_results(busy=(0.5, 1.1), moving=0.33, paced=0.63, idle=0.005, warm_level=0.06) -> dict:
+def liquid_results(busy=(0.5, 1.1), moving=0.33, paced=0.63, idle=0.005, warm_level=0.06, per_guest=0.05) -> dict:
     level_row = {"p50": 0.06, "p99": 0.1, "n": 599, "steps_median": 1.0, "steps_max": 2, "residual_max": 3e-12}
     return {
         "suite": "liquid",
@@ -87,6 +87,10 @@ def liquid_results(busy=(0.5, 1.1), moving=0.33, paced=0.63, idle=0.005, warm_le
         "level": {
             "solvers": {"newton rtol=1e-09": level_row | {"speedup_vs_bisection": 12.6}},
             "model_warm_solve": tick_stats(warm_level, 0.1),
+        },
+        "guests": {
+            "rows": [tick_stats(0.4 + k * per_guest, 1.0) | {"guests": k, "level_error": 3e-10} for k in range(5)],
+            "per_guest_ms": per_guest,
         },
         "plots": ["liquid_level_pareto.png"],
     }
@@ -108,6 +112,7 @@ def test_liquid_misses_nothing_when_every_figure_meets_its_target():
         ({"paced": 1.3}, "moving cup tick in real time p50 1.300 ms > 1 ms"),
         ({"idle": 0.2}, "idle scene tick p50 0.200 ms > 0.1 ms"),
         ({"warm_level": 0.4}, "warm level solve p50 0.400 ms > 0.3 ms"),
+        ({"per_guest": 0.12}, "cost of a guest in a host (slope) 0.120 ms > 0.1 ms"),
     ],
 )
 def test_liquid_misses_name_the_figure_that_missed(figures, said):
