@@ -1,4 +1,4 @@
-"""Keyframed paths of a held container, pure: read and check a script file, interpolate a pose.
+"""Keyframed paths of held containers, pure: read and check a script file, interpolate a pose.
 
 A script is a TOML file::
 
@@ -6,12 +6,15 @@ A script is a TOML file::
     interpolation = "smoothstep"   # optional: "smoothstep" (rest at every keyframe) or "linear"
 
     [[keyframe]]
-    time = 0.0                     # seconds from the start, strictly increasing
+    time = 0.0                     # seconds from the start, strictly increasing per target
     position = [0.05, 0.30, 0.0]   # world position of the container frame origin (its base), m
     tilt_deg = [0.0, 0.0, 0.0]     # optional: phi, theta, psi, R = Rz(theta) Rx(phi) Ry(psi)
+    target = "tube"                # optional: another held container (default: the one above)
 
-Between keyframes the position moves linearly in the eased parameter and the orientation
-turns by slerp in the same parameter, so both arrive together.
+Each target's keyframes make one path (a ``Script``; ``load_scripts`` gives all of them, in
+the order their targets first appear). Between keyframes the position moves linearly in the
+eased parameter and the orientation turns by slerp in the same parameter, so both arrive
+together.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt, s
 
 INTERPOLATIONS = ("smoothstep", "linear")
 _TOP_KEYS = ("target", "interpolation", "description", "keyframe")
-_KEYFRAME_KEYS = ("time", "position", "tilt_deg")
+_KEYFRAME_KEYS = ("time", "position", "tilt_deg", "target")
 
 
 class ScriptError(ValueError):
@@ -103,7 +106,22 @@ def tilt_quaternion(tilt_deg: Any) -> NDArray[np.float64]:
 
 
 def load_script(path: str | Path) -> Script:
-    """Read and check a script file.
+    """Read and check a script file of one target; see :func:`load_scripts`.
+
+    Raises
+    ------
+    ScriptError
+        As ``load_scripts``, and for a file that moves several targets.
+    """
+    scripts = load_scripts(path)
+    if len(scripts) > 1:
+        names = ", ".join(s.target for s in scripts)
+        raise ScriptError(path, "keyframe.target", f"moves several containers ({names}): read it with load_scripts")
+    return scripts[0]
+
+
+def load_scripts(path: str | Path) -> list[Script]:
+    """Read and check a script file: one path per target.
 
     Raises
     ------
@@ -117,41 +135,49 @@ def load_script(path: str | Path) -> Script:
         raise ScriptError(path, "<file>", f"cannot read: {exc.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScriptError(path, "<toml>", f"not valid TOML: {exc}") from None
-    return script_from_dict(data, str(path))
+    return scripts_from_dict(data, str(path))
 
 
-def script_from_dict(data: dict, source: str = "<script>") -> Script:
-    """Check a parsed script (the TOML as a dict) into a :class:`Script`; see :func:`load_script`."""
+def scripts_from_dict(data: dict, source: str = "<script>") -> list[Script]:
+    """Check a parsed script (the TOML as a dict) into one :class:`Script` per target; see
+    :func:`load_scripts`."""
     _no_unknown(source, data, _TOP_KEYS, "")
-    target = data.get("target", "cup")
-    if not isinstance(target, str) or not target:
-        raise ScriptError(source, "target", f"expected a container name, got {target!r}")
+    default = _target(source, "target", data.get("target", "cup"))
     interpolation = data.get("interpolation", "smoothstep")
     if interpolation not in INTERPOLATIONS:
         raise ScriptError(source, "interpolation", f"{interpolation!r} is not one of {', '.join(INTERPOLATIONS)}")
     frames = data.get("keyframe")
     if not isinstance(frames, list) or not frames or not all(isinstance(f, dict) for f in frames):
         raise ScriptError(source, "keyframe", "expected one or more [[keyframe]] tables")
-    times: list[float] = []
-    positions, orientations = [], []
+    paths: dict[str, tuple[list, list, list]] = {}  # target -> times, positions, orientations
     for i, frame in enumerate(frames):
         where = f"keyframe[{i}]"
         _no_unknown(source, frame, _KEYFRAME_KEYS, where + ".")
         if "time" not in frame or "position" not in frame:
             missing = "time" if "time" not in frame else "position"
             raise ScriptError(source, f"{where}.{missing}", "missing")
+        target = _target(source, f"{where}.target", frame.get("target", default))
+        times, positions, orientations = paths.setdefault(target, ([], [], []))
         t = _number(source, f"{where}.time", frame["time"])
         if (times and t <= times[-1]) or t < 0:
             raise ScriptError(
                 source,
                 f"{where}.time",
                 f"{t} s does not come after "
-                f"{times[-1] if times else 'the start (0 s)'}: times must increase strictly from >= 0",
+                f"{times[-1] if times else 'the start (0 s)'}"
+                f"{f' (the last keyframe of {target})' if times else ''}: times must increase strictly from >= 0",
             )
         times.append(t)
         positions.append(_vec3(source, f"{where}.position", frame["position"]))
         orientations.append(tilt_quaternion(_vec3(source, f"{where}.tilt_deg", frame.get("tilt_deg", [0, 0, 0]))))
-    return Script(np.array(times), np.array(positions), np.array(orientations), target, interpolation == "smoothstep")
+    smooth = interpolation == "smoothstep"
+    return [Script(np.array(t), np.array(p), np.array(q), name, smooth) for name, (t, p, q) in paths.items()]
+
+
+def _target(source: str, field: str, value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise ScriptError(source, field, f"expected a container name, got {value!r}")
+    return value
 
 
 def _no_unknown(source: str, table: dict, known: tuple[str, ...], prefix: str) -> None:

@@ -1,7 +1,8 @@
-"""The `script` node: plays a keyframed path (keyframes.py) on `/input/pose`."""
+"""The `script` node: plays keyframed paths (keyframes.py) on `/input/pose`, one per target."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from liquidlab.messages import Pose, topics
@@ -9,13 +10,14 @@ from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
 
-from .keyframes import load_script
+from .keyframes import load_scripts
 
 DEMO = Path(__file__).parent / "scripts" / "demo.toml"
 
 
 class ScriptNode(Node):
-    """Publishes the pose of the script `path` (the lab demo if empty) at `rate` Hz.
+    """Publishes the poses of the script `path` (the lab demo if empty) at `rate` Hz: one per
+    target the script moves, each tick.
 
     Script time starts at the first tick at which something subscribes to `/input/pose` (so
     a liquid node that starts later sees the whole demo; `wait=false`: at the first tick), and
@@ -28,7 +30,7 @@ class ScriptNode(Node):
         Param("path", str, "", "keyframe file (TOML); empty: the lab demo"),
         Param("loop", bool, False, "start again after the last keyframe (else hold it)"),
         Param("rate", float, 60.0, "poses per second", minimum=1e-3),
-        Param("target", str, "", "container to move (empty: the script's own target)"),
+        Param("target", str, "", "container to move (empty: the script's own target; a script of one target only)"),
         Param("wait", bool, True, "start when something subscribes to /input/pose (else at once)"),
         Param(
             "lockstep",
@@ -40,8 +42,11 @@ class ScriptNode(Node):
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        self.script = load_script(self.params.path or DEMO)
-        self.target = self.params.target or self.script.target
+        self.scripts = load_scripts(self.params.path or DEMO)
+        if self.params.target and len(self.scripts) > 1:
+            names = ", ".join(s.target for s in self.scripts)
+            raise ValueError(f"target: the script moves several containers ({names}); leave target empty")
+        self.targets = [self.params.target or s.target for s in self.scripts]
         self.start_ns: int | None = None
         self.pose = self.publisher(topics.POSE)
         if self.params.lockstep:  # script time is simulated time: one pose per tick, from 0
@@ -61,9 +66,14 @@ class ScriptNode(Node):
         self.publish_at(now)
 
     def publish_at(self, now: int) -> None:
-        """The pose for graph time ``now`` (ns), stamped with it."""
+        """Each target's pose for graph time ``now`` (ns), stamped with it."""
         assert self.start_ns is not None  # set before the first pose
-        position, orientation = self.script.at((now - self.start_ns) * 1e-9, self.params.loop)
-        msg = Pose(target=self.target, position=position, orientation=orientation)
-        msg.header.stamp = now
-        self.pose.publish(msg)
+        t = (now - self.start_ns) * 1e-9
+        period = max(s.duration for s in self.scripts)  # every path loops together
+        if self.params.loop and period > 0:
+            t = math.fmod(t, period)
+        for script, target in zip(self.scripts, self.targets):
+            position, orientation = script.at(t)
+            msg = Pose(target=target, position=position, orientation=orientation)
+            msg.header.stamp = now
+            self.pose.publish(msg)

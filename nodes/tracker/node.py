@@ -20,8 +20,10 @@ STATUS_EVERY_S = 0.5  # with no records, the link's status is still published th
 
 
 class TrackerNode(Node):
-    """Reads the tracker on `port`; station `station` moves `target`. `/tracker/zero` ("zero")
-    makes the current pose map to `offset`, upright."""
+    """Reads the tracker on `port`; station `station` moves `target`, or with `stations` each
+    listed station its own target (two hands: `stations=1:cup,2:tube`). `/tracker/zero`
+    ("zero") makes the first station's current pose map to `offset`, upright; the others keep
+    where they are from it."""
 
     kind = "tracker"
     parameters = (
@@ -31,6 +33,7 @@ class TrackerNode(Node):
         Param("flow", str, "none", "host flow control", choices=FLOW),
         Param("station", int, 1, "the receiver that moves the target", choices=(1, 2)),
         Param("target", str, "cup", "container the pose is for"),
+        Param("stations", str, "", "station:target pairs, e.g. 1:cup,2:tube (empty: station moves target)"),
         Param("scale", float, 1.0, "world metres per metre of tracker motion", minimum=1e-6),
         Param("offset", str, "0,0.3,0", "x,y,z: world position (m) of the zero point"),
     )
@@ -45,6 +48,8 @@ class TrackerNode(Node):
         self.calibration = Calibration(
             scale=p.scale, offset=comma_vector(p.offset, "x,y,z", "tracker: parameter 'offset'")
         )
+        self.targets = station_targets(p.stations) if p.stations else {p.station: p.target}
+        self.primary = next(iter(self.targets))  # the station zeroing and quiet status go by
         self.samples = self.publisher(topics.TRACKER_SAMPLES)
         self.pose = self.publisher(topics.POSE)
         self.subscribe(topics.TRACKER_ZERO, self.on_zero)
@@ -61,14 +66,14 @@ class TrackerNode(Node):
                 button=s.button,
                 status=self.port.status,
             )
-            if s.station == self.params.station:
-                self.send_pose(sample)  # first: the first send after a quiet spell costs most
+            if s.station in self.targets:
+                self.send_pose(sample, self.targets[s.station])  # first: the first send after a quiet spell costs most
             self.samples.publish(sample)
             self.last[s.station] = sample
             self._status_sent = time.monotonic()
         self.watch_status()
 
-    def send_pose(self, sample: TrackerSample) -> None:
+    def send_pose(self, sample: TrackerSample, target: str) -> None:
         pose = self.calibration.pose(sample.position_cm, sample.euler_deg)
         if pose is None:  # not finite: never becomes a pose
             self.count(
@@ -76,7 +81,7 @@ class TrackerNode(Node):
                 f"station {sample.station}: sample {sample.position_cm} cm, {sample.euler_deg} deg is not finite",
             )
             return
-        self.pose.publish(Pose(target=self.params.target, position=pose[0], orientation=pose[1]))
+        self.pose.publish(Pose(target=target, position=pose[0], orientation=pose[1]))
 
     def watch_status(self) -> None:
         """Log status changes; while no records come, publish the status with the last sample."""
@@ -87,10 +92,10 @@ class TrackerNode(Node):
         self.counters.update(self.port.counters)
         if time.monotonic() - self._status_sent >= STATUS_EVERY_S:
             self._status_sent = time.monotonic()
-            last = self.last.get(self.params.station)
+            last = self.last.get(self.primary)
             self.samples.publish(
                 TrackerSample(
-                    station=self.params.station,
+                    station=self.primary,
                     status=status,
                     position_cm=last.position_cm if last else np.zeros(3),
                     euler_deg=last.euler_deg if last else np.zeros(3),
@@ -98,7 +103,7 @@ class TrackerNode(Node):
             )
 
     def on_zero(self, msg) -> None:
-        last = self.last.get(self.params.station)
+        last = self.last.get(self.primary)
         if msg.command != "zero" or last is None:
             reason = "is not 'zero'" if msg.command != "zero" else "before any sample"
             self.count("rejected_commands", f"{topics.TRACKER_ZERO.name}: {msg.command!r} {reason}")
@@ -108,3 +113,17 @@ class TrackerNode(Node):
 
     def on_shutdown(self) -> None:
         self.port.close()
+
+
+def station_targets(text: str) -> dict[int, str]:
+    """``stations`` ("1:cup,2:tube") as {station: target}, or ValueError naming the pair and the
+    form it should have: stations 1 or 2 (the ISOTRAK II's receiver ports), each once."""
+    out: dict[int, str] = {}
+    for pair in text.split(","):
+        station, _, target = pair.strip().partition(":")
+        if station.strip() not in ("1", "2") or not target.strip():
+            raise ValueError(f"tracker: parameter 'stations': {pair!r} is not station:target with station 1 or 2")
+        if int(station) in out:
+            raise ValueError(f"tracker: parameter 'stations': station {station.strip()} is given twice")
+        out[int(station)] = target.strip()
+    return out

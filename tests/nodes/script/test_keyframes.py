@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from liquidlab.nodes.script.keyframes import ScriptError, load_script, script_from_dict
+from liquidlab.nodes.script.keyframes import ScriptError, load_script, load_scripts, scripts_from_dict
 from liquidlab.nodes.script.node import DEMO
 from liquidlab.nodes.world.geometry import capacity, cavity
 from liquidlab.nodes.world.rotation import quat_to_matrix
@@ -21,6 +21,12 @@ def frames(*rows, **top):
     return {**top, "keyframe": [{"time": t, "position": list(p), "tilt_deg": list(a)} for t, p, a in rows]}
 
 
+def one(data, source="<script>"):
+    """The one path of a script of one target."""
+    (script,) = scripts_from_dict(data, source)
+    return script
+
+
 def quat_z(deg):
     """Rotation by `deg` about world z, [w, x, y, z]."""
     h = math.radians(deg) / 2
@@ -28,9 +34,7 @@ def quat_z(deg):
 
 
 def test_linear_positions_and_slerped_orientation():
-    s = script_from_dict(
-        frames((1.0, (0, 0, 0), (0, 0, 0)), (3.0, (0.2, 0.4, -0.2), (0, 90, 0)), interpolation="linear")
-    )
+    s = one(frames((1.0, (0, 0, 0), (0, 0, 0)), (3.0, (0.2, 0.4, -0.2), (0, 90, 0)), interpolation="linear"))
     position, orientation = s.at(1.5)  # a quarter of the way
     np.testing.assert_allclose(position, [0.05, 0.1, -0.05], atol=1e-12)
     np.testing.assert_allclose(orientation, quat_z(22.5), atol=1e-12)
@@ -40,7 +44,7 @@ def test_linear_positions_and_slerped_orientation():
 
 
 def test_smoothstep_eases_and_loop_wraps():
-    s = script_from_dict(frames((0.0, (0, 0, 0), (0, 0, 0)), (2.0, (1, 0, 0), (0, 40, 0))))
+    s = one(frames((0.0, (0, 0, 0), (0, 0, 0)), (2.0, (1, 0, 0), (0, 40, 0))))
     position, orientation = s.at(0.5)  # s = 0.25 eases to 3*0.25^2 - 2*0.25^3 = 0.15625
     np.testing.assert_allclose(position, [0.15625, 0, 0], atol=1e-12)
     np.testing.assert_allclose(orientation, quat_z(40 * 0.15625), atol=1e-12)
@@ -50,7 +54,7 @@ def test_smoothstep_eases_and_loop_wraps():
 
 def test_tilt_follows_the_seed_convention():
     # R = Rz(theta) Rx(phi) Ry(psi): phi = 90 deg alone turns the body axis +y to world +z.
-    s = script_from_dict(frames((0.0, (0, 0, 0), (90, 0, 0))))
+    s = one(frames((0.0, (0, 0, 0), (90, 0, 0))))
     np.testing.assert_allclose(quat_to_matrix(s.at(0.0)[1]) @ [0, 1, 0], [0, 0, 1], atol=1e-12)
 
 
@@ -74,7 +78,7 @@ def test_tilt_follows_the_seed_convention():
 )
 def test_bad_scripts_name_the_field_and_the_reason(data, field, reason):
     with pytest.raises(ScriptError) as info:
-        script_from_dict(data, "bad.toml")
+        one(data, "bad.toml")
     assert info.value.field == field and reason in info.value.reason
     assert str(info.value).startswith(f"bad.toml: {field}: ")
 
@@ -120,3 +124,32 @@ def test_the_demo_fills_pours_and_scoops_in_the_lab_scene():
     assert np.all(base[:, 1] - cup.thickness > tank.base[1] + 0.003)  # clear of the tank's floor
     np.testing.assert_allclose(axis[-1], [0, 1, 0], atol=1e-12)  # ends upright, lifted out
     assert mouth[-1][1] - cup.height > tank.base[1] + tank.height
+
+
+def test_each_target_has_its_own_path_in_the_order_it_first_appears(tmp_path):
+    path = tmp_path / "two.toml"
+    path.write_text(
+        'target = "cup"\ninterpolation = "linear"\n'
+        "[[keyframe]]\ntime = 0.0\nposition = [0, 0, 0]\n"
+        '[[keyframe]]\ntime = 0.0\nposition = [1, 0, 0]\ntarget = "tube"\n'
+        "[[keyframe]]\ntime = 2.0\nposition = [0, 2, 0]\n"
+        '[[keyframe]]\ntime = 4.0\nposition = [1, 0, 4]\ntarget = "tube"\n'
+    )
+    cup, tube = load_scripts(path)
+    assert (cup.target, tube.target) == ("cup", "tube")
+    np.testing.assert_allclose(cup.at(1.0)[0], [0, 1, 0])
+    np.testing.assert_allclose(tube.at(1.0)[0], [1, 0, 1])
+    assert (cup.duration, tube.duration) == (2.0, 4.0)
+    with pytest.raises(ScriptError, match="two.toml: keyframe.target: moves several containers"):
+        load_script(path)
+
+
+def test_a_time_going_back_within_one_target_names_its_keyframe_and_target():
+    data = frames((0.0, (0, 0, 0), (0, 0, 0)), (2.0, (1, 0, 0), (0, 0, 0)), (1.0, (1, 0, 0), (0, 0, 0)))
+    data["keyframe"][1]["target"] = "tube"
+    data["keyframe"][2]["target"] = "tube"
+    data["keyframe"].append({"time": 1.0, "position": [0, 0, 0]})  # the cup's own times go on
+    with pytest.raises(
+        ScriptError, match=r"keyframe\[2\]\.time: 1.0 s does not come after 2.0 \(the last keyframe of tube\)"
+    ):
+        scripts_from_dict(data, "s.toml")

@@ -91,3 +91,31 @@ def test_the_default_is_the_demo(procs):
     poses = receive(3)
     assert poses[0].target == "cup"
     np.testing.assert_allclose(poses[0].position[1], 0.30, atol=1e-9)  # the scene's cup height
+
+
+def test_a_script_of_two_targets_publishes_each_its_own_path(procs, tmp_path):
+    path = tmp_path / "two.toml"
+    tube = '[[keyframe]]\ntime = 0.0\nposition = [0.5, 0.2, 0.0]\ntarget = "tube"\n'
+    path.write_text(SCRIPT + tube + tube.replace("time = 0.0", "time = 4.0").replace("0.5, 0.2", "0.5, 0.6"))
+    start_script(procs, path=str(path), rate="50")
+    time.sleep(2.0)
+    poses = receive(60)
+    assert {p.target for p in poses} == {"beaker", "tube"}
+    beaker = [p for p in poses if p.target == "beaker"]
+    first = next(p for p in beaker if 0.0 < p.position[0] < 0.2)
+    start_ns = first.header.stamp - first.position[0] / 0.1 * 1e9
+    for p in poses:
+        t = max((p.header.stamp - start_ns) * 1e-9, 0.0)
+        expected = [0.1 * min(t, 2.0), 0.3, -0.05 * min(t, 2.0)] if p.target == "beaker" else [0.5, 0.2 + 0.1 * t, 0.0]
+        np.testing.assert_allclose(p.position, expected, atol=1e-6)
+    stamps = {p.target: sorted(q.header.stamp for q in poses if q.target == p.target) for p in poses}
+    assert set(stamps["beaker"]) & set(stamps["tube"]), "both poses of a tick carry its stamp"
+
+
+def test_a_target_param_for_a_script_of_two_targets_is_refused(procs, tmp_path):
+    path = tmp_path / "two.toml"
+    path.write_text(SCRIPT + '[[keyframe]]\ntime = 0.0\nposition = [0.5, 0.2, 0.0]\ntarget = "tube"\n')
+    proc = start_script(procs, path=str(path), target="cup")
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 2
+    assert "target: the script moves several containers (beaker, tube)" in out

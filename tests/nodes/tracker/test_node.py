@@ -80,6 +80,27 @@ def test_samples_and_calibrated_poses_zero_here_and_scale(make_emulator, procs, 
     np.testing.assert_allclose(probe.poses[-1].orientation, [1, 0, 0, 0], atol=1e-3)
 
 
+def test_stations_move_their_own_targets_and_zero_keeps_them_apart(make_emulator, procs, probe):
+    """Two receivers, station 2 held 20 cm to device +Y (world +x) of station 1."""
+    em = make_emulator(Held(), stations=(1, 2))
+    start_tracker(procs, port=em.device_path, stations="1:cup, 2:tube", offset="0,0.3,0")
+    probe.spin_until(lambda: {"cup", "tube"} <= {p.target for p in probe.poses[-10:]})
+    last = {p.target: p for p in probe.poses}
+    np.testing.assert_allclose(last["cup"].position, [0.05, 0.2, -0.3], atol=1e-4)
+    np.testing.assert_allclose(last["tube"].position, [0.25, 0.2, -0.3], atol=1e-4)
+    probe.zero.publish(Command(command="zero"))
+    probe.spin_until(
+        lambda: (
+            np.allclose(probe.poses[-1].position, [0.0, 0.3, 0.0], atol=1e-3)
+            or np.allclose(probe.poses[-1].position, [0.2, 0.3, 0.0], atol=1e-3)
+        )
+    )
+    probe.spin_until(lambda: len({p.target for p in probe.poses[-6:]}) == 2)
+    last = {p.target: p for p in probe.poses}
+    np.testing.assert_allclose(last["cup"].position, [0.0, 0.3, 0.0], atol=1e-3)
+    np.testing.assert_allclose(last["tube"].position, [0.2, 0.3, 0.0], atol=1e-3)
+
+
 def test_a_nan_pose_never_reaches_input_pose(make_emulator, procs, probe):
     em = make_emulator(Held())
     start_tracker(procs, port=em.device_path)
@@ -110,6 +131,8 @@ def test_no_device_is_a_status_not_a_crash(procs, probe, tmp_path):
         ({"port": "x", "offset": "0,1"}, "parameter 'offset': '0,1' is not three numbers"),
         ({"port": "x", "format": "binary", "flow": "xonxoff"}, "xonxoff with binary output"),
         ({"port": "x", "format": "hex"}, "'hex' is not one of ascii, binary"),
+        ({"port": "x", "stations": "1:cup,3:tube"}, "parameter 'stations': '3:tube' is not station:target"),
+        ({"port": "x", "stations": "1:cup,1:tube"}, "parameter 'stations': station 1 is given twice"),
     ],
 )
 def test_bad_parameters_stop_the_node_with_the_reason(procs, params, reason):
