@@ -8,7 +8,7 @@ from .base import REGISTRY, DecodeError, Header, Message, Struct, lookup
 from .chem import ChemSummary, ContainerChemistry
 from .codec import Envelope, decode, encode, parse_envelope
 from .colour import ColourSummary, ContainerColour, SideColour, SurfaceColour, VolumeColour
-from .input import Pose, TrackerSample
+from .input import Picked, Pose, TrackerSample
 from .liquid import ContainerState, ContainerStates, HeightField, Inflow, InflowEvent, Ledger, Particles
 from .render import Pointer, RenderFrame, RenderStats, View
 from .scene import Scene
@@ -37,6 +37,7 @@ __all__ = [
     "ParamSet",
     "Particles",
     "Pointer",
+    "Picked",
     "Pose",
     "RenderFrame",
     "RenderStats",

@@ -1,4 +1,4 @@
-"""Input: the held container's pose and raw tracker samples."""
+"""Input: the held containers' poses, the one the mouse picked, and raw tracker samples."""
 
 from __future__ import annotations
 
@@ -15,6 +15,14 @@ class Pose(Message, kw_only=True):
     target: Annotated[str, about("the held container it moves (a scene container's name)")]
     position: Annotated[Vec3, about("the container frame's origin (its cavity's bottom centre), world", "m")]
     orientation: Annotated[Quat, about("the container's rotation, body to world, [w, x, y, z]", "1")]
+
+
+@register
+class Picked(Message, kw_only=True):
+    """The held container the mouse moves: picked with a click on it in the window."""
+
+    TYPE = "Picked"
+    target: Annotated[str, about("the held container's name (a scene container's)")]
 
 
 @register

@@ -23,3 +23,4 @@ class Scene(Message, kw_only=True):
     path: Annotated[str, about("the scene file it was read from; empty: not from a file")] = ""
     chemistry: Annotated[dict, about("the [chemistry] table (DESIGN 9.1)")] = msgspec.field(default_factory=dict)
     solutions: Annotated[list, about("the [[solution]] tables (DESIGN 9.1)")] = msgspec.field(default_factory=list)
+    demo: Annotated[str, about("the keyframe script the lab's script input plays, relative to the scene file")] = ""

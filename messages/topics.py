@@ -8,7 +8,7 @@ from typing import Generic, TypeVar
 from .base import Message
 from .chem import ChemSummary
 from .colour import ColourSummary, SideColour, SurfaceColour, VolumeColour
-from .input import Pose, TrackerSample
+from .input import Picked, Pose, TrackerSample
 from .liquid import ContainerStates, HeightField, Inflow, Ledger, Particles
 from .render import Pointer, RenderFrame, RenderStats, View
 from .scene import Scene
@@ -49,6 +49,7 @@ class Topic(Generic[M]):
 
 SCENE = Topic("/scene", Scene, latched=True, policy="all")
 POSE = Topic("/input/pose", Pose)
+PICKED = Topic("/input/picked", Picked, latched=True)
 TRACKER_SAMPLES = Topic("/tracker/samples", TrackerSample, policy="queue 64")
 TRACKER_ZERO = Topic("/tracker/zero", Command, policy="all")
 CONTAINERS = Topic("/liquid/containers", ContainerStates, policy="all")
@@ -74,6 +75,7 @@ PARAM_SET = Topic("/param/set", ParamSet, policy="all")
 ALL: tuple[Topic, ...] = (
     SCENE,
     POSE,
+    PICKED,
     TRACKER_SAMPLES,
     TRACKER_ZERO,
     CONTAINERS,

@@ -10,6 +10,8 @@ The renderer orbits its camera with the right and middle buttons and zooms with 
   it towards the camera.
 - wheel: raise (away from the user) or lower; Shift + wheel: tilt to pour, mouth to the right.
 - keys: "r" puts the container back where the scene has it; "u" stands it upright.
+- with several held containers, a left click on one picks it (``pick``): the nearest whose
+  centre lies within ``PICK_FRACTION`` of the window's height of the pointer on screen.
 
 The container frame origin (its base) stays inside a box; the tilt from upright is at most
 ``max_tilt_deg``.
@@ -30,6 +32,7 @@ from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
 SHIFT = frozenset({"left_shift", "right_shift"})
 CTRL = frozenset({"left_control", "right_control"})
 LEFT = 1  # button bit of glfw's left button
+PICK_FRACTION = 0.15  # a click picks a container whose centre is this near, in window heights
 
 
 def parse_box(text: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -90,6 +93,15 @@ class PointerMapping:
         self.position, self.rotation = self.home_position.copy(), self.home_rotation.copy()
         self._last: tuple[float, float, int] | None = None
         self._keys: frozenset[str] = frozenset()
+
+    def centre(self, centre_b: ArrayLike) -> NDArray[np.float64]:
+        """The world position (3,) m of the body-frame point ``centre_b`` at the current pose."""
+        return self.position + self.rotation @ np.asarray(centre_b, float)
+
+    def release(self) -> None:
+        """Forget the last pointer message: the next one starts no drag (a newly picked
+        container does not jump by the pointer's travel since it was last moved)."""
+        self._last = None
 
     def pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(position (3,) m, orientation (4,) unit quaternion [w, x, y, z])."""
@@ -156,3 +168,16 @@ class PointerMapping:
         rotation = Rotation.from_rotvec(angle * axis).as_matrix() @ self.rotation
         if rotation[1, 1] >= math.cos(math.radians(self.max_tilt_deg)) - 1e-12:
             self.rotation = rotation
+
+
+def pick(x: float, y: float, camera, width: int, height: int, centres: dict[str, NDArray[np.float64]]) -> str | None:
+    """The name of the container whose centre (world (3,) m, by name) is nearest the pointer
+    (x, y px from the top-left) on the screen of ``camera`` (a render ``Camera``) and within
+    ``PICK_FRACTION`` of the height; None when none is (or each is behind the camera)."""
+    names = [n for n, c in centres.items() if np.dot(c - camera.eye, camera.target - camera.eye) > 0]
+    if not names:
+        return None
+    px = camera.project(np.array([centres[n] for n in names]), width, height)
+    distance = np.hypot(px[:, 0] - x, px[:, 1] - y)
+    k = int(np.argmin(distance))
+    return names[k] if distance[k] <= PICK_FRACTION * height else None

@@ -53,6 +53,13 @@ class Surface:
             if w > 0 and h > 0:  # 0 x 0 while minimised
                 self.ctx.screen.viewport = (0, 0, w, h)
 
+    def set_title(self, title: str) -> None:
+        """The window's title (nothing headless)."""
+        if self.window is not None:
+            import glfw
+
+            glfw.set_window_title(self.window, title)
+
     def poll(self) -> None:
         """Handle pending window events without drawing (a still scene)."""
         if self.window is not None:

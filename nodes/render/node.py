@@ -144,6 +144,8 @@ class RenderNode(Node):
         if self.surface.window is not None:
             attach(self.surface.window, self.controls)
             self.help = HelpOverlay(self.surface.ctx)
+            # the mouse's pick, named in the title: which container a drag moves
+            self.subscribe(topics.PICKED, lambda m: self.surface.set_title(f"liquidlab: moving {m.target}"))
         for pattern in (p.out, p.stills):
             if pattern:
                 Path(pattern).parent.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,8 @@ import numpy as np
 from . import programs
 
 HELP_LINES = (
-    "left drag: move the cup          wheel: raise or lower it",
+    "left drag: move the cup (a click on another picks it; the title names it)",
+    "wheel: raise or lower it",
     "Shift + drag or Shift + wheel: tilt it (that pours)",
     "right or middle drag, arrows: orbit      Ctrl + wheel, + and -: zoom",
     "r: the cup back where it was      u: stand it upright      h: this help",

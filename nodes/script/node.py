@@ -9,6 +9,7 @@ from liquidlab.messages import Pose, topics
 from liquidlab.nodes.runtime.lockstep import Follower
 from liquidlab.nodes.runtime.node import Node
 from liquidlab.nodes.runtime.params import Param
+from liquidlab.nodes.world.scene import demo_path, load_scene
 
 from .keyframes import load_scripts
 
@@ -27,7 +28,8 @@ class ScriptNode(Node):
 
     kind = "script"
     parameters = (
-        Param("path", str, "", "keyframe file (TOML); empty: the lab demo"),
+        Param("path", str, "", "keyframe file (TOML); empty: the scene's demo, else the lab's"),
+        Param("scene", str, "", "scene file whose `demo` plays when path is empty"),
         Param("loop", bool, False, "start again after the last keyframe (else hold it)"),
         Param("rate", float, 60.0, "poses per second", minimum=1e-3),
         Param("target", str, "", "container to move (empty: the script's own target; a script of one target only)"),
@@ -42,7 +44,7 @@ class ScriptNode(Node):
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        self.scripts = load_scripts(self.params.path or DEMO)
+        self.scripts = load_scripts(self.params.path or self._demo())
         if self.params.target and len(self.scripts) > 1:
             names = ", ".join(s.target for s in self.scripts)
             raise ValueError(f"target: the script moves several containers ({names}); leave target empty")
@@ -54,6 +56,11 @@ class ScriptNode(Node):
             follower = Follower(self, on_tick=self.publish_at, republish=lambda: self.publish_at(follower.worked or 0))
         else:
             self.timer(1.0 / self.params.rate, self.tick)
+
+    def _demo(self) -> Path:
+        """The scene's demo script, or the lab's demo when it names none."""
+        scene = load_scene(self.params.scene) if self.params.scene else None
+        return demo_path(scene) if scene is not None and scene.demo else DEMO
 
     def tick(self) -> None:
         now = self.now()

@@ -123,6 +123,7 @@ class SceneSpec:
     path: str = "<message>"
     chemistry: ChemistrySpec = ChemistrySpec()
     solutions: tuple[SolutionSpec, ...] = ()
+    demo: str = ""  # the keyframe script the lab's script input plays, relative to the scene file
 
 
 ROLES = ("fixed", "held")
@@ -149,7 +150,15 @@ def load_scene(path: str | Path) -> SceneSpec:
         raise SceneError(str(path), "<file>", f"cannot read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(str(path), "<toml>", f"not valid TOML: {exc}") from None
-    return scene_from_dict(data, source=str(path))
+    scene = scene_from_dict(data, source=str(path))
+    if scene.demo and not demo_path(scene).is_file():
+        raise SceneError(str(path), "demo", f"no script {str(demo_path(scene))!r} (a path relative to the scene file)")
+    return scene
+
+
+def demo_path(scene: SceneSpec) -> Path:
+    """The scene's demo script (``demo``), found relative to its file."""
+    return Path(scene.path).parent / scene.demo
 
 
 def _shipped(path: Path) -> Path:
@@ -167,7 +176,7 @@ def scene_from_dict(d: Any, source: str = "<message>") -> SceneSpec:
         raise SceneError(source, "<root>", f"expected a table, got {type(d).__name__}")
     # A file spells the arrays of tables [[container]] and [[faucet]]; the /scene message
     # (scene_to_dict) spells them "containers" and "faucets" (DESIGN 2.3). Either is accepted.
-    sections = ("world", "colour", "container", "faucet", "containers", "faucets", "path", "chemistry")
+    sections = ("world", "colour", "container", "faucet", "containers", "faucets", "path", "chemistry", "demo")
     p.no_unknown(d, (*sections, "solution", "solutions"), "<root>")
     world = p.section(WorldSpec, d.get("world", {}), "world", _WORLD_RULES)
     colour = p.section(ColourSpec, d.get("colour", {}), "colour", _COLOUR_RULES)
@@ -186,7 +195,8 @@ def scene_from_dict(d: Any, source: str = "<message>") -> SceneSpec:
     p.unique_names(solutions, "solution")
     containers = p.solution_colours(d, "container", containers, solutions, chemistry)
     faucets = p.solution_colours(d, "faucet", faucets, solutions, chemistry)
-    scene = SceneSpec(world, colour, containers, faucets, path, chemistry, solutions)
+    demo = p.value(d.get("demo", ""), "demo", "str", None)
+    scene = SceneSpec(world, colour, containers, faucets, path, chemistry, solutions, demo)
     for i, c in enumerate(containers):
         _check_capacity(source, f"container[{i}]", c)
     return scene
@@ -200,8 +210,8 @@ def scene_from_message(fields: dict) -> SceneSpec:
 def scene_to_dict(s: SceneSpec) -> dict:
     """The scene as plain lists, floats, ints, bools and strings (msgpack/JSON-able).
 
-    Keys: ``world``, ``colour``, ``containers``, ``faucets`` (DESIGN 2.3), ``path``, and
-    ``chemistry`` and ``solutions`` (DESIGN 9.1). A container or faucet of a solution has no
+    Keys: ``world``, ``colour``, ``containers``, ``faucets`` (DESIGN 2.3), ``path``,
+    ``chemistry`` and ``solutions`` (DESIGN 9.1), and ``demo``. A container or faucet of a solution has no
     ``colour``: it is the solution's, made again from it when the dict is read.
     """
 
@@ -220,6 +230,7 @@ def scene_to_dict(s: SceneSpec) -> dict:
         "path": s.path,
         "chemistry": plain(asdict(s.chemistry)),
         "solutions": [{"name": x.name, "species": dict(x.species)} for x in s.solutions],
+        "demo": s.demo,
     }
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from liquidlab.nodes.mouse.mapping import PointerMapping, parse_box
+from liquidlab.nodes.mouse.mapping import PointerMapping, parse_box, pick
 from liquidlab.nodes.world.rotation import quat_to_matrix
 
 
@@ -107,3 +107,26 @@ def test_bad_boxes_are_named(text, reason):
     with pytest.raises(ValueError, match=f"parameter 'box'.*{reason}"):
         parse_box(text)
     np.testing.assert_allclose(parse_box("-1,0,-2,1,2,3")[1], [1, 2, 3])
+
+
+def test_pick_takes_the_nearest_centre_on_screen_within_reach():
+    from liquidlab.nodes.render.camera import Camera
+
+    # Looking down -z from (0, 0.3, 1), 90 deg high at 4:3: x = 400 + 300 X / (1 - Z) px
+    camera = Camera(eye=[0.0, 0.3, 1.0], target=[0.0, 0.3, 0.0], fov_deg=90.0)
+    centres = {"cup": np.array([0.0, 0.3, 0.0]), "tube": np.array([0.2, 0.3, 0.0]), "behind": np.array([0, 0.3, 2.0])}
+    assert pick(400, 300, camera, 800, 600, centres) == "cup"
+    assert pick(435, 310, camera, 800, 600, centres) == "tube"  # the tube at x = 460, past the middle
+    assert pick(425, 300, camera, 800, 600, centres) == "cup"
+    assert pick(400 + 89, 300, camera, 800, 600, {"cup": centres["cup"]}) == "cup"  # 0.15 x 600 = 90 px
+    assert pick(400 + 91, 300, camera, 800, 600, {"cup": centres["cup"]}) is None
+    assert pick(400, 300, camera, 800, 600, {"behind": centres["behind"]}) is None
+
+
+def test_a_released_mapping_starts_no_drag_from_its_old_pointer():
+    m = mapping()
+    m.update(0, 0, 1, 0.0, [])
+    m.release()
+    assert not m.update(100, 0, 1, 0.0, [])  # a press elsewhere: no jump
+    assert m.update(110, 0, 1, 0.0, [])  # the drag goes on from there
+    np.testing.assert_allclose(m.pose()[0], [0.06, 0.30, 0.0])

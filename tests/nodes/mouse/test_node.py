@@ -128,3 +128,40 @@ def test_a_bad_box_or_target_stops_the_node_with_the_reason(procs):
     proc = start_mouse(procs, target="tank")
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 2 and "lab.toml: no held container 'tank' (held: cup)" in out
+
+
+def test_a_click_on_another_held_container_picks_it_and_a_drag_moves_it(procs, scene_file):
+    from liquidlab.nodes.render.camera import Camera
+
+    start_mouse(procs, scene=str(scene_file("bench")))
+    w, picks = Window(), []
+    w.subscribe(topics.PICKED, picks.append, policy="all")
+    try:
+        w.wait_for_pose(lambda p: True)
+        end = time.monotonic() + 10.0  # as in the fixture: until our pointers reach the node
+        while not any(p.target == "beaker" and p.position[1] > 0.305 for p in w.poses) and time.monotonic() < end:
+            w.send(0, 0, wheel=1.0)
+            w.spin_for(0.2)
+        assert picks and picks[-1].target == "beaker", "the first held container is picked at the start"
+        eye, target = np.array([0.0, 0.35, 1.2]), np.array([0.0, 0.2, 0.0])
+        w.view.publish(View(eye=eye, target=target, up=np.array([0.0, 1.0, 0.0]), fov_deg=60.0, width=800, height=600))
+        w.spin_for(0.3)
+        tube_centre = np.array([0.24, 0.22 + 0.04, 0.12])  # its base and half its 8 cm depth
+        x, y = Camera(eye=eye, target=target, fov_deg=60.0).project(tube_centre, 800, 600)[0]
+        w.send(x, y)
+        w.send(x, y, buttons=1)
+        w.send(x + 30, y, buttons=1)
+        p = w.wait_for_pose(lambda p: p.target == "tube" and p.position[0] > 0.2401)
+        assert p.position[1] == pytest.approx(0.22) and p.position[2] == pytest.approx(0.12)
+        end = time.monotonic() + 5.0
+        while picks[-1].target != "tube" and time.monotonic() < end:
+            w.spin_once(0.05)
+        assert picks[-1].target == "tube"
+        before = p.position[0]
+        w.send(x + 30, y)
+        w.send(25, 5, buttons=1)  # a click on nothing keeps the pick: the drag moves the tube back
+        w.send(5, 5, buttons=1)
+        w.wait_for_pose(lambda q: q.target == "tube" and q.position[0] < before - 1e-4)
+        assert picks[-1].target == "tube"
+    finally:
+        w.close()

@@ -114,3 +114,29 @@ def test_window_draws_the_scene_and_answers_the_pointer(display):
     eye, after, target = (np.array(got[k]) for k in ("eye", "eye_after", "target"))
     assert np.linalg.norm(after - target) == pytest.approx(np.linalg.norm(eye - target))
     assert abs(after[0] - eye[0]) > 0.1  # the drag turned the camera
+
+
+@pytest.mark.skipif(shutil.which("xwininfo") is None, reason="xwininfo (x11-utils) is not on PATH")
+def test_the_window_title_names_the_container_the_mouse_picked(display, procs):
+    """The render node in a window under Xvfb; its title, read from the X server, follows
+    `/input/picked`."""
+    import time
+
+    from liquidlab.messages import Picked, topics
+    from liquidlab.nodes.runtime.node import Node
+
+    procs.node("render", mode="window", width="96", height="72")
+    picker = Node(name="picker")
+    try:
+        picked = picker.publisher(topics.PICKED)
+        titles = ""
+        for target in ("tube", "beaker"):
+            picked.publish(Picked(target=target))  # latched: the hub hands it to the node
+            end = time.monotonic() + 30
+            while f'"liquidlab: moving {target}"' not in titles and time.monotonic() < end:
+                picker.spin_once(0.2)
+                tree = subprocess.run(["xwininfo", "-root", "-tree"], capture_output=True, text=True, timeout=10)
+                titles = tree.stdout
+            assert f'"liquidlab: moving {target}"' in titles, titles
+    finally:
+        picker.close()

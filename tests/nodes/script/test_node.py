@@ -119,3 +119,10 @@ def test_a_target_param_for_a_script_of_two_targets_is_refused(procs, tmp_path):
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 2
     assert "target: the script moves several containers (beaker, tube)" in out
+
+
+def test_with_a_scene_that_names_a_demo_it_plays_that_demo(procs, scene_file):
+    start_script(procs, scene=str(scene_file("bench")))
+    poses = receive(6)
+    assert {p.target for p in poses} == {"beaker", "tube"}
+    np.testing.assert_allclose(next(p for p in poses if p.target == "tube").position, [0.24, 0.22, 0.12], atol=1e-9)
