@@ -276,37 +276,47 @@ def volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:
     return kept[1]
 
 
-def volume_profile(poly: Polyhedron):
-    """``volume_area_below(poly, .)`` as exact piecewise polynomials: a function y -> (volume
-    m^3, area m^2) for a solid asked at many heights (a fixed guest in a host, for every level
-    its host takes). Between two vertex heights a convex polyhedron's section is a polygon
-    whose corners move linearly in y, so its area is a quadratic that three sections fix, and
-    the volume is its integral. Made once and kept with the solid; evaluated in Python floats
-    (a call of scipy's PPoly costs more than the clipping it replaces).
+def volume_profile(poly: Polyhedron) -> VolumeProfile:
+    """``volume_area_below(poly, .)`` as exact piecewise polynomials (``VolumeProfile``), for a
+    solid asked at many heights (a fixed guest in a host, for every level its host takes).
+    Between two vertex heights a convex polyhedron's section is a polygon whose corners move
+    linearly in y, so its area is a quadratic that three sections fix, and the volume is its
+    integral. Made once and kept with the solid.
     """
-    if "profile" in poly.memo:
-        return poly.memo["profile"]
-    ys = np.unique(poly.vertices[:, 1]).tolist() if len(poly.tris) else [0.0]
-    pieces = []  # per interval from ys[i]: the area's (q2, q1, q0) in s = y - ys[i], the volume at ys[i]
-    total = 0.0
-    for a, b in zip(ys[:-1], ys[1:]):
-        s = np.array([0.25, 0.5, 0.75]) * (b - a)
-        q2, q1, q0 = np.polyfit(s, [_volume_area_below(poly, a + t)[1] for t in s], 2).tolist()
-        pieces.append((q2, q1, q0, total))
-        total += ((q2 / 3 * (b - a) + q1 / 2) * (b - a) + q0) * (b - a)
+    if "profile" not in poly.memo:
+        ys = np.unique(poly.vertices[:, 1]).tolist() if len(poly.tris) else [0.0]
+        pieces = []  # per interval from ys[i]: the area's (q2, q1, q0) in s = y - ys[i], the volume at ys[i]
+        total = 0.0
+        for a, b in zip(ys[:-1], ys[1:]):
+            s = np.array([0.25, 0.5, 0.75]) * (b - a)
+            q2, q1, q0 = np.polyfit(s, [_volume_area_below(poly, a + t)[1] for t in s], 2).tolist()
+            pieces.append((q2, q1, q0, total))
+            total += ((q2 / 3 * (b - a) + q1 / 2) * (b - a) + q0) * (b - a)
+        poly.memo["profile"] = VolumeProfile(ys, pieces, total)
+    return poly.memo["profile"]
 
-    def below(y: float) -> tuple[float, float]:
-        if y <= ys[0] or not pieces:
+
+@dataclass(frozen=True)
+class VolumeProfile:
+    """y -> (volume below y m^3, section area m^2) of a solid, from its pieces between its vertex
+    heights ``ys`` (m): (q2, q1, q0) of the area in s = y - ys[i] and the volume at ys[i], and
+    its ``total`` volume. Evaluated in Python floats (a call of scipy's PPoly costs more than
+    the clipping it replaces)."""
+
+    ys: list[float]
+    pieces: list[tuple[float, float, float, float]]
+    total: float
+
+    def __call__(self, y: float) -> tuple[float, float]:
+        ys = self.ys
+        if y <= ys[0] or not self.pieces:
             return 0.0, 0.0
         if y >= ys[-1]:
-            return total, 0.0
+            return self.total, 0.0
         i = bisect.bisect_right(ys, y) - 1
-        q2, q1, q0, v0 = pieces[i]
+        q2, q1, q0, v0 = self.pieces[i]
         s = y - ys[i]
         return v0 + ((q2 / 3 * s + q1 / 2) * s + q0) * s, (q2 * s + q1) * s + q0
-
-    poly.memo["profile"] = below
-    return below
 
 
 def _volume_area_below(poly: Polyhedron, y: float) -> tuple[float, float]:

@@ -49,6 +49,7 @@ from liquidlab.nodes.world.scene import load_scene
 
 LAB = Path(__file__).resolve().parents[2] / "launch" / "scenes" / "lab.toml"
 TITRATION = LAB.with_name("titration.toml")
+BENCH = LAB.with_name("bench.toml")
 SHORT_TICKS = 200
 LONG_TICKS = int(os.environ.get("LIQUIDLAB_STRESS_TICKS", 432_000))
 LONG_CHECK_EVERY = int(os.environ.get("LIQUIDLAB_STRESS_CHECK_EVERY", 120))
@@ -64,6 +65,8 @@ CHANGES = {  # stress case -> how it changes the lab scene
     "no_faucet_empty": lambda s: emptied(faster_faucets(s, 0.0)),
     "titration": lambda s: faster_faucets(load_scene(TITRATION), 10.0, OVER_TANK),  # moles carried too
     "volume": lambda s: replace(s, colour=replace(s.colour, sides="volume")),  # voxel fields, DESIGN 4.3
+    # two fixed guests in the bath and two held containers on the schedule (DESIGN 3.6)
+    "bench": lambda s: faster_faucets(load_scene(BENCH), 10.0, OVER_TANK),
 }
 VARIANTS = tuple(CHANGES)
 

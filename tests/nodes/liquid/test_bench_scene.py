@@ -51,3 +51,24 @@ def test_the_tube_scoops_from_the_yellow_cup_which_stands_in_the_bath(played):
     scooped = end["tube"].volume
     assert scooped > 30e-6 and end["tube"].dipped_in is None
     assert start["yellow"].volume - end["yellow"].volume == pytest.approx(scooped, rel=1e-12)
+
+
+def test_a_pickled_bench_model_steps_on_bit_for_bit(scene_file):
+    """The liquid node's snapshot (DESIGN 2.4) of a scene with fixed guests: their kept volume
+    profiles travel with it."""
+    import pickle
+
+    scene = load_scene(scene_file("bench"))
+    model = LiquidModel(scene)
+    for _ in range(200):
+        model.step()
+    copy = pickle.loads(pickle.dumps(model))
+    for _ in range(100):
+        model.step()
+        copy.step()
+
+    def state(m):
+        return [(c.name, c.volume, c.level_y, c.base.tolist(), c.dipped_in, c.displaced_volume) for c in m.containers()]
+
+    assert state(model) == state(copy)
+    assert model._particles.pos.tolist() == copy._particles.pos.tolist()
