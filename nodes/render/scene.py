@@ -266,7 +266,9 @@ class Scene:
         for group in self._groups(eye):
             split = {m.name: m.shell_faces(eye) for m in group}
             ops += [op for m in group for op in self._shell_ops(m, split[m.name], back=True)]
-            ops += [op for m in group for op in self._liquid_ops(m, eye)]
+            # the guests' liquid first: it lies inside the host's, which is then blended over
+            # it (seen through clear water, hidden by an opaque one)
+            ops += [op for m in [*group[1:], group[0]] for op in self._liquid_ops(m, eye)]
             ops += [op for m in reversed(group) for op in self._shell_ops(m, split[m.name], back=False)]
         for stream in (self._faces, self._sides, self._points, self._caps, self._bodies):
             stream.upload()
