@@ -173,7 +173,11 @@ class LiquidModel:
             return []
         bodies = [c.body for c in self._list]
         poses = [c.pose() for c in self._list]
-        captures, removed = advance(self._particles, bodies, poses, self.floor_y, self.dt, self.gravity, self._planes)
+        spread = self.scene.world.air_spread * self.dt * self.dt  # m per tick, per axis
+        push = self.rng.normal(0.0, spread, (len(self._particles), 3)) if spread > 0 else None
+        captures, removed = advance(
+            self._particles, bodies, poses, self.floor_y, self.dt, self.gravity, self._planes, push
+        )
         self._ledger.removed += removed
         events = []
         for cap in captures:

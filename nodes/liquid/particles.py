@@ -191,11 +191,13 @@ def advance(
     dt: float,
     gravity: float,
     planes: dict | None = None,
+    push: np.ndarray | None = None,
 ) -> tuple[list[Capture], float]:
     """One Verlet tick with captures, bounces and floor removal.
 
-    ``planes`` is ``collide.stack(bodies)``, cached by the caller. Returns the captures (to
-    become volume; already dropped from ``ps``) and the volume removed below the floor (m^3).
+    ``planes`` is ``collide.stack(bodies)``, cached by the caller; ``push`` (N, 3) m, the air's
+    displacement of each particle this tick (R_i, DESIGN 3.4), or None. Returns the captures
+    (to become volume; already dropped from ``ps``) and the volume removed below the floor (m^3).
     """
     if len(ps) == 0:
         return [], 0.0
@@ -204,6 +206,8 @@ def advance(
     p1 = 2.0 * p0  # 2 p0 - prev + g dt^2, in place: the same sums
     p1 -= ps.prev
     p1 += gdd
+    if push is not None:
+        p1 += push
     new_prev = p0
     captures, gone = [], None  # gone: indices of the captured particles
     if bodies:

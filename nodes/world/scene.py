@@ -34,13 +34,17 @@ class SceneError(ValueError):
 
 @dataclass(frozen=True)
 class WorldSpec:
-    """World constants: tick rate (Hz), gravity (m/s^2 along -y), floor height (m)."""
+    """World constants: tick rate (Hz), gravity (m/s^2 along -y), floor height (m), and the air's
+    push on a particle in flight (``air_spread``: the standard deviation, m/s^2 per axis, of a
+    random acceleration drawn anew each tick from the seeded generator; the seed's R_i(t),
+    eq. 2.1; 0: none)."""
 
     rate_hz: float = 120.0
     gravity: float = 9.81
     floor_y: float = 0.0
     particles_per_ml: float = 10.0
     seed: int = 1
+    air_spread: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -260,6 +264,7 @@ _WORLD_RULES = {
     "floor_y": ("float", None),
     "particles_per_ml": ("float", _positive),
     "seed": ("int", None),
+    "air_spread": ("float", _non_negative),
 }
 _COLOUR_RULES = {
     "grid_spacing": ("float", _positive),

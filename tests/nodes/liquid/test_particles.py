@@ -62,3 +62,27 @@ def test_drops_into_the_mouth_are_captured_at_the_level():
     assert landed == {tuple(np.round(p[::2], 9)) for p in pts}
     assert {e.source for e in events} == {"faucet"}
     assert all(e.container == "cup" and e.colour.tolist() == [1, 0, 0, 1] for e in events)
+
+
+@pytest.mark.parametrize("spread", [0.0, 0.5, 3.0])
+def test_air_spread_is_a_random_walk_of_its_stated_size(spread):
+    """R_i (DESIGN 3.4): each tick a N(0, (a dt^2)^2) push per axis; after n ticks from rest a
+    particle is off by sum_j (n - j + 1) R_j, of variance (a dt^2)^2 n (n + 1) (2n + 1) / 6."""
+    model = LiquidModel(scene_with(air_spread=spread))
+    k, n = 4000, 60
+    model.add_particles(np.tile([0.0, 100.0, 0.0], (k, 1)), [0, 0, 0])
+    for _ in range(n):
+        model.step()
+    pos = model._particles.pos
+    sigma = spread * model.dt**2 * np.sqrt(n * (n + 1) * (2 * n + 1) / 6)
+    if spread == 0:
+        assert (pos[:, [0, 2]] == 0).all()
+        return
+    assert pos[:, 0].std() == pytest.approx(sigma, rel=0.05)
+    assert pos[:, 2].std() == pytest.approx(sigma, rel=0.05)
+    assert abs(pos[:, 0].mean()) < 4 * sigma / np.sqrt(k)
+    again = LiquidModel(scene_with(air_spread=spread))  # seeded: the same pushes again
+    again.add_particles(np.tile([0.0, 100.0, 0.0], (k, 1)), [0, 0, 0])
+    for _ in range(n):
+        again.step()
+    assert (again._particles.pos == pos).all()
