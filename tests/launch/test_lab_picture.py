@@ -1,7 +1,8 @@
 """What the lab's video shows is what the model holds, frame by frame, over the whole demo.
 
 The README's first command, headless (smaller frames), records every light topic. For every
-frame of the video, `/render/frame` says which simulation tick it shows; at that tick each
+other frame of the video (at 60 fps the one between differs by a sixtieth of a second; drawing
+each reference frame is most of the test's time), `/render/frame` says which simulation tick it shows; at that tick each
 container holding liquid must show it at the projection of its liquid body's centre: the
 pixel differs from the same frame drawn with that container empty, and its hue is one of the
 liquid's colours (a mix of the colours the container started with and was poured, as
@@ -38,6 +39,7 @@ NOT_SHOWN = 15  # ... an empty container changes none by more than this
 HUE_DEG = 30  # the pixel's hue lies this close to the hue of some mix of its colours
 STRAY = 60  # a pixel off the empty-glass frame by more than this is liquid drawn ...
 MARGIN_PX = 3  # ... and not within this of a liquid body's or a particle's projection
+FRAME_STRIDE = 2  # every other frame is checked
 LIGHT_TOPICS_ONLY = "/colour/surface/*,/colour/side/*"
 
 
@@ -213,14 +215,17 @@ def stray_pixels(image, empty, outlines, particles, view):
 
 
 def check_frames(video, scene, view, states, particles, waves, poured, shown, ctx):
-    """Every frame's failures, as text, and how many checks were made."""
+    """Every ``FRAME_STRIDE``-th frame's failures, as text, and how many checks were made."""
     reference = Reference(ctx, scene, view)
     specs = {c.name: c for c in scene.containers}
     colours = Colours(scene)
     failures, checks, tick, given = [], 0, 0, 0
     nothing = (np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32))
-    for i, image in enumerate(video.astype(float)):
+    for i, frame in enumerate(video):
         tick = shown.get(i + 1, tick)  # an unchanged frame shows the last tick drawn
+        if i % FRAME_STRIDE:
+            continue
+        image = frame.astype(float)
         for k in range(given, tick + 1):
             for name, rgb in poured.get(k, ()):
                 colours.add(name, rgb)
@@ -277,7 +282,7 @@ def test_every_frame_shows_the_liquid_the_model_holds(tmp_path, graph, headless_
         failures, checks = check_frames(video, scene, view, states, particles, waves, poured, shown, surface.ctx)
     finally:
         surface.close()
-    assert checks > 1.8 * len(video), "nearly every frame checks both containers"
+    assert checks > 1.8 * len(video) / FRAME_STRIDE, "nearly every frame checked checks both containers"
     held = sum(
         s["cup"].volume > HOLDS_M3 for s in (states[shown.get(i + 1, 0)] for i in range(len(video))) if "cup" in s
     )

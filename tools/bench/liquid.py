@@ -1,7 +1,9 @@
-"""Benchmark of the liquid model: tick cost and the level solvers.
+"""Benchmark of the liquid model: tick cost, the level solvers, guests, and run time against
+error (``liquid_accuracy``).
 
-``run(out_dir, quick)`` writes ``liquid.json`` and ``liquid_level_pareto.png`` into ``out_dir`` and returns the
-results; ``table(results)`` renders them as Markdown. Run it with ``liquidlab bench liquid``.
+``run(out_dir, quick)`` writes ``liquid.json``, ``liquid_level_pareto.png`` and
+``liquid_flight_pareto.png`` into ``out_dir`` and returns the results; ``table(results)``
+renders them as Markdown. Run it with ``liquidlab bench liquid``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from liquidlab.nodes.world import geometry as geo
 from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
 from liquidlab.nodes.world.scene import ContainerSpec, SceneSpec, load_scene
 from liquidlab.tools.bench import Pacer, describe, timed, write
+from liquidlab.tools.bench import liquid_accuracy as accuracy
 from liquidlab.tools.bench.oracle import host_level
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
@@ -202,31 +205,6 @@ def _model_warm_solve():
     return solve
 
 
-def _plot(res: dict, path: Path) -> None:
-    """Each level solver's warm solve p50 against its worst residual, and their Pareto front."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    pts = sorted((v["p50"], max(v["residual_max"], 1e-17), k) for k, v in res["level"]["solvers"].items())
-    for t, e, k in pts:
-        ax.scatter(t, e, label=k)
-    front = [(t, e) for i, (t, e, _) in enumerate(pts) if all(e < e2 for _, e2, _ in pts[:i])]
-    ax.plot(*zip(*front), "k--", lw=1, label="Pareto front")
-    ax.set(
-        xlabel="warm solve p50 (ms)",
-        ylabel="worst relative residual",
-        yscale="log",
-        title="Level solve: run time against error",
-    )
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write liquid.json and the plots into ``out_dir``."""
     res = {
@@ -236,10 +214,11 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "ticks": bench_ticks(quick),
         "level": bench_level(quick),
         "guests": bench_guests(quick),
-        "plots": ["liquid_level_pareto.png"],
+        "accuracy": {"level": accuracy.level_accuracy(quick), "flight": accuracy.flight_accuracy(quick)},
     }
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    res["plots"] = accuracy.plot(res["accuracy"], Path(out_dir))
     write(out_dir, "liquid", res)
-    _plot(res, Path(out_dir) / "liquid_level_pareto.png")
     return res
 
 
@@ -302,4 +281,6 @@ def table(results: dict) -> str:
         for r in results["guests"]["rows"]
     ]
     lines.append(f"| each guest adds (fitted slope) | {results['guests']['per_guest_ms']:.4f} | | target <= 0.1 |")
+    if "accuracy" in results:
+        lines += ["", accuracy.table(results["accuracy"])]
     return "\n".join(lines)

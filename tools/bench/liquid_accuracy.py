@@ -1,0 +1,185 @@
+"""Run time against error for the liquid model's numerics, each error against an exact
+reference that is not the code's own (``bench liquid`` runs these):
+
+- the level solve (safeguarded Newton at three tolerances, and bisection) over the lab cup's
+  tilts and fills, against the convex-hull and pyvista volumes at the level it returns;
+- particle flight over tick rates (60-480 Hz): positions against the closed-form ballistic
+  path, and where a stream meets the tank's liquid against the path's own crossing of the
+  level plane, with the tick's cost.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from liquidlab.nodes.liquid.level import bisect_level, level_for_volume, solve_level
+from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.nodes.world import geometry as geo
+from liquidlab.nodes.world.rotation import rotation_from_tilt
+from liquidlab.nodes.world.scene import load_scene
+from liquidlab.tools.bench import describe
+from liquidlab.tools.bench.oracle import hull_volume_below
+
+SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
+RATES_HZ = (60.0, 120.0, 240.0, 480.0)
+DEFAULT_RTOL, DEFAULT_RATE_HZ = 1e-9, 120.0  # the model's: marked on the Pareto fronts
+
+
+def _pyvista_volume_below(poly: geo.Polyhedron, y: float) -> float:
+    """The second oracle (m^3): VTK's clip of the closed surface at Y = y."""
+    import pyvista as pv
+
+    faces = np.concatenate([[len(f), *f] for f in poly.faces])
+    mesh = pv.PolyData(poly.vertices, faces)
+    return mesh.clip_closed_surface(normal=(0, -1, 0), origin=(0, y, 0), tolerance=1e-12).volume
+
+
+def level_accuracy(quick: bool) -> dict:
+    """Each solver's time (ms, p50 over the cases) and worst relative volume error at the level
+    it returns, against the hull oracle (every case) and pyvista (every fourth)."""
+    spec = load_scene(SCENES / "lab.toml").containers[1]
+    cavity = geo.cavity(spec)
+    tilts = (0.0, 30.0, 60.0) if quick else (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
+    fills = (0.2, 0.6, 0.95) if quick else (0.05, 0.2, 0.4, 0.6, 0.8, 0.95)
+    cases = []
+    for tilt in tilts:
+        poly = geo.transformed(cavity, rotation_from_tilt(0, np.radians(tilt), 0), np.zeros(3))
+        cap = geo.capacity(poly)
+        cases += [(tilt, fill, poly, fill * cap) for fill in fills]
+    solvers = {
+        "newton rtol=1e-6": functools.partial(solve_level, rtol=1e-6),
+        "newton rtol=1e-9 (default)": functools.partial(solve_level, rtol=DEFAULT_RTOL),
+        "newton rtol=1e-12": functools.partial(solve_level, rtol=1e-12),
+        "bisection rtol=1e-9": lambda f, v, lo, hi, y0: bisect_level(f, v, lo, hi, rtol=DEFAULT_RTOL),
+    }
+    rows = {}
+    for name, solve in solvers.items():
+        ms, hull_err, vtk_err = [], [], []
+        for k, (_, _, poly, v) in enumerate(cases):
+            ys = poly.vertices[:, 1]
+            fun = functools.partial(geo.volume_area_below, poly)
+            start = level_for_volume(poly, v * 0.98).y  # a warm start, as from the last tick
+            t = time.perf_counter()
+            res = solve(fun, v, ys.min(), ys.max(), start)
+            ms.append((time.perf_counter() - t) * 1e3)
+            hull_err.append(abs(hull_volume_below(poly, res.y) - v) / v)
+            if k % 4 == 0:
+                vtk_err.append(abs(_pyvista_volume_below(poly, res.y) - v) / v)
+        rows[name] = {**describe(ms), "hull_error_max": max(hull_err), "pyvista_error_max": max(vtk_err)}
+    return {"cases": len(cases), "tilts_deg": list(tilts), "fills": list(fills), "solvers": rows}
+
+
+def flight_accuracy(quick: bool) -> dict:
+    """Per tick rate: the worst position error (m) of a thrown particle against the ballistic
+    path over 0.5 s, the worst horizontal error (m) of where a thrown stream meets the lab
+    tank's liquid against the path's crossing of the level plane, and the cost of a simulated
+    second (ms) of the lab with that stream."""
+    lab = load_scene(SCENES / "lab.toml")
+    rows = {}
+    for rate in RATES_HZ:
+        scene = replace(lab, world=replace(lab.world, rate_hz=rate), faucets=(), containers=lab.containers[:1])
+        model = LiquidModel(scene)
+        g, dt = scene.world.gravity, model.dt
+        start, velocity = np.array([0.0, 0.6, -0.3]), np.array([0.0, 0.5, 0.8])  # thrown up and over
+        model.add_particles(start[None], velocity)
+        worst = 0.0
+        for k in range(1, int(0.5 * rate) + 1):
+            model.step()
+            if len(model._particles.pos) != 1:
+                break
+            t = k * dt
+            exact = start + velocity * t + np.array([0.0, -0.5 * g * t * t, 0.0])
+            worst = max(worst, float(np.abs(model._particles.pos[0] - exact).max()))
+        rows[f"{rate:g} Hz"] = {"rate_hz": rate, "path_error_max_m": worst, **_landing(scene, quick)}
+    return {"rows": rows}
+
+
+def _landing(scene, quick: bool) -> dict:
+    """Particles thrown from random points over the tank: the worst horizontal distance (m) of
+    a landing from the nearest path's crossing of the level, and ms per simulated second."""
+    model = LiquidModel(scene)
+    level, g = model.containers()[0].level_y, scene.world.gravity
+    rng = np.random.default_rng(1)
+    n = 40 if quick else 200
+    starts = np.c_[rng.uniform(-0.05, 0.05, n), rng.uniform(0.35, 0.5, n), rng.uniform(-0.05, 0.05, n)]
+    velocities = np.c_[rng.uniform(-0.2, 0.2, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.2, 0.2, n)]
+    model.add_particles(starts, velocities, volume=1e-15)  # too little to raise the level
+    landed: list = []
+    t = time.perf_counter()
+    for _ in range(int(1.0 * scene.world.rate_hz)):
+        landed += model.step()
+    ms_per_s = (time.perf_counter() - t) * 1e3
+    errors = []
+    for e in landed:  # each event names no particle: match it to the path nearest its landing
+        crossing = []
+        for p, v in zip(starts, velocities):
+            tc = (v[1] + np.sqrt(v[1] ** 2 + 2 * g * (p[1] - level))) / g
+            crossing.append(p[[0, 2]] + v[[0, 2]] * tc)
+        errors.append(float(np.min(np.linalg.norm(np.array(crossing) - e.position[[0, 2]], axis=1))))
+    return {"landed": len(landed), "landing_error_max_m": max(errors), "ms_per_simulated_s": ms_per_s}
+
+
+def table(acc: dict) -> str:
+    """Markdown tables of ``level_accuracy`` and ``flight_accuracy``."""
+    lv, fl = acc["level"], acc["flight"]
+    lines = [
+        f"| level solver ({lv['cases']} tilts x fills, warm) | p50 (ms) | worst error vs hull | vs pyvista |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {k} | {r['p50']:.4f} | {r['hull_error_max']:.1e} | {r['pyvista_error_max']:.1e} |"
+        for k, r in lv["solvers"].items()
+    ]
+    lines += [
+        "",
+        "| tick rate | path error (m) | landing error (m) | ms per simulated s |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {k}{' (default)' if r['rate_hz'] == DEFAULT_RATE_HZ else ''} | {r['path_error_max_m']:.1e} | "
+        f"{r['landing_error_max_m']:.1e} | {r['ms_per_simulated_s']:.1f} |"
+        for k, r in fl["rows"].items()
+    ]
+    return "\n".join(lines)
+
+
+def plot(acc: dict, out_dir: Path) -> list[str]:
+    """Run time against error for the level solvers and the tick rates, each with its Pareto
+    front and the default marked; returns the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    level = [(r["p50"], max(r["hull_error_max"], 1e-17), k) for k, r in acc["level"]["solvers"].items()]
+    flight = [
+        (
+            r["ms_per_simulated_s"],
+            r["landing_error_max_m"],
+            f"{r['rate_hz']:g} Hz" + (" (default)" if r["rate_hz"] == DEFAULT_RATE_HZ else ""),
+        )
+        for r in acc["flight"]["rows"].values()
+    ]
+    names = []
+    for name, points, xlabel, ylabel, title in (
+        ("liquid_level_pareto.png", level, "warm solve p50 (ms)", "worst volume error vs hull oracle", "Level solve"),
+        ("liquid_flight_pareto.png", flight, "ms per simulated second", "worst landing error (m)", "Particle flight"),
+    ):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        points = sorted(points)
+        for t, e, k in points:
+            ax.scatter(t, e, label=k, marker="*" if "default" in k else "o", s=120 if "default" in k else 40)
+        front = [(t, e) for i, (t, e, _) in enumerate(points) if all(e < e2 for _, e2, _ in points[:i])]
+        ax.plot(*zip(*front), "k--", lw=1, label="Pareto front")
+        ax.set(xlabel=xlabel, ylabel=ylabel, yscale="log", title=f"{title}: run time against error")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(Path(out_dir) / name, dpi=100)
+        plt.close(fig)
+        names.append(name)
+    return names
