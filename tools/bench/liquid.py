@@ -207,6 +207,8 @@ def _model_warm_solve():
 
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write liquid.json and the plots into ``out_dir``."""
+    acc = {"level": accuracy.level_accuracy(quick), "flight": accuracy.flight_accuracy(quick)}
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
     res = {
         "suite": "liquid",
         "quick": quick,
@@ -214,10 +216,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "ticks": bench_ticks(quick),
         "level": bench_level(quick),
         "guests": bench_guests(quick),
-        "accuracy": {"level": accuracy.level_accuracy(quick), "flight": accuracy.flight_accuracy(quick)},
+        "accuracy": acc,
+        "plots": accuracy.plot(acc, Path(out_dir)),
     }
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
-    res["plots"] = accuracy.plot(res["accuracy"], Path(out_dir))
     write(out_dir, "liquid", res)
     return res
 

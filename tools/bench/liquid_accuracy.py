@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -51,7 +52,7 @@ def level_accuracy(quick: bool) -> dict:
         poly = geo.transformed(cavity, rotation_from_tilt(0, np.radians(tilt), 0), np.zeros(3))
         cap = geo.capacity(poly)
         cases += [(tilt, fill, poly, fill * cap) for fill in fills]
-    solvers = {
+    solvers: dict[str, Callable] = {
         "newton rtol=1e-6": functools.partial(solve_level, rtol=1e-6),
         "newton rtol=1e-9 (default)": functools.partial(solve_level, rtol=DEFAULT_RTOL),
         "newton rtol=1e-12": functools.partial(solve_level, rtol=1e-12),
