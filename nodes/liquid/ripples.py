@@ -37,8 +37,11 @@ class Ripples:
     columns along world x, ``origin`` is the grid's (min x, level, min z) corner.
     """
 
-    def __init__(self, spacing: float, radius: float, dt: float) -> None:
+    def __init__(
+        self, spacing: float, radius: float, dt: float, courant: float = COURANT, decay: float = DECAY_PER_TICK
+    ) -> None:
         self.d = spacing
+        self.courant, self.decay = courant, decay  # (the benchmark varies them; the lab does not)
         self.n = max(2, math.ceil(2 * radius / spacing))
         self.dt = dt
         self.u = np.zeros((self.n, self.n))
@@ -211,9 +214,11 @@ class Ripples:
         if self.still:
             return 0
         c = min(math.sqrt(max(gravity * depth, 0.0)), MAX_SPEED)
-        subs = max(1, math.ceil(c * self.dt / self.d / COURANT))
+        subs = max(1, math.ceil(c * self.dt / self.d / self.courant))
         c2 = (c * self.dt / subs / self.d) ** 2
-        gamma = 1.0 - DECAY_PER_TICK ** (1.0 / subs)
+        # each substep's update has determinant 1 - gamma: the amplitude is kept by its square
+        # root, so a tick of subs substeps keeps decay ** 1 when (1 - gamma) ** (subs / 2) = decay
+        gamma = 1.0 - self.decay ** (2.0 / subs)
         fx, fz = self._faces
         u, v, lap = self.u[self._box], self.v[self._box], self._lap
         tilt = self.tilt[self._box]

@@ -1,9 +1,9 @@
 """Benchmark of the liquid model: tick cost, the level solvers, guests, and run time against
 error (``liquid_accuracy``).
 
-``run(out_dir, quick)`` writes ``liquid.json``, ``liquid_level_pareto.png`` and
-``liquid_flight_pareto.png`` into ``out_dir`` and returns the results; ``table(results)``
-renders them as Markdown. Run it with ``liquidlab bench liquid``.
+``run(out_dir, quick)`` writes ``liquid.json`` and the Pareto plots ``liquid_level_pareto.png``,
+``liquid_flight_pareto.png`` and ``liquid_ripples_pareto.png`` into ``out_dir`` and returns the
+results; ``table(results)`` renders them as Markdown. Run it with ``liquidlab bench liquid``.
 """
 
 from __future__ import annotations
@@ -207,7 +207,11 @@ def _model_warm_solve():
 
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write liquid.json and the plots into ``out_dir``."""
-    acc = {"level": accuracy.level_accuracy(quick), "flight": accuracy.flight_accuracy(quick)}
+    acc = {
+        "level": accuracy.level_accuracy(quick),
+        "flight": accuracy.flight_accuracy(quick),
+        "ripples": accuracy.ripple_accuracy(quick),
+    }
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     res = {
         "suite": "liquid",

@@ -5,7 +5,10 @@ reference that is not the code's own (``bench liquid`` runs these):
   tilts and fills, against the convex-hull and pyvista volumes at the level it returns;
 - particle flight over tick rates (60-480 Hz): positions against the closed-form ballistic
   path, and where a stream meets the tank's liquid against the path's own crossing of the
-  level plane, with the tick's cost.
+  level plane, with the tick's cost;
+- ripples: the frequency of a square and a round tank's first two standing waves against the
+  wave equation's (c pi m / L; c j'_m / R with j'_m the first zero of J_m'), over grid spacing
+  and substeps, and the damping against the amplitude the model keeps per tick.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from liquidlab.nodes.liquid import ripples as rp
 from liquidlab.nodes.liquid.level import bisect_level, level_for_volume, solve_level
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.world import geometry as geo
@@ -125,6 +129,86 @@ def _landing(scene, quick: bool) -> dict:
     return {"landed": len(landed), "landing_error_max_m": max(errors), "ms_per_simulated_s": ms_per_s}
 
 
+RIPPLE_SPACINGS_M = (0.006, 0.003, 0.0015)
+RIPPLE_COURANTS = (0.7, 0.35, 0.175)  # 1, 2 and 4 substeps a tick at 3 mm
+TANK_M = 0.2  # the square tank's side and the round one's diameter
+DEEP_M = 0.1  # deep enough for the model's top wave speed
+
+
+def standing_wave(shape: str, mode: int, spacing: float, courant: float, decay: float, seconds: float):
+    """A ``shape`` ("square" or "round") tank's standing wave ``mode`` (1 or 2) set on the
+    model's grid and left to ring: its fitted angular frequency (rad/s) and amplitude kept per
+    tick, the exact frequency, and the ms per simulated second."""
+    from scipy.optimize import curve_fit
+    from scipy.special import jnp_zeros, jv
+
+    dt = 1 / DEFAULT_RATE_HZ
+    ripples = rp.Ripples(spacing, TANK_M / 2, dt, courant=courant, decay=decay)
+    sides = 4 if shape == "square" else 128
+    angles = np.pi / 4 - 2 * np.pi * np.arange(sides) / sides  # ccw seen from above (+y)
+    reach = TANK_M / 2 * (np.sqrt(2) if shape == "square" else 1.0)
+    ring = np.c_[reach * np.cos(angles), np.zeros(sides), reach * np.sin(angles)]
+    ripples.set_surface(np.zeros(3), 0.0, 0, lambda: ring)
+    cells = (np.arange(ripples.n) + 0.5) * spacing
+    x, z = np.meshgrid(ripples.origin[0] + cells, ripples.origin[2] + cells)  # u[j, i]: row j along z
+    c = rp.MAX_SPEED  # sqrt(g h) at DEEP_M is faster: the model's cap
+    if shape == "square":
+        shape_u, exact = np.cos(mode * np.pi * (x + TANK_M / 2) / TANK_M), c * mode * np.pi / TANK_M
+    else:
+        k = float(jnp_zeros(mode, 1)[0]) / (TANK_M / 2)
+        shape_u, exact = jv(mode, k * np.hypot(x, z)) * np.cos(mode * np.arctan2(z, x)), c * k
+    shape_u = shape_u * ripples.mask
+    ripples.u[:] = 1e-3 * shape_u / np.abs(shape_u).max()
+    ripples.still = False
+    weight = (shape_u * shape_u).sum()
+    amplitude, start = [], time.perf_counter()
+    for _ in range(int(seconds * DEFAULT_RATE_HZ)):
+        ripples.step(DEEP_M, 9.81)
+        amplitude.append(float((ripples.u * shape_u).sum() / weight))
+    ms_per_s = (time.perf_counter() - start) * 1e3 / seconds
+    t = dt * np.arange(1, len(amplitude) + 1)
+
+    def ringing(t, a, rate, omega, phase):
+        return a * np.exp(-rate * t) * np.cos(omega * t + phase)
+
+    (a, rate, omega, phase), _ = curve_fit(ringing, t, amplitude, p0=(amplitude[0], -np.log(decay) / dt, exact, 0.0))
+    return {
+        "omega": abs(float(omega)),
+        "exact": exact,
+        "kept_per_tick": float(np.exp(-rate * dt)),
+        "ms_per_s": ms_per_s,
+    }
+
+
+def ripple_accuracy(quick: bool) -> dict:
+    """Frequency error (undamped, over spacing and substeps) and damping error (the default
+    grid and decay) for both tanks and modes."""
+    rows = {}
+    spacings = RIPPLE_SPACINGS_M[:2] if quick else RIPPLE_SPACINGS_M
+    courants = RIPPLE_COURANTS[:2] if quick else RIPPLE_COURANTS
+    for shape in ("square", "round"):
+        for mode in (1, 2):
+            for d in spacings:
+                for courant in courants:
+                    w = standing_wave(shape, mode, d, courant, 1.0, 4.0 if quick else 8.0)
+                    subs = max(1, int(np.ceil(rp.MAX_SPEED / DEFAULT_RATE_HZ / d / courant)))
+                    rows[f"{shape} mode {mode}, {d * 1e3:g} mm, {subs} substep{'s' if subs > 1 else ''}"] = {
+                        "shape": shape,
+                        "mode": mode,
+                        "spacing_m": d,
+                        "substeps": subs,
+                        "frequency_error": abs(w["omega"] - w["exact"]) / w["exact"],
+                        "ms_per_simulated_s": w["ms_per_s"],
+                        "default": d == 0.003 and courant == rp.COURANT,
+                    }
+            damped = standing_wave(shape, mode, 0.003, rp.COURANT, rp.DECAY_PER_TICK, 2.0)
+            rows[f"{shape} mode {mode}, damped"] = {
+                "kept_per_tick": damped["kept_per_tick"],
+                "stated": rp.DECAY_PER_TICK,
+            }
+    return {"rows": rows}
+
+
 def table(acc: dict) -> str:
     """Markdown tables of ``level_accuracy`` and ``flight_accuracy``."""
     lv, fl = acc["level"], acc["flight"]
@@ -146,6 +230,18 @@ def table(acc: dict) -> str:
         f"{r['landing_error_max_m']:.1e} | {r['ms_per_simulated_s']:.1f} |"
         for k, r in fl["rows"].items()
     ]
+    if "ripples" in acc:
+        lines += [
+            "",
+            "| ripples (standing wave) | frequency error | ms per simulated s | kept per tick (stated) |",
+            "|---|---|---|---|",
+        ]
+        for k, r in acc["ripples"]["rows"].items():
+            if "kept_per_tick" in r:
+                lines.append(f"| {k} | | | {r['kept_per_tick']:.5f} ({r['stated']:g}) |")
+            else:
+                mark = " (default)" if r["default"] else ""
+                lines.append(f"| {k}{mark} | {r['frequency_error']:.2%} | {r['ms_per_simulated_s']:.1f} | |")
     return "\n".join(lines)
 
 
@@ -166,11 +262,25 @@ def plot(acc: dict, out_dir: Path) -> list[str]:
         )
         for r in acc["flight"]["rows"].values()
     ]
+    waves = [
+        (r["ms_per_simulated_s"], r["frequency_error"], k + (" (default)" if r["default"] else ""))
+        for k, r in acc.get("ripples", {"rows": {}})["rows"].items()
+        if "frequency_error" in r and r["shape"] == "round" and r["mode"] == 1
+    ]
     names = []
     for name, points, xlabel, ylabel, title in (
         ("liquid_level_pareto.png", level, "warm solve p50 (ms)", "worst volume error vs hull oracle", "Level solve"),
         ("liquid_flight_pareto.png", flight, "ms per simulated second", "worst landing error (m)", "Particle flight"),
+        (
+            "liquid_ripples_pareto.png",
+            waves,
+            "ms per simulated second",
+            "frequency error (round tank, mode 1)",
+            "Ripples",
+        ),
     ):
+        if not points:
+            continue
         fig, ax = plt.subplots(figsize=(6, 4))
         points = sorted(points)
         for t, e, k in points:

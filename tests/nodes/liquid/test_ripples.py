@@ -151,3 +151,16 @@ def test_ripples_of_a_carried_cup_stay_within_its_depth(lab_with, quat, cup_ml):
         if field is not None:
             depth = state.level_y - state.base[1]  # upright: the base is its bottom
             assert np.abs(field.heights).max() < depth, state
+
+
+@pytest.mark.parametrize("shape, mode", [("square", 1), ("round", 2)])
+def test_a_standing_wave_rings_at_the_wave_equations_frequency_and_keeps_the_stated_amplitude(shape, mode):
+    """The first standing waves of a square and a round tank against c pi m / L and c j'_m / R
+    (within 1.5 % at 3 mm), and the amplitude kept per tick against DECAY_PER_TICK."""
+    from liquidlab.tools.bench.liquid_accuracy import standing_wave
+
+    ringing = standing_wave(shape, mode, 0.003, rp.COURANT, 1.0, 6.0)
+    assert ringing["omega"] == pytest.approx(ringing["exact"], rel=0.015)
+    assert ringing["kept_per_tick"] == pytest.approx(1.0, abs=1e-6)
+    damped = standing_wave(shape, mode, 0.003, rp.COURANT / 2, rp.DECAY_PER_TICK, 2.0)  # two substeps
+    assert damped["kept_per_tick"] == pytest.approx(rp.DECAY_PER_TICK, abs=2e-5)
