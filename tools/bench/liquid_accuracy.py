@@ -131,7 +131,7 @@ def _landing(scene, quick: bool) -> dict:
 
 RIPPLE_SPACINGS_M = (0.006, 0.003, 0.0015)
 RIPPLE_COURANTS = (0.7, 0.35, 0.175)  # 1, 2 and 4 substeps a tick at 3 mm
-TANK_M = 0.2  # the square tank's side and the round one's diameter
+TANK_M = 0.192  # the square tank's side and the round one's diameter: 32, 64 and 128 cells
 DEEP_M = 0.1  # deep enough for the model's top wave speed
 
 
