@@ -117,7 +117,6 @@ def stack(bodies: list[Body]) -> dict:
         # cavity's, and the "inside" tolerance of each
         "offsets": np.stack([thick, np.zeros_like(thick)]),
         "inside_tol": np.array([0.0, INSIDE_EPS])[:, None, None, None],
-        "others": ~np.eye(B, dtype=bool)[:, :, None],
         # the rim test's bound per cavity plane (F, B, 1): none (inf) on the mouth's
         "rim_tol": np.where((np.arange(F)[:, None] == mouth[None, :])[:, :, None], np.inf, INSIDE_EPS),
     }
@@ -265,7 +264,7 @@ def _events(planes, level, c0, c1, y0, y1):
     t_liq = np.maximum(li, start)
     cap = (t_liq <= lo) & (t_liq <= 1)  # NaN start compares False
     if len(level) > 1 and cap.any():
-        cap &= ~_in_other(planes, o0, o1, np.where(cap, t_liq, 0.0))
+        cap &= ~_in_other(o0, o1, cap, t_liq)
     wall = ~cap & np.isfinite(start) & (cx <= 1) & (t_out[1].argmin(0) != planes["mouth"])
     # The cases are disjoint: a capture, a wall from inside, a bounce, or caught inside a wall
     # (the wall moved onto it: out through the nearest face, at once).
@@ -290,8 +289,15 @@ def _liquid(ce, cx, l0, l1):
     return li, np.minimum(cx, np.where(dl < 0, t, np.inf))
 
 
-def _in_other(planes, o0, o1, at):
-    """(B, m): the point at ``at`` (B, m) along the segment, seen as a capture in host body b,
-    lies inside another body's outer solid; that spot is the other's inside, not b's liquid."""
-    o_at = o0[:, None] + at[None, :, None] * (o1 - o0)[:, None]  # (F, B host, B other, m)
-    return ((o_at <= 0).all(0) & planes["others"]).any(1)
+def _in_other(o0, o1, cap, t_liq):
+    """(B, m): the capture in host body b at ``t_liq`` (B, m) along the segment (where ``cap``)
+    lies inside another body's outer solid (signed distances o0, o1 (F, B, m) at the ends);
+    that spot is the other's inside, not b's liquid. Only the captures are tested: (F, B) per
+    capture, not per pair of bodies and segment."""
+    host, seg = np.nonzero(cap)
+    o_at = o0[:, :, seg] + t_liq[host, seg] * (o1[:, :, seg] - o0[:, :, seg])  # (F, B other, captures)
+    inside = (o_at <= 0).all(0)
+    inside[host, np.arange(len(seg))] = False  # the host's own outer solid holds its liquid
+    out = np.zeros_like(cap)
+    out[host, seg] = inside.any(0)
+    return out

@@ -59,7 +59,7 @@ def _step_terms(r: rp.Ripples, depth: float, gravity: float) -> tuple:
     c = min(np.sqrt(max(gravity * depth, 0.0)), rp.MAX_SPEED)
     subs = max(1, int(np.ceil(c * r.dt / r.d / rp.COURANT)))
     c2 = (c * r.dt / subs / r.d) ** 2
-    gamma = 1.0 - rp.DECAY_PER_TICK ** (1.0 / subs)
+    gamma = 1.0 - rp.DECAY_PER_TICK ** (2.0 / subs)  # the amplitude kept per tick is DECAY_PER_TICK
     m = r._maskf[r._box]
     fx, fz = m[:, 1:] * m[:, :-1], m[1:, :] * m[:-1, :]
     u, v = r.u[r._box], r.v[r._box]
@@ -226,7 +226,8 @@ def test_the_particle_tick_and_the_models_kept_values_match_the_plain_ones(scene
     sections and container velocities equal those computed afresh."""
     checked = {"ticks": 0, "kinds": np.zeros(3, int)}
 
-    def both(ps, bodies, poses, floor_y, dt, gravity, planes=None):
+    def both(ps, bodies, poses, floor_y, dt, gravity, planes=None, push=None):
+        assert push is None  # the lab has no air_spread
         twin = copy.deepcopy(ps)
         want = _reference_advance(twin, bodies, poses, floor_y, dt, gravity, planes)
         got = advance(ps, bodies, poses, floor_y, dt, gravity, planes)
