@@ -266,6 +266,60 @@ def _run_cases(cases: tuple[str, ...], n: int, interval: float, big: bool) -> di
         shutil.rmtree(directory)
 
 
+def fan_out(subscribers: int, n: int, interval: float) -> dict:
+    """One node publishing ``n`` 1 KB messages, one every ``interval`` s, to ``subscribers`` node
+    receivers through the hub, each in its own process: the one-way latency over every
+    delivery as p25 / p50 / p75 (ms), the fewest any receiver got, and the hub's CPU time per
+    message published (ms, from /proc)."""
+    from liquidlab.nodes.runtime import graph as g
+
+    ctx = mp.get_context("spawn")
+    outs = [ctx.Queue() for _ in range(subscribers)]
+    ups = [ctx.Event() for _ in range(subscribers)]  # held to the end (see _run_cases)
+    go = ctx.Event()
+    procs: list[mp.process.BaseProcess] = []
+    graph = f"bench{uuid.uuid4().hex[:8]}"
+
+    def start(target, *args):
+        process = ctx.Process(target=target, args=args)
+        process.start()
+        procs.append(process)
+        return process
+
+    try:
+        with _transport("node", Path(tempfile.gettempdir())):
+            hub = start(_hub, graph)
+            wait_until(lambda: g.hub_running(graph), 5, "the hub did not start")
+            for out, up in zip(outs, ups):
+                start(_node_receiver, graph, n, out, up)
+            for up in ups:
+                up.wait(10)
+            start(_node_sender, graph, n, interval, False, go)
+        before = _cpu_s(hub.pid)
+        go.set()
+        reports = [q.get(timeout=120) for q in outs]
+        hub_cpu = _cpu_s(hub.pid) - before
+    finally:
+        for p in procs:
+            p.terminate()
+            p.join(5)
+    lat = np.concatenate([r["lat_us"] for r in reports]) / 1e3
+    p25, p50, p75 = np.percentile(lat, [25, 50, 75])
+    return {
+        "p25": float(p25),
+        "p50": float(p50),
+        "p75": float(p75),
+        "received_min": min(r["count"] for r in reports),
+        "hub_cpu_ms_per_message": hub_cpu * 1e3 / n,
+    }
+
+
+def _cpu_s(pid: int) -> float:
+    """User and system CPU time (s) of a process so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 SEQUENTIAL = ("direct", "proxy", "node", "node_tcp", "node_curve")  # the latency cases run one at a time
 INTERLEAVED = ("direct", "proxy", "hub", "node")  # the latency cases run at once
 

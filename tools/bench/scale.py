@@ -7,7 +7,9 @@
   one;
 - colour grid spacing (the colour suite's default scene, its faucet running): the colour tick;
 - render resolution (the lab in the "glass" configuration, the render suite's changing frames):
-  the frame time, on llvmpipe.
+  the frame time, on llvmpipe;
+- subscribers per topic (one node publishing 1 KB at 500 Hz to 1-8 node receivers through the
+  hub, each its own process): the one-way latency and the hub's CPU per message.
 
 Per point the median tick (or frame) of a run, with its p25-p75; per sweep the growth
 exponent, the slope of log time against log size over the upper half of the sweep (above the
@@ -28,6 +30,7 @@ from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.world.scene import load_scene, scene_from_dict, scene_to_dict
 from liquidlab.tools.bench import write
 from liquidlab.tools.bench.colour import default_scene, faucet_tick
+from liquidlab.tools.bench.graph import fan_out
 
 LAB = Path(__file__).resolve().parents[2] / "launch" / "scenes" / "lab.toml"
 SWEEPS = {  # name -> (sizes, quick sizes)
@@ -35,6 +38,7 @@ SWEEPS = {  # name -> (sizes, quick sizes)
     "containers": ((2, 4, 8, 16), (2, 4, 8)),
     "spacing_mm": ((6.0, 4.5, 3.0, 2.0, 1.5), (6.0, 3.0, 1.5)),
     "resolution": ((640 * 480, 1280 * 720, 1920 * 1080, 2560 * 1440, 3840 * 2160), (640 * 480, 1280 * 720)),
+    "subscribers": ((1, 2, 4, 8), (1, 4)),
 }
 ASPECT = 16 / 9
 RED = np.array([0.9, 0.1, 0.1, 1.0])
@@ -188,6 +192,10 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         res["render_skipped"] = frames
     else:
         res["sweeps"]["frame time / pixels"] = _sweep(pick["resolution"], frames)
+    fans = {str(k): fan_out(int(k), 500 if quick else 2000, 0.002) for k in pick["subscribers"]}
+    res["sweeps"]["hub hop latency / subscribers"] = _sweep(pick["subscribers"], fans)
+    cpu = {k: {q: v["hub_cpu_ms_per_message"] for q in ("p25", "p50", "p75")} for k, v in fans.items()}
+    res["sweeps"]["hub CPU per message / subscribers"] = _sweep(pick["subscribers"], cpu)
     write(out_dir, "scale", res)
     plot(res, Path(out_dir) / "scale.png")
     return res

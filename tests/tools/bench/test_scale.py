@@ -56,3 +56,12 @@ def test_misses_name_each_target_missed_with_its_figure():
     ]
     res["sweeps"]["liquid tick / particles in flight"] = sweep(0.9, {"20000": 3.0})
     assert scale.misses(res) == []
+
+
+def test_a_fan_out_delivers_every_message_to_every_subscriber_and_measures_the_hub():
+    from liquidlab.tools.bench.graph import fan_out
+
+    point = fan_out(3, 200, 0.002)
+    assert point["received_min"] == 200
+    assert 0 < point["p25"] <= point["p50"] <= point["p75"] < 100  # ms, one way
+    assert point["hub_cpu_ms_per_message"] > 0
