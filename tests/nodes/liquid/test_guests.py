@@ -139,3 +139,25 @@ def test_two_guests_close_but_apart_each_count_once(scene_file, hull_volume_belo
     y = host_level(5000e-6, _world(lab.containers[0], g.cavity), outers)
     assert states["tank"].level_y == pytest.approx(y, rel=1e-9)
     assert states["a"].dipped_in == states["b"].dipped_in == "tank"
+
+
+def test_a_held_container_pours_into_another_held_one(quat):
+    """Two held cups (DESIGN 3.6: any number are held): one, turned over in a second, pours over
+    its lip; the other, held under that lip, catches the stream."""
+    from .conftest import CUP, scene_with
+
+    pourer = replace(CUP, name="pourer", base=(0.0, 0.4, 0.0), volume_ml=200.0)
+    catcher = replace(CUP, name="catcher", base=(0.3, 0.1, 0.0), volume_ml=0.0)
+    model = LiquidModel(scene_with([pourer, catcher]))
+    model.step()
+    for tick in range(360):
+        if tick <= 120:  # 0 to 110 deg in a second; the catcher's base kept 12 cm under the lip
+            model.set_pose("pourer", pourer.base, quat(theta=110 * tick / 120))
+            lip = {c.name: c for c in model.containers()}["pourer"].outflow_point
+            model.set_pose("catcher", lip - [0.0, 0.12, 0.0], [1.0, 0.0, 0.0, 0.0])
+        model.step()
+    states = {c.name: c for c in model.containers()}
+    assert states["pourer"].volume < 1e-6 and states["catcher"].volume > 150e-6  # most of the stream
+    ledger = model.ledger()
+    assert abs(ledger.imbalance) <= 1e-12
+    assert states["catcher"].volume + ledger.in_flight + ledger.removed == pytest.approx(200e-6, rel=1e-12)
