@@ -45,15 +45,22 @@ RED = np.array([0.9, 0.1, 0.1, 1.0])
 TARGETS = {"slope": 1.1, "liquid_ms_at_20000_particles": 4.0, "liquid_ms_at_8_containers": 4.0}
 
 
-def _ms(step, n: int) -> dict:
-    """Median and p25-p75 (ms) of n calls of ``step``."""
-    t = np.empty(n)
-    for i in range(n):
-        start = time.perf_counter()
-        step()
-        t[i] = (time.perf_counter() - start) * 1e3
-    p25, p50, p75 = np.percentile(t, [25, 50, 75])
-    return {"p50": float(p50), "p25": float(p25), "p75": float(p75), "n": n}
+def _ms(steps: dict, n: int, rounds: int = 6) -> dict:
+    """Median and p25-p75 (ms) of n calls of each of ``steps`` (a function per size), timed in
+    interleaved rounds: the machine's drift over the sweep falls on every size alike, not on
+    the last ones (which set the growth exponent)."""
+    times: dict = {k: [] for k in steps}
+    for r in range(rounds):
+        for k, step in steps.items():
+            for _ in range(n // rounds + (r < n % rounds)):
+                start = time.perf_counter()
+                step()
+                times[k].append((time.perf_counter() - start) * 1e3)
+    out = {}
+    for k, t in times.items():
+        p25, p50, p75 = np.percentile(t, [25, 50, 75])
+        out[k] = {"p50": float(p50), "p25": float(p25), "p75": float(p75), "n": len(t)}
+    return out
 
 
 def _lab_without_faucets() -> dict:
@@ -96,7 +103,8 @@ def row_of_cups(k: int):
     return scene_from_dict(plain | {"containers": cups, "faucets": faucets})
 
 
-def _containers_point(k: int, n: int) -> dict:
+def _containers_steps(k: int) -> dict:
+    """The liquid tick and the colour tick (a drop landing in each filled cup) of ``row_of_cups(k)``."""
     scene = row_of_cups(k)
     liquid = LiquidModel(scene)
     for _ in range(60):  # the streams reach their cups
@@ -115,7 +123,7 @@ def _containers_point(k: int, n: int) -> dict:
 
     for _ in range(5):
         colour_tick()
-    return {"liquid": _ms(liquid.step, n), "colour": _ms(colour_tick, n)}
+    return {"liquid": liquid.step, "colour": colour_tick}
 
 
 def _render_points(pixels: tuple[int, ...], frames: int) -> dict | str:
@@ -146,7 +154,7 @@ def _render_points(pixels: tuple[int, ...], frames: int) -> dict | str:
 
             for _ in range(3):
                 frame()
-            out[str(size)] = _ms(frame, frames)
+            out[str(size)] = _ms({size: frame}, frames, rounds=1)[size]  # one scene at a time
             scene.release()
     finally:
         surface.close()
@@ -171,18 +179,22 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     n = 20 if quick else 60
     pick: dict[str, tuple] = {name: sizes[1] if quick else sizes[0] for name, sizes in SWEEPS.items()}
     res: dict = {"suite": "scale", "quick": quick, "targets": TARGETS, "sweeps": {}}
-    parts = {str(s): _ms(particles_in_flight(int(s)).step, n) for s in pick["particles"]}
+    # one model at a time, as the node runs one: with big models interleaved, the allocator's
+    # state (glibc's mmap threshold, raised by the largest model's freed arrays) changes what
+    # the others' temporaries cost by up to x4
+    parts = {str(s): _ms({s: particles_in_flight(int(s)).step}, n, rounds=1)[s] for s in pick["particles"]}
     res["sweeps"]["liquid tick / particles in flight"] = _sweep(pick["particles"], parts)
-    cups = {str(k): _containers_point(int(k), n) for k in pick["containers"]}
+    cups = {str(k): _containers_steps(int(k)) for k in pick["containers"]}
     for part in ("liquid", "colour"):
-        points = {k: v[part] for k, v in cups.items()}
+        points = _ms({k: v[part] for k, v in cups.items()}, n)
         res["sweeps"][f"{part} tick / containers"] = _sweep(pick["containers"], points)
-    grids = {}
+    steps = {}
     for d in pick["spacing_mm"]:
         model, rng = default_scene(spacing=d / 1000), np.random.default_rng(1)
         for _ in range(10):
             faucet_tick(model, rng)
-        grids[str(d)] = _ms(lambda model=model, rng=rng: faucet_tick(model, rng), n)
+        steps[str(d)] = lambda model=model, rng=rng: faucet_tick(model, rng)
+    grids = _ms(steps, n)
     cells = [round((1 / d) ** 2, 6) for d in pick["spacing_mm"]]  # cells grow as 1 / d^2
     res["sweeps"]["colour tick / grid cells (1/d^2, d in mm)"] = _sweep(
         cells, {str(c): grids[str(d)] for c, d in zip(cells, pick["spacing_mm"], strict=True)}
