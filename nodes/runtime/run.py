@@ -17,6 +17,7 @@ from liquidlab.nodes import NODES
 from . import hubspawn
 from .errors import GraphConfigError, GraphError, ParamError
 from .hublink import CLOSE_LINGER_MS
+from .memory import keep_freed_memory
 from .node import Node
 from .params import parse_assignments
 
@@ -82,6 +83,7 @@ def run_node(
 ) -> int:
     """Create the node (bad parameters exit 2), make sure the graph has a hub, spin until a signal."""
     setup_logging(str((params or {}).get("log_level", "info")))
+    keep_freed_memory()  # before the model's arrays are made
     try:
         node = cls(name=name, params=params, remap=remap)
     except (ParamError, GraphError, ValueError) as exc:

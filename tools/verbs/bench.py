@@ -8,6 +8,8 @@ import platform
 import time
 from pathlib import Path
 
+from liquidlab.nodes.runtime.memory import keep_freed_memory
+
 from ..common import err, out
 
 NAME = "bench"
@@ -32,6 +34,7 @@ def main(args) -> int:
         err(f"bench: unknown suite {unknown[0]!r} (known: {', '.join(SUITES)})")
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
+    keep_freed_memory()  # as every node's process does: the models are timed as they run there
     machine = {
         "machine": platform.machine(),
         "processor": platform.processor(),
