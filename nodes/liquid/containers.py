@@ -106,10 +106,11 @@ class Container:
                     self._turn_cache.clear()
 
     def point_velocity(self, p_b: np.ndarray) -> np.ndarray:
-        """World velocity (m/s) of a body-frame point from the last pose change, capped."""
+        """World velocity (m/s) of a body-frame point from the last pose change: 0 past
+        MAX_SPEED, which no hand moves a container at: that pose change was a jump (a
+        tracker's dropout ended, `r` pressed), not a motion to give the liquid."""
         v = ((self.R @ p_b + self.t) - (self.R_prev @ p_b + self.t_prev)) / self.dt
-        speed = np.linalg.norm(v)
-        return v * min(1.0, MAX_SPEED / speed) if speed > 0 else v
+        return v if np.linalg.norm(v) <= MAX_SPEED else np.zeros(3)
 
     # --- world geometry (cached until the pose changes) ----------------------------------
 

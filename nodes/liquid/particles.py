@@ -23,7 +23,9 @@ SOURCES = ("faucet", "pour")
 RESTITUTION = 0.2  # normal speed kept after hitting a wall (glass sheds liquid)
 FRICTION = 0.3  # tangential speed lost at a hit
 SPILL_SPEED = 0.1  # m/s: push off a rim or lid top, outwards, so nothing rests on a wall
-MAX_SPEED = 10.0  # m/s: a teleporting container must not fling particles to infinity
+# m/s: a container's point faster than this was teleported (it gives what it pours no speed),
+# and no bounce flings a particle faster
+MAX_SPEED = 10.0
 SKIN = 1e-4  # m: a deflected particle is put this far outside the wall
 
 

@@ -1,5 +1,7 @@
 """Particles: faucet counts, exact Verlet, capture through the mouth, walls never crossed."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,15 @@ def test_air_spread_is_a_random_walk_of_its_stated_size(spread):
     for _ in range(n):
         again.step()
     assert (again._particles.pos == pos).all()
+
+
+def test_a_teleported_full_cup_pours_at_rest_not_flung(quat):
+    """A pose jump (a tracker's dropout ending) is no motion: what the cup pours at the jump
+    leaves at the pour's own small speed, not at the lip's apparent 10 m/s."""
+    model = LiquidModel(scene_with([replace(CUP, volume_ml=200.0)]))
+    model.step()
+    model.set_pose("cup", [0.0, 0.4, 0.0], quat(theta=110))  # 30 cm up and turned over at once
+    model.step()
+    ps = model._particles
+    assert len(ps.pos) > 1000  # nearly all of it poured
+    assert np.linalg.norm((ps.pos - ps.prev) / model.dt, axis=1).max() < 1.5
