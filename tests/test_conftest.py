@@ -64,6 +64,7 @@ def hub_gone(graph_name: str) -> bool:
 
 def start_child(procs, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
     """A child pytest running CHILD_TEST; returns it and the path its report will have."""
+    tmp_path.mkdir(exist_ok=True)
     report = tmp_path / "report.json"
     test = tmp_path / "test_child.py"
     test.write_text(CHILD_TEST.format(conftest=str(Path(__file__).with_name("conftest.py")), report=str(report)))
@@ -79,21 +80,27 @@ def start_child(procs, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
 
 
 @pytest.mark.timeout(90)
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
-def test_a_killed_pytest_leaves_no_node_and_no_hub(procs, wait, tmp_path, sig):
-    child, report = start_child(procs, tmp_path)
-    wait(lambda: report.exists() or child.poll() is not None, 60)
-    assert report.exists(), (tmp_path / "child.log").read_text()
-    started = json.loads(report.read_text())
-    name, talker = started["graph"], started["talker"]
-    procs.extra_graphs.append(name)  # if the hub outlives the test, teardown kills it
+def test_a_killed_pytest_leaves_no_node_and_no_hub(procs, wait, tmp_path):
+    """Two child pytests at once (the hub's idle wait is most of the time), one killed with
+    SIGKILL and one with SIGTERM."""
+    children = {sig: start_child(procs, tmp_path / sig.name) for sig in (signal.SIGKILL, signal.SIGTERM)}
+    started = {}
+    for sig, (child, report) in children.items():
+        wait(lambda child=child, report=report: report.exists() or child.poll() is not None, 60)
+        assert report.exists(), (report.parent / "child.log").read_text()
+        started[sig] = json.loads(report.read_text())
+        procs.extra_graphs.append(started[sig]["graph"])  # if the hub outlives the test, teardown kills it
     try:
-        wait(lambda: g.hub_running(name), 10)
-        child.send_signal(sig)
-        child.wait(5)
-        wait(partial(gone, talker, name), 5)
+        for sig, (child, _) in children.items():
+            wait(partial(g.hub_running, started[sig]["graph"]), 10)
+            child.send_signal(sig)
+        for sig, (child, _) in children.items():
+            child.wait(5)
+            wait(partial(gone, started[sig]["talker"], started[sig]["graph"]), 5)
         # the auto-started hub ends by itself once its last node is gone (it said bye, or expired)
-        wait(partial(hub_gone, name), IDLE_EXIT_S + HUB_EXPIRY_S + 5)
+        for sig in children:
+            wait(partial(hub_gone, started[sig]["graph"]), IDLE_EXIT_S + HUB_EXPIRY_S + 5)
     finally:
-        if in_graph(talker, name):  # it outlived the child: do not let it outlive the test
-            os.kill(talker, signal.SIGKILL)
+        for run in started.values():
+            if in_graph(run["talker"], run["graph"]):  # it outlived the child: not the test too
+                os.kill(run["talker"], signal.SIGKILL)

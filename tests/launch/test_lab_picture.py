@@ -1,6 +1,7 @@
 """What the lab's video shows is what the model holds, frame by frame, over the whole demo.
 
-The README's first command, headless (smaller frames), records every light topic. For every
+The README's first command, headless (smaller frames), records every light topic; what it
+prints and its stills are checked too. For every
 other frame of the video (at 60 fps the one between differs by a sixtieth of a second; drawing
 each reference frame is most of the test's time), `/render/frame` says which simulation tick it shows; at that tick each
 container holding liquid must show it at the projection of its liquid body's centre: the
@@ -44,17 +45,26 @@ LIGHT_TOPICS_ONLY = "/colour/surface/*,/colour/side/*"
 
 
 def run_lab(headless_lab, tmp_path):
-    """The README's first command, headless, recorded; returns (video frames, recording path)."""
+    """The README's first command, headless, recorded; returns (video frames, recording path)
+    once its output and stills are what a user is told and shown."""
     video, mcap = tmp_path / "lab.mp4", tmp_path / "lab.mcap"
-    headless_lab(
+    result = headless_lab(
         f"width:={W}",
         f"height:={H}",
         f"out:={video}",
-        "stills:=",
+        f"stills:={tmp_path / 'still_%02d.png'}",
         f"record:={mcap}",
         f"record_exclude:={LIGHT_TOPICS_ONLY}",
         timeout=540,
     )
+    assert "[render]" in result.stdout and "simulated" in result.stdout  # live progress
+    assert "%|" not in result.stdout  # no bar where no terminal shows it
+    assert "wrote" in result.stdout and "lab.mp4" in result.stdout  # where the files are
+    stills = sorted(tmp_path.glob("still_*.png"))
+    assert len(stills) == 28 // 5 + 1, stills  # at 0, 5, ... 25 s of the demo
+    last = iio.imread(stills[-1])[..., :3].astype(int)
+    red = (last[..., 0] > 150) & (last[..., 1] < 90) & (last[..., 2] < 90)
+    assert red.sum() > 20  # the faucet's red liquid: the stream and what catches it
     return np.stack(list(iio.imiter(video))), mcap
 
 

@@ -173,7 +173,12 @@ def test_a_colour_node_killed_while_liquid_pours_in_gets_every_event_it_missed(p
         for summary in back:
             cup = {c.name: c for c in summary.containers}["cup"]
             assert cup.weight == pytest.approx(volumes[summary.tick]["cup"] * PER_M3, rel=1e-6), summary.tick
-        (node,) = [n for n in client.query("nodes") if n["name"] == "colour"]
-        assert node["owed_ml"] == {}, node["owed_ml"]
+        # a tick's state may come a moment before its inflow event (two topics): owed until it does
+        owed = [None]
+        end = time.monotonic() + 3.0
+        while owed[-1] != {} and time.monotonic() < end:
+            owed.append(next(n["owed_ml"] for n in client.query("nodes") if n["name"] == "colour"))
+            probe.spin(0.1)
+        assert owed[-1] == {}, owed[-3:]
     finally:
         probe.close()

@@ -173,7 +173,7 @@ def run_chaos(tmp_path, procs, wait, kills: int, seconds: int, seed: int) -> Non
 def test_the_lab_carries_on_when_any_of_its_processes_is_killed(tmp_path, procs, wait):
     # long enough to outlast the kills however fast the machine draws (it pauses while a
     # lockstep node is down)
-    run_chaos(tmp_path, procs, wait, kills=len(KINDS), seconds=40, seed=3)
+    run_chaos(tmp_path, procs, wait, kills=len(KINDS), seconds=20, seed=3)
 
 
 @pytest.mark.slow

@@ -21,13 +21,16 @@ CONTRACT |= {"msg show"} | {f"topic {v}" for v in ("list", "echo", "hz", "bw", "
 PUB_POSE = ("topic", "pub", "/input/pose", "Pose")
 
 
-def test_every_verb_has_help(procs):
-    from liquidlab.tools.cli import verb_modules
+def test_every_verb_has_help(procs, capsys):
+    from liquidlab.tools.cli import main, verb_modules
 
     assert CONTRACT <= {m.NAME for m in verb_modules()}
-    for module in verb_modules():
-        result = procs.cli(*module.NAME.split(), "--help")
-        assert result.returncode == 0 and "usage:" in result.stdout, module.NAME
+    for module in verb_modules():  # in this process: argparse's help is the same, without a start each
+        with pytest.raises(SystemExit) as exited:
+            main([*module.NAME.split(), "--help"])
+        assert exited.value.code == 0 and "usage: liquidlab " + module.NAME in capsys.readouterr().out, module.NAME
+    result = procs.cli("--help")  # and the installed entry point, once
+    assert result.returncode == 0 and "usage:" in result.stdout
 
 
 def test_msg_list_and_show(procs):

@@ -119,9 +119,11 @@ def intersect_loop(a, b):
 
 
 def solids():
-    """Every container cavity and outer solid of the shipped scenes (body frame)."""
+    """Every distinct container cavity and outer solid of the shipped scenes (body frame): the
+    scenes share most of their vessels."""
     specs = [c for f in sorted(SCENES.glob("*.toml")) for c in load_scene(f).containers]
-    return [geo.cavity(s) for s in specs] + [geo.outer(s) for s in specs]
+    every = [geo.cavity(s) for s in specs] + [geo.outer(s) for s in specs]
+    return list({p.vertices.tobytes(): p for p in every}.values())
 
 
 def posed(poly, rng, upright=False):

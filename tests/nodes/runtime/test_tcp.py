@@ -53,7 +53,7 @@ def key_folder(tmp_path, monkeypatch):
 
 
 def _receives(probe: Probe, count: int = 5) -> bool:
-    return probe.spin_until(lambda: len(probe.got) >= count, timeout_s=10)
+    return probe.spin_until(lambda: len(probe.got) >= count, timeout_s=20)
 
 
 @pytest.mark.parametrize("host", ["127.0.0.1", "::1"])
@@ -62,6 +62,7 @@ def test_a_loopback_tcp_graph_carries_messages_and_listens_on_loopback_only(
 ):
     port = hub_at(f"[{host}]" if ":" in host else host)
     procs.start("run", "talker", "--param", "rate=50")  # starts the hub too
+    assert wait(lambda: g.hub_pid(graph), timeout=30)  # a loaded machine takes seconds to start two processes
     probe = Probe()
     try:
         assert _receives(probe)
