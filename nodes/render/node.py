@@ -113,6 +113,12 @@ class RenderNode(Node):
         Param("still_every", float, 5.0, "seconds between stills", minimum=0.1),
         Param("progress", bool, False, "log simulated time, fps and volumes every second"),
         Param(
+            "redraw",
+            bool,
+            False,
+            "draw every frame, a still scene's too (to measure the frame rate, as the thesis did)",
+        ),
+        Param(
             "lockstep",
             bool,
             False,
@@ -267,7 +273,7 @@ class RenderNode(Node):
         window = self.surface.window is not None
         camera = self._camera_key()
         helping = window and self.help_state.shown(self.controls.help_presses, time.monotonic())
-        redraw = self._dirty or camera != self._drawn_camera or helping != self._drawn_help
+        redraw = self.params.redraw or self._dirty or camera != self._drawn_camera or helping != self._drawn_help
         if redraw:  # a still scene is not drawn again
             self._dirty, self._drawn_camera, self._drawn_help = False, camera, helping
             self.scene.render(self.surface.ctx.screen if window else None)

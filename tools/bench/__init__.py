@@ -6,13 +6,27 @@ The helpers here are the suites' common parts: pacing, timing loops, summaries a
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
 from liquidlab.tools.stats import _describe
+
+T = TypeVar("T")
+
+
+def case(label: str, measure: Callable[..., T], *args, **kwargs) -> T:
+    """`measure(*args, **kwargs)`, said on stderr as it starts and with its seconds when it ends:
+    a suite runs for minutes, and a user should see which case it is in."""
+    print(f"bench:   {label} ...", file=sys.stderr, flush=True)
+    started = time.monotonic()
+    result = measure(*args, **kwargs)
+    print(f"bench:   {label}: {time.monotonic() - started:.0f} s", file=sys.stderr, flush=True)
+    return result
 
 
 class Pacer:

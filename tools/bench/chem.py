@@ -26,7 +26,7 @@ from liquidlab.nodes.chem.cells import RESOLVE, TOL, CellChemistry
 from liquidlab.nodes.chem.contents import Contents
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.stepper import ColourStepper
-from liquidlab.tools.bench import describe, pareto, write
+from liquidlab.tools.bench import case, describe, pareto, write
 from liquidlab.tools.bench.colour import EYE, SCENES, demo_frames
 
 SCENE = SCENES / "titration.toml"
@@ -117,7 +117,9 @@ def replay(scene, frames, tol: float, resolve: float) -> dict:
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write chem.json into ``out_dir``."""
     scene, frames = demo_frames(quick, SCENE)
-    rows = [replay(scene, frames, tol, resolve) for tol, resolve in SETTINGS]
+    rows = [
+        case(f"tolerance {tol:g}, resolve {resolve}", replay, scene, frames, tol, resolve) for tol, resolve in SETTINGS
+    ]
     for i in pareto([(r["ms"]["mean"], r["max_error_ph"]) for r in rows]):
         rows[i]["pareto"] = True
     out = {"suite": "chem", "quick": quick, "target_ms": TARGET_MS, "ticks": len(frames), "default": [TOL, RESOLVE]}

@@ -43,7 +43,7 @@ from liquidlab.nodes.colour.side import face_normals
 from liquidlab.nodes.colour.volume import VolumeField
 from liquidlab.nodes.world.geometry import cavity
 from liquidlab.nodes.world.scene import load_scene, scene_from_dict
-from liquidlab.tools.bench import Pacer, describe, pareto, timed, write
+from liquidlab.tools.bench import Pacer, case, describe, pareto, timed, write
 
 SCENES = Path(__file__).resolve().parents[2] / "launch" / "scenes"
 SCRIPTS = Path(__file__).resolve().parents[2] / "nodes" / "script" / "scripts"
@@ -110,11 +110,11 @@ def _place(model, name):
     model.set_side_faces(name, faces, normals)
 
 
-def faucet_tick(model, rng) -> int:
-    """One tick of the default scene: the faucet's 10 drops into the tank, geometry, diffusion;
-    the substeps done."""
-    for _ in range(10):
-        p = CENTRES["tank"] + [0.03 + 0.002 * rng.normal(), 0, 0.002 * rng.normal()]
+def faucet_tick(model, rng, drops: int = 10, spread: float = 0.002) -> int:
+    """One tick of the default scene: the faucet's ``drops`` drops into the tank (scattered by
+    ``spread`` m), geometry, diffusion; the substeps done."""
+    for _ in range(drops):
+        p = CENTRES["tank"] + [0.03 + spread * rng.normal(), 0, spread * rng.normal()]
         model.inflow(
             InflowEvent(
                 container="tank", position=p, volume=1e-7, colour=np.array([0.9, 0.1, 0.1, 1.0]), source="faucet"
@@ -364,12 +364,12 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Run every part; write colour.json and colour_pareto.png; return the results."""
     res: dict = {
         "targets_ms": TARGETS_MS,
-        "tick": bench_tick(quick),
-        "moving": bench_moving(quick),
-        "moving_paced": bench_moving(quick, paced=True),
-        "flat_tick": bench_flat(quick),
-        "pareto": bench_pareto(quick),
-        "volume": bench_volume(quick),
+        "tick": case("tick", bench_tick, quick),
+        "moving": case("moving cup", bench_moving, quick),
+        "moving_paced": case("moving cup in real time", bench_moving, quick, paced=True),
+        "flat_tick": case("flat field tick", bench_flat, quick),
+        "pareto": case("error against the exact solution", bench_pareto, quick),
+        "volume": case("volume colour", bench_volume, quick),
         "quick": quick,
     }
     write(out_dir, "colour", res)

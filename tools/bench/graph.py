@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from liquidlab.tools import bench
 from liquidlab.tools.bench import describe, median_range, spread, wait_until, write
 
 N_LATENCY = 400
@@ -437,18 +438,24 @@ def _paced_sender(graph, rate, big, seconds, out):
     node.close()
 
 
+def _latency_round(n: int) -> dict[str, dict]:
+    """Every latency case once: the sequential ones, then the interleaved ones together."""
+    reports = {case: _run_case(case, n, INTERVAL_S, big=False) for case in SEQUENTIAL}
+    return reports | {f"{case}_interleaved": r for case, r in _run_cases(INTERLEAVED, n, INTERVAL_S, False).items()}
+
+
 def run(out_dir: Path, quick: bool = False) -> dict:
     n = 150 if quick else N_LATENCY
     lat: dict[str, list[dict]] = {c: [] for c in SEQUENTIAL + tuple(f"{c}_interleaved" for c in INTERLEAVED)}
     tput: dict[str, list[float]] = {c: [] for c in ("proxy", "proxy2", "node", "node_tcp", "node_curve")}
     received: dict[str, list[int]] = {c: [] for c in tput}  # of N_THROUGHPUT sent: fewer means drops (none expected)
-    for _ in range(2 if quick else REPEATS):
-        reports = {case: _run_case(case, n, INTERVAL_S, big=False) for case in SEQUENTIAL}
-        reports |= {f"{case}_interleaved": r for case, r in _run_cases(INTERLEAVED, n, INTERVAL_S, False).items()}
+    repeats = 2 if quick else REPEATS
+    for i in range(repeats):
+        reports = bench.case(f"latency, round {i + 1}/{repeats}", _latency_round, n)
         for case, r in reports.items():
             lat[case].append(describe(r["lat_us"][10:]) | {"count": r["count"]})  # the first few: connection set-up
         for case in tput:
-            r = _run_case(case, N_THROUGHPUT // (2 if quick else 1), 0.0, big=True)
+            r = bench.case(f"{case} throughput", _run_case, case, N_THROUGHPUT // (2 if quick else 1), 0.0, big=True)
             tput[case].append(r["rate"])
             received[case].append(r["count"])
     hz = [_hz_case(1000.0, False, 3.0 if quick else 5.0), _hz_case(120.0, True, 3.0 if quick else 5.0)]

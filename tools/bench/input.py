@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from liquidlab.tools.bench import describe, median_range, spread, wait_until, write
+from liquidlab.tools.bench import case, describe, median_range, spread, wait_until, write
 
 LINE_RATE_HZ = 10_000.0  # asks for more than 115200 baud can carry: the line sets the pace
 DEVICE_RATE_HZ = 60.0  # the tracker's own update rate, where the targets hold
@@ -33,12 +33,13 @@ DEVICE_RATE_HZ = 60.0  # the tracker's own update rate, where the targets hold
 TARGETS = {"latency_p50_us": 1000.0, "cpu_percent": 5.0}
 
 
-def _emulate(link: str, rate: float, seconds: float, out: str) -> None:
-    """Child process: an emulator at ``link`` for ``seconds``; writes its records to ``out``."""
+def _emulate(link: str, rate: float, seconds: float, out: str, path: str = "sweep") -> None:
+    """Child process: an emulator at ``link`` for ``seconds`` moving along ``path``; writes its
+    records to ``out``."""
     from liquidlab.nodes.tracker.device import DeviceConfig
     from liquidlab.nodes.tracker.emulator import Emulator
 
-    em = Emulator("sweep", DeviceConfig(update_hz=rate, reset_busy_s=0.1), link=link).start()
+    em = Emulator(path, DeviceConfig(update_hz=rate, reset_busy_s=0.1), link=link).start()
     time.sleep(seconds)
     em.stop()
     Path(out).write_text(json.dumps([[r.t_ns, *r.truth.position_cm.tolist()] for r in em.sent]))
@@ -197,7 +198,10 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """
     seconds, n_rounds = (1.2, 1) if quick else (3.0, 3)
     plan = [(name, rate) for rate in (DEVICE_RATE_HZ, LINE_RATE_HZ) for name in ("raw", "ascii", "binary")]
-    rounds = [{key: _case(*key, seconds) for key in plan} for _ in range(n_rounds)]
+    rounds = [
+        {key: case(f"{key[0]} at {key[1]:g} Hz, round {i + 1}/{n_rounds}", _case, *key, seconds) for key in plan}
+        for i in range(n_rounds)
+    ]
     cases = [_combine(*key, [r[key] for r in rounds]) for key in plan]
     ratios = {}
     for rate, label in ((DEVICE_RATE_HZ, "60hz"), (LINE_RATE_HZ, "line")):

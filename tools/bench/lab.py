@@ -30,10 +30,10 @@ import numpy as np
 
 from liquidlab.nodes.runtime import client
 from liquidlab.nodes.runtime import graph as graphs
-from liquidlab.tools.bench import describe, median_range, spread, write
+from liquidlab.tools.bench import case, describe, median_range, spread, write
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
-NODES = ("hub", "liquid", "colour", "render", "script")
+NODES = ("hub", "liquid", "colour", "render", "script", "mouse", "tracker")
 HEAVY = ("/liquid/particles", "/liquid/ripples/", "/colour/surface/", "/colour/side/")
 POSES = ((0.05, 0.30, 0.0), (-0.05, 0.30, 0.0))  # two places for the held cup, clear of the tank
 START_TIMEOUT_S = 60.0
@@ -96,10 +96,11 @@ class Lab:
     """`liquidlab launch lab` in a graph of its own; a context manager that always stops it.
 
     `scene` is the scene file as the liquid node's `scene` parameter takes it, `input` and
-    `render` the lab's `input:=` (`script` or `none`) and `render:=` (`headless` or `none`).
+    `render` the lab's `input:=` (`script` or `none`) and `render:=` (`headless` or `none`);
+    `extra` more `name:=value` arguments of `liquidlab launch lab`.
     """
 
-    def __init__(self, scene: str, input: str, render: str):
+    def __init__(self, scene: str, input: str, render: str, extra: tuple[str, ...] = ()):
         self.graph = f"benchlab{uuid.uuid4().hex[:8]}"
         self.expected = (
             {"liquid", "colour"} | ({"render"} if render != "none" else set()) | ({input} if input != "none" else set())
@@ -112,6 +113,7 @@ class Lab:
             f"input:={input}",
             f"render:={render}",
             *"seconds:=0 out:= stills:= lockstep:=false".split(),
+            *extra,
         ]
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "liquidlab.tools.cli", "launch", "lab", *args],
@@ -386,9 +388,9 @@ CASES = {  # name -> (scene, input, render)
 LATENCY_CASE = ("launch/scenes/lab.toml", "none", "headless")  # the bench's poses move the cup
 
 
-def measure_case(case: tuple[str, str, str], slices: int, slice_s: float, repeats: int = 0) -> dict:
+def measure_case(lab_case: tuple[str, str, str], slices: int, slice_s: float, repeats: int = 0) -> dict:
     """Run one case's lab (scene, input, render), settle, sample a window; latency if `repeats`."""
-    with Lab(*case) as lab:
+    with Lab(*lab_case) as lab:
         probe = Probe(lab, containers=repeats > 0)
         try:
             probe.node.spin(SETTLE_S)
@@ -438,9 +440,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "targets": TARGETS,
         "loadavg_before": os.getloadavg(),
     }
-    for name, case in CASES.items():
-        results[name] = measure_case(case, slices, slice_s)
-    results["latency"] = measure_case(LATENCY_CASE, 2, slice_s, repeats)
+    for name, lab_case in CASES.items():
+        results[name] = case(name, measure_case, lab_case, slices, slice_s)
+    results["latency"] = case("latency", measure_case, LATENCY_CASE, 2, slice_s, repeats)
     results["findings"] = findings(results)
     results["loadavg_after"] = os.getloadavg()
     return write(out_dir, "lab", results)

@@ -22,7 +22,7 @@ from liquidlab.nodes.script.node import DEMO, ScriptNode
 from liquidlab.nodes.world import geometry as geo
 from liquidlab.nodes.world.rotation import matrix_to_quat, rotation_from_tilt
 from liquidlab.nodes.world.scene import ContainerSpec, SceneSpec, load_scene
-from liquidlab.tools.bench import Pacer, describe, timed, write
+from liquidlab.tools.bench import Pacer, case, describe, timed, write
 from liquidlab.tools.bench import liquid_accuracy as accuracy
 from liquidlab.tools.bench.oracle import host_level
 
@@ -208,21 +208,21 @@ def _model_warm_solve():
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write liquid.json and the plots into ``out_dir``."""
     acc = {
-        "level": accuracy.level_accuracy(quick),
-        "flight": accuracy.flight_accuracy(quick),
-        "ripples": accuracy.ripple_accuracy(quick),
+        "level": case("level against the hull's exact volume", accuracy.level_accuracy, quick),
+        "flight": case("flight against the exact parabola", accuracy.flight_accuracy, quick),
+        "ripples": case("ripples against standing waves", accuracy.ripple_accuracy, quick),
     }
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    res = {
+    res: dict = {
         "suite": "liquid",
         "quick": quick,
         "targets_ms": TARGETS_MS,
-        "ticks": bench_ticks(quick),
-        "level": bench_level(quick),
-        "guests": bench_guests(quick),
+        "ticks": case("ticks", bench_ticks, quick),
+        "level": case("level solvers", bench_level, quick),
+        "guests": case("guests in a host", bench_guests, quick),
         "accuracy": acc,
-        "plots": accuracy.plot(acc, Path(out_dir)),
     }
+    res["plots"] = accuracy.plot(acc, Path(out_dir), res["guests"])
     write(out_dir, "liquid", res)
     return res
 

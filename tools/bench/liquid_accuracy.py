@@ -5,7 +5,8 @@ reference that is not the code's own (``bench liquid`` runs these):
   tilts and fills, against the convex-hull and pyvista volumes at the level it returns;
 - particle flight over tick rates (60-480 Hz): positions against the closed-form ballistic
   path, and where a stream meets the tank's liquid against the path's own crossing of the
-  level plane, with the tick's cost;
+  level plane, with the tick's cost; at the default rate also with the ticks batched as a
+  real-time node's wakes batch them (frames, timer jitter, stalls);
 - ripples: the frequency of a square and a round tank's first two standing waves against the
   wave equation's (c pi m / L; c j'_m / R with j'_m the first zero of J_m'), over grid spacing
   and substeps, and the damping against the amplitude the model keeps per tick.
@@ -23,7 +24,7 @@ import numpy as np
 
 from liquidlab.nodes.liquid import ripples as rp
 from liquidlab.nodes.liquid.level import bisect_level, level_for_volume, solve_level
-from liquidlab.nodes.liquid.model import LiquidModel
+from liquidlab.nodes.liquid.model import FixedStepper, LiquidModel
 from liquidlab.nodes.world import geometry as geo
 from liquidlab.nodes.world.rotation import rotation_from_tilt
 from liquidlab.nodes.world.scene import load_scene
@@ -85,7 +86,7 @@ def flight_accuracy(quick: bool) -> dict:
     tank's liquid against the path's crossing of the level plane, and the cost of a simulated
     second (ms) of the lab with that stream."""
     lab = load_scene(SCENES / "lab.toml")
-    rows = {}
+    rows, patterns = {}, {}
     for rate in RATES_HZ:
         scene = replace(lab, world=replace(lab.world, rate_hz=rate), faucets=(), containers=lab.containers[:1])
         model = LiquidModel(scene)
@@ -100,13 +101,50 @@ def flight_accuracy(quick: bool) -> dict:
             t = k * dt
             exact = start + velocity * t + np.array([0.0, -0.5 * g * t * t, 0.0])
             worst = max(worst, float(np.abs(model._particles.pos[0] - exact).max()))
-        rows[f"{rate:g} Hz"] = {"rate_hz": rate, "path_error_max_m": worst, **_landing(scene, quick)}
-    return {"rows": rows}
+        landing = _landing(scene, quick)
+        landing.pop("positions")
+        rows[f"{rate:g} Hz"] = {"rate_hz": rate, "path_error_max_m": worst, **landing}
+        if rate == DEFAULT_RATE_HZ:
+            patterns = pattern_landings(scene, quick)
+    return {"rows": rows, "frame_patterns": patterns}
 
 
-def _landing(scene, quick: bool) -> dict:
+def frame_patterns(rate_hz: float) -> dict[str, np.ndarray]:
+    """Wall times (s) of a real-time node's wakes over a simulated second and a bit, by name: one
+    a tick, 60 Hz frames, a timer jittered by up to ±4 ms, and one stalled 50 ms every 0.25 s."""
+    n, rng = int(1.2 * rate_hz), np.random.default_rng(3)
+    ticks = np.arange(1, n + 1) / rate_hz
+    stalls = 0.05 * np.floor(ticks / 0.25)
+    return {
+        "a wake a tick": ticks,
+        "60 Hz frames": np.arange(1, n // 2 + 1) / 60.0,
+        "timer jitter ±4 ms": np.maximum.accumulate(ticks + rng.uniform(-0.004, 0.004, n)),
+        "a 50 ms stall every 0.25 s": ticks + stalls,
+    }
+
+
+def pattern_landings(scene, quick: bool) -> dict:
+    """The stream of ``_landing`` stepped as a real-time node steps it: `FixedStepper` turning
+    each pattern's wake times into ticks. Per pattern: its worst landing error (m) and how far
+    (m) its landings lie from those of one wake a tick (0: the frames change nothing)."""
+    runs = {name: _landing(scene, quick, wakes) for name, wakes in frame_patterns(scene.world.rate_hz).items()}
+    base = runs["a wake a tick"]["positions"]
+    return {
+        name: {
+            "landing_error_max_m": r["landing_error_max_m"],
+            "ticks": r["ticks"],
+            "max_difference_m": float(np.abs(r["positions"] - base).max())
+            if r["positions"].shape == base.shape
+            else None,
+        }
+        for name, r in runs.items()
+    }
+
+
+def _landing(scene, quick: bool, wakes: np.ndarray | None = None) -> dict:
     """Particles thrown from random points over the tank: the worst horizontal distance (m) of
-    a landing from the nearest path's crossing of the level, and ms per simulated second."""
+    a landing from the nearest path's crossing of the level, and ms per simulated second. With
+    ``wakes`` (wall times, s), the ticks are run in the batches a `FixedStepper` makes of them."""
     model = LiquidModel(scene)
     level, g = model.containers()[0].level_y, scene.world.gravity
     rng = np.random.default_rng(1)
@@ -115,9 +153,14 @@ def _landing(scene, quick: bool) -> dict:
     velocities = np.c_[rng.uniform(-0.2, 0.2, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.2, 0.2, n)]
     model.add_particles(starts, velocities, volume=1e-15)  # too little to raise the level
     landed: list = []
+    ticks = int(1.0 * scene.world.rate_hz)
+    stepper = FixedStepper(scene.world.rate_hz)
+    stepper.due(0.0)
+    batches = [1] * ticks if wakes is None else [stepper.due(w) for w in wakes]
     t = time.perf_counter()
-    for _ in range(int(1.0 * scene.world.rate_hz)):
-        landed += model.step()
+    for batch in batches:
+        for _ in range(min(batch, ticks - model.tick)):
+            landed += model.step()
     ms_per_s = (time.perf_counter() - t) * 1e3
     errors = []
     for e in landed:  # each event names no particle: match it to the path nearest its landing
@@ -126,7 +169,13 @@ def _landing(scene, quick: bool) -> dict:
             tc = (v[1] + np.sqrt(v[1] ** 2 + 2 * g * (p[1] - level))) / g
             crossing.append(p[[0, 2]] + v[[0, 2]] * tc)
         errors.append(float(np.min(np.linalg.norm(np.array(crossing) - e.position[[0, 2]], axis=1))))
-    return {"landed": len(landed), "landing_error_max_m": max(errors), "ms_per_simulated_s": ms_per_s}
+    return {
+        "landed": len(landed),
+        "landing_error_max_m": max(errors),
+        "ms_per_simulated_s": ms_per_s,
+        "ticks": model.tick,
+        "positions": np.array([e.position for e in landed]),
+    }
 
 
 RIPPLE_SPACINGS_M = (0.006, 0.003, 0.0015)
@@ -230,6 +279,11 @@ def table(acc: dict) -> str:
         f"{r['landing_error_max_m']:.1e} | {r['ms_per_simulated_s']:.1f} |"
         for k, r in fl["rows"].items()
     ]
+    lines += ["", "| frame pattern (120 Hz ticks) | landing error (m) | landings moved from one wake a tick (m) |"]
+    lines += ["|---|---|---|"]
+    lines += [
+        f"| {k} | {r['landing_error_max_m']:.1e} | {r['max_difference_m']} |" for k, r in fl["frame_patterns"].items()
+    ]
     if "ripples" in acc:
         lines += [
             "",
@@ -245,9 +299,10 @@ def table(acc: dict) -> str:
     return "\n".join(lines)
 
 
-def plot(acc: dict, out_dir: Path) -> list[str]:
-    """Run time against error for the level solvers and the tick rates, each with its Pareto
-    front and the default marked; returns the files written."""
+def plot(acc: dict, out_dir: Path, guests: dict | None = None) -> list[str]:
+    """Run time against error for the level solvers, the tick rates and the ripples, each with
+    its Pareto front and the default marked, and for 0-4 guests in a host (`bench_guests`'s
+    results: one solver, no front); returns the files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -267,6 +322,9 @@ def plot(acc: dict, out_dir: Path) -> list[str]:
         for k, r in acc.get("ripples", {"rows": {}})["rows"].items()
         if "frequency_error" in r and r["shape"] == "round" and r["mode"] == 1
     ]
+    dipping = [
+        (r["p50"], max(r["level_error"], 1e-17), f"{r['guests']} guests") for r in (guests or {"rows": []})["rows"]
+    ]
     names = []
     for name, points, xlabel, ylabel, title in (
         ("liquid_level_pareto.png", level, "warm solve p50 (ms)", "worst volume error vs hull oracle", "Level solve"),
@@ -278,6 +336,7 @@ def plot(acc: dict, out_dir: Path) -> list[str]:
             "frequency error (round tank, mode 1)",
             "Ripples",
         ),
+        ("liquid_guests.png", dipping, "tick p50 (ms)", "host level error vs hull oracle", "Guests in the tank"),
     ):
         if not points:
             continue
@@ -285,8 +344,9 @@ def plot(acc: dict, out_dir: Path) -> list[str]:
         points = sorted(points)
         for t, e, k in points:
             ax.scatter(t, e, label=k, marker="*" if "default" in k else "o", s=120 if "default" in k else 40)
-        front = [(t, e) for i, (t, e, _) in enumerate(points) if all(e < e2 for _, e2, _ in points[:i])]
-        ax.plot(*zip(*front), "k--", lw=1, label="Pareto front")
+        if name != "liquid_guests.png":  # the guests are one solver's cost and error, not a choice
+            front = [(t, e) for i, (t, e, _) in enumerate(points) if all(e < e2 for _, e2, _ in points[:i])]
+            ax.plot(*zip(*front), "k--", lw=1, label="Pareto front")
         ax.set(xlabel=xlabel, ylabel=ylabel, yscale="log", title=f"{title}: run time against error")
         ax.legend(fontsize=7)
         fig.tight_layout()

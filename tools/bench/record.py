@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from liquidlab.messages import ContainerState, ContainerStates, Particles, Pose, SurfaceColour, codec
-from liquidlab.tools.bench import describe, median_range, spread, wait_until, write
+from liquidlab.tools.bench import case, describe, median_range, spread, wait_until, write
 from liquidlab.tools.recording import Recording, RecordingWriter
 
 MB = 1e6
@@ -454,11 +454,21 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)  # the measurements' files go there first
     duration = 3.0 if quick else 10.0
     results = {
-        "writer_only": bench_writer(out_dir, 100 if quick else 500),
-        "throughput": [bench_throughput(out_dir, mb, duration) for mb in ((50,) if quick else (25, 50, 75, 100))],
-        "playback": bench_playback(out_dir, 1000 if quick else 3000, 3 if quick else 5),
-        "playback_chunked": bench_playback(out_dir, 1000 if quick else 3000, 2 if quick else 3, grids_every=10),
-        "info": bench_info(out_dir, 3 if quick else 7),
+        "writer_only": case("writer alone", bench_writer, out_dir, 100 if quick else 500),
+        "throughput": [
+            case(f"recording {mb} MB/s", bench_throughput, out_dir, mb, duration)
+            for mb in ((50,) if quick else (25, 50, 75, 100))
+        ],
+        "playback": case("playback", bench_playback, out_dir, 1000 if quick else 3000, 3 if quick else 5),
+        "playback_chunked": case(
+            "playback, grids every 10th",
+            bench_playback,
+            out_dir,
+            1000 if quick else 3000,
+            2 if quick else 3,
+            grids_every=10,
+        ),
+        "info": case("info", bench_info, out_dir, 3 if quick else 7),
         "quick": quick,
         "targets": TARGETS,
     }

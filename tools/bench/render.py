@@ -28,7 +28,7 @@ from liquidlab.nodes.render.scene import CONFIGS, Scene
 from liquidlab.nodes.render.stats import FrameStats
 from liquidlab.nodes.world import geometry
 from liquidlab.nodes.world.scene import load_scene
-from liquidlab.tools.bench import write
+from liquidlab.tools.bench import case, write
 
 SCENE = pathlib.Path(launch.__file__).with_name("scenes") / "lab.toml"
 RESOLUTIONS = ((640, 480), (1280, 720))
@@ -50,7 +50,9 @@ def _blob(colour, n: int, width: float, top: bool = False) -> np.ndarray:
 class Feed:
     """Changing message data for every frame, prepared once so the bench times the renderer."""
 
-    def __init__(self, scene: Scene, spec, rng: np.random.Generator, volumes: bool = False) -> None:
+    def __init__(
+        self, scene: Scene, spec, rng: np.random.Generator, volumes: bool = False, particles: int = PARTICLES
+    ) -> None:
         self.states, self.surfaces, self.volumes = [], {}, {}
         d = spec.colour.grid_spacing
         for c, volume in zip(spec.containers, (5e-3, 3e-4)):
@@ -91,9 +93,9 @@ class Feed:
         j, i = np.mgrid[0:n, 0:n]
         self.ripples = [0.002 * np.sin(np.hypot(i - n / 2, j - n / 2) / 3.0 - k) for k in range(4)]
         tap = np.array(spec.faucets[0].position)
-        self.drops = tap + rng.normal(0, 0.004, (PARTICLES, 3)) * [1, 0, 1]
-        self.speed = rng.uniform(0.0, 0.3, PARTICLES)
-        self.colours = np.tile(np.float32(spec.faucets[0].colour), (PARTICLES, 1))
+        self.drops = tap + rng.normal(0, 0.004, (particles, 3)) * [1, 0, 1]
+        self.speed = rng.uniform(0.0, 0.3, particles)
+        self.colours = np.tile(np.float32(spec.faucets[0].colour), (particles, 1))
 
     def apply(self, scene: Scene, k: int) -> None:
         scene.update_containers(self.states)
@@ -142,6 +144,23 @@ def _measure(scene: Scene, feed: Feed, frames: int) -> dict:
     return stats.summary() | {"frames": frames}
 
 
+def _resolution(surface, spec, camera: Camera, size: tuple[int, int], runs: int, frames: int) -> dict:
+    """Every configuration at one size, interleaved over `runs` runs of `frames` frames."""
+    scenes = {name: Scene(surface.ctx, *size, cfg, camera) for name, cfg in CONFIGURATIONS.items()}
+    feeds = {}
+    for name, scene in scenes.items():
+        scene.update_scene(spec)
+        feeds[name] = Feed(scene, spec, np.random.default_rng(1), volumes=name == "volume")
+        _measure(scene, feeds[name], 5)  # warm-up: shader compile, first uploads
+    per_run: dict[str, list[dict]] = {name: [] for name in scenes}
+    for _ in range(runs):
+        for name, scene in scenes.items():
+            per_run[name].append(_measure(scene, feeds[name], frames))
+    for scene in scenes.values():
+        scene.release()
+    return _summarise(per_run)
+
+
 def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
     """Measure; write render.json and render.png into `out_dir`; return the results."""
     runs, frames = (3, 40) if quick else (7, 150)
@@ -162,19 +181,8 @@ def run(out_dir: pathlib.Path, quick: bool = False) -> dict:
     }
     camera = Camera(eye=np.array([0.25, 0.42, 0.65]), target=np.array([0.03, 0.14, 0.0]))
     for width, height in RESOLUTIONS:
-        scenes = {name: Scene(surface.ctx, width, height, cfg, camera) for name, cfg in CONFIGURATIONS.items()}
-        feeds = {}
-        for name, scene in scenes.items():
-            scene.update_scene(spec)
-            feeds[name] = Feed(scene, spec, np.random.default_rng(1), volumes=name == "volume")
-            _measure(scene, feeds[name], 5)  # warm-up: shader compile, first uploads
-        per_run: dict[str, list[dict]] = {name: [] for name in scenes}
-        for _ in range(runs):
-            for name, scene in scenes.items():
-                per_run[name].append(_measure(scene, feeds[name], frames))
-        results["resolutions"][f"{width}x{height}"] = _summarise(per_run)
-        for scene in scenes.values():
-            scene.release()
+        size = f"{width}x{height}"
+        results["resolutions"][size] = case(size, _resolution, surface, spec, camera, (width, height), runs, frames)
     surface.close()
     results["load_average_end"] = os.getloadavg()  # the machine is shared: note how busy it was
     write(out_dir, "render", results)

@@ -28,9 +28,10 @@ from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.stepper import ColourStepper
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.world.scene import load_scene, scene_from_dict, scene_to_dict
-from liquidlab.tools.bench import write
+from liquidlab.tools.bench import case, write
 from liquidlab.tools.bench.colour import default_scene, faucet_tick
 from liquidlab.tools.bench.graph import fan_out
+from liquidlab.tools.bench.render import PARTICLES
 
 LAB = Path(__file__).resolve().parents[2] / "launch" / "scenes" / "lab.toml"
 SWEEPS = {  # name -> (sizes, quick sizes)
@@ -39,6 +40,7 @@ SWEEPS = {  # name -> (sizes, quick sizes)
     "spacing_mm": ((6.0, 4.5, 3.0, 2.0, 1.5), (6.0, 3.0, 1.5)),
     "resolution": ((640 * 480, 1280 * 720, 1920 * 1080, 2560 * 1440, 3840 * 2160), (640 * 480, 1280 * 720)),
     "subscribers": ((1, 2, 4, 8), (1, 4)),
+    "drops": ((10, 100, 1000, 3000), (10, 300)),
 }
 ASPECT = 16 / 9
 RED = np.array([0.9, 0.1, 0.1, 1.0])
@@ -126,8 +128,9 @@ def _containers_steps(k: int) -> dict:
     return {"liquid": liquid.step, "colour": colour_tick}
 
 
-def _render_points(pixels: tuple[int, ...], frames: int) -> dict | str:
-    """Frame times of the lab ("glass") per resolution; the reason instead without GL."""
+def _render_points(cases: dict[str, tuple[int, int]], frames: int) -> dict | str:
+    """Frame times of the lab ("glass") per case, name -> (pixels, particles drawn); the reason
+    instead without GL."""
     from liquidlab.nodes.render import gl
     from liquidlab.nodes.render.camera import Camera
     from liquidlab.nodes.render.scene import CONFIGS, Scene
@@ -141,11 +144,11 @@ def _render_points(pixels: tuple[int, ...], frames: int) -> dict | str:
     camera = Camera(eye=np.array([0.25, 0.42, 0.65]), target=np.array([0.03, 0.14, 0.0]))
     out = {}
     try:
-        for size in pixels:
+        for key, (size, particles) in cases.items():
             height = int(round((size / ASPECT) ** 0.5))
             scene = Scene(surface.ctx, int(round(height * ASPECT)), height, CONFIGS["glass"], camera)
             scene.update_scene(spec)
-            feed, k = Feed(scene, spec, np.random.default_rng(1)), iter(range(10**9))
+            feed, k = Feed(scene, spec, np.random.default_rng(1), particles=particles), iter(range(10**9))
 
             def frame(scene=scene, feed=feed, k=k) -> None:
                 feed.apply(scene, next(k))
@@ -154,11 +157,23 @@ def _render_points(pixels: tuple[int, ...], frames: int) -> dict | str:
 
             for _ in range(3):
                 frame()
-            out[str(size)] = _ms({size: frame}, frames, rounds=1)[size]  # one scene at a time
+            out[key] = _ms({key: frame}, frames, rounds=1)[key]  # one scene at a time
             scene.release()
     finally:
         surface.close()
     return out
+
+
+def _inflow_steps(counts) -> dict:
+    """The colour tick of the default scene with ``n`` drops landing in the tank every tick (the
+    particles that reach it), per count."""
+    steps = {}
+    for n in counts:
+        model, rng = default_scene(), np.random.default_rng(1)
+        for _ in range(5):
+            faucet_tick(model, rng, int(n), 0.01)
+        steps[str(n)] = lambda model=model, rng=rng, n=int(n): faucet_tick(model, rng, n, 0.01)
+    return steps
 
 
 def slope(sizes, ms) -> float:
@@ -182,11 +197,14 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     # one model at a time, as the node runs one: with big models interleaved, the allocator's
     # state (glibc's mmap threshold, raised by the largest model's freed arrays) changes what
     # the others' temporaries cost by up to x4
-    parts = {str(s): _ms({s: particles_in_flight(int(s)).step}, n, rounds=1)[s] for s in pick["particles"]}
+    parts = {
+        str(s): case(f"{s} particles in flight", _ms, {s: particles_in_flight(int(s)).step}, n, rounds=1)[s]
+        for s in pick["particles"]
+    }
     res["sweeps"]["liquid tick / particles in flight"] = _sweep(pick["particles"], parts)
     cups = {str(k): _containers_steps(int(k)) for k in pick["containers"]}
     for part in ("liquid", "colour"):
-        points = _ms({k: v[part] for k, v in cups.items()}, n)
+        points = case(f"{part} tick / containers", _ms, {k: v[part] for k, v in cups.items()}, n)
         res["sweeps"][f"{part} tick / containers"] = _sweep(pick["containers"], points)
     steps = {}
     for d in pick["spacing_mm"]:
@@ -194,17 +212,25 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         for _ in range(10):
             faucet_tick(model, rng)
         steps[str(d)] = lambda model=model, rng=rng: faucet_tick(model, rng)
-    grids = _ms(steps, n)
+    grids = case("colour tick / grid spacing", _ms, steps, n)
     cells = [round((1 / d) ** 2, 6) for d in pick["spacing_mm"]]  # cells grow as 1 / d^2
     res["sweeps"]["colour tick / grid cells (1/d^2, d in mm)"] = _sweep(
         cells, {str(c): grids[str(d)] for c, d in zip(cells, pick["spacing_mm"], strict=True)}
     )
-    frames = _render_points(pick["resolution"], 10 if quick else 30)
+    inflows = case("colour tick / drops landing", _ms, _inflow_steps(pick["drops"]), n)
+    res["sweeps"]["colour tick / drops landing a tick"] = _sweep(pick["drops"], inflows)
+    frame_cases = {f"{s} px": (s, PARTICLES) for s in pick["resolution"]}
+    frame_cases |= {f"{k} particles": (1280 * 720, k) for k in pick["particles"]}
+    frames = case("frame time / resolution, particles", _render_points, frame_cases, 10 if quick else 30)
     if isinstance(frames, str):
         res["render_skipped"] = frames
     else:
-        res["sweeps"]["frame time / pixels"] = _sweep(pick["resolution"], frames)
-    fans = {str(k): fan_out(int(k), 500 if quick else 2000, 0.002) for k in pick["subscribers"]}
+        for what, sizes in (("pixels", pick["resolution"]), ("particles drawn at 1280x720", pick["particles"])):
+            unit = "px" if what == "pixels" else "particles"
+            res["sweeps"][f"frame time / {what}"] = _sweep(sizes, {str(s): frames[f"{s} {unit}"] for s in sizes})
+    fans = {
+        str(k): case(f"{k} subscribers", fan_out, int(k), 500 if quick else 2000, 0.002) for k in pick["subscribers"]
+    }
     res["sweeps"]["hub hop latency / subscribers"] = _sweep(pick["subscribers"], fans)
     cpu = {k: {q: v["hub_cpu_ms_per_message"] for q in ("p25", "p50", "p75")} for k, v in fans.items()}
     res["sweeps"]["hub CPU per message / subscribers"] = _sweep(pick["subscribers"], cpu)

@@ -23,6 +23,11 @@ def add_arguments(parser):
     parser.add_argument("-o", "--out", type=Path, default=Path("bench-out"), help="output directory")
     parser.add_argument("--quick", action="store_true", help="short runs (noisier)")
     parser.add_argument(
+        "--uncapped",
+        action="store_true",
+        help="lab: the whole lab with the renderer uncapped, mouse and tracker, against the thesis's table 4.1",
+    )
+    parser.add_argument(
         "--check", action="store_true", help="exit 1 if a suite missed a target (suites that name their misses)"
     )
 
@@ -32,6 +37,9 @@ def main(args) -> int:
     unknown = [s for s in chosen if s not in SUITES]
     if unknown:
         err(f"bench: unknown suite {unknown[0]!r} (known: {', '.join(SUITES)})")
+        return 2
+    if args.uncapped and "lab" not in chosen:
+        err("bench: --uncapped is an option of the lab suite, which was not chosen")
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     keep_freed_memory()  # as every node's process does: the models are timed as they run there
@@ -45,9 +53,10 @@ def main(args) -> int:
     status = 0
     for suite in chosen:
         try:
-            module = importlib.import_module(f"liquidlab.tools.bench.{suite}")
+            name = "table41" if suite == "lab" and args.uncapped else suite
+            module = importlib.import_module(f"liquidlab.tools.bench.{name}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"liquidlab.tools.bench.{suite}":
+            if exc.name != f"liquidlab.tools.bench.{name}":
                 raise
             err(f"bench: suite {suite!r} is not available yet")
             status = 1

@@ -11,9 +11,13 @@ def test_the_default_level_solve_is_within_its_tolerance_of_both_oracles():
     assert rows["newton rtol=1e-6"]["hull_error_max"] > default["hull_error_max"]
 
 
-def test_flight_is_exact_for_gravity_and_landing_error_falls_with_the_tick():
-    rows = list(liquid_accuracy.flight_accuracy(quick=True)["rows"].values())
+def test_flight_is_exact_for_gravity_and_landing_error_falls_with_the_tick_whatever_the_frames():
+    flight = liquid_accuracy.flight_accuracy(quick=True)
+    rows = list(flight["rows"].values())
     assert all(r["path_error_max_m"] <= 1e-11 for r in rows)  # Verlet: exact up to round-off
     landing = [r["landing_error_max_m"] for r in rows]
     assert landing[0] > landing[2] and max(landing) < 1e-3
     assert all(r["landed"] == rows[0]["landed"] for r in rows)
+    patterns = flight["frame_patterns"]
+    assert len(patterns) == 4 and all(p["ticks"] == 120 for p in patterns.values())
+    assert all(p["max_difference_m"] == 0.0 for p in patterns.values()), patterns  # the same landings, bit for bit
