@@ -129,6 +129,13 @@ class ContainerModel:
         front = np.flatnonzero(mesh.view_cosines(normals, centroids, eye) < 0.0)
         return front, normals, np.einsum("ij,ij->i", normals, centroids)
 
+    def shell_planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The outer solid's face planes in the world: unit outward normals (F, 3) and offsets
+        (F,), inside is n . x <= d (the rim plane over the mouth included: a closed solid)."""
+        self.world()
+        normals, centroids = self._shell_frame
+        return normals, np.einsum("ij,ij->i", normals, centroids)
+
     def shell_faces(self, eye: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The shell's faces split by the view.
 

@@ -29,6 +29,7 @@ _SIDE_FMT = ("3f 2f 1f", "in_pos", "in_uv", "in_shade")
 SIDE_SHADE = 0.2  # how much darker a plain side face gets as it turns edge-on
 MAX_PLANES = 64  # as in shaders/surface.glsl and volume.glsl: the most cap edges or body faces
 VOLUME_MAX_STEPS = 512  # ray-march steps at most (a body 512 voxels across)
+MAX_GUESTS = 4  # as in shaders/volume.glsl: the guests whose solids stop a volume's rays
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,22 @@ def config(name: str, **overrides: Any) -> RenderConfig:
     if name not in CONFIGS:
         raise ValueError(f"render config: expected one of {sorted(CONFIGS)}, got {name!r}")
     return replace(CONFIGS[name], **overrides)
+
+
+def _guest_planes(guests: list[ContainerModel]) -> tuple[np.ndarray, np.ndarray]:
+    """The first MAX_GUESTS guests' outer solids for volume.glsl: their planes one after another
+    (MAX_PLANES, 4) float32 as normal, offset (the planes past MAX_PLANES dropped: a solid cut
+    short is larger), and where each guest's end (MAX_GUESTS,) int32."""
+    planes = np.zeros((MAX_PLANES, 4), np.float32)
+    ends = np.zeros(MAX_GUESTS, np.int32)
+    used = 0
+    for g, guest in enumerate(guests[:MAX_GUESTS]):
+        normals, offsets = guest.shell_planes()
+        kept = min(len(normals), MAX_PLANES - used)
+        planes[used : used + kept] = np.c_[normals, offsets][:kept]
+        used += kept
+        ends[g] = used
+    return planes, ends
 
 
 def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
@@ -268,7 +285,7 @@ class Scene:
             ops += [op for m in group for op in self._shell_ops(m, split[m.name], back=True)]
             # the guests' liquid first: it lies inside the host's, which is then blended over
             # it (seen through clear water, hidden by an opaque one)
-            ops += [op for m in [*group[1:], group[0]] for op in self._liquid_ops(m, eye)]
+            ops += [op for m in [*group[1:], group[0]] for op in self._liquid_ops(m, eye, group)]
             ops += [op for m in reversed(group) for op in self._shell_ops(m, split[m.name], back=False)]
         for stream in (self._faces, self._sides, self._points, self._caps, self._bodies):
             stream.upload()
@@ -379,7 +396,9 @@ class Scene:
             rgba = np.tile(self.config.opaque_rgba, (len(tris), 1))
         return [self._faces_op(np.hstack([tris, rgba]), depth_write=not model.transparent, offset=not back)]
 
-    def _liquid_ops(self, model: ContainerModel, eye: np.ndarray) -> list:
+    def _liquid_ops(self, model: ContainerModel, eye: np.ndarray, group: list[ContainerModel]) -> list:
+        """The draws of a container's liquid; ``group``: its dipping group (`_groups`), whose
+        members dipped in it stop the rays of its volume."""
         body = model.liquid()
         if body is None:
             return []
@@ -395,7 +414,8 @@ class Scene:
             return ops
         volume = self.volume_layers.get(model.name)
         if self.config.sides == "texture" and volume is not None and volume.ready:
-            return [self._volume_op(model, body, volume, eye)]
+            guests = [g for g in group if g.dipped_in == model.name]
+            return [self._volume_op(model, body, volume, eye, guests)]
         front, cos = model.front_sides(eye)
         side = self.side_layers.get(model.name)
         if not len(front):
@@ -416,9 +436,12 @@ class Scene:
 
         return ops + [draw_sides]
 
-    def _volume_op(self, model: ContainerModel, body, volume: VolumeLayer, eye: np.ndarray) -> Callable[[], None]:
+    def _volume_op(
+        self, model: ContainerModel, body, volume: VolumeLayer, eye: np.ndarray, guests: list[ContainerModel]
+    ) -> Callable[[], None]:
         """The liquid body ray-marched through its volume field, from its front faces (the
-        surface among them: from above, the plume is seen through it)."""
+        surface among them: from above, the plume is seen through it); a ray stops where it
+        enters a guest's outer solid, behind which the guest (drawn before) shows."""
         front, normals, offsets = model.body_planes(eye)
         tris, _ = mesh.fan(body, front)
         first, count = self._bodies.add(tris)
@@ -426,6 +449,7 @@ class Scene:
         kept = min(len(normals), MAX_PLANES)  # a body of more faces is cut by its first MAX_PLANES
         planes[:kept] = np.c_[normals, offsets][:kept]
         prog = self.prog["volume"]
+        guest_planes, guest_ends = _guest_planes(guests)
 
         def op() -> None:
             self._target.depth_mask = True
@@ -440,6 +464,9 @@ class Scene:
             _uniform(prog, "extent").value = tuple(volume.extent)
             _uniform(prog, "planes").write(planes.tobytes())
             _uniform(prog, "plane_count").value = kept
+            _uniform(prog, "guest_planes").write(guest_planes.tobytes())
+            _uniform(prog, "guest_end").write(guest_ends.tobytes())
+            _uniform(prog, "guest_count").value = len(guests[:MAX_GUESTS])
             _uniform(prog, "sigma").value = self.config.volume_sigma
             _uniform(prog, "step_length").value = self.config.volume_step * volume.spacing
             _uniform(prog, "max_steps").value = VOLUME_MAX_STEPS

@@ -19,6 +19,10 @@ uniform vec3 corner;         // the texture's corner in the body frame, m
 uniform vec3 extent;         // the texture's size in the body frame, m
 uniform vec4 planes[MAX_BODY_PLANES];  // the liquid body: inside is dot(xyz, p) <= w (world)
 uniform int plane_count;
+#define MAX_GUESTS 4
+uniform vec4 guest_planes[MAX_BODY_PLANES];  // the guests' outer solids, one after another (world)
+uniform int guest_end[MAX_GUESTS];           // where each guest's planes end in guest_planes
+uniform int guest_count;
 uniform float sigma;         // extinction, 1/m: a ray through 1/sigma of liquid is 63 % covered
 uniform float step_length;   // m, at most; the ray's length is cut in equal steps
 uniform int max_steps;
@@ -30,6 +34,25 @@ void main() {
     for (int i = 0; i < plane_count; ++i) {
         float along = dot(planes[i].xyz, dir);
         if (along > 1e-6) t_exit = min(t_exit, (planes[i].w - dot(planes[i].xyz, v_world)) / along);
+    }
+    // a ray stops where it enters a guest (0: it starts in one): behind is the guest's, drawn
+    // already, not this liquid, although the voxels' hole would let the ray pass on through it
+    int first = 0;
+    for (int g = 0; g < guest_count; ++g) {
+        float t_in = 0.0, t_out = 1e9;
+        for (int i = first; i < guest_end[g]; ++i) {
+            float along = dot(guest_planes[i].xyz, dir);
+            float gap = guest_planes[i].w - dot(guest_planes[i].xyz, v_world);
+            if (abs(along) < 1e-9) {
+                if (gap < 0.0) t_out = -1.0;  // parallel and outside: the ray misses it
+            } else if (along > 0.0) {
+                t_out = min(t_out, gap / along);
+            } else {
+                t_in = max(t_in, gap / along);
+            }
+        }
+        if (t_in <= t_out) t_exit = min(t_exit, t_in);
+        first = guest_end[g];
     }
     t_exit = clamp(t_exit, 0.0, step_length * float(max_steps));
     int steps = max(1, int(ceil(t_exit / step_length)));

@@ -223,3 +223,35 @@ def test_from_45_degrees_the_volume_shows_the_plume_where_it_is_and_the_dcs_buff
         scene.release()
     assert np.hypot(*(found["volume"] - plume)) <= 4.0, (found, plume)
     assert np.hypot(*(found["dcs"] - plume)) >= 12.0, (found, plume)
+
+
+def test_a_dipped_guest_shows_through_the_liquid_in_front_of_it_not_the_liquid_behind_it(make_scene, h):
+    """A cup dipped in the tank (level view, clear glass): the tank's rays stop where they enter
+    the cup's outer solid, so the cup's pixel is the tank's liquid over the cup by the coverage
+    of the liquid in front, 1 - exp(-sigma d). Marched on through the hole in the voxels, the
+    liquid behind the cup covered it too (0.73 here instead of 0.48)."""
+    sigma, level = 10.0, 0.15
+    scene = make_scene("full", eye=(0.0, 0.06, 0.8), target=(0.0, 0.06, 0.0), opacity_min=0.0, opacity_max=0.0)
+    scene.config = replace(scene.config, volume_sigma=sigma, background=BACKGROUND)
+    scene.add_container(h.box("cup", width=0.06, height=0.12))
+    scene.update_containers([h.state("tank", level), h.state("cup", 0.1, dipped_in="tank")])
+    uniform = ContainerSpec(name="tank", shape="box", size=(0.2, 0.2), height=0.2)
+    field = VolumeField(cavity(uniform), 0.004)
+    cup = scene.containers["cup"].world()[1]
+    field.set_mask(field.mask_for(np.identity(3), np.zeros(3), level, solids=[cup]))
+
+    def drawn(rgba_mask) -> np.ndarray:
+        field.fill(1000.0, BLUE)
+        scene.update_volume("tank", field.rgba(), rgba_mask, field.origin, field.spacing)
+        scene.render()
+        return h.pixel(scene, np.array([0.0, 0.06, 0.0]))
+
+    guest = drawn(np.zeros_like(field.mask))  # no voxel of liquid: the cup as nothing covers it
+    final = drawn(field.mask)
+    liquid = np.rint(BLUE[:3] * 255)
+    channel = int(np.argmax(np.abs(liquid - guest)))
+    covered = (final[channel] - guest[channel]) / (liquid[channel] - guest[channel])
+    in_front = 0.1 - (0.03 + 0.004)  # the tank's front face to the cup's outer front face, m
+    assert abs(liquid[channel] - guest[channel]) > 60, (liquid, guest)  # the test can tell
+    # trilinear samples fade the liquid over the voxel next to the hole
+    assert 1 - np.exp(-sigma * (in_front - 0.008)) - 0.02 <= covered <= 1 - np.exp(-sigma * in_front) + 0.02, covered
