@@ -323,7 +323,12 @@ def plot(acc: dict, out_dir: Path, guests: dict | None = None) -> list[str]:
         if "frequency_error" in r and r["shape"] == "round" and r["mode"] == 1
     ]
     dipping = [
-        (r["p50"], max(r["level_error"], 1e-17), f"{r['guests']} guests") for r in (guests or {"rows": []})["rows"]
+        (
+            r["p50"],
+            max(r["level_error"], 1e-17),
+            f"{r['guests']} guests" + ("" if r["level_error"] else ": 0, drawn at 1e-17"),
+        )
+        for r in (guests or {"rows": []})["rows"]
     ]
     names = []
     for name, points, xlabel, ylabel, title in (
