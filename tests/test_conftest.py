@@ -1,4 +1,5 @@
-"""The shared fixtures: nothing a test starts may outlive pytest, even a pytest killed from outside.
+"""The shared fixtures: nothing a test starts may outlive pytest, even a pytest killed from outside,
+nor leave files in the runtime folder.
 
 A CI timeout kills pytest with SIGTERM or SIGKILL, so no teardown runs; a node left running
 (and the hub it auto-started) once skewed benchmarks for 90 minutes. Here a child pytest starts
@@ -62,6 +63,11 @@ def hub_gone(graph_name: str) -> bool:
     return not g.hub_running(graph_name)
 
 
+def folder_gone(graph_name: str) -> bool:
+    """For `wait`: the graph's runtime folder (lock, sockets, the auto-started hub's log) is gone."""
+    return not g.endpoints(graph_name).directory.exists()
+
+
 def start_child(procs, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
     """A child pytest running CHILD_TEST; returns it and the path its report will have."""
     tmp_path.mkdir(exist_ok=True)
@@ -100,6 +106,8 @@ def test_a_killed_pytest_leaves_no_node_and_no_hub(procs, wait, tmp_path):
         # the auto-started hub ends by itself once its last node is gone (it said bye, or expired)
         for sig in children:
             wait(partial(hub_gone, started[sig]["graph"]), IDLE_EXIT_S + HUB_EXPIRY_S + 5)
+            # and it leaves nothing: its log said only that it served and exited
+            wait(partial(folder_gone, started[sig]["graph"]), 5)
     finally:
         for run in started.values():
             if in_graph(run["talker"], run["graph"]):  # it outlived the child: not the test too

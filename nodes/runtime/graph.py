@@ -52,6 +52,7 @@ _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,39}")
 _TCP = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(?P<port>[0-9]{1,5})")
 #: The hub's sockets in port order from $LIQUIDLAB_HUB's PORT.
 SOCKETS = ("pub", "sub", "ctl", "cap")
+AUTO_HUB_LOG = "hub.log"  # an auto-started hub's output, in the graph's folder (hubspawn)
 
 
 def graph_name(name: str | None = None) -> str:
@@ -126,11 +127,10 @@ class Endpoints:
 
 
 def endpoints(name: str | None = None) -> Endpoints:
-    """Endpoints of a graph (its directory is created if needed); GraphError for a bad
-    $LIQUIDLAB_HUB, or one beyond loopback without $LIQUIDLAB_KEYS."""
-    directory = runtime_root() / graph_name(name)
-    directory.mkdir(mode=0o700, exist_ok=True)
-    return Endpoints(directory, _hub_address())
+    """Endpoints of a graph; GraphError for a bad $LIQUIDLAB_HUB, or one beyond loopback
+    without $LIQUIDLAB_KEYS. Its folder is made by what writes there (the hub's lock, an
+    auto-started hub's log), not by asking: a query leaves nothing behind."""
+    return Endpoints(runtime_root() / graph_name(name), _hub_address())
 
 
 def connect(sock: zmq.Socket, endpoint: str) -> None:

@@ -138,6 +138,8 @@ class Hub:
                 hook()
             for path in self.endpoints.socket_files():
                 path.unlink(missing_ok=True)
+            if self.idle_exit_s:
+                _drop_routine_log(self.endpoints.directory / graph.AUTO_HUB_LOG)
             graph.release_hub_lock(self.endpoints, lock_fd)
             if authenticator is not None:
                 authenticator.stop()
@@ -356,6 +358,18 @@ class Hub:
                 "capture_connections": self.capture_peers,
             }
         raise ValueError(f"unknown query {what!r}")
+
+
+def _drop_routine_log(path) -> None:
+    """Remove an auto-started hub's log when it says nothing but its INFO lines (it served, it
+    exited): what would tell of a failed start, a crash or a warning is kept. The graph's folder
+    then goes with the hub (`release_hub_lock`); a hundred such logs piled up under tests."""
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except OSError:
+        return
+    if all(" INFO " in line for line in lines if line.strip()):
+        path.unlink(missing_ok=True)
 
 
 def main(idle_exit_s: float = 0.0, graph_name: str | None = None) -> int:
