@@ -103,10 +103,29 @@ def flight_accuracy(quick: bool) -> dict:
             worst = max(worst, float(np.abs(model._particles.pos[0] - exact).max()))
         landing = _landing(scene, quick)
         landing.pop("positions")
-        rows[f"{rate:g} Hz"] = {"rate_hz": rate, "path_error_max_m": worst, **landing}
+        rows[f"{rate:g} Hz"] = {"rate_hz": rate, "path_error_max_m": worst, **landing, **_floor(scene, quick)}
         if rate == DEFAULT_RATE_HZ:
             patterns = pattern_landings(scene, quick)
     return {"rows": rows, "frame_patterns": patterns}
+
+
+def _floor(scene, quick: bool) -> dict:
+    """Particles thrown clear of the tank, one at a time: the worst horizontal distance (m)
+    from where each path crosses the floor to where it was when the model removed it (the
+    floor keeps no landing point: a particle goes, with its volume, at the first tick below)."""
+    g, floor, rng = scene.world.gravity, scene.world.floor_y, np.random.default_rng(2)
+    worst = 0.0
+    for _ in range(5 if quick else 20):
+        start = np.array([rng.uniform(0.3, 0.5), rng.uniform(0.2, 0.6), rng.uniform(-0.1, 0.1)])
+        velocity = np.array([rng.uniform(0.2, 1.0), rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5)])
+        model = LiquidModel(scene)
+        model.add_particles(start[None], velocity[None], volume=1e-15)
+        while len(model._particles.pos):
+            model.step()
+        t_removed = model.tick * model.dt
+        t_cross = (velocity[1] + np.sqrt(velocity[1] ** 2 + 2 * g * (start[1] - floor))) / g
+        worst = max(worst, float(np.linalg.norm(velocity[[0, 2]] * (t_removed - t_cross))))
+    return {"floor_error_max_m": worst}
 
 
 def frame_patterns(rate_hz: float) -> dict[str, np.ndarray]:
@@ -271,12 +290,12 @@ def table(acc: dict) -> str:
     ]
     lines += [
         "",
-        "| tick rate | path error (m) | landing error (m) | ms per simulated s |",
-        "|---|---|---|---|",
+        "| tick rate | path error (m) | landing error (m) | floor: off the crossing (m) | ms per simulated s |",
+        "|---|---|---|---|---|",
     ]
     lines += [
         f"| {k}{' (default)' if r['rate_hz'] == DEFAULT_RATE_HZ else ''} | {r['path_error_max_m']:.1e} | "
-        f"{r['landing_error_max_m']:.1e} | {r['ms_per_simulated_s']:.1f} |"
+        f"{r['landing_error_max_m']:.1e} | {r['floor_error_max_m']:.1e} | {r['ms_per_simulated_s']:.1f} |"
         for k, r in fl["rows"].items()
     ]
     lines += ["", "| frame pattern (120 Hz ticks) | landing error (m) | landings moved from one wake a tick (m) |"]

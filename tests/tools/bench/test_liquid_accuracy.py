@@ -1,5 +1,7 @@
 """`bench liquid`'s run time against error: the figures it reports hold what the model promises."""
 
+import numpy as np
+
 from liquidlab.tools.bench import liquid_accuracy
 
 
@@ -18,6 +20,9 @@ def test_flight_is_exact_for_gravity_and_landing_error_falls_with_the_tick_whate
     landing = [r["landing_error_max_m"] for r in rows]
     assert landing[0] > landing[2] and max(landing) < 1e-3
     assert all(r["landed"] == rows[0]["landed"] for r in rows)
+    # the floor removes a particle at the first tick below it: off its crossing by under a tick
+    assert all(0 < r["floor_error_max_m"] <= np.hypot(1.0, 0.5) / r["rate_hz"] * (1 + 1e-9) for r in rows), rows
+    assert rows[0]["floor_error_max_m"] > rows[-1]["floor_error_max_m"]
     patterns = flight["frame_patterns"]
     assert len(patterns) == 4 and all(p["ticks"] == 120 for p in patterns.values())
     assert all(p["max_difference_m"] == 0.0 for p in patterns.values()), patterns  # the same landings, bit for bit
