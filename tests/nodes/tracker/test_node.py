@@ -89,16 +89,13 @@ def test_stations_move_their_own_targets_and_zero_keeps_them_apart(make_emulator
     np.testing.assert_allclose(last["cup"].position, [0.05, 0.2, -0.3], atol=1e-4)
     np.testing.assert_allclose(last["tube"].position, [0.25, 0.2, -0.3], atol=1e-4)
     probe.zero.publish(Command(command="zero"))
-    probe.spin_until(
-        lambda: (
-            np.allclose(probe.poses[-1].position, [0.0, 0.3, 0.0], atol=1e-3)
-            or np.allclose(probe.poses[-1].position, [0.2, 0.3, 0.0], atol=1e-3)
-        )
-    )
-    probe.spin_until(lambda: len({p.target for p in probe.poses[-6:]}) == 2)
-    last = {p.target: p for p in probe.poses}
-    np.testing.assert_allclose(last["cup"].position, [0.0, 0.3, 0.0], atol=1e-3)
-    np.testing.assert_allclose(last["tube"].position, [0.2, 0.3, 0.0], atol=1e-3)
+    zeroed = {"cup": [0.0, 0.3, 0.0], "tube": [0.2, 0.3, 0.0]}  # station 1 at the offset, 2 still 20 cm off
+
+    def both_zeroed() -> bool:  # each target's newest pose (the other's may still be from before the zero)
+        newest = {p.target: p.position for p in probe.poses}
+        return all(np.allclose(newest.get(t, np.full(3, np.nan)), at, atol=1e-3) for t, at in zeroed.items())
+
+    probe.spin_until(both_zeroed)
 
 
 def test_a_nan_pose_never_reaches_input_pose(make_emulator, procs, probe):
