@@ -363,7 +363,7 @@ class Hub:
 def _drop_routine_log(path) -> None:
     """Remove an auto-started hub's log when it says nothing but its INFO lines (it served, it
     exited): what would tell of a failed start, a crash or a warning is kept. The graph's folder
-    then goes with the hub (`release_hub_lock`); a hundred such logs piled up under tests."""
+    then goes with the hub (`release_hub_lock`), so short-lived graphs leave nothing behind."""
     try:
         lines = path.read_text(errors="replace").splitlines()
     except OSError:
