@@ -13,10 +13,13 @@ the fields' float32 holds it to ~1e-7 of that). A cell's "carried" vector per un
   is painted white, so a solution alone shows its chemistry's colour, and a painted liquid in
   no solution shows its paint; both mixed in one cell show the product.
 
-Under a key (one image of one field) only the cells whose solutes moved by more than
-``resolve`` (in units of c_ref) since they were last solved are solved again, from their last
-pH, and their light computed again; the rest keep theirs, so a cell's answer is that of a
-composition within ``resolve`` of what it holds, and a field at rest costs nothing.
+Under a key (one image of one field) a cell is solved again, from its last pH, and its light
+computed again only once what it holds has moved far enough from what it was solved at: its pH
+by more than ``ph_resolve`` to first order (the root's response dx/dc, kept from its solve,
+times the move), or any solute by more than ``resolve`` (in units of c_ref; this bounds the
+indicators' own share of the colour and the first-order step). A diffusing front away from
+the equivalence point moves a cell's pH far slower than its solutes, so most cells keep their
+answer through most ticks, and a field at rest costs nothing.
 
 Pure numpy.
 """
@@ -33,8 +36,9 @@ from .species import table
 
 LITRES_PER_M3 = 1000.0
 WHITE = (1.0, 1.0, 1.0, 1.0)  # the painted colour of a solution's own liquid
-TOL = 1e-3  # pH units: the Newton tolerance per cell (its last step lands far below: bench chem)
-RESOLVE = 1e-6  # a cell is solved again once a solute moved this much (c_ref units; bench chem)
+TOL = 1e-2  # pH units: the Newton tolerance per cell (its last step lands far below: bench chem)
+PH_RESOLVE = 3e-3  # a cell is solved again once its pH moved this much to first order (bench chem)
+RESOLVE = 1e-2  # ... or a solute moved this much (c_ref units; bench chem)
 
 
 def molarities(scene) -> tuple[list[str], dict[str, np.ndarray]]:
@@ -49,14 +53,14 @@ def molarities(scene) -> tuple[list[str], dict[str, np.ndarray]]:
 class CellChemistry:
     """Per-cell pH and colour of a scene with solutions (see the module docstring)."""
 
-    def __init__(self, scene, tol: float = TOL, resolve: float = RESOLVE) -> None:
+    def __init__(self, scene, tol: float = TOL, resolve: float = RESOLVE, ph_resolve: float = PH_RESOLVE) -> None:
         self.keys, self.molar = molarities(scene)
         species = [table().species[k] for k in self.keys]
         self.speciation = Speciation(species, scene.chemistry.temperature_c)
         self.optics = Optics(species, scene.chemistry.path_cm)
         stacked = np.array(list(self.molar.values()))  # (solutions + 1, S)
         self.scale = np.where(stacked.max(axis=0) > 0, stacked.max(axis=0), 1.0)  # c_ref (S,) mol/m^3
-        self.tol, self.resolve = float(tol), float(resolve)
+        self.tol, self.resolve, self.ph_resolve = float(tol), float(resolve), float(ph_resolve)
         self.rows_solved = 0  # cells solved so far (all keys): what the chemistry has cost
         self._last: dict = {}  # key -> _Solved
 
@@ -80,37 +84,70 @@ class CellChemistry:
         the module docstring); ``wet`` (a grid's bool mask, ``cells`` of it True) places the
         cells in their grid, so that a cell keeps its answer as others dry or wet, else they
         are matched by their order."""
-        carried = np.asarray(carried, dtype=np.float64)
-        index = np.arange(len(carried)) if wet is None else np.flatnonzero(wet)
-        last = self._last.get(key) if key is not None else None
-        size = len(carried) if wet is None else wet.size
-        if last is None or len(last.x) != size:
-            last = _Solved(np.full((size, self.solutes), np.nan), np.full(size, -7.0), np.ones((size, 3)))
-        self._solve(last, index, carried[:, : self.solutes])
+        by_channel = np.asarray(carried, dtype=np.float64).T  # (S + 4, cells): each row one pass
+        last = self._held(key, wet, by_channel.shape[1])
+        self._solve(last, by_channel[: self.solutes])
         if key is not None:
             self._last[key] = last
-        rgba = carried[:, self.solutes :].copy()
-        rgba[:, :3] *= last.rgb[index]
-        return np.clip(rgba, 0.0, 1.0), -last.x[index]
+        rgba = np.empty_like(by_channel[self.solutes :])
+        np.multiply(by_channel[self.solutes : -1], last.rgb, out=rgba[:3])
+        rgba[3] = by_channel[-1]
+        return np.clip(rgba, 0.0, 1.0, out=rgba).T, -last.x
 
-    def _solve(self, last: _Solved, index: np.ndarray, solutes: np.ndarray) -> None:
-        """Solve again the cells ``index`` of ``last`` whose ``solutes`` (cells, S) per weight
-        moved beyond ``resolve`` from what they were solved at (never solved: NaN, moved)."""
-        moved = ~(np.abs(solutes - last.solutes[index]) <= self.resolve).all(axis=1)
-        if not moved.any():
+    def _held(self, key, wet: np.ndarray | None, cells: int) -> _Solved:
+        """What ``key``'s ``cells`` were last solved at, placed as ``wet`` places them now."""
+        last = self._last.get(key) if key is not None else None
+        if last is not None and wet is not None and last.wet is not None and last.wet.shape == wet.shape:
+            return last if np.array_equal(last.wet, wet) else last.moved_to(wet)
+        if last is not None and len(last.x) == cells and wet is None:
+            return last
+        return _Solved.fresh(self.solutes, cells, wet)
+
+    def _solve(self, last: _Solved, solutes: np.ndarray) -> None:
+        """Solve again the cells of ``last`` whose ``solutes`` (S, cells) per weight moved too
+        far from what they were solved at (never solved: NaN, moved)."""
+        move = solutes - last.solutes
+        kept = np.abs(move).max(axis=0) <= self.resolve
+        kept &= np.abs((move * last.response).sum(axis=0)) <= self.ph_resolve
+        if kept.all():
             return
-        rows = index[moved]
-        totals = solutes[moved] * (self.scale / LITRES_PER_M3)  # mol/L
+        rows = np.flatnonzero(~kept)
+        now = solutes[:, rows]
+        totals = now.T * (self.scale / LITRES_PER_M3)  # mol/L
         last.x[rows] = x = self.speciation.solve(totals, last.x[rows], tol=self.tol)
-        last.rgb[rows] = self.optics.rgb(self.speciation.forms(totals, x))
-        last.solutes[rows] = solutes[moved]
+        last.rgb[:, rows] = self.optics.rgb(self.speciation.forms(totals, x)).T
+        last.response[:, rows] = (self.speciation.response(totals, x) * (self.scale / LITRES_PER_M3)).T
+        last.solutes[:, rows] = now
         self.rows_solved += len(rows)
 
 
 @dataclass
 class _Solved:
-    """What a key's cells were last solved at and gave."""
+    """What a key's cells were last solved at and gave, one column per cell."""
 
-    solutes: np.ndarray  # (cells, S) per weight, as solved (NaN: never)
+    wet: np.ndarray | None  # the grid's mask placing the cells (None: matched by order)
+    solutes: np.ndarray  # (S, cells) per weight, as solved (NaN: never)
+    response: np.ndarray  # (S, cells) dx / d(solute per weight) there
     x: np.ndarray  # (cells,) log10 [H+]
-    rgb: np.ndarray  # (cells, 3) the light through them, linear sRGB
+    rgb: np.ndarray  # (3, cells) the light through them, linear sRGB
+
+    @classmethod
+    def fresh(cls, solutes: int, cells: int, wet: np.ndarray | None) -> _Solved:
+        """Cells never solved."""
+        nan = np.full((solutes, cells), np.nan)
+        return cls(
+            None if wet is None else wet.copy(), nan, np.zeros_like(nan), np.full(cells, -7.0), np.ones((3, cells))
+        )
+
+    def moved_to(self, wet: np.ndarray) -> _Solved:
+        """The same cells placed by a new mask ``wet``: those wet before keep their answer."""
+        assert self.wet is not None
+        place = np.full(wet.size, -1)
+        place[np.flatnonzero(self.wet)] = np.arange(len(self.x))
+        source = place[np.flatnonzero(wet)]
+        held = source >= 0
+        out = _Solved.fresh(len(self.solutes), len(source), wet)
+        for new, old in ((out.solutes, self.solutes), (out.response, self.response), (out.rgb, self.rgb)):
+            new[:, held] = old[:, source[held]]
+        out.x[held] = self.x[source[held]]
+        return out

@@ -12,8 +12,12 @@ and electroneutrality, with water's autoionisation ([OH-] = Kw / h), is
 
 F rises with x (each species' mean charge rises as it takes protons back), so the root is
 unique: dF/dx = ln 10 (h + Kw / h + sum_s C_s Var_s(f)) > 0. It is found by Newton on x,
-safeguarded by bisection inside a bracket that always holds the root. Ideal solutions:
-concentrations stand for activities (no ionic-strength correction).
+safeguarded by bisection inside a bracket that always holds the root. Newton on F crawls or
+overshoots where F is exponential in x (a cell whose pH is pH units away: base landing in
+acid), so a Newton step longer than a pH unit is replaced by the water step: the root of
+h - Kw / h + Q = 0 with the species' charge Q held at x's, exact when only strong acids and
+bases are dissolved. Ideal solutions: concentrations stand for activities (no ionic-strength
+correction).
 
 Pure numpy.
 """
@@ -32,6 +36,7 @@ PKW_TABLE = ((0.0, 14.944), (10.0, 14.535), (20.0, 14.167), (25.0, 13.995), (30.
 X_LOW, X_HIGH = -18.0, 4.0  # log10 [H+]: pH -4 to 18 holds every liquid the lab can mix
 TOL = 1e-12  # |dx| at which a cell has converged (pH units)
 MAX_ITERATIONS = 100
+FAR = 1.0  # pH units: a longer Newton step is replaced by a water step (see `Speciation.solve`)
 
 
 def pkw(temperature_c: float) -> float:
@@ -78,15 +83,39 @@ class Speciation:
 
     def balance(self, x: np.ndarray, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """F(x) and dF/dx (cells,) for ``totals`` (cells, S) mol/L (see the module docstring)."""
+        charge, f, df = self._terms(x, totals)
+        return f, df
+
+    def response(self, totals: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """dx/dC (cells, S) per mol/L at the root ``x`` (cells,) of ``totals`` (cells, S): how
+        far log10 [H+] moves as each species is added (-dF/dC_s / dF/dx, C_s's coefficient in
+        F being its charge z_0 - <f>)."""
+        charge, _, df = self._terms(x, totals)
+        return -(charge / df).T
+
+    def _terms(self, x: np.ndarray, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each species' mean charge z_0 - <f> (S, cells), F and dF/dx (cells,) at ``x`` (cells,)."""
+        charge, var = self._moments(x)
         h = np.exp(LN10 * x)
+        f = h - self.kw / h + (totals.T * charge).sum(axis=0)
+        return charge, f, LN10 * (h + self.kw / h + (totals.T * var).sum(axis=0))
+
+    def _moments(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each species' mean charge z_0 - <f> and the variance of f (S, cells) at ``x`` (cells,)."""
         alpha = self._alpha(x)
         lost = self.lost[:, None, None]
-        mean = (alpha * lost).sum(axis=0)  # <f> (S, cells)
+        mean = (alpha * lost).sum(axis=0)  # <f>
         var = (alpha * lost**2).sum(axis=0) - mean**2
-        totals = totals.T
-        f = h - self.kw / h + (totals * (self.top_charge[:, None] - mean)).sum(axis=0)
-        df = LN10 * (h + self.kw / h + (totals * np.maximum(var, 0.0)).sum(axis=0))
-        return f, df
+        return self.top_charge[:, None] - mean, np.maximum(var, 0.0)
+
+    def _water_step(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """log10 h where h - Kw / h + Q = 0, Q = F(x) - (h - Kw / h) the species' charge at
+        ``x`` held."""
+        h = np.exp(LN10 * x)
+        charge = f - (h - self.kw / h)
+        root = np.sqrt(charge * charge + 4.0 * self.kw)
+        h_root = np.where(charge > 0, 2.0 * self.kw / (root + charge), 0.5 * (root - charge))  # no cancellation
+        return np.log10(np.maximum(h_root, 10.0**X_LOW))
 
     def solve(self, totals: np.ndarray, guess: np.ndarray | None = None, tol: float = TOL) -> np.ndarray:
         """log10 [H+] (cells,) for ``totals`` (cells, S) mol/L, each cell to ``tol``; ``guess``
@@ -97,14 +126,18 @@ class Speciation:
         x = np.full(cells, -7.0) if guess is None else np.clip(np.asarray(guess, dtype=np.float64), X_LOW, X_HIGH)
         todo = np.arange(cells)
         for _ in range(MAX_ITERATIONS):
-            f, df = self.balance(x[todo], totals[todo])
+            at = x[todo]
+            f, df = self.balance(at, totals[todo])
             below = f < 0
-            lo[todo] = np.where(below, x[todo], lo[todo])
-            hi[todo] = np.where(below, hi[todo], x[todo])
-            step = x[todo] - f / df
-            bisect = (step <= lo[todo]) | (step >= hi[todo]) | ~np.isfinite(step)
-            new = np.where(bisect, 0.5 * (lo[todo] + hi[todo]), step)
-            done = np.abs(new - x[todo]) < tol
+            lo[todo] = low = np.where(below, at, lo[todo])
+            hi[todo] = high = np.where(below, hi[todo], at)
+            step = at - f / df
+            # Newton on an exponential overshoots a root pH units away across neutral
+            far = ~(np.abs(step - at) <= FAR)  # NaN too
+            if far.any():
+                step[far] = self._water_step(at[far], f[far])
+            new = np.where((step >= low) & (step <= high), step, 0.5 * (low + high))  # a bound itself may be the root
+            done = np.abs(new - at) < tol
             x[todo] = new
             todo = todo[~done]
             if not len(todo):

@@ -441,7 +441,7 @@ class ColourModel:
             weight, pigment = float(sums[0]), sums[-4:]
             average = sums[1:] / weight if weight > 0 else np.zeros(len(sums) - 1)
             if self.chem is not None and weight > 0:
-                average = self.chem.colours(average[None])[0][0]
+                average = self.chem.colours(average[None], key=name + "/average")[0][0]
             out.append(ContainerColour(name=name, average=np.clip(average[-4:], 0, 1), weight=weight, pigment=pigment))
         return out
 
@@ -489,7 +489,7 @@ class ColourModel:
         out[wet] = rgba
         dry = f.mask & ~wet
         if dry.any() and (sums := f.amounts())[0] > 0:
-            out[dry] = self.chem.colours((sums[1:] / sums[0])[None])[0][0]
+            out[dry] = self.chem.colours((sums[1:] / sums[0])[None], key=key + "/dry")[0][0]
         return _frozen(out)
 
     def _cells(self, f: ColourField, key: str) -> tuple:

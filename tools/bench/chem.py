@@ -6,8 +6,9 @@ acid, dip it): the liquid model's ticks, done before timing, fed to a colour mod
 scene's books (``Contents``) as the colour node feeds them. Each tick builds what a renderer
 is sent (the surface and DCS images of both containers), and the chemistry in it (speciation
 and colour of the cells that moved, ``CellChemistry.colours``) is timed, per setting of the
-Newton tolerance and of ``resolve`` (how far a cell's solutes may move before it is solved
-again): per tick its median, mean (with the spikes of a pour) and p99. The error: on every
+Newton tolerance and of when a cell is solved again (``ph_resolve``: its pH moved that far to
+first order; ``resolve``: a solute moved that far), with the solutes-only rule beside them: per
+tick its median, mean (with the spikes of a pour) and p99. The error: on every
 tenth tick, the largest pH and colour difference of any wet surface cell from the exact
 answer for what it holds (Newton to 1e-13, every cell solved).
 A tick at rest (nothing moved since the last images) is counted too: its chemistry calls.
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from liquidlab.nodes.chem.cells import RESOLVE, TOL, CellChemistry
+from liquidlab.nodes.chem.cells import PH_RESOLVE, RESOLVE, TOL, CellChemistry
 from liquidlab.nodes.chem.contents import Contents
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.stepper import ColourStepper
@@ -30,15 +31,15 @@ from liquidlab.tools.bench import case, describe, pareto, write
 from liquidlab.tools.bench.colour import EYE, SCENES, demo_frames
 
 SCENE = SCENES / "titration.toml"
-SETTINGS = (  # (Newton tolerance, resolve): the exact solve, then each knob alone from the default
-    (1e-12, 0.0),
-    (TOL, 0.0),
-    (TOL, 1e-7),
-    (TOL, RESOLVE),
-    (TOL, 1e-5),
-    (TOL, 1e-4),
-    (1e-6, RESOLVE),
-    (1e-2, RESOLVE),
+SETTINGS = (  # (Newton tolerance, resolve, ph_resolve): the exact solve, each knob alone from the default
+    (1e-12, 0.0, 0.0),
+    (TOL, RESOLVE, PH_RESOLVE),
+    (1e-3, RESOLVE, PH_RESOLVE),
+    (3e-2, RESOLVE, PH_RESOLVE),
+    (TOL, 1e-3, PH_RESOLVE),
+    (TOL, RESOLVE, 1e-3),
+    (TOL, RESOLVE, 1e-2),
+    (TOL, 1e-6, np.inf),  # solutes alone decide, as fine as the default's pH error needs
 )
 TARGET_MS = 1.0
 CHECK_EVERY = 10  # ticks between error checks
@@ -84,13 +85,13 @@ def _errors(model: ColourModel, exact: CellChemistry) -> tuple[float, float]:
     return ph_error, colour_error
 
 
-def replay(scene, frames, tol: float, resolve: float) -> dict:
-    """The demo through a colour model whose chemistry has ``tol`` and ``resolve``."""
+def replay(scene, frames, tol: float, resolve: float, ph_resolve: float) -> dict:
+    """The demo through a colour model whose chemistry has ``tol``, ``resolve`` and ``ph_resolve``."""
     model = ColourModel(scene)
-    model.chem = CellChemistry(scene, tol=tol, resolve=resolve)
+    model.chem = CellChemistry(scene, tol=tol, resolve=resolve, ph_resolve=ph_resolve)
     model.set_view(np.array(EYE))
     stepper = ColourStepper(model, Contents(scene))
-    timer, exact = _Timed(model.chem), CellChemistry(scene, tol=1e-13, resolve=0.0)
+    timer, exact = _Timed(model.chem), CellChemistry(scene, tol=1e-13, resolve=0.0, ph_resolve=0.0)
     ms, rows, ph_error, colour_error = [], [], 0.0, 0.0
     for i, (events, states) in enumerate(frames):
         stepper.add_inflow(states.tick, events)
@@ -106,6 +107,7 @@ def replay(scene, frames, tol: float, resolve: float) -> dict:
     return {
         "tol": tol,
         "resolve": resolve,
+        "ph_resolve": ph_resolve,
         "ms": describe(ms, "p50", "p99", "max", "mean"),
         "cells_solved": describe(rows, "p50", "max"),
         "max_error_ph": float(ph_error),
@@ -118,11 +120,18 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write chem.json into ``out_dir``."""
     scene, frames = demo_frames(quick, SCENE)
     rows = [
-        case(f"tolerance {tol:g}, resolve {resolve}", replay, scene, frames, tol, resolve) for tol, resolve in SETTINGS
+        case(f"tolerance {tol:g}, resolve {resolve:g}, pH resolve {ph:g}", replay, scene, frames, tol, resolve, ph)
+        for tol, resolve, ph in SETTINGS
     ]
     for i in pareto([(r["ms"]["mean"], r["max_error_ph"]) for r in rows]):
         rows[i]["pareto"] = True
-    out = {"suite": "chem", "quick": quick, "target_ms": TARGET_MS, "ticks": len(frames), "default": [TOL, RESOLVE]}
+    out = {
+        "suite": "chem",
+        "quick": quick,
+        "target_ms": TARGET_MS,
+        "ticks": len(frames),
+        "default": [TOL, RESOLVE, PH_RESOLVE],
+    }
     return write(out_dir, "chem", out | {"rows": rows})
 
 
@@ -131,15 +140,16 @@ def table(r: dict) -> str:
     lines = [
         f"Chemistry per tick of the titration demo ({r['ticks']} ticks); target ≤ {r['target_ms']:g} ms",
         "",
-        "| Newton tol (pH) | resolve | p50 / mean / p99 (ms) | cells solved p50 / max | max pH error | "
+        "| Newton tol (pH) | resolve | pH resolve | p50 / mean / p99 (ms) | cells solved p50 / max | max pH error | "
         "max colour error (/255) | at rest | Pareto (mean, pH error) |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in r["rows"]:
-        default = " (default)" if [row["tol"], row["resolve"]] == r["default"] else ""
+        default = " (default)" if _setting(row) == r["default"] else ""
         ms, cells = row["ms"], row["cells_solved"]
         lines.append(
-            f"| {row['tol']:g}{default} | {row['resolve']:g} | {ms['p50']:.2f} / {ms['mean']:.2f} / {ms['p99']:.1f} | "
+            f"| {row['tol']:g}{default} | {row['resolve']:g} | {row['ph_resolve']:g} | "
+            f"{ms['p50']:.2f} / {ms['mean']:.2f} / {ms['p99']:.1f} | "
             f"{cells['p50']:.0f} / {cells['max']:.0f} | {row['max_error_ph']:.1e} | {row['max_error_255']:.2f} | "
             f"{row['calls_at_rest']} calls | {'yes' if row.get('pareto') else ''} |"
         )
@@ -148,9 +158,13 @@ def table(r: dict) -> str:
 
 def misses(r: dict) -> list[str]:
     """The targets the default setting missed, each said with its figure."""
-    default = next(row for row in r["rows"] if [row["tol"], row["resolve"]] == r["default"])
+    default = next(row for row in r["rows"] if _setting(row) == r["default"])
     ms = default["ms"]["p50"]
     out = [f"chemistry per tick p50 {ms:.2f} ms > {r['target_ms']:g} ms"] if ms > r["target_ms"] else []
     return out + (
         [f"a tick at rest called the chemistry {default['calls_at_rest']} times"] if default["calls_at_rest"] else []
     )
+
+
+def _setting(row: dict) -> list[float]:
+    return [row["tol"], row["resolve"], row["ph_resolve"]]

@@ -50,22 +50,26 @@ def test_every_cell_has_the_ph_of_its_own_charge_balance(scene):
     assert ph.min() < 3 and ph.max() > 12  # through the equivalence point
 
 
-def test_only_the_cells_that_moved_beyond_resolve_are_solved_again(scene):
-    chem = CellChemistry(scene, resolve=1e-5)
+def test_only_the_cells_whose_ph_or_solutes_moved_beyond_resolve_are_solved_again(scene):
+    chem = CellChemistry(scene, tol=1e-10, resolve=1e-5, ph_resolve=1e-3)
     carried = front(chem, 200)
     first_rgba, first_ph = chem.colours(carried, key="tank")
     assert chem.rows_solved == 200
     chem.colours(carried.copy(), key="tank")
     assert chem.rows_solved == 200, "nothing changed: nothing is solved"
+    naoh, hcl = chem.keys.index("NaOH"), chem.keys.index("HCl")
+    acid, steep = int(np.argmin(first_ph)), int(np.argmin(np.abs(first_ph - 7.0)))
     moved = carried.copy()
-    moved[[3, 50, 150], chem.keys.index("NaOH")] += 1e-3
-    moved[[7, 8], chem.keys.index("NaOH")] += 1e-7  # below resolve: kept
+    moved[[3, 150], naoh] += 1e-3  # beyond resolve
+    moved[acid, hcl] += 1e-6  # below resolve, and pH ~ -log10(acid): moves ~1e-7
+    moved[steep, naoh] += 1e-6  # below resolve, but at the equivalence point pH moves far more
     rgba, ph = chem.colours(moved, key="tank")
     assert chem.rows_solved == 203
-    fresh_rgba, fresh_ph = CellChemistry(scene).colours(moved)
-    assert ph[[3, 50, 150]] == pytest.approx(fresh_ph[[3, 50, 150]], abs=1e-6)
-    assert not np.allclose(ph[[3, 50, 150]], first_ph[[3, 50, 150]], atol=1e-4)
-    assert np.array_equal(ph[[7, 8]], first_ph[[7, 8]]) and np.array_equal(rgba[[7, 8]], first_rgba[[7, 8]])
+    fresh_rgba, fresh_ph = CellChemistry(scene, tol=1e-10).colours(moved)
+    assert ph[[3, 150, steep]] == pytest.approx(fresh_ph[[3, 150, steep]], abs=1e-3)
+    assert abs(fresh_ph[steep] - first_ph[steep]) > 1e-3, "the steep cell's pH did move"
+    assert ph[acid] == first_ph[acid] and np.array_equal(rgba[acid], first_rgba[acid])
+    assert abs(fresh_ph[acid] - ph[acid]) < 1e-6, "and the acid cell kept a pH still right"
     assert ph == pytest.approx(fresh_ph, abs=1e-3) and rgba == pytest.approx(fresh_rgba, abs=1e-3)
 
 

@@ -80,3 +80,31 @@ def test_pure_water_is_neutral_at_every_temperature_and_kw_follows_the_table():
         assert ph == pytest.approx(pkw_c / 2, abs=1e-9)
     with pytest.raises(ValueError, match="temperature_c"):
         pkw(90.0)
+
+
+def test_the_response_of_the_root_is_its_derivative_by_finite_differences():
+    s = speciation("HCl", "NaOH", "CH3COOH", "BTB")
+    rng = np.random.default_rng(2)
+    totals = 10.0 ** rng.uniform(-6, -1, size=(200, 4))
+    x = s.solve(totals)
+    response = s.response(totals, x)  # (cells, S)
+    for k in range(4):
+        step = np.zeros(4)
+        step[k] = 1e-6 * totals[:, k].mean()
+        central = (s.solve(totals + step) - s.solve(totals - step)) / (2 * step[k])
+        np.testing.assert_allclose(response[:, k], central, rtol=1e-4, atol=1e-6 * np.abs(central).max())
+
+
+def test_a_cell_that_crosses_neutral_converges_in_a_few_steps():
+    """Base landing in acid (or acid in base) moves a cell's pH across neutral in one tick:
+    from its last pH the step that holds the species' charge solves water's part at once."""
+    s = speciation("HCl", "NaOH", "BTB")
+    evaluations = []
+    balance = s.balance
+    s.balance = lambda x, totals: evaluations.append(len(x)) or balance(x, totals)  # type: ignore[method-assign]
+    for guess_ph, totals in ((2.0, [0.0, 0.01, 4e-5]), (12.0, [0.01, 0.0, 4e-5]), (2.2, [0.0047, 0.0202, 4e-5])):
+        evaluations.clear()
+        x = s.solve(np.array([totals]), np.array([-guess_ph]), tol=1e-10)
+        f, _ = balance(x, np.array([totals]))
+        assert abs(f[0]) < 1e-12 and abs(-x[0] - guess_ph) > 8
+        assert len(evaluations) <= 5, f"from pH {guess_ph:g}: {len(evaluations)} passes"
