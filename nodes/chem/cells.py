@@ -84,15 +84,26 @@ class CellChemistry:
         the module docstring); ``wet`` (a grid's bool mask, ``cells`` of it True) places the
         cells in their grid, so that a cell keeps its answer as others dry or wet, else they
         are matched by their order."""
-        by_channel = np.asarray(carried, dtype=np.float64).T  # (S + 4, cells): each row one pass
-        last = self._held(key, wet, by_channel.shape[1])
-        self._solve(last, by_channel[: self.solutes])
-        if key is not None:
-            self._last[key] = last
-        rgba = np.empty_like(by_channel[self.solutes :])
-        np.multiply(by_channel[self.solutes : -1], last.rgb, out=rgba[:3])
-        rgba[3] = by_channel[-1]
-        return np.clip(rgba, 0.0, 1.0, out=rgba).T, -last.x
+        return self.colours_of([(carried, key, wet)])[0]
+
+    def colours_of(self, grids: list[tuple]) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`colours` of several grids, ``(carried, key, wet)`` each, at once: the cells
+        that moved in any of them are solved together, as numpy's cost is mostly per call."""
+        held = []
+        for carried, key, wet in grids:
+            by_channel = np.asarray(carried, dtype=np.float64).T  # (S + 4, cells): each row one pass
+            last = self._held(key, wet, by_channel.shape[1])
+            held.append((by_channel, last, self._moved(last, by_channel[: self.solutes])))
+            if key is not None:
+                self._last[key] = last
+        self._solve([(last, by_channel[: self.solutes], rows) for by_channel, last, rows in held])
+        out = []
+        for by_channel, last, _ in held:
+            rgba = np.empty_like(by_channel[self.solutes :])
+            np.multiply(by_channel[self.solutes : -1], last.rgb, out=rgba[:3])
+            rgba[3] = by_channel[-1]
+            out.append((np.clip(rgba, 0.0, 1.0, out=rgba).T, -last.x))
+        return out
 
     def _held(self, key, wet: np.ndarray | None, cells: int) -> _Solved:
         """What ``key``'s ``cells`` were last solved at, placed as ``wet`` places them now."""
@@ -103,22 +114,32 @@ class CellChemistry:
             return last
         return _Solved.fresh(self.solutes, cells, wet)
 
-    def _solve(self, last: _Solved, solutes: np.ndarray) -> None:
-        """Solve again the cells of ``last`` whose ``solutes`` (S, cells) per weight moved too
-        far from what they were solved at (never solved: NaN, moved)."""
+    def _moved(self, last: _Solved, solutes: np.ndarray) -> np.ndarray:
+        """The cells of ``last`` whose ``solutes`` (S, cells) per weight moved too far from what
+        they were solved at (never solved: NaN, moved)."""
         move = solutes - last.solutes
         kept = np.abs(move).max(axis=0) <= self.resolve
         kept &= np.abs((move * last.response).sum(axis=0)) <= self.ph_resolve
-        if kept.all():
+        return np.flatnonzero(~kept)
+
+    def _solve(self, moved: list[tuple[_Solved, np.ndarray, np.ndarray]]) -> None:
+        """Solve again, in one pass, the cells ``rows`` of each ``last`` at ``solutes`` (S, cells)."""
+        moved = [m for m in moved if len(m[2])]
+        if not moved:
             return
-        rows = np.flatnonzero(~kept)
-        now = solutes[:, rows]
+        now = np.concatenate([solutes[:, rows] for _, solutes, rows in moved], axis=1)  # (S, m)
+        guess = np.concatenate([last.x[rows] for last, _, rows in moved])
         totals = now.T * (self.scale / LITRES_PER_M3)  # mol/L
-        last.x[rows] = x = self.speciation.solve(totals, last.x[rows], tol=self.tol)
-        last.rgb[:, rows] = self.optics.rgb(self.speciation.forms(totals, x)).T
-        last.response[:, rows] = (self.speciation.response(totals, x) * (self.scale / LITRES_PER_M3)).T
-        last.solutes[:, rows] = now
-        self.rows_solved += len(rows)
+        x = self.speciation.solve(totals, guess, tol=self.tol)
+        rgb = self.optics.rgb(self.speciation.forms(totals, x)).T
+        response = (self.speciation.response(totals, x) * (self.scale / LITRES_PER_M3)).T
+        start = 0
+        for last, _, rows in moved:
+            part = slice(start, start + len(rows))
+            last.x[rows], last.rgb[:, rows], last.response[:, rows] = x[part], rgb[:, part], response[:, part]
+            last.solutes[:, rows] = now[:, part]
+            start = part.stop
+        self.rows_solved += start
 
 
 @dataclass

@@ -12,12 +12,13 @@ and electroneutrality, with water's autoionisation ([OH-] = Kw / h), is
 
 F rises with x (each species' mean charge rises as it takes protons back), so the root is
 unique: dF/dx = ln 10 (h + Kw / h + sum_s C_s Var_s(f)) > 0. It is found by Newton on x,
-safeguarded by bisection inside a bracket that always holds the root. Newton on F crawls or
-overshoots where F is exponential in x (a cell whose pH is pH units away: base landing in
-acid), so a Newton step longer than a pH unit is replaced by the water step: the root of
-h - Kw / h + Q = 0 with the species' charge Q held at x's, exact when only strong acids and
-bases are dissolved. Ideal solutions: concentrations stand for activities (no ionic-strength
-correction).
+safeguarded by bisection inside a bracket that always holds the root. Newton on F crawls (at
+most 0.43 pH a step where water's h or Kw / h holds the slope) or overshoots (across neutral)
+where the root is pH units away: base landing in acid. There the water step is taken instead:
+the root of h - Kw / h + Q = 0 with the species' charge Q held at x's, exact when only strong
+acids and bases are dissolved; on the first step wherever water holds more than half of dF/dx
+(where the water step, repeated, would converge), and on any step longer than a pH unit.
+Ideal solutions: concentrations stand for activities (no ionic-strength correction).
 
 Pure numpy.
 """
@@ -125,6 +126,7 @@ class Speciation:
         lo, hi = np.full(cells, X_LOW), np.full(cells, X_HIGH)
         x = np.full(cells, -7.0) if guess is None else np.clip(np.asarray(guess, dtype=np.float64), X_LOW, X_HIGH)
         todo = np.arange(cells)
+        first = True
         for _ in range(MAX_ITERATIONS):
             at = x[todo]
             f, df = self.balance(at, totals[todo])
@@ -132,8 +134,11 @@ class Speciation:
             lo[todo] = low = np.where(below, at, lo[todo])
             hi[todo] = high = np.where(below, hi[todo], at)
             step = at - f / df
-            # Newton on an exponential overshoots a root pH units away across neutral
             far = ~(np.abs(step - at) <= FAR)  # NaN too
+            if first:  # from the last tick's root: where water holds most of dF/dx
+                h = np.exp(LN10 * at)
+                far |= LN10 * (h + self.kw / h) > 0.5 * df
+                first = False
             if far.any():
                 step[far] = self._water_step(at[far], f[far])
             new = np.where((step >= low) & (step <= high), step, 0.5 * (low + high))  # a bound itself may be the root

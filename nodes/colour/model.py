@@ -494,16 +494,29 @@ class ColourModel:
 
     def _cells(self, f: ColourField, key: str) -> tuple:
         """(wet cells (ny, nx) bool, their RGBA (w, 4), pH (w,)) of layer 0 of a field
-        carrying solutes; solved again only where a cell changed, and once per field version
-        (the image, the pH range and the pH grid of a tick share it)."""
+        carrying solutes; solved again only where a cell changed, once per field version (the
+        image, the pH range and the pH grid of a tick share it), and with every other field
+        asked for before that changed since: a tick's images are solved in one pass."""
         assert self.chem is not None
-        chem = self.chem
+        hit = self._reused.get(("cells", key))
+        if hit is None or hit[0] is not f or hit[1] != f.version:
+            fields = {key: f} | self._changed_cells()
+            found = {k: grid.carried(0) for k, grid in fields.items()}
+            answers = self.chem.colours_of([(carried, k, wet) for k, (wet, carried) in found.items()])
+            for (k, grid), (wet, _), answer in zip(fields.items(), found.values(), answers):
+                self._reused[("cells", k)] = (grid, grid.version, (wet, *answer))
+        return self._reused[("cells", key)][2]
 
-        def solve(f: ColourField) -> tuple:
-            wet, carried = f.carried(0)
-            return (wet, *chem.colours(carried, key=key, wet=wet))
-
-        return self._reuse(("cells", key), f, solve)
+    def _changed_cells(self) -> dict[str, ColourField]:
+        """The fields whose cells were asked for before (a surface or a DCS buffer) and that
+        changed since, by their :meth:`_cells` key."""
+        out = {}
+        for name, c in self._containers.items():
+            for key, grid in ((name, c.surface), (name + "/side", c.side)):
+                hit = self._reused.get(("cells", key))
+                if grid is not None and hit is not None and (hit[0] is not grid.field or hit[1] != grid.field.version):
+                    out[key] = grid.field
+        return out
 
     def _initial(self, c: _Container) -> np.ndarray:
         """What a unit of a container's scene liquid carries (S + 4,): its colour, and in a

@@ -5,7 +5,7 @@ The titration scene (``launch/scenes/titration.toml``) through the lab's scripte
 acid, dip it): the liquid model's ticks, done before timing, fed to a colour model with the
 scene's books (``Contents``) as the colour node feeds them. Each tick builds what a renderer
 is sent (the surface and DCS images of both containers), and the chemistry in it (speciation
-and colour of the cells that moved, ``CellChemistry.colours``) is timed, per setting of the
+and colour of the cells that moved, ``CellChemistry.colours_of``) is timed, per setting of the
 Newton tolerance and of when a cell is solved again (``ph_resolve``: its pH moved that far to
 first order; ``resolve``: a solute moved that far), with the solutes-only rule beside them: per
 tick its median, mean (with the spikes of a pour) and p99. The error: on every
@@ -39,23 +39,24 @@ SETTINGS = (  # (Newton tolerance, resolve, ph_resolve): the exact solve, each k
     (TOL, 1e-3, PH_RESOLVE),
     (TOL, RESOLVE, 1e-3),
     (TOL, RESOLVE, 1e-2),
-    (TOL, 1e-6, np.inf),  # solutes alone decide, as fine as the default's pH error needs
+    (TOL, 1e-6, np.inf),  # the solutes alone decide
 )
 TARGET_MS = 1.0
 CHECK_EVERY = 10  # ticks between error checks
 
 
 class _Timed:
-    """``CellChemistry.colours`` with its wall time added up (the bench's only instrument)."""
+    """``CellChemistry.colours_of`` (what ``colours`` calls too) with its wall time added up
+    (the bench's only instrument)."""
 
     def __init__(self, chem: CellChemistry) -> None:
-        self.chem, self.colours, self.ms, self.calls = chem, chem.colours, 0.0, 0
-        chem.colours = self  # type: ignore[method-assign]
+        self.chem, self.colours_of, self.ms, self.calls = chem, chem.colours_of, 0.0, 0
+        chem.colours_of = self  # type: ignore[method-assign]
 
     def __call__(self, *args, **kwargs):
         t = time.perf_counter()
         try:
-            return self.colours(*args, **kwargs)
+            return self.colours_of(*args, **kwargs)
         finally:
             self.ms += 1e3 * (time.perf_counter() - t)
             self.calls += 1

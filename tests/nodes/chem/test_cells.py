@@ -109,3 +109,21 @@ def test_on_a_grid_a_cell_keeps_its_answer_as_others_wet_and_dry(scene):
     shrunk.flat[0] = False
     chem.colours(np.vstack([carried[1:], carried[-1:]]), key="cup", wet=shrunk)
     assert chem.rows_solved == 31
+
+
+def test_grids_solved_together_give_each_its_own_answer_in_one_pass(scene):
+    together, alone = CellChemistry(scene, tol=1e-10), CellChemistry(scene, tol=1e-10)
+    tank, cup = front(together, 40), front(together, 25)[::-1]
+    passes = []
+    solve = together.speciation.solve
+    together.speciation.solve = lambda *a, **k: passes.append(len(a[0])) or solve(*a, **k)  # type: ignore[method-assign]
+    both = together.colours_of([(tank, "tank", None), (cup, "cup", None)])
+    assert passes == [65], "one Newton over both grids' cells"
+    for (rgba, ph), (carried, key) in zip(both, ((tank, "tank"), (cup, "cup"))):
+        own_rgba, own_ph = alone.colours(carried, key=key)
+        np.testing.assert_allclose(ph, own_ph, atol=1e-9)
+        np.testing.assert_allclose(rgba, own_rgba, atol=1e-9)
+    moved = cup.copy()
+    moved[3, together.keys.index("NaOH")] += 1e-3
+    together.colours_of([(tank, "tank", None), (moved, "cup", None)])
+    assert passes == [65, 1], "then only the cell that moved, whichever grid holds it"

@@ -19,7 +19,7 @@ from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.world.scene import load_scene
 
 from ..chem.test_cells import btb_ph
-from .test_model import ring
+from .test_model import body_faces, ring
 
 TITRATION = Path(__file__).resolve().parents[3] / "launch" / "scenes" / "titration.toml"
 LEVEL = 0.004 + 5e-3 / (2 * math.sqrt(2) * 0.12**2)  # 5 L in the octagonal tank
@@ -115,3 +115,21 @@ def test_once_mixed_the_ph_is_that_of_all_added_and_no_mole_is_lost():
     keys = model.chem.keys
     expected = {"HCl": 0.006 * 5.0, "NaOH": 0.1 * POURED_M3 * 1e3, "BTB": 4e-5 * volume_l}
     assert moles == pytest.approx([expected[k] for k in keys], rel=1e-5)
+
+
+def test_a_ticks_images_and_ph_are_solved_in_one_pass():
+    model = placed()
+    model.set_view(np.array([0.0, 0.2, 1.0]))  # a viewer and faces: the tank gets its DCS buffer
+    model.set_side_faces("tank", *body_faces(ring(8, 0.12, y=LEVEL), 0.004))
+    assert model.chem is not None
+    passes = []
+    solve = model.chem.speciation.solve
+    model.chem.speciation.solve = lambda *a, **k: passes.append(len(a[0])) or solve(*a, **k)  # type: ignore[method-assign]
+    assert model.surface("tank") is not None and model.side("tank") is not None  # both asked for once
+    pour(model)
+    model.step(1 / 120)
+    passes.clear()
+    model.surface("tank")
+    assert len(passes) == 1, "the surface and the DCS buffer that changed, together"
+    model.side("tank"), model.ph("tank"), model.ph_range("tank")
+    assert len(passes) == 1, "then nothing more"
