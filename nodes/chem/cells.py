@@ -118,9 +118,8 @@ class CellChemistry:
         """The cells of ``last`` whose ``solutes`` (S, cells) per weight moved too far from what
         they were solved at (never solved: NaN, moved)."""
         move = solutes - last.solutes
-        kept = np.abs(move).max(axis=0) <= self.resolve
-        kept &= np.abs((move * last.response).sum(axis=0)) <= self.ph_resolve
-        return np.flatnonzero(~kept)
+        drift = np.abs(np.einsum("sc,sc->c", move, last.response))  # NaN: never solved
+        return np.flatnonzero(~((drift <= self.ph_resolve) & (np.abs(move, out=move).max(axis=0) <= self.resolve)))
 
     def _solve(self, moved: list[tuple[_Solved, np.ndarray, np.ndarray]]) -> None:
         """Solve again, in one pass, the cells ``rows`` of each ``last`` at ``solutes`` (S, cells)."""
