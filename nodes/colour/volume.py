@@ -80,6 +80,7 @@ class VolumeField:
         self._heights = self._along(self.up)  # (nz, ny, nx) m along ``up``
         self._diffuser: Diffuser | None = None
         self._since_check = 0
+        self._probe = 0  # the last deposit's voxel (flat index), for _surely_mixing
 
     def _along(self, direction) -> np.ndarray:
         """Each voxel centre's coordinate along ``direction`` (3,) (nz, ny, nx) m."""
@@ -208,6 +209,7 @@ class VolumeField:
         share = active / active.sum(axis=1, keepdims=True)  # (n, m): each event's weight, spread
         amounts = weights[:, None] * np.column_stack([np.ones(len(weights)), carried])  # (n, Q)
         cells = flat[active]
+        self._probe = int(cells[-1])
         per_sample = (share[..., None] * amounts[:, None, :])[active]  # (k, Q)
         size = self.u[0].size
         target = self.u.reshape(len(self.u), -1)
@@ -263,7 +265,27 @@ class VolumeField:
 
     def is_flat(self) -> bool:
         """Whether every active voxel holding liquid carries, per weight, what the body's average
-        does, within ``flat_tol``."""
+        does, within ``flat_tol``. A body still mixing (the usual case) is usually found out
+        by a few voxels first (:meth:`_surely_mixing`), not a pass over all of them."""
+        return not self._surely_mixing() and self._flat_everywhere()
+
+    def _surely_mixing(self) -> bool:
+        """Whether two of the last deposit's voxel and the first and last active one differ
+        in what they carry per weight by more than 2 ``flat_tol``: then one of them is more
+        than ``flat_tol`` from the average, whatever it is."""
+        mask = self.mask.reshape(-1)
+        if not mask.any():
+            return False
+        samples = np.array([self._probe, np.argmax(mask), mask.size - 1 - np.argmax(mask[::-1])])
+        flat = self.u.reshape(len(self.u), -1)[:, samples]
+        wet = (flat[0] > 0) & self.mask.reshape(-1)[samples]
+        if np.count_nonzero(wet) < 2:
+            return False
+        held = flat[1:, wet] / flat[0, wet]  # (Q - 1, w)
+        return bool((held.max(axis=1) - held.min(axis=1)).max() > 2 * self.flat_tol)
+
+    def _flat_everywhere(self) -> bool:
+        """:meth:`is_flat` by the pass over every active voxel."""
         p = self.u[0][self.mask]
         if not (p > 0).any():
             return True

@@ -129,6 +129,23 @@ def test_a_field_at_rest_costs_nothing_until_something_comes():
     assert steps[0] > 0 and steps[-1] == 0 and field.resting
 
 
+def test_the_rest_check_agrees_with_a_pass_over_every_voxel_through_mixing():
+    """The few voxels sampled first only ever say "mixing" where the whole pass would too."""
+    field = cup()
+    field.set_mask(field.mask_for(UPRIGHT, np.zeros(3), 0.04))
+    field.fill(100.0, BLUE)
+    field.deposit_many(np.array([[0.01, 0.04, 0.0]]), np.array([1.0]), RED[None])
+    seen = set()
+    for tick in range(3000):
+        if tick % 50 == 0:
+            whole = field._flat_everywhere()
+            assert field.is_flat() == whole
+            seen.add(whole)
+        field.resting = False
+        field.step(0.5)
+    assert seen == {False, True}, "both mixing and flat states were checked"
+
+
 def lab_run(sides: str, ticks: int, eye=(0.0, 0.6, 0.9)):
     """The lab scene's liquid and a float64 colour model stepped together, the cup under the
     faucet for the first half, then tipped over the tank: yields (tick, liquid, model). The
