@@ -12,12 +12,13 @@ and electroneutrality, with water's autoionisation ([OH-] = Kw / h), is
 
 F rises with x (each species' mean charge rises as it takes protons back), so the root is
 unique: dF/dx = ln 10 (h + Kw / h + sum_s C_s Var_s(f)) > 0. It is found by Newton on x,
-safeguarded by bisection inside a bracket that always holds the root. Newton on F crawls (at
-most 0.43 pH a step where water's h or Kw / h holds the slope) or overshoots (across neutral)
-where the root is pH units away: base landing in acid. There the water step is taken instead:
-the root of h - Kw / h + Q = 0 with the species' charge Q held at x's, exact when only strong
-acids and bases are dissolved; on the first step wherever water holds more than half of dF/dx
-(where the water step, repeated, would converge), and on any step longer than a pH unit.
+safeguarded by bisection inside a bracket that always holds the root. From the last tick's
+root, Newton on F crawls (at most 0.43 pH a step where water's h or Kw / h holds the slope) or
+overshoots (across neutral) where the root is pH units away: base landing in acid. So the first
+step there is the water step instead: the root of h - Kw / h + Q = 0 with the species' charge Q
+held at x's, exact when only strong acids and bases are dissolved; taken where Newton's step
+is longer than a pH unit or water holds more than half of dF/dx. Later steps are Newton's: the
+water step ignores how the charge moves, which near a buffer sends it back across the root.
 Ideal solutions: concentrations stand for activities (no ionic-strength correction).
 
 Pure numpy.
@@ -37,7 +38,7 @@ PKW_TABLE = ((0.0, 14.944), (10.0, 14.535), (20.0, 14.167), (25.0, 13.995), (30.
 X_LOW, X_HIGH = -18.0, 4.0  # log10 [H+]: pH -4 to 18 holds every liquid the lab can mix
 TOL = 1e-12  # |dx| at which a cell has converged (pH units)
 MAX_ITERATIONS = 100
-FAR = 1.0  # pH units: a longer Newton step is replaced by a water step (see `Speciation.solve`)
+FAR = 1.0  # pH units: a longer first Newton step is replaced by the water step (see the module docstring)
 
 
 def pkw(temperature_c: float) -> float:
@@ -134,13 +135,11 @@ class Speciation:
             lo[todo] = low = np.where(below, at, lo[todo])
             hi[todo] = high = np.where(below, hi[todo], at)
             step = at - f / df
-            far = ~(np.abs(step - at) <= FAR)  # NaN too
-            if first:  # from the last tick's root: where water holds most of dF/dx
+            if first:  # from the last tick's root: where water holds most of dF/dx, or far
                 h = np.exp(LN10 * at)
-                far |= LN10 * (h + self.kw / h) > 0.5 * df
-                first = False
-            if far.any():
+                far = ~(np.abs(step - at) <= FAR) | (LN10 * (h + self.kw / h) > 0.5 * df)  # NaN too
                 step[far] = self._water_step(at[far], f[far])
+                first = False
             new = np.where((step >= low) & (step <= high), step, 0.5 * (low + high))  # a bound itself may be the root
             done = np.abs(new - at) < tol
             x[todo] = new
