@@ -81,6 +81,7 @@ class VolumeField:
         self._diffuser: Diffuser | None = None
         self._since_check = 0
         self._probe = 0  # the last deposit's voxel (flat index), for _surely_mixing
+        self._box: tuple[slice, slice, slice] | None = None  # box() of the mask, made again as it changes
 
     def _along(self, direction) -> np.ndarray:
         """Each voxel centre's coordinate along ``direction`` (3,) (nz, ny, nx) m."""
@@ -151,7 +152,7 @@ class VolumeField:
                 for q in range(len(flat)):
                     flat[q] += np.bincount(targets, moved[q], minlength=flat.shape[1])
         self.mask = mask.copy()
-        self._diffuser = None
+        self._diffuser, self._box = None, None
         self._wake()
         return True
 
@@ -311,16 +312,27 @@ class VolumeField:
 
     def box(self) -> tuple[slice, slice, slice]:
         """The active voxels' bounding box (z, y, x slices); empty slices when none is active."""
-        found = np.nonzero(self.mask)
-        if not found[0].size:
-            return (slice(0, 0),) * 3
-        z, y, x = (slice(int(a.min()), int(a.max()) + 1) for a in found)
-        return z, y, x
+        if self._box is None:
+            found = np.nonzero(self.mask)
+            if not found[0].size:
+                self._box = (slice(0, 0),) * 3
+            else:
+                z, y, x = (slice(int(a.min()), int(a.max()) + 1) for a in found)
+                self._box = z, y, x
+        return self._box
 
     def rgba(self, box: tuple = (slice(None),) * 3) -> np.ndarray:
         """Each voxel's colour (nz, ny, nx, 4) as uint8 (x 255, rounded), over ``box`` only if
-        given; zero where dry."""
-        return colour_bytes(self.carried(box, last=COLOUR))
+        given; zero where dry: what :func:`colour_bytes` makes of :meth:`carried`, a channel at a
+        time into the bytes (a fourth of the passes and none of the float copies: a body's
+        image, 200,000 voxels, is sent 60 times a second)."""
+        u = self.u[(slice(None), *box)]
+        with np.errstate(divide="ignore"):
+            per_weight = np.where(u[0] > 0, 255.0 / u[0], 0.0)
+        out = np.empty(u.shape[1:] + (COLOUR,), dtype=np.uint8)
+        for channel, q in enumerate(u[-COLOUR:]):
+            out[..., channel] = np.clip(q * per_weight, 0.0, 255.0) + 0.5  # truncating x + 0.5 rounds x >= 0
+        return out
 
 
 def colour_bytes(rgba: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.reference import exact
 from liquidlab.nodes.colour.stepper import ColourStepper
-from liquidlab.nodes.colour.volume import PLUNGE_M, VolumeField
+from liquidlab.nodes.colour.volume import PLUNGE_M, VolumeField, colour_bytes
 from liquidlab.nodes.liquid.model import LiquidModel
 from liquidlab.nodes.world.geometry import cavity, outer, planes, transformed
 from liquidlab.nodes.world.scene import ContainerSpec, load_scene
@@ -144,6 +144,20 @@ def test_the_rest_check_agrees_with_a_pass_over_every_voxel_through_mixing():
         field.resting = False
         field.step(0.5)
     assert seen == {False, True}, "both mixing and flat states were checked"
+
+
+def test_the_image_bytes_are_the_rounded_colour_of_each_voxel_and_zero_where_dry():
+    field = cup()
+    field.set_mask(field.mask_for(UPRIGHT, np.zeros(3), 0.04))
+    field.fill(100.0, BLUE)
+    field.deposit_many(np.array([[0.01, 0.04, 0.0]]), np.array([5.0]), RED[None])
+    for _ in range(20):
+        field.step(0.5)
+    box = field.box()
+    for where in ((slice(None),) * 3, box):
+        expected = colour_bytes(field.carried(where, last=4))
+        np.testing.assert_array_equal(field.rgba(where), expected)
+    assert (field.rgba()[~field.mask] == 0).all() and len(np.unique(field.rgba()[field.mask][:, 0])) > 10
 
 
 def lab_run(sides: str, ticks: int, eye=(0.0, 0.6, 0.9)):
