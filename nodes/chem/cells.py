@@ -13,13 +13,16 @@ the fields' float32 holds it to ~1e-7 of that). A cell's "carried" vector per un
   is painted white, so a solution alone shows its chemistry's colour, and a painted liquid in
   no solution shows its paint; both mixed in one cell show the product.
 
-Under a key (one image of one field) a cell is solved again, from its last pH, and its light
-computed again only once what it holds has moved far enough from what it was solved at: its pH
-by more than ``ph_resolve`` to first order (the root's response dx/dc, kept from its solve,
-times the move), or any solute by more than ``resolve`` (in units of c_ref; this bounds the
-indicators' own share of the colour and the first-order step). A diffusing front away from
+Under a key (one image of one field) a cell is solved again, and its light computed again,
+only once what it holds has moved far enough from what it was solved at: its pH by more
+than ``ph_resolve`` to first order (the root's response dx/dc, kept from its solve, times the
+move), or any solute by more than ``resolve`` (in units of c_ref; this bounds the indicators'
+own share of the colour and the first-order step). A diffusing front away from
 the equivalence point moves a cell's pH far slower than its solutes, so most cells keep their
-answer through most ticks, and a field at rest costs nothing.
+answer through most ticks, and a field at rest costs nothing. A cell solved again starts
+Newton from its pH to first order (its last root plus the response times the move, at most
+``PREDICT`` away). What a key keeps is float32, as the fields hold what they carry; the pH is
+solved in float64.
 
 Pure numpy.
 """
@@ -36,9 +39,10 @@ from .species import table
 
 LITRES_PER_M3 = 1000.0
 WHITE = (1.0, 1.0, 1.0, 1.0)  # the painted colour of a solution's own liquid
-TOL = 1e-2  # pH units: the Newton tolerance per cell (its last step lands far below: bench chem)
+TOL = 1e-3  # pH units: the Newton tolerance per cell (1e-2 costs as much, for ten times the colour error: bench chem)
 PH_RESOLVE = 3e-3  # a cell is solved again once its pH moved this much to first order (bench chem)
 RESOLVE = 1e-2  # ... or a solute moved this much (c_ref units; bench chem)
+PREDICT = 1.0  # pH units: the longest first-order step taken as Newton's start
 
 
 def molarities(scene) -> tuple[list[str], dict[str, np.ndarray]]:
@@ -91,14 +95,14 @@ class CellChemistry:
         that moved in any of them are solved together, as numpy's cost is mostly per call."""
         held = []
         for carried, key, wet in grids:
-            by_channel = np.asarray(carried, dtype=np.float64).T  # (S + 4, cells): each row one pass
+            by_channel = np.asarray(carried, dtype=np.float32).T  # (S + 4, cells), as the fields hold it
             last = self._held(key, wet, by_channel.shape[1])
-            held.append((by_channel, last, self._moved(last, by_channel[: self.solutes])))
+            held.append((by_channel, last, *self._moved(last, by_channel[: self.solutes])))
             if key is not None:
                 self._last[key] = last
-        self._solve([(last, by_channel[: self.solutes], rows) for by_channel, last, rows in held])
+        self._solve([(last, by_channel[: self.solutes], rows, guess) for by_channel, last, rows, guess in held])
         out = []
-        for by_channel, last, _ in held:
+        for by_channel, last, *_ in held:
             rgba = np.empty_like(by_channel[self.solutes :])
             np.multiply(by_channel[self.solutes : -1], last.rgb, out=rgba[:3])
             rgba[3] = by_channel[-1]
@@ -114,26 +118,31 @@ class CellChemistry:
             return last
         return _Solved.fresh(self.solutes, cells, wet)
 
-    def _moved(self, last: _Solved, solutes: np.ndarray) -> np.ndarray:
+    def _moved(self, last: _Solved, solutes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The cells of ``last`` whose ``solutes`` (S, cells) per weight moved too far from what
-        they were solved at (never solved: NaN, moved)."""
+        they were solved at (never solved: NaN, moved), and where their log10 [H+] is to first
+        order (Newton's start: within ``PREDICT`` of the last root)."""
         move = solutes - last.solutes
-        drift = np.abs(np.einsum("sc,sc->c", move, last.response))  # NaN: never solved
-        return np.flatnonzero(~((drift <= self.ph_resolve) & (np.abs(move, out=move).max(axis=0) <= self.resolve)))
+        drift = np.einsum("sc,sc->c", move, last.response)  # NaN: never solved
+        near = (np.abs(drift) <= self.ph_resolve) & (np.abs(move, out=move).max(axis=0) <= self.resolve)
+        rows = np.flatnonzero(~near)
+        step = np.clip(drift[rows], -PREDICT, PREDICT)
+        return rows, last.x[rows] + np.where(np.isnan(step), 0.0, step)
 
-    def _solve(self, moved: list[tuple[_Solved, np.ndarray, np.ndarray]]) -> None:
-        """Solve again, in one pass, the cells ``rows`` of each ``last`` at ``solutes`` (S, cells)."""
+    def _solve(self, moved: list[tuple[_Solved, np.ndarray, np.ndarray, np.ndarray]]) -> None:
+        """Solve again, in one pass, the cells ``rows`` of each ``last`` at ``solutes`` (S, cells),
+        Newton from ``guess`` (rows,)."""
         moved = [m for m in moved if len(m[2])]
         if not moved:
             return
-        now = np.concatenate([solutes[:, rows] for _, solutes, rows in moved], axis=1)  # (S, m)
-        guess = np.concatenate([last.x[rows] for last, _, rows in moved])
+        now = np.concatenate([solutes[:, rows] for _, solutes, rows, _ in moved], axis=1)  # (S, m)
+        guess = np.concatenate([guess for *_, guess in moved])
         totals = now.T * (self.scale / LITRES_PER_M3)  # mol/L
         x = self.speciation.solve(totals, guess, tol=self.tol)
         rgb = self.optics.rgb(self.speciation.forms(totals, x)).T
         response = (self.speciation.response(totals, x) * (self.scale / LITRES_PER_M3)).T
         start = 0
-        for last, _, rows in moved:
+        for last, _, rows, _ in moved:
             part = slice(start, start + len(rows))
             last.x[rows], last.rgb[:, rows], last.response[:, rows] = x[part], rgb[:, part], response[:, part]
             last.solutes[:, rows] = now[:, part]
@@ -146,28 +155,28 @@ class _Solved:
     """What a key's cells were last solved at and gave, one column per cell."""
 
     wet: np.ndarray | None  # the grid's mask placing the cells (None: matched by order)
-    solutes: np.ndarray  # (S, cells) per weight, as solved (NaN: never)
-    response: np.ndarray  # (S, cells) dx / d(solute per weight) there
-    x: np.ndarray  # (cells,) log10 [H+]
-    rgb: np.ndarray  # (3, cells) the light through them, linear sRGB
+    solutes: np.ndarray  # (S, cells) float32 per weight, as solved (NaN: never)
+    response: np.ndarray  # (S, cells) float32 dx / d(solute per weight) there
+    x: np.ndarray  # (cells,) float64 log10 [H+]
+    rgb: np.ndarray  # (3, cells) float32 the light through them, linear sRGB
 
     @classmethod
     def fresh(cls, solutes: int, cells: int, wet: np.ndarray | None) -> _Solved:
         """Cells never solved."""
-        nan = np.full((solutes, cells), np.nan)
-        return cls(
-            None if wet is None else wet.copy(), nan, np.zeros_like(nan), np.full(cells, -7.0), np.ones((3, cells))
-        )
+        nan = np.full((solutes, cells), np.nan, dtype=np.float32)
+        light = np.ones((3, cells), dtype=np.float32)
+        return cls(None if wet is None else wet.copy(), nan, np.zeros_like(nan), np.full(cells, -7.0), light)
 
     def moved_to(self, wet: np.ndarray) -> _Solved:
-        """The same cells placed by a new mask ``wet``: those wet before keep their answer."""
+        """The same cells placed by a new mask ``wet``: those wet before keep their answer, the
+        others take a never-solved cell's (one column appended, so that each array is one take)."""
         assert self.wet is not None
-        place = np.full(wet.size, -1)
-        place[np.flatnonzero(self.wet)] = np.arange(len(self.x))
-        source = place[np.flatnonzero(wet)]
-        held = source >= 0
-        out = _Solved.fresh(len(self.solutes), len(source), wet)
-        for new, old in ((out.solutes, self.solutes), (out.response, self.response), (out.rgb, self.rgb)):
-            new[:, held] = old[:, source[held]]
-        out.x[held] = self.x[source[held]]
-        return out
+        place = np.full(wet.size, len(self.x))
+        place[self.wet.ravel()] = np.arange(len(self.x))
+        source = place[wet.ravel()]
+        blank = _Solved.fresh(len(self.solutes), 1, None)
+        pairs = zip(self._arrays(), blank._arrays(), strict=True)
+        return _Solved(wet.copy(), *(np.concatenate([old, new], axis=-1).take(source, axis=-1) for old, new in pairs))
+
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        return self.solutes, self.response, self.x, self.rgb

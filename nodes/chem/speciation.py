@@ -70,6 +70,10 @@ class Speciation:
             self.log_k[i, : len(s.forms)] = -np.concatenate([[0.0], np.cumsum(s.pka)])
         self.lost = np.arange(width, dtype=np.float64)  # f: protons lost by form f
         self.depth = np.array([len(s.forms) - 1 for s in self.species], dtype=np.float64)  # n per species
+        # ln of form f's term is ln 10 ((n - f) x + log K_1...K_f): its slope and offset (Fmax, S, 1)
+        self._slope = (LN10 * (self.depth[None, :] - self.lost[:, None]))[:, :, None]
+        self._offset = (LN10 * self.log_k.T)[:, :, None]
+        self._powers = np.stack([self.lost, self.lost**2])  # (2, Fmax): f and f^2, for <f> and <f^2>
 
     def fractions(self, x: np.ndarray) -> np.ndarray:
         """alpha (cells, S, Fmax) at log10 [H+] = ``x`` (cells,); 0 for forms a species lacks."""
@@ -78,9 +82,9 @@ class Speciation:
     def _alpha(self, x: np.ndarray) -> np.ndarray:
         """alpha (Fmax, S, cells): cells last, so that the sums over forms are whole-array adds
         (numpy reduces a short last axis slowly), and exp for 10**, which it vectorises."""
-        log_terms = (self.depth[None, :, None] - self.lost[:, None, None]) * x + self.log_k.T[:, :, None]
+        log_terms = self._slope * x + self._offset
         log_terms -= log_terms.max(axis=0)
-        terms = np.exp(LN10 * log_terms)
+        terms = np.exp(log_terms, out=log_terms)
         return terms / terms.sum(axis=0)
 
     def balance(self, x: np.ndarray, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -99,16 +103,14 @@ class Speciation:
         """Each species' mean charge z_0 - <f> (S, cells), F and dF/dx (cells,) at ``x`` (cells,)."""
         charge, var = self._moments(x)
         h = np.exp(LN10 * x)
-        f = h - self.kw / h + (totals.T * charge).sum(axis=0)
-        return charge, f, LN10 * (h + self.kw / h + (totals.T * var).sum(axis=0))
+        water = self.kw / h
+        f = h - water + np.einsum("cs,sc->c", totals, charge)
+        return charge, f, LN10 * (h + water + np.einsum("cs,sc->c", totals, var))
 
     def _moments(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each species' mean charge z_0 - <f> and the variance of f (S, cells) at ``x`` (cells,)."""
-        alpha = self._alpha(x)
-        lost = self.lost[:, None, None]
-        mean = (alpha * lost).sum(axis=0)  # <f>
-        var = (alpha * lost**2).sum(axis=0) - mean**2
-        return self.top_charge[:, None] - mean, np.maximum(var, 0.0)
+        mean, square = np.einsum("fsc,kf->ksc", self._alpha(x), self._powers)  # <f>, <f^2>
+        return self.top_charge[:, None] - mean, np.maximum(square - mean * mean, 0.0)
 
     def _water_step(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
         """log10 h where h - Kw / h + Q = 0, Q = F(x) - (h - Kw / h) the species' charge at
@@ -124,28 +126,24 @@ class Speciation:
         (cells,) starts Newton there (the last tick's answer), else at pH 7."""
         totals = np.atleast_2d(np.asarray(totals, dtype=np.float64))
         cells = len(totals)
-        lo, hi = np.full(cells, X_LOW), np.full(cells, X_HIGH)
         x = np.full(cells, -7.0) if guess is None else np.clip(np.asarray(guess, dtype=np.float64), X_LOW, X_HIGH)
-        todo = np.arange(cells)
-        first = True
-        for _ in range(MAX_ITERATIONS):
-            at = x[todo]
-            f, df = self.balance(at, totals[todo])
+        # the cells not done yet, each with its point, its totals and its bracket
+        todo, at, held, low, high = np.arange(cells), x.copy(), totals, np.full(cells, X_LOW), np.full(cells, X_HIGH)
+        for iteration in range(MAX_ITERATIONS):
+            f, df = self.balance(at, held)
             below = f < 0
-            lo[todo] = low = np.where(below, at, lo[todo])
-            hi[todo] = high = np.where(below, hi[todo], at)
+            low, high = np.where(below, at, low), np.where(below, high, at)
             step = at - f / df
-            if first:  # from the last tick's root: where water holds most of dF/dx, or far
+            if iteration == 0:  # from the last tick's root: where water holds most of dF/dx, or far
                 h = np.exp(LN10 * at)
                 far = ~(np.abs(step - at) <= FAR) | (LN10 * (h + self.kw / h) > 0.5 * df)  # NaN too
                 step[far] = self._water_step(at[far], f[far])
-                first = False
             new = np.where((step >= low) & (step <= high), step, 0.5 * (low + high))  # a bound itself may be the root
-            done = np.abs(new - at) < tol
             x[todo] = new
-            todo = todo[~done]
-            if not len(todo):
+            going = ~(np.abs(new - at) < tol)  # NaN: not done
+            if not going.any():
                 break
+            todo, at, held, low, high = todo[going], new[going], held[going], low[going], high[going]
         return x
 
     def ph(self, totals: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:

@@ -180,10 +180,11 @@ class ColourField:
         return out
 
     def carried(self, layer: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """(wet cells (ny, nx) bool, what a unit of each carries (wet, Q - 1) float64): Q / P
-        of one layer's active cells with weight, solutes first (see the module docstring)."""
+        """(wet cells (ny, nx) bool, what a unit of each carries (wet, Q - 1) float32, the
+        field's own precision): Q / P of one layer's active cells with weight, solutes first
+        (see the module docstring)."""
         wet = self.mask & (self.u[0, layer] > 0)
-        return wet, (self.u[1:, layer][:, wet] / self.u[0, layer][wet].astype(np.float64)).T
+        return wet, (self.u[1:, layer][:, wet] / self.u[0, layer][wet]).T
 
     # -- mask ---------------------------------------------------------------------------
     def set_mask(self, mask: np.ndarray) -> bool:
@@ -425,15 +426,17 @@ class ColourField:
         return bool(np.array_equal(self.u[-1][where], self.u[0][where]))
 
     def __getstate__(self) -> dict:
-        """For a snapshot: what the mask gives (its active cells and regions) and the nearest
-        cells' order are made again on reading, not stored (a fifth of a DCS buffer's bytes)."""
-        derived = ("_active", "_labels", "_near_order")
+        """For a snapshot: what the mask gives (its active cells and regions, its diffuser) and
+        the nearest cells' order are made again on reading, not stored (a fifth of a DCS
+        buffer's bytes, and most of the pickling: the diffuser's masks are views)."""
+        derived = ("_active", "_labels", "_near_order", "_diffuser")
         return {k: v for k, v in self.__dict__.items() if k not in derived} | {"_near_key": None}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._active = np.argwhere(self.mask)
         self._labels = ndimage.label(self.mask)[0]
+        self._diffuser = Diffuser(self.mask, len(self.u), self.u.shape[1], self.u.dtype)
 
     def _set_mask_state(self, mask: np.ndarray) -> None:
         self.mask = mask.copy()

@@ -34,7 +34,7 @@ SCENE = SCENES / "titration.toml"
 SETTINGS = (  # (Newton tolerance, resolve, ph_resolve): the exact solve, each knob alone from the default
     (1e-12, 0.0, 0.0),
     (TOL, RESOLVE, PH_RESOLVE),
-    (1e-3, RESOLVE, PH_RESOLVE),
+    (1e-2, RESOLVE, PH_RESOLVE),
     (3e-2, RESOLVE, PH_RESOLVE),
     (TOL, 1e-3, PH_RESOLVE),
     (TOL, RESOLVE, 1e-3),

@@ -44,7 +44,7 @@ def test_every_cell_has_the_ph_of_its_own_charge_balance(scene):
     chem = CellChemistry(scene, tol=1e-10)
     carried = front(chem, 60)
     _, ph = chem.colours(carried)
-    molar = chem.molar_of(carried) / 1000.0  # mol/L
+    molar = chem.molar_of(carried.astype(np.float32)) / 1000.0  # mol/L, as the chemistry takes it
     expected = [btb_ph(*m[[chem.keys.index(k) for k in ("HCl", "NaOH", "BTB")]]) for m in molar]
     assert ph == pytest.approx(expected, abs=1e-8)
     assert ph.min() < 3 and ph.max() > 12  # through the equivalence point
@@ -71,6 +71,26 @@ def test_only_the_cells_whose_ph_or_solutes_moved_beyond_resolve_are_solved_agai
     assert ph[acid] == first_ph[acid] and np.array_equal(rgba[acid], first_rgba[acid])
     assert abs(fresh_ph[acid] - ph[acid]) < 1e-6, "and the acid cell kept a pH still right"
     assert ph == pytest.approx(fresh_ph, abs=1e-3) and rgba == pytest.approx(fresh_rgba, abs=1e-3)
+
+
+def test_a_cell_solved_again_starts_newton_from_its_ph_to_first_order(scene):
+    """Its last root plus the response times the move: a small move past ``ph_resolve`` at
+    the equivalence point is solved in one Newton pass (from the last root itself, Newton's
+    first step there exceeds tol)."""
+    chem = CellChemistry(scene, tol=1e-3, resolve=1.0, ph_resolve=1e-3)
+    carried = front(chem, 400)
+    _, ph = chem.colours(carried, key="tank")
+    cell = int(np.argmin(np.abs(ph - 7.0)))  # buffered by the indicator alone: steep
+    moved = carried.copy()
+    moved[cell, chem.keys.index("NaOH")] += 1e-5
+    passes = []
+    balance = chem.speciation.balance
+    chem.speciation.balance = lambda *a: passes.append(len(a[0])) or balance(*a)  # type: ignore[method-assign]
+    _, moved_ph = chem.colours(moved, key="tank")
+    exact = CellChemistry(scene, tol=1e-12).colours(moved)[1][cell]
+    assert abs(moved_ph[cell] - ph[cell]) > 10 * chem.tol, "the move is past ph_resolve and past tol"
+    assert passes == [1], "one cell, one Newton pass"
+    assert moved_ph[cell] == pytest.approx(exact, abs=1e-6)
 
 
 def test_a_different_count_of_cells_is_solved_anew_and_keys_are_apart(scene):

@@ -233,3 +233,22 @@ def test_solutes_are_carried_as_the_weight_is_conserved_positive_and_within_what
     lows, highs = np.min(inputs, axis=0)[:2], np.max(inputs, axis=0)[:2]
     assert (ratios.min(axis=1) >= lows - 1e-5).all() and (ratios.max(axis=1) <= highs + 1e-5).all()
     assert f.solutes == 2 and f.totals()[1].shape == (4,)
+
+
+def test_a_pickled_field_steps_bit_for_bit_as_the_original_and_stores_no_diffuser():
+    """The colour node's snapshot pickles its fields (DESIGN 2.4): the diffuser, made from the
+    mask, is made again on reading instead of stored (its masks are views, pickled as copies)."""
+    import pickle
+
+    f = filled(disk(100, 45.0), dtype=np.float32)
+    f.deposit((50, 20), 40.0, RED)
+    f.step(0.8)
+    buffers: list = []
+    stream = pickle.dumps(f, protocol=5, buffer_callback=buffers.append)
+    assert len(stream) < 0.01 * f.u.nbytes, "only the field's own arrays, out of band"
+    copy = pickle.loads(stream, buffers=buffers)
+    for field in (f, copy):
+        for _ in range(5):
+            field.deposit((50, 60), 5.0, BLUE)
+            field.step(0.8)
+    assert np.array_equal(copy.u, f.u)
