@@ -61,7 +61,11 @@ class CellChemistry:
         self.keys, self.molar = molarities(scene)
         species = [table().species[k] for k in self.keys]
         self.speciation = Speciation(species, scene.chemistry.temperature_c)
-        self.optics = Optics(species, scene.chemistry.path_cm)
+        # the light depends only on the species with a coloured form: their forms alone
+        self._coloured = np.array([i for i, s in enumerate(species) if s.coloured], dtype=int)
+        coloured = [species[i] for i in self._coloured]
+        self._coloured_forms = Speciation(coloured, scene.chemistry.temperature_c)
+        self.optics = Optics(coloured, scene.chemistry.path_cm)
         stacked = np.array(list(self.molar.values()))  # (solutions + 1, S)
         self.scale = np.where(stacked.max(axis=0) > 0, stacked.max(axis=0), 1.0)  # c_ref (S,) mol/m^3
         self.tol, self.resolve, self.ph_resolve = float(tol), float(resolve), float(ph_resolve)
@@ -135,17 +139,20 @@ class CellChemistry:
         moved = [m for m in moved if len(m[2])]
         if not moved:
             return
-        now = np.concatenate([solutes[:, rows] for _, solutes, rows, _ in moved], axis=1)  # (S, m)
+        now = np.concatenate([solutes.take(rows, axis=1) for _, solutes, rows, _ in moved], axis=1)  # (S, m)
         guess = np.concatenate([guess for *_, guess in moved])
         totals = now.T * (self.scale / LITRES_PER_M3)  # mol/L
-        x = self.speciation.solve(totals, guess, tol=self.tol)
-        rgb = self.optics.rgb(self.speciation.forms(totals, x)).T
-        response = (self.speciation.response(totals, x) * (self.scale / LITRES_PER_M3)).T
+        response = np.empty_like(totals)  # dx / d(mol/L), at most tol from the root
+        x = self.speciation.solve(totals, guess, tol=self.tol, response=response)
+        rgb = self.optics.rgb(self._coloured_forms.forms(totals[:, self._coloured], x)).T
+        response = (response * (self.scale / LITRES_PER_M3)).T
         start = 0
         for last, _, rows, _ in moved:
             part = slice(start, start + len(rows))
-            last.x[rows], last.rgb[:, rows], last.response[:, rows] = x[part], rgb[:, part], response[:, part]
-            last.solutes[:, rows] = now[:, part]
+            last.x[rows] = x[part]
+            for kept, found in ((last.rgb, rgb), (last.response, response), (last.solutes, now)):
+                for row, values in zip(kept, found[:, part], strict=True):  # a row at a time: 3x numpy's 2-D put
+                    row[rows] = values
             start = part.stop
         self.rows_solved += start
 

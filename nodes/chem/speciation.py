@@ -121,16 +121,20 @@ class Speciation:
         h_root = np.where(charge > 0, 2.0 * self.kw / (root + charge), 0.5 * (root - charge))  # no cancellation
         return np.log10(np.maximum(h_root, 10.0**X_LOW))
 
-    def solve(self, totals: np.ndarray, guess: np.ndarray | None = None, tol: float = TOL) -> np.ndarray:
+    def solve(
+        self, totals: np.ndarray, guess: np.ndarray | None = None, tol: float = TOL, response: np.ndarray | None = None
+    ) -> np.ndarray:
         """log10 [H+] (cells,) for ``totals`` (cells, S) mol/L, each cell to ``tol``; ``guess``
-        (cells,) starts Newton there (the last tick's answer), else at pH 7."""
+        (cells,) starts Newton there (the last tick's answer), else at pH 7. ``response``
+        (cells, S), when given, is filled with :meth:`response` at each cell's last Newton
+        point (within ``tol`` of its root), which costs no pass of its own."""
         totals = np.atleast_2d(np.asarray(totals, dtype=np.float64))
         cells = len(totals)
         x = np.full(cells, -7.0) if guess is None else np.clip(np.asarray(guess, dtype=np.float64), X_LOW, X_HIGH)
         # the cells not done yet, each with its point, its totals and its bracket
         todo, at, held, low, high = np.arange(cells), x.copy(), totals, np.full(cells, X_LOW), np.full(cells, X_HIGH)
         for iteration in range(MAX_ITERATIONS):
-            f, df = self.balance(at, held)
+            charge, f, df = self._terms(at, held)
             below = f < 0
             low, high = np.where(below, at, low), np.where(below, high, at)
             step = at - f / df
@@ -141,6 +145,8 @@ class Speciation:
             new = np.where((step >= low) & (step <= high), step, 0.5 * (low + high))  # a bound itself may be the root
             x[todo] = new
             going = ~(np.abs(new - at) < tol)  # NaN: not done
+            if response is not None:
+                response[todo[~going]] = -(charge[:, ~going] / df[~going]).T
             if not going.any():
                 break
             todo, at, held, low, high = todo[going], new[going], held[going], low[going], high[going]

@@ -426,13 +426,18 @@ class ColourField:
         return bool(np.array_equal(self.u[-1][where], self.u[0][where]))
 
     def __getstate__(self) -> dict:
-        """For a snapshot: what the mask gives (its active cells and regions, its diffuser) and
-        the nearest cells' order are made again on reading, not stored (a fifth of a DCS
-        buffer's bytes, and most of the pickling: the diffuser's masks are views)."""
+        """For a snapshot: what the mask gives (its active cells and regions, its diffuser),
+        the nearest cells' order and an opaque field's Q_A are made again on reading, not
+        stored (the diffuser's masks are views, which pickle copies in band)."""
         derived = ("_active", "_labels", "_near_order", "_diffuser")
-        return {k: v for k, v in self.__dict__.items() if k not in derived} | {"_near_key": None}
+        state = {k: v for k, v in self.__dict__.items() if k not in derived} | {"_near_key": None}
+        if self.opaque:  # Q_A is P bit for bit: a fifth of the bytes, made again on reading
+            state["u"] = self.u[:-1]
+        return state
 
     def __setstate__(self, state: dict) -> None:
+        if state["opaque"]:
+            state["u"] = np.concatenate([state["u"], state["u"][:1]])
         self.__dict__.update(state)
         self._active = np.argwhere(self.mask)
         self._labels = ndimage.label(self.mask)[0]

@@ -39,10 +39,11 @@ from pathlib import Path
 from typing import Any
 
 MAGIC = b"liquidlab snapshot\n"
-FORMAT = 2
+FORMAT = 3
 PERIOD_S = 0.08  # saved this often: with a timer's lateness, at most 0.1 s old when read
 SLOTS = 2  # files written in turn
 ALIGN = 64  # bytes: each array starts at a multiple of this in the file, and in memory when read
+IOV_MAX = 1024  # buffers one pwritev takes (POSIX's minimum; Linux's value)
 STATE_DIR_ENV = "LIQUIDLAB_STATE_DIR"
 LAUNCH_ID_ENV = "LIQUIDLAB_LAUNCH_ID"
 
@@ -99,14 +100,17 @@ class SnapshotFile:
         self.seq += 1
         sizes = [len(part) for part in parts]
         header = self._header(tick) | {"seq": self.seq, "sizes": sizes, "crc32": zlib.crc32(stream)}
-        path = self.path
-        with open(path, "r+b" if path.exists() else "wb") as f:  # in place: see the module docstring
-            f.write(MAGIC + json.dumps(header).encode() + b"\n")
-            for part in parts:
-                f.write(_padding(f.tell()))
-                f.write(part)
-            f.write(_trailer(self.seq))
-            return f.tell()
+        chunks: list[bytes | memoryview] = [MAGIC + json.dumps(header).encode() + b"\n"]
+        offset = len(chunks[0])
+        for part in parts:
+            chunks += [_padding(offset), part]
+            offset += len(chunks[-2]) + len(part)
+        chunks.append(_trailer(self.seq))
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT, 0o600)  # in place: see the module docstring
+        try:
+            return _write_all(fd, chunks)
+        finally:
+            os.close(fd)
 
     def load(self) -> tuple[Any, int] | None:
         """The newest whole saved state and its tick; None when there is no snapshot.
@@ -161,6 +165,21 @@ class SnapshotFile:
         if zlib.crc32(parts[0]) != header.get("crc32"):
             raise SnapshotRefused(f"{path}: corrupt: crc32 of the pickle is not the header's {header.get('crc32')!r}")
         return path, header, parts
+
+
+def _write_all(fd: int, chunks: list[bytes | memoryview]) -> int:
+    """Write ``chunks`` in order from the start of ``fd``, in as few system calls as the OS
+    takes (one, unless it writes less than asked); return the bytes written."""
+    views = [memoryview(chunk).cast("B") for chunk in chunks if len(chunk)]
+    total = 0
+    while views:
+        done = os.pwritev(fd, views[:IOV_MAX], total)
+        total += done
+        while views and done >= len(views[0]):
+            done -= len(views.pop(0))
+        if views:
+            views[0] = views[0][done:]
+    return total
 
 
 def _padding(offset: int) -> bytes:

@@ -84,8 +84,8 @@ def test_a_cell_solved_again_starts_newton_from_its_ph_to_first_order(scene):
     moved = carried.copy()
     moved[cell, chem.keys.index("NaOH")] += 1e-5
     passes = []
-    balance = chem.speciation.balance
-    chem.speciation.balance = lambda *a: passes.append(len(a[0])) or balance(*a)  # type: ignore[method-assign]
+    terms = chem.speciation._terms
+    chem.speciation._terms = lambda *a: passes.append(len(a[0])) or terms(*a)  # type: ignore[method-assign]
     _, moved_ph = chem.colours(moved, key="tank")
     exact = CellChemistry(scene, tol=1e-12).colours(moved)[1][cell]
     assert abs(moved_ph[cell] - ph[cell]) > 10 * chem.tol, "the move is past ph_resolve and past tol"

@@ -235,18 +235,24 @@ def test_solutes_are_carried_as_the_weight_is_conserved_positive_and_within_what
     assert f.solutes == 2 and f.totals()[1].shape == (4,)
 
 
-def test_a_pickled_field_steps_bit_for_bit_as_the_original_and_stores_no_diffuser():
+@pytest.mark.parametrize("alpha", [1.0, 0.5])
+def test_a_pickled_field_steps_bit_for_bit_as_the_original_and_stores_no_diffuser(alpha):
     """The colour node's snapshot pickles its fields (DESIGN 2.4): the diffuser, made from the
-    mask, is made again on reading instead of stored (its masks are views, pickled as copies)."""
+    mask, is made again on reading instead of stored (its masks are views, pickled as copies),
+    and so is an opaque field's Q_A (it is P bit for bit)."""
     import pickle
 
     f = filled(disk(100, 45.0), dtype=np.float32)
-    f.deposit((50, 20), 40.0, RED)
+    f.deposit((50, 20), 40.0, np.append(RED[:3], alpha))
     f.step(0.8)
+    assert f.opaque == (alpha == 1.0)
     buffers: list = []
     stream = pickle.dumps(f, protocol=5, buffer_callback=buffers.append)
     assert len(stream) < 0.01 * f.u.nbytes, "only the field's own arrays, out of band"
+    stored = sum(b.raw().nbytes for b in buffers)
+    assert (stored < 0.85 * f.u.nbytes) == f.opaque, "an opaque field's Q_A is not stored"
     copy = pickle.loads(stream, buffers=buffers)
+    assert np.array_equal(copy.u, f.u) and copy.opaque == f.opaque
     for field in (f, copy):
         for _ in range(5):
             field.deposit((50, 60), 5.0, BLUE)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import pickle
 
 import numpy as np
@@ -118,3 +119,17 @@ def test_the_context_digest_tells_scenes_apart() -> None:
     lab = scene_to_dict(load_scene("launch/scenes/lab.toml"))
     box = scene_to_dict(load_scene("launch/scenes/box.toml"))
     assert digest(lab) == digest(dict(reversed(list(lab.items())))) != digest(box)
+
+
+def test_a_save_of_more_buffers_than_one_system_call_takes_is_written_whole(tmp_path) -> None:
+    """``_write_all`` goes on past the IOV_MAX buffers one pwritev takes."""
+    from liquidlab.nodes.runtime.snapshot import IOV_MAX, _write_all
+
+    chunks = [bytes([k % 251]) * (k % 7) for k in range(3 * IOV_MAX + 5)]
+    path = tmp_path / "many"
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o600)
+    try:
+        assert _write_all(fd, chunks) == sum(map(len, chunks))
+    finally:
+        os.close(fd)
+    assert path.read_bytes() == b"".join(chunks)
