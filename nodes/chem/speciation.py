@@ -74,43 +74,61 @@ class Speciation:
         self._slope = (LN10 * (self.depth[None, :] - self.lost[:, None]))[:, :, None]
         self._offset = (LN10 * self.log_k.T)[:, :, None]
         self._powers = np.stack([self.lost, self.lost**2])  # (2, Fmax): f and f^2, for <f> and <f^2>
+        # a species of one form (a strong acid or base, a dye) adds a fixed charge: the balance
+        # sums its C_s z_0 once per solve, and the forms' terms are of the others alone
+        self._weak = np.flatnonzero(self.depth > 0)
+        self._fixed_charge = np.where(self.depth > 0, 0.0, self.top_charge)  # (S,)
+        self._weak_terms = self._slope[:, self._weak], self._offset[:, self._weak]
 
     def fractions(self, x: np.ndarray) -> np.ndarray:
         """alpha (cells, S, Fmax) at log10 [H+] = ``x`` (cells,); 0 for forms a species lacks."""
-        return self._alpha(np.asarray(x, dtype=np.float64)).transpose(2, 1, 0)
+        return self._alpha(np.asarray(x, dtype=np.float64), self._slope, self._offset).transpose(2, 1, 0)
 
-    def _alpha(self, x: np.ndarray) -> np.ndarray:
-        """alpha (Fmax, S, cells): cells last, so that the sums over forms are whole-array adds
-        (numpy reduces a short last axis slowly), and exp for 10**, which it vectorises."""
-        log_terms = self._slope * x + self._offset
+    @staticmethod
+    def _alpha(x: np.ndarray, slope: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """alpha (Fmax, S', cells) at ``x`` (cells,) of the species of ``slope`` and ``offset``
+        (Fmax, S', 1): cells last, so that the sums over forms are whole-array adds (numpy
+        reduces a short last axis slowly), and exp for 10**, which it vectorises."""
+        log_terms = slope * x + offset
         log_terms -= log_terms.max(axis=0)
         terms = np.exp(log_terms, out=log_terms)
         return terms / terms.sum(axis=0)
 
     def balance(self, x: np.ndarray, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """F(x) and dF/dx (cells,) for ``totals`` (cells, S) mol/L (see the module docstring)."""
-        charge, f, df = self._terms(x, totals)
+        _, f, df = self._terms(x, *self._split(totals))
         return f, df
 
     def response(self, totals: np.ndarray, x: np.ndarray) -> np.ndarray:
         """dx/dC (cells, S) per mol/L at the root ``x`` (cells,) of ``totals`` (cells, S): how
         far log10 [H+] moves as each species is added (-dF/dC_s / dF/dx, C_s's coefficient in
         F being its charge z_0 - <f>)."""
-        charge, _, df = self._terms(x, totals)
-        return -(charge / df).T
+        charge, _, df = self._terms(x, *self._split(totals))
+        return self._response(charge, df)
 
-    def _terms(self, x: np.ndarray, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Each species' mean charge z_0 - <f> (S, cells), F and dF/dx (cells,) at ``x`` (cells,)."""
+    def _split(self, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``totals`` (cells, S) as (the weak species' (cells, W), the others' charge (cells,))."""
+        return totals[:, self._weak], totals @ self._fixed_charge
+
+    def _response(self, charge: np.ndarray, df: np.ndarray) -> np.ndarray:
+        """dx/dC (cells, S) from the weak species' mean charge (W, cells) and dF/dx (cells,)."""
+        response = np.multiply.outer(-1.0 / df, self.top_charge)  # a species of one form: z_0
+        response[:, self._weak] = -(charge / df).T
+        return response
+
+    def _terms(self, x: np.ndarray, weak: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The weak species' mean charge z_0 - <f> (W, cells), F and dF/dx (cells,) at ``x``
+        (cells,), for the weak species' totals (cells, W) and the others' charge (cells,)."""
         charge, var = self._moments(x)
         h = np.exp(LN10 * x)
         water = self.kw / h
-        f = h - water + np.einsum("cs,sc->c", totals, charge)
-        return charge, f, LN10 * (h + water + np.einsum("cs,sc->c", totals, var))
+        f = h - water + fixed + np.einsum("cs,sc->c", weak, charge)
+        return charge, f, LN10 * (h + water + np.einsum("cs,sc->c", weak, var))
 
     def _moments(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each species' mean charge z_0 - <f> and the variance of f (S, cells) at ``x`` (cells,)."""
-        mean, square = np.einsum("fsc,kf->ksc", self._alpha(x), self._powers)  # <f>, <f^2>
-        return self.top_charge[:, None] - mean, np.maximum(square - mean * mean, 0.0)
+        """The weak species' mean charge z_0 - <f> and variance of f (W, cells) at ``x`` (cells,)."""
+        mean, square = np.einsum("fsc,kf->ksc", self._alpha(x, *self._weak_terms), self._powers)  # <f>, <f^2>
+        return self.top_charge[self._weak, None] - mean, np.maximum(square - mean * mean, 0.0)
 
     def _water_step(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
         """log10 h where h - Kw / h + Q = 0, Q = F(x) - (h - Kw / h) the species' charge at
@@ -132,9 +150,10 @@ class Speciation:
         cells = len(totals)
         x = np.full(cells, -7.0) if guess is None else np.clip(np.asarray(guess, dtype=np.float64), X_LOW, X_HIGH)
         # the cells not done yet, each with its point, its totals and its bracket
-        todo, at, held, low, high = np.arange(cells), x.copy(), totals, np.full(cells, X_LOW), np.full(cells, X_HIGH)
+        todo, at, low, high = np.arange(cells), x.copy(), np.full(cells, X_LOW), np.full(cells, X_HIGH)
+        weak, fixed = self._split(totals)
         for iteration in range(MAX_ITERATIONS):
-            charge, f, df = self._terms(at, held)
+            charge, f, df = self._terms(at, weak, fixed)
             below = f < 0
             low, high = np.where(below, at, low), np.where(below, high, at)
             step = at - f / df
@@ -146,10 +165,11 @@ class Speciation:
             x[todo] = new
             going = ~(np.abs(new - at) < tol)  # NaN: not done
             if response is not None:
-                response[todo[~going]] = -(charge[:, ~going] / df[~going]).T
+                response[todo[~going]] = self._response(charge[:, ~going], df[~going])
             if not going.any():
                 break
-            todo, at, held, low, high = todo[going], new[going], held[going], low[going], high[going]
+            todo, at, weak, fixed = todo[going], new[going], weak[going], fixed[going]
+            low, high = low[going], high[going]
         return x
 
     def ph(self, totals: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:

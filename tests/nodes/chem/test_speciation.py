@@ -112,11 +112,12 @@ def test_a_cell_that_crosses_neutral_converges_in_a_few_steps():
     from its last pH the step that holds the species' charge solves water's part at once."""
     s = speciation("HCl", "NaOH", "BTB")
     evaluations = []
-    balance = s.balance
-    s.balance = lambda x, totals: evaluations.append(len(x)) or balance(x, totals)  # type: ignore[method-assign]
+    terms = s._terms
+    s._terms = lambda x, *rest: evaluations.append(len(x)) or terms(x, *rest)  # type: ignore[method-assign]
     for guess_ph, totals in ((2.0, [0.0, 0.01, 4e-5]), (12.0, [0.01, 0.0, 4e-5]), (2.2, [0.0047, 0.0202, 4e-5])):
         evaluations.clear()
         x = s.solve(np.array([totals]), np.array([-guess_ph]), tol=1e-10)
-        f, _ = balance(x, np.array([totals]))
+        passes = len(evaluations)
+        f, _ = s.balance(x, np.array([totals]))
         assert abs(f[0]) < 1e-12 and abs(-x[0] - guess_ph) > 8
-        assert len(evaluations) <= 5, f"from pH {guess_ph:g}: {len(evaluations)} passes"
+        assert 1 <= passes <= 5, f"from pH {guess_ph:g}: {passes} passes"
