@@ -22,12 +22,26 @@ class ContainerGeometry:
     """Per-container geometry of a scene, recomputed only when a container moves or its level changes."""
 
     def __init__(self, scene):
-        self.specs = {c.name: c for c in scene.containers}
-        self.cavities = {n: geo.cavity(s) for n, s in self.specs.items()}
-        self.outers = {n: geo.outer(s) for n, s in self.specs.items()}
-        self.radius = {n: geo.enclosing_sphere(s)[1] for n, s in self.specs.items()}
-        self._last: dict[str, tuple] = {}
+        self._shape({c.name: c for c in scene.containers})
+        self._last: dict[str, tuple] = {}  # name -> the key of what the model was last given
+
+    def _shape(self, specs: dict) -> None:
+        """What the containers' specs fix: their solids (body frame) and enclosing radii."""
+        self.specs = specs
+        self.cavities = {n: geo.cavity(s) for n, s in specs.items()}
+        self.outers = {n: geo.outer(s) for n, s in specs.items()}
+        self.radius = {n: geo.enclosing_sphere(s)[1] for n, s in specs.items()}
         self._world: dict[tuple, tuple] = {}  # (solid, name) -> (pose, it in the world frame)
+
+    def __getstate__(self) -> dict:
+        """For a snapshot: the solids are made again from the specs, and the world frame's
+        solids by the next tick that needs them; pickled, their arrays and clip caches cost
+        most of the colour node's save. What the model was last given is kept with the model."""
+        return {"specs": self.specs, "_last": self._last}
+
+    def __setstate__(self, state: dict) -> None:
+        self._shape(state["specs"])
+        self._last = state["_last"]
 
     def update(self, model: ColourModel, states: dict) -> bool:
         """Feed this tick's states (name -> ContainerState) to the model; ValueError if malformed.

@@ -100,6 +100,15 @@ class LiquidModel:
         # Work done in the last tick (what was skipped shows as 0).
         self.stats = {"level_solves": 0, "particles": 0, "ripple_substeps": 0}
 
+    def __getstate__(self) -> dict:
+        """For a snapshot: the containers' stacked planes (and their pose cache) are made again
+        from the containers, as each container makes again what its spec fixes."""
+        return {k: v for k, v in self.__dict__.items() if k != "_planes"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._planes = stack([c.body for c in self._list]) if self._list else None
+
     # --- inputs --------------------------------------------------------------------------
 
     def _container(self, name: str, field: str) -> Container:

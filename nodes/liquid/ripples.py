@@ -61,6 +61,18 @@ class Ripples:
         self._count = 0.0  # cells in the mask
         self._set_box(np.zeros((self.n, self.n), bool))
 
+    def __getstate__(self) -> dict:
+        """For a snapshot: the work arrays and face masks are made again from the mask and its
+        box (each step overwrites the work arrays; their pads are zeros)."""
+        derived = ("_maskf", "_faces", "_lap", "_cells", "_flux")
+        return {k: v for k, v in self.__dict__.items() if k not in derived}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._maskf = self.mask.astype(np.float64)
+        self._cells = (np.zeros((0, 0)), np.zeros((0, 0)))
+        self._use_box(self._box)
+
     # --- the surface under the grid -------------------------------------------------------
 
     def set_surface(self, centre: np.ndarray, level_y: float, pose_key, polygon_fn, holes_fn=None) -> None:

@@ -177,3 +177,40 @@ def test_liquid_that_came_before_its_events_is_lent_the_containers_colour_until_
     assert settled.weight == pytest.approx((volume + 3e-5) * per_m3, rel=1e-6)
     expected = (tank.pigment + 3e-5 * per_m3 * np.array(RED)) / ((volume + 3e-5) * per_m3)
     np.testing.assert_allclose(settled.average, expected, atol=1e-5)
+
+
+def test_a_pickled_stepper_mid_pour_steps_on_bit_for_bit_and_stores_no_solids():
+    """The colour node's snapshot (DESIGN 2.4) pickles its stepper: the containers' solids and
+    their world-frame copies are made again from the specs, not stored (they were most of a
+    save), and the copy goes on exactly as the original through the pour and the dip."""
+    import pickle
+
+    from liquidlab.tools.bench.colour import demo_frames
+
+    scene, frames = demo_frames(False, seconds=19.5)  # the pour at 12.5-15 s, the dip from 18 s
+    cut = int(11.0 * scene.world.rate_hz)  # the cup full, on its way to the tank
+    original = ColourStepper(ColourModel(scene))
+
+    def feed(stepper, part):
+        for events, message in part:
+            stepper.add_inflow(message.tick, events)
+            stepper.step({c.name: c for c in message.containers}, message.tick)
+
+    feed(original, frames[:cut])
+    buffers: list = []
+    pickle.dumps(original.geometry, protocol=5, buffer_callback=buffers.append)
+    assert buffers == [], "the geometry's solids were stored"
+    copy = pickle.loads(pickle.dumps(original))
+    feed(original, frames[cut:])
+    feed(copy, frames[cut:])
+
+    def fields(stepper):
+        return [
+            (n, g.surface and g.surface.field.u, g.side and g.side.field.u)
+            for n, g in stepper.model._containers.items()
+        ]
+
+    for (name, *mine), (_, *theirs) in zip(fields(original), fields(copy), strict=True):
+        for a, b in zip(mine, theirs, strict=True):
+            assert (a is None) == (b is None), name
+            assert a is None or np.array_equal(a, b), name

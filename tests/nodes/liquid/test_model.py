@@ -262,3 +262,25 @@ def test_landing_points_skip_the_section_only_when_that_changes_nothing(lab_with
     assert sections == []
     model._on_surface(cup, np.concatenate([inner, outer]))
     assert len(sections) == 1
+
+
+def test_a_pickled_lab_model_mid_pour_steps_on_bit_for_bit_ripples_included(scene_file, cup_pose):
+    """The liquid node's snapshot (DESIGN 2.4): what the containers' specs fix, the stacked
+    planes and the ripples' work arrays are made again on reading, and the copy goes on
+    exactly as the original (particles, volumes and the waves)."""
+    import pickle
+
+    model = LiquidModel(load_scene(scene_file("lab")))
+    run_loop(model, 1500, cup_pose)
+    copy = pickle.loads(pickle.dumps(model))
+    assert any(not r.still for r in model._ripples.values()), "nothing moves: the test shows nothing"
+    for tick in range(1500, 1800):
+        for m in (model, copy):
+            m.set_pose("cup", *cup_pose(tick))
+            m.step()
+
+    def state(m):
+        waves = [(r.u.tolist(), r.v.tolist()) for r in m._ripples.values()]
+        return [c.volume for c in m._list], m._particles.pos.tolist(), waves
+
+    assert state(model) == state(copy)
