@@ -93,12 +93,13 @@ def wait_until(predicate: Callable[[], object], timeout_s: float, what: str) -> 
 
 
 def pareto(points) -> list[int]:
-    """Indices of the (time, error) points no other point beats in both."""
-    keep = []
-    for i, (t, e) in enumerate(points):
-        if not any((t2 <= t and e2 <= e) and (t2 < t or e2 < e) for t2, e2 in points):
-            keep.append(i)
-    return keep
+    """Indices of the points (time, error, ...) that no other point beats: as low in every
+    coordinate and lower in one."""
+
+    def beats(q, p) -> bool:
+        return all(b <= a for a, b in zip(p, q, strict=True)) and any(b < a for a, b in zip(p, q, strict=True))
+
+    return [i for i, p in enumerate(points) if not any(beats(q, p) for q in points)]
 
 
 def write(out_dir: Path, suite: str, results: dict) -> dict:

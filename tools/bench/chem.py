@@ -12,6 +12,8 @@ tick its median, mean (with the spikes of a pour) and p99. The error: on every
 tenth tick, the largest pH and colour difference of any wet surface cell from the exact
 answer for what it holds (Newton to 1e-13, every cell solved).
 A tick at rest (nothing moved since the last images) is counted too: its chemistry calls.
+The Pareto front is over the mean and both errors: a setting is only as good as the colour it
+shows.
 
 ``run(out_dir, quick)`` writes ``chem.json``; ``table(results)`` renders it.
 """
@@ -124,7 +126,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         case(f"tolerance {tol:g}, resolve {resolve:g}, pH resolve {ph:g}", replay, scene, frames, tol, resolve, ph)
         for tol, resolve, ph in SETTINGS
     ]
-    for i in pareto([(r["ms"]["mean"], r["max_error_ph"]) for r in rows]):
+    for i in pareto([(r["ms"]["mean"], r["max_error_ph"], r["max_error_255"]) for r in rows]):
         rows[i]["pareto"] = True
     out = {
         "suite": "chem",
@@ -142,7 +144,7 @@ def table(r: dict) -> str:
         f"Chemistry per tick of the titration demo ({r['ticks']} ticks); target ≤ {r['target_ms']:g} ms",
         "",
         "| Newton tol (pH) | resolve | pH resolve | p50 / mean / p99 (ms) | cells solved p50 / max | max pH error | "
-        "max colour error (/255) | at rest | Pareto (mean, pH error) |",
+        "max colour error (/255) | at rest | Pareto (mean, pH and colour error) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in r["rows"]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from liquidlab.tools.bench import chem
+from liquidlab.tools.bench import chem, pareto
 from liquidlab.tools.bench.colour import demo_frames
 
 
@@ -20,6 +20,12 @@ def test_the_exact_setting_has_no_error_and_a_tick_at_rest_costs_nothing(frames)
     assert exact["max_error_ph"] < 1e-9 and exact["max_error_255"] < 0.01
     assert exact["cells_solved"]["max"] > 1000, "the first images solve every wet cell"
     assert exact["calls_at_rest"] == 0
+
+
+def test_pareto_keeps_the_points_that_no_other_beats_in_every_coordinate():
+    points = [(1.0, 1e-3, 0.01), (1.0, 1e-3, 0.18), (0.9, 1e-2, 0.1), (2.0, 1e-12, 0.0), (2.0, 1e-3, 0.01)]
+    assert pareto(points) == [0, 2, 3]
+    assert pareto([(t, e) for t, e, _ in points]) == [0, 1, 2, 3]  # the first two tie: neither beats the other
 
 
 def test_the_table_has_a_row_per_setting_and_marks_the_default():
