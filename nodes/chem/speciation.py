@@ -161,7 +161,10 @@ class Speciation:
                 h = np.exp(LN10 * at)
                 far = ~(np.abs(step - at) <= FAR) | (LN10 * (h + self.kw / h) > 0.5 * df)  # NaN too
                 step[far] = self._water_step(at[far], f[far])
-            new = np.where((step >= low) & (step <= high), step, 0.5 * (low + high))  # a bound itself may be the root
+            # A step within tol is taken (to the bracket): the root is that near, and a cell started
+            # at its root would otherwise bisect the whole bracket for a round-off's overshoot.
+            inside = (step >= low) & (step <= high) | (np.abs(step - at) < tol)  # a bound itself may be the root
+            new = np.where(inside, np.clip(step, low, high), 0.5 * (low + high))
             x[todo] = new
             going = ~(np.abs(new - at) < tol)  # NaN: not done
             if response is not None:

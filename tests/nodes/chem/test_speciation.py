@@ -121,3 +121,19 @@ def test_a_cell_that_crosses_neutral_converges_in_a_few_steps():
         f, _ = s.balance(x, np.array([totals]))
         assert abs(f[0]) < 1e-12 and abs(-x[0] - guess_ph) > 8
         assert 1 <= passes <= 5, f"from pH {guess_ph:g}: {passes} passes"
+
+
+def test_a_cell_started_at_its_root_is_done_in_one_pass():
+    """A cell solved again that barely moved starts at (or within round-off of) its root: its
+    Newton step, however small, may leave the bracket by a round-off, and bisecting the whole
+    bracket from there took a dozen passes."""
+    s = speciation("HCl", "NaOH", "BTB", "CH3COOH")
+    rng = np.random.default_rng(3)
+    totals = rng.uniform(0.0, 0.01, size=(400, 4)) * [1.0, 1.0, 0.004, 1.0]
+    roots = s.solve(totals, tol=1e-13)
+    evaluations = []
+    terms = s._terms
+    s._terms = lambda x, *rest: evaluations.append(len(x)) or terms(x, *rest)  # type: ignore[method-assign]
+    x = s.solve(totals, roots, tol=1e-3)
+    assert len(evaluations) == 1, f"{len(evaluations)} passes"
+    assert np.abs(x - roots).max() < 1e-3
