@@ -80,10 +80,11 @@ def _drag(probe: Probe) -> None:
     probe.node.timer(period, send)
 
 
-def measure_row(input_node: str, config: str, slices: int, slice_s: float) -> dict:
-    """One row's lab, settled, sampled over `slices` slices of `slice_s` each."""
+def measure_row(input_node: str, config: str, slices: int, slice_s: float, args: tuple[str, ...] = ()) -> dict:
+    """One row's lab, settled, sampled over `slices` slices of `slice_s` each; `args`: more
+    launch arguments (``name:=value``)."""
     with contextlib.ExitStack() as stack:
-        extra = [f"config:={config}", f"fps:={UNCAPPED_FPS}", "redraw:=true"]
+        extra = [f"config:={config}", f"fps:={UNCAPPED_FPS}", "redraw:=true", *args]
         if input_node == "tracker":
             extra.append(f"port:={stack.enter_context(emulator(DEVICE_RATE_HZ))}")
         lab = stack.enter_context(Lab(SCENE, input_node, "headless", tuple(extra)))

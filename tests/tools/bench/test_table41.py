@@ -35,7 +35,10 @@ def test_uncapped_is_refused_without_the_lab_suite(capsys):
 
 
 def test_a_mouse_row_drags_the_cup_and_draws_past_the_cap():
-    row = table41.measure_row("mouse", "wire", slices=2, slice_s=1.0)
+    # Small frames, so that a machine whose host takes its CPU (steal) still draws past the cap,
+    # and three slices: a slice whose registry update came late (0 frames, then twice as many
+    # in the next) is not the median.
+    row = table41.measure_row("mouse", "wire", slices=3, slice_s=1.0, args=("width:=320", "height:=240"))
     assert row["input_poses"] > 30, "the drag on /render/pointer moved no cup"
     assert row["frame_fps"]["median"] > 61, row["frame_fps"]  # the node's default cap is 60
     assert set(row["cpu_pct"]) >= {"hub", "liquid", "colour", "render", "mouse"}
