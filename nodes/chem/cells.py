@@ -39,7 +39,7 @@ from .species import table
 
 LITRES_PER_M3 = 1000.0
 WHITE = (1.0, 1.0, 1.0, 1.0)  # the painted colour of a solution's own liquid
-TOL = 1e-3  # pH units: the Newton tolerance per cell (1e-2 costs as much, for ten times the colour error: bench chem)
+TOL = 1e-3  # pH units: the Newton tolerance per cell (1e-2 costs as much, for 18 times the colour error: bench chem)
 PH_RESOLVE = 3e-3  # a cell is solved again once its pH moved this much to first order (bench chem)
 RESOLVE = 1e-2  # ... or a solute moved this much (c_ref units; bench chem)
 PREDICT = 1.0  # pH units: the longest first-order step taken as Newton's start
