@@ -208,7 +208,10 @@ class Hub:
         self._stopping = True
         self._proxy_go.set()  # a proxy thread still waiting for the hooks ends at once
         if self._control is not None:
-            self._control.send(b"TERMINATE")
+            try:  # not waiting: a proxy that saw `_stopping` first has ended, and no one reads this
+                self._control.send(b"TERMINATE", zmq.NOBLOCK)
+            except zmq.Again:
+                pass
 
     def hold_capture(self) -> None:
         """Keep the capture copy on for good: a recorder in this process, from an `on_bound` hook

@@ -100,3 +100,33 @@ def test_the_capture_copy_is_made_only_while_a_recorder_is_connected_and_switchi
     first = got[0]
     assert got == sent[first - 1 :], "the subscriber missed or repeated a message while the proxy restarted"
     assert first < captured[0][0] and captured[-1][-1] < got[-1]  # every switch fell inside that span
+
+
+def test_stopping_a_hub_whose_proxy_has_already_ended_does_not_wait(graph):
+    """A hub that cannot bind its control socket stops at once, and its proxy thread, woken
+    late on a loaded machine, may see the stop first and end; telling it to stop must then not
+    block on a control socket with no peer (the hub hung instead of exiting 2)."""
+    from liquidlab.nodes.runtime.hub import Hub
+
+    hub = Hub(graph)
+    lock = g.take_hub_lock(hub.endpoints)  # as run() does first: it makes the graph's folder
+    assert lock is not None
+    proxy = threading.Thread(target=hub._proxy, daemon=True)
+    proxy.start()
+    assert hub._bound.wait(5.0) and hub._proxy_error is None
+    hub._control = hub._ctx.socket(zmq.PAIR)
+    hub._control.connect(f"inproc://hub-control-{hub.hub_id}")
+    hub._stopping = True
+    hub._proxy_go.set()
+    proxy.join(5.0)
+    assert not proxy.is_alive(), "the proxy thread did not end on seeing the stop"
+    stopper = threading.Thread(target=hub._stop_proxy, daemon=True)
+    stopper.start()
+    stopper.join(5.0)
+    assert not stopper.is_alive(), "stopping waited for a proxy that had ended"
+    hub._control.close(linger=0)
+    hub._capture_events.close(linger=0)
+    for path in hub.endpoints.socket_files():
+        path.unlink(missing_ok=True)
+    g.release_hub_lock(hub.endpoints, lock)
+    hub._ctx.term()
