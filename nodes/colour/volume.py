@@ -212,10 +212,10 @@ class VolumeField:
         cells = flat[active]
         self._probe = int(cells[-1])
         per_sample = (share[..., None] * amounts[:, None, :])[active]  # (k, Q)
-        size = self.u[0].size
+        touched, which = np.unique(cells, return_inverse=True)  # summed per voxel, then added once
         target = self.u.reshape(len(self.u), -1)
         for q in range(len(self.u)):
-            target[q] += np.bincount(cells, per_sample[:, q], minlength=size)
+            target[q, touched] += np.bincount(which, per_sample[:, q], minlength=len(touched))
         self._wake()
 
     def _nearest_active(self, point: np.ndarray) -> int:
@@ -245,17 +245,16 @@ class VolumeField:
     # -- diffusion ----------------------------------------------------------------------
     def step(self, dprime: float) -> int:
         """Diffuse one tick of D' = D dt / h^2 over the active voxels (nothing at rest); the
-        substeps done. The layers above the liquid are left out of the work."""
-        if self.resting or not self.mask.any():
+        substeps done. The work covers the active voxels' box only: above the level and beside a
+        narrow body, nothing moves."""
+        box = self.box()
+        if self.resting or box[0].start == box[0].stop:
             return 0
-        layers = np.flatnonzero(self.mask.any(axis=(1, 2)))
-        z0, z1 = int(layers[0]), int(layers[-1]) + 1
         if self._diffuser is None:
-            self._diffuser = Diffuser(self.mask[z0:z1], len(self.u), z1 - z0, self.u.dtype)
-        slab = self.u[: len(self.u) - self.opaque, z0:z1]
-        n = self._diffuser.step(slab, dprime, self.method)
+            self._diffuser = Diffuser(self.mask[box], len(self.u), box[0].stop - box[0].start, self.u.dtype)
+        n = self._diffuser.step(self.u[(slice(len(self.u) - self.opaque), *box)], dprime, self.method)
         if self.opaque:
-            self.u[-1, z0:z1] = self.u[0, z0:z1]
+            self.u[(-1, *box)] = self.u[(0, *box)]
         self.substeps += n
         self.version += 1
         self._since_check += 1

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from liquidlab.nodes.colour.diffusion import Diffuser
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.reference import exact
 from liquidlab.nodes.colour.stepper import ColourStepper
@@ -117,6 +118,23 @@ def test_a_deposit_goes_down_its_plume_under_the_landing_point():
     depths = 0.08 - field.axes[1][j]
     assert depths.min() < field.spacing and depths.max() < PLUNGE_M + field.spacing
     assert field.u[0].sum() == pytest.approx(6.0, rel=1e-15)
+
+
+def test_a_tick_works_on_the_liquids_box_and_gives_what_the_whole_grid_does():
+    """A tank a third full: the diffusion covers the active voxels' box (a third of the rows),
+    and the field it gives equals, bit for bit, the step of the whole grid."""
+    field = box(0.1, 0.15)
+    field.set_mask(field.mask_for(UPRIGHT, np.zeros(3), 0.05))
+    field.fill(100.0, BLUE)
+    field.deposit_many(np.array([[0.012, 0.05, -0.031]]), np.array([6.0]), RED[None])
+    whole = Diffuser(field.mask, len(field.u), field.shape[0], field.u.dtype)
+    reference = field.u.copy()
+    for _ in range(20):
+        field.step(0.1)
+        whole.step(reference[:-1], 0.1)  # the opaque field copies its alpha
+        reference[-1] = reference[0]
+    assert field._diffuser.shape[1:] == (10, 5, 10)  # (z, y, x): 5 of 15 rows
+    np.testing.assert_array_equal(field.u, reference)
 
 
 def test_a_field_at_rest_costs_nothing_until_something_comes():
