@@ -99,6 +99,9 @@ class ColourModel:
         self._side_options = dict(dtype=dtype, method=side_method, flat_tol=flat_tol, solutes=solutes)
         self._containers = {c.name: _Container(c) for c in scene.containers}
         self.eye: np.ndarray | None = None
+        #: containers whose side colour (DCS buffer or volume field) nobody draws: it takes its
+        #: deposits and removals, but does not diffuse until someone does (see :meth:`step`)
+        self.unseen: frozenset[str] = frozenset()
         self._queued: list = []  # checked inflows (container, position, weight, colour)
         self._reused: dict = {}  # (what, name) -> (field, field.version, value)
 
@@ -362,17 +365,20 @@ class ColourModel:
 
     def step(self, dt: float) -> int:
         """Diffuse every surface grid and DCS buffer by one tick; return the substeps done
-        (0 when every field is at rest)."""
+        (0 when every field is at rest). The side colour of a container in :attr:`unseen`
+        waits: diffusing it was most of the work of a lab drawn without side colour."""
         self.flush()
         dt = number(dt, "step: dt", ValueError)
         if dt < 0:
             raise ValueError(f"step: dt: must be >= 0 (got {dt})")
         dprime = self.dprime(dt)
         work = 0
-        for c in self._containers.values():
+        for name, c in self._containers.items():
             if c.surface is None:
                 continue
             work += c.surface.field.step(dprime)
+            if name in self.unseen:
+                continue
             side = self._side(c)
             if side is not None:
                 work += side.field.step(dprime)

@@ -140,7 +140,8 @@ class ColourNode(Node):
             self._colour_tick(msg)
 
     def info(self) -> dict:
-        """`node info` adds the colour tick time and the work done (diffusion substeps, side buffers)."""
+        """`node info` adds the colour tick time and the work done (diffusion substeps, side
+        buffers, the containers whose side colour waits for someone to draw it)."""
         info = super().info()
         if (ticks := self.ticks.summary()) is not None:
             info["tick_ms"] = ticks
@@ -149,13 +150,16 @@ class ColourNode(Node):
             if self.model is None
             else sum(self.model.fields(c.name)["side"] is not None for c in self.model.scene.containers)
         )
-        info["work"] = {"substeps": self.substeps, "side_buffers": sides}
+        unseen = [] if self.model is None else sorted(self.model.unseen)
+        info["work"] = {"substeps": self.substeps, "side_buffers": sides, "unseen_sides": unseen}
         if self.stepper is not None:  # liquid still lent its container's colour, waiting for its events
             info["owed_ml"] = {name: v * 1e6 for name, v in self.stepper.owed.items() if v > 0}
         return info
 
     def _colour_tick(self, msg) -> None:
         assert self.stepper is not None  # on_containers waits for a scene
+        sides = self.side_pubs | self.volume_pubs
+        self.stepper.model.unseen = frozenset(name for name, pub in sides.items() if not pub.wants())
         try:
             done = self.stepper.step({c.name: c for c in msg.containers}, msg.tick)
         except ValueError as exc:

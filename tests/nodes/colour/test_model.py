@@ -325,6 +325,22 @@ def test_a_flat_scene_does_no_diffusion_work_until_an_inflow():
     assert model.step(TICK) > 0
 
 
+def test_a_side_nobody_draws_takes_its_deposits_but_waits_to_diffuse():
+    model = ColourModel(small_scene())
+    model.set_view([0.0, 0.3, -0.5])
+    place(model)
+    model.unseen = frozenset({"tank"})
+    model.inflow(*as_event(dict(container="tank", position=[0.0, 0.04, 0.0], volume=1e-6, colour=RED, source="faucet")))
+    side = model.fields("tank")["side"]
+    before = side.u.copy()
+    assert model.step(TICK) > 0  # the surface diffuses
+    np.testing.assert_array_equal(side.u, before)  # the side, unseen, holds the drop as it came
+    assert side.booked()[0] == pytest.approx(model.fields("tank")["surface"].booked()[0], rel=1e-6)
+    model.unseen = frozenset()
+    model.step(TICK)
+    assert not np.array_equal(side.u, before)
+
+
 def test_side_buffers_exist_only_with_a_viewer_sides_on_and_a_transparent_container():
     model = ColourModel(small_scene())
     place(model)

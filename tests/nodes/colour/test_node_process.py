@@ -9,6 +9,7 @@ import pytest
 
 from liquidlab.messages import Pose, topics
 from liquidlab.nodes.runtime import client
+from liquidlab.nodes.runtime.errors import GraphError
 from liquidlab.nodes.runtime.node import Node
 
 pytestmark = pytest.mark.timeout(120)
@@ -79,5 +80,35 @@ def test_volume_colour_goes_only_to_a_renderer_that_asks_and_holds_the_tank(proc
         # cropped to the liquid: the box's top layer holds some, the tank's 5 L fill 11 cm of 20
         assert message.mask[:, -1].any() and message.mask.shape[1] * message.spacing < 0.13
         np.testing.assert_allclose(message.rgba[message.mask].mean(axis=0) / 255, [0.75, 0.85, 1.0, 1.0], atol=2 / 255)
+    finally:
+        probe.close()
+
+
+def test_side_colour_nobody_draws_waits_until_a_renderer_subscribes(procs, graph):
+    """A container's side colour (its DCS buffer) diffuses only while something subscribes to
+    its /colour/side/NAME, as the hub's registry tells the node: a lab drawn without side
+    colour does not pay for it."""
+    procs.start("run", "liquid")
+    procs.start("run", "colour")
+    probe = Node(name="probe")
+    sides = []
+
+    def unseen() -> list[str] | None:
+        try:
+            found = [n for n in client.query("nodes") if n["name"] == "colour"]
+        except GraphError:  # the hub the nodes start is not up yet
+            return None
+        return found[0].get("work", {}).get("unseen_sides") if found else None
+
+    try:
+        end = time.monotonic() + 20
+        while time.monotonic() < end and unseen() != ["cup", "tank"]:
+            probe.spin(0.2)
+        assert unseen() == ["cup", "tank"]
+        probe.subscribe(topics.SIDE.of("tank"), sides.append, policy="latest")
+        end = time.monotonic() + 10
+        while time.monotonic() < end and unseen() != ["cup"]:
+            probe.spin(0.2)
+        assert unseen() == ["cup"]
     finally:
         probe.close()
