@@ -158,8 +158,9 @@ class ColourNode(Node):
 
     def _colour_tick(self, msg) -> None:
         assert self.stepper is not None  # on_containers waits for a scene
-        sides = self.side_pubs | self.volume_pubs
-        self.stepper.model.unseen = frozenset(name for name, pub in sides.items() if not pub.wants())
+        # Nobody is known not to draw a side before the hub's first answer (a respawned node).
+        known, sides = self.link.hub_id is not None, self.side_pubs | self.volume_pubs
+        self.stepper.model.unseen = frozenset(name for name, pub in sides.items() if known and not pub.wants())
         try:
             done = self.stepper.step({c.name: c for c in msg.containers}, msg.tick)
         except ValueError as exc:

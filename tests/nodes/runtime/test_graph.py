@@ -93,7 +93,12 @@ def test_a_flood_past_the_drain_limit_is_delivered_whole_and_timers_still_run(pr
     try:
         pub = sender.publisher(topics.POSE)
         assert receiver.spin_until(lambda: receiver.hub_connected)
-        sender.spin_once(0.3)
+        # The flood must find the sender connected (else it waits, the newest few kept) and the
+        # hub knowing the receiver (else the hub's XPUB drops it): a loaded machine took > 0.6 s.
+        end = time.monotonic() + 20
+        while not (sender.link.pub_ready and pub.has_subscribers()) and time.monotonic() < end:
+            sender.spin_once(0.05)
+        assert sender.link.pub_ready and pub.has_subscribers()
         time.sleep(0.3)  # the subscription reaches the sender's PUB through the hub
         count = 2 * DRAIN_LIMIT + 7
         for i in range(count):
