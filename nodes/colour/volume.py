@@ -136,17 +136,16 @@ class VolumeField:
         flat = self.u.reshape(len(self.u), -1)
         old = self.mask
         if old.any() and mask.any():
-            near = self._near_changes(old, mask)
             join = mask & ~old
             if join.any():
-                receivers, donors = near(join, old)
+                receivers, donors = self._nearest(join, old)
                 shares = np.bincount(donors, minlength=old.size) + 1
                 flat[:, receivers] = flat[:, donors] / shares[donors]
                 unique = np.unique(donors)
                 flat[:, unique] /= shares[unique]
             leave = old & ~mask
             if leave.any():
-                sources, targets = near(leave, mask)
+                sources, targets = self._nearest(leave, mask)
                 moved = flat[:, sources].copy()
                 flat[:, sources] = 0.0
                 for q in range(len(flat)):
@@ -156,27 +155,20 @@ class VolumeField:
         self._wake()
         return True
 
-    def _near_changes(self, old: np.ndarray, mask: np.ndarray):
-        """``to_nearest`` for this mask change, over the box of the voxels that change grown by
-        `NEAR_MARGIN` (a level moving by a voxel changes one layer; the distance transform of
-        the whole grid costs tens of ms), or the whole grid when a side of that box has none
-        active in the old or the new mask. Flat indices into the whole grid."""
-        changed = np.nonzero(old ^ mask)
-        box = tuple(
-            slice(max(int(a.min()) - NEAR_MARGIN, 0), min(int(a.max()) + 1 + NEAR_MARGIN, n))
-            for a, n in zip(changed, self.shape)
-        )
-        if not (old[box].any() and mask[box].any()) or box == tuple(slice(0, n) for n in self.shape):
-            return to_nearest
-        corner = np.array([b.start for b in box])
-        inner = old[box].shape
-
-        def near(cells: np.ndarray, within: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            found = to_nearest(cells[box], within[box])
-            whole = (np.array(np.unravel_index(f, inner)) + corner[:, None] for f in found)
-            return tuple(np.ravel_multi_index(tuple(w), self.shape) for w in whole)  # type: ignore[return-value]
-
-        return near
+    def _nearest(self, cells: np.ndarray, within: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``to_nearest(cells, within)``, flat indices into the whole grid, over the box of
+        ``cells`` grown by `NEAR_MARGIN`, or the whole grid when that box holds none of
+        ``within``: the distance transform of the whole grid costs tens of ms, and a level
+        moving by a voxel changes one layer. The voxels that join and those that leave each
+        have their own box: a dipped cup's hole and the level's layer together spanned half
+        a tank."""
+        box = _grown(np.nonzero(cells), NEAR_MARGIN, self.shape)
+        if not within[box].any():
+            return to_nearest(cells, within)
+        start, inner = np.array([b.start for b in box]), within[box].shape
+        found = to_nearest(cells[box], within[box])
+        whole = (np.array(np.unravel_index(f, inner)) + start[:, None] for f in found)
+        return tuple(np.ravel_multi_index(tuple(w), self.shape) for w in whole)  # type: ignore[return-value]
 
     # -- exchange -----------------------------------------------------------------------
     def fill(self, weight: float, carried) -> None:
@@ -332,6 +324,12 @@ class VolumeField:
         for channel, q in enumerate(u[-COLOUR:]):
             out[..., channel] = np.clip(q * per_weight, 0.0, 255.0) + 0.5  # truncating x + 0.5 rounds x >= 0
         return out
+
+
+def _grown(found, margin: int, shape) -> tuple[slice, ...]:
+    """The box (slices) of the indices ``found`` (one array per axis), grown by ``margin``
+    voxels and cut to ``shape``."""
+    return tuple(slice(max(int(a.min()) - margin, 0), min(int(a.max()) + 1 + margin, n)) for a, n in zip(found, shape))
 
 
 def colour_bytes(rgba: np.ndarray) -> np.ndarray:

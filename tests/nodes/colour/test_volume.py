@@ -12,6 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from liquidlab.nodes.colour.diffusion import Diffuser
+from liquidlab.nodes.colour.field import to_nearest
 from liquidlab.nodes.colour.model import ColourModel
 from liquidlab.nodes.colour.reference import exact
 from liquidlab.nodes.colour.stepper import ColourStepper
@@ -238,6 +239,28 @@ def test_a_container_dipped_in_is_a_hole_in_the_volume_and_nothing_is_lost():
     field.set_mask(mask)
     np.testing.assert_allclose(field.totals(), before, rtol=1e-13)
     assert not field.u[:, in_solid].any()
+
+
+def test_a_mask_change_finds_each_voxels_nearest_as_the_whole_grid_would():
+    """A level rising by a layer and a dipped cup moving, far apart: the voxels that join and
+    those that leave are each searched for their nearest in their own box, at the distance the
+    whole grid's search finds."""
+    field = box(0.2, 0.2)
+    spec = ContainerSpec(name="cup", shape="prism", sides=8, radius=0.04, height=0.08, thickness=0.004)
+
+    def mask(level: float, cup_y: float) -> np.ndarray:
+        dipped = transformed(outer(spec), UPRIGHT, np.array([0.03, cup_y, 0.0]))
+        return field.mask_for(UPRIGHT, np.zeros(3), level, solids=[dipped])
+
+    old, new = mask(0.15, 0.02), mask(0.17, 0.05)  # the level up two layers, the cup lifted 3 cm
+    x, y, z = np.meshgrid(*field.axes, indexing="ij")
+    centres = np.stack([x, y, z], -1).transpose(2, 1, 0, 3).reshape(-1, 3)
+    for cells, within in ((new & ~old, old), (old & ~new, new)):
+        assert cells.any()
+        found, whole = field._nearest(cells, within), to_nearest(cells, within)
+        np.testing.assert_array_equal(found[0], whole[0])
+        reach = np.linalg.norm(centres[found[1]] - centres[found[0]], axis=1)
+        np.testing.assert_allclose(reach, np.linalg.norm(centres[whole[1]] - centres[whole[0]], axis=1))
 
 
 def test_an_opaque_field_copies_its_alpha_and_gives_what_diffusing_it_gives():
