@@ -131,7 +131,15 @@ def test_a_killed_colour_node_goes_on_from_its_pigment_fields(procs, state_env):
         for _ in range(20):  # then the cup is put aside, out of the stream
             pose.publish(ASIDE)
             probe.spin(0.05)
-        probe.spin(1.0)
+        # Until the cup holds still: a loaded liquid node moves it late, and the stream's last
+        # drops (tens of mL) landed after a reading taken at a fixed 1 s.
+        end, weight = time.monotonic() + 15, None
+        while time.monotonic() < end:
+            probe.spin(0.5)
+            held = {c.name: c for c in summaries[-1].containers}["cup"].weight
+            if held == weight:
+                break
+            weight = held
         red = {c.name: c for c in summaries[-1].containers}["cup"]
         assert red.average[0] > 0.8 and red.average[1] < 0.2, red.average
         colour.kill()
