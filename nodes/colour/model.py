@@ -366,7 +366,7 @@ class ColourModel:
     def step(self, dt: float) -> int:
         """Diffuse every surface grid and DCS buffer by one tick; return the substeps done
         (0 when every field is at rest). The side colour of a container in :attr:`unseen`
-        waits: diffusing it was most of the work of a lab drawn without side colour."""
+        waits: diffusing it is about half the work of a lab drawn without side colour."""
         self.flush()
         dt = number(dt, "step: dt", ValueError)
         if dt < 0:

@@ -160,7 +160,7 @@ class VolumeField:
         ``cells`` grown by `NEAR_MARGIN`, or the whole grid when that box holds none of
         ``within``: the distance transform of the whole grid costs tens of ms, and a level
         moving by a voxel changes one layer. The voxels that join and those that leave each
-        have their own box: a dipped cup's hole and the level's layer together spanned half
+        have their own box: a dipped cup's hole and the level's layer together would span half
         a tank."""
         box = _grown(np.nonzero(cells), NEAR_MARGIN, self.shape)
         if not within[box].any():

@@ -131,8 +131,8 @@ def test_a_killed_colour_node_goes_on_from_its_pigment_fields(procs, state_env):
         for _ in range(20):  # then the cup is put aside, out of the stream
             pose.publish(ASIDE)
             probe.spin(0.05)
-        # Until the cup holds still: a loaded liquid node moves it late, and the stream's last
-        # drops (tens of mL) landed after a reading taken at a fixed 1 s.
+        # Until the cup holds still: a loaded liquid node moves it late, and drops still falling
+        # from the stream land in it after the pose is sent.
         end, weight = time.monotonic() + 15, None
         while time.monotonic() < end:
             probe.spin(0.5)

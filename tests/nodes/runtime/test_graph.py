@@ -94,7 +94,7 @@ def test_a_flood_past_the_drain_limit_is_delivered_whole_and_timers_still_run(pr
         pub = sender.publisher(topics.POSE)
         assert receiver.spin_until(lambda: receiver.hub_connected)
         # The flood must find the sender connected (else it waits, the newest few kept) and the
-        # hub knowing the receiver (else the hub's XPUB drops it): a loaded machine took > 0.6 s.
+        # hub knowing the receiver (else the hub's XPUB drops it), however long joining takes.
         end = time.monotonic() + 20
         while not (sender.link.pub_ready and pub.has_subscribers()) and time.monotonic() < end:
             sender.spin_once(0.05)
