@@ -142,10 +142,11 @@ class CellChemistry:
         now = np.concatenate([solutes.take(rows, axis=1) for _, solutes, rows, _ in moved], axis=1)  # (S, m)
         guess = np.concatenate([guess for *_, guess in moved])
         totals = now.T * (self.scale / LITRES_PER_M3)  # mol/L
-        response = np.empty_like(totals)  # dx / d(mol/L), at most tol from the root
-        x = self.speciation.solve(totals, guess, tol=self.tol, response=response)
+        x = self.speciation.solve(totals, guess, tol=self.tol)
         rgb = self.optics.rgb(self._coloured_forms.forms(totals[:, self._coloured], x)).T
-        response = (response * (self.scale / LITRES_PER_M3)).T
+        # dx / d(mol/L) at the roots found, once: kept at each pass's converged cells it cost
+        # a few numpy calls a pass, and the tail of a solve is many passes of a few cells
+        response = (self.speciation.response(totals, x) * (self.scale / LITRES_PER_M3)).T
         start = 0
         for last, _, rows, _ in moved:
             part = slice(start, start + len(rows))

@@ -139,13 +139,9 @@ class Speciation:
         h_root = np.where(charge > 0, 2.0 * self.kw / (root + charge), 0.5 * (root - charge))  # no cancellation
         return np.log10(np.maximum(h_root, 10.0**X_LOW))
 
-    def solve(
-        self, totals: np.ndarray, guess: np.ndarray | None = None, tol: float = TOL, response: np.ndarray | None = None
-    ) -> np.ndarray:
+    def solve(self, totals: np.ndarray, guess: np.ndarray | None = None, tol: float = TOL) -> np.ndarray:
         """log10 [H+] (cells,) for ``totals`` (cells, S) mol/L, each cell to ``tol``; ``guess``
-        (cells,) starts Newton there (the last tick's answer), else at pH 7. ``response``
-        (cells, S), when given, is filled with :meth:`response` at each cell's last Newton
-        point (within ``tol`` of its root), which costs no pass of its own."""
+        (cells,) starts Newton there (the last tick's answer), else at pH 7."""
         totals = np.atleast_2d(np.asarray(totals, dtype=np.float64))
         cells = len(totals)
         x = np.full(cells, -7.0) if guess is None else np.clip(np.asarray(guess, dtype=np.float64), X_LOW, X_HIGH)
@@ -153,7 +149,7 @@ class Speciation:
         todo, at, low, high = np.arange(cells), x.copy(), np.full(cells, X_LOW), np.full(cells, X_HIGH)
         weak, fixed = self._split(totals)
         for iteration in range(MAX_ITERATIONS):
-            charge, f, df = self._terms(at, weak, fixed)
+            _, f, df = self._terms(at, weak, fixed)
             below = f < 0
             low, high = np.where(below, at, low), np.where(below, high, at)
             step = at - f / df
@@ -167,8 +163,6 @@ class Speciation:
             new = np.where(inside, np.clip(step, low, high), 0.5 * (low + high))
             x[todo] = new
             going = ~(np.abs(new - at) < tol)  # NaN: not done
-            if response is not None:
-                response[todo[~going]] = self._response(charge[:, ~going], df[~going])
             if not going.any():
                 break
             todo, at, weak, fixed = todo[going], new[going], weak[going], fixed[going]

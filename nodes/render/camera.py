@@ -32,6 +32,7 @@ class Camera:
     fov_deg: float = 45.0
     near: float = 0.01
     far: float = 50.0
+    _matrix: tuple = field(default=(None, None), init=False, repr=False, compare=False)  # (key, matrix)
 
     def __post_init__(self) -> None:
         self.eye = vector(self.eye, 3, "camera eye")
@@ -67,8 +68,13 @@ class Camera:
         return m
 
     def matrix(self, aspect: float) -> np.ndarray:
-        """World to clip space, projection @ view, shape (4, 4)."""
-        return self.projection(aspect) @ self.view()
+        """World to clip space, projection @ view, shape (4, 4); made again only when the view
+        or ``aspect`` changed (every frame asks, the view rarely moves, and making it is a
+        dozen small numpy calls: about 5 % of a frame on llvmpipe)."""
+        key = (self.eye.tobytes(), self.target.tobytes(), self.up.tobytes(), self.fov_deg, self.near, self.far, aspect)
+        if self._matrix[0] != key:
+            self._matrix = key, self.projection(aspect) @ self.view()
+        return self._matrix[1].copy()
 
     def view_fields(self, width: int, height: int) -> dict:
         """The fields of a `/render/view` message for a viewport of width x height pixels."""

@@ -89,7 +89,7 @@ def test_a_cell_solved_again_starts_newton_from_its_ph_to_first_order(scene):
     _, moved_ph = chem.colours(moved, key="tank")
     exact = CellChemistry(scene, tol=1e-12).colours(moved)[1][cell]
     assert abs(moved_ph[cell] - ph[cell]) > 10 * chem.tol, "the move is past ph_resolve and past tol"
-    assert passes == [1], "one cell, one Newton pass"
+    assert passes == [1, 1], "one cell: one Newton pass, then its response at the root"
     assert moved_ph[cell] == pytest.approx(exact, abs=1e-6)
 
 

@@ -95,18 +95,6 @@ def test_the_response_of_the_root_is_its_derivative_by_finite_differences():
         np.testing.assert_allclose(response[:, k], central, rtol=1e-4, atol=1e-6 * np.abs(central).max())
 
 
-def test_the_response_a_solve_fills_in_is_the_roots_within_what_tol_leaves():
-    """Taken at each cell's last Newton point, at most ``tol`` from its root."""
-    s = speciation("HCl", "NaOH", "CH3COOH", "BTB")
-    rng = np.random.default_rng(3)
-    totals = 10.0 ** rng.uniform(-6, -1, size=(300, 4))
-    for tol, rtol in ((1e-3, 1e-2), (1e-10, 1e-8)):
-        filled = np.full_like(totals, np.nan)
-        x = s.solve(totals, tol=tol, response=filled)
-        np.testing.assert_allclose(filled, s.response(totals, s.solve(totals)), rtol=rtol, atol=1e-12)
-        assert np.abs(x - s.solve(totals)).max() < tol
-
-
 def test_a_cell_that_crosses_neutral_converges_in_a_few_steps():
     """Base landing in acid (or acid in base) moves a cell's pH across neutral in one tick:
     from its last pH the step that holds the species' charge solves water's part at once."""

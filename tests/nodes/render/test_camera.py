@@ -59,3 +59,23 @@ def test_view_fields_match_the_view_message():
         "width": 640,
         "height": 480,
     }
+
+
+def test_the_matrix_follows_every_change_of_the_view_in_place_or_not():
+    """It is kept between frames: an eye moved in place, an orbit, a new fov or aspect each
+    give the matrix made from scratch."""
+    cam = Camera()
+    first = cam.matrix(1.5)
+    first[0, 0] = 99.0  # a caller's copy: the kept matrix is not changed through it
+    aspect = [1.5]
+    changes = (
+        lambda: None,
+        lambda: cam.eye.__setitem__(0, 0.3),
+        lambda: cam.target.__setitem__(1, 0.1),
+        lambda: cam.orbit(0.2, 0.1),
+        lambda: setattr(cam, "fov_deg", 30.0),
+        lambda: aspect.__setitem__(0, 0.75),
+    )
+    for change in changes:
+        change()
+        np.testing.assert_array_equal(cam.matrix(aspect[0]), cam.projection(aspect[0]) @ cam.view())

@@ -115,8 +115,10 @@ def test_misses_say_each_target_the_busy_lab_missed_with_its_figure():
         "total_cores": 1.2,
         "idle_nodes_over_2pct": ["render"],
     }
+    held = lab_bench.misses({"findings": findings | {"fps": 59.9}})  # its 60 fps cap, a slice's jitter off
+    assert not any(m.startswith("render fps") for m in held)
     assert lab_bench.misses({"findings": findings}) == [
-        "render fps 59 < 60",
+        "render fps 59 < 59.4",
         "liquid tick p50 (ms) 1.1 > 1",
         "pose → frame p50 (frame periods) none measured > 2",
         "idle scene: render above 2 % CPU",
