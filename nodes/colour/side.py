@@ -17,6 +17,7 @@ import numpy as np
 
 from liquidlab.messages import SideColour
 from liquidlab.nodes.colour.field import ColourField
+from liquidlab.nodes.world.geometry import newell, stacked
 
 
 def ws_axis(centre: np.ndarray, eye: np.ndarray) -> np.ndarray:
@@ -40,25 +41,14 @@ def _stacked(faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def face_normals(faces) -> np.ndarray:
-    """Unit normals (F, 3) of planar polygons (k, 3) by Newell's method.
-
-    Vertices counter-clockwise seen from outside give outward normals; a polygon with no
-    area gets a zero normal.
-    """
+    """Unit normals (F, 3) of planar polygons (k, 3) by Newell's method
+    (:func:`~liquidlab.nodes.world.geometry.newell`); a polygon with no area gets a zero
+    normal."""
     if not len(faces) or not all(len(f) for f in faces):
         return np.array([_newell(f) for f in faces]).reshape(-1, 3)
-    v, starts, sizes = _stacked(faces)
-    following = np.arange(1, len(v) + 1)  # each vertex's successor in its polygon
-    following[starts + sizes - 1] = starts
-    w = v[following]
-    terms = np.column_stack(
-        [
-            (v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2]),
-            (v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0]),
-            (v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]),
-        ]
-    )
-    n = np.add.reduceat(terms, starts, axis=0)
+    v, _, sizes = _stacked(faces)
+    starts, following = stacked(sizes)
+    n = newell(v, following, starts)
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 

@@ -56,6 +56,7 @@ class ContainerModel:
         self._world: tuple[Polyhedron, Polyhedron] | None = None
         self._liquid: Polyhedron | None = None
         self._liquid_key: float | None = None
+        self._orientation = np.array([1.0, 0.0, 0.0, 0.0]), np.identity(3)  # the last quaternion and its matrix
 
     @classmethod
     def from_spec(cls, spec) -> ContainerModel:
@@ -83,9 +84,11 @@ class ContainerModel:
     def set_state(self, state: ContainerState) -> None:
         """Take one entry of `/liquid/containers`: base, orientation, level_y, volume, dipped_in."""
         q = vector(state.orientation, 4, f"container {self.name} orientation")
-        if not abs(np.linalg.norm(q) - 1.0) < 1e-3:
-            raise ValueError(f"container {self.name} orientation: not a unit quaternion: {q.tolist()}")
-        self.set_pose(quat_to_matrix(q), state.base)
+        if not np.array_equal(q, self._orientation[0]):  # a held container turns; the others rarely do
+            if not abs(np.linalg.norm(q) - 1.0) < 1e-3:
+                raise ValueError(f"container {self.name} orientation: not a unit quaternion: {q.tolist()}")
+            self._orientation = q, quat_to_matrix(q)
+        self.set_pose(self._orientation[1], state.base)
         volume, level_y = state.volume, state.level_y
         empty = level_y is None or not np.isfinite(level_y) or not volume or volume <= 0.0
         self.set_level(None if empty else float(level_y))
@@ -189,7 +192,7 @@ class ContainerModel:
 
 def _frames(poly: Polyhedron) -> tuple[np.ndarray, np.ndarray]:
     """Face normals and centroids (F, 3): fixed for a pose and level, so computed once."""
-    return geometry.planes(poly)[0], mesh.face_centroids(poly.vertices, poly.faces)
+    return geometry.planes(poly)[0], geometry.face_centroids(poly)
 
 
 def _split(centroids: np.ndarray, cos: np.ndarray, eye: np.ndarray, faces) -> tuple[np.ndarray, np.ndarray]:

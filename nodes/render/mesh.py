@@ -16,11 +16,6 @@ from liquidlab.nodes.world.geometry import Polyhedron
 Faces = Sequence[np.ndarray]
 
 
-def face_centroids(vertices: np.ndarray, faces: Faces) -> np.ndarray:
-    """The mean of each face's vertices, shape (F, 3)."""
-    return np.array([vertices[f].mean(axis=0) for f in faces]).reshape(-1, 3)
-
-
 def view_cosines(normals: np.ndarray, centroids: np.ndarray, eye: np.ndarray) -> np.ndarray:
     """cos theta_i between each face's normal and e_i, the eye-to-centroid vector, shape (F,).
 

@@ -103,14 +103,10 @@ def _oriented(vertices: np.ndarray, faces: list) -> list:
     out = []
     for f in faces:
         p = vertices[f]
-        n = _newell(p)
+        starts, following = stacked([len(p)])
+        n = newell(p, following, starts)[0]
         out.append(f if np.dot(n, p.mean(0) - centre) > 0 else f[::-1])
     return out
-
-
-def _newell(p: np.ndarray) -> np.ndarray:
-    """Area vector of a planar polygon (k, 3): normal times area, from its winding."""
-    return 0.5 * np.cross(p, np.roll(p, -1, axis=0)).sum(0)
 
 
 def cavity(spec: ContainerSpec) -> Polyhedron:
@@ -146,10 +142,60 @@ def outer(spec: ContainerSpec) -> Polyhedron:
 
 def planes(poly: Polyhedron) -> tuple[np.ndarray, np.ndarray]:
     """Face planes: unit outward normals (F, 3) and offsets (F,), inside is n . x <= d."""
-    n = np.array([_newell(poly.vertices[f]) for f in poly.faces])
+    if not poly.faces:
+        return np.zeros((0, 3)), np.zeros(0)
+    index, starts, sizes, following = _stacking(poly)
+    corners = poly.vertices[index]
+    n = newell(corners, following, starts)
     n /= np.linalg.norm(n, axis=1, keepdims=True)
-    d = np.array([np.dot(n[i], poly.vertices[f].mean(0)) for i, f in enumerate(poly.faces)])
-    return n, d
+    return n, np.einsum("ij,ij->i", n, np.add.reduceat(corners, starts, axis=0) / sizes[:, None])
+
+
+def face_centroids(poly: Polyhedron) -> np.ndarray:
+    """The mean of each face's vertices (F, 3)."""
+    if not poly.faces:
+        return np.zeros((0, 3))
+    index, starts, sizes, _ = _stacking(poly)
+    return np.add.reduceat(poly.vertices[index], starts, axis=0) / sizes[:, None]
+
+
+def newell(corners: np.ndarray, following: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Newell's vectors (F, 3), along each polygon's normal and twice its area long, of polygons
+    stacked as the rows of ``corners`` (E, 3): ``following`` (E,) is each corner's successor
+    in its polygon, ``starts`` (F,) each polygon's first row. Corners counter-clockwise seen
+    from outside give outward normals. In differences and sums of corners, so a polygon far
+    from the origin keeps its precision; one pass for all of them (a pose or level that moves
+    makes every face's plane again, each frame)."""
+    v, w = corners, corners[following]
+    terms = np.column_stack(
+        [
+            (v[:, 1] - w[:, 1]) * (v[:, 2] + w[:, 2]),
+            (v[:, 2] - w[:, 2]) * (v[:, 0] + w[:, 0]),
+            (v[:, 0] - w[:, 0]) * (v[:, 1] + w[:, 1]),
+        ]
+    )
+    return np.add.reduceat(terms, starts, axis=0)
+
+
+def stacked(sizes) -> tuple[np.ndarray, np.ndarray]:
+    """For polygons of ``sizes`` (F,) corners stacked in rows: each one's first row (F,) and
+    each row's successor in its polygon (E,)."""
+    sizes = np.asarray(sizes, dtype=np.intp)
+    starts = np.cumsum(sizes) - sizes
+    following = np.arange(1, int(sizes.sum()) + 1)
+    following[starts + sizes - 1] = starts
+    return starts, following
+
+
+def _stacking(poly: Polyhedron) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A polyhedron's faces stacked (see :func:`newell`): the vertex index of every corner (E,),
+    each face's first row and size (F,), each corner's successor (E,). From the faces alone, so
+    kept in ``shared`` for the transformed copies."""
+    if "stacking" not in poly.shared:
+        sizes = np.array([len(f) for f in poly.faces], dtype=np.intp)
+        starts, following = stacked(sizes)
+        poly.shared["stacking"] = np.concatenate(poly.faces), starts, sizes, following
+    return poly.shared["stacking"]
 
 
 def hull_faces(points: Sequence[Sequence[float]]) -> tuple[np.ndarray, list, int]:

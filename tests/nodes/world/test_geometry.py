@@ -223,3 +223,28 @@ def test_volume_profile_is_the_hull_oracle_at_every_height(shape, shape_specs, h
         assert below(ys.min() - 0.01) == (0.0, 0.0)
         assert below(ys.max() + 0.01)[0] == pytest.approx(hull_volume_below(poly, ys.max() + 0.01), rel=1e-12)
     assert worst_v <= 1e-12 and worst_a <= 1e-9
+
+
+def test_face_planes_and_centroids_are_each_faces_own_far_from_the_origin_too():
+    """One pass over every face gives each face's plane and centroid as a face alone does:
+    against scipy's hull equations (an independent oracle) and the mean of its corners, for
+    solids near the origin and moved a kilometre away and turned (a pose moves every face's
+    plane)."""
+    frustum = ContainerSpec("f", shape="frustum", sides=12, radius=0.05, top_radius=0.08, height=0.1, thickness=0.004)
+    box = ContainerSpec("b", shape="box", size=(0.1, 0.06), height=0.05, tilt_deg=(10.0, 0.0, 5.0))
+    rotation = rotation_from_tilt(0.3, -0.5, 0.2)
+    bodies = [g.cavity(box), g.outer(frustum), g.clip_below(g.cavity(frustum), 0.04)]
+    for poly in bodies + [g.transformed(b, rotation, [1000.0, 2.0, -700.0]) for b in bodies]:
+        normals, offsets = g.planes(poly)
+        hull = ConvexHull(poly.vertices)
+        for k, f in enumerate(poly.faces):
+            centroid = poly.vertices[f].mean(axis=0)
+            np.testing.assert_allclose(g.face_centroids(poly)[k], centroid, rtol=0, atol=1e-12)
+            match = hull.equations[np.argmax(hull.equations[:, :3] @ normals[k])]
+            np.testing.assert_allclose(normals[k], match[:3], rtol=0, atol=1e-9)
+            assert offsets[k] == pytest.approx(-match[3], abs=1e-9 * max(1.0, abs(match[3])))
+            scale = 1e-9 * max(1.0, abs(offsets[k]))
+            assert np.abs(poly.vertices[f] @ normals[k] - offsets[k]).max() < scale  # its corners on it
+            assert (poly.vertices @ normals[k] <= offsets[k] + scale).all()  # the solid inside it
+            assert normals[k] @ (centroid - poly.vertices.mean(axis=0)) > 0  # outward
+    assert g.planes(g.Polyhedron(np.zeros((0, 3)), ()))[0].shape == (0, 3)
