@@ -1,12 +1,12 @@
 """Renderer frame rate for the lab scene in the seed's three configurations (table 4.1) and
 with volume side colour (DESIGN 4.3).
 
-Headless EGL at 640x480 and 1280x720. Every frame carries what a live frame carries: new
-particles (1500 in flight), new surface colours for the tank (80x80) and the cup (55x55), new
-DCS buffers (125x125 RGBA) or, for "volume", new volume fields (the tank's 80x67x80 voxels, the
-cup's 31x35x31, both at the lab's 3 mm) ray-marched, then `render()` and `ctx.finish()`, so the
-time is the real cost. The configurations are interleaved within each run; ratios are against
-"wire" in the same run.
+Headless EGL at 640x480 and 1280x720. Every frame carries what a live frame carries: the held
+cup at a new pose (swayed 2 mm and turned, as in the hand), new particles (1500 in flight), new
+surface colours for the tank (80x80) and the cup (55x55), new DCS buffers (125x125 RGBA) or, for
+"volume", new volume fields (the tank's 80x67x80 voxels, the cup's 31x35x31, both at the lab's
+3 mm) ray-marched, then `render()` and `ctx.finish()`, so the time is the real cost. The
+configurations are interleaved within each run; ratios are against "wire" in the same run.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import os
 import pathlib
 import time
 
+import msgspec
 import numpy as np
 
 from liquidlab import launch
@@ -35,6 +36,7 @@ RESOLUTIONS = ((640, 480), (1280, 720))
 SEED_TABLE_4_1 = {"wire": 160, "glass": 135, "full": 65, "volume": None}  # fps with the mouse, seed 4.1
 CONFIGURATIONS = {**CONFIGS, "volume": CONFIGS["full"]}  # "full" fed volume fields instead of DCS buffers
 PARTICLES = 1500
+SWAY_M = 0.002  # m: how far the held cup moves about its place, a new pose every frame
 VOLUME_TARGET_FPS = 60  # volume side colour at 1280x720
 GRID = {"tank": 80, "cup": 55}
 
@@ -54,6 +56,7 @@ class Feed:
         self, scene: Scene, spec, rng: np.random.Generator, volumes: bool = False, particles: int = PARTICLES
     ) -> None:
         self.states, self.surfaces, self.volumes = [], {}, {}
+        self.held = next(c.name for c in spec.containers if c.role == "held")
         d = spec.colour.grid_spacing
         for c, volume in zip(spec.containers, (5e-3, 3e-4)):
             cavity = scene.containers[c.name].world()[0]
@@ -98,7 +101,7 @@ class Feed:
         self.colours = np.tile(np.float32(spec.faucets[0].colour), (particles, 1))
 
     def apply(self, scene: Scene, k: int) -> None:
-        scene.update_containers(self.states)
+        scene.update_containers([self._swayed(state, k) for state in self.states])
         falling = self.drops.copy()
         falling[:, 1] -= (self.speed + 0.01 * k) % 0.35  # a stream from the tap to the tank
         scene.update_particles(falling.astype(np.float32), self.colours)
@@ -113,6 +116,16 @@ class Feed:
             )
         origin, d = self.surfaces["tank"][:2]
         scene.update_ripples("tank", self.ripples[k % 4], origin, d)
+
+    def _swayed(self, state: ContainerState, k: int) -> ContainerState:
+        """The held container (the cup) swayed by ``SWAY_M`` and turned a little about its
+        axis, another pose each frame as in the hand; the others as they stand."""
+        if state.name != self.held:
+            return state
+        angle = 0.05 * k
+        turn = np.array([np.cos(angle / 20), 0.0, np.sin(angle / 20), 0.0])  # about +y, w first
+        base = state.base + SWAY_M * np.array([np.cos(angle), 0.0, np.sin(angle)])
+        return msgspec.structs.replace(state, base=base, orientation=turn)
 
 
 def _volumes(cavity, spacing: float, base: np.ndarray, level: float, colour) -> tuple:
