@@ -92,12 +92,15 @@ def wait_until(predicate: Callable[[], object], timeout_s: float, what: str) -> 
         time.sleep(0.02)
 
 
-def pareto(points) -> list[int]:
+def pareto(points, resolution: float = 0.0) -> list[int]:
     """Indices of the points (time, error, ...) that no other point beats: as low in every
-    coordinate and lower in one."""
+    coordinate and lower in one. Times within ``resolution`` (relative) of each other tie:
+    what a noisy machine cannot tell apart does not decide the front."""
 
     def beats(q, p) -> bool:
-        return all(b <= a for a, b in zip(p, q, strict=True)) and any(b < a for a, b in zip(p, q, strict=True))
+        low = [q[0] <= p[0] * (1 + resolution)] + [b <= a for a, b in zip(p[1:], q[1:], strict=True)]
+        lower = [q[0] * (1 + resolution) < p[0]] + [b < a for a, b in zip(p[1:], q[1:], strict=True)]
+        return all(low) and any(lower)
 
     return [i for i, p in enumerate(points) if not any(beats(q, p) for q in points)]
 

@@ -8,12 +8,13 @@ is sent (the surface and DCS images of both containers), and the chemistry in it
 and colour of the cells that moved, ``CellChemistry.colours_of``) is timed, per setting of the
 Newton tolerance and of when a cell is solved again (``ph_resolve``: its pH moved that far to
 first order; ``resolve``: a solute moved that far), with the solutes-only rule beside them: per
-tick its median, mean (with the spikes of a pour) and p99. The error: on every
-tenth tick, the largest pH and colour difference of any wet surface cell from the exact
-answer for what it holds (Newton to 1e-13, every cell solved).
+tick its median, mean (with the spikes of a pour) and p99, the settings taking each tick in
+turn (interleaved, so that they meet the same machine). The error: on every tenth tick, the
+largest pH and colour difference of any wet surface cell from the exact answer for what it
+holds (Newton to 1e-13, every cell solved).
 A tick at rest (nothing moved since the last images) is counted too: its chemistry calls.
-The Pareto front is over the mean and both errors: a setting is only as good as the colour it
-shows.
+The Pareto front is over the mean and both errors (a setting is only as good as the colour it
+shows), means within `TIME_RESOLUTION` of each other tying.
 
 ``run(out_dir, quick)`` writes ``chem.json``; ``table(results)`` renders it.
 """
@@ -44,6 +45,9 @@ SETTINGS = (  # (Newton tolerance, resolve, ph_resolve): the exact solve, each k
     (TOL, 1e-6, np.inf),  # the solutes alone decide
 )
 TARGET_MS = 1.0
+#: means closer than this (relative) tie on the Pareto front: two interleaved runs of the same
+#: settings ranked settings 2 % apart differently
+TIME_RESOLUTION = 0.05
 CHECK_EVERY = 10  # ticks between error checks
 
 
@@ -88,45 +92,66 @@ def _errors(model: ColourModel, exact: CellChemistry) -> tuple[float, float]:
     return ph_error, colour_error
 
 
-def replay(scene, frames, tol: float, resolve: float, ph_resolve: float) -> dict:
-    """The demo through a colour model whose chemistry has ``tol``, ``resolve`` and ``ph_resolve``."""
-    model = ColourModel(scene)
-    model.chem = CellChemistry(scene, tol=tol, resolve=resolve, ph_resolve=ph_resolve)
-    model.set_view(np.array(EYE))
-    stepper = ColourStepper(model, Contents(scene))
-    timer, exact = _Timed(model.chem), CellChemistry(scene, tol=1e-13, resolve=0.0, ph_resolve=0.0)
-    ms, rows, ph_error, colour_error = [], [], 0.0, 0.0
-    for i, (events, states) in enumerate(frames):
-        stepper.add_inflow(states.tick, events)
-        stepper.step({c.name: c for c in states.containers}, states.tick)
-        before_ms, before_rows = timer.ms, model.chem.rows_solved
-        _images(model)
-        ms.append(timer.ms - before_ms)
-        rows.append(model.chem.rows_solved - before_rows)
+class _Setting:
+    """The demo through a colour model whose chemistry has ``tol``, ``resolve`` and
+    ``ph_resolve``, a tick at a time (see :func:`replay`)."""
+
+    def __init__(self, scene, tol: float, resolve: float, ph_resolve: float) -> None:
+        self.tol, self.resolve, self.ph_resolve = tol, resolve, ph_resolve
+        self.model = ColourModel(scene)
+        self.model.chem = CellChemistry(scene, tol=tol, resolve=resolve, ph_resolve=ph_resolve)
+        self.model.set_view(np.array(EYE))
+        self.stepper = ColourStepper(self.model, Contents(scene))
+        self.timer = _Timed(self.model.chem)
+        self.ms: list[float] = []
+        self.rows: list[int] = []
+        self.errors = np.zeros(2)  # max pH, colour (1/255) error so far
+
+    def tick(self, i: int, events, states, exact: CellChemistry) -> None:
+        chem = self.model.chem
+        assert chem is not None  # made in __init__
+        self.stepper.add_inflow(states.tick, events)
+        self.stepper.step({c.name: c for c in states.containers}, states.tick)
+        before_ms, before_rows = self.timer.ms, chem.rows_solved
+        _images(self.model)
+        self.ms.append(self.timer.ms - before_ms)
+        self.rows.append(chem.rows_solved - before_rows)
         if i % CHECK_EVERY == 0:
-            ph_error, colour_error = np.maximum((ph_error, colour_error), _errors(model, exact))
-    calls = timer.calls
-    _images(model)  # a tick at rest: nothing moved since the last images
-    return {
-        "tol": tol,
-        "resolve": resolve,
-        "ph_resolve": ph_resolve,
-        "ms": describe(ms, "p50", "p99", "max", "mean"),
-        "cells_solved": describe(rows, "p50", "max"),
-        "max_error_ph": float(ph_error),
-        "max_error_255": float(colour_error),
-        "calls_at_rest": timer.calls - calls,
-    }
+            self.errors = np.maximum(self.errors, _errors(self.model, exact))
+
+    def result(self) -> dict:
+        calls = self.timer.calls
+        _images(self.model)  # a tick at rest: nothing moved since the last images
+        return {
+            "tol": self.tol,
+            "resolve": self.resolve,
+            "ph_resolve": self.ph_resolve,
+            "ms": describe(self.ms, "p50", "p99", "max", "mean"),
+            "cells_solved": describe(self.rows, "p50", "max"),
+            "max_error_ph": float(self.errors[0]),
+            "max_error_255": float(self.errors[1]),
+            "calls_at_rest": self.timer.calls - calls,
+        }
+
+
+def replay(scene, frames, settings) -> list[dict]:
+    """The demo through one colour model per setting ``(tol, resolve, ph_resolve)``, every
+    setting taking each tick in turn, so that all of them meet the same machine: on this
+    shared VM its speed drifts by tens of percent within minutes, more than the settings
+    differ."""
+    runs = [_Setting(scene, *setting) for setting in settings]
+    exact = CellChemistry(scene, tol=1e-13, resolve=0.0, ph_resolve=0.0)
+    for i, (events, states) in enumerate(frames):
+        for run in runs:
+            run.tick(i, events, states, exact)
+    return [run.result() for run in runs]
 
 
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the suite; write chem.json into ``out_dir``."""
     scene, frames = demo_frames(quick, SCENE)
-    rows = [
-        case(f"tolerance {tol:g}, resolve {resolve:g}, pH resolve {ph:g}", replay, scene, frames, tol, resolve, ph)
-        for tol, resolve, ph in SETTINGS
-    ]
-    for i in pareto([(r["ms"]["mean"], r["max_error_ph"], r["max_error_255"]) for r in rows]):
+    rows = case(f"{len(SETTINGS)} settings, interleaved tick by tick", replay, scene, frames, SETTINGS)
+    for i in pareto([(r["ms"]["mean"], r["max_error_ph"], r["max_error_255"]) for r in rows], TIME_RESOLUTION):
         rows[i]["pareto"] = True
     out = {
         "suite": "chem",
@@ -134,6 +159,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "target_ms": TARGET_MS,
         "ticks": len(frames),
         "default": [TOL, RESOLVE, PH_RESOLVE],
+        "time_resolution": TIME_RESOLUTION,
     }
     return write(out_dir, "chem", out | {"rows": rows})
 
@@ -144,7 +170,8 @@ def table(r: dict) -> str:
         f"Chemistry per tick of the titration demo ({r['ticks']} ticks); target ≤ {r['target_ms']:g} ms",
         "",
         "| Newton tol (pH) | resolve | pH resolve | p50 / mean / p99 (ms) | cells solved p50 / max | max pH error | "
-        "max colour error (/255) | at rest | Pareto (mean, pH and colour error) |",
+        f"max colour error (/255) | at rest | Pareto (mean within {r.get('time_resolution', 0):.0%}, pH and colour "
+        "error) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in r["rows"]:

@@ -16,16 +16,21 @@ def frames():
 
 def test_the_exact_setting_has_no_error_and_a_tick_at_rest_costs_nothing(frames):
     scene, ticks = frames
-    exact = chem.replay(scene, ticks, 1e-12, 0.0, 0.0)
+    exact, default = chem.replay(scene, ticks, [(1e-12, 0.0, 0.0), chem.SETTINGS[1]])
     assert exact["max_error_ph"] < 1e-9 and exact["max_error_255"] < 0.01
     assert exact["cells_solved"]["max"] > 1000, "the first images solve every wet cell"
-    assert exact["calls_at_rest"] == 0
+    assert exact["calls_at_rest"] == 0 == default["calls_at_rest"]
+    assert default["max_error_ph"] <= 1.1 * chem.PH_RESOLVE
 
 
 def test_pareto_keeps_the_points_that_no_other_beats_in_every_coordinate():
     points = [(1.0, 1e-3, 0.01), (1.0, 1e-3, 0.18), (0.9, 1e-2, 0.1), (2.0, 1e-12, 0.0), (2.0, 1e-3, 0.01)]
     assert pareto(points) == [0, 2, 3]
     assert pareto([(t, e) for t, e, _ in points]) == [0, 1, 2, 3]  # the first two tie: neither beats the other
+    close = [(1.0, 1e-3), (0.97, 1e-3), (0.5, 1e-2)]
+    assert pareto(close) == [1, 2]
+    assert pareto(close, resolution=0.05) == [0, 1, 2], "3 % faster is within the noise: a tie"
+    assert pareto([(1.0, 1e-3), (0.9, 1e-3)], resolution=0.05) == [1], "10 % faster beats it"
 
 
 def test_the_table_has_a_row_per_setting_and_marks_the_default():
