@@ -144,8 +144,8 @@ class CellChemistry:
         totals = now.T * (self.scale / LITRES_PER_M3)  # mol/L
         x = self.speciation.solve(totals, guess, tol=self.tol)
         rgb = self.optics.rgb(self._coloured_forms.forms(totals[:, self._coloured], x)).T
-        # dx / d(mol/L) at the roots found, once: kept at each pass's converged cells it cost
-        # a few numpy calls a pass, and the tail of a solve is many passes of a few cells
+        # dx / d(mol/L) at the roots found, in one pass after Newton's: the tail of a solve is
+        # many passes of a few cells, each pass paying numpy's cost per call
         response = (self.speciation.response(totals, x) * (self.scale / LITRES_PER_M3)).T
         start = 0
         for last, _, rows, _ in moved:

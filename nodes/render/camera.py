@@ -69,8 +69,8 @@ class Camera:
 
     def matrix(self, aspect: float) -> np.ndarray:
         """World to clip space, projection @ view, shape (4, 4); made again only when the view
-        or ``aspect`` changed (every frame asks, the view rarely moves, and making it is a
-        dozen small numpy calls: about 5 % of a frame on llvmpipe)."""
+        or ``aspect`` changed (every frame asks, the view rarely moves, and making it takes a
+        dozen small numpy calls)."""
         key = (self.eye.tobytes(), self.target.tobytes(), self.up.tobytes(), self.fov_deg, self.near, self.far, aspect)
         if self._matrix[0] != key:
             self._matrix = key, self.projection(aspect) @ self.view()
