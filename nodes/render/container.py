@@ -182,12 +182,23 @@ class ContainerModel:
         cos : ndarray, shape (F,)
             cos theta_i of every face of the body.
         """
+        _, front, cos = self._sides(eye)
+        return front, cos
+
+    def back_sides(self, eye: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The side faces seen from behind (the bottom among them from above): body face
+        indices far to near, and cos theta_i of every face of the body."""
+        back, _, cos = self._sides(eye)
+        return back, cos
+
+    def _sides(self, eye: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The side faces split by the view: back, front (body face indices, far to near), cos."""
         index = self.side_faces()[0]
         if not len(index):
-            return index, np.zeros(0)
+            return index, index, np.zeros(0)
         normals, centroids = self._liquid_frame
         cos = mesh.view_cosines(normals, centroids, eye)
-        return _split(centroids, cos, eye, index)[1], cos
+        return (*_split(centroids, cos, eye, index), cos)
 
 
 def _frames(poly: Polyhedron) -> tuple[np.ndarray, np.ndarray]:

@@ -282,10 +282,13 @@ class Scene:
         ops = self._opaque_ops()
         for group in self._groups(eye):
             split = {m.name: m.shell_faces(eye) for m in group}
-            ops += [op for m in group for op in self._shell_ops(m, split[m.name], back=True)]
+            host, guests = group[0], group[1:]
+            ops += self._shell_ops(host, split[host.name], back=True)
+            ops += self._behind_guests(host, eye, guests)
+            ops += [op for m in guests for op in self._shell_ops(m, split[m.name], back=True)]
             # the guests' liquid first: it lies inside the host's, which is then blended over
             # it (seen through clear water, hidden by an opaque one)
-            ops += [op for m in [*group[1:], group[0]] for op in self._liquid_ops(m, eye, group)]
+            ops += [op for m in [*guests, host] for op in self._liquid_ops(m, eye, group)]
             ops += [op for m in reversed(group) for op in self._shell_ops(m, split[m.name], back=False)]
         for stream in (self._faces, self._sides, self._points, self._caps, self._bodies):
             stream.upload()
@@ -436,12 +439,37 @@ class Scene:
 
         return ops + [draw_sides]
 
+    def _behind_guests(self, model: ContainerModel, eye: np.ndarray, guests: list[ContainerModel]) -> list:
+        """The draws of a host's liquid behind the containers dipped in it, made before theirs,
+        so that an empty cup dipped in shows the liquid below it, not the floor: in volume
+        mode the rays that meet a guest, from where they leave its outer solid; else the
+        body's back faces in its plain colour (hidden by the surface and front sides but
+        where a guest cut its hole)."""
+        dipped = [g for g in guests if g.dipped_in == model.name]
+        body = model.liquid()
+        if not dipped or body is None or self.config.sides == "none" or not model.transparent:
+            return []
+        volume = self.volume_layers.get(model.name)
+        if self.config.sides == "texture" and volume is not None and volume.ready:
+            return [self._volume_op(model, body, volume, eye, dipped, segment=0)]
+        back, cos = model.back_sides(eye)
+        if not len(back):
+            return []
+        layer = self.surfaces.get(model.name)
+        plain = layer.plain if layer is not None and layer.plain is not None else model.colour
+        tris, owner = mesh.fan(body, back)
+        rgba = np.tile(plain, (len(tris), 1))
+        rgba[:, :3] *= _shade(-cos[owner])[:, None]  # as a face turned towards the eye is shaded
+        return [self._faces_op(np.hstack([tris, rgba]), depth_write=False)]
+
     def _volume_op(
-        self, model: ContainerModel, body, volume: VolumeLayer, eye: np.ndarray, guests: list[ContainerModel]
+        self, model: ContainerModel, body, volume: VolumeLayer, eye: np.ndarray, guests: list, segment: int = 1
     ) -> Callable[[], None]:
         """The liquid body ray-marched through its volume field, from its front faces (the
-        surface among them: from above, the plume is seen through it); a ray stops where it
-        enters a guest's outer solid, behind which the guest (drawn before) shows."""
+        surface among them: from above, the plume is seen through it). ``segment`` 1: a ray
+        stops where it enters a guest's outer solid, in front of the guest (drawn before);
+        0: only the rays that meet a guest, from where they leave it (drawn before the guest,
+        writing no depth, which would hide it)."""
         front, normals, offsets = model.body_planes(eye)
         tris, _ = mesh.fan(body, front)
         first, count = self._bodies.add(tris)
@@ -452,7 +480,7 @@ class Scene:
         guest_planes, guest_ends = _guest_planes(guests)
 
         def op() -> None:
-            self._target.depth_mask = True
+            self._target.depth_mask = segment == 1
             self.ctx.polygon_offset = 0.0, 0.0
             assert volume.texture is not None  # ready
             volume.texture.use(0)
@@ -470,6 +498,7 @@ class Scene:
             _uniform(prog, "sigma").value = self.config.volume_sigma
             _uniform(prog, "step_length").value = self.config.volume_step * volume.spacing
             _uniform(prog, "max_steps").value = VOLUME_MAX_STEPS
+            _uniform(prog, "segment").value = segment
             self._bodies.draw(moderngl.TRIANGLES, first, count)
 
         return op

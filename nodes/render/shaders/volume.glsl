@@ -1,6 +1,9 @@
 // The liquid body ray-marched through its volume colour field (DESIGN 4.3): each front face
 // fragment is where a ray from the eye enters the body; the ray is marched to where it leaves
 // (the body is convex: the nearest of its planes ahead), front to back, with absorption.
+// A container dipped in it (a guest) splits a ray that meets it: the liquid in front of the
+// guest is drawn after the guest (segment 1), the liquid behind it before (segment 0), so that
+// an empty cup dipped in shows the liquid below it.
 #if defined VERTEX_SHADER
 uniform mat4 mvp;
 in vec3 in_pos;
@@ -26,6 +29,8 @@ uniform int guest_count;
 uniform float sigma;         // extinction, 1/m: a ray through 1/sigma of liquid is 63 % covered
 uniform float step_length;   // m, at most; the ray's length is cut in equal steps
 uniform int max_steps;
+uniform int segment;         // 1: from the eye's side to the first guest met (all the ray if
+                             // none); 0: from where that guest ends to the far side, else nothing
 in vec3 v_world;
 out vec4 f_colour;
 void main() {
@@ -35,8 +40,9 @@ void main() {
         float along = dot(planes[i].xyz, dir);
         if (along > 1e-6) t_exit = min(t_exit, (planes[i].w - dot(planes[i].xyz, v_world)) / along);
     }
-    // a ray stops where it enters a guest (0: it starts in one): behind is the guest's, drawn
-    // already, not this liquid, although the voxels' hole would let the ray pass on through it
+    // the first guest the ray meets (entered at 0: it starts in one), and where it leaves it;
+    // the voxels' hole would let the ray pass through a guest as if it were liquid-free
+    float meet = 1e9, leave = 1e9;
     int first = 0;
     for (int g = 0; g < guest_count; ++g) {
         float t_in = 0.0, t_out = 1e9;
@@ -51,14 +57,24 @@ void main() {
                 t_in = max(t_in, gap / along);
             }
         }
-        if (t_in <= t_out) t_exit = min(t_exit, t_in);
+        if (t_in <= t_out && t_in < meet) {
+            meet = t_in;
+            leave = t_out;
+        }
         first = guest_end[g];
     }
-    t_exit = clamp(t_exit, 0.0, step_length * float(max_steps));
-    int steps = max(1, int(ceil(t_exit / step_length)));
-    float dt = t_exit / float(steps);
+    float t_start = 0.0;
+    if (segment == 1) {
+        t_exit = min(t_exit, meet);
+    } else {
+        if (meet >= t_exit) discard;  // no guest on this ray: segment 1 draws all of it
+        t_start = leave;
+    }
+    float span = clamp(t_exit - t_start, 0.0, step_length * float(max_steps));
+    int steps = max(1, int(ceil(span / step_length)));
+    float dt = span / float(steps);
     // the ray in texture coordinates: its first sample and the step between two
-    vec3 start = (to_body * (v_world + dir * (0.5 * dt) - base) - corner) / extent;
+    vec3 start = (to_body * (v_world + dir * (t_start + 0.5 * dt) - base) - corner) / extent;
     vec3 stride = (to_body * dir) * dt / extent;
     float opacity = 1.0 - exp(-sigma * dt);  // of a step through liquid
     vec3 colour = vec3(0.0);  // a sample with no liquid (alpha 0) adds nothing, whatever it is

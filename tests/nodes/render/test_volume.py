@@ -255,3 +255,46 @@ def test_a_dipped_guest_shows_through_the_liquid_in_front_of_it_not_the_liquid_b
     assert abs(liquid[channel] - guest[channel]) > 60, (liquid, guest)  # the test can tell
     # trilinear samples fade the liquid over the voxel next to the hole
     assert 1 - np.exp(-sigma * (in_front - 0.008)) - 0.02 <= covered <= 1 - np.exp(-sigma * in_front) + 0.02, covered
+
+
+def test_an_empty_cup_dipped_in_shows_the_liquid_below_it_not_the_floor(make_scene, h):
+    """Seen from above through an empty cup dipped in the tank: the ray leaves the cup's outer
+    solid through its bottom and goes on through the tank's liquid below, drawn before the cup
+    (its glass clear here). The pixel is that liquid over the background by its coverage,
+    1 - exp(-sigma d), d from the cup's outer bottom to the tank's floor."""
+    sigma, level, cup_bottom = 10.0, 0.15, 0.06
+    scene = make_scene("full", eye=(0.0, 0.8, 0.001), target=(0.0, 0.0, 0.0), opacity_min=0.0, opacity_max=0.0)
+    scene.config = replace(scene.config, volume_sigma=sigma, background=BACKGROUND)
+    scene.add_container(h.box("cup", width=0.06, height=0.12, base=(0.0, cup_bottom, 0.0)))
+    scene.update_containers([h.state("tank", level), h.state("cup", None, base=(0.0, cup_bottom, 0.0), volume=0.0,
+                                                                 dipped_in="tank")])  # fmt: skip
+    uniform = ContainerSpec(name="tank", shape="box", size=(0.2, 0.2), height=0.2)
+    field = VolumeField(cavity(uniform), 0.004)
+    cup = scene.containers["cup"].world()[1]
+    field.set_mask(field.mask_for(np.identity(3), np.zeros(3), level, solids=[cup]))
+    field.fill(1000.0, BLUE)
+    scene.update_volume("tank", field.rgba(), field.mask, field.origin, field.spacing)
+    scene.render()
+    seen = h.pixel(scene, np.array([0.0, cup_bottom, 0.0]))
+    below = cup_bottom - 0.004  # the cup's outer bottom to the tank's floor, m
+    covered = 1 - np.exp(-sigma * below)
+    expected = covered * np.rint(BLUE[:3] * 255) + (1 - covered) * np.rint(np.array(BACKGROUND) * 255)
+    assert np.abs(seen - expected).max() <= 8, (seen, expected)
+
+
+def test_an_empty_cup_dipped_in_shows_the_liquid_below_it_with_dcs_sides_too(make_scene, h):
+    """The same view with the seed's DCS sides: through the hole the cup cuts in the surface,
+    the body's back faces (its floor, from above: turned away, shaded as if turned to the eye)
+    show in the liquid's plain colour, not the background."""
+    level, cup_bottom, n, spacing = 0.15, 0.06, 80, 0.003
+    scene = make_scene("full", eye=(0.0, 0.8, 0.001), target=(0.0, 0.0, 0.0), opacity_min=0.0, opacity_max=0.0)
+    scene.config = replace(scene.config, background=BACKGROUND)
+    scene.add_container(h.box("cup", width=0.06, height=0.12, base=(0.0, cup_bottom, 0.0)))
+    scene.update_containers([h.state("tank", level), h.state("cup", None, base=(0.0, cup_bottom, 0.0), volume=0.0,
+                                                                 dipped_in="tank")])  # fmt: skip
+    centres = (np.arange(n) - (n - 1) / 2) * spacing
+    outside_cup = np.maximum(*np.abs(np.meshgrid(centres, centres))) > 0.03 + 0.004
+    h.uniform_surface(scene, "tank", BLUE, n=n, spacing=spacing, mask=outside_cup)  # the hole, as colour cuts it
+    scene.render()
+    seen = h.pixel(scene, np.array([0.0, cup_bottom, 0.0]))
+    assert np.abs(seen - np.rint(BLUE[:3] * 255)).max() <= 3, (seen, np.rint(np.array(BACKGROUND) * 255))
