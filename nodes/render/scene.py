@@ -406,7 +406,7 @@ class Scene:
         if body is None:
             return []
         layer = self.surfaces.get(model.name)
-        plain = layer.plain if layer is not None and layer.plain is not None else model.colour
+        plain = self._plain(model)
         if layer is not None and layer.ready:
             ops = [self._surface_op(model, body, layer, plain)]
         else:
@@ -424,10 +424,7 @@ class Scene:
         if not len(front):
             return ops
         if self.config.sides == "plain" or side is None or not side.ready:
-            tris, owner = mesh.fan(body, front)
-            rgba = np.tile(plain, (len(tris), 1))
-            rgba[:, :3] *= _shade(cos[owner])[:, None]
-            return ops + [self._faces_op(np.hstack([tris, rgba]))]
+            return ops + [self._plain_faces_op(body, front, cos, plain)]
         first, count = self._sides.add(self._side_vertices(model, side, eye, cos))
 
         def draw_sides() -> None:
@@ -455,12 +452,21 @@ class Scene:
         back, cos = model.back_sides(eye)
         if not len(back):
             return []
+        # shaded as a face turned towards the eye is; no depth written, which would hide the guests
+        return [self._plain_faces_op(body, back, -cos, self._plain(model), depth_write=False)]
+
+    def _plain(self, model: ContainerModel) -> tuple:
+        """The liquid's plain colour: its surface's mean, or its scene colour before one came."""
         layer = self.surfaces.get(model.name)
-        plain = layer.plain if layer is not None and layer.plain is not None else model.colour
-        tris, owner = mesh.fan(body, back)
+        return layer.plain if layer is not None and layer.plain is not None else model.colour
+
+    def _plain_faces_op(self, body, faces, cos: np.ndarray, plain, depth_write: bool = True) -> Callable[[], None]:
+        """The body's ``faces`` in the ``plain`` colour, each shaded by its cos theta (``cos``,
+        one per face of the body)."""
+        tris, owner = mesh.fan(body, faces)
         rgba = np.tile(plain, (len(tris), 1))
-        rgba[:, :3] *= _shade(-cos[owner])[:, None]  # as a face turned towards the eye is shaded
-        return [self._faces_op(np.hstack([tris, rgba]), depth_write=False)]
+        rgba[:, :3] *= _shade(cos[owner])[:, None]
+        return self._faces_op(np.hstack([tris, rgba]), depth_write=depth_write)
 
     def _volume_op(
         self, model: ContainerModel, body, volume: VolumeLayer, eye: np.ndarray, guests: list, segment: int = 1
