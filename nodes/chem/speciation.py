@@ -104,17 +104,13 @@ class Speciation:
         far log10 [H+] moves as each species is added (-dF/dC_s / dF/dx, C_s's coefficient in
         F being its charge z_0 - <f>)."""
         charge, _, df = self._terms(x, *self._split(totals))
-        return self._response(charge, df)
+        response = np.multiply.outer(-1.0 / df, self.top_charge)  # a species of one form: z_0
+        response[:, self._weak] = -(charge / df).T
+        return response
 
     def _split(self, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``totals`` (cells, S) as (the weak species' (cells, W), the others' charge (cells,))."""
         return totals[:, self._weak], totals @ self._fixed_charge
-
-    def _response(self, charge: np.ndarray, df: np.ndarray) -> np.ndarray:
-        """dx/dC (cells, S) from the weak species' mean charge (W, cells) and dF/dx (cells,)."""
-        response = np.multiply.outer(-1.0 / df, self.top_charge)  # a species of one form: z_0
-        response[:, self._weak] = -(charge / df).T
-        return response
 
     def _terms(self, x: np.ndarray, weak: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The weak species' mean charge z_0 - <f> (W, cells), F and dF/dx (cells,) at ``x``
